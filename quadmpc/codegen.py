@@ -1,0 +1,302 @@
+"""CasADi → C: kernel descriptions, toolchain identity, content hashes, C sources.
+
+A :class:`KernelSpec` is a *description*: a name, the CasADi Functions to
+export and the hand-written C templates to append. Nothing here compiles; the
+native build (:mod:`quadmpc.native`) turns a spec into a shared library and
+reuses a cached one only when :func:`content_hash` matches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import importlib.resources
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+# Bumped whenever the layout of generated sources or manifests changes, so that
+# caches written by an older quadmpc are never mistaken for current ones.
+CODEGEN_FORMAT = "quadmpc-codegen-4"
+
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class CompilerError(RuntimeError):
+    """The C compiler is missing or rejected the generated code."""
+
+
+def densify(function: ca.Function) -> ca.Function:
+    """Return ``function`` with every input and output stored densely.
+
+    The native loader exchanges plain column-major arrays, so structural
+    zeros (e.g. of a Jacobian) are materialised once here instead of being
+    scattered at every call.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Any SX- or MX-based function.
+
+    Returns
+    -------
+    casadi.Function
+        Same name and values, dense inputs and outputs.
+    """
+    dense_in = all(function.sparsity_in(i).is_dense() for i in range(function.n_in()))
+    dense_out = all(function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+    if dense_in and dense_out:
+        return function
+    if function.is_a("SXFunction"):
+        sym = [ca.SX.sym(function.name_in(i), function.size_in(i)) for i in range(function.n_in())]
+    else:
+        sym = [ca.MX.sym(function.name_in(i), function.size_in(i)) for i in range(function.n_in())]
+    out = function.call(sym)
+    return ca.Function(
+        function.name(),
+        sym,
+        [ca.densify(o) for o in out],
+        function.name_in(),
+        function.name_out(),
+    )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class KernelSpec:
+    """Description of one shared library.
+
+    Parameters
+    ----------
+    name : str
+        Library name, a C identifier (used in file names).
+    functions : tuple of casadi.Function
+        Functions exported under their own names; inputs and outputs are
+        densified.
+    templates : tuple of str
+        File names of hand-written C sources in ``codegen/templates`` appended
+        after the generated code (same translation unit, so they can call the
+        generated functions directly and the compiler can inline them).
+    defines : tuple of (str, str)
+        C macros defined before the templates, e.g. ``("QM_NU", "30")``.
+    """
+
+    name: str
+    functions: tuple
+    templates: tuple = ()
+    defines: tuple = ()
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not _IDENT.match(self.name):
+            raise ValueError(f"KernelSpec.name must be a C identifier, got {self.name!r}")
+        funcs = tuple(self.functions)
+        if not funcs:
+            raise ValueError("KernelSpec.functions must hold at least one casadi.Function")
+        names = set()
+        for f in funcs:
+            if not isinstance(f, ca.Function):
+                raise ValueError(f"KernelSpec.functions must be casadi.Function, got {type(f).__name__}")
+            if not _IDENT.match(f.name()):
+                raise ValueError(f"function name {f.name()!r} is not a C identifier")
+            if f.name() in names:
+                raise ValueError(f"function name {f.name()!r} appears twice in KernelSpec {self.name!r}")
+            names.add(f.name())
+        object.__setattr__(self, "functions", tuple(densify(f) for f in funcs))
+        object.__setattr__(self, "templates", tuple(self.templates))
+        defines = tuple((str(k), str(v)) for k, v in self.defines)
+        for key, _ in defines:
+            if not _IDENT.match(key):
+                raise ValueError(f"KernelSpec.defines key {key!r} is not a C identifier")
+        object.__setattr__(self, "defines", defines)
+        for t in self.templates:
+            template_text(t)  # fail at description time on a missing template
+
+    def function_names(self) -> tuple:
+        """Names of the exported CasADi functions."""
+        return tuple(f.name() for f in self.functions)
+
+
+def template_text(name: str) -> str:
+    """Text of a C template shipped in ``codegen/templates``.
+
+    Raises
+    ------
+    ValueError
+        If no template of that name exists.
+    """
+    try:
+        return importlib.resources.files("quadmpc.templates").joinpath(name).read_text()
+    except (FileNotFoundError, IsADirectoryError) as exc:
+        raise ValueError(f"C template {name!r} not found in codegen/templates") from exc
+
+
+DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
+
+
+@dataclasses.dataclass(frozen=True)
+class Toolchain:
+    """The C compiler and flags used for native kernels.
+
+    Parameters
+    ----------
+    compiler : str
+        Compiler command; default ``$CC`` if set, else ``cc``. Must be found
+        on ``PATH`` (checked when the library is built, not here).
+    flags : tuple of str
+        Compiler flags, default ``("-O3", "-fPIC", "-shared")``; must contain
+        ``-shared`` (the output is a shared library).
+    """
+
+    compiler: str = dataclasses.field(default_factory=lambda: os.environ.get("CC", "cc") or "cc")
+    flags: tuple = DEFAULT_FLAGS
+
+    def __post_init__(self):
+        if not isinstance(self.compiler, str) or not self.compiler.strip():
+            raise ValueError("Toolchain.compiler must be a non-empty command name")
+        flags = tuple(str(f) for f in self.flags)
+        if "-shared" not in flags:
+            raise ValueError("Toolchain.flags must include '-shared' (the output is a shared library)")
+        object.__setattr__(self, "flags", flags)
+
+    def resolve(self) -> str:
+        """Absolute path of the compiler.
+
+        Raises
+        ------
+        CompilerError
+            If the compiler is not on ``PATH``.
+        """
+        path = shutil.which(self.compiler)
+        if path is None:
+            raise CompilerError(
+                f"C compiler {self.compiler!r} not found on PATH (set CC or install gcc); "
+                "quadmpc needs it to build its native kernels"
+            )
+        return path
+
+    @functools.cached_property
+    def identity(self) -> str:
+        """Compiler path and first line of ``--version``: part of every content hash."""
+        path = self.resolve()
+        try:
+            out = subprocess.run([path, "--version"], check=True, capture_output=True, text=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            raise CompilerError(f"C compiler {self.compiler!r} ({path}) failed on --version: {exc}") from exc
+        first = out.stdout.strip().splitlines()[0] if out.stdout.strip() else ""
+        return f"{path}|{first}"
+
+
+def content_hash(spec: KernelSpec, toolchain: Toolchain) -> str:
+    """SHA-256 identifying everything that determines the compiled library.
+
+    Covers the function definitions (CasADi serialisation), the CasADi
+    version, the compiler identity and flags, the template texts and macros.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    h = hashlib.sha256()
+
+    def put(tag: str, text: str) -> None:
+        h.update(f"{tag}:{len(text)}:".encode())
+        h.update(text.encode())
+
+    put("format", CODEGEN_FORMAT)
+    put("casadi", ca.__version__)
+    put("compiler", toolchain.identity)
+    put("flags", " ".join(toolchain.flags))
+    put("name", spec.name)
+    for f in spec.functions:
+        put("function", f.serialize())
+    for key, value in spec.defines:
+        put("define", f"{key}={value}")
+    for t in spec.templates:
+        put("template-name", t)
+        put("template", template_text(t))
+    return h.hexdigest()
+
+
+def generate_source(spec: KernelSpec, path: Path) -> Path:
+    """Write the C source of ``spec`` to ``path`` (atomically).
+
+    Parameters
+    ----------
+    spec : KernelSpec
+        What to generate.
+    path : pathlib.Path
+        Destination ``.c`` file; its parent is created.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # CasADi derives its internal symbol prefix from the file name, so the
+    # source is generated under the plain kernel name inside a private
+    # directory, then renamed into place.
+    with tempfile.TemporaryDirectory(dir=path.parent, prefix=f".{spec.name}-") as tmpdir:
+        gen = ca.CodeGenerator(f"{spec.name}.c", {"with_header": False})
+        for f in spec.functions:
+            gen.add(f)
+        gen.generate(tmpdir + os.sep)
+        tmp = Path(tmpdir) / f"{spec.name}.c"
+        parts = [tmp.read_text(), _context_wrappers(spec)]
+        if spec.templates or spec.defines:
+            parts.append("\n/* ---- quadmpc templates ---- */\n")
+            for key, value in spec.defines:
+                parts.append(f"#define {key} {value}\n")
+            for t in spec.templates:
+                parts.append(f"\n/* template: {t} */\n")
+                parts.append(template_text(t))
+        tmp.write_text("".join(parts))
+        os.replace(tmp, path)
+    return path
+
+
+def _context_wrappers(spec: KernelSpec) -> str:
+    """One-argument entry points ``<name>_qm(ctx)`` for every function.
+
+    A ctypes call costs roughly 0.1 µs per argument; passing one pointer to a
+    block holding (arg, res, iw, w) instead of five arguments halves the
+    overhead of calling a small kernel from Python.
+    """
+    lines = [
+        "\n/* ---- quadmpc one-argument entry points ---- */\n",
+        "typedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; } qm_ctx;\n",
+    ]
+    for f in spec.functions:
+        n = f.name()
+        lines.append(
+            f"CASADI_SYMBOL_EXPORT int {n}_qm(const qm_ctx* c) {{ return {n}(c->arg, c->res, c->iw, c->w, 0); }}\n"
+        )
+    return "".join(lines)
+
+
+def compile_library(source: Path, output: Path, toolchain: Toolchain) -> None:
+    """Compile ``source`` into the shared library ``output``.
+
+    Raises
+    ------
+    CompilerError
+        Naming the compiler and showing its own error message.
+    """
+    cc = toolchain.resolve()
+    cmd = [cc, *toolchain.flags, "-o", str(output), str(source), "-lm"]
+    try:
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+    except FileNotFoundError as exc:
+        raise CompilerError(f"C compiler {toolchain.compiler!r} not found: {exc}") from exc
+    except subprocess.CalledProcessError as exc:
+        msg = (exc.stderr or exc.stdout or "").strip()
+        raise CompilerError(
+            f"C compiler {toolchain.compiler!r} failed (exit {exc.returncode}) on {source}:\n{msg}"
+        ) from exc

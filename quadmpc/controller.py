@@ -1,0 +1,96 @@
+"""The one controller interface every controller of quadmpc implements.
+
+Controllers are built from frozen settings, ``reset(x0, t0)`` before a run,
+then ``step(t, x)`` once per control period returns the world force to apply.
+Every update leaves a record (‖F‖, iterations, fallback code, horizon,
+update time) that the simulator collects through ``records()``. A controller
+never returns a non-finite input or one outside its box; when it cannot
+compute one it falls back to a safe law and says so in the record's
+``fallback`` code (see :mod:`quadmpc.results`).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from quadmpc.results import RecordBuffer, UpdateRecords
+
+# Fallback codes of UpdateRecords.fallback.
+FALLBACK_NONE = 0
+FALLBACK_LYAPUNOV = 1
+FALLBACK_NONFINITE = 2
+FALLBACK_DIVERGED = 3
+
+
+def validate_state(x0, name: str = "x0") -> np.ndarray:
+    """Check a (6,) state [p; v] (m, m/s) and return it as a float array.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape or non-finite entries.
+    """
+    arr = np.asarray(x0, dtype=float)
+    if arr.shape != (6,):
+        raise ValueError(f"{name} must be the (6,) state [p; v] in m and m/s, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+class Controller(abc.ABC):
+    """Abstract controller.
+
+    Attributes
+    ----------
+    name : str
+        Registry name (e.g. ``"improved"``).
+    dt : float
+        Control period in s.
+    u_min, u_max : (3,) arrays
+        Box of the applied world force in N.
+    """
+
+    name: str = "controller"
+
+    def __init__(self) -> None:
+        self._records = RecordBuffer()
+
+    @property
+    @abc.abstractmethod
+    def dt(self) -> float:
+        """Control period in s."""
+
+    @property
+    @abc.abstractmethod
+    def u_min(self) -> np.ndarray:
+        """(3,) lower bound of the applied force, N."""
+
+    @property
+    @abc.abstractmethod
+    def u_max(self) -> np.ndarray:
+        """(3,) upper bound of the applied force, N."""
+
+    @abc.abstractmethod
+    def reset(self, x0, t0: float = 0.0) -> None:
+        """Prepare a run from state ``x0`` (6,) at time ``t0`` (s); clears the records."""
+
+    @abc.abstractmethod
+    def step(self, t: float, x) -> np.ndarray:
+        """One control update at time ``t`` (s) and measured state ``x`` (6,).
+
+        Returns
+        -------
+        u : (3,) array
+            World force to apply over the next period, N; finite and inside the box.
+        """
+
+    def records(self) -> UpdateRecords:
+        """Per-update records since the last ``reset``."""
+        return self._records.freeze()
+
+    def describe(self) -> dict:
+        """JSON-serialisable description (name, settings) for result files."""
+        return {"controller": self.name}

@@ -1,0 +1,427 @@
+"""External disturbances acting on the plant: wind gusts (paper §4.4, SPEC §7).
+
+A :class:`GustEvent` is a vector ``d`` that acts during the half-open time
+interval ``[start, start + duration)``. A :class:`Disturbance` is a set of
+gusts and the way they act on the vehicle:
+
+``mode="acceleration"`` (default)
+    ``d`` is an acceleration (m/s²) and the external force is
+    ``F_ext = m d``. This is the interpretation in force for the paper's
+    ambiguous "m/s" unit (SPEC §7).
+``mode="drag"``
+    ``d`` is a wind velocity (m/s) and ``F_ext = k_d (v_wind − v)`` with the
+    linear drag coefficient ``k_d`` (N·s/m), while a gust is active. Outside
+    gusts ``F_ext = 0`` (not ``−k_d v``): the prediction model has no drag, so
+    a gust-free run stays identical to the nominal one.
+
+Overlapping gusts superpose (their vectors add). Because the intervals are
+half-open, a fixed-step RK4 integrator whose grid contains the gust start and
+end integrates the piecewise-constant schedule exactly (the stage weight lost
+at the end of the gust is gained at its start); :meth:`Disturbance.switch_times`
+lists those instants for a simulator that wants to align its steps.
+
+This module is data only (numpy); it imports no solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "DISTURBANCE_MODES",
+    "GUST_PRESET_NAMES",
+    "GUST_PRESET_VECTORS",
+    "Disturbance",
+    "GustEvent",
+    "gust_preset",
+    "random_gust_storm",
+]
+
+#: Valid values of :attr:`Disturbance.mode`.
+DISTURBANCE_MODES: tuple[str, ...] = ("acceleration", "drag")
+
+#: Gust vectors of the paper's presets (SPEC §7), m/s² (or m/s in drag mode).
+#: A tuple of pairs rather than a dict so that the module holds no mutable state.
+GUST_PRESET_VECTORS: tuple[tuple[str, tuple[float, float, float]], ...] = (
+    ("none", (0.0, 0.0, 0.0)),
+    ("small", (0.2, 0.1, 0.3)),
+    ("strong", (2.0, 0.1, 1.0)),
+)
+
+#: Names accepted by :func:`gust_preset`.
+GUST_PRESET_NAMES: tuple[str, ...] = tuple(name for name, _ in GUST_PRESET_VECTORS)
+
+
+def _finite_float(value: Any, name: str) -> float:
+    """Convert ``value`` to a finite float or raise ValueError naming ``name``."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class GustEvent:
+    """One gust: a constant vector acting during ``[start, start + duration)``.
+
+    Parameters
+    ----------
+    start : float
+        Onset time, s. Valid range: finite, ``>= 0``.
+    duration : float
+        Length of the gust, s. Valid range: finite, ``> 0``.
+    vector : sequence of 3 floats
+        Gust vector ``d`` in the world frame (z up): an acceleration in m/s²
+        (acceleration mode) or a wind velocity in m/s (drag mode). Valid
+        range: 3 finite components. Stored as a tuple of floats.
+
+    Raises
+    ------
+    ValueError
+        Naming the offending parameter and its valid range.
+    """
+
+    start: float
+    duration: float
+    vector: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        start = _finite_float(self.start, "GustEvent.start")
+        if start < 0.0:
+            raise ValueError(f"GustEvent.start must be >= 0 s, got {self.start!r}")
+        duration = _finite_float(self.duration, "GustEvent.duration")
+        if duration <= 0.0:
+            raise ValueError(f"GustEvent.duration must be > 0 s, got {self.duration!r}")
+        try:
+            vec = np.asarray(self.vector, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"GustEvent.vector must be 3 finite numbers, got {self.vector!r}"
+            ) from None
+        if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+            raise ValueError(
+                f"GustEvent.vector must be 3 finite numbers, got {self.vector!r}"
+            )
+        # Normalised, hashable storage (the dataclass is frozen).
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "duration", duration)
+        object.__setattr__(self, "vector", tuple(float(c) for c in vec))
+
+    @property
+    def end(self) -> float:
+        """End of the gust, s (exclusive)."""
+        return self.start + self.duration
+
+    def active(self, t: float) -> bool:
+        """Whether the gust acts at time ``t`` (s): ``start <= t < end``."""
+        return self.start <= t < self.end
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable description ``{"start", "duration", "vector"}``."""
+        return {"start": self.start, "duration": self.duration, "vector": list(self.vector)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "GustEvent":
+        """Inverse of :meth:`to_dict`."""
+        return cls(start=data["start"], duration=data["duration"], vector=tuple(data["vector"]))
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """External-force settings: a set of gusts and how they act.
+
+    Parameters
+    ----------
+    gusts : tuple of GustEvent, default ()
+        The gusts (any order; overlapping gusts add). A list is accepted and
+        stored as a tuple.
+    mode : {"acceleration", "drag"}, default "acceleration"
+        ``"acceleration"``: ``F_ext = m d(t)``. ``"drag"``: ``d(t)`` is a wind
+        velocity and ``F_ext = k_d (d(t) − v)`` while a gust is active, 0
+        otherwise.
+    drag_coefficient : float, default 0.5
+        Linear drag coefficient ``k_d``, N·s/m, used in drag mode only. Valid
+        range: finite, ``> 0``.
+
+    Raises
+    ------
+    ValueError
+        Naming the offending parameter and its valid range.
+    """
+
+    gusts: tuple[GustEvent, ...] = ()
+    mode: str = "acceleration"
+    drag_coefficient: float = 0.5
+    # Packed copies of the gust data for fast evaluation (derived, not compared).
+    _starts: np.ndarray = field(init=False, repr=False, compare=False)
+    _ends: np.ndarray = field(init=False, repr=False, compare=False)
+    _vectors: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.gusts, GustEvent):
+            raise ValueError("Disturbance.gusts must be a sequence of GustEvent, got one GustEvent")
+        try:
+            gusts = tuple(self.gusts)
+        except TypeError:
+            raise ValueError(
+                f"Disturbance.gusts must be a sequence of GustEvent, got {self.gusts!r}"
+            ) from None
+        for i, gust in enumerate(gusts):
+            if not isinstance(gust, GustEvent):
+                raise ValueError(
+                    f"Disturbance.gusts[{i}] must be a GustEvent, got {type(gust).__name__}"
+                )
+        if self.mode not in DISTURBANCE_MODES:
+            raise ValueError(
+                f"Disturbance.mode must be one of {DISTURBANCE_MODES}, got {self.mode!r}"
+            )
+        kd = _finite_float(self.drag_coefficient, "Disturbance.drag_coefficient")
+        if kd <= 0.0:
+            raise ValueError(
+                f"Disturbance.drag_coefficient must be > 0 N·s/m, got {self.drag_coefficient!r}"
+            )
+        object.__setattr__(self, "gusts", gusts)
+        object.__setattr__(self, "drag_coefficient", kd)
+        starts = np.array([g.start for g in gusts], dtype=float)
+        ends = np.array([g.end for g in gusts], dtype=float)
+        vectors = np.array([g.vector for g in gusts], dtype=float).reshape(len(gusts), 3)
+        for arr in (starts, ends, vectors):
+            arr.setflags(write=False)
+        object.__setattr__(self, "_starts", starts)
+        object.__setattr__(self, "_ends", ends)
+        object.__setattr__(self, "_vectors", vectors)
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def is_zero(self) -> bool:
+        """True when no gust has a nonzero vector (the disturbance never acts)."""
+        return not np.any(self._vectors)
+
+    def vector_at(self, t: float) -> np.ndarray:
+        """Gust vector ``d(t)``, shape (3,): m/s² (acceleration) or m/s (drag).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
+        active = (self._starts <= t) & (t < self._ends)
+        return self._vectors[active].sum(axis=0) if active.any() else np.zeros(3)
+
+    def accel_schedule(self, t: Any) -> np.ndarray:
+        """Vectorised gust schedule ``d(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (n,)
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,) for scalar ``t`` or (n, 3)
+            Sum of the vectors of the gusts active at each time: an
+            acceleration in m/s² in acceleration mode (``F_ext/m``), the wind
+            velocity in m/s in drag mode.
+        """
+        tt = np.asarray(t, dtype=float)
+        flat = tt.reshape(-1)
+        # (n, G) activity mask, then a matrix product sums the active vectors.
+        active = (flat[:, None] >= self._starts[None, :]) & (flat[:, None] < self._ends[None, :])
+        out = active.astype(float) @ self._vectors
+        return out.reshape(3) if tt.ndim == 0 else out.reshape(tt.shape + (3,))
+
+    def force(self, t: float, v: Any, mass: float) -> np.ndarray:
+        """External force on the vehicle at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        v : array_like, shape (3,)
+            Vehicle velocity in the world frame, m/s (used in drag mode).
+        mass : float
+            Vehicle mass, kg (used in acceleration mode).
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            ``F_ext`` in N, world frame.
+        """
+        active = (self._starts <= t) & (t < self._ends)
+        if not active.any():
+            return np.zeros(3)
+        d = self._vectors[active].sum(axis=0)
+        if self.mode == "acceleration":
+            return mass * d
+        return self.drag_coefficient * (d - np.asarray(v, dtype=float))
+
+    def integrate(self, t0: float, t1: float) -> np.ndarray:
+        """Exact integral ``∫_{t0}^{t1} d(t) dt`` of the schedule, shape (3,).
+
+        In acceleration mode this is the velocity change the gusts impart,
+        m/s (``∫ F_ext/m dt``); in drag mode it is in m (wind displacement).
+
+        Parameters
+        ----------
+        t0, t1 : float
+            Integration limits, s, ``t0 <= t1``.
+        """
+        if t1 < t0:
+            raise ValueError(f"integrate requires t0 <= t1, got t0={t0!r}, t1={t1!r}")
+        overlap = np.clip(np.minimum(self._ends, t1) - np.maximum(self._starts, t0), 0.0, None)
+        return overlap @ self._vectors if overlap.size else np.zeros(3)
+
+    def switch_times(self) -> np.ndarray:
+        """Sorted unique instants where the schedule may jump (starts and ends), s."""
+        return np.unique(np.concatenate([self._starts, self._ends]))
+
+    # ------------------------------------------------------------ serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable description (stored in ``SimResult.info``)."""
+        return {
+            "mode": self.mode,
+            "drag_coefficient": self.drag_coefficient,
+            "gusts": [g.to_dict() for g in self.gusts],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Disturbance":
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            gusts=tuple(GustEvent.from_dict(g) for g in data.get("gusts", ())),
+            mode=data.get("mode", "acceleration"),
+            drag_coefficient=data.get("drag_coefficient", 0.5),
+        )
+
+
+def gust_preset(
+    name: str,
+    times: Sequence[float] = (10.0, 15.0, 20.0),
+    duration: float = 0.2,
+    *,
+    mode: str = "acceleration",
+    drag_coefficient: float = 0.5,
+) -> Disturbance:
+    """The paper's gust scenarios (SPEC §7, paper §4.4).
+
+    Parameters
+    ----------
+    name : {"none", "small", "strong"}
+        ``"small"``: ``d = [0.2, 0.1, 0.3]``; ``"strong"``: ``d = [2, 0.1, 1]``
+        (m/s² in acceleration mode, m/s in drag mode); ``"none"``: no gusts.
+    times : sequence of float, default (10, 15, 20)
+        Gust onsets, s, each ``>= 0``.
+    duration : float, default 0.2
+        Length of each gust, s, ``> 0``.
+    mode : {"acceleration", "drag"}, default "acceleration"
+        See :class:`Disturbance`.
+    drag_coefficient : float, default 0.5
+        ``k_d`` in N·s/m (drag mode), ``> 0``.
+
+    Returns
+    -------
+    Disturbance
+
+    Raises
+    ------
+    ValueError
+        Unknown ``name`` or invalid times/duration.
+    """
+    vectors = dict(GUST_PRESET_VECTORS)
+    if name not in vectors:
+        raise ValueError(f"gust preset name must be one of {GUST_PRESET_NAMES}, got {name!r}")
+    if name == "none":
+        return Disturbance(gusts=(), mode=mode, drag_coefficient=drag_coefficient)
+    gusts = tuple(GustEvent(start=t, duration=duration, vector=vectors[name]) for t in times)
+    return Disturbance(gusts=gusts, mode=mode, drag_coefficient=drag_coefficient)
+
+
+def random_gust_storm(
+    seed: int,
+    duration: float,
+    rate: float,
+    max_magnitude: float,
+    *,
+    start: float = 0.0,
+    gust_duration: tuple[float, float] = (0.1, 0.5),
+    mode: str = "acceleration",
+    drag_coefficient: float = 0.5,
+) -> Disturbance:
+    """Many random gusts, reproducible from ``seed``.
+
+    Onsets follow a Poisson process of intensity ``rate`` on
+    ``[start, start + duration)``; each gust lasts a time drawn uniformly in
+    ``gust_duration``, points in a direction uniform on the sphere and has a
+    magnitude uniform in ``[0, max_magnitude]``. Gusts may overlap (they add).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of :func:`numpy.random.default_rng`; same seed, same storm.
+    duration : float
+        Length of the window in which gusts start, s, ``> 0``.
+    rate : float
+        Mean number of gusts per second, 1/s, ``>= 0``.
+    max_magnitude : float
+        Largest gust magnitude, m/s² (or m/s in drag mode), ``>= 0``.
+    start : float, default 0.0
+        Beginning of the window, s, ``>= 0``.
+    gust_duration : (float, float), default (0.1, 0.5)
+        Range of each gust's length, s, ``0 < low <= high``.
+    mode, drag_coefficient
+        See :class:`Disturbance`.
+
+    Returns
+    -------
+    Disturbance
+        Gusts sorted by onset.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"random_gust_storm seed must be an integer >= 0, got {seed!r}")
+    duration = _finite_float(duration, "random_gust_storm duration")
+    if duration <= 0.0:
+        raise ValueError(f"random_gust_storm duration must be > 0 s, got {duration!r}")
+    rate = _finite_float(rate, "random_gust_storm rate")
+    if rate < 0.0:
+        raise ValueError(f"random_gust_storm rate must be >= 0 1/s, got {rate!r}")
+    max_magnitude = _finite_float(max_magnitude, "random_gust_storm max_magnitude")
+    if max_magnitude < 0.0:
+        raise ValueError(
+            f"random_gust_storm max_magnitude must be >= 0, got {max_magnitude!r}"
+        )
+    start = _finite_float(start, "random_gust_storm start")
+    if start < 0.0:
+        raise ValueError(f"random_gust_storm start must be >= 0 s, got {start!r}")
+    try:
+        low, high = (_finite_float(x, "random_gust_storm gust_duration") for x in gust_duration)
+    except TypeError:
+        raise ValueError(
+            f"random_gust_storm gust_duration must be a pair (low, high), got {gust_duration!r}"
+        ) from None
+    if not 0.0 < low <= high:
+        raise ValueError(
+            "random_gust_storm gust_duration must satisfy 0 < low <= high s, "
+            f"got {gust_duration!r}"
+        )
+    rng = np.random.default_rng(int(seed))
+    count = int(rng.poisson(rate * duration))
+    # Given the count, Poisson onsets are i.i.d. uniform on the window.
+    onsets = np.sort(start + duration * rng.random(count))
+    lengths = rng.uniform(low, high, size=count)
+    directions = rng.normal(size=(count, 3))
+    norms = np.linalg.norm(directions, axis=1, keepdims=True)
+    # A zero normal draw has probability 0; guard the division anyway.
+    directions = np.divide(directions, norms, out=np.zeros_like(directions), where=norms > 0)
+    magnitudes = max_magnitude * rng.random(count)
+    gusts = tuple(
+        GustEvent(start=float(t0), duration=float(dt), vector=tuple(mag * d))
+        for t0, dt, mag, d in zip(onsets, lengths, magnitudes, directions)
+    )
+    return Disturbance(gusts=gusts, mode=mode, drag_coefficient=drag_coefficient)
