@@ -337,7 +337,7 @@ class Ocp:
     def sampled_pieces(self):
         """Kernel functions with the reference as samples R.
 
-        Returns ``(ref, F_r, F_r_jvp)``: ``ref(t0) -> (R, Rdot)``;
+        Returns ``(ref, ref_dot, F_r, F_r_jvp)``: ``ref(t0) -> R``, ``ref_dot(t0) -> dR/dt0``;
         ``F_r(U, x0, R, u_prev, eps) -> F``; ``F_r_jvp(U, x0, R, u_prev, eps,
         dU, dx0, dR, du_prev) -> jvp`` (forward-mode AD).
         """
@@ -352,7 +352,8 @@ class Ocp:
         jvp = ca.jtimes(F, ca.vertcat(U, x0, R, up), ca.vertcat(dU, dx, dR, dup))
         names = ["U", "x0", "R", "u_prev", "eps"]
         return (
-            ca.Function("ref", [t0], [R_expr, Rdot_expr], ["t0"], ["R", "Rdot"]),
+            ca.Function("ref", [t0], [R_expr], ["t0"], ["R"]),
+            ca.Function("ref_dot", [t0], [Rdot_expr], ["t0"], ["Rdot"]),
             ca.Function("F_r", [U, x0, R, up, eps], [F], names, ["F"]),
             ca.Function("F_r_jvp", [U, x0, R, up, eps, dU, dx, dR, dup], [jvp],
                         names + ["dU", "dx0", "dR", "du_prev"], ["jvp"]),

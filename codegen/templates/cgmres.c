@@ -77,6 +77,7 @@ static casadi_int qm_casadi_w(void) {
   F_r_work(&a, &r, &iw, &w); if (w > best) best = w;
   F_r_jvp_work(&a, &r, &iw, &w); if (w > best) best = w;
   ref_work(&a, &r, &iw, &w); if (w > best) best = w;
+  ref_dot_work(&a, &r, &iw, &w); if (w > best) best = w;
   xdot_work(&a, &r, &iw, &w); if (w > best) best = w;
   smc_work(&a, &r, &iw, &w); if (w > best) best = w;
   return best;
@@ -87,6 +88,7 @@ static casadi_int qm_casadi_iw(void) {
   F_r_work(&a, &r, &iw, &w); if (iw > best) best = iw;
   F_r_jvp_work(&a, &r, &iw, &w); if (iw > best) best = iw;
   ref_work(&a, &r, &iw, &w); if (iw > best) best = iw;
+  ref_dot_work(&a, &r, &iw, &w); if (iw > best) best = iw;
   xdot_work(&a, &r, &iw, &w); if (iw > best) best = iw;
   smc_work(&a, &r, &iw, &w); if (iw > best) best = iw;
   return best;
@@ -214,7 +216,7 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   out[QO_ERR] = sqrt(qm_dot(e1, e1, 3));
 
   /* Reference samples once per update, then the residual. */
-  c.io.arg[0] = &t; c.io.res[0] = R; c.io.res[1] = Rd;
+  c.io.arg[0] = &t; c.io.res[0] = R;
   ref(c.io.arg, c.io.res, c.iw, c.cw, 0);
   qm_F(&c, U, x, R, uprev, eps, F0);
   double fnorm = sqrt(qm_dot(F0, F0, n));
@@ -228,6 +230,10 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
       c.io.arg[0] = x; c.io.arg[1] = U; c.io.res[0] = xd;
       xdot(c.io.arg, c.io.res, c.iw, c.cw, 0);
       for (int j = 0; j < 3; ++j) upd[j] = (U[j] - uprev[j]) / dt;
+      c.io.arg[0] = &t; c.io.res[0] = Rd;
+      ref_dot(c.io.arg, c.io.res, c.iw, c.cw, 0);
+    } else {
+      for (int i = 0; i < QM_NR; ++i) Rd[i] = 0.0;
     }
     const double tdot = predictor ? 1.0 : 0.0;
     double ups[3];

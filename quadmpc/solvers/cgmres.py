@@ -138,7 +138,14 @@ class CgmresSettings:
     fd_step : float
         Forward-difference step h, default 1e-6, in (0, 1e-2].
     predictor : bool
-        Include the parameter-rate terms ``F_x ẋ + F_t + F_{u_prev} u̇_prev`` (default True).
+        Include the parameter-rate terms ``F_x ẋ + F_t + F_{u_prev} u̇_prev``
+        in the right-hand side (the paper's literal Algorithm 2). Default
+        False: the update then corrects U to the *current* parameters and the
+        applied input is the solution at t. With the predictor, ``U + U̇Δt``
+        solves the problem of ``t + Δt`` but is applied at t; with
+        Δt = δ = 0.1 s this one-period lead raised the closed-loop cost by
+        9 % over the converged NMPC (25.4 vs 23.3 on the point-mass
+        lissajous, N = 10), while the correction alone is within 0.1 %.
     lyapunov : {"strict", "ball", "off"}
         Contraction-check rule, default ``strict`` (the paper's Algorithm 2).
     v_min : float
@@ -174,7 +181,7 @@ class CgmresSettings:
     kmax: int = 5
     jvp: str = "fd"
     fd_step: float = 1e-6
-    predictor: bool = True
+    predictor: bool = False
     lyapunov: str = "strict"
     v_min: float = 1e-4
     eps0: float = 1.0
@@ -248,10 +255,10 @@ class CgmresSettings:
 def kernel_spec(ocp: Ocp, smc: SmcSettings) -> KernelSpec:
     """The native kernel description of one horizon: F, F·v, F_U, J, ẋ, ζ_aux and the fused update."""
     F, _, F_U = ocp.residual_pieces()
-    ref, F_r, F_r_jvp = ocp.sampled_pieces()
+    ref, ref_dot, F_r, F_r_jvp = ocp.sampled_pieces()
     return KernelSpec(
         name=f"cgmres_n{ocp.horizon}",
-        functions=(ref, F_r, F_r_jvp, F, F_U, ocp.cost_function(), ocp.rate_function(),
+        functions=(ref, ref_dot, F_r, F_r_jvp, F, F_U, ocp.cost_function(), ocp.rate_function(),
                    smc_function(smc, ocp.reference, ocp.params)),
         templates=("cgmres.c",),
         defines=(("QM_NU", str(ocp.nu)), ("QM_NR", str(ocp.n_ref))),
@@ -272,6 +279,10 @@ class _Kernel:
         raw.qm_layout.argtypes = [ctypes_longlong]
         if raw.qm_nu() != self.nu or raw.qm_layout(0) != _QS_SIZE or raw.qm_layout(2) != _QO_SIZE:
             raise RuntimeError(f"native kernel {lib.path.name} does not match this quadmpc version")
+        margin = interior_margin(ocp)
+        # Box of the iterate, kept strictly inside the bounds (the barrier's domain).
+        self.U_lo = np.tile(np.asarray(ocp.u_min) + margin, self.N)
+        self.U_hi = np.tile(np.asarray(ocp.u_max) - margin, self.N)
         self.settings_vec = np.zeros(_QS_SIZE)
         self.inp = np.zeros(7)
         self.state = np.zeros(raw.qm_layout(1))
@@ -286,6 +297,7 @@ class _Kernel:
         self.update.argtypes = [ctypes_voidp]
         self.F = lib.function("F")
         self.ref = lib.function("ref")
+        self.ref_dot = lib.function("ref_dot")
         self.F_r = lib.function("F_r")
         self.F_r_jvp = lib.function("F_r_jvp")
         self.F_U = lib.function("F_U")
@@ -511,10 +523,11 @@ class CgmresController(Controller):
 
     def _rhs(self, k: _Kernel, x, t):
         """Continuation right-hand side with exact AD (used at reset)."""
-        R, Rd = (a.copy() for a in k.ref(t))
+        R = k.ref(t)[0].copy()
         F0 = k.F_r(k.U, x, R, k.uprev, self._eps)[0].copy()
         if not self.settings.predictor:
             return -self.settings.zeta * F0
+        Rd = k.ref_dot(t)[0].copy()
         xd = k.xdot(x, k.U[0:3])[0].copy()
         upd = (k.U[0:3] - k.uprev) / self.settings.dt
         jv = k.F_r_jvp(k.U, x, R, k.uprev, self._eps, np.zeros(k.nu), xd, Rd, upd)[0].copy()
@@ -543,7 +556,7 @@ class CgmresController(Controller):
         if not np.all(np.isfinite(zc)):
             zc = self._hover.copy()
         out[_QO_ERR] = math.sqrt(e1 @ e1)
-        R, Rd = (a.copy() for a in k.ref(t))
+        R = k.ref(t)[0].copy()
         F0 = k.F_r(U, x, R, uprev, eps)[0].copy()
         fnorm = math.sqrt(F0 @ F0)
         out[_QO_RES] = fnorm
@@ -553,9 +566,11 @@ class CgmresController(Controller):
             h = s.fd_step
             xd = np.zeros(6)
             upd = np.zeros(3)
+            Rd = np.zeros(R.size)
             if s.predictor:
                 xd = k.xdot(x, U[0:3])[0].copy()
                 upd = (U[0:3] - uprev) / s.dt
+                Rd = k.ref_dot(t)[0].copy()
             tdot = 1.0 if s.predictor else 0.0
             Uc, upc = U.copy(), uprev.copy()
             if s.jvp == "ad":
@@ -573,8 +588,16 @@ class CgmresController(Controller):
                 Fs = k.F_r(Uc, xs, Rs, ups, eps)[0].copy() if s.predictor else F0
                 b = -s.zeta * F0 - (Fs - F0) / h
 
+                fr = k.F_r
+                fin, fout = fr.inputs, fr.outputs[0]
+                fin[1][:], fin[2][:], fin[3][:], fin[4][...] = xs, Rs, ups, eps
+
                 def matvec(v):
-                    return (k.F_r(Uc + h * v, xs, Rs, ups, eps)[0] - Fs) / h
+                    # Only U changes between products: write it in place.
+                    np.multiply(v, h, out=fin[0])
+                    fin[0] += Uc
+                    fr.call()
+                    return (fout - Fs) / h
             Wn, info = gmres(matvec, b, W, s.kmax, s.gmres_tol)
             iters, gres = info.iterations, info.residual
             W[:] = Wn
@@ -588,7 +611,7 @@ class CgmresController(Controller):
             out[_QO_FALLBACK] = FALLBACK_DIVERGED
         else:
             if ocp.barrier:
-                U[:] = project_inside(Ut, ocp)
+                np.clip(Ut, k.U_lo, k.U_hi, out=U)
             else:
                 U[:] = Ut
             ustar = np.clip(U[0:3], umin, umax)

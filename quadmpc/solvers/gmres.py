@@ -11,6 +11,7 @@ that C/GMRES codes are known for at their first update.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable
 
 import numpy as np
@@ -72,46 +73,53 @@ def gmres(
     k_lim = min(int(kmax), n)
     x = np.array(x0, dtype=float, copy=True)
     r = b - matvec(x)
-    beta = float(np.sqrt(r @ r))
-    if not (np.isfinite(beta) and beta > 0.0):
+    beta = math.sqrt(float(r @ r))
+    if not (math.isfinite(beta) and beta > 0.0):
         return x, GmresInfo(0, beta, beta)
-    bnorm = float(np.sqrt(b @ b))
+    bnorm = math.sqrt(float(b @ b))
     thresh = tol * (bnorm if bnorm > 0.0 else 1.0)
-    V = np.zeros((k_lim + 1, n))
-    H = np.zeros((k_lim + 1, k_lim))
-    cs = np.zeros(k_lim)
-    sn = np.zeros(k_lim)
-    g = np.zeros(k_lim + 1)
+    V = np.empty((k_lim + 1, n))
+    # The small Hessenberg/Givens algebra runs on Python floats: numpy
+    # scalars cost ~10x more per operation at these sizes.
+    H = [[0.0] * (k_lim + 1) for _ in range(k_lim)]  # H[k] is column k
+    cs = [0.0] * k_lim
+    sn = [0.0] * k_lim
+    g = [0.0] * (k_lim + 1)
     g[0] = beta
-    V[0] = r / beta
+    np.divide(r, beta, out=V[0])
     iters = 0
     gres = beta
     for k in range(k_lim):
-        w = matvec(V[k])
-        for j in range(k + 1):
-            H[j, k] = w @ V[j]
-            w = w - H[j, k] * V[j]
-        hnext = float(np.sqrt(w @ w))
+        w = np.array(matvec(V[k]), dtype=float)
+        col = H[k]
+        for j in range(k + 1):  # modified Gram-Schmidt, as in cgmres.c
+            hj = float(w @ V[j])
+            col[j] = hj
+            w -= hj * V[j]
+        hnext = math.sqrt(float(w @ w))
         for j in range(k):
-            a, c = H[j, k], H[j + 1, k]
-            H[j, k] = cs[j] * a + sn[j] * c
-            H[j + 1, k] = -sn[j] * a + cs[j] * c
-        den = float(np.hypot(H[k, k], hnext))
+            a, c = col[j], col[j + 1]
+            col[j] = cs[j] * a + sn[j] * c
+            col[j + 1] = -sn[j] * a + cs[j] * c
+        den = math.hypot(col[k], hnext)
         if den == 0.0:
             cs[k], sn[k] = 1.0, 0.0
         else:
-            cs[k], sn[k] = H[k, k] / den, hnext / den
-        H[k, k] = den
+            cs[k], sn[k] = col[k] / den, hnext / den
+        col[k] = den
         g[k + 1] = -sn[k] * g[k]
         g[k] = cs[k] * g[k]
         iters = k + 1
         gres = abs(g[k + 1])
         if not hnext > 1e-14 * beta or gres <= thresh:
             break
-        V[k + 1] = w / hnext
-    y = np.zeros(iters)
+        np.divide(w, hnext, out=V[k + 1])
+    y = [0.0] * iters
     for i in range(iters - 1, -1, -1):
-        acc = g[i] - H[i, i + 1: iters] @ y[i + 1: iters]
-        y[i] = acc / H[i, i] if H[i, i] != 0.0 else 0.0
-    x += y @ V[:iters]
+        acc = g[i]
+        for j in range(i + 1, iters):
+            acc -= H[j][i] * y[j]
+        y[i] = acc / H[i][i] if H[i][i] != 0.0 else 0.0
+    for j in range(iters):
+        x += y[j] * V[j]
     return x, GmresInfo(iters, float(gres), beta)
