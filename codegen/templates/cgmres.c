@@ -39,15 +39,21 @@
 #define QS_PREDICTOR 19
 #define QS_LYAPUNOV 20 /* 0 off, 1 strict, 2 ball */
 #define QS_BARRIER 21
-#define QS_SIZE 22
+#define QS_TAU 22
+#define QS_PRECOND 23  /* 1: right Jacobi preconditioner diag(F_U) */
+#define QS_DELTA 24    /* shooting interval, s */
+#define QS_SIZE 25
 
-/* State vector layout: U (NU) | W = Udot (NU) | u_prev (3) | c (3) | eps (1). */
+/* State vector layout: U (NU) | W = Udot (NU) | u_prev (3) | c (3) | eps (1) | D0 (NU).
+ * D0 is diag(F_U) without the barrier, set at reset (constant for the
+ * linear prediction model); the barrier's exact diagonal is added here. */
 #define QX_U 0
 #define QX_W (QM_NU)
 #define QX_UPREV (2 * QM_NU)
 #define QX_C (2 * QM_NU + 3)
 #define QX_EPS (2 * QM_NU + 6)
-#define QX_SIZE (2 * QM_NU + 7)
+#define QX_D0 (2 * QM_NU + 7)
+#define QX_SIZE (3 * QM_NU + 7)
 
 /* Output layout. */
 #define QO_U 0          /* applied input (3) */
@@ -95,7 +101,7 @@ static casadi_int qm_casadi_iw(void) {
 }
 
 CASADI_SYMBOL_EXPORT long long qm_work_size(void) {
-  return (long long)(qm_casadi_w() + 6 * QM_NU + 6 + 3 * QM_NR + (QM_K + 1) * QM_NU + (QM_K + 1) * QM_K + 2 * QM_K + 2 * (QM_K + 1));
+  return (long long)(qm_casadi_w() + 8 * QM_NU + 6 + 3 * QM_NR + (QM_K + 1) * QM_NU + (QM_K + 1) * QM_K + 2 * QM_K + 2 * (QM_K + 1));
 }
 CASADI_SYMBOL_EXPORT long long qm_iwork_size(void) { return (long long)(qm_casadi_iw() + 1); }
 CASADI_SYMBOL_EXPORT long long qm_nu(void) { return QM_NU; }
@@ -129,10 +135,20 @@ static void qm_jvp(qm_ctx_t* c, const double* U, const double* x, const double* 
   F_r_jvp(c->io.arg, c->io.res, c->iw, c->cw, 0);
 }
 
+/* Four interleaved partial sums: four independent add chains instead of one
+ * (the update is latency-bound). quadmpc.solvers.gmres.seq_dot sums in
+ * exactly this order, so the Python driver agrees to rounding. */
 static double qm_dot(const double* a, const double* b, int n) {
-  double s = 0.0;
-  for (int i = 0; i < n; ++i) s += a[i] * b[i];
-  return s;
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+    s2 += a[i + 2] * b[i + 2];
+    s3 += a[i + 3] * b[i + 3];
+  }
+  for (; i < n; ++i) s0 += a[i] * b[i];
+  return (s0 + s1) + (s2 + s3);
 }
 
 static int qm_finite(const double* a, int n) {
@@ -169,6 +185,7 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   double* uprev = st + QX_UPREV;
   double* cint = st + QX_C;
   const double eps = st[QX_EPS];
+  const double* D0 = st + QX_D0;
 
   qm_ctx_t c;
   c.cw = w;
@@ -180,6 +197,8 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   double* r = p; p += n;
   double* tmp = p; p += n;
   double* Ut = p; p += n;
+  double* minv = p; p += n;
+  double* zv = p; p += n;
   double* xs = p; p += 6;
   double* R = p; p += QM_NR;
   double* Rd = p; p += QM_NR;
@@ -249,7 +268,8 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
       /* The paper's FDGMRES: products at the point shifted along the parameters. */
       for (int j = 0; j < 6; ++j) xs[j] = x[j] + h * xd[j];
       for (int j = 0; j < 3; ++j) ups[j] = uprev[j] + h * upd[j];
-      for (int i = 0; i < QM_NR; ++i) Rs[i] = R[i] + h * tdot * Rd[i];
+      if (predictor) for (int i = 0; i < QM_NR; ++i) Rs[i] = R[i] + h * tdot * Rd[i];
+      else memcpy(Rs, R, sizeof(double) * QM_NR);
       if (predictor) {
         qm_F(&c, U, xs, Rs, ups, eps, Fs);
         for (int i = 0; i < n; ++i) b[i] = -zeta * F0[i] - (Fs[i] - F0[i]) / h;
@@ -272,7 +292,23 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
       }                                                                            \
     } while (0)
 
-    /* GMRES(kmax) warm-started from the previous Udot. */
+    /* Right preconditioner M^-1 (identity unless QS_PRECOND). */
+    if (set[QS_PRECOND] != 0.0) {
+      const double de = set[QS_DELTA] * eps;
+      for (int i = 0; i < n; ++i) {
+        int j = i % 3;
+        double mm = D0[i];
+        if (barrier) {
+          double a = U[i] - umin[j], bb = umax[j] - U[i];
+          mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
+        }
+        minv[i] = mm > 0.0 ? 1.0 / mm : 1.0;
+      }
+    } else {
+      for (int i = 0; i < n; ++i) minv[i] = 1.0;
+    }
+
+    /* GMRES(kmax) warm-started from the previous Udot, on A M^-1. */
     QM_MATVEC(W, r);
     for (int i = 0; i < n; ++i) r[i] = b[i] - r[i];
     double beta = sqrt(qm_dot(r, r, n));
@@ -280,13 +316,15 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
     const double tol = set[QS_GMRES_TOL] * (bnorm > 0.0 ? bnorm : 1.0);
     gres = beta;
     if (isfinite(beta) && beta > 0.0) {
-      for (int i = 0; i < n; ++i) V[i] = r[i] / beta;
+      const double binv = 1.0 / beta;
+      for (int i = 0; i < n; ++i) V[i] = r[i] * binv;
       for (int k = 0; k <= kmax; ++k) gv[k] = 0.0;
       gv[0] = beta;
       int k;
       for (k = 0; k < kmax; ++k) {
         double* vk1 = V + (k + 1) * n;
-        QM_MATVEC(V + k * n, vk1);
+        for (int i = 0; i < n; ++i) zv[i] = minv[i] * V[k * n + i];
+        QM_MATVEC(zv, vk1);
         double* Hk = H + k * (QM_K + 1);
         for (int j = 0; j <= k; ++j) {
           Hk[j] = qm_dot(vk1, V + j * n, n);
@@ -298,7 +336,7 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
           Hk[j] = cs[j] * a + sn[j] * bb;
           Hk[j + 1] = -sn[j] * a + cs[j] * bb;
         }
-        double den = hypot(Hk[k], hnext);
+        double den = sqrt(Hk[k] * Hk[k] + hnext * hnext);
         if (den == 0.0) { cs[k] = 1.0; sn[k] = 0.0; } else { cs[k] = Hk[k] / den; sn[k] = hnext / den; }
         Hk[k] = den;
         gv[k + 1] = -sn[k] * gv[k];
@@ -306,7 +344,8 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
         iters = k + 1;
         gres = fabs(gv[k + 1]);
         if (!(hnext > 1e-14 * beta) || gres <= tol) break; /* lucky breakdown or converged */
-        for (int i = 0; i < n; ++i) vk1[i] /= hnext;
+        const double inv = 1.0 / hnext;
+        for (int i = 0; i < n; ++i) vk1[i] *= inv;
       }
       /* Back substitution R y = g. */
       for (int i = iters - 1; i >= 0; --i) {
@@ -315,8 +354,10 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
         double d = H[i * (QM_K + 1) + i];
         y[i] = d != 0.0 ? acc / d : 0.0;
       }
+      for (int i = 0; i < n; ++i) zv[i] = 0.0;
       for (int j = 0; j < iters; ++j)
-        for (int i = 0; i < n; ++i) W[i] += y[j] * V[j * n + i];
+        for (int i = 0; i < n; ++i) zv[i] += y[j] * V[j * n + i];
+      for (int i = 0; i < n; ++i) W[i] += minv[i] * zv[i];
     }
 #undef QM_MATVEC
     for (int i = 0; i < n; ++i) Ut[i] = U[i] + dt * W[i];
@@ -329,9 +370,20 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
     for (int j = 0; j < 3; ++j) { out[QO_U + j] = zc[j]; out[QO_USTAR + j] = NAN; }
     out[QO_FALLBACK] = 3;
   } else {
+    /* Fraction to the boundary: an input whose step would leave the box
+     * moves only a fraction tau of its remaining distance, so the barrier
+     * (and a forward difference around it) never sees an iterate at the edge. */
+    const double tau = set[QS_TAU];
     for (int i = 0; i < n; ++i) {
       int j = i % 3;
-      U[i] = barrier ? qm_clip(Ut[i], umin[j] + margin[j], umax[j] - margin[j]) : Ut[i];
+      if (barrier) {
+        double lo = umin[j] + margin[j], hi = umax[j] - margin[j];
+        if (Ut[i] > hi) Ut[i] = U[i] + tau * (hi - U[i]);
+        else if (Ut[i] < lo) Ut[i] = U[i] + tau * (lo - U[i]);
+        U[i] = qm_clip(Ut[i], lo, hi);
+      } else {
+        U[i] = Ut[i];
+      }
     }
     double ustar[3];
     for (int j = 0; j < 3; ++j) ustar[j] = qm_clip(U[j], umin[j], umax[j]);

@@ -47,7 +47,7 @@ from quadmpc.controller import (
     validate_state,
 )
 from quadmpc.ocp import Ocp, interior_margin, project_inside
-from quadmpc.solvers.gmres import gmres
+from quadmpc.solvers.gmres import gmres, seq_dot
 from quadmpc.solvers.initializer import epsilon_sequence, newton_continuation
 from quadmpc.solvers.smc import SmcSettings, smc_function
 
@@ -57,8 +57,8 @@ PATHS = ("fused", "python")
 
 # Index of each setting in the double vector read by cgmres.c (QS_* there).
 _QS = dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
-           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21)
-_QS_SIZE = 22
+           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24)
+_QS_SIZE = 25
 # Output layout (QO_* in cgmres.c).
 _QO_U, _QO_USTAR, _QO_ZETA, _QO_RES, _QO_ITERS, _QO_GMRES_RES, _QO_FALLBACK = 0, 3, 6, 9, 10, 11, 12
 _QO_V, _QO_VDOT_STAR, _QO_VDOT_ZETA, _QO_KERNEL_NS, _QO_ERR, _QO_SIZE = 13, 14, 15, 16, 17, 18
@@ -162,6 +162,16 @@ class CgmresSettings:
         Relative GMRES tolerance, default 1e-12, ≥ 0 (0: always k_max iterations).
     diverge_norm : float
         ‖F‖ above which the iterate is restarted and ζ_aux flies, default 1e6, > 0.
+    preconditioner : {"jacobi", "none"}
+        Right diagonal preconditioner of GMRES: ``diag(F_U)`` (the exact
+        barrier diagonal plus the barrier-free diagonal taken at reset),
+        default ``jacobi``; ``none`` is the paper's plain FDGMRES. Near an
+        active bound the barrier makes F_U stiff and k_max ≤ 3 unpreconditioned
+        iterations diverged with |F_x|, |F_y| ≤ 1 N; preconditioned they track.
+    boundary_fraction : float
+        τ of the fraction-to-boundary rule: an input whose step would leave
+        the box moves τ of its remaining distance to the bound instead,
+        default 0.5, range (0, 1).
     smc : SmcSettings
         Gains of ζ_aux.
     path : {"fused", "python"}
@@ -191,6 +201,8 @@ class CgmresSettings:
     newton_max_iter: int = 50
     gmres_tol: float = 1e-12
     diverge_norm: float = 1e6
+    boundary_fraction: float = 0.5
+    preconditioner: str = "jacobi"
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
     path: str = "fused"
     adaptive: AdaptiveHorizon | None = None
@@ -227,6 +239,10 @@ class CgmresSettings:
             raise ValueError(f"CgmresSettings.newton_max_iter must be an integer >= 1, got {self.newton_max_iter!r}")
         if not (math.isfinite(self.gmres_tol) and self.gmres_tol >= 0):
             raise ValueError(f"CgmresSettings.gmres_tol must be >= 0, got {self.gmres_tol!r}")
+        if self.preconditioner not in ("jacobi", "none"):
+            raise ValueError(f"CgmresSettings.preconditioner must be 'jacobi' or 'none', got {self.preconditioner!r}")
+        if not (0.0 < self.boundary_fraction < 1.0):
+            raise ValueError(f"CgmresSettings.boundary_fraction must be in (0, 1), got {self.boundary_fraction!r}")
         if not (self.diverge_norm > 0):
             raise ValueError(f"CgmresSettings.diverge_norm must be > 0, got {self.diverge_norm!r}")
         if not isinstance(self.smc, SmcSettings):
@@ -322,6 +338,11 @@ class _Kernel:
         sv[_QS["predictor"]] = 1.0 if s.predictor else 0.0
         sv[_QS["lyapunov"]] = {"off": 0.0, "strict": 1.0, "ball": 2.0}[s.lyapunov]
         sv[_QS["barrier"]] = 1.0 if ocp.barrier else 0.0
+        sv[_QS["tau"]] = s.boundary_fraction
+        sv[_QS["precond"]] = 1.0 if s.preconditioner == "jacobi" else 0.0
+        sv[_QS["delta"]] = ocp.step
+        self.lo3 = np.tile(np.asarray(ocp.u_min), self.N)
+        self.hi3 = np.tile(np.asarray(ocp.u_max), self.N)
 
     # Views of the state vector: U | W | u_prev | c | eps
     @property
@@ -339,6 +360,17 @@ class _Kernel:
     @property
     def cint(self):
         return self.state[2 * self.nu + 3: 2 * self.nu + 6]
+
+    def set_eps(self, eps: float) -> None:
+        self.state[2 * self.nu + 6] = eps
+
+    @property
+    def D0(self):
+        return self.state[2 * self.nu + 7: 3 * self.nu + 7]
+
+    def set_preconditioner_base(self, x, t) -> None:
+        """D0 = diag(F_U) without the barrier at the current iterate (constant for a linear model)."""
+        self.D0[:] = np.diag(self.F_U(self.U, x, t, self.uprev, 0.0)[0])
 
 
 # ctypes names kept local to this module's use.
@@ -462,7 +494,8 @@ class CgmresController(Controller):
                                epsilon_sequence(s.eps0, s.eps_min, s.omega) if k.ocp.barrier else (s.eps_min,),
                                s.newton_max_iter)
         k.U[:] = U
-        k.state[-1] = self._eps
+        k.set_eps(self._eps)
+        k.set_preconditioner_base(x0, t0)
         # U̇ consistent with the continuation at t0: the warm start of the first GMRES.
         b = self._rhs(k, x0, t0)
         J = k.F_U(k.U, x0, t0, k.uprev, self._eps)[0]
@@ -555,10 +588,10 @@ class CgmresController(Controller):
         zc = np.clip(zraw, umin, umax)
         if not np.all(np.isfinite(zc)):
             zc = self._hover.copy()
-        out[_QO_ERR] = math.sqrt(e1 @ e1)
+        out[_QO_ERR] = math.sqrt(seq_dot(e1, e1))
         R = k.ref(t)[0].copy()
         F0 = k.F_r(U, x, R, uprev, eps)[0].copy()
-        fnorm = math.sqrt(F0 @ F0)
+        fnorm = math.sqrt(seq_dot(F0, F0))
         out[_QO_RES] = fnorm
         diverged = not math.isfinite(fnorm) or fnorm > s.diverge_norm
         iters, gres = 0, 0.0
@@ -598,7 +631,14 @@ class CgmresController(Controller):
                     fin[0] += Uc
                     fr.call()
                     return (fout - Fs) / h
-            Wn, info = gmres(matvec, b, W, s.kmax, s.gmres_tol)
+            minv = None
+            if s.preconditioner == "jacobi":
+                mm = k.D0.copy()
+                if ocp.barrier:
+                    a, bb = U - k.lo3, k.hi3 - U
+                    mm = mm + (ocp.step * eps) * (1.0 / (a * a) + 1.0 / (bb * bb))
+                minv = np.where(mm > 0.0, 1.0 / np.where(mm > 0.0, mm, 1.0), 1.0)
+            Wn, info = gmres(matvec, b, W, s.kmax, s.gmres_tol, minv=minv)
             iters, gres = info.iterations, info.residual
             W[:] = Wn
             Ut = U + s.dt * W
@@ -611,14 +651,18 @@ class CgmresController(Controller):
             out[_QO_FALLBACK] = FALLBACK_DIVERGED
         else:
             if ocp.barrier:
+                # Fraction to the boundary, as in cgmres.c.
+                tau = s.boundary_fraction
+                Ut = np.where(Ut > k.U_hi, U + tau * (k.U_hi - U), Ut)
+                Ut = np.where(Ut < k.U_lo, U + tau * (k.U_lo - U), Ut)
                 np.clip(Ut, k.U_lo, k.U_hi, out=U)
             else:
                 U[:] = Ut
             ustar = np.clip(U[0:3], umin, umax)
             base = -ar - unom / m - np.array([0.0, 0.0, g0])
-            vdot_s = float(sv @ (ustar / m + base))
-            vdot_z = float(sv @ (zc / m + base))
-            V = 0.5 * float(sv @ sv)
+            vdot_s = seq_dot(sv, ustar / m + base)
+            vdot_z = seq_dot(sv, zc / m + base)
+            V = 0.5 * seq_dot(sv, sv)
             use_zeta = False
             if s.lyapunov == "strict" or (s.lyapunov == "ball" and V > s.v_min):
                 use_zeta = vdot_s > vdot_z
@@ -666,10 +710,11 @@ class CgmresController(Controller):
         new.uprev[:] = k.uprev
         new.cint[:] = k.cint
         new.out[:] = k.out
-        new.state[-1] = self._eps
+        new.set_eps(self._eps)
         x = np.asarray(x, dtype=float)
         if rule.newton_iterations:
             U, _ = self._newton(new, x, t, project_inside(U, new.ocp), (self._eps,), rule.newton_iterations)
         new.U[:] = U
         new.W[:] = W
+        new.set_preconditioner_base(x, t)
         self._k = new

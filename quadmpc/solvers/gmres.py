@@ -36,12 +36,32 @@ class GmresInfo:
     initial_residual: float
 
 
+def seq_dot(a: np.ndarray, b: np.ndarray) -> float:
+    """Inner product in the C kernel's summation order (four interleaved partial sums).
+
+    numpy's BLAS sums in another order; with forward-difference products a
+    rounding difference in the Krylov vectors is amplified by 1/h, so the
+    Python driver reproduces the kernel's order to agree with it to 1e-9
+    rather than 1e-7.
+    """
+    al, bl = a.tolist(), b.tolist()
+    n = len(al)
+    n4 = n - n % 4
+    s = [0.0, 0.0, 0.0, 0.0]
+    for i in range(n4):
+        s[i & 3] += al[i] * bl[i]
+    for i in range(n4, n):
+        s[0] += al[i] * bl[i]
+    return (s[0] + s[1]) + (s[2] + s[3])
+
+
 def gmres(
     matvec: Callable[[np.ndarray], np.ndarray],
     b: np.ndarray,
     x0: np.ndarray,
     kmax: int,
     tol: float = 1e-12,
+    minv: np.ndarray | None = None,
 ) -> tuple[np.ndarray, GmresInfo]:
     """Solve ``A x = b`` approximately in at most ``kmax`` Arnoldi steps.
 
@@ -57,6 +77,9 @@ def gmres(
         Maximum number of iterations, in [1, n]; larger values are capped at n.
     tol : float
         Relative tolerance on the residual estimate, ≥ 0.
+    minv : (n,) array, optional
+        Diagonal right preconditioner M⁻¹: GMRES runs on A M⁻¹ and returns
+        ``x0 + M⁻¹ V y``.
 
     Returns
     -------
@@ -73,10 +96,10 @@ def gmres(
     k_lim = min(int(kmax), n)
     x = np.array(x0, dtype=float, copy=True)
     r = b - matvec(x)
-    beta = math.sqrt(float(r @ r))
+    beta = math.sqrt(seq_dot(r, r))
     if not (math.isfinite(beta) and beta > 0.0):
         return x, GmresInfo(0, beta, beta)
-    bnorm = math.sqrt(float(b @ b))
+    bnorm = math.sqrt(seq_dot(b, b))
     thresh = tol * (bnorm if bnorm > 0.0 else 1.0)
     V = np.empty((k_lim + 1, n))
     # The small Hessenberg/Givens algebra runs on Python floats: numpy
@@ -86,22 +109,22 @@ def gmres(
     sn = [0.0] * k_lim
     g = [0.0] * (k_lim + 1)
     g[0] = beta
-    np.divide(r, beta, out=V[0])
+    np.multiply(r, 1.0 / beta, out=V[0])  # as cgmres.c: one reciprocal
     iters = 0
     gres = beta
     for k in range(k_lim):
-        w = np.array(matvec(V[k]), dtype=float)
+        w = np.array(matvec(V[k] if minv is None else minv * V[k]), dtype=float)
         col = H[k]
         for j in range(k + 1):  # modified Gram-Schmidt, as in cgmres.c
-            hj = float(w @ V[j])
+            hj = seq_dot(w, V[j])
             col[j] = hj
             w -= hj * V[j]
-        hnext = math.sqrt(float(w @ w))
+        hnext = math.sqrt(seq_dot(w, w))
         for j in range(k):
             a, c = col[j], col[j + 1]
             col[j] = cs[j] * a + sn[j] * c
             col[j + 1] = -sn[j] * a + cs[j] * c
-        den = math.hypot(col[k], hnext)
+        den = math.sqrt(col[k] * col[k] + hnext * hnext)  # as in cgmres.c
         if den == 0.0:
             cs[k], sn[k] = 1.0, 0.0
         else:
@@ -113,13 +136,15 @@ def gmres(
         gres = abs(g[k + 1])
         if not hnext > 1e-14 * beta or gres <= thresh:
             break
-        np.divide(w, hnext, out=V[k + 1])
+        np.multiply(w, 1.0 / hnext, out=V[k + 1])
     y = [0.0] * iters
     for i in range(iters - 1, -1, -1):
         acc = g[i]
         for j in range(i + 1, iters):
             acc -= H[j][i] * y[j]
         y[i] = acc / H[i][i] if H[i][i] != 0.0 else 0.0
+    z = np.zeros(n)
     for j in range(iters):
-        x += y[j] * V[j]
+        z += y[j] * V[j]
+    x += z if minv is None else minv * z
     return x, GmresInfo(iters, float(gres), beta)

@@ -21,8 +21,11 @@ import time
 import casadi as ca
 import numpy as np
 
+from quadmpc import native
+from quadmpc.codegen import KernelSpec
+from quadmpc.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller, validate_state
 from quadmpc.params import VehicleParams
-from quadmpc.references import Reference
+from quadmpc.references import Lissajous, Reference
 
 
 def _sig(z, a):
@@ -121,3 +124,118 @@ def smc_function(settings: SmcSettings, reference: Reference, params: VehiclePar
     zeta = mass * (a_r + g) + u_nom - mass * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m))
     return ca.Function("smc", [x, t, c], [zeta, s, u_nom, a_r, e1],
                        ["x", "t", "c"], ["zeta", "s", "u_nom", "a_r", "e1"])
+
+
+@dataclasses.dataclass(frozen=True)
+class SmcControllerSettings:
+    """ζ_aux flown alone.
+
+    Parameters
+    ----------
+    gains : SmcSettings
+        The law's gains.
+    reference : Reference
+        Trajectory to track (default the paper's lissajous).
+    params : VehicleParams
+        Vehicle of the model.
+    dt : float
+        Control period in s, default 0.1, range (0, 10].
+    u_min, u_max : tuple of 3 float
+        Box of the applied force in N, default (−8, −8, 2) and (8, 8, 22).
+    name : str
+        Registry name, default ``"smc"``.
+    """
+
+    gains: SmcSettings = dataclasses.field(default_factory=SmcSettings)
+    reference: Reference = dataclasses.field(default_factory=Lissajous)
+    params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
+    dt: float = 0.1
+    u_min: tuple = (-8.0, -8.0, 2.0)
+    u_max: tuple = (8.0, 8.0, 22.0)
+    name: str = "smc"
+
+    def __post_init__(self):
+        if not isinstance(self.gains, SmcSettings):
+            raise ValueError("SmcControllerSettings.gains must be an SmcSettings")
+        if not isinstance(self.reference, Reference):
+            raise ValueError("SmcControllerSettings.reference must be a Reference")
+        if not isinstance(self.params, VehicleParams):
+            raise ValueError("SmcControllerSettings.params must be a VehicleParams")
+        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and 0 < self.dt <= 10):
+            raise ValueError(f"SmcControllerSettings.dt must be in (0, 10] s, got {self.dt!r}")
+        lo = np.asarray(self.u_min, dtype=float)
+        hi = np.asarray(self.u_max, dtype=float)
+        if lo.shape != (3,) or hi.shape != (3,) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ValueError("SmcControllerSettings.u_min and u_max must be finite 3-vectors (N)")
+        if np.any(lo >= hi):
+            raise ValueError(f"SmcControllerSettings needs u_min < u_max, got {self.u_min}, {self.u_max}")
+        if not lo[2] < self.params.hover_force < hi[2]:
+            raise ValueError(f"the hover force {self.params.hover_force:.4g} N must lie inside [u_min_z, u_max_z]")
+        object.__setattr__(self, "u_min", tuple(float(v) for v in lo))
+        object.__setattr__(self, "u_max", tuple(float(v) for v in hi))
+
+
+def smc_kernel_spec(settings: SmcControllerSettings) -> KernelSpec:
+    """Native kernel of ζ_aux alone."""
+    return KernelSpec(name="smc", functions=(smc_function(settings.gains, settings.reference, settings.params),))
+
+
+class SmcController(Controller):
+    """ζ_aux as a controller in its own right (SPEC §5: it must stabilise the tracking).
+
+    The integrator state ``c`` advances by ``u_nom/m · Δt`` at each update.
+    """
+
+    def __init__(self, settings: SmcControllerSettings | None = None, build_dir=None, library=None):
+        super().__init__()
+        self.settings = settings if settings is not None else SmcControllerSettings()
+        self.name = self.settings.name
+        lib = library if library is not None else native.build(smc_kernel_spec(self.settings), build_dir=build_dir)
+        self._smc = lib.function("smc")
+        self._lo = np.asarray(self.settings.u_min)
+        self._hi = np.asarray(self.settings.u_max)
+        self._hover = np.clip([0.0, 0.0, self.settings.params.hover_force], self._lo, self._hi)
+        self._c = np.zeros(3)
+        self._ready = False
+
+    @property
+    def dt(self) -> float:
+        return self.settings.dt
+
+    @property
+    def u_min(self) -> np.ndarray:
+        return self._lo
+
+    @property
+    def u_max(self) -> np.ndarray:
+        return self._hi
+
+    def describe(self) -> dict:
+        return {"controller": self.name, "dt": self.dt, "gains": dataclasses.asdict(self.settings.gains)}
+
+    def reset(self, x0, t0: float = 0.0) -> None:
+        x0 = validate_state(x0)
+        if not math.isfinite(t0):
+            raise ValueError(f"t0 must be finite, got {t0!r}")
+        self._records.clear()
+        self._c[:] = x0[3:6] - self.settings.reference.evaluate(t0).v  # s(0) = 0
+        self._ready = True
+
+    def step(self, t: float, x) -> np.ndarray:
+        if not self._ready:
+            raise RuntimeError("call reset(x0, t0) before step()")
+        t_start = time.perf_counter_ns()
+        x = np.asarray(x, dtype=float)
+        fallback = FALLBACK_NONE
+        if math.isfinite(t) and x.shape == (6,) and np.all(np.isfinite(x)):
+            zeta, _, u_nom, _, _ = self._smc(x, t, self._c)
+            u = np.clip(zeta, self._lo, self._hi)
+            if np.all(np.isfinite(u)):
+                self._c += u_nom / self.settings.params.mass * self.dt
+            else:
+                u, fallback = self._hover.copy(), FALLBACK_NONFINITE
+        else:
+            u, fallback = self._hover.copy(), FALLBACK_NONFINITE
+        ns = time.perf_counter_ns() - t_start
+        self._records.append(t, math.nan, 0, fallback, 0, ns, ns)
+        return u

@@ -1,0 +1,380 @@
+"""The OCP residual, GMRES, the initialiser and the C/GMRES controller."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.ocp import Ocp
+from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings, build_kernels
+from quadmpc.solvers.gmres import gmres
+from quadmpc.solvers.initializer import epsilon_sequence
+from quadmpc.solvers.smc import SmcController, SmcSettings
+
+X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+
+
+def point_mass_loop(controller, n, x0=X0, disturbance=None):
+    """Exact zero-order-hold point mass; returns (t, x, u) arrays over n updates."""
+    dt = controller.dt
+    m, g = 1.12, np.array([0.0, 0.0, 9.81])
+    x = np.array(x0, dtype=float)
+    controller.reset(x, 0.0)
+    ts, xs, us = np.arange(n) * dt, np.empty((n, 6)), np.empty((n, 3))
+    for k in range(n):
+        u = controller.step(ts[k], x)
+        xs[k], us[k] = x, u
+        a = u / m - g + (disturbance(ts[k]) if disturbance else 0.0)
+        x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * a * dt * dt, x[3:] + a * dt])
+    return ts, xs, us
+
+
+def rmse_after(ts, xs, reference, after=5.0):
+    e = np.linalg.norm(xs[:, :3] - reference.evaluate(ts).p, axis=1)
+    return float(np.sqrt(np.mean(e[ts >= after] ** 2)))
+
+
+# ----------------------------------------------------------------------------- OCP
+
+
+@pytest.mark.parametrize("rho, barrier, disc, mode", [
+    (1.0, True, "euler", "deviation"),
+    (0.0, True, "euler", "deviation"),
+    (1.0, False, "euler", "absolute"),
+    (2.5, True, "rk4", "deviation"),
+])
+def test_residual_equals_gradient_of_condensed_cost(rho, barrier, disc, mode):
+    """F (Hamiltonian sweeps) vs CasADi's gradient ∇_U J of the condensed cost; tolerance 1e-10 absolute."""
+    ocp = Ocp(horizon=6, rho=rho, barrier=barrier, discretization=disc, control_cost=mode)
+    F = ocp.residual_function()
+    U, x0, t0, up, eps = ocp.symbols()
+    grad = ca.Function("g", [U, x0, t0, up, eps], [ca.gradient(ocp.cost_expr(U, x0, t0, up, eps), U)])
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        Uv = np.tile([0.0, 0.0, 11.0], 6) + rng.uniform(-3, 3, 18)
+        args = (Uv, rng.normal(size=6) * 0.3, rng.uniform(0, 20), np.array([0, 0, 11.0]) + rng.normal(size=3),
+                rng.uniform(1e-3, 1.0))
+        np.testing.assert_allclose(np.array(F(*args)).ravel(), np.array(grad(*args)).ravel(), rtol=0, atol=1e-10)
+
+
+def test_sampled_residual_equals_time_residual():
+    """F_r(U, x0, R(t0), …) == F(U, x0, t0, …): reference samples are only a re-parametrisation; 1e-12."""
+    ocp = Ocp(horizon=5)
+    F = ocp.residual_function()
+    ref, _, F_r, _ = ocp.sampled_pieces()
+    rng = np.random.default_rng(2)
+    U = np.tile([0.0, 0.0, 11.0], 5) + rng.normal(size=15)
+    x0, up = rng.normal(size=6), np.array([0.1, 0.2, 11.0])
+    np.testing.assert_allclose(np.array(F_r(U, x0, ref(3.3), up, 1e-3)).ravel(),
+                               np.array(F(U, x0, 3.3, up, 1e-3)).ravel(), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(horizon=0), "horizon"),
+    (dict(step=-0.1), "step"),
+    (dict(Q=(1, 2, 3)), "Q"),
+    (dict(R=(1, 0, 1)), "R"),
+    (dict(rho=-1), "rho"),
+    (dict(u_min=(1, -8, 2)), "hover force"),
+    (dict(u_min=(-8, -8, 12), u_max=(8, 8, 22)), "hover force"),
+    (dict(u_min=(8, -8, 2), u_max=(-8, 8, 22)), "u_min must be < u_max"),
+    (dict(discretization="trapezoid"), "discretization"),
+    (dict(control_cost="other"), "control_cost"),
+])
+def test_ocp_rejects_bad_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Ocp(**kwargs)
+
+
+# ----------------------------------------------------------------------------- GMRES
+
+
+def test_gmres_full_dimension_equals_direct_solve():
+    """GMRES with k = n vs numpy.linalg.solve; tolerance 1e-10 relative."""
+    rng = np.random.default_rng(3)
+    n = 24
+    A = rng.normal(size=(n, n)) + n * np.eye(n)
+    b = rng.normal(size=n)
+    x, info = gmres(lambda v: A @ v, b, np.zeros(n), kmax=n, tol=0.0)
+    ref = np.linalg.solve(A, b)
+    assert np.linalg.norm(x - ref) <= 1e-10 * np.linalg.norm(ref)
+    assert info.iterations <= n
+
+
+def test_gmres_zero_residual_and_lucky_breakdown():
+    A = np.diag([1.0, 2.0, 3.0])
+    b = np.array([1.0, 2.0, 3.0])
+    x, info = gmres(lambda v: A @ v, b, np.ones(3), kmax=3)
+    assert info.iterations == 0 and np.array_equal(x, np.ones(3)), "exact warm start: no division by zero"
+    x, info = gmres(lambda v: v, b, np.zeros(3), kmax=3)
+    assert info.iterations == 1 and np.allclose(x, b, atol=1e-15), "identity: invariant Krylov space after 1 step"
+
+
+def test_epsilon_sequence():
+    seq = epsilon_sequence(1.0, 1e-3, 0.4)
+    assert seq[0] == 1.0 and seq[-1] == 1e-3
+    assert all(b < a for a, b in zip(seq, seq[1:]))
+    with pytest.raises(ValueError, match="omega"):
+        epsilon_sequence(1.0, 1e-3, 1.5)
+
+
+# ----------------------------------------------------------------------------- products
+
+
+def test_fd_and_ad_products_agree(kernels_n10):
+    """FDGMRES product (h = 1e-6) vs the exact forward-mode AD product; tolerance 1e-6 relative."""
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    k = c._k
+    rng = np.random.default_rng(4)
+    R = k.ref(0.7)[0].copy()
+    x = X0 + rng.normal(size=6) * 0.05
+    F0 = k.F_r(k.U, x, R, k.uprev, 1e-3)[0].copy()
+    for _ in range(5):
+        v = rng.normal(size=k.nu)
+        fd = (k.F_r(k.U + 1e-6 * v, x, R, k.uprev, 1e-3)[0] - F0) / 1e-6
+        ad = k.F_r_jvp(k.U, x, R, k.uprev, 1e-3, v, np.zeros(6), np.zeros(R.size), np.zeros(3))[0]
+        assert np.linalg.norm(fd - ad) <= 1e-6 * np.linalg.norm(ad)
+
+
+# ----------------------------------------------------------------------------- controller
+
+
+def test_initialisation_solves_F(kernels_n10):
+    """Newton along the ε sequence: ‖F‖ < 1e-8 (newton_tol) at t0, U strictly inside the box."""
+    st = CgmresSettings(ocp=Ocp(horizon=10))
+    c = CgmresController(st, libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    assert c.init_info.converged and c.init_info.residual_norm < 1e-8
+    U = c.U.reshape(10, 3)
+    assert np.all(U > np.array(st.ocp.u_min)) and np.all(U < np.array(st.ocp.u_max))
+
+
+def test_initialisation_from_exact_solution_does_not_break_down(kernels_n10):
+    """Resetting where F is already zero (a second reset) takes no Newton step and no NaN."""
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    c.reset(X0, 0.0)
+    assert np.all(np.isfinite(c.U)) and np.all(np.isfinite(c.Udot))
+    assert np.all(np.isfinite(c.step(0.0, X0)))
+
+
+@pytest.mark.parametrize("jvp", ["fd", "ad"])
+def test_fused_and_python_paths_agree(kernels_n10, jvp):
+    """Fused native update vs the numpy driver over 50 closed-loop updates: U, U̇ and u to 1e-9 relative."""
+    st = CgmresSettings(ocp=Ocp(horizon=10), jvp=jvp, lyapunov="strict")
+    a = CgmresController(st, libraries=kernels_n10)
+    b = CgmresController(st.replace(path="python"), libraries=kernels_n10)
+    x = X0.copy()
+    a.reset(x, 0.0)
+    b.reset(x, 0.0)
+    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.dt
+    for k in range(50):
+        ua = a.step(k * dt, x)
+        ub = b.step(k * dt, x)
+        for va, vb in ((ua, ub), (a.U, b.U), (a.Udot, b.Udot)):
+            assert np.linalg.norm(va - vb) <= 1e-9 * max(np.linalg.norm(va), 1e-12), k
+        acc = ua / m - g
+        x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * acc * dt * dt, x[3:] + acc * dt])
+    ra, rb = a.records(), b.records()
+    assert np.array_equal(ra.fallback, rb.fallback) and np.array_equal(ra.iterations, rb.iterations)
+
+
+def _ipopt_solution(ocp, x0, t0, up, eps, U0):
+    """P2 (the barrier cost at ε) solved to convergence by IPOPT (tol 1e-12), bounds as hard limits."""
+    U, x, t, u_prev, e = ocp.symbols()
+    p = ca.vertcat(x, t, u_prev, e)
+    nlp = {"x": U, "p": p, "f": ocp.cost_expr(U, x, t, u_prev, e)}
+    solver = ca.nlpsol("s", "ipopt", nlp, {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                                          "ipopt.tol": 1e-12})
+    lo, hi = np.tile(ocp.u_min, ocp.horizon), np.tile(ocp.u_max, ocp.horizon)
+    sol = solver(x0=U0, p=np.concatenate([x0, [t0], up, [eps]]), lbx=lo, ubx=hi)
+    assert solver.stats()["success"]
+    return np.array(sol["x"]).ravel()
+
+
+def test_cgmres_close_to_ipopt_converged_ocp(kernels_n10):
+    """C/GMRES iterate vs the same OCP (P2 at ε_min) solved to convergence by IPOPT at the same state.
+
+    Tolerances (measured: 2e-9 after initialisation, at most 1.4e-3 relative
+    along the loop with k_max = 5): 1e-6 relative after initialisation (Newton
+    to ‖F‖ < 1e-8), 5e-3 relative along a 10 s point-mass closed loop.
+    """
+    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
+    c = CgmresController(st, libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    up0 = np.array([0.0, 0.0, 1.12 * 9.81])
+    ref = _ipopt_solution(st.ocp, X0, 0.0, up0, st.eps_min, c.U)
+    assert np.linalg.norm(c.U - ref) <= 1e-6 * np.linalg.norm(ref)
+    x = X0.copy()
+    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.dt
+    worst = 0.0
+    for k in range(100):
+        up = c._k.uprev.copy()
+        u = c.step(k * dt, x)
+        if k % 10 == 9:
+            ref = _ipopt_solution(st.ocp, x, k * dt, up, st.eps_min, c.U)
+            worst = max(worst, np.linalg.norm(c.U - ref) / np.linalg.norm(ref))
+        acc = u / m - g
+        x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * acc * dt * dt, x[3:] + acc * dt])
+    assert worst <= 5e-3, worst
+
+
+def test_tight_bounds_active_stay_inside_and_stable():
+    """|F_x|, |F_y| ≤ 1 N, start 2.5 m away so they saturate for a while, k_max = 3: never outside, and stable.
+
+    (C++ C/GMRES with semi-smooth bounds diverged here.) Stability: final
+    position error below 5 cm after 40 s.
+    """
+    ocp = Ocp(horizon=10, u_min=(-1.0, -1.0, 2.0), u_max=(1.0, 1.0, 22.0))
+    st = CgmresSettings(ocp=ocp, kmax=3, lyapunov="off")
+    c = CgmresController(st)
+    ts, xs, us = point_mass_loop(c, 400, x0=(2.0, -1.5, 0.4, 0.0, 0.0, 0.0))
+    lo, hi = np.array(ocp.u_min), np.array(ocp.u_max)
+    assert np.all(us >= lo) and np.all(us <= hi)
+    active = np.isclose(np.abs(us[:, :2]), 1.0, atol=0.02).any(axis=1)
+    assert np.sum(active) >= 5, "the bound was active for a while"
+    e = np.linalg.norm(xs[:, :3] - ocp.reference.evaluate(ts).p, axis=1)
+    assert np.all(np.isfinite(e)) and e[-1] < 0.05
+    assert not np.any(c.records().fallback == FALLBACK_DIVERGED)
+
+
+def test_tracking_rmse_with_the_check_off(kernels_n10):
+    """Pure C/GMRES (Euler, N = 10, k_max = 5): RMSE after 5 s ≤ 2.5 mm (issue target; converged NMPC 2.47 mm here)."""
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off"), libraries=kernels_n10)
+    ts, xs, _ = point_mass_loop(c, 300)
+    assert rmse_after(ts, xs, c.settings.ocp.reference) <= 2.5e-3
+
+
+# ----------------------------------------------------------------------------- ζ_aux and the check
+
+
+def test_smc_alone_tracks_lissajous(smc_library):
+    """ζ_aux alone on the point mass: RMSE after 5 s below 0.5 mm (measured 0.07 mm, SPEC §5)."""
+    c = SmcController(library=smc_library)
+    ts, xs, us = point_mass_loop(c, 300)
+    assert rmse_after(ts, xs, c.settings.reference) < 5e-4
+    assert np.all(us >= c.u_min) and np.all(us <= c.u_max)
+
+
+def test_lyapunov_fallback_when_u_star_would_increase_V(kernels_n10):
+    """Constructed case: an iterate pushing along +s (so V̇(u*) > V̇(ζ_aux)) with a frozen
+    continuation (ζ tiny, k_max = 1) must be replaced by ζ_aux; pushing along −s must not."""
+    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="strict", zeta=1e-6, kmax=1)
+    for sign, expected in ((+1.0, FALLBACK_LYAPUNOV), (-1.0, FALLBACK_NONE)):
+        c = CgmresController(st, libraries=kernels_n10)
+        c.reset(X0, 0.0)
+        x = X0.copy()
+        x[3:6] += np.array([0.2, -0.1, 0.1])  # velocity error → s ≠ 0
+        s_dir = np.sign(x[3:6] - c._k.cint)
+        c._k.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + sign * 3.0 * s_dir, 10)
+        c._k.W[:] = 0.0
+        u = c.step(0.0, x)
+        out = c.last_output()
+        assert out["fallback"] == expected, out
+        if expected == FALLBACK_LYAPUNOV:
+            np.testing.assert_array_equal(u, out["zeta"])
+            assert out["Vdot_star"] > out["Vdot_zeta"]
+        else:
+            np.testing.assert_array_equal(u, out["u_star"])
+
+
+def test_fallback_rule_consistent_along_a_run(kernels_n10):
+    """Along a strict-rule run every update applies ζ_aux exactly when V̇(u*) > V̇(ζ_aux)."""
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="strict"), libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    x = X0.copy()
+    m, g, dt = 1.12, np.array([0, 0, 9.81]), 0.1
+    for k in range(60):
+        u = c.step(k * dt, x)
+        out = c.last_output()
+        assert (out["fallback"] == FALLBACK_LYAPUNOV) == (out["Vdot_star"] > out["Vdot_zeta"])
+        acc = u / m - g
+        x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * acc * dt * dt, x[3:] + acc * dt])
+
+
+def test_ball_rule_skips_check_inside_ball(kernels_n10):
+    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="ball", v_min=1.0, zeta=1e-6, kmax=1)
+    c = CgmresController(st, libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    x = X0.copy()
+    x[3:6] += np.array([0.2, -0.1, 0.1])
+    s_dir = np.sign(x[3:6] - c._k.cint)
+    c._k.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + 3.0 * s_dir, 10)
+    c.step(0.0, x)
+    assert c.last_output()["fallback"] == FALLBACK_NONE and c.last_output()["V"] <= 1.0
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize("path", ["fused", "python"])
+def test_non_finite_state_gives_hover_and_flag(kernels_n10, path):
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path), libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    for bad in (np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0, 0, np.inf, 0, 0, 0.0])):
+        u = c.step(0.1, bad)
+        assert np.all(np.isfinite(u)) and np.allclose(u, [0, 0, 1.12 * 9.81])
+        assert c.records().fallback[-1] == FALLBACK_NONFINITE
+    u = c.step(float("nan"), X0)
+    assert np.all(np.isfinite(u)) and c.records().fallback[-1] == FALLBACK_NONFINITE
+    u = c.step(0.2, X0)  # recovers on the next good measurement
+    assert np.all(np.isfinite(u)) and c.records().fallback[-1] != FALLBACK_NONFINITE
+
+
+@pytest.mark.parametrize("path", ["fused", "python"])
+def test_diverging_residual_applies_zeta_aux(kernels_n10, path):
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path, diverge_norm=1e-30), libraries=kernels_n10)
+    c.reset(X0, 0.0)
+    u = c.step(0.0, X0 + 0.01)
+    out = c.last_output()
+    assert out["fallback"] == FALLBACK_DIVERGED
+    assert np.all(np.isfinite(u)) and np.array_equal(u, out["zeta"])
+    assert np.all(u >= c.u_min) and np.all(u <= c.u_max)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(kmax=0), "kmax"),
+    (dict(kmax=31), "kmax"),
+    (dict(jvp="cd"), "jvp"),
+    (dict(lyapunov="maybe"), "lyapunov"),
+    (dict(dt=0.0), "dt"),
+    (dict(zeta=-1.0), "zeta"),
+    (dict(omega=1.0), "omega"),
+    (dict(eps_min=2.0), "eps_min"),
+    (dict(path="gpu"), "path"),
+    (dict(adaptive=AdaptiveHorizon(n_min=5, n_max=15, delta=5), ocp=Ocp(horizon=7)), "adaptive horizons"),
+])
+def test_settings_rejected_at_construction(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        CgmresSettings(**kwargs)
+
+
+def test_smc_settings_reject_paper_exponents():
+    """The paper's b/c = 3/2 violates its Theorem 1 (b < c): rejected with the reason."""
+    with pytest.raises(ValueError, match="b < c"):
+        SmcSettings(b=3, c=1)
+    with pytest.raises(ValueError, match="odd"):
+        SmcSettings(c=2)
+
+
+def test_step_before_reset_is_an_error(kernels_n10):
+    with pytest.raises(RuntimeError, match="reset"):
+        CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10).step(0.0, X0)
+
+
+# ----------------------------------------------------------------------------- adaptive horizon
+
+
+def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
+    """Far start (error > grow_error) grows N to N_max; calm tracking shrinks it back; tracking stays good."""
+    st = CgmresSettings(ocp=Ocp(horizon=5), adaptive=AdaptiveHorizon(), lyapunov="off")
+    c = CgmresController(st, libraries=adaptive_kernels)
+    ts, xs, us = point_mass_loop(c, 300, x0=(0.6, -0.3, 0.0, 0.0, 0.0, 0.0))
+    N = c.records().horizon
+    assert N.max() == 15 and N[-1] == 5
+    assert set(np.unique(N)) <= {5, 10, 15}
+    e = np.linalg.norm(xs[:, :3] - st.ocp.reference.evaluate(ts).p, axis=1)
+    assert e[ts >= 15.0].max() < 5e-3, "converged from 0.8 m and kept tracking across the switches"
