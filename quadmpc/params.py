@@ -8,18 +8,24 @@ from dataclasses import dataclass, field
 __all__ = ["VehicleParams"]
 
 
-def _positive_finite(name: str, value: object) -> float:
-    """Return ``value`` as a float, raising ValueError unless it is finite and > 0."""
+def _positive_finite(name: str, value: object, upper: float = math.inf, unit: str = "") -> float:
+    """Return ``value`` as a float, raising ValueError unless it is in (0, upper]."""
+    rng = f"in (0, {upper:g}]{unit}" if math.isfinite(upper) else "> 0"
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a finite number > 0, got {value!r}"
-        ) from None
+        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}") from None
     # bool is an int subclass; True would silently become a 1 kg vehicle.
-    if isinstance(value, bool) or not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    if isinstance(value, bool) or not math.isfinite(number) or number <= 0.0 or number > upper:
+        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
     return number
+
+
+# Physical ceilings: far above any multirotor, low enough that m·g and the
+# dynamics stay finite in double precision.
+MAX_MASS = 1e4
+MAX_GRAVITY = 100.0
+MAX_INERTIA = 1e4
 
 
 @dataclass(frozen=True)
@@ -30,14 +36,14 @@ class VehicleParams:
     ----------
     mass : float
         Vehicle mass ``m`` in kg. Default 1.12 (paper §4.1). Valid range:
-        finite, > 0.
+        (0, 1e4].
     gravity : float
         Gravitational acceleration ``g`` in m/s², acting along ``-e3`` (world
-        frame z-up). Default 9.81. Valid range: finite, > 0.
+        frame z-up). Default 9.81. Valid range: (0, 100].
     inertia : tuple of 3 float
         Principal moments of inertia ``(I11, I22, I33)`` about the body axes
         in kg·m². Default ``(0.01, 0.0082, 0.0148)`` (paper §4.1). Valid
-        range: each finite, > 0. Any length-3 sequence is accepted and stored
+        range: each in (0, 1e4]. Any length-3 sequence is accepted and stored
         as a tuple of floats so the instance stays hashable.
 
     Raises
@@ -57,8 +63,8 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         # Frozen dataclass: coercion has to bypass __setattr__.
-        object.__setattr__(self, "mass", _positive_finite("mass", self.mass))
-        object.__setattr__(self, "gravity", _positive_finite("gravity", self.gravity))
+        object.__setattr__(self, "mass", _positive_finite("mass", self.mass, MAX_MASS, " kg"))
+        object.__setattr__(self, "gravity", _positive_finite("gravity", self.gravity, MAX_GRAVITY, " m/s²"))
         try:
             components = tuple(self.inertia)
         except TypeError:
@@ -72,7 +78,7 @@ class VehicleParams:
                 f"got {len(components)} values: {self.inertia!r}"
             )
         inertia = tuple(
-            _positive_finite(f"inertia[{i}]", value) for i, value in enumerate(components)
+            _positive_finite(f"inertia[{i}]", value, MAX_INERTIA, " kg·m²") for i, value in enumerate(components)
         )
         object.__setattr__(self, "inertia", inertia)
 

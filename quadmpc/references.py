@@ -56,28 +56,33 @@ _FUNCTION_ATTR = "_function"
 # validation helpers
 
 
-def _finite(name: str, value: object, valid: str = "a finite number") -> float:
-    """Return ``value`` as a float, raising ValueError unless finite."""
+# Every scalar parameter of a reference (m, s, rad/s, m/s) is bounded in
+# magnitude so that p, v and a = ω²A stay finite in double precision.
+MAX_MAGNITUDE = 1e6
+
+
+def _finite(name: str, value: object, valid: str = "a finite number in [-1e6, 1e6]") -> float:
+    """Return ``value`` as a float, raising ValueError unless finite and |value| ≤ 1e6."""
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be {valid}, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
+    if isinstance(value, bool) or not math.isfinite(number) or abs(number) > MAX_MAGNITUDE:
         raise ValueError(f"{name} must be {valid}, got {value!r}")
     return number
 
 
 def _positive(name: str, value: object) -> float:
-    number = _finite(name, value, "a finite number > 0")
+    number = _finite(name, value, "a finite number in (0, 1e6]")
     if number <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{name} must be a finite number in (0, 1e6], got {value!r}")
     return number
 
 
 def _nonnegative(name: str, value: object) -> float:
-    number = _finite(name, value, "a finite number >= 0")
+    number = _finite(name, value, "a finite number in [0, 1e6]")
     if number < 0.0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        raise ValueError(f"{name} must be a finite number in [0, 1e6], got {value!r}")
     return number
 
 

@@ -44,15 +44,20 @@ def seq_dot(a: np.ndarray, b: np.ndarray) -> float:
     Python driver reproduces the kernel's order to agree with it to 1e-9
     rather than 1e-7.
     """
-    al, bl = a.tolist(), b.tolist()
-    n = len(al)
+    # Element-wise products are exact IEEE operations in numpy as in C; only
+    # the summation order matters.
+    p = (a * b).tolist()
+    n = len(p)
     n4 = n - n % 4
-    s = [0.0, 0.0, 0.0, 0.0]
-    for i in range(n4):
-        s[i & 3] += al[i] * bl[i]
+    s0 = s1 = s2 = s3 = 0.0
+    for i in range(0, n4, 4):
+        s0 += p[i]
+        s1 += p[i + 1]
+        s2 += p[i + 2]
+        s3 += p[i + 3]
     for i in range(n4, n):
-        s[0] += al[i] * bl[i]
-    return (s[0] + s[1]) + (s[2] + s[3])
+        s0 += p[i]
+    return (s0 + s1) + (s2 + s3)
 
 
 def gmres(

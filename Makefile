@@ -1,0 +1,44 @@
+# quadmpc — every target works on a fresh machine with only python3 and a C compiler.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+QUADMPC := $(VENV)/bin/quadmpc
+OUT ?= results/track
+
+.PHONY: help venv build test track bench compare clean
+
+help:
+	@echo "make track   create the venv, build the kernels, fly the paper's lissajous, write plots to $(OUT)"
+	@echo "make test    create the venv, build the kernels, run the test suite"
+	@echo "make build   generate and compile every native kernel (cached by content hash)"
+	@echo "make bench   Table 1: time per update for N = 5 10 15"
+	@echo "make compare every experiment of the paper, with a Markdown report"
+	@echo "make clean   remove build outputs (keeps the venv)"
+
+# The stamp depends on pyproject.toml, so a changed dependency list reinstalls.
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[test,dask]'
+	touch $@
+
+venv: $(VENV)/.installed
+
+build: venv
+	$(QUADMPC) codegen
+
+test: build
+	$(PY) -m pytest -q
+
+track: build
+	$(QUADMPC) track --trajectory lissajous --out $(OUT)
+
+bench: build
+	$(QUADMPC) bench --N 5 10 15 --json build/reports/bench.json --markdown build/reports/bench.md
+
+compare: build
+	$(QUADMPC) compare --out results/compare
+
+clean:
+	rm -rf build/*.so build/*.json build/reports codegen/generated results .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
