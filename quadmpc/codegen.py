@@ -135,7 +135,10 @@ def template_text(name: str) -> str:
         raise ValueError(f"C template {name!r} not found in codegen/templates") from exc
 
 
-DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared")
+# -Bsymbolic binds the library's calls to its own functions: without it an
+# exported name that an already-loaded library also defines (glibc exports
+# e.g. `advance`) would be interposed and silently called instead.
+DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared", "-Wl,-Bsymbolic")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,7 +151,7 @@ class Toolchain:
         Compiler command; default ``$CC`` if set, else ``cc``. Must be found
         on ``PATH`` (checked when the library is built, not here).
     flags : tuple of str
-        Compiler flags, default ``("-O3", "-fPIC", "-shared")``; must contain
+        Compiler flags, default ``("-O3", "-fPIC", "-shared", "-Wl,-Bsymbolic")``; must contain
         ``-shared`` (the output is a shared library).
     """
 

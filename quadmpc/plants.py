@@ -272,7 +272,7 @@ class PlantStepper:
     def __init__(self, plant: "Union[RigidBodyPlant, PointMassPlant]", library: native.NativeLibrary) -> None:
         self.plant = plant
         self.library = library
-        self._fn = library.function("advance")
+        self._fn = library.function(plant.advance_function_name)
         self._rigid = isinstance(plant, RigidBodyPlant)
         ins = self._fn.inputs
         if self._rigid:
@@ -363,7 +363,7 @@ class PlantStepper:
             )
         u_arr = self._u_in
         return PeriodResult(
-            x=out[0].copy(), inner=self._no_inner, thrust=float(math.sqrt(u_arr @ u_arr)),
+            x=out[0].copy(), inner=self._no_inner, thrust=math.hypot(u_arr[0], u_arr[1], u_arr[2]),
             torque=np.zeros(3), euler_d=np.zeros(3), f_ext=out[1].copy(), max_abs_pitch=0.0,
         )
 
@@ -399,7 +399,7 @@ class PlantStepper:
             row[7:10] = out[5]
             return float(out[6][0])
         u_arr = self._u_in
-        row[0] = math.sqrt(u_arr @ u_arr)
+        row[0] = math.hypot(u_arr[0], u_arr[1], u_arr[2])
         row[1:7] = 0.0
         row[7:10] = out[1]
         return 0.0
@@ -539,6 +539,11 @@ class RigidBodyPlant:
             "gains": self.gains.to_dict(),
         }
 
+    @property
+    def advance_function_name(self) -> str:
+        """Name of the compiled function, ``qm_plant_rigid_body_n<n>_advance``."""
+        return f"{self._kernel_name()}_advance"
+
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
 
@@ -611,7 +616,7 @@ class RigidBodyPlant:
         )
         s_end = s_all[:, n - 1]
         return ca.Function(
-            "advance",
+            f"{self._kernel_name()}_advance",
             [X, Z, U, YAW, FC, W, KD],
             [
                 s_end[0:12],
@@ -628,7 +633,12 @@ class RigidBodyPlant:
 
     def kernel_spec(self) -> KernelSpec:
         """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
-        return KernelSpec(name=f"plant_rigid_body_n{self.n_inner}", functions=(self.advance_function(),))
+        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
+
+    def _kernel_name(self) -> str:
+        # Exported C symbols must not collide with libc's: glibc exports an
+        # ``advance`` (regexp.h) that would interpose on a plain "advance".
+        return f"qm_plant_rigid_body_n{self.n_inner}"
 
     def compile(self, build_dir: Union[str, Path, None] = None) -> PlantStepper:
         """Build (or load from the cache) the kernel and return a stepper.
@@ -729,6 +739,11 @@ class PointMassPlant:
             "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
         }
 
+    @property
+    def advance_function_name(self) -> str:
+        """Name of the compiled function, ``qm_plant_point_mass_n<n>_advance``."""
+        return f"{self._kernel_name()}_advance"
+
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
 
@@ -766,7 +781,7 @@ class PointMassPlant:
         KD = ca.MX.sym("drag", 1, n)
         x_all, f_all = loop(X, ca.repmat(U, 1, n), FC, W, KD)
         return ca.Function(
-            "advance",
+            f"{self._kernel_name()}_advance",
             [X, U, FC, W, KD],
             [x_all[:, n - 1], ca.sum2(f_all) / n],
             ["x", "u", "f_const", "wind", "drag"],
@@ -775,7 +790,11 @@ class PointMassPlant:
 
     def kernel_spec(self) -> KernelSpec:
         """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
-        return KernelSpec(name=f"plant_point_mass_n{self.n_inner}", functions=(self.advance_function(),))
+        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
+
+    def _kernel_name(self) -> str:
+        # See RigidBodyPlant._kernel_name: a prefix keeps clear of libc symbols.
+        return f"qm_plant_point_mass_n{self.n_inner}"
 
     def compile(self, build_dir: Union[str, Path, None] = None) -> PlantStepper:
         """Build (or load from the cache) the kernel and return a stepper.

@@ -59,6 +59,7 @@ _FUNCTION_ATTR = "_function"
 # Every scalar parameter of a reference (m, s, rad/s, m/s) is bounded in
 # magnitude so that p, v and a = ω²A stay finite in double precision.
 MAX_MAGNITUDE = 1e6
+MIN_KNOT_SPACING = 1e-3
 
 
 def _finite(name: str, value: object, valid: str = "a finite number in [-1e6, 1e6]") -> float:
@@ -538,7 +539,7 @@ class CsvReference(Reference):
     Parameters
     ----------
     times : sequence of float, shape (n,)
-        Waypoint times, s. Valid range: n >= 2, finite, strictly increasing.
+        Waypoint times, s. Valid range: n >= 2, in [-1e6, 1e6], increasing by at least 1 ms.
     positions : sequence of (x, y, z), shape (n, 3)
         Waypoint positions, m. Valid range: finite.
     yaws : sequence of float, shape (n,), or None
@@ -567,12 +568,15 @@ class CsvReference(Reference):
             raise ValueError(f"times must be a 1-D sequence of at least 2 times (s), got shape {times.shape}")
         if not np.all(np.isfinite(times)):
             raise ValueError("times must be finite (s); found NaN or infinite values")
-        if not np.all(np.diff(times) > 0):
-            bad = int(np.argmax(~(np.diff(times) > 0)))
+        # A spline through knots closer than 1 ms has unbounded derivatives.
+        if not np.all(np.diff(times) >= MIN_KNOT_SPACING):
+            bad = int(np.argmax(~(np.diff(times) >= MIN_KNOT_SPACING)))
             raise ValueError(
-                f"times must be strictly increasing (s); times[{bad + 1}] = {times[bad + 1]!r} "
-                f"follows times[{bad}] = {times[bad]!r}"
+                f"times must be strictly increasing by at least {MIN_KNOT_SPACING} s; times[{bad + 1}] = "
+                f"{times[bad + 1]!r} follows times[{bad}] = {times[bad]!r}"
             )
+        if np.max(np.abs(times)) > MAX_MAGNITUDE:
+            raise ValueError(f"times must lie in [-1e6, 1e6] s, got up to {np.max(np.abs(times))!r}")
         try:
             positions = np.asarray(self.positions, dtype=float)
         except (TypeError, ValueError):

@@ -55,7 +55,7 @@ def test_frozen():
     ],
 )
 def test_validation_names_field(kwargs, field):
-    with pytest.raises(ValueError, match=r"> 0") as info:
+    with pytest.raises(ValueError, match=r"finite number") as info:
         VehicleParams(**kwargs)
     assert field in str(info.value)
 

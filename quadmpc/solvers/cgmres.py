@@ -568,6 +568,12 @@ class CgmresController(Controller):
 
     def _python_update(self, k: _Kernel, t, x) -> np.ndarray:
         """The readable driver: the same algorithm as cgmres.c, in numpy."""
+        # Absurd measurements overflow on the way to the divergence check,
+        # exactly as in C; the check, not a warning, handles them.
+        with np.errstate(all="ignore"):
+            return self._python_update_body(k, t, x)
+
+    def _python_update_body(self, k: _Kernel, t, x) -> np.ndarray:
         s = self.settings
         ocp = k.ocp
         out = k.out

@@ -1,0 +1,557 @@
+"""Every experiment of the paper in one call (SPEC §8), and the shared flying helper.
+
+=============  =================================================  ===============
+experiment     runs                                               paper
+=============  =================================================  ===============
+nominal        improved, mcgmres and ipopt on the lissajous       Fig. 3, 10–12
+grid           improved N ∈ {5, 10} × k_max ∈ {1, 5, 10};         Figs. 4–5
+               mcgmres N = 5 with d_max ∈ {1, 10}
+gust_strong    improved vs mcgmres (N = 5, d_max 1 and 10),       Figs. 6–9
+               strong gusts d = [2, 0.1, 1]
+gust_small     the same with small gusts d = [0.2, 0.1, 0.3]      Figs. 6–9
+=============  =================================================  ===============
+
+The nominal experiment flies every controller with the defaults of
+``quadmpc track`` (N = 10, k_max = 5); the gust experiments fly ``improved``
+with those defaults against the paper's mC/GMRES settings (N = 5). Gusts act
+at the paper's instants 10, 15, 20 s (0.2 s each) when the flight is long
+enough; a flight too short for them (``quick``) gets one gust at half its
+duration.
+
+:func:`run_compare` flies everything and returns a :class:`CompareReport`;
+:func:`write_compare` writes the figures, ``report.md`` and ``compare.json``
+into a staged directory that replaces the target only when complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Iterator, Mapping, Sequence, Union
+
+from quadmpc.config import PLANT_NAMES, TrackSettings
+from quadmpc.controllers import make_controller
+from quadmpc.disturbances import Disturbance, gust_preset
+from quadmpc.io import atomic_write_text
+from quadmpc.plotting import (
+    plot_attitude,
+    plot_inputs,
+    plot_position_errors,
+    plot_trajectory_3d,
+    plot_update_times,
+    plot_velocities,
+    save_figure,
+)
+from quadmpc.references import Reference
+from quadmpc.results import SimResult, compute_metrics
+from quadmpc.sim import simulate
+
+__all__ = [
+    "EXPERIMENTS",
+    "EXPERIMENT_KEYS",
+    "CompareReport",
+    "CompareSettings",
+    "Experiment",
+    "Run",
+    "fly",
+    "metrics_table",
+    "run_compare",
+    "staged_directory",
+    "write_compare",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: The paper's gust onsets, s (SPEC §7).
+PAPER_GUST_TIMES: tuple[float, ...] = (10.0, 15.0, 20.0)
+#: Length of each gust, s.
+GUST_DURATION = 0.2
+#: Flight time of ``quick`` mode, s.
+QUICK_DURATION = 4.0
+
+#: Figure makers by file stem.
+FIGURES: Mapping[str, Callable[..., Any]] = MappingProxyType({
+    "trajectory_3d": plot_trajectory_3d,
+    "position_errors": plot_position_errors,
+    "inputs": plot_inputs,
+    "velocities": plot_velocities,
+    "attitude": plot_attitude,
+    "update_times": plot_update_times,
+})
+
+
+# ------------------------------------------------------------------------ one flight
+def fly(
+    settings: TrackSettings,
+    name: str,
+    *,
+    reference: Reference | None = None,
+    disturbance: Disturbance | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> SimResult:
+    """Fly the scenario of ``settings`` with controller ``name``.
+
+    Parameters
+    ----------
+    settings : TrackSettings
+        The scenario (N, k_max and the other controller settings apply to
+        ``name``).
+    name : str
+        Controller name.
+    reference : Reference, optional
+        Already built reference (default ``settings.reference()``).
+    disturbance : Disturbance, optional
+        Gusts (default ``settings.disturbance()``).
+    progress : callable, optional
+        ``progress(k, K)`` after every update, passed to :func:`quadmpc.sim.simulate`.
+
+    Returns
+    -------
+    SimResult
+        Whatever its status; ``info`` carries the controller's description.
+
+    Raises
+    ------
+    quadmpc.config.SettingError
+        For an invalid combination of settings.
+    quadmpc.codegen.CompilerError
+        If a native kernel cannot be built.
+    """
+    reference = reference if reference is not None else settings.reference()
+    config = settings.controller_config(name, reference)
+    controller = make_controller(config)
+    return simulate(
+        controller,
+        reference,
+        settings.make_plant(),
+        settings.duration,
+        x0=settings.initial_state(),
+        disturbance=disturbance if disturbance is not None else settings.disturbance(),
+        progress=progress,
+    )
+
+
+# ------------------------------------------------------------------ the experiments
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One flight of an experiment: a controller with its N and k_max (d_max)."""
+
+    label: str
+    controller: str
+    horizon: int
+    kmax: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """A set of runs sharing a scenario and figures."""
+
+    key: str
+    title: str
+    paper: str
+    wind: str
+    runs: tuple
+    figures: tuple
+
+
+def _label(name: str, horizon: int, kmax: int | None) -> str:
+    return f"{name} N={horizon}" + ("" if kmax is None else f" kmax={kmax}")
+
+
+def _gust_runs() -> tuple:
+    return (
+        Run(_label("improved", 10, 5), "improved", 10, 5),
+        Run(_label("mcgmres", 5, 1), "mcgmres", 5, 1),
+        Run(_label("mcgmres", 5, 10), "mcgmres", 5, 10),
+    )
+
+
+#: The experiments of SPEC §8, in the order they are flown.
+EXPERIMENTS: tuple[Experiment, ...] = (
+    Experiment(
+        key="nominal",
+        title="Nominal lissajous tracking",
+        paper="Fig. 3 (3-D), Figs. 10–12 (attitude)",
+        wind="none",
+        runs=(
+            Run(_label("improved", 10, 5), "improved", 10, 5),
+            Run(_label("mcgmres", 10, 5), "mcgmres", 10, 5),
+            Run(_label("ipopt", 10, None), "ipopt", 10, 5),
+        ),
+        figures=("trajectory_3d", "position_errors", "inputs", "velocities", "attitude", "update_times"),
+    ),
+    Experiment(
+        key="grid",
+        title="Horizon N and GMRES iterations d_max",
+        paper="Figs. 4–5",
+        wind="none",
+        runs=tuple(
+            Run(_label("improved", n, k), "improved", n, k) for n in (5, 10) for k in (1, 5, 10)
+        ) + tuple(Run(_label("mcgmres", 5, k), "mcgmres", 5, k) for k in (1, 10)),
+        figures=("inputs", "position_errors"),
+    ),
+    Experiment(
+        key="gust_strong",
+        title="Strong gusts d = [2, 0.1, 1]",
+        paper="Figs. 6–9",
+        wind="strong",
+        runs=_gust_runs(),
+        figures=("trajectory_3d", "inputs", "position_errors", "velocities", "attitude"),
+    ),
+    Experiment(
+        key="gust_small",
+        title="Small gusts d = [0.2, 0.1, 0.3]",
+        paper="Figs. 6–9",
+        wind="small",
+        runs=_gust_runs(),
+        figures=("trajectory_3d", "inputs", "position_errors", "velocities", "attitude"),
+    ),
+)
+
+
+#: Keys of :data:`EXPERIMENTS`.
+EXPERIMENT_KEYS: tuple[str, ...] = tuple(e.key for e in EXPERIMENTS)
+
+
+@dataclasses.dataclass(frozen=True)
+class CompareSettings:
+    """Settings of :func:`run_compare`.
+
+    Parameters
+    ----------
+    duration : float
+        Flight time of every run, s, default 30, in [1, 1e5].
+    plant : {"rigid", "pointmass"}
+        Default ``"rigid"``.
+    quick : bool
+        Short flights (:data:`QUICK_DURATION` s, one gust at half of it)
+        for CI and tests, default False.
+    wind_model : {"acceleration", "drag"}
+        How the gusts act, default ``"acceleration"`` (SPEC §7).
+    experiments : tuple of str
+        Keys of :data:`EXPERIMENTS` to fly, default all.
+    """
+
+    duration: float = 30.0
+    plant: str = "rigid"
+    quick: bool = False
+    wind_model: str = "acceleration"
+    experiments: tuple = EXPERIMENT_KEYS
+
+    def __post_init__(self) -> None:
+        if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)) or not (
+            math.isfinite(self.duration) and 1.0 <= self.duration <= 1e5
+        ):
+            raise ValueError(f"duration must be in [1, 1e5] s, got {self.duration!r}")
+        object.__setattr__(self, "duration", float(self.duration))
+        if self.plant not in PLANT_NAMES:
+            raise ValueError(f"plant must be one of {', '.join(PLANT_NAMES)}; got {self.plant!r}")
+        experiments = tuple(dict.fromkeys(self.experiments))
+        if not experiments or any(k not in EXPERIMENT_KEYS for k in experiments):
+            raise ValueError(f"experiments must be among {', '.join(EXPERIMENT_KEYS)}; got {list(experiments)}")
+        object.__setattr__(self, "experiments", experiments)
+        object.__setattr__(self, "quick", bool(self.quick))
+        gust_preset("none", mode=self.wind_model)  # validates wind_model
+
+    @property
+    def flight_time(self) -> float:
+        """Duration of every run, s."""
+        return min(self.duration, QUICK_DURATION) if self.quick else self.duration
+
+    @property
+    def gust_times(self) -> tuple[float, ...]:
+        """Gust onsets that fit in the flight, s (see the module docstring)."""
+        times = tuple(t for t in PAPER_GUST_TIMES if t + GUST_DURATION + 1.0 <= self.flight_time)
+        return times or (0.5 * self.flight_time,)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["experiments"] = list(self.experiments)
+        out["flight_time_s"] = self.flight_time
+        out["gust_times_s"] = list(self.gust_times)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class CompareReport:
+    """Results of :func:`run_compare`: ``results[experiment key][run label]``."""
+
+    settings: CompareSettings
+    results: Mapping[str, Mapping[str, SimResult]]
+
+    @property
+    def experiments(self) -> tuple[Experiment, ...]:
+        return tuple(e for e in EXPERIMENTS if e.key in self.results)
+
+    @property
+    def ok(self) -> bool:
+        """Whether every run reached its planned duration."""
+        return all(r.status.value == "ok" for runs in self.results.values() for r in runs.values())
+
+
+def run_compare(
+    settings: CompareSettings,
+    *,
+    on_run: Callable[[Experiment, Run, SimResult], None] | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> CompareReport:
+    """Fly every run of every selected experiment.
+
+    Parameters
+    ----------
+    settings : CompareSettings
+    on_run : callable, optional
+        Called after each flight with the experiment, the run and its result.
+    progress : callable, optional
+        ``progress(k, K)`` after every update of every run (see :func:`fly`).
+
+    Returns
+    -------
+    CompareReport
+    """
+    results: dict[str, dict[str, SimResult]] = {}
+    for exp in EXPERIMENTS:
+        if exp.key not in settings.experiments:
+            continue
+        disturbance = gust_preset(exp.wind, times=settings.gust_times, duration=GUST_DURATION,
+                                  mode=settings.wind_model)
+        runs: dict[str, SimResult] = {}
+        for run in exp.runs:
+            scenario = TrackSettings(
+                controller=run.controller, plant=settings.plant, horizon=run.horizon, kmax=run.kmax,
+                duration=settings.flight_time, wind=exp.wind, wind_model=settings.wind_model,
+            )
+            result = fly(scenario, run.controller, disturbance=disturbance, progress=progress)
+            runs[run.label] = result
+            if on_run is not None:
+                on_run(exp, run, result)
+        results[exp.key] = runs
+    return CompareReport(settings=settings, results=results)
+
+
+# ---------------------------------------------------------------------------- tables
+#: Columns of :func:`metrics_table`: (header, metric key, scale, digits).
+TABLE_COLUMNS: tuple[tuple[str, str, float, int], ...] = (
+    ("RMSE [mm]", "rmse_m", 1e3, 2),
+    ("RMSE > 5 s [mm]", "rmse_after_5s_m", 1e3, 2),
+    ("gust peak [mm]", "gust_peak_deviation_m", 1e3, 1),
+    ("recovery [s]", "gust_recovery_time_s", 1.0, 1),
+    ("cost", "closed_loop_cost", 1.0, 2),
+    ("fallback [%]", "fallback_rate", 100.0, 1),
+    ("median update [µs]", "median_update_us", 1.0, 1),
+)
+
+
+def _cell(value: Any, scale: float, digits: int) -> str:
+    if isinstance(value, list):
+        # Per-gust metrics: the worst gust (largest peak, slowest recovery).
+        finite = [v for v in value if isinstance(v, (int, float)) and math.isfinite(v)]
+        if not value:
+            return "–"
+        if len(finite) < len(value):
+            return "not settled"
+        value = max(finite)
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return f"{value * scale:.{digits}f}"
+
+
+def metrics_table(results: Mapping[str, SimResult], *, gusts: bool = True) -> str:
+    """A Markdown table of the SPEC §9 metrics, one row per run.
+
+    Parameters
+    ----------
+    results : mapping label -> SimResult
+    gusts : bool, default True
+        Include the gust columns (worst gust of the run).
+
+    Returns
+    -------
+    str
+    """
+    columns = [c for c in TABLE_COLUMNS if gusts or not c[1].startswith("gust_")]
+    head = ["run", "status"] + [c[0] for c in columns]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, result in results.items():
+        m = compute_metrics(result)
+        cells = [label, result.status.value] + [_cell(m[key], scale, d) for _, key, scale, d in columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _strict(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    return obj
+
+
+def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]) -> str:
+    s = report.settings
+    lines = [
+        "# quadmpc compare — the experiments of Ma et al. (Drones 2024)",
+        "",
+        f"Plant: {s.plant}; flight time {s.flight_time:g} s; gusts ({s.wind_model} model) at "
+        f"{', '.join(f'{t:g}' for t in s.gust_times)} s, {GUST_DURATION:g} s each"
+        + (" (quick mode)" if s.quick else "") + ".",
+        "",
+        "Metrics (SPEC §9): position RMSE over the run and after 5 s; gust peak deviation and "
+        "recovery (settling) time of the worst gust; closed-loop stage cost; share of updates "
+        "with a fallback; median wall time of one controller update.",
+        "",
+    ]
+    for exp in report.experiments:
+        lines += [f"## {exp.title} ({exp.paper})", ""]
+        lines.append(metrics_table(report.results[exp.key], gusts=exp.wind != "none"))
+        lines.append("")
+        bad = [(label, r) for label, r in report.results[exp.key].items() if r.status.value != "ok"]
+        for label, r in bad:
+            lines.append(f"- {label}: **{r.status.value}** — {r.message}")
+        if bad:
+            lines.append("")
+        lines += [f"![{exp.key} {f}]({exp.key}_{f}.png)" for f in figures[exp.key]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _report_json(report: CompareReport) -> dict[str, Any]:
+    return {
+        "settings": report.settings.to_dict(),
+        "ok": report.ok,
+        "experiments": [
+            {
+                "key": exp.key,
+                "title": exp.title,
+                "paper": exp.paper,
+                "wind": exp.wind,
+                "figures": [f"{exp.key}_{f}.png" for f in exp.figures],
+                "runs": [
+                    {
+                        "label": run.label,
+                        "controller": run.controller,
+                        "N": run.horizon,
+                        "kmax": run.kmax if run.controller != "ipopt" else None,
+                        "status": report.results[exp.key][run.label].status.value,
+                        "message": report.results[exp.key][run.label].message,
+                        "metrics": compute_metrics(report.results[exp.key][run.label]),
+                    }
+                    for run in exp.runs
+                    if run.label in report.results[exp.key]
+                ],
+            }
+            for exp in report.experiments
+        ],
+    }
+
+
+# ---------------------------------------------------------------------------- output
+def _umask() -> int:
+    """The process umask, read without changing it where /proc allows."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
+@contextlib.contextmanager
+def staged_directory(target: PathLike) -> Iterator[Path]:
+    """Yield a fresh hidden directory that becomes ``target`` when the block succeeds.
+
+    The directory is a sibling of ``target`` (same file system). On success
+    it is renamed to ``target`` when that does not exist yet (one atomic
+    rename); otherwise its files are moved into ``target`` one by one, each
+    with an atomic :func:`os.replace`, so no file is ever half-written. On
+    failure it is removed, together with any parent directory this call
+    created, and ``target`` is left as it was.
+
+    Raises
+    ------
+    NotADirectoryError
+        If ``target`` exists and is not a directory.
+    """
+    target = Path(target)
+    if target.exists() and not target.is_dir():
+        raise NotADirectoryError(f"{target} exists and is not a directory")
+    created = []
+    parent = target.parent
+    while not parent.exists():
+        created.append(parent)
+        parent = parent.parent
+    target.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    # mkdtemp makes a private (0700) directory; the output gets the usual mode.
+    os.chmod(stage, 0o777 & ~_umask())
+    try:
+        yield stage
+        if not target.exists():
+            os.replace(stage, target)
+        else:
+            for src in sorted(stage.rglob("*")):
+                dst = target / src.relative_to(stage)
+                if src.is_dir():
+                    dst.mkdir(exist_ok=True)
+                else:
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+            shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        for directory in created:  # innermost first
+            with contextlib.suppress(OSError):
+                directory.rmdir()
+        raise
+
+
+def write_figures(results: Mapping[str, SimResult], directory: Path, names: Sequence[str], prefix: str = "") -> list[Path]:
+    """Draw and save the figures ``names`` (keys of :data:`FIGURES`) of ``results``.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    paths = []
+    for name in names:
+        fig = FIGURES[name](dict(results))
+        paths.append(save_figure(fig, directory / f"{prefix}{name}.png"))
+        fig.clear()
+    return paths
+
+
+def write_compare(report: CompareReport, out: PathLike) -> list[Path]:
+    """Write every figure, ``report.md`` and ``compare.json`` into ``out``.
+
+    Parameters
+    ----------
+    report : CompareReport
+    out : path
+        Output directory (created; replaced file by file if it exists).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, inside ``out``.
+    """
+    out = Path(out)
+    names = {exp.key: exp.figures for exp in report.experiments}
+    with staged_directory(out) as stage:
+        written = []
+        for exp in report.experiments:
+            written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_")
+        written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
+        text = json.dumps(_strict(_report_json(report)), indent=2, allow_nan=False)
+        written.append(atomic_write_text(stage / "compare.json", text + "\n"))
+    return [out / p.relative_to(stage) for p in written]

@@ -1,0 +1,450 @@
+"""Settings of one closed-loop scenario, and TOML configuration files.
+
+:class:`TrackSettings` is everything ``quadmpc track`` needs to fly one
+scenario (reference, controller, plant, wind, mismatch) as a frozen,
+validated dataclass, with the factories that turn it into the library's
+objects (:class:`~quadmpc.controllers.ControllerConfig`, a plant, a
+:class:`~quadmpc.disturbances.Disturbance`). :func:`load_config` reads a TOML
+file holding any of the command-line settings, rejecting unknown keys.
+
+Errors are :class:`SettingError` (a :class:`ValueError`) carrying the key of
+the offending setting, so that the command line can name the option
+(``--kmax``) and the library user the field (``kmax``).
+
+TOML layout
+-----------
+Keys are the long option names of ``quadmpc track`` without the dashes;
+``-`` and ``_`` are interchangeable and ``N`` may also be written ``n`` or
+``horizon``. The keys may sit at the top level or in a ``[track]`` table::
+
+    trajectory = "circle"
+    N = 15
+    kmax = 10
+    wind = "strong"
+    compare = ["mcgmres", "ipopt"]
+
+    [trajectory_params]      # keyword arguments of make_reference
+    radius = 0.8
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any, Mapping, Sequence, Union
+
+from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
+from quadmpc.params import VehicleParams
+from quadmpc.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.references import REFERENCE_NAMES, CsvReference, Reference, make_reference
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "ADAPTIVE_CONTROLLERS",
+    "CGMRES_CONTROLLERS",
+    "DEFAULT_X0",
+    "PLANT_NAMES",
+    "TRACK_KEYS",
+    "SettingError",
+    "TrackSettings",
+    "load_config",
+    "make_plant",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]  # noqa: F821 - only a type alias
+
+#: Plant names of the command line.
+PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass")
+#: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies.
+CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
+#: Controllers that accept the adaptive horizon.
+ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
+#: The paper's initial position X0 (SPEC §1), m; velocity, attitude and rates are zero.
+DEFAULT_X0: tuple[float, float, float] = (0.1, 0.01, 0.01)
+
+#: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
+TRACK_KEYS: tuple[str, ...] = (
+    "trajectory", "trajectory_params", "reference_csv", "controller", "plant", "N", "kmax",
+    "duration", "dt", "discretization", "jvp", "lyapunov", "adaptive", "wind", "wind_model",
+    "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
+)  # fmt: skip
+
+# Alternative spellings accepted in files, mapped to the canonical key.
+_KEY_ALIASES: tuple[tuple[str, str], ...] = (("n", "N"), ("horizon", "N"))
+
+
+class SettingError(ValueError):
+    """An invalid setting; ``key`` names it (a :data:`TRACK_KEYS` entry or a field).
+
+    Parameters
+    ----------
+    key : str
+        Setting at fault, e.g. ``"kmax"``.
+    message : str
+        One-line explanation including the valid range.
+    """
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+# ----------------------------------------------------------------------------- helpers
+def _number(key: str, value: Any, *, low: float, high: float = math.inf, low_open: bool = True) -> float:
+    """``value`` as a finite float in (low, high] (or [low, high]), else SettingError."""
+    bracket = "(" if low_open else "["
+    valid = f"a finite number in {bracket}{low:g}, {high:g}]"
+    if isinstance(value, bool):
+        raise SettingError(key, f"{key} must be {valid}, got {value!r}")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise SettingError(key, f"{key} must be {valid}, got {value!r}") from None
+    if not math.isfinite(number) or number > high or number < low or (low_open and number == low):
+        raise SettingError(key, f"{key} must be {valid}, got {value!r}")
+    return number
+
+
+def _choice(key: str, value: Any, choices: Sequence[str], *, optional: bool = False) -> Any:
+    if optional and value is None:
+        return None
+    if value not in choices:
+        raise SettingError(key, f"{key} must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def make_plant(name: str, params: VehicleParams, dt: float) -> Union[RigidBodyPlant, PointMassPlant]:
+    """The simulation plant of a command-line name.
+
+    Parameters
+    ----------
+    name : {"rigid", "pointmass"}
+        Rigid body under the attitude PID (SPEC §2, §6) or the point mass.
+    params : VehicleParams
+        The true vehicle (may differ from the controller's model).
+    dt : float
+        Controller period, s: the plant's outer period.
+
+    Returns
+    -------
+    RigidBodyPlant or PointMassPlant
+    """
+    _choice("plant", name, PLANT_NAMES)
+    if name == "rigid":
+        return RigidBodyPlant(params=params, outer_dt=dt)
+    return PointMassPlant(params=params, outer_dt=dt)
+
+
+# ---------------------------------------------------------------------- the settings
+@dataclasses.dataclass(frozen=True)
+class TrackSettings:
+    """One closed-loop scenario flown by one or several controllers.
+
+    Parameters
+    ----------
+    trajectory : str
+        Reference name, one of :data:`~quadmpc.references.REFERENCE_NAMES`,
+        default ``"lissajous"`` (the paper's). Ignored with ``reference_csv``.
+    trajectory_params : tuple of (str, value) pairs
+        Keyword arguments of :func:`~quadmpc.references.make_reference`,
+        default none (the paper's parameters for lissajous).
+    reference_csv : str or None
+        CSV of timed waypoints (:meth:`CsvReference.from_file`), default None.
+    controller : str
+        Main controller, one of :data:`~quadmpc.controllers.CONTROLLER_NAMES`,
+        default ``"improved"``.
+    compare : tuple of str
+        Further controllers flown on the same scenario, default none; no
+        duplicates, none equal to ``controller``.
+    plant : {"rigid", "pointmass"}
+        Default ``"rigid"``.
+    horizon : int
+        N, default 10, in [1, 100] (5, 10 or 15 with ``adaptive``).
+    kmax : int
+        GMRES iterations per update (d_max), default 5, in [1, 3N].
+    duration : float
+        Flight time, s, default 30, in [dt, 1e6].
+    dt : float
+        Control period Δt = shooting interval δ, s, default 0.1, in (0, 10].
+    discretization : {"euler", "rk4"}
+        Prediction model, default ``"euler"``.
+    jvp : {"fd", "ad"} or None
+        F_U v products; None = each controller's own.
+    lyapunov : {"strict", "ball", "off"} or None
+        Contraction-check rule; None = each controller's own.
+    adaptive : bool
+        Adaptive horizon (improved, improved-python, cgmres), default False.
+        A compared controller that has no adaptive horizon flies with N fixed.
+    wind : {"none", "small", "strong"}
+        Gust preset (SPEC §7: at 10, 15, 20 s for 0.2 s), default ``"none"``.
+    wind_model : {"acceleration", "drag"}
+        How gusts act on the plant, default ``"acceleration"``.
+    mass_scale, inertia_scale : float
+        Plant parameter mismatch: the plant's mass and inertia are the
+        model's times these factors, default 1, in (0, 100].
+    x0 : tuple of 3 float
+        Initial position, m, default the paper's (0.1, 0.01, 0.01); the
+        vehicle starts at rest and level.
+
+    Raises
+    ------
+    SettingError
+        Naming the setting (``key``) and its valid range.
+    """
+
+    trajectory: str = "lissajous"
+    trajectory_params: tuple = ()
+    reference_csv: str | None = None
+    controller: str = "improved"
+    compare: tuple = ()
+    plant: str = "rigid"
+    horizon: int = 10
+    kmax: int = 5
+    duration: float = 30.0
+    dt: float = 0.1
+    discretization: str = "euler"
+    jvp: str | None = None
+    lyapunov: str | None = None
+    adaptive: bool = False
+    wind: str = "none"
+    wind_model: str = "acceleration"
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    x0: tuple = DEFAULT_X0
+
+    def __post_init__(self) -> None:
+        _choice("trajectory", self.trajectory, REFERENCE_NAMES)
+        params = self.trajectory_params
+        if isinstance(params, Mapping):
+            params = tuple(sorted(params.items()))
+        if not isinstance(params, tuple) or not all(isinstance(p, tuple) and len(p) == 2 for p in params):
+            raise SettingError("trajectory_params", "trajectory_params must be a table of keyword arguments")
+        object.__setattr__(self, "trajectory_params", params)
+        if self.reference_csv is not None:
+            object.__setattr__(self, "reference_csv", str(self.reference_csv))
+        _choice("controller", self.controller, CONTROLLER_NAMES)
+        compare = tuple(self.compare or ())
+        for name in compare:
+            _choice("compare", name, CONTROLLER_NAMES)
+        if len(set(compare)) != len(compare) or self.controller in compare:
+            raise SettingError("compare", f"compare must not repeat a controller (main: {self.controller!r}), got {list(compare)}")
+        object.__setattr__(self, "compare", compare)
+        _choice("plant", self.plant, PLANT_NAMES)
+        for key in ("horizon", "kmax"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise SettingError(key, f"{_label(key)} must be an integer, got {value!r}")
+        if not 1 <= self.horizon <= 100:
+            raise SettingError("horizon", f"N must be an integer in [1, 100], got {self.horizon}")
+        if self.adaptive and self.horizon not in (5, 10, 15):
+            raise SettingError("horizon", f"with the adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
+        names = (self.controller,) + compare
+        # The adaptive horizon starts at N but may shrink to N_min = 5: kmax
+        # must then fit 3 N_min (CgmresSettings checks the same).
+        n_for_kmax = 5 if self.adaptive and any(n in ADAPTIVE_CONTROLLERS for n in names) else self.horizon
+        if not 1 <= self.kmax <= 3 * n_for_kmax and any(n in CGMRES_CONTROLLERS for n in names):
+            raise SettingError("kmax", f"kmax must be an integer in [1, 3N] = [1, {3 * n_for_kmax}], got {self.kmax}")
+        if self.kmax < 1:
+            raise SettingError("kmax", f"kmax must be an integer >= 1, got {self.kmax}")
+        object.__setattr__(self, "dt", _number("dt", self.dt, low=0.0, high=10.0))
+        object.__setattr__(self, "duration", _number("duration", self.duration, low=0.0, high=1e6))
+        if self.duration < self.dt - 1e-12:
+            raise SettingError("duration", f"duration must be at least one control period dt = {self.dt:g} s, got {self.duration:g}")
+        _choice("discretization", self.discretization, ("euler", "rk4"))
+        _choice("jvp", self.jvp, ("fd", "ad"), optional=True)
+        _choice("lyapunov", self.lyapunov, ("strict", "ball", "off"), optional=True)
+        if not isinstance(self.adaptive, bool):
+            raise SettingError("adaptive", f"adaptive must be true or false, got {self.adaptive!r}")
+        if self.adaptive and self.controller not in ADAPTIVE_CONTROLLERS:
+            raise SettingError("adaptive", f"the adaptive horizon is available for {', '.join(ADAPTIVE_CONTROLLERS)}, not {self.controller!r}")
+        _choice("wind", self.wind, GUST_PRESET_NAMES)
+        _choice("wind_model", self.wind_model, DISTURBANCE_MODES)
+        for key in ("mass_scale", "inertia_scale"):
+            object.__setattr__(self, key, _number(key, getattr(self, key), low=0.0, high=100.0))
+        try:
+            x0 = tuple(float(v) for v in self.x0)
+        except (TypeError, ValueError):
+            x0 = ()
+        if len(x0) != 3 or not all(math.isfinite(v) for v in x0):
+            raise SettingError("x0", f"x0 must be 3 finite numbers (m), got {self.x0!r}")
+        object.__setattr__(self, "x0", x0)
+
+    # ------------------------------------------------------------------ factories
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """Every controller flown: the main one first."""
+        return (self.controller,) + self.compare
+
+    def reference(self) -> Reference:
+        """The reference trajectory (from the CSV file when one is given).
+
+        Raises
+        ------
+        SettingError
+            ``reference_csv`` unreadable or invalid, or bad ``trajectory_params``.
+        """
+        if self.reference_csv is not None:
+            try:
+                return CsvReference.from_file(self.reference_csv)
+            except (OSError, ValueError) as exc:
+                raise SettingError("reference_csv", f"reference_csv {self.reference_csv}: {_one_line(exc)}") from None
+        try:
+            return make_reference(self.trajectory, **dict(self.trajectory_params))
+        except (TypeError, ValueError) as exc:
+            raise SettingError("trajectory_params", f"trajectory_params: {_one_line(exc)}") from None
+
+    def model_params(self) -> VehicleParams:
+        """The controller's (nominal) vehicle, SPEC §1."""
+        return VehicleParams()
+
+    def plant_params(self) -> VehicleParams:
+        """The true vehicle: the nominal one scaled by ``mass_scale``/``inertia_scale``."""
+        return self.model_params().scaled(self.mass_scale, self.inertia_scale)
+
+    def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant]:
+        """The plant settings (not compiled)."""
+        return make_plant(self.plant, self.plant_params(), self.dt)
+
+    def disturbance(self) -> Disturbance:
+        """The gust scenario of ``wind`` and ``wind_model``."""
+        return gust_preset(self.wind, mode=self.wind_model)
+
+    def initial_state(self) -> tuple[float, ...]:
+        """``[p0; v0]`` (6,), m and m/s: ``x0`` at rest."""
+        return tuple(self.x0) + (0.0, 0.0, 0.0)
+
+    def controller_config(self, name: str, reference: Reference | None = None) -> ControllerConfig:
+        """The registry configuration of controller ``name`` on this scenario.
+
+        Parameters
+        ----------
+        name : str
+            A controller name.
+        reference : Reference, optional
+            The reference, if already built (default :meth:`reference`).
+
+        Raises
+        ------
+        SettingError
+            When the combination is invalid (key ``controller``).
+        """
+        try:
+            config = ControllerConfig(
+                name=name,
+                horizon=self.horizon,
+                kmax=self.kmax,
+                dt=self.dt,
+                reference=reference if reference is not None else self.reference(),
+                params=self.model_params(),
+                discretization=self.discretization,
+                jvp=self.jvp,
+                lyapunov=self.lyapunov,
+                adaptive=self.adaptive and name in ADAPTIVE_CONTROLLERS,
+            )
+            config.settings()  # validates the controller's own settings now, before any run
+        except ValueError as exc:
+            raise SettingError("controller", f"controller {name}: {_one_line(exc)}") from None
+        return config
+
+    def validate(self) -> Reference:
+        """Build everything that can fail before a run; returns the reference.
+
+        Raises
+        ------
+        SettingError
+            Naming the first invalid setting.
+        """
+        reference = self.reference()
+        for name in self.controllers:
+            self.controller_config(name, reference)
+        try:
+            self.make_plant()
+        except ValueError as exc:
+            # The plant's inner step must divide the control period.
+            raise SettingError("dt", f"dt: {_one_line(exc)}") from None
+        try:
+            self.disturbance()
+        except ValueError as exc:
+            raise SettingError("wind", _one_line(exc)) from None
+        return reference
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable settings (keys as in configuration files)."""
+        out = {key: getattr(self, key) for key in (f.name for f in dataclasses.fields(self))}
+        out["N"] = out.pop("horizon")
+        out["trajectory_params"] = dict(self.trajectory_params)
+        out["compare"] = list(self.compare)
+        out["x0"] = list(self.x0)
+        return out
+
+
+def _label(key: str) -> str:
+    return "N" if key == "horizon" else key
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (library messages may be long)."""
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+# ------------------------------------------------------------------------- TOML files
+def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: str = "track") -> dict[str, Any]:
+    """Read a TOML configuration file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    allowed : sequence of str
+        Canonical keys accepted (default :data:`TRACK_KEYS`).
+    section : str
+        Name of an optional table holding the keys (default ``"track"``).
+
+    Returns
+    -------
+    dict
+        Canonical key -> value, as written in the file.
+
+    Raises
+    ------
+    SettingError
+        Key ``config``: unreadable file, invalid TOML, or an unknown key (the
+        message names it and lists the valid keys).
+    """
+    where = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SettingError("config", f"cannot read config {where}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise SettingError("config", f"config {where} is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingError("config", f"config {where} is not valid TOML: {_one_line(exc)}") from None
+    if section in data and isinstance(data[section], dict):
+        rest = sorted(k for k in data if k != section)
+        if rest:
+            raise SettingError("config", f"config {where}: unknown key {rest[0]!r} beside the [{section}] table")
+        data = data[section]
+    aliases = dict(_KEY_ALIASES)
+    allowed_set = set(allowed)
+    out: dict[str, Any] = {}
+    for raw_key, value in data.items():
+        key = raw_key.replace("-", "_")
+        key = aliases.get(key, key) if key not in allowed_set else key
+        if key not in allowed_set:
+            raise SettingError(
+                "config",
+                f"config {where}: unknown key {raw_key!r}; valid keys are {', '.join(allowed)}",
+            )
+        if key in out:
+            raise SettingError("config", f"config {where}: key {raw_key!r} given twice")
+        out[key] = value
+    return out

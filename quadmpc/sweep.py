@@ -1,0 +1,742 @@
+"""Monte-Carlo campaigns of fault scenarios, run on Dask.
+
+A :class:`SweepSpec` says which controllers, which fault scenario
+(:data:`quadmpc.faults.FAULT_NAMES`), how many runs per controller and from
+which master seed; :func:`expand` turns it into one picklable
+:class:`RunSpec` per run. Run ``i`` of every controller gets the same seed
+(derived from the master seed and ``i`` with :class:`numpy.random.SeedSequence`),
+so the controllers are compared on identical gust storms and mass draws.
+
+:func:`run_sweep` executes the runs on a ``distributed`` cluster (a
+``LocalCluster`` it starts and stops itself, or an existing scheduler), or
+in-process with ``serial=True``. Each worker builds its own controller and
+plant from the RunSpec: ctypes handles do not pickle, and the native kernels
+come from the content-hash cache (rebuilt from the hash where absent). Every
+finished run is written at once, atomically, to
+``out_dir/runs/<controller>-<index>.json``, so an interrupted campaign keeps
+its finished runs and a rerun with the same ``out_dir`` resumes: runs whose
+record exists are not run again. A run that raises is recorded with status
+``"error"`` and the message, never dropped.
+
+:func:`aggregate` summarises the records per controller and
+:meth:`SweepResult.write` writes ``sweep.json``, ``sweep.md`` and
+``sweep_rmse.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.faults import FAULT_NAMES, PLANT_CHOICES, fault_scenario, make_plant, run_scenario
+from quadmpc.io import atomic_write_text
+
+__all__ = [
+    "RECORD_KEYS",
+    "RunSpec",
+    "SweepResult",
+    "SweepSpec",
+    "aggregate",
+    "expand",
+    "plot_rmse_distribution",
+    "run_one",
+    "run_sweep",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Keys of every run record, in order.
+RECORD_KEYS: tuple[str, ...] = (
+    "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant",
+    "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
+    "bound_violations", "nan_reached_plant", "wall_s",
+)  # fmt: skip
+
+# Record fields that identify a run (checked when resuming from files).
+_IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant")
+
+# Largest runs per controller: far above any campaign; keeps file names and
+# memory sane if a typo asks for 10**9.
+_MAX_RUNS = 1_000_000
+
+
+# ----------------------------------------------------------------------- helpers
+def _int_in(value: Any, name: str, lo: int, hi: int) -> int:
+    """``value`` as an int in [lo, hi], else ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return int(value)
+
+
+def _strict(value: Any) -> Any:
+    """Non-finite floats → None, numpy scalars → Python (strict JSON)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    return value
+
+
+def _num(value: Any) -> float:
+    """A record number (None for NaN) back to float."""
+    return float("nan") if value is None else float(value)
+
+
+# ------------------------------------------------------------------------ specs
+@dataclass(frozen=True)
+class SweepSpec:
+    """A Monte-Carlo campaign.
+
+    Parameters
+    ----------
+    controllers : tuple of str, default ("improved", "smc")
+        Controller names (:data:`quadmpc.controllers.CONTROLLER_NAMES`),
+        distinct, at least one. A list is accepted and stored as a tuple.
+    scenario : str, default "strong-gust"
+        Fault scenario (:data:`quadmpc.faults.FAULT_NAMES`).
+    runs : int, default 10
+        Runs per controller, in [1, 1e6].
+    seed : int, default 0
+        Master seed, ``>= 0``.
+    duration : float or None, default None
+        Simulated time per run, s, ``> 0``; None = the scenario default
+        (:data:`quadmpc.faults.DEFAULT_DURATION`).
+    horizon : int, default 10
+        N of the NMPC controllers, in [1, 100].
+    kmax : int, default 5
+        GMRES iterations per update, in [1, 3N].
+    plant : {"rigid", "pointmass"}, default "rigid"
+
+    Raises
+    ------
+    ValueError
+        Naming the invalid field.
+    """
+
+    controllers: tuple = ("improved", "smc")
+    scenario: str = "strong-gust"
+    runs: int = 10
+    seed: int = 0
+    duration: Optional[float] = None
+    horizon: int = 10
+    kmax: int = 5
+    plant: str = "rigid"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.controllers, str):
+            raise ValueError(f"SweepSpec.controllers must be a sequence of names, got the string {self.controllers!r}")
+        try:
+            controllers = tuple(self.controllers)
+        except TypeError:
+            raise ValueError(f"SweepSpec.controllers must be a sequence of names, got {self.controllers!r}") from None
+        if not controllers:
+            raise ValueError("SweepSpec.controllers must name at least one controller")
+        for c in controllers:
+            if c not in CONTROLLER_NAMES:
+                raise ValueError(f"SweepSpec.controllers: {c!r} is not one of {', '.join(CONTROLLER_NAMES)}")
+        if len(set(controllers)) != len(controllers):
+            raise ValueError(f"SweepSpec.controllers must be distinct, got {controllers}")
+        object.__setattr__(self, "controllers", controllers)
+        if self.scenario not in FAULT_NAMES:
+            raise ValueError(f"SweepSpec.scenario must be one of {', '.join(FAULT_NAMES)}; got {self.scenario!r}")
+        object.__setattr__(self, "runs", _int_in(self.runs, "SweepSpec.runs", 1, _MAX_RUNS))
+        object.__setattr__(self, "seed", _int_in(self.seed, "SweepSpec.seed", 0, 2**63 - 1))
+        if self.duration is not None:
+            try:
+                duration = float(self.duration)
+            except (TypeError, ValueError):
+                duration = math.nan
+            if isinstance(self.duration, bool) or not math.isfinite(duration) or duration <= 0.0:
+                raise ValueError(f"SweepSpec.duration must be a finite number > 0 s or None, got {self.duration!r}")
+            object.__setattr__(self, "duration", duration)
+        object.__setattr__(self, "horizon", _int_in(self.horizon, "SweepSpec.horizon", 1, 100))
+        object.__setattr__(self, "kmax", _int_in(self.kmax, "SweepSpec.kmax", 1, 3 * self.horizon))
+        if self.plant not in PLANT_CHOICES:
+            raise ValueError(f"SweepSpec.plant must be one of {', '.join(PLANT_CHOICES)}; got {self.plant!r}")
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable copy of the fields."""
+        d = asdict(self)
+        d["controllers"] = list(self.controllers)
+        return d
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: everything a worker needs, picklable.
+
+    Parameters
+    ----------
+    controller : str
+        Controller name.
+    index : int
+        Run index within its controller, ``>= 0`` (names the record file).
+    scenario : str
+        Fault scenario name.
+    seed : int
+        Seed of the scenario's random parts, ``>= 0``.
+    horizon, kmax : int
+        N and GMRES iterations.
+    duration : float or None
+        Simulated time, s (None = scenario default).
+    plant : {"rigid", "pointmass"}
+    """
+
+    controller: str
+    index: int
+    scenario: str
+    seed: int
+    horizon: int
+    kmax: int
+    duration: Optional[float]
+    plant: str
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLER_NAMES:
+            raise ValueError(f"RunSpec.controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.controller!r}")
+        if self.scenario not in FAULT_NAMES:
+            raise ValueError(f"RunSpec.scenario must be one of {', '.join(FAULT_NAMES)}; got {self.scenario!r}")
+        if self.plant not in PLANT_CHOICES:
+            raise ValueError(f"RunSpec.plant must be one of {', '.join(PLANT_CHOICES)}; got {self.plant!r}")
+        object.__setattr__(self, "index", _int_in(self.index, "RunSpec.index", 0, _MAX_RUNS))
+        object.__setattr__(self, "seed", _int_in(self.seed, "RunSpec.seed", 0, 2**63 - 1))
+
+    @property
+    def file_name(self) -> str:
+        """Name of the record file, ``<controller>-<index>.json``."""
+        return f"{self.controller}-{self.index}.json"
+
+    def controller_config(self) -> ControllerConfig:
+        """The :class:`ControllerConfig` of this run (default reference and vehicle)."""
+        return ControllerConfig(name=self.controller, horizon=self.horizon, kmax=self.kmax)
+
+    def identity(self) -> dict:
+        """The fields that identify the run, as stored in its record."""
+        return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
+                "horizon": self.horizon, "kmax": self.kmax, "duration": self.duration, "plant": self.plant}
+
+
+def run_seed(master_seed: int, index: int) -> int:
+    """Seed of run ``index``: ``SeedSequence(master_seed, spawn_key=(index,))``, 32 bits.
+
+    The same as ``SeedSequence(master_seed).spawn(n)[index]``, computed
+    directly so that a run's seed does not depend on how many runs there are.
+    """
+    seq = np.random.SeedSequence(int(master_seed), spawn_key=(int(index),))
+    return int(seq.generate_state(1, dtype=np.uint32)[0])
+
+
+def expand(spec: SweepSpec) -> list[RunSpec]:
+    """The runs of ``spec``: for each controller (in order), runs 0..runs−1.
+
+    Run ``i`` has the seed :func:`run_seed` ``(spec.seed, i)`` for every
+    controller (paired comparison).
+    """
+    if not isinstance(spec, SweepSpec):
+        raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
+    seeds = [run_seed(spec.seed, i) for i in range(spec.runs)]
+    return [
+        RunSpec(controller=c, index=i, scenario=spec.scenario, seed=seeds[i], horizon=spec.horizon,
+                kmax=spec.kmax, duration=spec.duration, plant=spec.plant)
+        for c in spec.controllers
+        for i in range(spec.runs)
+    ]
+
+
+# ------------------------------------------------------------------------ a run
+def _error_record(run: RunSpec, message: str, wall_s: float) -> dict:
+    record = dict(run.identity())
+    record.update(status="error", message=message, rmse_m=None, rmse_after_5s_m=None, max_error_m=None,
+                  fallbacks=None, fallback_rate=None, bound_violations=None, nan_reached_plant=False,
+                  wall_s=wall_s)
+    return _strict({k: record[k] for k in RECORD_KEYS})
+
+
+def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
+    """Build and run one scenario; return its JSON-serialisable record.
+
+    Parameters
+    ----------
+    run : RunSpec
+    build_dir : path, optional
+        Native kernel cache; default :func:`quadmpc.native.default_build_dir`
+        (``$QUADMPC_BUILD_DIR`` where set).
+
+    Returns
+    -------
+    dict
+        Keys :data:`RECORD_KEYS`: the run identity, ``status`` (an
+        :class:`~quadmpc.results.ExitStatus` value, or ``"error"`` if the run
+        raised), ``message``, ``rmse_m``, ``rmse_after_5s_m``,
+        ``max_error_m`` (m), ``fallbacks``, ``fallback_rate``,
+        ``bound_violations``, ``nan_reached_plant`` (any non-finite commanded
+        input in the result) and ``wall_s`` (wall time of the whole call,
+        including building the controller, s). Non-finite numbers are None.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If the run was interrupted (no record: a resumed sweep reruns it).
+    """
+    t0 = time.perf_counter()
+    try:
+        from quadmpc.results import ExitStatus, compute_metrics
+
+        scenario = fault_scenario(run.scenario, seed=run.seed, duration=run.duration)
+        result = run_scenario(scenario, run.controller_config(), plant=run.plant, build_dir=build_dir)
+        if result.status is ExitStatus.INTERRUPTED:
+            # The simulator turns Ctrl-C into a status; for a sweep it must
+            # stop the campaign and leave no record, so a resume reruns it.
+            raise KeyboardInterrupt(result.message)
+        metrics = compute_metrics(result)
+        record = dict(run.identity())
+        record.update(
+            status=result.status.value,
+            message=result.message,
+            rmse_m=metrics["rmse_m"],
+            rmse_after_5s_m=metrics["rmse_after_5s_m"],
+            max_error_m=metrics["max_error_m"],
+            fallbacks=metrics["fallbacks"],
+            fallback_rate=metrics["fallback_rate"],
+            bound_violations=metrics["bound_violations"],
+            nan_reached_plant=bool(not np.all(np.isfinite(result.u))),
+            wall_s=time.perf_counter() - t0,
+        )
+        return _strict({k: record[k] for k in RECORD_KEYS})
+    except Exception as exc:  # noqa: BLE001 - a failed run is data, never dropped
+        tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return _error_record(run, tb, time.perf_counter() - t0)
+
+
+def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
+    """Build (or find in the cache) the kernels the sweep's runs share.
+
+    Done once in the driver before a local cluster starts, so that the
+    workers load the libraries instead of compiling the same kernel in
+    parallel. Plants with per-run parameters (``mass-mismatch``) are left to
+    the workers.
+    """
+    from quadmpc.controllers import make_controller
+    from quadmpc.params import VehicleParams
+
+    scenario = fault_scenario(spec.scenario, seed=0, duration=spec.duration)
+    for name in spec.controllers:
+        config = ControllerConfig(name=name, horizon=spec.horizon, kmax=spec.kmax)
+        make_controller(config, build_dir=build_dir)
+    if spec.scenario != "mass-mismatch":
+        params = VehicleParams().scaled(scenario.mass_scale, scenario.inertia_scale)
+        make_plant(spec.plant, params, ControllerConfig().dt).compile(build_dir=build_dir)
+
+
+# ---------------------------------------------------------------- aggregation
+def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
+    """Per-controller summary of run records.
+
+    Parameters
+    ----------
+    records : sequence of dict
+        Records of :func:`run_one` (any order).
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {name: summary}, "runs": int, "wall_s": float}``
+        with, per controller (in order of first appearance):
+
+        ``runs``, ``successes``, ``success_rate``
+            A success is ``status == "ok"``, no bound violation and no NaN
+            reaching the plant.
+        ``rmse_after_5s_m``
+            ``{"median", "p90", "worst"}`` (m) over the runs with a finite
+            value (``numpy.percentile``, linear; worst = max); None if none.
+        ``rmse_m_median`` (m), ``fallback_rate_mean``
+            Over the runs with a finite value.
+        ``failures``
+            ``[{"index", "seed", "status", "message"}]`` of the runs that are
+            not successes.
+        ``wall_s``
+            Sum of the runs' wall times, s.
+
+        The top-level ``wall_s`` is the sum over all runs (compute time,
+        not the elapsed time of the sweep).
+    """
+    by_controller: dict[str, list[Mapping[str, Any]]] = {}
+    for rec in records:
+        by_controller.setdefault(str(rec["controller"]), []).append(rec)
+    out: dict[str, Any] = {}
+    for name, recs in by_controller.items():
+        recs = sorted(recs, key=lambda r: int(r["index"]))
+        success = [
+            r["status"] == "ok" and r.get("bound_violations") == 0 and not r.get("nan_reached_plant", False)
+            for r in recs
+        ]
+        late = np.array([_num(r.get("rmse_after_5s_m")) for r in recs])
+        late = late[np.isfinite(late)]
+        whole = np.array([_num(r.get("rmse_m")) for r in recs])
+        whole = whole[np.isfinite(whole)]
+        fb = np.array([_num(r.get("fallback_rate")) for r in recs])
+        fb = fb[np.isfinite(fb)]
+        out[name] = {
+            "runs": len(recs),
+            "successes": int(sum(success)),
+            "success_rate": sum(success) / len(recs),
+            "rmse_after_5s_m": {
+                "median": float(np.median(late)) if late.size else None,
+                "p90": float(np.percentile(late, 90)) if late.size else None,
+                "worst": float(np.max(late)) if late.size else None,
+            },
+            "rmse_m_median": float(np.median(whole)) if whole.size else None,
+            "fallback_rate_mean": float(np.mean(fb)) if fb.size else None,
+            "failures": [
+                {"index": int(r["index"]), "seed": int(r["seed"]), "status": r["status"], "message": r["message"]}
+                for r, ok in zip(recs, success) if not ok
+            ],
+            "wall_s": float(sum(_num(r.get("wall_s")) for r in recs if r.get("wall_s") is not None)),
+        }
+    return {
+        "controllers": out,
+        "runs": len(records),
+        "wall_s": float(sum(c["wall_s"] for c in out.values())),
+    }
+
+
+# --------------------------------------------------------------------- results
+def _new_figure(figsize: tuple[float, float]) -> Figure:
+    fig = Figure(figsize=figsize, layout="constrained")
+    # An explicit Agg canvas: rendering never depends on the pyplot backend.
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def plot_rmse_distribution(records: Union["SweepResult", Sequence[Mapping[str, Any]]], *,
+                           title: Optional[str] = None) -> Figure:
+    """Box plot of the position RMSE after 5 s per controller, runs overlaid.
+
+    Parameters
+    ----------
+    records : SweepResult or sequence of run records
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One box per controller (mm; log scale when the values are > 0 and
+        span more than a decade), the
+        individual runs as points; runs without a finite value are counted
+        in the tick label.
+    """
+    recs = records.records if isinstance(records, SweepResult) else list(records)
+    names: list[str] = []
+    for r in recs:
+        if r["controller"] not in names:
+            names.append(r["controller"])
+    fig = _new_figure((1.8 + 1.4 * max(len(names), 1), 4.0))
+    ax = fig.subplots()
+    data, labels = [], []
+    for name in names:
+        vals = np.array([_num(r.get("rmse_after_5s_m")) for r in recs if r["controller"] == name]) * 1e3
+        finite = vals[np.isfinite(vals)]
+        missing = vals.size - finite.size
+        data.append(finite)
+        labels.append(f"{name}\n(n={finite.size}" + (f", {missing} n/a)" if missing else ")"))
+    positions = np.arange(1, len(names) + 1)
+    nonempty = [i for i, d in enumerate(data) if d.size]
+    if nonempty:
+        ax.boxplot([data[i] for i in nonempty], positions=positions[nonempty], widths=0.5, showfliers=False)
+        # Deterministic jitter: the figure is the same for the same records.
+        rng = np.random.default_rng(0)
+        for i in nonempty:
+            ax.scatter(positions[i] + rng.uniform(-0.12, 0.12, data[i].size), data[i], s=12, alpha=0.6,
+                       color=f"C{i % 10}", zorder=3)
+        values = np.concatenate([data[i] for i in nonempty])
+        # Log scale only where the values span more than a decade (a
+        # linear axis reads better for tight distributions).
+        if np.all(values > 0) and values.max() > 10.0 * values.min():
+            ax.set_yscale("log")
+    ax.set_xticks(positions, labels)
+    ax.set_xlim(0.4, len(names) + 0.6)
+    ax.set_ylabel("position RMSE after 5 s [mm]")
+    ax.grid(True, axis="y", alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def _mm(value: Any) -> str:
+    return "n/a" if value is None else f"{1e3 * float(value):.3f}"
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """Outcome of :func:`run_sweep`.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    records : tuple of dict
+        One record per run, ordered as :func:`expand`.
+    aggregate : dict
+        :func:`aggregate` of the records.
+    wall_s : float
+        Elapsed wall time of the sweep (including cluster start-up), s.
+    resumed : int
+        Runs whose record was read from ``out_dir`` instead of being run.
+    """
+
+    spec: SweepSpec
+    records: tuple
+    aggregate: dict
+    wall_s: float
+    resumed: int = 0
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable content of ``sweep.json``."""
+        return _strict({"spec": self.spec.to_dict(), "wall_s": self.wall_s, "resumed": self.resumed,
+                        "aggregate": self.aggregate, "records": list(self.records)})
+
+    def markdown(self) -> str:
+        """The per-controller summary as a Markdown table."""
+        s = self.spec
+        lines = [
+            f"# Sweep: {s.scenario}, {s.runs} runs per controller",
+            "",
+            f"Plant `{s.plant}`, N = {s.horizon}, kmax = {s.kmax}, duration "
+            f"{'default' if s.duration is None else f'{s.duration:g} s'}, master seed {s.seed}; "
+            f"wall time {self.wall_s:.1f} s ({self.resumed} runs resumed from files).",
+            "",
+            "A success is status ok, no bound violation and no NaN reaching the plant.",
+            "",
+            "| controller | runs | successes | success rate | RMSE after 5 s median [mm] | p90 [mm] "
+            "| worst [mm] | mean fallback rate | failures |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        ]
+        for name, a in self.aggregate["controllers"].items():
+            fails = ", ".join(f"#{f['index']} {f['status']}" for f in a["failures"][:5])
+            if len(a["failures"]) > 5:
+                fails += f", … ({len(a['failures'])} in all)"
+            fb = a["fallback_rate_mean"]
+            r = a["rmse_after_5s_m"]
+            lines.append(
+                f"| {name} | {a['runs']} | {a['successes']} | {a['success_rate']:.2f} | {_mm(r['median'])} "
+                f"| {_mm(r['p90'])} | {_mm(r['worst'])} | {'n/a' if fb is None else f'{fb:.3f}'} "
+                f"| {fails or '—'} |"
+            )
+        return "\n".join(lines) + "\n"
+
+    def write(self, out_dir: PathLike) -> dict:
+        """Write ``sweep.json`` (atomic), ``sweep.md`` and ``sweep_rmse.png`` into ``out_dir``.
+
+        Returns
+        -------
+        dict
+            ``{"json", "markdown", "plot"}`` paths.
+        """
+        from quadmpc.plotting import save_figure
+
+        out = Path(out_dir)
+        paths = {
+            "json": atomic_write_text(out / "sweep.json",
+                                      json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"),
+            "markdown": atomic_write_text(out / "sweep.md", self.markdown()),
+        }
+        fig = plot_rmse_distribution(self, title=f"{self.spec.scenario}: {self.spec.runs} runs per controller")
+        paths["plot"] = save_figure(fig, out / "sweep_rmse.png")
+        return paths
+
+
+# --------------------------------------------------------------------- the sweep
+def _load_existing(path: Path, run: RunSpec) -> Optional[dict]:
+    """The record at ``path`` if it exists and is readable; ValueError if it is another run's."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        # Writes are atomic, so this is a foreign or damaged file: run again.
+        return None
+    if not isinstance(record, dict) or any(k not in record for k in RECORD_KEYS):
+        return None
+    expected = _strict(run.identity())
+    got = {k: record[k] for k in _IDENTITY_KEYS}
+    if got != expected:
+        raise ValueError(
+            f"out_dir holds a record of a different sweep at {path}: {got} (expected {expected}); "
+            "use another out_dir"
+        )
+    return record
+
+
+def _write_record(runs_dir: Path, run: RunSpec, record: dict) -> None:
+    atomic_write_text(runs_dir / run.file_name, json.dumps(record, indent=1, allow_nan=False) + "\n")
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: PathLike,
+    scheduler: Optional[str] = None,
+    workers: Optional[int] = None,
+    progress: Optional[Callable[[int, int, dict], None]] = None,
+    *,
+    serial: bool = False,
+    build_dir: Optional[PathLike] = None,
+    timeout: Optional[float] = None,
+    write: bool = True,
+) -> SweepResult:
+    """Run a campaign, writing every run's record as it completes.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out_dir : path
+        Output directory; records go to ``out_dir/runs/<controller>-<index>.json``.
+        Existing records of the same runs are reused (resume); a record of a
+        different run under the same name is a ValueError.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``"tcp://HOST:PORT"``). None:
+        start a ``distributed.LocalCluster`` of ``workers`` single-threaded
+        worker processes and stop it at the end.
+    workers : int, optional
+        Local worker processes, >= 1; default ``os.cpu_count()``. Ignored with
+        ``scheduler`` or ``serial``.
+    progress : callable, optional
+        ``progress(done, total, record)`` after each finished (or resumed) run.
+    serial : bool, default False
+        Run in this process, one run after the other, without Dask.
+    build_dir : path, optional
+        Native kernel cache; default :func:`quadmpc.native.default_build_dir`.
+        Local workers get it as ``$QUADMPC_BUILD_DIR``; workers of an
+        external scheduler use their own environment's cache.
+    timeout : float, optional
+        Seconds to wait for the runs on the cluster (``as_completed``
+        timeout); None waits indefinitely.
+    write : bool, default True
+        Also write ``sweep.json``, ``sweep.md`` and the plot (:meth:`SweepResult.write`).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ValueError
+        Bad arguments, or ``out_dir`` holding another sweep's records.
+    TimeoutError
+        If ``timeout`` expires (the records finished so far are on disk).
+    """
+    from quadmpc import native
+
+    if not isinstance(spec, SweepSpec):
+        raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
+    if workers is not None:
+        workers = _int_in(workers, "workers", 1, 4096)
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ValueError(f"scheduler must be an address string such as 'tcp://HOST:PORT', got {scheduler!r}")
+    if timeout is not None and not (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+                                    and timeout > 0):
+        raise ValueError(f"timeout must be a number > 0 s or None, got {timeout!r}")
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    build = Path(build_dir) if build_dir is not None else native.default_build_dir()
+    build = build.expanduser().resolve()
+
+    runs = expand(spec)
+    total = len(runs)
+    done: dict[int, dict] = {}
+    for i, run in enumerate(runs):
+        record = _load_existing(runs_dir / run.file_name, run)
+        if record is not None:
+            done[i] = record
+    resumed = len(done)
+    if progress is not None:
+        for count, i in enumerate(sorted(done), start=1):
+            progress(count, total, done[i])
+    todo = [i for i in range(total) if i not in done]
+
+    def finish(i: int, record: dict) -> None:
+        _write_record(runs_dir, runs[i], record)
+        done[i] = record
+        if progress is not None:
+            progress(len(done), total, record)
+
+    if todo and serial:
+        for i in todo:
+            finish(i, run_one(runs[i], build_dir=build))
+    elif todo:
+        _run_on_dask(runs, todo, finish, scheduler, workers, spec, build, timeout)
+
+    records = tuple(done[i] for i in range(total))
+    result = SweepResult(spec=spec, records=records, aggregate=aggregate(records),
+                         wall_s=time.perf_counter() - t_start, resumed=resumed)
+    if write:
+        result.write(out)
+    return result
+
+
+def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, dict], None],
+                 scheduler: Optional[str], workers: Optional[int], spec: SweepSpec, build: Path,
+                 timeout: Optional[float]) -> None:
+    """Submit ``runs[todo]`` to a cluster and hand each record to ``finish`` as it completes."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    client = None
+    try:
+        if scheduler is None:
+            # Compile shared kernels once here rather than in every worker at once.
+            prebuild(spec, build_dir=build)
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                # No dashboard; its HTTP server (health, metrics) on a free
+                # port, so that concurrent clusters never collide on 8787.
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                # Workers inherit this environment: the same kernel cache as
+                # the driver, and single-threaded BLAS (one run per process).
+                env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
+                     "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+            )
+            client = Client(cluster)
+            build_arg: Optional[str] = str(build)
+        else:
+            client = Client(scheduler)
+            # A remote worker resolves its own cache ($QUADMPC_BUILD_DIR there).
+            build_arg = None
+        # pure=False: a rerun is a new computation, never a cached key.
+        futures = client.map(run_one, [runs[i] for i in todo], build_dir=build_arg, pure=False)
+        index_of = {f.key: i for f, i in zip(futures, todo)}
+        for future in as_completed(futures, timeout=timeout):
+            i = index_of[future.key]
+            try:
+                record = future.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
+                record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
+            finish(i, record)
+            # Release the finished task's result on the cluster.
+            future.release()
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()

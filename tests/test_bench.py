@@ -1,0 +1,122 @@
+"""The Table 1 benchmark library (quadmpc.bench): rows, ratios, deadlines, files."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from quadmpc.bench import (
+    PAPER_TABLE1_US,
+    PEERS_US,
+    BenchSettings,
+    machine_info,
+    render_markdown,
+    run_bench,
+    write_json,
+    write_markdown,
+)
+
+ROW_KEYS = {
+    "controller", "N", "kmax", "median_us", "p95_us", "p99_us", "p999_us", "max_us", "kernel_median_us",
+    "n_updates", "rmse_after_5s_m", "ratio_to_ipopt", "over_deadline",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def report():
+    """improved and ipopt at N = 5, 6 s flights (so that RMSE after 5 s exists), two repeats."""
+    settings = BenchSettings(horizons=(5,), controllers=("improved", "ipopt"), duration=6.0, repeat=2,
+                             deadline_us=500.0)
+    seen = []
+    rep = run_bench(settings, on_row=seen.append)
+    assert [r["controller"] for r in seen] == ["improved", "ipopt"]
+    return rep
+
+
+def test_rows_have_the_table_fields(report):
+    assert [(r["controller"], r["N"]) for r in report.rows] == [("improved", 5), ("ipopt", 5)]
+    for row in report.rows:
+        assert ROW_KEYS <= set(row)
+        assert row["n_updates"] == 2 * 60  # repeats pooled
+        assert 0 < row["median_us"] <= row["p95_us"] <= row["p99_us"] <= row["p999_us"] <= row["max_us"]
+        assert row["kernel_median_us"] > 0
+        assert row["status"] == "ok"
+        assert 0 < row["rmse_after_5s_m"] < 0.05
+        assert 0.0 <= row["over_deadline"] <= 1.0
+    improved, ipopt = report.rows
+    assert improved["kmax"] == 5 and ipopt["kmax"] is None
+    assert improved["paper_us"] == PAPER_TABLE1_US["improved C/GMRES (paper)"][5]
+    assert ipopt["paper_us"] == PAPER_TABLE1_US["Hamiltonian NMPC (paper)"][5]
+
+
+def test_ratio_to_ipopt_is_measured_in_the_same_run(report):
+    improved, ipopt = report.rows
+    assert ipopt["ratio_to_ipopt"] == pytest.approx(1.0)
+    assert improved["ratio_to_ipopt"] == pytest.approx(improved["median_us"] / ipopt["median_us"])
+    # The fused C/GMRES update is far cheaper than a converged IPOPT solve.
+    assert improved["ratio_to_ipopt"] < 0.2
+
+
+def test_ratio_is_null_without_ipopt():
+    rep = run_bench(BenchSettings(horizons=(5, 10), controllers=("improved",), duration=0.5, repeat=1))
+    assert [r["N"] for r in rep.rows] == [5, 10]
+    assert all(r["ratio_to_ipopt"] is None and r["over_deadline"] is None for r in rep.rows)
+    assert all(r["rmse_after_5s_m"] is None for r in rep.rows)  # flight shorter than 5 s
+
+
+def test_updates_set_the_flight_length_and_deadline_share():
+    rep = run_bench(BenchSettings(horizons=(5,), controllers=("improved",), updates=25, repeat=1,
+                                  deadline_us=1e-3))
+    (row,) = rep.rows
+    assert row["n_updates"] == 25
+    assert row["over_deadline"] == 1.0  # nothing runs in a nanosecond
+
+
+def test_json_and_markdown_files(report, tmp_path):
+    write_json(report, tmp_path / "b.json")
+    write_markdown(report, tmp_path / "b.md")
+    doc = json.loads((tmp_path / "b.json").read_text())
+    assert set(doc) >= {"machine", "rows", "settings", "paper_us", "peers_us"}
+    for key in ("cpu", "cores", "python", "casadi", "numpy", "compiler", "date"):
+        assert key in doc["machine"]
+    assert doc["rows"] == [json.loads(json.dumps(r)) for r in report.rows]
+    assert doc["peers_us"]["acados SQP-RTI (solver)"]["10"] == PEERS_US["acados SQP-RTI (solver)"][10]
+    md = (tmp_path / "b.md").read_text()
+    assert md == render_markdown(report)
+    assert "| improved | 5 | 5 |" in md and "| ipopt | 5 | – |" in md
+    assert "over 500 µs" in md and "acados SQP-RTI" in md
+
+
+def test_machine_info():
+    info = machine_info()
+    assert info["cores"] >= 1
+    assert isinstance(info["python"], str) and info["casadi"] and info["numpy"]
+    assert info["compiler"] is None or "|" in info["compiler"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        (dict(horizons=()), "N"),
+        (dict(horizons=(0,)), "N"),
+        (dict(horizons=(5, 5)), "repeat a value"),
+        (dict(horizons=(5,), kmax=16), "kmax"),
+        (dict(controllers=("bogus",)), "controllers"),
+        (dict(controllers=("ipopt", "ipopt")), "controllers"),
+        (dict(repeat=0), "repeat"),
+        (dict(duration=0.01), "duration"),
+        (dict(plant="submarine"), "plant"),
+        (dict(updates=0), "updates"),
+        (dict(deadline_us=-1.0), "deadline_us"),
+        (dict(deadline_us=math.inf), "deadline_us"),
+    ],
+)
+def test_settings_validation(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        BenchSettings(**kwargs)
+
+
+def test_kmax_limit_ignored_without_gmres_controllers():
+    assert BenchSettings(horizons=(5,), controllers=("ipopt", "smc"), kmax=40).kmax == 40
