@@ -1,4 +1,4 @@
-"""The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``codegen``.
+"""The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``codegen``, ``sweep``.
 
 The command line is thin: it parses and validates options, calls the library
 (:mod:`quadmpc.config`, :mod:`quadmpc.compare`, :mod:`quadmpc.bench`), writes
@@ -39,6 +39,7 @@ from quadmpc.compare import EXPERIMENT_KEYS
 from quadmpc.config import PLANT_NAMES, SettingError, TrackSettings, load_config
 from quadmpc.controllers import CONTROLLER_NAMES
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
+from quadmpc.faults import FAULT_NAMES
 from quadmpc.references import REFERENCE_NAMES
 
 __all__ = ["MultiValueCommand", "MultiValueOption", "cli", "main"]
@@ -733,6 +734,86 @@ def codegen(horizons: tuple, json_path: str | None) -> None:
     click.echo(f"{len(records)} kernels ready in {time.perf_counter() - t0:.1f} s")
     if json_file is not None:
         _write_json(json_file, {"kernels": records})
+
+
+# ---------------------------------------------------------------------------- sweep
+@cli.command(cls=MultiValueCommand)
+@click.option("--runs", type=click.IntRange(1, 10**6), default=10, show_default=True,
+              help="Runs per controller.")
+@click.option("--scenario", type=click.Choice(FAULT_NAMES), default="strong-gust", show_default=True,
+              help="Fault scenario (nominal included); randomised ones draw from the seed.")
+@click.option("--controllers", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES),
+              default=("improved", "mcgmres", "ipopt"), show_default=True, metavar="NAME...",
+              help="Controllers to compare, each flown on the same seeded scenarios.")
+@click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=None,
+              help="Simulated seconds per run [default: the scenario's own, 30 s].")
+@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True,
+              help="Prediction horizon of the NMPC controllers.")
+@click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
+              help="GMRES iterations per update (d_max).")
+@click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
+              help="Simulation plant.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Master seed: run i gets a seed derived from it (reproducible).")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Local Dask worker processes [default: all cores].")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Address of a running Dask scheduler instead of a local cluster.")
+@click.option("--serial", is_flag=True, help="Run in this process without Dask.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Output folder (per-run records, sweep.json, sweep.md, plot); an existing one "
+                   "is resumed [default: a new results/sweep-YYYYmmdd-HHMMSS].")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the aggregate (per controller: runs, success_rate, RMSE median and worst, "
+                   "failures; wall_s) to this file.")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar [default: on when stderr is a terminal].")
+@click.pass_context
+def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
+          kmax: int, plant: str, seed: int, workers: int | None, scheduler: str | None, serial: bool,
+          out: str | None, json_path: str | None, progress: bool | None) -> None:
+    """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
+
+    Each finished run is written to OUT/runs/ at once, so an interrupted
+    sweep keeps its results and a rerun with the same --out resumes it. A
+    failed run is reported with its status, never dropped.
+    """
+    from quadmpc.sweep import SweepSpec, run_sweep
+
+    out_dir = Path(out) if out is not None else _timestamped("sweep")
+    json_file = Path(json_path) if json_path else None
+    _check_out_file(json_file, "--json")
+    if scheduler is not None and not re.match(r"^(tcp|tls|inproc|ws|wss)://", scheduler):
+        raise click.BadParameter(f"{scheduler!r} is not a scheduler address like tcp://HOST:PORT",
+                                 param_hint="'--scheduler'")
+    try:
+        spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, duration=duration,
+                         horizon=horizon, kmax=kmax, plant=plant)
+    except ValueError as exc:
+        field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":")
+        raise click.BadParameter(_one_line(str(exc)), param_hint=f"'--{field.replace('_', '-')}'") from None
+    bar = _ProgressBar(_default_progress(progress))
+    ctx.call_on_close(bar.close)
+    total = runs * len(controllers)
+
+    bar.description = "runs"
+
+    def on_done(done: int, n: int, record: dict) -> None:
+        if bar.enabled:
+            bar(done, n)
+
+    try:
+        result = run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=on_done, serial=serial)
+    except CompilerError as exc:
+        raise click.ClickException(_one_line(str(exc))) from None
+    except (OSError, ValueError, TimeoutError) as exc:
+        raise click.ClickException(_one_line(str(exc))) from None
+    bar.close()
+    if json_file is not None:
+        _write_json(json_file, {"spec": spec.to_dict(), "wall_s": result.wall_s,
+                                "controllers": result.aggregate["controllers"]})
+    click.echo(result.markdown())
+    click.echo(f"{total} runs ({result.resumed} resumed) in {result.wall_s:.1f} s; wrote {out_dir / 'sweep.json'}")
 
 
 def main(argv: Sequence[str] | None = None) -> Any:

@@ -10,8 +10,8 @@ improved-python    the same through the readable numpy driver
 cgmres             ``improved`` with the Lyapunov check off: the pure NMPC
 mcgmres            Shen et al. 2017 (the paper's ref. [28]) as a configuration of
                    the same code: ρ = 0, fixed ε (no continuation), plain FDGMRES
-                   (no preconditioner) with the continuation predictor, fixed N,
-                   no fallback, first input clipped to the box
+                   (no preconditioner), fixed N, no fallback, first input
+                   clipped to the box
 ipopt              the same OCP, bounds hard, solved to convergence by IPOPT
                    (the paper's Table 1 "Hamiltonian-based NMPC")
 smc                ζ_aux (fixed-time integral sliding mode) alone
@@ -109,7 +109,10 @@ class ControllerConfig:
                                          u_min=self.u_min, u_max=self.u_max, name=self.name)
         common = dict(ocp=ocp, dt=self.dt, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name)
         if self.name == "mcgmres":
-            return CgmresSettings(**common, lyapunov=self.lyapunov or "off", predictor=True,
+            # Same update timing as `improved` (correction at the measured state):
+            # with the literal predictor and ρ = 0 the continuation oscillates
+            # and diverges at Δt = 0.1 s (README, "Interpretations").
+            return CgmresSettings(**common, lyapunov=self.lyapunov or "off", predictor=False,
                                   preconditioner="none", eps0=1e-3, eps_min=1e-3)
         lyap = self.lyapunov or ("off" if self.name == "cgmres" else "strict")
         return CgmresSettings(**common, lyapunov=lyap, path="python" if self.name == "improved-python" else "fused",

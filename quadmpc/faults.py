@@ -31,7 +31,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from quadmpc.controller import FALLBACK_NONFINITE, Controller
-from quadmpc.disturbances import Disturbance, gust_preset, random_gust_storm
+from quadmpc.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
 from quadmpc.params import VehicleParams
 from quadmpc.results import SimResult, UpdateRecords
 
@@ -63,6 +63,7 @@ FAULT_NAMES: tuple[str, ...] = (
     "inertia-minus50",
     "gust-storm",
     "strong-gust",
+    "strong-gust-random",
     "far-start",
     "mass-mismatch",
 )
@@ -559,6 +560,9 @@ def fault_scenario(name: str, seed: int = 0, duration: Optional[float] = None) -
                                (0.5 gusts/s from t = 2 s, up to 2 m/s²,
                                0.1–0.5 s each);
         ``strong-gust``        the paper's strong gusts at 10, 15, 20 s;
+        ``strong-gust-random`` the strong gusts with each onset moved by
+                               U(−1, 1) s and each vector scaled by U(0.5, 1.5),
+                               drawn from ``seed``;
         ``far-start``          start 1.5 m from the reference position
                                (offset (1, −1, 0.5) m), at its velocity;
         ``mass-mismatch``      plant mass × U(0.7, 1.3) drawn from ``seed``.
@@ -610,11 +614,25 @@ def fault_scenario(name: str, seed: int = 0, duration: Optional[float] = None) -
                                           start=min(2.0, duration))),
         "strong-gust": lambda: make("the paper's strong gusts [2, 0.1, 1] m/s^2 at t = 10, 15, 20 s for 0.2 s",
                                     disturbance=gust_preset("strong")),
+        "strong-gust-random": lambda: _strong_gust_random(make, seed),
         "far-start": lambda: make("start 1.5 m off the reference position, at its velocity",
                                   x0=_FAR_START_OFFSET + (0.0, 0.0, 0.0), x0_relative=True),
         "mass-mismatch": lambda: _mass_mismatch(make, seed),
     }
     return builders[name]()
+
+
+def _strong_gust_random(make: Callable[..., FaultScenario], seed: int) -> FaultScenario:
+    """``strong-gust-random``: the paper's three strong gusts, onsets and magnitudes drawn from ``seed``."""
+    rng = np.random.default_rng(seed)
+    paper = gust_preset("strong")
+    gusts = tuple(
+        GustEvent(start=g.start + float(rng.uniform(-1.0, 1.0)), duration=g.duration,
+                  vector=tuple(float(rng.uniform(0.5, 1.5)) * np.asarray(g.vector)))
+        for g in paper.gusts
+    )
+    return make(f"strong gusts with random onsets and scales (seed {seed})",
+                disturbance=Disturbance(gusts=gusts, mode=paper.mode))
 
 
 def _mass_mismatch(make: Callable[..., FaultScenario], seed: int) -> FaultScenario:

@@ -144,7 +144,7 @@ def test_wrapper_validation_names_the_parameter():
 
 # -------------------------------------------------------------------- presets
 def test_fault_scenario_validation_and_names():
-    assert len(FAULT_NAMES) == 12 and len(set(FAULT_NAMES)) == 12
+    assert len(FAULT_NAMES) == 13 and len(set(FAULT_NAMES)) == 13
     with pytest.raises(ValueError, match="sensor-nan"):  # lists the valid names
         fault_scenario("broken")
     with pytest.raises(ValueError, match="seed"):
@@ -213,6 +213,7 @@ CASES = [
     ("inertia-minus50", "rigid", 12.0, 0.005),
     ("gust-storm", "pointmass", 12.0, 0.3),
     ("strong-gust", "pointmass", 12.0, 0.15),
+    ("strong-gust-random", "pointmass", 12.0, 0.25),
     ("far-start", "pointmass", 12.0, 0.01),
     ("mass-mismatch", "pointmass", 12.0, 0.01),
 ]
