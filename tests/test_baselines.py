@@ -1,0 +1,73 @@
+"""The baselines against the improved scheme, through the registry and the simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.disturbances import gust_preset
+from quadmpc.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.references import Lissajous
+from quadmpc.results import ExitStatus
+from quadmpc.sim import simulate
+
+
+@pytest.fixture(scope="module")
+def point_mass():
+    return PointMassPlant().compile()
+
+
+@pytest.fixture(scope="module")
+def rigid_body():
+    return RigidBodyPlant().compile()
+
+
+def _run(name, plant, duration, **kw):
+    ctrl = make_controller(ControllerConfig(name=name, **kw))
+    return simulate(ctrl, Lissajous(), plant, duration=duration)
+
+
+def test_cgmres_closed_loop_cost_within_one_percent_of_ipopt(point_mass):
+    """Same OCP, no fallback: the closed-loop cost of `cgmres` (k_max = 5) vs `ipopt`
+    (converged, tol 1e-10) over 30 s on the point mass; tolerance 1 % relative.
+    (Measured: 23.24 vs 23.26.)"""
+    a = _run("cgmres", point_mass, 30.0)
+    b = _run("ipopt", point_mass, 30.0)
+    assert a.status is ExitStatus.OK and b.status is ExitStatus.OK
+    ca_, cb = a.metrics()["closed_loop_cost"], b.metrics()["closed_loop_cost"]
+    assert abs(ca_ - cb) <= 0.01 * cb, (ca_, cb)
+    assert a.metrics()["fallbacks"] == 0
+
+
+def test_mcgmres_dmax1_no_better_than_dmax10_under_strong_gusts(point_mass):
+    """mC/GMRES with d_max = 1 runs, and tracks no better than with d_max = 10 under the
+    strong gusts (RMSE after 5 s; measured ~0.9 m vs ~0.02 m at N = 5)."""
+    gust = gust_preset("strong")
+    res = {}
+    for k in (1, 10):
+        ctrl = make_controller(ControllerConfig(name="mcgmres", horizon=5, kmax=k))
+        res[k] = simulate(ctrl, Lissajous(), point_mass, duration=22.0, disturbance=gust)
+        assert res[k].status is ExitStatus.OK, res[k].message
+    assert res[1].metrics()["rmse_after_5s_m"] >= res[10].metrics()["rmse_after_5s_m"]
+
+
+@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+@pytest.mark.parametrize("plant_name", ["pointmass", "rigid"])
+def test_every_registered_controller_flies_without_bound_violations(name, plant_name, point_mass, rigid_body):
+    plant = point_mass if plant_name == "pointmass" else rigid_body
+    result = _run(name, plant, 5.0, horizon=5)
+    m = result.metrics()
+    assert result.status is ExitStatus.OK, result.message
+    assert m["bound_violations"] == 0
+    assert np.all(np.isfinite(result.u))
+    assert m["rmse_m"] < 0.2
+
+
+def test_config_rejects_bad_combinations():
+    with pytest.raises(ValueError, match="controller must be one of"):
+        ControllerConfig(name="lqr")
+    with pytest.raises(ValueError, match="adaptive"):
+        ControllerConfig(name="ipopt", adaptive=True)
+    with pytest.raises(ValueError, match="horizon"):
+        ControllerConfig(horizon=0)
