@@ -58,20 +58,38 @@ class Controller(abc.ABC):
     def __init__(self) -> None:
         self._records = RecordBuffer()
 
+    def _configure(self, dt: float, u_min, u_max, hover_force: float) -> None:
+        """Record the control period (s), the force box (N) and the safe hover input.
+
+        Every controller calls this once at construction; the box arrays are
+        read-only so that no caller can widen a controller's bounds.
+        """
+        self._dt = float(dt)
+        self._u_min = np.array(u_min, dtype=float)
+        self._u_max = np.array(u_max, dtype=float)
+        self._hover = np.clip(np.array([0.0, 0.0, hover_force]), self._u_min, self._u_max)
+        for a in (self._u_min, self._u_max, self._hover):
+            a.setflags(write=False)
+
     @property
-    @abc.abstractmethod
     def dt(self) -> float:
         """Control period in s."""
+        return self._dt
 
     @property
-    @abc.abstractmethod
     def u_min(self) -> np.ndarray:
         """(3,) lower bound of the applied force, N."""
+        return self._u_min
 
     @property
-    @abc.abstractmethod
     def u_max(self) -> np.ndarray:
         """(3,) upper bound of the applied force, N."""
+        return self._u_max
+
+    @property
+    def hover_input(self) -> np.ndarray:
+        """(3,) the bounded hover force m g e3 (N): the safe law without a usable state."""
+        return self._hover
 
     @abc.abstractmethod
     def reset(self, x0, t0: float = 0.0) -> None:

@@ -27,6 +27,7 @@ augmented with the previous input as a state. With it, ``F = ∇_U J`` exactly.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import casadi as ca
 import numpy as np
@@ -101,12 +102,17 @@ class Ocp:
     reference: Reference = dataclasses.field(default_factory=Lissajous)
 
     def __post_init__(self):
-        if isinstance(self.horizon, bool) or int(self.horizon) != self.horizon or not 1 <= int(self.horizon) <= 100:
+        h = self.horizon
+        if (isinstance(h, bool) or not isinstance(h, (int, float, np.integer, np.floating))
+                or not (math.isfinite(h) and float(h).is_integer() and 1 <= h <= 100)):
             raise ValueError(f"horizon (N) must be an integer in [1, 100], got {self.horizon!r}")
-        object.__setattr__(self, "horizon", int(self.horizon))
-        if not (np.isfinite(self.step) and 0.0 < float(self.step) <= 10.0):
+        object.__setattr__(self, "horizon", int(h))
+        if (isinstance(self.step, bool) or not isinstance(self.step, (int, float, np.integer, np.floating))
+                or not (math.isfinite(self.step) and 0.0 < float(self.step) <= 10.0)):
             raise ValueError(f"step (δ) must be in (0, 10] s, got {self.step!r}")
         object.__setattr__(self, "step", float(self.step))
+        if isinstance(self.rho, bool) or not isinstance(self.rho, (int, float, np.integer, np.floating)):
+            raise ValueError(f"rho must be a number in [0, 1e6], got {self.rho!r}")
         for name, n, positive in (("Q", 6, False), ("R", 3, True), ("P", 6, False)):
             vals = _vector(getattr(self, name), n, name)
             if any(v < 0 for v in vals) or (positive and any(v <= 0 for v in vals)):

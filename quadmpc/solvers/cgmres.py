@@ -30,6 +30,7 @@ every N in the range are compiled when the controller is built.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 import time
@@ -178,9 +179,6 @@ class CgmresSettings:
         One native call per update (default) or the numpy driver.
     adaptive : AdaptiveHorizon or None
         Adaptive horizon rule; None (default) keeps N fixed.
-    clip_first_input : bool
-        Only meaningful without barrier: the applied input is clipped to the
-        box (mC/GMRES). Always on; kept for the record of the configuration.
     name : str
         Registry name reported in results, default ``"cgmres"``.
     """
@@ -206,7 +204,6 @@ class CgmresSettings:
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
     path: str = "fused"
     adaptive: AdaptiveHorizon | None = None
-    clip_first_input: bool = True
     name: str = "cgmres"
 
     def __post_init__(self):
@@ -291,8 +288,8 @@ class _Kernel:
         self.nu = ocp.nu
         raw = lib.raw
         for fname in ("qm_work_size", "qm_iwork_size", "qm_nu", "qm_layout"):
-            getattr(raw, fname).restype = ctypes_longlong
-        raw.qm_layout.argtypes = [ctypes_longlong]
+            getattr(raw, fname).restype = ctypes.c_longlong
+        raw.qm_layout.argtypes = [ctypes.c_longlong]
         if raw.qm_nu() != self.nu or raw.qm_layout(0) != _QS_SIZE or raw.qm_layout(2) != _QO_SIZE:
             raise RuntimeError(f"native kernel {lib.path.name} does not match this quadmpc version")
         margin = interior_margin(ocp)
@@ -309,8 +306,8 @@ class _Kernel:
                                                       self.work, self.iwork)], dtype=np.uintp)
         self.ctxp = int(self._ctx.ctypes.data)
         self.update = raw.qm_update_ctx
-        self.update.restype = ctypes_int
-        self.update.argtypes = [ctypes_voidp]
+        self.update.restype = ctypes.c_int
+        self.update.argtypes = [ctypes.c_void_p]
         self.F = lib.function("F")
         self.ref = lib.function("ref")
         self.ref_dot = lib.function("ref_dot")
@@ -373,14 +370,6 @@ class _Kernel:
         self.D0[:] = np.diag(self.F_U(self.U, x, t, self.uprev, 0.0)[0])
 
 
-# ctypes names kept local to this module's use.
-import ctypes as _ctypes  # noqa: E402
-
-ctypes_longlong = _ctypes.c_longlong
-ctypes_int = _ctypes.c_int
-ctypes_voidp = _ctypes.c_void_p
-
-
 def build_kernels(settings: CgmresSettings, build_dir=None) -> dict:
     """Compile (or reuse) the kernel of every horizon the settings may use.
 
@@ -422,28 +411,14 @@ class CgmresController(Controller):
                 raise ValueError(f"no kernel for horizon N={N}")
             self._kernels[N] = _Kernel(libs[N], self.settings.ocp.replace(horizon=N), self.settings)
         self._k = self._kernels[self.settings.ocp.horizon]
-        self._u_min = np.asarray(self.settings.ocp.u_min, dtype=float)
-        self._u_max = np.asarray(self.settings.ocp.u_max, dtype=float)
-        self._hover = np.clip(np.array([0.0, 0.0, self.settings.ocp.params.hover_force]), self._u_min, self._u_max)
+        ocp = self.settings.ocp
+        self._configure(self.settings.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
         self._eps = self.settings.eps_min
         self._calm = 0
         self._fused = self.settings.path == "fused"
-        self.last = {}
         self._ready = False
 
     # ------------------------------------------------------------ interface
-    @property
-    def dt(self) -> float:
-        return self.settings.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        return self._u_min
-
-    @property
-    def u_max(self) -> np.ndarray:
-        return self._u_max
-
     @property
     def horizon(self) -> int:
         """Current N."""

@@ -238,9 +238,7 @@ class IpoptController(Controller):
         self.name = s.name
         self._N = ocp.horizon
         self._nu = ocp.nu
-        self._u_min = np.asarray(ocp.u_min, dtype=float)
-        self._u_max = np.asarray(ocp.u_max, dtype=float)
-        self._hover = np.clip(np.array([0.0, 0.0, ocp.params.hover_force]), self._u_min, self._u_max)
+        self._configure(self.settings.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
         self._lbx = ca.DM(np.tile(self._u_min, self._N))
         self._ubx = ca.DM(np.tile(self._u_max, self._N))
         self._k_shift = s.shift_stages
@@ -267,18 +265,6 @@ class IpoptController(Controller):
         self.last_status = ""
 
     # ------------------------------------------------------------ interface
-    @property
-    def dt(self) -> float:
-        return self.settings.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        return self._u_min
-
-    @property
-    def u_max(self) -> np.ndarray:
-        return self._u_max
-
     @property
     def horizon(self) -> int:
         """N."""

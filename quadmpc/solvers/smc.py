@@ -192,23 +192,10 @@ class SmcController(Controller):
         self.name = self.settings.name
         lib = library if library is not None else native.build(smc_kernel_spec(self.settings), build_dir=build_dir)
         self._smc = lib.function("smc")
-        self._lo = np.asarray(self.settings.u_min)
-        self._hi = np.asarray(self.settings.u_max)
-        self._hover = np.clip([0.0, 0.0, self.settings.params.hover_force], self._lo, self._hi)
+        st = self.settings
+        self._configure(st.dt, st.u_min, st.u_max, st.params.hover_force)
         self._c = np.zeros(3)
         self._ready = False
-
-    @property
-    def dt(self) -> float:
-        return self.settings.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        return self._lo
-
-    @property
-    def u_max(self) -> np.ndarray:
-        return self._hi
 
     def describe(self) -> dict:
         return {"controller": self.name, "dt": self.dt, "gains": dataclasses.asdict(self.settings.gains)}
@@ -229,7 +216,7 @@ class SmcController(Controller):
         fallback = FALLBACK_NONE
         if math.isfinite(t) and x.shape == (6,) and np.all(np.isfinite(x)):
             zeta, _, u_nom, _, _ = self._smc(x, t, self._c)
-            u = np.clip(zeta, self._lo, self._hi)
+            u = np.clip(zeta, self._u_min, self._u_max)
             if np.all(np.isfinite(u)):
                 self._c += u_nom / self.settings.params.mass * self.dt
             else:
