@@ -428,8 +428,44 @@ class PlantStepper:
 
 
 # -------------------------------------------------------------------------- rigid body
+class _CompiledPlant:
+    """What both plants share: the kernel's name, description and compilation.
+
+    Subclasses set the class attribute ``name`` and define ``n_inner`` and
+    ``advance_function()``.
+    """
+
+    def _kernel_name(self) -> str:
+        # Exported C symbols must not collide with libc's: glibc exports an
+        # ``advance`` (regexp.h) that would interpose on a plain "advance".
+        return f"qm_plant_{self.name}_n{self.n_inner}"
+
+    @property
+    def advance_function_name(self) -> str:
+        """Name of the compiled function, ``qm_plant_<kind>_n<n>_advance``."""
+        return f"{self._kernel_name()}_advance"
+
+    def kernel_spec(self) -> KernelSpec:
+        """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
+        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
+
+    def compile(self, build_dir: Union[str, Path, None] = None) -> "PlantStepper":
+        """Build (or load from the cache) the kernel and return a stepper.
+
+        Parameters
+        ----------
+        build_dir : path, optional
+            Kernel cache directory, default :func:`quadmpc.native.default_build_dir`.
+
+        Returns
+        -------
+        PlantStepper
+        """
+        return PlantStepper(self, native.build(self.kernel_spec(), build_dir=build_dir))
+
+
 @dataclass(frozen=True)
-class RigidBodyPlant:
+class RigidBodyPlant(_CompiledPlant):
     """Rigid-body quadrotor under the inner loop (SPEC §2, §6): the default plant.
 
     Parameters
@@ -539,11 +575,6 @@ class RigidBodyPlant:
             "gains": self.gains.to_dict(),
         }
 
-    @property
-    def advance_function_name(self) -> str:
-        """Name of the compiled function, ``qm_plant_rigid_body_n<n>_advance``."""
-        return f"{self._kernel_name()}_advance"
-
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
 
@@ -631,33 +662,11 @@ class RigidBodyPlant:
             ["x_next", "inner_next", "thrust", "torque", "euler_d", "f_ext", "max_abs_pitch"],
         )
 
-    def kernel_spec(self) -> KernelSpec:
-        """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
-        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
-
-    def _kernel_name(self) -> str:
-        # Exported C symbols must not collide with libc's: glibc exports an
-        # ``advance`` (regexp.h) that would interpose on a plain "advance".
-        return f"qm_plant_rigid_body_n{self.n_inner}"
-
-    def compile(self, build_dir: Union[str, Path, None] = None) -> PlantStepper:
-        """Build (or load from the cache) the kernel and return a stepper.
-
-        Parameters
-        ----------
-        build_dir : path, optional
-            Kernel cache directory, default :func:`quadmpc.native.default_build_dir`.
-
-        Returns
-        -------
-        PlantStepper
-        """
-        return PlantStepper(self, native.build(self.kernel_spec(), build_dir=build_dir))
 
 
 # ------------------------------------------------------------------------- point mass
 @dataclass(frozen=True)
-class PointMassPlant:
+class PointMassPlant(_CompiledPlant):
     """The prediction model itself as the plant (SPEC §2): no inner loop.
 
     Parameters
@@ -739,11 +748,6 @@ class PointMassPlant:
             "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
         }
 
-    @property
-    def advance_function_name(self) -> str:
-        """Name of the compiled function, ``qm_plant_point_mass_n<n>_advance``."""
-        return f"{self._kernel_name()}_advance"
-
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
 
@@ -788,24 +792,3 @@ class PointMassPlant:
             ["x_next", "f_ext"],
         )
 
-    def kernel_spec(self) -> KernelSpec:
-        """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
-        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
-
-    def _kernel_name(self) -> str:
-        # See RigidBodyPlant._kernel_name: a prefix keeps clear of libc symbols.
-        return f"qm_plant_point_mass_n{self.n_inner}"
-
-    def compile(self, build_dir: Union[str, Path, None] = None) -> PlantStepper:
-        """Build (or load from the cache) the kernel and return a stepper.
-
-        Parameters
-        ----------
-        build_dir : path, optional
-            Kernel cache directory, default :func:`quadmpc.native.default_build_dir`.
-
-        Returns
-        -------
-        PlantStepper
-        """
-        return PlantStepper(self, native.build(self.kernel_spec(), build_dir=build_dir))
