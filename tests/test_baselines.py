@@ -31,7 +31,7 @@ def _run(name, plant, duration, **kw):
 def test_cgmres_closed_loop_cost_within_one_percent_of_ipopt(point_mass):
     """Same OCP, no fallback: the closed-loop cost of `cgmres` (k_max = 5) vs `ipopt`
     (converged, tol 1e-10) over 30 s on the point mass; tolerance 1 % relative.
-    (Measured: 23.24 vs 23.26.)"""
+    (Measured: 23.253 vs 23.260, 0.03 %.)"""
     a = _run("cgmres", point_mass, 30.0)
     b = _run("ipopt", point_mass, 30.0)
     assert a.status is ExitStatus.OK and b.status is ExitStatus.OK
@@ -42,7 +42,7 @@ def test_cgmres_closed_loop_cost_within_one_percent_of_ipopt(point_mass):
 
 def test_mcgmres_dmax1_no_better_than_dmax10_under_strong_gusts(point_mass):
     """mC/GMRES with d_max = 1 runs, and tracks no better than with d_max = 10 under the
-    strong gusts (RMSE after 5 s; measured ~0.9 m vs ~0.02 m at N = 5)."""
+    strong gusts (RMSE after 5 s; measured 0.83 m vs 0.027 m at N = 5)."""
     gust = gust_preset("strong")
     res = {}
     for k in (1, 10):

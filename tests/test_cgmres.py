@@ -198,9 +198,10 @@ def _ipopt_solution(ocp, x0, t0, up, eps, U0):
 def test_cgmres_close_to_ipopt_converged_ocp(kernels_n10):
     """C/GMRES iterate vs the same OCP (P2 at ε_min) solved to convergence by IPOPT at the same state.
 
-    Tolerances (measured: 2e-9 after initialisation, at most 1.4e-3 relative
-    along the loop with k_max = 5): 1e-6 relative after initialisation (Newton
-    to ‖F‖ < 1e-8), 5e-3 relative along a 10 s point-mass closed loop.
+    Tolerances: 1e-6 relative after initialisation (Newton to ‖F‖ < 1e-8;
+    measured 3e-16) and 5e-3 relative along a 10 s point-mass closed loop
+    with k_max = 5 (measured 1.5e-3 at t = 0.9 s in the initial transient,
+    at most 1.6e-4 from t = 1.9 s on, about 1e-6 after 5 s).
     """
     st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
     c = CgmresController(st, libraries=kernels_n10)
