@@ -16,6 +16,7 @@ import json
 
 import numpy as np
 
+from quadmpc.io import atomic_write_text
 from quadmpc.ocp import Ocp
 from quadmpc.solvers.cgmres import CgmresController, CgmresSettings, build_kernels
 
@@ -77,8 +78,7 @@ def main(argv=None):
         rows.append(row)
         print(f"{N:>3} {row['kernel_us']:>10.2f} {row['step_us']:>8.2f} {py:>10.1f} {rm * 1e3:>11.3f} {fb * 100:>10.1f}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=1)
+        atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
 
 
 if __name__ == "__main__":

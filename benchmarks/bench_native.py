@@ -57,7 +57,9 @@ def main(argv=None):
         cold = time.perf_counter() - t0
         t0 = time.perf_counter()
         for s in specs:
-            assert native.build(s, build_dir=tmp).report.action == "reused"
+            action = native.build(s, build_dir=tmp).report.action
+            if action != "reused":
+                raise RuntimeError(f"{s.name}: expected a cache hit on the second build, got {action!r}")
         hit = time.perf_counter() - t0
         print(f"C/GMRES kernels N=5,10,15: cold build {cold:.2f} s, cache hit {hit:.3f} s (generation and compilation skipped)")
 

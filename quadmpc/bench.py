@@ -141,10 +141,12 @@ class BenchSettings:
             raise ValueError(
                 f"kmax must be in [1, 3N] = [1, {3 * min(horizons)}] for N = {min(horizons)}, got {self.kmax}"
             )
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and 0 < self.dt <= 10):
+        if isinstance(self.dt, bool) or not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt)
+                                             and 0 < self.dt <= 10):
             raise ValueError(f"dt must be in (0, 10] s, got {self.dt!r}")
-        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)
-                and self.dt <= self.duration <= 1e7):
+        if isinstance(self.duration, bool) or not (isinstance(self.duration, (int, float))
+                                                   and math.isfinite(self.duration)
+                                                   and self.dt <= self.duration <= 1e7):
             raise ValueError(f"duration must be in [dt, 1e7] s = [{self.dt:g}, 1e7], got {self.duration!r}")
         if isinstance(self.repeat, bool) or not isinstance(self.repeat, (int, np.integer)) or not 1 <= self.repeat <= 1000:
             raise ValueError(f"repeat must be an integer in [1, 1000], got {self.repeat!r}")
@@ -154,9 +156,9 @@ class BenchSettings:
             isinstance(self.updates, bool) or not isinstance(self.updates, (int, np.integer)) or not 1 <= self.updates <= 10**8
         ):
             raise ValueError(f"updates must be an integer in [1, 1e8], got {self.updates!r}")
-        if self.deadline_us is not None and not (
+        if self.deadline_us is not None and (isinstance(self.deadline_us, bool) or not (
             isinstance(self.deadline_us, (int, float)) and math.isfinite(self.deadline_us) and self.deadline_us > 0
-        ):
+        )):
             raise ValueError(f"deadline_us must be a finite number > 0 µs, got {self.deadline_us!r}")
 
     @property

@@ -694,7 +694,9 @@ def _default_kernels(horizons: Sequence[int]) -> list[tuple[str, Any]]:
     from quadmpc.solvers.smc import smc_kernel_spec
 
     def cgmres_family(name: str, n: int) -> Any:
-        return lambda: build_kernels(ControllerConfig(name=name, horizon=n).settings())[n]
+        # The kernel does not depend on k_max (cgmres.c sizes its work for k_max = 3N);
+        # only keep the default k_max = 5 valid for N < 2.
+        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings())[n]
 
     jobs: list[tuple[str, Any]] = []
     for n in horizons:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence, Union
@@ -58,7 +59,7 @@ __all__ = [
     "make_plant",
 ]
 
-PathLike = Union[str, "os.PathLike[str]"]  # noqa: F821 - only a type alias
+PathLike = Union[str, "os.PathLike[str]"]
 
 #: Plant names of the command line.
 PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass")

@@ -83,8 +83,9 @@ class ControllerConfig:
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
-        # Validate the shared pieces now, with the OCP's own messages.
-        self.ocp()
+        # Validate everything now (the OCP, then the controller's own settings such
+        # as kmax in [1, 3N]), with their own messages, rather than at make_controller.
+        self.settings()
 
     def ocp(self) -> Ocp:
         """The OCP description of this configuration."""

@@ -170,6 +170,11 @@ class _FaultWrapper(Controller):
         """(3,) upper force bound, N."""
         return self.inner.u_max
 
+    @property
+    def hover_input(self) -> np.ndarray:
+        """(3,) the hover force clipped to this wrapper's box, N (the last-resort input)."""
+        return np.clip(np.array([0.0, 0.0, self._hover_force]), self.u_min, self.u_max)
+
     def reset(self, x0, t0: float = 0.0) -> None:
         """Reset the inner controller and the wrapper's own state."""
         self.inner.reset(x0, t0)
@@ -203,7 +208,7 @@ class _FaultWrapper(Controller):
         u = np.asarray(self.inner.step(t, self._measure(t, x)), dtype=float).reshape(-1)
         if u.shape != (3,) or not np.all(np.isfinite(u)):
             # Last line of defence: never let a NaN reach the plant.
-            u = np.clip(np.array([0.0, 0.0, self._hover_force]), self.u_min, self.u_max)
+            u = self.hover_input.copy()
             self._guarded.append(self._n_updates)
         else:
             u = self._actuate(u)

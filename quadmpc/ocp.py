@@ -4,7 +4,7 @@ An :class:`Ocp` is a frozen description: weights, smoothing, bounds, barrier,
 horizon, discretisation, vehicle and reference. It compiles nothing. Its
 methods derive, with CasADi, the condensed cost ``J``, the discrete
 Hamiltonian and its gradients ``H_x``, ``H_u``, the forward/backward sweeps
-and the optimality residual ``F``; :func:`quadmpc.solvers.cgmres.build_kernel`
+and the optimality residual ``F``; :func:`quadmpc.solvers.cgmres.kernel_spec`
 turns them into C.
 
 Conventions

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Mapping, Sequence, Union
 
 import numpy as np
@@ -54,7 +55,7 @@ Results = Union[SimResult, Sequence[SimResult], Mapping[str, SimResult]]
 
 _AXIS_NAMES = ("x", "y", "z")
 _EULER_NAMES = ("φ", "θ", "ψ")
-_REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+_REFERENCE_STYLE = MappingProxyType({"color": "black", "linestyle": "--", "linewidth": 1.2})
 
 
 # --------------------------------------------------------------------------- helpers

@@ -55,6 +55,8 @@ def test_mcgmres_dmax1_no_better_than_dmax10_under_strong_gusts(point_mass):
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
 @pytest.mark.parametrize("plant_name", ["pointmass", "rigid"])
 def test_every_registered_controller_flies_without_bound_violations(name, plant_name, point_mass, rigid_body):
+    """5 s lissajous at N = 5: OK, no bound violation (1e-9 N), finite inputs, whole-run RMSE below a
+    0.2 m envelope (the start is 0.40 m off the reference)."""
     plant = point_mass if plant_name == "pointmass" else rigid_body
     result = _run(name, plant, 5.0, horizon=5)
     m = result.metrics()
@@ -71,3 +73,5 @@ def test_config_rejects_bad_combinations():
         ControllerConfig(name="ipopt", adaptive=True)
     with pytest.raises(ValueError, match="horizon"):
         ControllerConfig(horizon=0)
+    with pytest.raises(ValueError, match="kmax"):  # checked at construction, not at make_controller
+        ControllerConfig(horizon=5, kmax=16)

@@ -8,7 +8,7 @@ import pytest
 
 from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.ocp import Ocp
-from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings, build_kernels
+from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.solvers.gmres import gmres
 from quadmpc.solvers.initializer import epsilon_sequence
 from quadmpc.solvers.smc import SmcController, SmcSettings
@@ -104,6 +104,7 @@ def test_gmres_full_dimension_equals_direct_solve():
 
 
 def test_gmres_zero_residual_and_lucky_breakdown():
+    """Reference: the exact solutions (x0 = A⁻¹b = 1 returned bitwise; identity: x = b after one step, 1e-15 absolute)."""
     A = np.diag([1.0, 2.0, 3.0])
     b = np.array([1.0, 2.0, 3.0])
     x, info = gmres(lambda v: A @ v, b, np.ones(3), kmax=3)

@@ -53,8 +53,10 @@ def test_help_of_every_command(runner, command):
 
 
 def test_python_dash_m_runs_the_cli():
-    done = subprocess.run([sys.executable, "-m", "quadmpc", "track", "--N", "-5"], capture_output=True, text=True,
-                          timeout=120)
+    with pytest.raises(subprocess.CalledProcessError) as err:
+        subprocess.run([sys.executable, "-m", "quadmpc", "track", "--N", "-5"], check=True, capture_output=True,
+                       text=True, timeout=120)
+    done = err.value
     assert done.returncode == 2
     assert done.stderr.strip().startswith("Error: Invalid value for '--N'")
     assert len(done.stderr.strip().splitlines()) == 1

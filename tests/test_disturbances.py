@@ -53,6 +53,7 @@ def test_rk4_on_aligned_grid_integrates_gust_exactly():
 
 
 def test_force_modes_and_half_open_interval():
+    """Reference: F_ext = m d (acceleration, exact) and k_d (d − v) (drag, 1e-15 relative) on [start, end), 0 outside."""
     g = GustEvent(start=10.0, duration=0.2, vector=SMALL)
     acc = Disturbance(gusts=(g,))
     v = np.array([0.3, -0.2, 0.1])

@@ -186,7 +186,7 @@ def test_warm_start_gives_the_same_solution_in_fewer_iterations():
     for k in range(10):
         t = k * 0.1
         uw = warm.step(t, x)
-        uc = cold.step(t, x)
+        cold.step(t, x)
         np.testing.assert_allclose(warm.last_solution, cold.last_solution, atol=1e-7)
         x = _point_mass_step(x, uw, 0.1, ocp)
     itw, itc = warm.records().iterations, cold.records().iterations
@@ -242,6 +242,7 @@ def test_bad_ocp_and_state_are_rejected():
 
 
 def test_nan_state_gives_finite_input_and_fallback_2():
+    """A NaN state or time gives exactly the hover force (0, 0, m g) (tolerance 0) and fallback code 2."""
     ocp = Ocp(horizon=5)
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
     ctrl.reset(X0, 0.0)

@@ -146,7 +146,10 @@ def test_failing_compiler_shows_its_message(tmp_path):
 
 
 def test_two_processes_building_at_once(tmp_path):
-    """Both builders succeed and the cache entry is valid afterwards (atomic renames)."""
+    """Both builders succeed and the cache entry is valid afterwards (atomic renames).
+
+    Reference: numpy's Σ sin²(0..3) for the value each process prints; tolerance 1e-12 absolute.
+    """
     code = textwrap.dedent(f"""
         import casadi as ca, numpy as np
         from quadmpc import native

@@ -159,6 +159,8 @@ def test_metrics_nan_safe_on_failed_run():
 
 
 def test_fallbacks_bounds_horizon_residuals():
+    """Reference: counts by construction (4 fallbacks, 2 violations beyond the 1e-9 N bound tolerance),
+    mean N = (5 + 15)/2 = 10 and mean ‖F‖ = mean(1, 2, 3, 6) = 3 over the finite records; 1e-15 relative."""
     K = 300
     fb = np.zeros(K, dtype=int)
     fb[[3, 4, 50]] = 1

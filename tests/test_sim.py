@@ -69,8 +69,9 @@ class ScriptedController(Controller):
 
     name = "scripted"
 
-    def __init__(self, force, fail_at=np.inf, error=RuntimeError("solver exploded"), dt=0.1):
+    def __init__(self, force, fail_at=np.inf, error=None, dt=0.1):
         super().__init__()
+        error = RuntimeError("solver exploded") if error is None else error
         self._force, self._fail_at, self._error, self._dt = force, fail_at, error, dt
         self.reset_calls = []
 

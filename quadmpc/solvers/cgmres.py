@@ -32,8 +32,10 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import logging
 import math
 import time
+from types import MappingProxyType
 
 import numpy as np
 
@@ -52,13 +54,23 @@ from quadmpc.solvers.gmres import gmres, seq_dot
 from quadmpc.solvers.initializer import epsilon_sequence, newton_continuation
 from quadmpc.solvers.smc import SmcSettings, smc_function
 
+def _real(value) -> float:
+    """``value`` as a float, or NaN when it is not a real number (bools included),
+    so that every range check below fails with its own ValueError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return math.nan
+    return float(value)
+
+
+log = logging.getLogger("quadmpc.cgmres")
+
 LYAPUNOV_RULES = ("strict", "ball", "off")
 JVP_MODES = ("fd", "ad")
 PATHS = ("fused", "python")
 
 # Index of each setting in the double vector read by cgmres.c (QS_* there).
-_QS = dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
-           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24)
+_QS = MappingProxyType(dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
+           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24))
 _QS_SIZE = 25
 # Output layout (QO_* in cgmres.c).
 _QO_U, _QO_USTAR, _QO_ZETA, _QO_RES, _QO_ITERS, _QO_GMRES_RES, _QO_FALLBACK = 0, 3, 6, 9, 10, 11, 12
@@ -105,11 +117,11 @@ class AdaptiveHorizon:
             raise ValueError(f"AdaptiveHorizon needs 1 <= n_min <= n_max <= 100, got {self.n_min}, {self.n_max}")
         if self.delta < 1 or (self.n_max - self.n_min) % self.delta:
             raise ValueError(f"AdaptiveHorizon.delta must be >= 1 and divide n_max - n_min, got {self.delta}")
-        if not (math.isfinite(self.grow_error) and self.grow_error > 0):
+        if not (math.isfinite(_real(self.grow_error)) and self.grow_error > 0):
             raise ValueError(f"AdaptiveHorizon.grow_error must be > 0 m, got {self.grow_error!r}")
-        if not (math.isfinite(self.grow_residual) and self.grow_residual > 0):
+        if not (math.isfinite(_real(self.grow_residual)) and self.grow_residual > 0):
             raise ValueError(f"AdaptiveHorizon.grow_residual must be > 0, got {self.grow_residual!r}")
-        if not (0 < self.shrink_error <= self.grow_error):
+        if not (0 < _real(self.shrink_error) <= self.grow_error):
             raise ValueError(f"AdaptiveHorizon.shrink_error must be in (0, grow_error], got {self.shrink_error!r}")
         if self.calm_updates < 1:
             raise ValueError(f"AdaptiveHorizon.calm_updates must be >= 1, got {self.calm_updates}")
@@ -210,37 +222,36 @@ class CgmresSettings:
         if not isinstance(self.ocp, Ocp):
             raise ValueError("CgmresSettings.ocp must be an Ocp")
         dt = self.ocp.step if self.dt is None else self.dt
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= 10):
+        if not (math.isfinite(_real(dt)) and 0 < dt <= 10):
             raise ValueError(f"CgmresSettings.dt must be in (0, 10] s, got {self.dt!r}")
         object.__setattr__(self, "dt", float(dt))
         zeta = 1.0 / self.dt if self.zeta is None else self.zeta
-        if not (isinstance(zeta, (int, float)) and math.isfinite(zeta) and 0 < zeta <= 1e6):
+        if not (math.isfinite(_real(zeta)) and 0 < zeta <= 1e6):
             raise ValueError(f"CgmresSettings.zeta must be in (0, 1e6] 1/s, got {self.zeta!r}")
         object.__setattr__(self, "zeta", float(zeta))
-        n_max = self.ocp.nu if self.adaptive is None else 3 * self.adaptive.n_max
         n_min = self.ocp.nu if self.adaptive is None else 3 * self.adaptive.n_min
         if isinstance(self.kmax, bool) or not isinstance(self.kmax, (int, np.integer)) or not 1 <= self.kmax <= n_min:
             raise ValueError(f"CgmresSettings.kmax must be an integer in [1, 3N] = [1, {n_min}], got {self.kmax!r}")
         if self.jvp not in JVP_MODES:
             raise ValueError(f"CgmresSettings.jvp must be one of {JVP_MODES}, got {self.jvp!r}")
-        if not (math.isfinite(self.fd_step) and 0 < self.fd_step <= 1e-2):
+        if not (math.isfinite(_real(self.fd_step)) and 0 < self.fd_step <= 1e-2):
             raise ValueError(f"CgmresSettings.fd_step must be in (0, 1e-2], got {self.fd_step!r}")
         if self.lyapunov not in LYAPUNOV_RULES:
             raise ValueError(f"CgmresSettings.lyapunov must be one of {LYAPUNOV_RULES}, got {self.lyapunov!r}")
-        if not (math.isfinite(self.v_min) and self.v_min >= 0):
+        if not (math.isfinite(_real(self.v_min)) and self.v_min >= 0):
             raise ValueError(f"CgmresSettings.v_min must be >= 0, got {self.v_min!r}")
         epsilon_sequence(self.eps0, self.eps_min, self.omega)  # validates the three
-        if not (math.isfinite(self.newton_tol) and self.newton_tol > 0):
+        if not (math.isfinite(_real(self.newton_tol)) and self.newton_tol > 0):
             raise ValueError(f"CgmresSettings.newton_tol must be > 0, got {self.newton_tol!r}")
         if isinstance(self.newton_max_iter, bool) or not isinstance(self.newton_max_iter, int) or self.newton_max_iter < 1:
             raise ValueError(f"CgmresSettings.newton_max_iter must be an integer >= 1, got {self.newton_max_iter!r}")
-        if not (math.isfinite(self.gmres_tol) and self.gmres_tol >= 0):
+        if not (math.isfinite(_real(self.gmres_tol)) and self.gmres_tol >= 0):
             raise ValueError(f"CgmresSettings.gmres_tol must be >= 0, got {self.gmres_tol!r}")
         if self.preconditioner not in ("jacobi", "none"):
             raise ValueError(f"CgmresSettings.preconditioner must be 'jacobi' or 'none', got {self.preconditioner!r}")
-        if not (0.0 < self.boundary_fraction < 1.0):
+        if not (0.0 < _real(self.boundary_fraction) < 1.0):
             raise ValueError(f"CgmresSettings.boundary_fraction must be in (0, 1), got {self.boundary_fraction!r}")
-        if not (self.diverge_norm > 0):
+        if not (_real(self.diverge_norm) > 0):
             raise ValueError(f"CgmresSettings.diverge_norm must be > 0, got {self.diverge_norm!r}")
         if not isinstance(self.smc, SmcSettings):
             raise ValueError("CgmresSettings.smc must be an SmcSettings")
@@ -435,6 +446,7 @@ class CgmresController(Controller):
         return self._k.W.copy()
 
     def describe(self) -> dict:
+        """The configuration as a JSON-serialisable dict (for result files)."""
         s = self.settings
         return {
             "controller": self.name,
@@ -477,6 +489,8 @@ class CgmresController(Controller):
         try:
             k.W[:] = np.linalg.solve(J, b)
         except np.linalg.LinAlgError:
+            # Only the warm start of the first GMRES is lost; the update still runs.
+            log.warning("F_U singular at reset: the first GMRES starts from U̇ = 0")
             k.W[:] = 0.0
         ref = k.ocp.reference.evaluate(t0)
         k.cint[:] = x0[3:6] - ref.v  # s(0) = 0
@@ -484,6 +498,14 @@ class CgmresController(Controller):
         self._ready = True
 
     def step(self, t: float, x) -> np.ndarray:
+        """One C/GMRES update at time ``t`` (s) with the measured state ``x`` (6,) [p; v].
+
+        Returns
+        -------
+        u : (3,) array
+            The applied world force in N (u*, or ζ_aux / the hover force on a
+            fallback, flagged in :meth:`records`), always finite and in the box.
+        """
         if not self._ready:
             raise RuntimeError("call reset(x0, t0) before step()")
         if self.settings.adaptive is not None:
@@ -494,7 +516,8 @@ class CgmresController(Controller):
             inp = k.inp
             inp[0] = t
             inp[1:7] = x
-            k.update(k.ctxp)
+            if k.update(k.ctxp):
+                raise RuntimeError(f"native C/GMRES update of {k.lib.path.name} failed")
             out = k.out
         else:
             out = self._python_update(k, t, x)

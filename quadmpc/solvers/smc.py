@@ -46,7 +46,8 @@ class SmcSettings:
     p2 : float
         Velocity exponent, default 1.2, range (1, 10); ``q2 = 2 p2/(1 + p2)``.
     gamma1, gamma2 : float
-        Reaching-law gains in m/s², default 0.02 and 0.02, > 0.
+        Reaching-law gains of ṡ = −γ1 sig^{b/c}(s) − γ2 sig^{n/m}(s), in
+        (m/s)^(1−a)/s for the exponent a of their term; default 0.02 and 0.02, > 0.
     b, c : int
         Exponent b/c of the first reaching term, default 3/5; positive odd
         integers with b < c.
@@ -69,11 +70,11 @@ class SmcSettings:
     def __post_init__(self):
         for name in ("k1", "k2", "gamma1", "gamma2"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"SmcSettings.{name} must be a finite number > 0, got {v!r}")
-        if not (0.0 < self.p1 < 1.0):
+        if isinstance(self.p1, bool) or not (isinstance(self.p1, (int, float)) and 0.0 < self.p1 < 1.0):
             raise ValueError(f"SmcSettings.p1 must be in (0, 1), got {self.p1!r}")
-        if not (1.0 < self.p2 < 10.0):
+        if isinstance(self.p2, bool) or not (isinstance(self.p2, (int, float)) and 1.0 < self.p2 < 10.0):
             raise ValueError(f"SmcSettings.p2 must be in (1, 10), got {self.p2!r}")
         for name in ("b", "c", "n", "m"):
             v = getattr(self, name)
@@ -161,7 +162,9 @@ class SmcControllerSettings:
             raise ValueError("SmcControllerSettings.reference must be a Reference")
         if not isinstance(self.params, VehicleParams):
             raise ValueError("SmcControllerSettings.params must be a VehicleParams")
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and 0 < self.dt <= 10):
+        if isinstance(self.dt, bool) or not (
+            isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and 0 < self.dt <= 10
+        ):
             raise ValueError(f"SmcControllerSettings.dt must be in (0, 10] s, got {self.dt!r}")
         lo = np.asarray(self.u_min, dtype=float)
         hi = np.asarray(self.u_max, dtype=float)
