@@ -242,20 +242,10 @@ def _table(rows: Sequence[Sequence[str]], header: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def _strict_json(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_strict_json(v) for v in obj]
-    return obj
-
-
 def _write_json(path: Path, data: Any) -> None:
-    from quadmpc.io import atomic_write_text
+    from quadmpc.io import atomic_write_text, strict_json
 
-    atomic_write_text(path, json.dumps(_strict_json(data), indent=2, allow_nan=False) + "\n")
+    atomic_write_text(path, json.dumps(strict_json(data), indent=2, allow_nan=False) + "\n")
 
 
 # ----------------------------------------------------------------------- the group

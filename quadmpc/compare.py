@@ -39,7 +39,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence, Union
 from quadmpc.config import PLANT_NAMES, TrackSettings
 from quadmpc.controllers import make_controller
 from quadmpc.disturbances import Disturbance, gust_preset
-from quadmpc.io import atomic_write_text
+from quadmpc.io import atomic_write_text, current_umask, strict_json
 from quadmpc.plotting import (
     plot_attitude,
     plot_inputs,
@@ -386,16 +386,6 @@ def metrics_table(results: Mapping[str, SimResult], *, gusts: bool = True) -> st
     return "\n".join(lines)
 
 
-def _strict(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _strict(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_strict(v) for v in obj]
-    return obj
-
-
 def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]) -> str:
     s = report.settings
     lines = [
@@ -455,18 +445,6 @@ def _report_json(report: CompareReport) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- output
-def _umask() -> int:
-    """The process umask, read without changing it where /proc allows."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0o022
-
-
 @contextlib.contextmanager
 def staged_directory(target: PathLike) -> Iterator[Path]:
     """Yield a fresh hidden directory that becomes ``target`` when the block succeeds.
@@ -494,7 +472,7 @@ def staged_directory(target: PathLike) -> Iterator[Path]:
     target.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     # mkdtemp makes a private (0700) directory; the output gets the usual mode.
-    os.chmod(stage, 0o777 & ~_umask())
+    os.chmod(stage, 0o777 & ~current_umask())
     try:
         yield stage
         if not target.exists():
@@ -552,6 +530,6 @@ def write_compare(report: CompareReport, out: PathLike) -> list[Path]:
         for exp in report.experiments:
             written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_")
         written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
-        text = json.dumps(_strict(_report_json(report)), indent=2, allow_nan=False)
+        text = json.dumps(strict_json(_report_json(report)), indent=2, allow_nan=False)
         written.append(atomic_write_text(stage / "compare.json", text + "\n"))
     return [out / p.relative_to(stage) for p in written]

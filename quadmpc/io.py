@@ -14,10 +14,14 @@ the target (if any) is left untouched.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Iterator, Union
+from typing import Any, Iterator, Union
+
+import numpy as np
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
 
@@ -28,7 +32,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 _DEFAULT_FILE_MODE = 0o666
 
 
-def _current_umask() -> int:
+def current_umask() -> int:
     """Return the process umask without changing it.
 
     ``os.umask`` can only be read by setting it, which briefly changes
@@ -54,7 +58,7 @@ def _target_mode(path: Path) -> int:
     try:
         return path.stat().st_mode & 0o7777
     except OSError:
-        return _DEFAULT_FILE_MODE & ~_current_umask()
+        return _DEFAULT_FILE_MODE & ~current_umask()
 
 
 def _fsync_file(path: Path) -> None:
@@ -190,3 +194,18 @@ def atomic_write_text(
         The destination path.
     """
     return atomic_write_bytes(path, text.encode(encoding), fsync=fsync)
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` made strict-JSON safe: non-finite floats → None, numpy scalars → Python, keys → str."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    return value

@@ -32,7 +32,7 @@ from typing import Any, Iterable, Mapping, Union
 
 import numpy as np
 
-from quadmpc.io import atomic_path, atomic_write_text
+from quadmpc.io import atomic_path, atomic_write_text, strict_json
 
 __all__ = [
     "CSV_COLUMNS",
@@ -159,17 +159,6 @@ def _to_jsonable(obj: Any, where: str = "info") -> Any:
     if isinstance(obj, (list, tuple)):
         return [_to_jsonable(v, f"{where}[{i}]") for i, v in enumerate(obj)]
     raise ValueError(f"{where} is not JSON-serialisable: {type(obj).__name__} {obj!r}")
-
-
-def _strict_json(obj: Any) -> Any:
-    """Replace non-finite floats by None (strict JSON has no NaN/Infinity)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_strict_json(v) for v in obj]
-    return obj
 
 
 # ---------------------------------------------------------------------- UpdateRecords
@@ -989,5 +978,5 @@ def save_summary_json(result: SimResult, path: PathLike, **metric_kwargs: Any) -
     -------
     pathlib.Path
     """
-    text = json.dumps(_strict_json(result.summary(**metric_kwargs)), indent=2, allow_nan=False)
+    text = json.dumps(strict_json(result.summary(**metric_kwargs)), indent=2, allow_nan=False)
     return atomic_write_text(path, text + "\n")

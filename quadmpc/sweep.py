@@ -40,7 +40,7 @@ from matplotlib.figure import Figure
 
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
 from quadmpc.faults import FAULT_NAMES, PLANT_CHOICES, fault_scenario, make_plant, run_scenario
-from quadmpc.io import atomic_write_text
+from quadmpc.io import atomic_write_text, strict_json
 
 __all__ = [
     "RECORD_KEYS",
@@ -77,21 +77,6 @@ def _int_in(value: Any, name: str, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
     return int(value)
-
-
-def _strict(value: Any) -> Any:
-    """Non-finite floats → None, numpy scalars → Python (strict JSON)."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {str(k): _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    return value
 
 
 def _num(value: Any) -> float:
@@ -266,7 +251,7 @@ def _error_record(run: RunSpec, message: str, wall_s: float) -> dict:
     record.update(status="error", message=message, rmse_m=None, rmse_after_5s_m=None, max_error_m=None,
                   fallbacks=None, fallback_rate=None, bound_violations=None, nan_reached_plant=False,
                   wall_s=wall_s)
-    return _strict({k: record[k] for k in RECORD_KEYS})
+    return strict_json({k: record[k] for k in RECORD_KEYS})
 
 
 def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
@@ -319,7 +304,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
             nan_reached_plant=bool(not np.all(np.isfinite(result.u))),
             wall_s=time.perf_counter() - t0,
         )
-        return _strict({k: record[k] for k in RECORD_KEYS})
+        return strict_json({k: record[k] for k in RECORD_KEYS})
     except Exception as exc:  # noqa: BLE001 - a failed run is data, never dropped
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _error_record(run, tb, time.perf_counter() - t0)
@@ -508,7 +493,7 @@ class SweepResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable content of ``sweep.json``."""
-        return _strict({"spec": self.spec.to_dict(), "wall_s": self.wall_s, "resumed": self.resumed,
+        return strict_json({"spec": self.spec.to_dict(), "wall_s": self.wall_s, "resumed": self.resumed,
                         "aggregate": self.aggregate, "records": list(self.records)})
 
     def markdown(self) -> str:
@@ -573,7 +558,7 @@ def _load_existing(path: Path, run: RunSpec) -> Optional[dict]:
         return None
     if not isinstance(record, dict) or any(k not in record for k in RECORD_KEYS):
         return None
-    expected = _strict(run.identity())
+    expected = strict_json(run.identity())
     got = {k: record[k] for k in _IDENTITY_KEYS}
     if got != expected:
         raise ValueError(
