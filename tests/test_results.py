@@ -6,7 +6,6 @@ import csv
 import json
 import math
 import os
-import time
 
 import numpy as np
 import pytest
@@ -247,16 +246,18 @@ def test_record_buffer_grows_and_freezes():
     assert len(UpdateRecords.empty()) == 0 and len(UpdateRecords.concatenate([])) == 0
 
 
-def test_record_buffer_append_is_cheap():
-    # Budget: a 10 µs control loop. Measured ~0.4 µs per append; the bound is a
-    # loose 5 µs mean so that a loaded CI machine does not fail spuriously.
+def test_record_buffer_appends_without_allocating():
+    """Appends write into preallocated storage, which only doubles when full
+    (amortised O(1), no allocation per control update). The cost itself is a
+    benchmark figure, not a test."""
     buf = RecordBuffer(capacity=16)
-    n = 20_000
-    start = time.perf_counter()
-    for k in range(n):
+    storage = buf._data
+    for k in range(16):
         buf.append(0.1 * k, 1e-3, 5, 0, 10, 4000, 3000)
-    per_call = (time.perf_counter() - start) / n
-    assert per_call < 5e-6
+        assert buf._data is storage
+    buf.append(1.6, 1e-3, 5, 0, 10, 4000, 3000)
+    assert buf.capacity == 32 and len(buf) == 17
+    assert buf.freeze().t[-1] == 1.6
 
 
 def test_validation_errors_name_the_field():
