@@ -273,6 +273,7 @@ _TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "trajectory": "trajectory", "reference_csv": "reference_csv", "controller": "controller",
     "plant": "plant", "N": "horizon", "kmax": "kmax", "duration": "duration", "dt": "dt",
     "discretization": "discretization", "jvp": "jvp", "lyapunov": "lyapunov", "adaptive": "adaptive",
+    "offset_free": "offset_free",
     "wind": "wind", "wind_model": "wind_model", "mass_scale": "mass_scale",
     "inertia_scale": "inertia_scale", "x0": "x0", "compare": "compare", "out": "out",
     "json": "json_path", "animate": "animate", "progress": "progress",
@@ -363,6 +364,9 @@ def _merge_config(ctx: click.Context, options: dict[str, Any], config_path: str 
               help="Lyapunov contraction check [default: the controller's own].")
 @click.option("--adaptive/--no-adaptive", default=False, show_default=True,
               help="Adaptive horizon N in {5, 10, 15} (improved, improved-python, cgmres).")
+@click.option("--offset-free/--no-offset-free", default=False, show_default=True,
+              help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
+                   "removes the offset of a wrong mass or steady wind).")
 @click.option("--wind", type=click.Choice(GUST_PRESET_NAMES), default="none", show_default=True,
               help="Gusts at 10, 15 and 20 s for 0.2 s (paper §4.4).")
 @click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
@@ -416,7 +420,8 @@ def track(ctx: click.Context, **options: Any) -> None:
             compare=tuple(options["compare"]), plant=options["plant"], horizon=options["horizon"],
             kmax=options["kmax"], duration=options["duration"], dt=options["dt"],
             discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
-            adaptive=options["adaptive"], wind=options["wind"], wind_model=options["wind_model"],
+            adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
+            wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
         )
         reference = settings.validate()
@@ -745,6 +750,8 @@ def codegen(horizons: tuple, json_path: str | None) -> None:
               help="GMRES iterations per update (d_max).")
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Simulation plant.")
+@click.option("--offset-free/--no-offset-free", default=False, show_default=True,
+              help="Offset-free prediction for the C/GMRES controllers (ipopt and smc fly without it).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Master seed: run i gets a seed derived from it (reproducible).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -762,7 +769,7 @@ def codegen(horizons: tuple, json_path: str | None) -> None:
               help="Progress bar [default: on when stderr is a terminal].")
 @click.pass_context
 def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
-          kmax: int, plant: str, seed: int, workers: int | None, scheduler: str | None, serial: bool,
+          kmax: int, plant: str, offset_free: bool, seed: int, workers: int | None, scheduler: str | None, serial: bool,
           out: str | None, json_path: str | None, progress: bool | None) -> None:
     """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
 
@@ -780,7 +787,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
                                  param_hint="'--scheduler'")
     try:
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, duration=duration,
-                         horizon=horizon, kmax=kmax, plant=plant)
+                         horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free)
     except ValueError as exc:
         field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":")
         raise click.BadParameter(_one_line(str(exc)), param_hint=f"'--{field.replace('_', '-')}'") from None

@@ -73,7 +73,7 @@ DEFAULT_X0: tuple[float, float, float] = (0.1, 0.01, 0.01)
 #: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
 TRACK_KEYS: tuple[str, ...] = (
     "trajectory", "trajectory_params", "reference_csv", "controller", "plant", "N", "kmax",
-    "duration", "dt", "discretization", "jvp", "lyapunov", "adaptive", "wind", "wind_model",
+    "duration", "dt", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
 )  # fmt: skip
 
@@ -183,6 +183,9 @@ class TrackSettings:
     adaptive : bool
         Adaptive horizon (improved, improved-python, cgmres), default False.
         A compared controller that has no adaptive horizon flies with N fixed.
+    offset_free : bool
+        Offset-free prediction for the C/GMRES controllers, default False; a
+        compared ipopt/smc flies without it.
     wind : {"none", "small", "strong"}
         Gust preset (SPEC §7: at 10, 15, 20 s for 0.2 s), default ``"none"``.
     wind_model : {"acceleration", "drag"}
@@ -214,6 +217,7 @@ class TrackSettings:
     jvp: str | None = None
     lyapunov: str | None = None
     adaptive: bool = False
+    offset_free: bool = False
     wind: str = "none"
     wind_model: str = "acceleration"
     mass_scale: float = 1.0
@@ -265,6 +269,10 @@ class TrackSettings:
             raise SettingError("adaptive", f"adaptive must be true or false, got {self.adaptive!r}")
         if self.adaptive and self.controller not in ADAPTIVE_CONTROLLERS:
             raise SettingError("adaptive", f"the adaptive horizon is available for {', '.join(ADAPTIVE_CONTROLLERS)}, not {self.controller!r}")
+        if not isinstance(self.offset_free, bool):
+            raise SettingError("offset_free", f"offset_free must be true or false, got {self.offset_free!r}")
+        if self.offset_free and self.controller not in CGMRES_CONTROLLERS:
+            raise SettingError("offset_free", f"offset_free is available for {', '.join(CGMRES_CONTROLLERS)}, not {self.controller!r}")
         _choice("wind", self.wind, GUST_PRESET_NAMES)
         _choice("wind_model", self.wind_model, DISTURBANCE_MODES)
         for key in ("mass_scale", "inertia_scale"):
@@ -348,6 +356,7 @@ class TrackSettings:
                 jvp=self.jvp,
                 lyapunov=self.lyapunov,
                 adaptive=self.adaptive and name in ADAPTIVE_CONTROLLERS,
+                offset_free=self.offset_free and name in CGMRES_CONTROLLERS,
             )
             config.settings()  # validates the controller's own settings now, before any run
         except ValueError as exc:

@@ -31,6 +31,10 @@ from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.solvers.smc import SmcController, SmcControllerSettings
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
+#: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
+#: the last period's prediction error each update (settles in a few periods
+#: without passing the measurement noise straight into the model).
+OFFSET_FREE_GAIN = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +65,9 @@ class ControllerConfig:
         Override of the contraction-check rule (None = the configuration's own).
     adaptive : bool
         Adaptive horizon N ∈ {5, 10, 15} (improved/cgmres only), default False.
+    offset_free : bool
+        Offset-free prediction with an estimated acceleration bias (beyond
+        the paper; C/GMRES controllers only), default False.
     """
 
     name: str = "improved"
@@ -75,12 +82,15 @@ class ControllerConfig:
     jvp: str | None = None
     lyapunov: str | None = None
     adaptive: bool = False
+    offset_free: bool = False
 
     def __post_init__(self):
         if self.name not in CONTROLLER_NAMES:
             raise ValueError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.name!r}")
         if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
+        if self.offset_free and self.name in ("ipopt", "smc"):
+            raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -108,7 +118,8 @@ class ControllerConfig:
         if self.name == "smc":
             return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.dt,
                                          u_min=self.u_min, u_max=self.u_max, name=self.name)
-        common = dict(ocp=ocp, dt=self.dt, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name)
+        common = dict(ocp=ocp, dt=self.dt, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
+                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0)
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates

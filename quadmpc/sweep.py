@@ -58,13 +58,13 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: Keys of every run record, in order.
 RECORD_KEYS: tuple[str, ...] = (
-    "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant",
+    "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
     "bound_violations", "nan_reached_plant", "wall_s",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
-_IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant")
+_IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free")
 
 # Largest runs per controller: far above any campaign; keeps file names and
 # memory sane if a typo asks for 10**9.
@@ -123,6 +123,7 @@ class SweepSpec:
     horizon: int = 10
     kmax: int = 5
     plant: str = "rigid"
+    offset_free: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.controllers, str):
@@ -153,6 +154,8 @@ class SweepSpec:
             object.__setattr__(self, "duration", duration)
         object.__setattr__(self, "horizon", _int_in(self.horizon, "SweepSpec.horizon", 1, 100))
         object.__setattr__(self, "kmax", _int_in(self.kmax, "SweepSpec.kmax", 1, 3 * self.horizon))
+        if not isinstance(self.offset_free, bool):
+            raise ValueError(f"SweepSpec.offset_free must be True or False, got {self.offset_free!r}")
         if self.plant not in PLANT_CHOICES:
             raise ValueError(f"SweepSpec.plant must be one of {', '.join(PLANT_CHOICES)}; got {self.plant!r}")
 
@@ -182,6 +185,8 @@ class RunSpec:
     duration : float or None
         Simulated time, s (None = scenario default).
     plant : {"rigid", "pointmass"}
+    offset_free : bool
+        Offset-free prediction for the C/GMRES controllers (ipopt and smc ignore it).
     """
 
     controller: str
@@ -192,6 +197,7 @@ class RunSpec:
     kmax: int
     duration: Optional[float]
     plant: str
+    offset_free: bool = False
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLER_NAMES:
@@ -210,12 +216,14 @@ class RunSpec:
 
     def controller_config(self) -> ControllerConfig:
         """The :class:`ControllerConfig` of this run (default reference and vehicle)."""
-        return ControllerConfig(name=self.controller, horizon=self.horizon, kmax=self.kmax)
+        return ControllerConfig(name=self.controller, horizon=self.horizon, kmax=self.kmax,
+                                offset_free=self.offset_free and self.controller not in ("ipopt", "smc"))
 
     def identity(self) -> dict:
         """The fields that identify the run, as stored in its record."""
         return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
-                "horizon": self.horizon, "kmax": self.kmax, "duration": self.duration, "plant": self.plant}
+                "horizon": self.horizon, "kmax": self.kmax, "duration": self.duration, "plant": self.plant,
+                "offset_free": self.offset_free}
 
 
 def run_seed(master_seed: int, index: int) -> int:
@@ -239,7 +247,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
     seeds = [run_seed(spec.seed, i) for i in range(spec.runs)]
     return [
         RunSpec(controller=c, index=i, scenario=spec.scenario, seed=seeds[i], horizon=spec.horizon,
-                kmax=spec.kmax, duration=spec.duration, plant=spec.plant)
+                kmax=spec.kmax, duration=spec.duration, plant=spec.plant, offset_free=spec.offset_free)
         for c in spec.controllers
         for i in range(spec.runs)
     ]
@@ -502,7 +510,7 @@ class SweepResult:
         lines = [
             f"# Sweep: {s.scenario}, {s.runs} runs per controller",
             "",
-            f"Plant `{s.plant}`, N = {s.horizon}, kmax = {s.kmax}, duration "
+            f"Plant `{s.plant}`, N = {s.horizon}, kmax = {s.kmax}{', offset-free' if s.offset_free else ''}, duration "
             f"{'default' if s.duration is None else f'{s.duration:g} s'}, master seed {s.seed}; "
             f"wall time {self.wall_s:.1f} s ({self.resumed} runs resumed from files).",
             "",

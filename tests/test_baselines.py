@@ -73,5 +73,7 @@ def test_config_rejects_bad_combinations():
         ControllerConfig(name="ipopt", adaptive=True)
     with pytest.raises(ValueError, match="horizon"):
         ControllerConfig(horizon=0)
+    with pytest.raises(ValueError, match="offset_free"):
+        ControllerConfig(name="ipopt", offset_free=True)
     with pytest.raises(ValueError, match="kmax"):  # checked at construction, not at make_controller
         ControllerConfig(horizon=5, kmax=16)

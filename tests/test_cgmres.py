@@ -16,10 +16,10 @@ from quadmpc.solvers.smc import SmcController, SmcSettings
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 
 
-def point_mass_loop(controller, n, x0=X0, disturbance=None):
-    """Exact zero-order-hold point mass; returns (t, x, u) arrays over n updates."""
+def point_mass_loop(controller, n, x0=X0, disturbance=None, mass=1.12):
+    """Exact zero-order-hold point mass of ``mass`` kg; returns (t, x, u) arrays over n updates."""
     dt = controller.dt
-    m, g = 1.12, np.array([0.0, 0.0, 9.81])
+    m, g = mass, np.array([0.0, 0.0, 9.81])
     x = np.array(x0, dtype=float)
     controller.reset(x, 0.0)
     ts, xs, us = np.arange(n) * dt, np.empty((n, 6)), np.empty((n, 3))
@@ -162,10 +162,11 @@ def test_initialisation_from_exact_solution_does_not_break_down(kernels_n10):
     assert np.all(np.isfinite(c.step(0.0, X0)))
 
 
-@pytest.mark.parametrize("jvp", ["fd", "ad"])
-def test_fused_and_python_paths_agree(kernels_n10, jvp):
-    """Fused native update vs the numpy driver over 50 closed-loop updates: U, U̇ and u to 1e-9 relative."""
-    st = CgmresSettings(ocp=Ocp(horizon=10), jvp=jvp, lyapunov="strict")
+@pytest.mark.parametrize("jvp, gain", [("fd", 0.0), ("ad", 0.0), ("fd", 0.5)])
+def test_fused_and_python_paths_agree(kernels_n10, jvp, gain):
+    """Fused native update vs the numpy driver over 50 closed-loop updates: U, U̇ and u to 1e-9 relative
+    (with and without the offset-free bias estimate)."""
+    st = CgmresSettings(ocp=Ocp(horizon=10), jvp=jvp, lyapunov="strict", disturbance_gain=gain)
     a = CgmresController(st, libraries=kernels_n10)
     b = CgmresController(st.replace(path="python"), libraries=kernels_n10)
     x = X0.copy()
@@ -380,3 +381,59 @@ def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
     assert set(np.unique(N)) <= {5, 10, 15}
     e = np.linalg.norm(xs[:, :3] - st.ocp.reference.evaluate(ts).p, axis=1)
     assert e[ts >= 15.0].max() < 5e-3, "converged from 0.8 m and kept tracking across the switches"
+
+
+# ----------------------------------------------------------------------------- offset-free prediction
+
+
+@pytest.mark.parametrize("disc", ["euler", "rk4"])
+def test_bias_shift_of_reference_equals_biased_model(disc):
+    """Residual with the reference samples shifted by the bias response == ∇_U J of the OCP whose
+    model is v̇ = u/m − g e3 + d and whose feed-forward is m(a_r + g e3 − d); tolerance 1e-10."""
+    from types import SimpleNamespace
+
+    from quadmpc.model import discretize, point_mass_rhs
+    from quadmpc.solvers.cgmres import _Kernel
+
+    ocp = Ocp(horizon=6, discretization=disc)
+    d_val = np.array([0.3, -0.2, 0.9])
+    U, x0, t0, up, eps = ocp.symbols()
+    d = ca.SX.sym("d", 3)
+    R, _ = ocp.reference_samples_expr(t0)
+    xr, ur = ocp._split_reference(R)
+    x, prev, J = x0, up, 0
+    for i in range(ocp.horizon):
+        u = U[3 * i: 3 * i + 3]
+        J += ocp.step * ocp.stage_cost(x, u, prev, xr[i], ur[i] - ocp.params.mass * d, eps)
+        x = discretize(lambda xx, uu: point_mass_rhs(xx, uu, ocp.params) + ca.vertcat(0, 0, 0, d),
+                       x, u, ocp.step, disc)
+        prev = u
+    J += ocp.terminal_cost(x, xr[ocp.horizon])
+    grad = ca.Function("g", [U, x0, t0, up, eps, d], [ca.gradient(J, U)])
+    ref, _, F_r, _ = ocp.sampled_pieces()
+    # Only the bias tables and the d̂ view of a kernel are needed: borrow them without a library.
+    k = SimpleNamespace(N=ocp.horizon, nu=ocp.nu, state=np.zeros(3 * ocp.nu + 17))
+    k.dhat = k.state[3 * ocp.nu + 7: 3 * ocp.nu + 10]
+    dd = ocp.step
+    k.bias_dp = np.array([0.5 * (i * dd) * (i * dd) if disc == "rk4" else 0.5 * dd * dd * i * (i - 1)
+                          for i in range(ocp.horizon + 1)])
+    k.bias_dv = np.array([i * dd for i in range(ocp.horizon + 1)])
+    k.dhat[:] = d_val
+    rng = np.random.default_rng(5)
+    Uv = np.tile([0.0, 0.0, 11.0], 6) + rng.normal(size=18)
+    x0v, upv = rng.normal(size=6) * 0.2, np.array([0.0, 0.0, 11.0])
+    Rs = np.array(ref(2.0)).ravel()
+    _Kernel.shift_reference(k, Rs, ocp.params.mass, True)
+    got = np.array(F_r(Uv, x0v, Rs, upv, 1e-3)).ravel()
+    want = np.array(grad(Uv, x0v, 2.0, upv, 1e-3, d_val)).ravel()
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+
+
+def test_offset_free_removes_the_mass_mismatch_offset(kernels_n10):
+    """Plant 30 % heavier than the model: the pure NMPC settles with a large offset
+    (measured 0.46 m RMSE after 5 s), the offset-free one tracks (measured 2.4 mm); bounds: > 0.1 m, < 5 mm."""
+    for gain, check in ((0.0, lambda r: r > 0.1), (0.5, lambda r: r < 5e-3)):
+        c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off", disturbance_gain=gain),
+                             libraries=kernels_n10)
+        ts, xs, _ = point_mass_loop(c, 300, mass=1.12 * 1.3)
+        assert check(rmse_after(ts, xs, c.settings.ocp.reference)), gain

@@ -42,7 +42,10 @@
 #define QS_TAU 22
 #define QS_PRECOND 23  /* 1: right Jacobi preconditioner diag(F_U) */
 #define QS_DELTA 24    /* shooting interval, s */
-#define QS_SIZE 25
+#define QS_DGAIN 25    /* gain of the acceleration-bias estimate (0: off) */
+#define QS_EXACT 26    /* 1: RK4 prediction (exact for a constant bias), 0: Euler */
+#define QS_DEVCOST 27  /* 1: control cost on u - m(a_r + g e3) */
+#define QS_SIZE 28
 
 /* State vector layout: U (NU) | W = Udot (NU) | u_prev (3) | c (3) | eps (1) | D0 (NU).
  * D0 is diag(F_U) without the barrier, set at reset (constant for the
@@ -53,7 +56,10 @@
 #define QX_C (2 * QM_NU + 3)
 #define QX_EPS (2 * QM_NU + 6)
 #define QX_D0 (2 * QM_NU + 7)
-#define QX_SIZE (3 * QM_NU + 7)
+#define QX_DHAT (3 * QM_NU + 7)     /* acceleration-bias estimate (3), m/s^2 */
+#define QX_XPREV (3 * QM_NU + 10)   /* previous measured state (6) */
+#define QX_HAVEPREV (3 * QM_NU + 16)
+#define QX_SIZE (3 * QM_NU + 17)
 
 /* Output layout. */
 #define QO_U 0          /* applied input (3) */
@@ -218,6 +224,7 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   if (!finite_in) {
     /* No trustworthy state: neither the NMPC nor zeta_aux can be evaluated. */
     for (int j = 0; j < 3; ++j) { out[QO_U + j] = hover[j]; uprev[j] = hover[j]; }
+    st[QX_HAVEPREV] = 0.0; /* the next estimate needs two good measurements */
     out[QO_FALLBACK] = 2;
     out[QO_RES] = NAN;
     out[QO_ERR] = NAN;
@@ -234,9 +241,43 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   if (!qm_finite(zc, 3)) for (int j = 0; j < 3; ++j) zc[j] = hover[j];
   out[QO_ERR] = sqrt(qm_dot(e1, e1, 3));
 
+  /* Offset-free prediction (beyond the paper): a constant acceleration bias
+   * d, estimated from the last period's velocity prediction error, enters the
+   * model v' = u/m - g e3 + d. The model being linear, that is exactly the
+   * unbiased OCP with the reference moved by the bias response (and u_r by
+   * -m d), so only the samples R change. */
+  double* dhat = st + QX_DHAT;
+  double* xprev = st + QX_XPREV;
+  const double dgain = set[QS_DGAIN];
+  if (dgain > 0.0) {
+    if (st[QX_HAVEPREV] != 0.0) {
+      for (int j = 0; j < 3; ++j) {
+        double ainn = (x[3 + j] - xprev[3 + j]) / dt - (uprev[j] / m - (j == 2 ? g0 : 0.0));
+        if (isfinite(ainn)) dhat[j] += dgain * (ainn - dhat[j]);
+      }
+    }
+    for (int j = 0; j < 6; ++j) xprev[j] = x[j];
+    st[QX_HAVEPREV] = 1.0;
+  }
+
   /* Reference samples once per update, then the residual. */
   c.io.arg[0] = &t; c.io.res[0] = R;
   ref(c.io.arg, c.io.res, c.iw, c.cw, 0);
+  if (dgain > 0.0) {
+    const double delta = set[QS_DELTA];
+    const int nst = QM_NU / 3;
+    for (int i = 0; i <= nst; ++i) {
+      double ti = i * delta;
+      double dp = set[QS_EXACT] != 0.0 ? 0.5 * ti * ti : 0.5 * delta * delta * i * (i - 1);
+      for (int j = 0; j < 3; ++j) {
+        R[6 * i + j] -= dp * dhat[j];
+        R[6 * i + 3 + j] -= ti * dhat[j];
+      }
+    }
+    if (set[QS_DEVCOST] != 0.0)
+      for (int i = 0; i < nst; ++i)
+        for (int j = 0; j < 3; ++j) R[6 * (nst + 1) + 3 * i + j] -= m * dhat[j];
+  }
   qm_F(&c, U, x, R, uprev, eps, F0);
   double fnorm = sqrt(qm_dot(F0, F0, n));
   out[QO_RES] = fnorm;

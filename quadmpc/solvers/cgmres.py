@@ -70,8 +70,9 @@ PATHS = ("fused", "python")
 
 # Index of each setting in the double vector read by cgmres.c (QS_* there).
 _QS = MappingProxyType(dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
-           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24))
-_QS_SIZE = 25
+           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24, dgain=25, exact=26,
+                          devcost=27))
+_QS_SIZE = 28
 # Output layout (QO_* in cgmres.c).
 _QO_U, _QO_USTAR, _QO_ZETA, _QO_RES, _QO_ITERS, _QO_GMRES_RES, _QO_FALLBACK = 0, 3, 6, 9, 10, 11, 12
 _QO_V, _QO_VDOT_STAR, _QO_VDOT_ZETA, _QO_KERNEL_NS, _QO_ERR, _QO_SIZE = 13, 14, 15, 16, 17, 18
@@ -181,6 +182,13 @@ class CgmresSettings:
         default ``jacobi``; ``none`` is the paper's plain FDGMRES. Near an
         active bound the barrier makes F_U stiff and k_max ≤ 3 unpreconditioned
         iterations diverged with |F_x|, |F_y| ≤ 1 N; preconditioned they track.
+    disturbance_gain : float
+        Offset-free prediction (beyond the paper): gain α of the estimate
+        ``d̂ ← d̂ + α (a_meas − d̂)`` of a constant acceleration bias from the
+        velocity prediction error of the last period; the prediction model
+        becomes ``v̇ = u/m − g e3 + d̂`` (and u_r shifts by −m d̂), which removes
+        the steady offset of a wrong mass or a steady wind. Default 0 (off,
+        the paper's scheme), range [0, 1].
     boundary_fraction : float
         τ of the fraction-to-boundary rule: an input whose step would leave
         the box moves τ of its remaining distance to the bound instead,
@@ -213,6 +221,7 @@ class CgmresSettings:
     diverge_norm: float = 1e6
     boundary_fraction: float = 0.5
     preconditioner: str = "jacobi"
+    disturbance_gain: float = 0.0
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
     path: str = "fused"
     adaptive: AdaptiveHorizon | None = None
@@ -247,6 +256,8 @@ class CgmresSettings:
             raise ValueError(f"CgmresSettings.newton_max_iter must be an integer >= 1, got {self.newton_max_iter!r}")
         if not (math.isfinite(_real(self.gmres_tol)) and self.gmres_tol >= 0):
             raise ValueError(f"CgmresSettings.gmres_tol must be >= 0, got {self.gmres_tol!r}")
+        if not (0.0 <= _real(self.disturbance_gain) <= 1.0):
+            raise ValueError(f"CgmresSettings.disturbance_gain must be in [0, 1], got {self.disturbance_gain!r}")
         if self.preconditioner not in ("jacobi", "none"):
             raise ValueError(f"CgmresSettings.preconditioner must be 'jacobi' or 'none', got {self.preconditioner!r}")
         if not (0.0 < _real(self.boundary_fraction) < 1.0):
@@ -349,6 +360,15 @@ class _Kernel:
         sv[_QS["tau"]] = s.boundary_fraction
         sv[_QS["precond"]] = 1.0 if s.preconditioner == "jacobi" else 0.0
         sv[_QS["delta"]] = ocp.step
+        sv[_QS["dgain"]] = s.disturbance_gain
+        sv[_QS["exact"]] = 1.0 if ocp.discretization == "rk4" else 0.0
+        sv[_QS["devcost"]] = 1.0 if ocp.control_cost == "deviation" else 0.0
+        # Response of the predicted [p; v] to a unit acceleration bias, per
+        # stage (the same arithmetic as cgmres.c, for bitwise agreement).
+        d = ocp.step
+        self.bias_dp = np.array([0.5 * (i * d) * (i * d) if ocp.discretization == "rk4"
+                                 else 0.5 * d * d * i * (i - 1) for i in range(self.N + 1)])
+        self.bias_dv = np.array([i * d for i in range(self.N + 1)])
         self.lo3 = np.tile(np.asarray(ocp.u_min), self.N)
         self.hi3 = np.tile(np.asarray(ocp.u_max), self.N)
 
@@ -375,6 +395,25 @@ class _Kernel:
     @property
     def D0(self):
         return self.state[2 * self.nu + 7: 3 * self.nu + 7]
+
+    @property
+    def bias_state(self):
+        """d̂ (3) | previous x (6) | have-previous flag (1): the offset-free estimator."""
+        return self.state[3 * self.nu + 7: 3 * self.nu + 17]
+
+    @property
+    def dhat(self):
+        return self.state[3 * self.nu + 7: 3 * self.nu + 10]
+
+    def shift_reference(self, R, params_mass: float, deviation: bool) -> None:
+        """R ← R − (bias response of the prediction, and −m d̂ on u_r), in place."""
+        n1 = self.N + 1
+        dh = self.dhat
+        Rx = R[: 6 * n1].reshape(n1, 6)
+        Rx[:, 0:3] -= self.bias_dp[:, None] * dh[None, :]
+        Rx[:, 3:6] -= self.bias_dv[:, None] * dh[None, :]
+        if deviation:
+            R[6 * n1:].reshape(self.N, 3)[:] -= params_mass * dh[None, :]
 
     def set_preconditioner_base(self, x, t) -> None:
         """D0 = diag(F_U) without the barrier at the current iterate (constant for a linear model)."""
@@ -460,6 +499,7 @@ class CgmresController(Controller):
             "control_cost": s.ocp.control_cost,
             "barrier": s.ocp.barrier,
             "adaptive": None if s.adaptive is None else dataclasses.asdict(s.adaptive),
+            "disturbance_gain": s.disturbance_gain,
             "dt": s.dt,
         }
 
@@ -584,6 +624,7 @@ class CgmresController(Controller):
         if not (math.isfinite(t) and np.all(np.isfinite(x))):
             out[0:3] = self._hover
             uprev[:] = self._hover
+            k.bias_state[9] = 0.0
             out[_QO_FALLBACK] = FALLBACK_NONFINITE
             out[_QO_RES] = np.nan
             out[_QO_ERR] = np.nan
@@ -593,7 +634,17 @@ class CgmresController(Controller):
         if not np.all(np.isfinite(zc)):
             zc = self._hover.copy()
         out[_QO_ERR] = math.sqrt(seq_dot(e1, e1))
+        if s.disturbance_gain > 0.0:  # offset-free prediction, as in cgmres.c
+            bs = k.bias_state
+            dh, xprev = bs[0:3], bs[3:9]
+            if bs[9] != 0.0:
+                ainn = (x[3:6] - xprev[3:6]) / s.dt - (uprev / m - np.array([0.0, 0.0, g0]))
+                dh += np.where(np.isfinite(ainn), s.disturbance_gain * (ainn - dh), 0.0)
+            xprev[:] = x
+            bs[9] = 1.0
         R = k.ref(t)[0].copy()
+        if s.disturbance_gain > 0.0:
+            k.shift_reference(R, m, ocp.control_cost == "deviation")
         F0 = k.F_r(U, x, R, uprev, eps)[0].copy()
         fnorm = math.sqrt(seq_dot(F0, F0))
         out[_QO_RES] = fnorm
@@ -713,6 +764,7 @@ class CgmresController(Controller):
             U[3 * n_keep:] = new.ocp.feedforward(t)[3 * n_keep:]
         new.uprev[:] = k.uprev
         new.cint[:] = k.cint
+        new.bias_state[:] = k.bias_state
         new.out[:] = k.out
         new.set_eps(self._eps)
         x = np.asarray(x, dtype=float)
