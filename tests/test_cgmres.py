@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import casadi as ca
 import numpy as np
 import pytest
 
 from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.model import discretize, point_mass_rhs
 from quadmpc.ocp import Ocp
-from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings, _Kernel, bias_response
 from quadmpc.solvers.gmres import gmres
 from quadmpc.solvers.initializer import epsilon_sequence
 from quadmpc.solvers.smc import SmcController, SmcSettings
@@ -390,11 +393,6 @@ def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
 def test_bias_shift_of_reference_equals_biased_model(disc):
     """Residual with the reference samples shifted by the bias response == ∇_U J of the OCP whose
     model is v̇ = u/m − g e3 + d and whose feed-forward is m(a_r + g e3 − d); tolerance 1e-10."""
-    from types import SimpleNamespace
-
-    from quadmpc.model import discretize, point_mass_rhs
-    from quadmpc.solvers.cgmres import _Kernel
-
     ocp = Ocp(horizon=6, discretization=disc)
     d_val = np.array([0.3, -0.2, 0.9])
     U, x0, t0, up, eps = ocp.symbols()
@@ -414,10 +412,7 @@ def test_bias_shift_of_reference_equals_biased_model(disc):
     # Only the bias tables and the d̂ view of a kernel are needed: borrow them without a library.
     k = SimpleNamespace(N=ocp.horizon, nu=ocp.nu, state=np.zeros(3 * ocp.nu + 17))
     k.dhat = k.state[3 * ocp.nu + 7: 3 * ocp.nu + 10]
-    dd = ocp.step
-    k.bias_dp = np.array([0.5 * (i * dd) * (i * dd) if disc == "rk4" else 0.5 * dd * dd * i * (i - 1)
-                          for i in range(ocp.horizon + 1)])
-    k.bias_dv = np.array([i * dd for i in range(ocp.horizon + 1)])
+    k.bias_dp, k.bias_dv = bias_response(ocp)
     k.dhat[:] = d_val
     rng = np.random.default_rng(5)
     Uv = np.tile([0.0, 0.0, 11.0], 6) + rng.normal(size=18)

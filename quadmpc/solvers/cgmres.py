@@ -287,6 +287,25 @@ class CgmresSettings:
         return dataclasses.replace(self, **changes)
 
 
+def bias_response(ocp: Ocp) -> tuple:
+    """Response of the predicted position and velocity to a unit constant acceleration bias.
+
+    Returns
+    -------
+    dp : (N+1,) array
+        Position shift per stage per m/s² of bias, s² (RK4: ½(iδ)², exact; Euler: ½δ² i(i−1)).
+    dv : (N+1,) array
+        Velocity shift per stage, s (iδ).
+
+    The arithmetic is the one of cgmres.c, so both paths agree bitwise.
+    """
+    d = ocp.step
+    dp = np.array([0.5 * (i * d) * (i * d) if ocp.discretization == "rk4" else 0.5 * d * d * i * (i - 1)
+                   for i in range(ocp.horizon + 1)])
+    dv = np.array([i * d for i in range(ocp.horizon + 1)])
+    return dp, dv
+
+
 def kernel_spec(ocp: Ocp, smc: SmcSettings) -> KernelSpec:
     """The native kernel description of one horizon: F, F·v, F_U, J, ẋ, ζ_aux and the fused update."""
     F, _, F_U = ocp.residual_pieces()
@@ -363,12 +382,7 @@ class _Kernel:
         sv[_QS["dgain"]] = s.disturbance_gain
         sv[_QS["exact"]] = 1.0 if ocp.discretization == "rk4" else 0.0
         sv[_QS["devcost"]] = 1.0 if ocp.control_cost == "deviation" else 0.0
-        # Response of the predicted [p; v] to a unit acceleration bias, per
-        # stage (the same arithmetic as cgmres.c, for bitwise agreement).
-        d = ocp.step
-        self.bias_dp = np.array([0.5 * (i * d) * (i * d) if ocp.discretization == "rk4"
-                                 else 0.5 * d * d * i * (i - 1) for i in range(self.N + 1)])
-        self.bias_dv = np.array([i * d for i in range(self.N + 1)])
+        self.bias_dp, self.bias_dv = bias_response(ocp)
         self.lo3 = np.tile(np.asarray(ocp.u_min), self.N)
         self.hi3 = np.tile(np.asarray(ocp.u_max), self.N)
 
