@@ -7,13 +7,11 @@ controller updates + plant kernel + bookkeeping, compilation excluded), the
 real-time factor and the position RMSE after 5 s. Target: <= 0.3 s wall for
 30 s simulated.
 
-The controller is the improved C/GMRES (``CgmresController`` with
-``Ocp(horizon=10)``) when :mod:`quadmpc.solvers.cgmres` imports, else a PD
-law with feed-forward; ``--controller`` forces one.
+The controller is any registered one (default ``improved`` at N = 10).
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_sim.py [--controller auto|pd|cgmres]
+    .venv/bin/python benchmarks/bench_sim.py [--controller improved|smc|...]
         [--duration 30] [--repeat 5] [--plant rigid_body|point_mass]
 """
 
@@ -25,91 +23,15 @@ import time
 
 import numpy as np
 
-from quadmpc.controller import Controller
+from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.params import VehicleParams
 from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Lissajous, Reference
+from quadmpc.references import Lissajous
 from quadmpc.sim import simulate
-
-U_MIN = np.array([-8.0, -8.0, 2.0])
-U_MAX = np.array([8.0, 8.0, 22.0])
-
-
-class PdController(Controller):
-    """``u = m (a_r + g e3) − K_p e_p − K_d e_v`` clipped to the default box.
-
-    The same law as the test controller of ``tests/test_sim.py``
-    (closed-loop poles at ω = 2 rad/s, ζ = 0.9). The reference samples at the
-    controller instants are precomputed in ``reset`` so that the benchmark
-    measures the simulator rather than CasADi's per-call overhead.
-    """
-
-    name = "pd"
-
-    def __init__(self, reference: Reference, params: VehicleParams = VehicleParams(), dt: float = 0.1,
-                 omega: float = 2.0, zeta: float = 0.9, duration: float = 30.0) -> None:
-        super().__init__()
-        self._reference = reference
-        self._params = params
-        self._dt = dt
-        self._kp = params.mass * omega**2
-        self._kd = params.mass * 2.0 * zeta * omega
-        self._duration = duration
-        self._t0 = 0.0
-        self._table = None
-
-    @property
-    def dt(self) -> float:
-        return self._dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        return U_MIN
-
-    @property
-    def u_max(self) -> np.ndarray:
-        return U_MAX
-
-    def reset(self, x0, t0: float = 0.0) -> None:
-        self._records.clear()
-        self._t0 = t0
-        n = int(round(self._duration / self._dt)) + 2
-        ref = self._reference.evaluate(t0 + self._dt * np.arange(n))
-        ff = self._params.mass * (ref.a + np.array([0.0, 0.0, self._params.gravity]))
-        self._table = (ref.p, ref.v, ff)
-
-    def step(self, t: float, x) -> np.ndarray:
-        start = time.perf_counter_ns()
-        k = int(round((t - self._t0) / self._dt))
-        p, v, ff = self._table
-        u = ff[k] - self._kp * (x[:3] - p[k]) - self._kd * (x[3:] - v[k])
-        np.clip(u, U_MIN, U_MAX, out=u)
-        elapsed = time.perf_counter_ns() - start
-        self._records.append(t, np.nan, 0, 0, 0, elapsed, elapsed)
-        return u
-
-    def describe(self) -> dict:
-        return {"controller": self.name, "kp": self._kp, "kd": self._kd}
-
-
-def make_controller(kind: str, duration: float):
-    """The controller to benchmark and its label (compilation happens here, untimed)."""
-    if kind in ("auto", "cgmres"):
-        try:
-            from quadmpc.ocp import Ocp
-            from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
-        except ImportError as exc:
-            if kind == "cgmres":
-                raise
-            print(f"(quadmpc.solvers.cgmres unavailable: {exc}; using the PD controller)")
-        else:
-            return CgmresController(CgmresSettings(ocp=Ocp(horizon=10))), "cgmres N=10"
-    return PdController(Lissajous(), duration=duration), "pd"
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", choices=("auto", "pd", "cgmres"), default="auto")
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default="improved")
     parser.add_argument("--plant", choices=("rigid_body", "point_mass"), default="rigid_body")
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--repeat", type=int, default=5)
@@ -117,7 +39,8 @@ def main() -> None:
 
     t_build = time.perf_counter()
     plant = (RigidBodyPlant() if args.plant == "rigid_body" else PointMassPlant()).compile()
-    controller, label = make_controller(args.controller, args.duration)
+    controller = make_controller(ControllerConfig(name=args.controller, horizon=10))
+    label = f"{args.controller} N=10"
     build_s = time.perf_counter() - t_build
     reference = Lissajous()
 
