@@ -15,7 +15,8 @@ import abc
 
 import numpy as np
 
-from quadmpc.results import RecordBuffer, UpdateRecords
+from quadmpc.recording import RecordBuffer
+from quadmpc.results import UpdateRecords
 
 # Fallback codes of UpdateRecords.fallback.
 FALLBACK_NONE = 0

@@ -264,7 +264,7 @@ def simulate(
                 f"the plant state (or its means over the period) became non-finite before t = {times[k]:.6g} s"
             )
         pitch = max(max_pitch, abs(state[7])) if state_size == 12 else 0.0
-        # A plant holding its state (|θ| >= hold_pitch, see plants.py) has
+        # A plant holding its state (|θ| >= hold_pitch, see quadmpc.plants.rigid_body) has
         # stopped integrating: stop too, even if hold_pitch < ATTITUDE_LIMIT.
         if pitch > ATTITUDE_LIMIT or pitch >= hold_pitch:
             return ExitStatus.ATTITUDE_SINGULAR, (

@@ -12,10 +12,10 @@ import pytest
 
 from quadmpc.disturbances import gust_preset
 from quadmpc.io import atomic_path, atomic_write_bytes, atomic_write_text
+from quadmpc.recording import RecordBuffer
 from quadmpc.results import (
     CSV_COLUMNS,
     ExitStatus,
-    RecordBuffer,
     SimResult,
     UpdateRecords,
     compute_metrics,

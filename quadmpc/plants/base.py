@@ -1,0 +1,97 @@
+"""What both plant builders share: step-size checks, RK4 with force quadrature, compilation."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Union
+
+import casadi as ca
+
+from quadmpc import native
+from quadmpc.codegen import KernelSpec
+from quadmpc.plants.stepper import PlantStepper
+
+__all__ = ["MAX_INNER_STEPS"]
+
+#: Largest number of inner steps per outer period (the kernel loops over
+#: them; the bound only keeps buffers and compile inputs reasonable).
+MAX_INNER_STEPS = 100_000
+
+
+# ----------------------------------------------------------------------------- helpers
+def _positive_float(value: Any, name: str, upper: float = math.inf) -> float:
+    """``value`` as a float in (0, upper], else ValueError naming ``name``."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number in (0, {upper:g}] s, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(number) or not 0.0 < number <= upper:
+        raise ValueError(f"{name} must be a finite number in (0, {upper:g}] s, got {value!r}")
+    return number
+
+
+def _inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
+    """Number of inner steps per outer period; ValueError unless it is an integer."""
+    ratio = outer_dt / inner_dt
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(
+            f"{owner}.inner_dt ({inner_dt!r} s) must divide outer_dt ({outer_dt!r} s) into an "
+            f"integer number of steps, got outer_dt/inner_dt = {ratio!r}"
+        )
+    if n > MAX_INNER_STEPS:
+        raise ValueError(
+            f"{owner}.inner_dt gives {n} inner steps per outer period; at most {MAX_INNER_STEPS} are allowed"
+        )
+    return n
+
+
+def _rk4_pair(rhs: Any, force: Any, x: ca.SX, h: float) -> tuple[ca.SX, ca.SX]:
+    """Classical RK4 (same stages as :func:`quadmpc.model.rk4_step`) plus the force quadrature."""
+    k1 = rhs(x)
+    x2 = x + (h / 2) * k1
+    k2 = rhs(x2)
+    x3 = x + (h / 2) * k2
+    k3 = rhs(x3)
+    x4 = x + h * k3
+    k4 = rhs(x4)
+    x_next = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
+    f_mean = (force(x) + 2 * force(x2) + 2 * force(x3) + force(x4)) / 6
+    return x_next, f_mean
+
+
+class _CompiledPlant:
+    """What both plants share: the kernel's name, description and compilation.
+
+    Subclasses set the class attribute ``name`` and define ``n_inner`` and
+    ``advance_function()``.
+    """
+
+    def _kernel_name(self) -> str:
+        # Exported C symbols must not collide with libc's: glibc exports an
+        # ``advance`` (regexp.h) that would interpose on a plain "advance".
+        return f"qm_plant_{self.name}_n{self.n_inner}"
+
+    @property
+    def advance_function_name(self) -> str:
+        """Name of the compiled function, ``qm_plant_<kind>_n<n>_advance``."""
+        return f"{self._kernel_name()}_advance"
+
+    def kernel_spec(self) -> KernelSpec:
+        """The :class:`~quadmpc.codegen.KernelSpec` of the plant kernel."""
+        return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
+
+    def compile(self, build_dir: Union[str, Path, None] = None) -> "PlantStepper":
+        """Build (or load from the cache) the kernel and return a stepper.
+
+        Parameters
+        ----------
+        build_dir : path, optional
+            Kernel cache directory, default :func:`quadmpc.native.default_build_dir`.
+
+        Returns
+        -------
+        PlantStepper
+        """
+        return PlantStepper(self, native.build(self.kernel_spec(), build_dir=build_dir))
