@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 QUADMPC := $(VENV)/bin/quadmpc
 OUT ?= results/track
 
-.PHONY: help venv build test track bench compare clean
+.PHONY: help venv build test track bench compare clean toolchains
 
 help:
 	@echo "make track   create the venv, build the kernels, fly the paper's lissajous, write plots to $(OUT)"
@@ -14,6 +14,7 @@ help:
 	@echo "make bench   Table 1: time per update for N = 5 10 15"
 	@echo "make compare every experiment of the paper, with a Markdown report"
 	@echo "make clean   remove build outputs (keeps the venv)"
+	@echo "make toolchains  clang + Cortex-M7/aarch64 cross toolchains + qemu for the export tests (apt-get as root; else skipped)"
 
 # The stamp depends on pyproject.toml, so a changed dependency list reinstalls.
 $(VENV)/.installed: pyproject.toml
@@ -27,7 +28,7 @@ venv: $(VENV)/.installed
 build: venv
 	$(QUADMPC) codegen
 
-test: build
+test: build toolchains
 	$(PY) -m pytest -q
 
 track: build
@@ -42,3 +43,8 @@ compare: build
 clean:
 	rm -rf build/*.so build/*.json build/reports codegen/generated results .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# Export tests (issue 13): cross toolchains via apt-get when root on Debian;
+# elsewhere a message, and the tests that need them skip with the reason.
+toolchains:
+	@sh .ci/install-toolchains.sh
