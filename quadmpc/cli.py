@@ -272,7 +272,7 @@ def cli(ctx: click.Context, verbose: bool, quiet: bool) -> None:
 _TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "trajectory": "trajectory", "reference_csv": "reference_csv", "controller": "controller",
     "plant": "plant", "N": "horizon", "kmax": "kmax", "duration": "duration", "dt": "dt",
-    "discretization": "discretization", "jvp": "jvp", "lyapunov": "lyapunov", "adaptive": "adaptive",
+    "rate": "rate", "discretization": "discretization", "jvp": "jvp", "lyapunov": "lyapunov", "adaptive": "adaptive",
     "offset_free": "offset_free",
     "wind": "wind", "wind_model": "wind_model", "mass_scale": "mass_scale",
     "inertia_scale": "inertia_scale", "x0": "x0", "compare": "compare", "out": "out",
@@ -355,7 +355,10 @@ def _merge_config(ctx: click.Context, options: dict[str, Any], config_path: str 
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0,
               show_default=True, help="Flight time, s.")
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
-              help="Control period = shooting interval, s.")
+              help="Shooting interval δ of the prediction (and the update period without --rate), s.")
+@click.option("--rate", type=float, default=None,
+              help="Update rate in Hz, apart from δ (e.g. 100): at least 1/δ and dividing the 1 kHz inner "
+                   "loop into whole steps [default: 1/δ].")
 @click.option("--discretization", type=click.Choice(("euler", "rk4")), default="euler", show_default=True,
               help="Prediction model of the NMPC.")
 @click.option("--jvp", type=click.Choice(("fd", "ad")), default=None,
@@ -418,7 +421,7 @@ def track(ctx: click.Context, **options: Any) -> None:
             trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
             reference_csv=options["reference_csv"], controller=options["controller"],
             compare=tuple(options["compare"]), plant=options["plant"], horizon=options["horizon"],
-            kmax=options["kmax"], duration=options["duration"], dt=options["dt"],
+            kmax=options["kmax"], duration=options["duration"], dt=options["dt"], rate=options["rate"],
             discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
             adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
             wind_model=options["wind_model"],

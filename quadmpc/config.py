@@ -36,7 +36,7 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence, Union
 
-from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, check_rate, update_period
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
 from quadmpc.params import VehicleParams
 from quadmpc.plants import PointMassPlant, RigidBodyPlant
@@ -63,6 +63,8 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: Plant names of the command line.
 PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass")
+# Inner-loop step (s) of each command-line plant: the update rate must divide its rate.
+_PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt}
 #: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies.
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
 #: Controllers that accept the adaptive horizon.
@@ -73,7 +75,7 @@ DEFAULT_X0: tuple[float, float, float] = (0.1, 0.01, 0.01)
 #: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
 TRACK_KEYS: tuple[str, ...] = (
     "trajectory", "trajectory_params", "reference_csv", "controller", "plant", "N", "kmax",
-    "duration", "dt", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "wind", "wind_model",
+    "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
 )  # fmt: skip
 
@@ -173,7 +175,13 @@ class TrackSettings:
     duration : float
         Flight time, s, default 30, in [dt, 1e6].
     dt : float
-        Control period Δt = shooting interval δ, s, default 0.1, in (0, 10].
+        Shooting interval δ, s, default 0.1, in (0, 10]; also the update
+        period when ``rate`` is None.
+    rate : float or None
+        Update rate 1/Δt, Hz, set apart from δ (e.g. 100); default None = 1/δ.
+        Valid: not slower than the shooting interval (1/rate ≤ δ) and dividing
+        the plant's inner-loop rate (1 kHz) into a whole number of steps; the
+        plant's outer period is 1/rate.
     discretization : {"euler", "rk4"}
         Prediction model, default ``"euler"``.
     jvp : {"fd", "ad"} or None
@@ -213,6 +221,7 @@ class TrackSettings:
     kmax: int = 5
     duration: float = 30.0
     dt: float = 0.1
+    rate: float | None = None
     discretization: str = "euler"
     jvp: str | None = None
     lyapunov: str | None = None
@@ -260,8 +269,15 @@ class TrackSettings:
             raise SettingError("kmax", f"kmax must be an integer >= 1, got {self.kmax}")
         object.__setattr__(self, "dt", _number("dt", self.dt, low=0.0, high=10.0))
         object.__setattr__(self, "duration", _number("duration", self.duration, low=0.0, high=1e6))
-        if self.duration < self.dt - 1e-12:
-            raise SettingError("duration", f"duration must be at least one control period dt = {self.dt:g} s, got {self.duration:g}")
+        if self.rate is not None:
+            try:
+                update_period(self.rate, self.dt)
+                check_rate(self.rate, _PLANT_INNER_DT.get(self.plant, RigidBodyPlant.inner_dt))
+            except ValueError as exc:
+                raise SettingError("rate", _one_line(exc)) from None
+            object.__setattr__(self, "rate", float(self.rate))
+        if self.duration < self.update_period - 1e-12:
+            raise SettingError("duration", f"duration must be at least one control period {self.update_period:g} s, got {self.duration:g}")
         _choice("discretization", self.discretization, ("euler", "rk4"))
         _choice("jvp", self.jvp, ("fd", "ad"), optional=True)
         _choice("lyapunov", self.lyapunov, ("strict", "ball", "off"), optional=True)
@@ -286,6 +302,11 @@ class TrackSettings:
         object.__setattr__(self, "x0", x0)
 
     # ------------------------------------------------------------------ factories
+    @property
+    def update_period(self) -> float:
+        """The update period Δt in s (the plant's outer period): 1/rate, or δ = dt."""
+        return self.dt if self.rate is None else 1.0 / self.rate
+
     @property
     def controllers(self) -> tuple[str, ...]:
         """Every controller flown: the main one first."""
@@ -319,7 +340,7 @@ class TrackSettings:
 
     def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant]:
         """The plant settings (not compiled)."""
-        return make_plant(self.plant, self.plant_params(), self.dt)
+        return make_plant(self.plant, self.plant_params(), self.update_period)
 
     def disturbance(self) -> Disturbance:
         """The gust scenario of ``wind`` and ``wind_model``."""
@@ -350,6 +371,7 @@ class TrackSettings:
                 horizon=self.horizon,
                 kmax=self.kmax,
                 dt=self.dt,
+                rate=self.rate,
                 reference=reference if reference is not None else self.reference(),
                 params=self.model_params(),
                 discretization=self.discretization,

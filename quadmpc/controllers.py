@@ -21,6 +21,9 @@ smc                ζ_aux (fixed-time integral sliding mode) alone
 from __future__ import annotations
 
 import dataclasses
+import math
+
+import numpy as np
 
 from quadmpc.controller import Controller
 from quadmpc.ocp import Ocp
@@ -35,6 +38,8 @@ CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt",
 #: the last period's prediction error each update (settles in a few periods
 #: without passing the measurement noise straight into the model).
 OFFSET_FREE_GAIN = 0.5
+# Relative tolerance of the rate checks (1/rate against δ and the inner step).
+_RATE_RTOL = 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +55,16 @@ class ControllerConfig:
     kmax : int
         GMRES iterations per update (the paper's d_max), default 5, in [1, 3N].
     dt : float
-        Control period Δt = shooting interval δ in s, default 0.1, in (0, 10].
+        Shooting interval δ of the prediction in s, default 0.1, in (0, 10];
+        also the update period when ``rate`` is None (the paper: Δt = δ).
+    rate : float or None
+        Update rate 1/Δt in Hz, set apart from δ (e.g. 100): the controller
+        is called every Δt = 1/rate s while it predicts over N intervals of δ.
+        Default None = 1/δ (today's timing, results unchanged). Valid: finite,
+        > 0 and not slower than the shooting interval (1/rate ≤ δ, relative
+        tolerance 1e-9); that it divides the inner-loop rate into a whole
+        number of inner steps is checked with the plant
+        (:func:`check_rate`).
     reference : Reference
         Trajectory, default the paper's lissajous.
     params : VehicleParams
@@ -74,6 +88,7 @@ class ControllerConfig:
     horizon: int = 10
     kmax: int = 5
     dt: float = 0.1
+    rate: float | None = None
     reference: Reference = dataclasses.field(default_factory=Lissajous)
     params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
     u_min: tuple = (-8.0, -8.0, 2.0)
@@ -91,11 +106,19 @@ class ControllerConfig:
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.offset_free and self.name in ("ipopt", "smc"):
             raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
+        if self.rate is not None:
+            update_period(self.rate, self.dt)  # ValueError naming `rate`
+            object.__setattr__(self, "rate", float(self.rate))
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
         # as kmax in [1, 3N]), with their own messages, rather than at make_controller.
         self.settings()
+
+    @property
+    def update_period(self) -> float:
+        """The update period Δt in s: 1/rate, or δ when ``rate`` is None."""
+        return self.dt if self.rate is None else update_period(self.rate, self.dt)
 
     def ocp(self) -> Ocp:
         """The OCP description of this configuration."""
@@ -114,11 +137,11 @@ class ControllerConfig:
         """The frozen settings object of the underlying controller class."""
         ocp = self.ocp()
         if self.name == "ipopt":
-            return IpoptSettings(ocp=ocp, dt=self.dt, name=self.name)
+            return IpoptSettings(ocp=ocp, dt=self.update_period, name=self.name)
         if self.name == "smc":
-            return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.dt,
+            return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.update_period,
                                          u_min=self.u_min, u_max=self.u_max, name=self.name)
-        common = dict(ocp=ocp, dt=self.dt, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
+        common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
                       disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0)
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
@@ -129,6 +152,63 @@ class ControllerConfig:
         lyap = self.lyapunov or ("off" if self.name == "cgmres" else "strict")
         return CgmresSettings(**common, lyapunov=lyap, path="python" if self.name == "improved-python" else "fused",
                               adaptive=AdaptiveHorizon() if self.adaptive else None)
+
+
+def update_period(rate, shooting_interval: float) -> float:
+    """Update period Δt = 1/rate (s) of an update rate in Hz, validated against δ.
+
+    Parameters
+    ----------
+    rate : float
+        Update rate, Hz; finite, > 0, with 1/rate ≤ ``shooting_interval``
+        (relative tolerance 1e-9).
+    shooting_interval : float
+        δ, s.
+
+    Raises
+    ------
+    ValueError
+        Naming ``rate`` and its valid range.
+    """
+    valid = f"a finite number of Hz >= 1/δ = {1.0 / shooting_interval:g} Hz (not slower than the shooting interval δ = {shooting_interval:g} s)"
+    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
+        raise ValueError(f"rate must be {valid}, got {rate!r}")
+    r = float(rate)
+    if not (math.isfinite(r) and r > 0.0) or 1.0 / r > shooting_interval * (1.0 + _RATE_RTOL):
+        raise ValueError(f"rate must be {valid}, got {rate!r}")
+    return 1.0 / r
+
+
+def check_rate(rate, inner_dt: float) -> int:
+    """Inner steps per update, ``1/(rate·inner_dt)``: ValueError unless a whole number ≥ 1.
+
+    Parameters
+    ----------
+    rate : float
+        Update rate, Hz (> 0).
+    inner_dt : float
+        Inner-loop step of the plant, s (> 0).
+
+    Returns
+    -------
+    int
+        Inner steps per update (the controller is called every that many inner steps).
+
+    Raises
+    ------
+    ValueError
+        Naming ``rate`` when it does not divide the inner-loop rate 1/inner_dt
+        into a whole number of steps (or is faster than it).
+    """
+    inner_rate = 1.0 / float(inner_dt)
+    ratio = inner_rate / float(rate)
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > _RATE_RTOL * max(1.0, ratio):
+        raise ValueError(
+            f"rate ({float(rate):g} Hz) must divide the inner-loop rate ({inner_rate:g} Hz) into a whole number "
+            f"of inner steps and be at most that rate; got inner rate / rate = {ratio:g}"
+        )
+    return n
 
 
 def make_controller(config: ControllerConfig, build_dir=None) -> Controller:

@@ -713,7 +713,8 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     if plant not in PLANT_CHOICES:
         raise ValueError(f"plant must be one of {', '.join(PLANT_CHOICES)}; got {plant!r}")
     model = controller_config.params
-    plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale), controller_config.dt)
+    plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale),
+                           controller_config.update_period)
     controller = scenario.wrap(make_controller(controller_config, build_dir=build_dir), model.hover_force)
     x0 = scenario.initial_state(controller_config.reference)
     result = simulate(

@@ -1,0 +1,142 @@
+"""Control updates at a rate of their own: the update period Δt = 1/rate apart
+from the shooting interval δ (ControllerConfig.rate, TrackSettings.rate)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from quadmpc.config import SettingError, TrackSettings
+from quadmpc.controllers import ControllerConfig, check_rate, update_period
+from quadmpc.plants import PointMassPlant
+from quadmpc.sim import simulate
+from quadmpc.solvers.cgmres import CgmresController
+from quadmpc.solvers.ipopt import IpoptSettings
+from quadmpc.solvers.smc import SmcControllerSettings
+
+
+@pytest.fixture(scope="module")
+def point_mass_100hz():
+    return PointMassPlant(outer_dt=0.01).compile()
+
+
+@pytest.fixture(scope="module")
+def point_mass_10hz():
+    return PointMassPlant(outer_dt=0.1).compile()
+
+
+def _cgmres(config: ControllerConfig, kernels) -> CgmresController:
+    return CgmresController(config.settings(), libraries=kernels)
+
+
+def test_rate_of_the_shooting_interval_is_todays_timing(kernels_n10, point_mass_10hz):
+    """rate = 1/δ gives the same settings and bit-identical runs as no rate (reference: today's default)."""
+    base = ControllerConfig(name="improved")
+    same = ControllerConfig(name="improved", rate=10.0)
+    assert same.update_period == base.update_period == 0.1
+    assert same.settings() == base.settings()
+    runs = [simulate(_cgmres(c, kernels_n10), c.reference, point_mass_10hz, duration=3.0) for c in (base, same)]
+    for name in ("t", "x", "u"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
+    assert np.array_equal(runs[0].records.fallback, runs[1].records.fallback)
+
+
+def test_rate_reaches_every_controller():
+    """The update period of every controller is 1/rate while δ stays the OCP's step."""
+    for name in ("improved", "cgmres", "mcgmres", "ipopt"):
+        s = ControllerConfig(name=name, rate=100.0).settings()
+        assert s.dt == pytest.approx(0.01, rel=1e-15) and s.ocp.step == 0.1, name
+        if name != "ipopt":
+            assert s.zeta == pytest.approx(100.0, rel=1e-12), name  # ζ = 1/Δt: one Newton-like step per update
+    assert isinstance(ControllerConfig(name="ipopt", rate=100.0).settings(), IpoptSettings)
+    smc = ControllerConfig(name="smc", rate=100.0).settings()
+    assert isinstance(smc, SmcControllerSettings) and smc.dt == pytest.approx(0.01, rel=1e-15)
+
+
+@pytest.mark.parametrize("rate", [5.0, 9.99, 0.0, -10.0, math.nan, math.inf, True, "100", None])
+def test_bad_rate_is_rejected_before_any_work(rate):
+    if rate is None:
+        assert ControllerConfig(rate=None).update_period == 0.1
+        return
+    with pytest.raises(ValueError, match="rate"):
+        ControllerConfig(name="cgmres", rate=rate)
+    with pytest.raises(SettingError, match="rate") as info:
+        TrackSettings(controller="cgmres", rate=rate)
+    assert info.value.key == "rate"
+
+
+@pytest.mark.parametrize("rate", [30.0, 300.0, 2000.0, 1500.0])
+def test_rate_must_divide_the_inner_loop_rate(rate):
+    with pytest.raises(SettingError, match="inner-loop rate") as info:
+        TrackSettings(controller="cgmres", rate=rate)
+    assert info.value.key == "rate"
+    with pytest.raises(ValueError, match="whole number"):
+        check_rate(rate, 1e-3)
+
+
+def test_valid_rates():
+    assert check_rate(100.0, 1e-3) == 10
+    assert check_rate(1000.0, 1e-3) == 1
+    assert check_rate(10.0, 1e-3) == 100
+    assert update_period(100.0, 0.1) == 0.01
+    settings = TrackSettings(controller="cgmres", rate=250.0)
+    assert settings.update_period == 0.004
+    assert settings.make_plant().outer_dt == 0.004  # the plant advances one update period per call
+    assert settings.controller_config("cgmres").settings().dt == 0.004
+
+
+def test_high_rate_records_and_integral_state(kernels_n10, point_mass_100hz):
+    """At 100 Hz: one record per update at t_k = kΔt, and ζ_aux's integral state
+    c_{k+1} = c_k + u_nom,k/m Δt recomputed from the flown states (reference:
+    the kernel's own smc function; tolerance 1e-12 m/s, the sum of 200 rounded terms)."""
+    config = ControllerConfig(name="improved", rate=100.0)
+    ctrl = _cgmres(config, kernels_n10)
+    res = simulate(ctrl, config.reference, point_mass_100hz, duration=2.0)
+    assert res.status.name == "OK"
+    rec = res.records
+    assert len(rec) == 200 == len(res.t)
+    np.testing.assert_allclose(rec.t, 0.01 * np.arange(200), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rec.t, res.t)
+    k = ctrl._k
+    m = config.params.mass
+    x0 = res.x[0, :6]
+    c = x0[3:6] - config.reference.evaluate(0.0).v
+    for i in range(len(res.t)):
+        unom = k.smc(res.x[i, :6], res.t[i], c)[2].copy()
+        c = c + unom / m * 0.01
+    np.testing.assert_allclose(k.cint, c, rtol=0, atol=1e-12)
+    # Every row's input is the applied one: u* or ζ_aux as the record says.
+    assert set(np.unique(rec.fallback)) <= {0, 1}
+
+
+def test_high_rate_fused_and_python_agree(kernels_n10, point_mass_100hz):
+    """The fused kernel and the numpy driver at Δt = 0.01 s ≠ δ (reference: the
+    1e-9 agreement of the two paths at Δt = δ, README)."""
+    runs = []
+    for name in ("improved", "improved-python"):
+        config = ControllerConfig(name=name, rate=100.0)
+        runs.append(simulate(_cgmres(config, kernels_n10), config.reference, point_mass_100hz, duration=0.5))
+    np.testing.assert_allclose(runs[0].u, runs[1].u, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(runs[0].records.fallback, runs[1].records.fallback)
+
+
+def test_high_rate_tracks_at_least_as_well(kernels_n10, point_mass_10hz, point_mass_100hz):
+    """Correcting the iterate ten times per shooting interval does not lose the
+    lissajous (point mass, 6 s; reference: the 10 Hz run of the same controller)."""
+    out = {}
+    for rate, plant in ((10.0, point_mass_10hz), (100.0, point_mass_100hz)):
+        config = ControllerConfig(name="cgmres", rate=rate)
+        res = simulate(_cgmres(config, kernels_n10), config.reference, plant, duration=6.0)
+        assert res.status.name == "OK"
+        out[rate] = res.metrics()["rmse_after_5s_m"]
+    assert out[100.0] <= 1.05 * out[10.0]
+
+
+def test_describe_reports_the_update_period(kernels_n10):
+    ctrl = _cgmres(ControllerConfig(name="cgmres", rate=100.0), kernels_n10)
+    d = ctrl.describe()
+    assert d["dt"] == pytest.approx(0.01) and ctrl.dt == pytest.approx(0.01)
+    assert dataclasses.replace(ctrl.settings, dt=None).dt == 0.1  # None falls back to δ
