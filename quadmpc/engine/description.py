@@ -1,0 +1,559 @@
+"""A general optimal control problem for the C/GMRES engine (describe, then generate, then solve).
+
+An :class:`OcpDescription` holds CasADi SX symbols and expressions, acados
+style: state ``x`` (nx), input ``u`` (nu), per-stage runtime parameters
+``p_stage`` (n_ps, e.g. the reference sample at the stage's time) and global
+runtime parameters ``p_global`` (n_pg, e.g. mass, weights, a disturbance
+estimate). It compiles nothing: :meth:`OcpDescription.functions` derives the
+per-stage CasADi Functions that :mod:`quadmpc.engine.generate` turns into C.
+
+The discretised problem (stages i = 0..N−1, δ the shooting interval)::
+
+    x_{i+1} = Φ(x_i, u_i, ps_i, pg; δ)          Euler x + δ f, or classic RK4
+    J = Σ_i δ·[ L(x_i, u_i, ps_i, pg) + ½ρ‖u_i − u_{i−1}‖² + ε B(u_i) + ε B_h(x_i, u_i, ps_i, pg) ]
+        + φ(x_N, ps_N, pg)
+    B(u)   = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)]      (finite bounds only)
+    B_h    = −Σ_k ln_r(−h_k)                                   (relaxed log, see below)
+
+``u_{−1}`` is the input applied at the previous update. The discrete
+Hamiltonian of stage i is ``H_i = δ (L + ½ρ‖u − u_prev‖² + ε B + ε B_h) +
+λ_{i+1}ᵀ Φ``; costates ``λ_N = φ_x``, ``λ_i = ∂H_i/∂x``; the residual
+``F_i = ∂H_i/∂u_i + ∂H_{i+1}/∂u_prev`` equals ∇_U J exactly.
+
+``ln_r`` is the relaxed logarithm of Hauser and Saccon (2006): ``ln z`` for
+``z ≥ r`` and its quadratic extension ``ln r + (z − r)/r − ½((z − r)/r)²``
+below, with ``r`` = :attr:`OcpDescription.h_relaxation`; the state constraints
+thereby stay defined (no NaN) when a predicted state leaves the feasible set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import math
+import re
+
+import casadi as ca
+import numpy as np
+
+DISCRETIZATIONS = ("euler", "rk4")
+#: Valid range of the horizon N and of its buffer size N_max.
+HORIZON_RANGE = (1, 500)
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _is_real(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _symbol(value, field: str, allow_empty: bool) -> ca.SX:
+    """A pure SX column of symbols (or an empty one)."""
+    if not isinstance(value, ca.SX):
+        raise ValueError(f"OcpDescription.{field} must be a casadi.SX column of symbols, got {type(value).__name__}")
+    if value.numel() == 0:
+        if not allow_empty:
+            raise ValueError(f"OcpDescription.{field} must have at least one entry")
+        return ca.SX(0, 1)
+    if value.size2() != 1:
+        raise ValueError(f"OcpDescription.{field} must be a column (n, 1), got shape {value.shape}")
+    if not value.is_valid_input():
+        raise ValueError(f"OcpDescription.{field} must consist of pure symbols (ca.SX.sym), not expressions")
+    return value
+
+
+def _expr(value, field: str, shape, allowed: ca.SX, allowed_text: str) -> ca.SX:
+    """An SX expression of ``shape`` depending only on the symbols of ``allowed``."""
+    if _is_real(value):
+        value = ca.SX(float(value))
+    if isinstance(value, ca.DM):
+        value = ca.SX(value)
+    if isinstance(value, ca.MX):
+        raise ValueError(f"OcpDescription.{field} must be an SX expression (MX is not supported)")
+    if not isinstance(value, ca.SX):
+        raise ValueError(f"OcpDescription.{field} must be a casadi.SX expression, got {type(value).__name__}")
+    if value.numel() == 0 and shape[0] == 0:
+        return ca.SX(0, 1)
+    if value.shape != shape:
+        if value.size2() == 1 or value.size1() == 1:
+            if value.numel() == shape[0] * shape[1]:
+                value = ca.reshape(value, shape[0], shape[1])
+        if value.shape != shape:
+            raise ValueError(f"OcpDescription.{field} must have shape {shape}, got {value.shape}")
+    free = ca.symvar(value)
+    names = {str(s) for s in ca.symvar(allowed)} if allowed.numel() else set()
+    allowed_list = ca.symvar(allowed) if allowed.numel() else []
+    for s in free:
+        if not any(ca.is_equal(s, a) for a in allowed_list):
+            raise ValueError(f"OcpDescription.{field} depends on the symbol {s} which is not one of {allowed_text}"
+                             f" (known symbols: {sorted(names)})")
+    return ca.densify(value)
+
+
+def _bounds(value, nu: int, field: str) -> tuple:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"OcpDescription.{field} must be {nu} numbers (±inf for an unbounded entry), got {value!r}") from None
+    if arr.shape != (nu,):
+        raise ValueError(f"OcpDescription.{field} must have nu = {nu} entries, got {arr.size}")
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"OcpDescription.{field} must not contain NaN, got {arr.tolist()}")
+    return tuple(float(a) for a in arr)
+
+
+def relaxed_log(z, r: float):
+    """``ln z`` for z ≥ r, its quadratic extension below (C², defined for every z)."""
+    s = (z - r) / r
+    return ca.if_else(z >= r, ca.log(z), math.log(r) + s - 0.5 * s * s)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LyapunovCheck:
+    """The Lyapunov contraction check with an auxiliary law (the quadrotor's ζ_aux is one).
+
+    The law may carry its own state ``z`` (e.g. an integrator), advanced at
+    every update by ``z ← z + Δt ż`` whichever input is applied. The applied
+    input is the C/GMRES one u* when ``V̇(u*) ≤ V̇(u_aux)``, otherwise u_aux.
+
+    Parameters
+    ----------
+    V : SX scalar
+        Lyapunov function V(x, z, ps_0, pg).
+    u_aux : SX (nu, 1)
+        Auxiliary law u_aux(x, z, ps_0, pg) (clipped to the box by the engine).
+    z : SX (nz, 1)
+        Symbols of the law's own state, default empty.
+    z_dot : SX (nz, 1) or None
+        ż(x, z, ps_0, pg); required when nz > 0.
+    z_init : SX (nz, 1) or None
+        z at reset as a function of (x, ps_0, pg); default zeros.
+    V_dot : SX scalar or None
+        V̇(x, z, u, ps_0, pg) along the model; default ``V_x f(x, u) + V_z ż`` by AD.
+    """
+
+    V: ca.SX
+    u_aux: ca.SX
+    z: ca.SX = dataclasses.field(default_factory=lambda: ca.SX(0, 1))
+    z_dot: ca.SX | None = None
+    z_init: ca.SX | None = None
+    V_dot: ca.SX | None = None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class OcpDescription:
+    """A general OCP for the C/GMRES engine (see the module docstring for the problem).
+
+    Parameters
+    ----------
+    name : str
+        C identifier naming the generated kernel, e.g. ``"quadrotor"``.
+    x, u : SX (nx, 1), (nu, 1)
+        State and input symbols (nx, nu ≥ 1).
+    p_stage : SX (n_ps, 1)
+        Per-stage runtime parameters (may be empty ``ca.SX(0, 1)``); the
+        caller passes one row per stage i = 0..N at every update.
+    p_global : SX (n_pg, 1)
+        Global runtime parameters (may be empty), passed at every update.
+    f : SX (nx, 1)
+        Continuous dynamics ẋ = f(x, u, p_stage, p_global).
+    stage_cost : SX scalar
+        L(x, u, p_stage, p_global) per unit time.
+    terminal_cost : SX scalar
+        φ(x, p_stage, p_global) at x_N (p_stage = the sample of stage N).
+    u_min, u_max : tuple of nu float
+        Input box; ±inf for an unbounded entry; u_min < u_max entry-wise.
+    h : SX (nh, 1) or None
+        Inequalities h(x, u, p_stage, p_global) ≤ 0 through the same ε barrier
+        (relaxed log), at stages 0..N−1. Default None.
+    discretization : {"euler", "rk4"}
+        One-step model Φ, default ``"euler"``.
+    horizon : int
+        N at construction, default 10, in [1, 500].
+    max_horizon : int or None
+        N_max the buffers are sized for (the runtime N may be any value in
+        [1, N_max]); default None = ``horizon``; in [horizon, 500].
+    step : float or None
+        Fixed shooting interval δ in s, default 0.1, in (0, 10]. None when the
+        growing horizon is used.
+    horizon_length : float or None
+        T_f of the growing horizon ``T(t) = T_f (1 − e^{−α t})`` in s, (0, 1000];
+        δ = T(t)/N at runtime. Default None (fixed step).
+    alpha : float or None
+        α of the growing horizon in 1/s, (0, 1e3]; required with ``horizon_length``.
+    rho : float
+        Control-increment smoothing weight ρ, default 0, in [0, 1e6].
+    barrier : bool
+        Enforce the finite input bounds through the log barrier (default
+        True); when False they are enforced only by clipping the applied input.
+    h_relaxation : float
+        r of the relaxed log barrier of ``h``, default 1e-3, in (0, 1].
+    lyapunov : LyapunovCheck or None
+        Contraction check and auxiliary law, default None.
+    tracking_error : SX scalar or None
+        A tracking error e(x, p_stage, p_global) reported at every update (and
+        used by the adaptive-horizon rule), default None (reported as NaN).
+    safe_input : SX (nu, 1) or None
+        Safe input u_safe(p_global) applied on a non-finite state, clipped into
+        the box; default 0 clipped into the box.
+    """
+
+    name: str
+    x: ca.SX
+    u: ca.SX
+    p_stage: ca.SX
+    p_global: ca.SX
+    f: ca.SX
+    stage_cost: ca.SX
+    terminal_cost: ca.SX
+    u_min: tuple
+    u_max: tuple
+    h: ca.SX | None = None
+    discretization: str = "euler"
+    horizon: int = 10
+    max_horizon: int | None = None
+    step: float | None = 0.1
+    horizon_length: float | None = None
+    alpha: float | None = None
+    rho: float = 0.0
+    barrier: bool = True
+    h_relaxation: float = 1e-3
+    lyapunov: LyapunovCheck | None = None
+    tracking_error: ca.SX | None = None
+    safe_input: ca.SX | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not _IDENT.match(self.name):
+            raise ValueError(f"OcpDescription.name must be a C identifier, got {self.name!r}")
+        x = _symbol(self.x, "x", False)
+        u = _symbol(self.u, "u", False)
+        ps = _symbol(self.p_stage, "p_stage", True)
+        pg = _symbol(self.p_global, "p_global", True)
+        allsym = ca.vertcat(x, u, ps, pg)
+        if len(ca.symvar(allsym)) != allsym.numel():
+            raise ValueError("OcpDescription.x, u, p_stage and p_global must be distinct symbols")
+        for k, v in (("x", x), ("u", u), ("p_stage", ps), ("p_global", pg)):
+            object.__setattr__(self, k, v)
+        nx, nu = x.numel(), u.numel()
+        xups = "x, u, p_stage, p_global"
+        object.__setattr__(self, "f", _expr(self.f, "f", (nx, 1), allsym, xups))
+        object.__setattr__(self, "stage_cost", _expr(self.stage_cost, "stage_cost", (1, 1), allsym, xups))
+        object.__setattr__(self, "terminal_cost",
+                           _expr(self.terminal_cost, "terminal_cost", (1, 1), ca.vertcat(x, ps, pg), "x, p_stage, p_global"))
+        lo = _bounds(self.u_min, nu, "u_min")
+        hi = _bounds(self.u_max, nu, "u_max")
+        for j, (a, b) in enumerate(zip(lo, hi)):
+            if not a < b or a == math.inf or b == -math.inf:
+                raise ValueError(f"OcpDescription.u_min must be < u_max entry-wise; entry {j}: u_min={a}, u_max={b}")
+        object.__setattr__(self, "u_min", lo)
+        object.__setattr__(self, "u_max", hi)
+        if self.h is not None:
+            h = self.h if isinstance(self.h, ca.SX) else ca.SX(self.h)
+            if h.numel() == 0:
+                object.__setattr__(self, "h", None)
+            else:
+                if h.size2() != 1:
+                    raise ValueError(f"OcpDescription.h must be a column (nh, 1), got shape {h.shape}")
+                object.__setattr__(self, "h", _expr(h, "h", (h.size1(), 1), allsym, xups))
+        if self.discretization not in DISCRETIZATIONS:
+            raise ValueError(f"OcpDescription.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
+        lo_n, hi_n = HORIZON_RANGE
+        if not (_is_real(self.horizon) and float(self.horizon).is_integer() and lo_n <= self.horizon <= hi_n):
+            raise ValueError(f"OcpDescription.horizon (N) must be an integer in [{lo_n}, {hi_n}], got {self.horizon!r}")
+        object.__setattr__(self, "horizon", int(self.horizon))
+        nmax = self.horizon if self.max_horizon is None else self.max_horizon
+        if not (_is_real(nmax) and float(nmax).is_integer() and self.horizon <= nmax <= hi_n):
+            raise ValueError(f"OcpDescription.max_horizon must be an integer in [horizon, {hi_n}] = "
+                             f"[{self.horizon}, {hi_n}], got {self.max_horizon!r}")
+        object.__setattr__(self, "max_horizon", None if self.max_horizon is None else int(nmax))
+        if self.horizon_length is None:
+            if self.alpha is not None:
+                raise ValueError("OcpDescription.alpha is only used with horizon_length (growing horizon); got alpha "
+                                 f"{self.alpha!r} without horizon_length")
+            if not (_is_real(self.step) and math.isfinite(self.step) and 0.0 < self.step <= 10.0):
+                raise ValueError(f"OcpDescription.step (δ) must be in (0, 10] s, got {self.step!r}")
+            object.__setattr__(self, "step", float(self.step))
+        else:
+            if self.step is not None:
+                raise ValueError("OcpDescription: give either step (fixed δ) or horizon_length and alpha "
+                                 "(growing horizon), not both; set step=None")
+            if not (_is_real(self.horizon_length) and 0.0 < self.horizon_length <= 1000.0):
+                raise ValueError(f"OcpDescription.horizon_length (T_f) must be in (0, 1000] s, got {self.horizon_length!r}")
+            if not (_is_real(self.alpha) and 0.0 < self.alpha <= 1e3):
+                raise ValueError(f"OcpDescription.alpha must be in (0, 1e3] 1/s, got {self.alpha!r}")
+            object.__setattr__(self, "horizon_length", float(self.horizon_length))
+            object.__setattr__(self, "alpha", float(self.alpha))
+        if not (_is_real(self.rho) and 0.0 <= self.rho <= 1e6):
+            raise ValueError(f"OcpDescription.rho must be in [0, 1e6], got {self.rho!r}")
+        object.__setattr__(self, "rho", float(self.rho))
+        if not isinstance(self.barrier, (bool, np.bool_)):
+            raise ValueError(f"OcpDescription.barrier must be True or False, got {self.barrier!r}")
+        object.__setattr__(self, "barrier", bool(self.barrier))
+        if not (_is_real(self.h_relaxation) and 0.0 < self.h_relaxation <= 1.0):
+            raise ValueError(f"OcpDescription.h_relaxation must be in (0, 1], got {self.h_relaxation!r}")
+        object.__setattr__(self, "h_relaxation", float(self.h_relaxation))
+        xpp = "x, p_stage, p_global"
+        if self.tracking_error is not None:
+            object.__setattr__(self, "tracking_error", _expr(self.tracking_error, "tracking_error", (1, 1),
+                                                             ca.vertcat(x, ps, pg), xpp))
+        if self.safe_input is not None:
+            object.__setattr__(self, "safe_input", _expr(self.safe_input, "safe_input", (nu, 1), pg, "p_global"))
+        if self.lyapunov is not None:
+            self._check_lyapunov()
+        self.functions()  # derive everything now: a non-differentiable model fails here, naming its field
+
+    def _check_lyapunov(self) -> None:
+        ly = self.lyapunov
+        if not isinstance(ly, LyapunovCheck):
+            raise ValueError("OcpDescription.lyapunov must be a LyapunovCheck or None")
+        z = _symbol(ly.z, "lyapunov.z", True)
+        nz = z.numel()
+        x, ps, pg, u = self.x, self.p_stage, self.p_global, self.u
+        xz = ca.vertcat(x, z, ps, pg)
+        if nz and len(ca.symvar(ca.vertcat(xz, u))) != xz.numel() + u.numel():
+            raise ValueError("OcpDescription.lyapunov.z must be symbols distinct from x, u, p_stage, p_global")
+        txt = "x, lyapunov.z, p_stage, p_global"
+        V = _expr(ly.V, "lyapunov.V", (1, 1), xz, txt)
+        ua = _expr(ly.u_aux, "lyapunov.u_aux", (self.nu, 1), xz, txt)
+        if nz and ly.z_dot is None:
+            raise ValueError(f"OcpDescription.lyapunov.z_dot is required when the law has a state (nz = {nz})")
+        zd = _expr(ly.z_dot, "lyapunov.z_dot", (nz, 1), xz, txt) if nz else ca.SX(0, 1)
+        zi = (_expr(ly.z_init, "lyapunov.z_init", (nz, 1), ca.vertcat(x, ps, pg), "x, p_stage, p_global")
+              if nz and ly.z_init is not None else ca.SX.zeros(nz, 1))
+        vd = None if ly.V_dot is None else _expr(ly.V_dot, "lyapunov.V_dot", (1, 1), ca.vertcat(xz, u),
+                                                  "x, lyapunov.z, u, p_stage, p_global")
+        object.__setattr__(self, "lyapunov", LyapunovCheck(V=V, u_aux=ua, z=z, z_dot=zd, z_init=zi, V_dot=vd))
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def nx(self) -> int:
+        """State size."""
+        return self.x.numel()
+
+    @property
+    def nu(self) -> int:
+        """Input size."""
+        return self.u.numel()
+
+    @property
+    def n_ps(self) -> int:
+        """Per-stage parameter size."""
+        return self.p_stage.numel()
+
+    @property
+    def n_pg(self) -> int:
+        """Global parameter size."""
+        return self.p_global.numel()
+
+    @property
+    def nh(self) -> int:
+        """Number of inequalities h."""
+        return 0 if self.h is None else self.h.numel()
+
+    @property
+    def nz(self) -> int:
+        """Size of the auxiliary law's state."""
+        return 0 if self.lyapunov is None else self.lyapunov.z.numel()
+
+    @property
+    def n_max(self) -> int:
+        """N_max the buffers are sized for: :attr:`max_horizon`, or :attr:`horizon` when it is None."""
+        return self.horizon if self.max_horizon is None else self.max_horizon
+
+    @property
+    def growing(self) -> bool:
+        """Whether the growing horizon T(t) = T_f(1 − e^{−αt}) is used."""
+        return self.horizon_length is not None
+
+    def delta(self, t: float, N: int | None = None) -> float:
+        """Shooting interval δ at time t (s) for horizon N (default :attr:`horizon`).
+
+        Fixed step: :attr:`step`. Growing horizon: ``max(T(t), 1e-6 T_f)/N``
+        (the floor keeps the scaled residual defined at t = 0).
+        """
+        n = self.horizon if N is None else int(N)
+        if not self.growing:
+            return self.step
+        T = self.horizon_length * (1.0 - math.exp(-self.alpha * t))
+        return max(T, 1e-6 * self.horizon_length) / n
+
+    def replace(self, **changes) -> "OcpDescription":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ pieces
+    def barrier_expr(self, u) -> ca.SX:
+        """B(u) = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)] over the finite bounds (0 if none or barrier off)."""
+        lo, hi = self.u_min, self.u_max
+        if not self.barrier:
+            return 0 * u[0]
+        if all(math.isfinite(a) for a in lo) and all(math.isfinite(b) for b in hi):
+            return -ca.sum1(ca.log(u - ca.DM(lo)) + ca.log(ca.DM(hi) - u))
+        terms = [ca.log(u[j] - lo[j]) for j in range(self.nu) if math.isfinite(lo[j])]
+        terms += [ca.log(hi[j] - u[j]) for j in range(self.nu) if math.isfinite(hi[j])]
+        if not terms:
+            return 0 * u[0]
+        return -ca.sum1(ca.vertcat(*terms))
+
+    def model_step(self, x, u, ps, pg, delta) -> ca.SX:
+        """Φ(x, u, ps, pg; δ): Euler ``x + δ f`` or classic RK4 with u, p held."""
+        fun = ca.Function("f", [self.x, self.u, self.p_stage, self.p_global], [self.f])
+        if self.discretization == "euler":
+            return x + delta * fun(x, u, ps, pg)
+        k1 = fun(x, u, ps, pg)
+        k2 = fun(x + delta / 2 * k1, u, ps, pg)
+        k3 = fun(x + delta / 2 * k2, u, ps, pg)
+        k4 = fun(x + delta * k3, u, ps, pg)
+        return x + delta / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _stage_symbols(self):
+        return dict(
+            x=ca.SX.sym("x", self.nx), u=ca.SX.sym("u", self.nu), up=ca.SX.sym("u_prev", self.nu),
+            lam=ca.SX.sym("lam", self.nx), ps=ca.SX.sym("p_stage", self.n_ps), pg=ca.SX.sym("p_global", self.n_pg),
+            eps=ca.SX.sym("eps"), delta=ca.SX.sym("delta"),
+        )
+
+    def hamiltonian(self, s: dict) -> ca.SX:
+        """Discrete Hamiltonian H = δ (L + ½ρ‖u − u_prev‖² + ε B(u) + ε B_h) + λᵀ Φ on the symbols ``s``."""
+        L = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])
+        du = s["u"] - s["up"]
+        cost = L(s["x"], s["u"], s["ps"], s["pg"]) + 0.5 * self.rho * ca.dot(du, du) + s["eps"] * self.barrier_expr(s["u"])
+        if self.h is not None:
+            hf = ca.Function("h", [self.x, self.u, self.p_stage, self.p_global], [self.h])
+            hv = hf(s["x"], s["u"], s["ps"], s["pg"])
+            cost = cost - s["eps"] * ca.sum1(relaxed_log(-hv, self.h_relaxation))
+        return s["delta"] * cost + ca.dot(s["lam"], self.model_step(s["x"], s["u"], s["ps"], s["pg"], s["delta"]))
+
+    @functools.cached_property
+    def _functions(self) -> dict:
+        s = self._stage_symbols()
+        x, u, up, lam, ps, pg, eps, delta = (s[k] for k in ("x", "u", "up", "lam", "ps", "pg", "eps", "delta"))
+        out = {}
+
+        def grad(expr, wrt, field):
+            try:
+                return ca.gradient(expr, wrt)
+            except RuntimeError as exc:
+                raise ValueError(f"OcpDescription.{field} is not differentiable by CasADi: {exc}") from exc
+
+        def jtimes(expr, wrt, seed, field):
+            try:
+                return ca.jtimes(expr, wrt, seed)
+            except RuntimeError as exc:
+                raise ValueError(f"OcpDescription.{field} is not differentiable by CasADi: {exc}") from exc
+
+        phi = ca.Function("phi", [self.x, self.p_stage, self.p_global], [self.terminal_cost])(x, ps, pg)
+        xn = self.model_step(x, u, ps, pg, delta)
+        H = self.hamiltonian(s)
+        Hx, Hu, Hup = grad(H, x, "f"), grad(H, u, "stage_cost"), grad(H, up, "rho")
+        phix = grad(phi, x, "terminal_cost")
+        dx, du, dup, dlam = (ca.SX.sym(n, m) for n, m in (("dx", self.nx), ("du", self.nu), ("du_prev", self.nu),
+                                                          ("dlam", self.nx)))
+        dps, ddelta = ca.SX.sym("dp_stage", self.n_ps), ca.SX.sym("ddelta")
+        sin_step = [x, u, ps, pg, delta]
+        n_step = ["x", "u", "p_stage", "p_global", "delta"]
+        out["qe_step"] = ca.Function("qe_step", sin_step, [xn], n_step, ["x_next"])
+        wrt_s = ca.vertcat(x, u, ps, delta)
+        seed_s = ca.vertcat(dx, du, dps, ddelta)
+        out["qe_step_jvp"] = ca.Function(
+            "qe_step_jvp", sin_step + [dx, du, dps, ddelta], [jtimes(xn, wrt_s, seed_s, "f")],
+            n_step + ["dx", "du", "dp_stage", "ddelta"], ["dx_next"])
+        sin_h = [x, u, up, lam, ps, pg, eps, delta]
+        n_h = ["x", "u", "u_prev", "lam", "p_stage", "p_global", "eps", "delta"]
+        out["qe_grad"] = ca.Function("qe_grad", sin_h, [Hx, Hu, Hup], n_h, ["H_x", "H_u", "H_up"])
+        wrt_h = ca.vertcat(x, u, up, lam, ps, delta)
+        seed_h = ca.vertcat(dx, du, dup, dlam, dps, ddelta)
+        out["qe_grad_jvp"] = ca.Function(
+            "qe_grad_jvp", sin_h + [dx, du, dup, dlam, dps, ddelta],
+            [jtimes(Hx, wrt_h, seed_h, "f"), jtimes(Hu, wrt_h, seed_h, "stage_cost"),
+             jtimes(Hup, wrt_h, seed_h, "rho")],
+            n_h + ["dx", "du", "du_prev", "dlam", "dp_stage", "ddelta"], ["dH_x", "dH_u", "dH_up"])
+        out["qe_phix"] = ca.Function("qe_phix", [x, ps, pg], [phix], ["x", "p_stage", "p_global"], ["phi_x"])
+        out["qe_phix_jvp"] = ca.Function(
+            "qe_phix_jvp", [x, ps, pg, dx, dps], [jtimes(phix, ca.vertcat(x, ps), ca.vertcat(dx, dps), "terminal_cost")],
+            ["x", "p_stage", "p_global", "dx", "dp_stage"], ["dphi_x"])
+        fx = ca.Function("f", [self.x, self.u, self.p_stage, self.p_global], [self.f])
+        out["qe_xdot"] = ca.Function("qe_xdot", [x, u, ps, pg], [fx(x, u, ps, pg)],
+                                     ["x", "u", "p_stage", "p_global"], ["xdot"])
+        # Inequalities (for the fraction-to-boundary rule along the predicted states).
+        hval = (ca.Function("h", [self.x, self.u, self.p_stage, self.p_global], [self.h])(x, u, ps, pg)
+                if self.h is not None else ca.SX(0, 1))
+        out["qe_h"] = ca.Function("qe_h", [x, u, ps, pg], [hval], ["x", "u", "p_stage", "p_global"], ["h"])
+        err = (ca.Function("e", [self.x, self.p_stage, self.p_global], [self.tracking_error])(x, ps, pg)
+               if self.tracking_error is not None else ca.SX(math.nan))
+        if self.safe_input is not None:
+            usafe = ca.Function("s", [self.p_global], [self.safe_input])(pg)
+        else:
+            usafe = ca.SX.zeros(self.nu, 1)
+        usafe = ca.fmin(ca.fmax(usafe, ca.DM(self.u_min)), ca.DM(self.u_max))
+        out["qe_misc"] = ca.Function("qe_misc", [x, ps, pg], [err, usafe], ["x", "p_stage", "p_global"],
+                                     ["error", "u_safe"])
+        z = ca.SX.sym("z", self.nz)
+        if self.lyapunov is not None:
+            ly = self.lyapunov
+            args = [self.x, ly.z, self.p_stage, self.p_global]
+            V = ca.Function("V", args, [ly.V])(x, z, ps, pg)
+            ua = ca.Function("ua", args, [ly.u_aux])(x, z, ps, pg)
+            zd = ca.Function("zd", args, [ly.z_dot])(x, z, ps, pg) if self.nz else ca.SX(0, 1)
+            zi = ca.Function("zi", [self.x, self.p_stage, self.p_global], [ly.z_init])(x, ps, pg)
+            if ly.V_dot is not None:
+                vd = ca.Function("vd", args + [self.u], [ly.V_dot])(x, z, ps, pg, u)
+            else:
+                vd = jtimes(V, x, fx(x, u, ps, pg), "lyapunov.V")
+                if self.nz:
+                    vd = vd + jtimes(V, z, zd, "lyapunov.V")
+        else:
+            V = ca.SX(0.0)
+            ua = ca.SX.zeros(self.nu, 1)
+            zd = ca.SX(0, 1)
+            zi = ca.SX(0, 1)
+            vd = ca.SX(0.0)
+        out["qe_aux"] = ca.Function("qe_aux", [x, z, ps, pg], [ua, zd, V], ["x", "z", "p_stage", "p_global"],
+                                    ["u_aux", "z_dot", "V"])
+        out["qe_vdot"] = ca.Function("qe_vdot", [x, z, u, ps, pg], [vd], ["x", "z", "u", "p_stage", "p_global"],
+                                     ["V_dot"])
+        out["qe_zinit"] = ca.Function("qe_zinit", [x, ps, pg], [zi], ["x", "p_stage", "p_global"], ["z"])
+        # The cost of one stage and of the end (numeric evaluation and tests; not in the C engine).
+        du_ = u - up
+        Lval = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])(x, u, ps, pg)
+        out["qe_stage_cost"] = ca.Function(
+            "qe_stage_cost", [x, u, up, ps, pg, eps, delta],
+            [delta * (Lval + 0.5 * self.rho * ca.dot(du_, du_) + eps * self.barrier_expr(u)
+                      - (eps * ca.sum1(relaxed_log(-hval, self.h_relaxation)) if self.h is not None else 0))],
+            ["x", "u", "u_prev", "p_stage", "p_global", "eps", "delta"], ["cost"])
+        out["qe_terminal_cost"] = ca.Function("qe_terminal_cost", [x, ps, pg], [phi], ["x", "p_stage", "p_global"],
+                                              ["cost"])
+        return out
+
+    def functions(self) -> dict:
+        """The per-stage CasADi Functions of the engine, by C name.
+
+        Returns
+        -------
+        dict of str -> casadi.Function
+            ``qe_step(x, u, ps, pg, δ) -> x_next``; ``qe_step_jvp`` its
+            directional derivative in (x, u, ps, δ); ``qe_grad(x, u, u_prev, λ,
+            ps, pg, ε, δ) -> (H_x, H_u, H_up)`` and ``qe_grad_jvp`` in (x, u,
+            u_prev, λ, ps, δ); ``qe_phix(x, ps, pg)``, ``qe_phix_jvp``;
+            ``qe_xdot(x, u, ps, pg)``; ``qe_h``; ``qe_misc -> (error,
+            u_safe)``; ``qe_aux(x, z, ps, pg) -> (u_aux, ż, V)``; ``qe_vdot``;
+            ``qe_zinit``; ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
+            by the C engine).
+        """
+        return dict(self._functions)
+
+    def engine_functions(self) -> tuple:
+        """The Functions the C engine calls, in a fixed order."""
+        names = ("qe_step", "qe_step_jvp", "qe_grad", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
+                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit")
+        fs = self._functions
+        return tuple(fs[n] for n in names)
+
+    def key(self) -> str:
+        """Stable text identifying the description (its functions' serialisations and fields)."""
+        h = hashlib.sha256()
+        for f in self.engine_functions():
+            h.update(f.serialize().encode())
+        h.update(repr((self.name, self.nx, self.nu, self.n_ps, self.n_pg, self.nh, self.nz, self.u_min, self.u_max,
+                       self.discretization, self.rho, self.barrier, self.h_relaxation, self.growing)).encode())
+        return f"OcpDescription({self.name}, {h.hexdigest()[:32]})"

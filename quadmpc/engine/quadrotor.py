@@ -1,0 +1,126 @@
+"""The paper's point-mass quadrotor OCP (SPEC §4) as one instance of the general engine.
+
+State ``x = [p; v]`` (6), input ``u`` the world force (3, N). Runtime
+parameters, so that a new trajectory, CSV, weights or mass compile nothing:
+
+* per stage (9): the reference sample ``[p_r; v_r; a_r]`` at ``t + iδ``
+  (m, m/s, m/s²), computed in Python by :func:`stage_parameters` from
+  :meth:`quadmpc.references.Reference.evaluate`;
+* global (19), layout :data:`GLOBAL_LAYOUT`: mass m (kg), the diagonal
+  weights Q (6), R (3), P (6), and an acceleration bias d (3, m/s²) entering
+  the prediction model ``v̇ = u/m − g e3 + d`` (the offset-free estimate, or
+  an external disturbance estimate; zero by default).
+
+The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r = m(a_r + g e3
+− d)`` (control cost ``deviation``) or ``u_r = 0`` (``absolute``); the
+smoothing ρ, the log barrier of the force box and the terminal cost
+``½‖x_N − x_r,N‖²_P`` are those of :class:`quadmpc.ocp.Ocp`. The auxiliary law
+of the Lyapunov check is ζ_aux (:mod:`quadmpc.solvers.smc`) with its
+integrator state ``c`` as the law's own state ``z``. The expressions are
+written in the operation order of the former whole-horizon kernel, so that
+the engine reproduces its closed-loop inputs.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+import casadi as ca
+import numpy as np
+
+from quadmpc.engine.description import LyapunovCheck, OcpDescription
+from quadmpc.ocp import Ocp
+from quadmpc.references import Reference
+from quadmpc.solvers.smc import SmcSettings
+
+#: Slices of the global parameter vector.
+GLOBAL_LAYOUT = MappingProxyType({"mass": slice(0, 1), "Q": slice(1, 7), "R": slice(7, 10), "P": slice(10, 16),
+                                  "bias": slice(16, 19)})
+N_GLOBAL = 19
+N_STAGE = 9
+
+
+def _sig(z, a):
+    return ca.sign(z) * ca.fabs(z) ** a
+
+
+def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon: int | None = None,
+                          name: str = "quadrotor") -> OcpDescription:
+    """The engine description of ``ocp`` (its reference, weights and mass are runtime parameters).
+
+    Parameters
+    ----------
+    ocp : Ocp
+        Horizon, step, smoothing, bounds, barrier, discretisation and control-cost mode.
+    smc : SmcSettings, optional
+        Gains of ζ_aux (default :class:`SmcSettings`); the Lyapunov check is always described.
+    max_horizon : int, optional
+        N_max of the buffers (default ``ocp.horizon``).
+    name : str
+        Kernel name.
+    """
+    smc = smc if smc is not None else SmcSettings()
+    g = ocp.params.gravity
+    x = ca.SX.sym("x", 6)
+    u = ca.SX.sym("u", 3)
+    ps = ca.SX.sym("ref", N_STAGE)
+    pg = ca.SX.sym("pg", N_GLOBAL)
+    m = pg[0]
+    Q, R, P, d = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]], pg[GLOBAL_LAYOUT["bias"]]
+    p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
+    gravity = ca.DM([0.0, 0.0, g])
+    f = ca.vertcat(x[3:6], u / m - gravity + d)
+    xr = ca.vertcat(p_r, v_r)
+    ur = m * (a_r + gravity) - m * d if ocp.control_cost == "deviation" else ca.SX.zeros(3, 1)
+    ex = x - xr
+    eu = u - ur
+    L = 0.5 * ca.dot(ex, Q * ex) + 0.5 * ca.dot(eu, R * eu)
+    phi = 0.5 * ca.dot(ex, P * ex)
+    # ζ_aux (quadmpc.solvers.smc.smc_function) with c as the law's state.
+    c = ca.SX.sym("c", 3)
+    k = smc
+    e1 = x[0:3] - p_r
+    e2 = x[3:6] - v_r
+    u_nom = -k.k1 * _sig(e1, k.p1) - k.k1 * _sig(e1, k.q1) - k.k2 * _sig(e2, k.p2) - k.k2 * _sig(e2, k.q2)
+    s = e2 - c
+    zeta = m * (a_r + gravity) + u_nom - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m))
+    # V̇ = sᵀ(u/m − g e3 − a_r − u_nom/m), affine in u, summed as the former kernel did.
+    vdot = 0
+    for j in range(3):
+        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0)
+        vdot = vdot + s[j] * (u[j] / m + base)
+    lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom / m, z_init=x[3:6] - v_r, V_dot=vdot)
+    return OcpDescription(
+        name=name, x=x, u=u, p_stage=ps, p_global=pg, f=f, stage_cost=L, terminal_cost=phi,
+        u_min=ocp.u_min, u_max=ocp.u_max, discretization=ocp.discretization, horizon=ocp.horizon,
+        max_horizon=max_horizon, step=ocp.step, rho=ocp.rho, barrier=ocp.barrier, lyapunov=lyap,
+        tracking_error=ca.sqrt(ca.dot(e1, e1)), safe_input=ca.vertcat(0.0, 0.0, m * g),
+    )
+
+
+def global_parameters(ocp: Ocp, bias=None) -> np.ndarray:
+    """The global parameter vector (19,) of ``ocp``: mass, Q, R, P, acceleration bias (default 0, m/s²)."""
+    pg = np.zeros(N_GLOBAL)
+    pg[0] = ocp.params.mass
+    pg[GLOBAL_LAYOUT["Q"]] = ocp.Q
+    pg[GLOBAL_LAYOUT["R"]] = ocp.R
+    pg[GLOBAL_LAYOUT["P"]] = ocp.P
+    if bias is not None:
+        pg[GLOBAL_LAYOUT["bias"]] = bias
+    return pg
+
+
+def stage_parameters(reference: Reference, t: float, N: int, delta: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Reference samples ``[p_r; v_r; a_r]`` at ``t + iδ``, i = 0..N, shape (N+1, 9) (m, m/s, m/s²).
+
+    ``out`` (at least (N+1, 9)) is filled in place when given.
+    """
+    times = t + delta * np.arange(N + 1)
+    # As the former kernel: t + i·δ with i·δ formed first.
+    times = np.array([t + i * delta for i in range(N + 1)])
+    smp = reference.evaluate(times)
+    res = np.empty((N + 1, N_STAGE)) if out is None else out[: N + 1]
+    res[:, 0:3] = smp.p
+    res[:, 3:6] = smp.v
+    res[:, 6:9] = smp.a
+    return res
