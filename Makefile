@@ -20,7 +20,7 @@ help:
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install -e '.[test,dask]'
+	$(PY) -m pip install -e '.[test,dask,rotorpy]'
 	touch $@
 
 venv: $(VENV)/.installed

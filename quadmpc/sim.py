@@ -36,6 +36,7 @@ from quadmpc.disturbances import Disturbance
 from quadmpc.plants import DisturbanceInputs, PlantStepper, PointMassPlant, RigidBodyPlant
 from quadmpc.references import Reference
 from quadmpc.results import ExitStatus, SimResult, UpdateRecords
+from quadmpc.rotorpy.plant import RotorpyPlant, RotorpyStepper
 
 __all__ = [
     "ATTITUDE_LIMIT",
@@ -54,7 +55,9 @@ DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 # and when rounding duration/dt to a whole number of periods.
 _PERIOD_RTOL = 1e-9
 
-Plant = Union[RigidBodyPlant, PointMassPlant, PlantStepper]
+Plant = Union[RigidBodyPlant, PointMassPlant, PlantStepper, RotorpyPlant, RotorpyStepper]
+_PLANT_TYPES = (RigidBodyPlant, PointMassPlant, PlantStepper, RotorpyPlant, RotorpyStepper)
+_STEPPER_TYPES = (PlantStepper, RotorpyStepper)
 
 
 def _finite_number(value: Any, name: str, *, positive: bool = False) -> float:
@@ -130,7 +133,7 @@ def simulate(
         ``dt``, ``u_min``, ``u_max`` and ``describe()``. It is reset here.
     reference : quadmpc.references.Reference
         Trajectory tracked; its yaw is the inner loop's ψ_d.
-    plant : RigidBodyPlant, PointMassPlant or PlantStepper
+    plant : RigidBodyPlant, PointMassPlant, RotorpyPlant or a compiled stepper of one
         Plant settings (compiled here, outside the timed loop; the kernel
         cache makes a repeated build a load) or an already compiled stepper
         from ``plant.compile()`` (reused across runs). Its ``outer_dt`` must
@@ -171,7 +174,9 @@ def simulate(
         ``m(a_r + g e3)`` of the closed-loop cost uses the true vehicle),
         ``disturbance`` (``Disturbance.to_dict()`` or None),
         ``divergence_limit``, ``n_updates``, ``final_state`` (the plant
-        state at the end, when finite), ``reset_wall_s`` and ``info``.
+        state at the end, when finite), ``reset_wall_s``, for a plant whose
+        stepper reports run statistics ``plant_run`` (the rotorpy plant:
+        :meth:`quadmpc.rotorpy.plant.RotorpyStepper.run_info`), and ``info``.
         ``records`` is ``controller.records()``; ``u_min``/``u_max`` are the
         controller's bounds; ``sim_wall_s`` is the wall time of the
         closed loop alone (controller updates, plant kernel, bookkeeping),
@@ -187,9 +192,10 @@ def simulate(
     dt = _check_controller(controller)
     if not isinstance(reference, Reference):
         raise ValueError(f"reference must be a quadmpc.references.Reference, got {type(reference).__name__}")
-    if not isinstance(plant, (RigidBodyPlant, PointMassPlant, PlantStepper)):
+    if not isinstance(plant, _PLANT_TYPES):
         raise ValueError(
-            f"plant must be a RigidBodyPlant, PointMassPlant or PlantStepper, got {type(plant).__name__}"
+            "plant must be a RigidBodyPlant, PointMassPlant, RotorpyPlant or a compiled stepper of one, "
+            f"got {type(plant).__name__}"
         )
     duration = _finite_number(duration, "duration", positive=True)
     t0 = _finite_number(t0, "t0")
@@ -205,7 +211,7 @@ def simulate(
         raise ValueError(f"x0 must have shape (6,) or (12,), got {x0_arr.shape}")
     if not np.all(np.isfinite(x0_arr)):
         raise ValueError(f"x0 must be finite, got {x0_arr.tolist()}")
-    settings = plant.plant if isinstance(plant, PlantStepper) else plant
+    settings = plant.plant if isinstance(plant, _STEPPER_TYPES) else plant
     if abs(settings.outer_dt - dt) > _PERIOD_RTOL * dt:
         raise ValueError(
             f"plant outer_dt ({settings.outer_dt!r} s) must equal controller.dt ({dt!r} s)"
@@ -217,7 +223,7 @@ def simulate(
     u_min, u_max = _bounds(controller)
 
     # -------------------------------------------------- preparation (untimed)
-    stepper = plant if isinstance(plant, PlantStepper) else plant.compile()
+    stepper = plant if isinstance(plant, _STEPPER_TYPES) else plant.compile()
     inner = stepper.initial_inner_state(x)
     times = t0 + dt * np.arange(K + 1)
     ref = reference.evaluate(times)
@@ -365,6 +371,9 @@ def simulate(
             "reset_wall_s": reset_wall_s,
         }
     )
+    plant_run = getattr(stepper, "run_info", None)
+    if callable(plant_run):  # plants with run statistics (rotorpy: rotor saturation, wind flown)
+        run_info["plant_run"] = plant_run()
     if info is not None:
         run_info.update(info)
     n = n_rows

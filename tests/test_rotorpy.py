@@ -1,0 +1,180 @@
+"""The rotorpy plant (quadmpc.rotorpy): agreement with rotorpy's own Multirotor, wind calibration, bad input.
+
+rotorpy is installed by ``make test`` (the ``rotorpy`` extra); these tests use
+the real package as the reference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import rotorpy.vehicles.hummingbird_params as hummingbird
+from rotorpy.vehicles.multirotor import Multirotor
+
+from quadmpc.params import VehicleParams
+from quadmpc.rotorpy import INSTALL_HINT, RotorpyMissing, require_rotorpy
+from quadmpc.rotorpy.plant import RotorpyPlant, euler_to_quat, quat_to_euler
+from quadmpc.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed, quad_params, vehicle_preset
+from quadmpc.rotorpy.wind import WindSpec, dryden_filter, dryden_scale_lengths, stationary_std
+
+
+@pytest.fixture(scope="module")
+def wind_plant_stepper():
+    """The default vehicle in a constant 2 m/s x wind, 50 ms periods (compiled once)."""
+    plant = RotorpyPlant(wind=WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)), outer_dt=0.05)
+    return plant, plant.compile()
+
+
+def _ctatt_command(u: np.ndarray) -> dict:
+    """rotorpy's cmd_ctatt command for a world force u with zero yaw (SE3Control's R_d construction)."""
+    b3 = u / np.linalg.norm(u)
+    b2 = np.cross(b3, np.array([1.0, 0.0, 0.0]))
+    b2 /= np.linalg.norm(b2)
+    b1 = np.cross(b2, b3)
+    return {"cmd_thrust": float(np.linalg.norm(u)), "cmd_q": Rotation.from_matrix(np.stack([b1, b2, b3]).T).as_quat()}
+
+
+def test_plant_agrees_with_rotorpy_multirotor_step(wind_plant_stepper):
+    """Reference: rotorpy 3.0.0 Multirotor.step (solve_ivp RK45, its default tolerances), cmd_ctatt, aero on,
+    2 m/s wind, tilted and changing commands for 0.3 s from a moving start. Tolerance 1e-6 m on the position
+    (measured 2.5e-8 m with 2 RK4 substeps), 1e-5 m/s on the velocity, 1e-3 rad/s on the rotor speeds."""
+    plant, stepper = wind_plant_stepper
+    x = plant.initial_state([0.1, 0.01, 0.01, 0.3, -0.2, 0.1])
+    inner = stepper.initial_inner_state(x)
+    row = np.zeros(10)
+    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), control_abstraction="cmd_ctatt", aero=True)
+    state = stepper.rotorpy_state(inner)
+    commands = [np.array([1.5, -1.0, 11.5]), np.array([-2.0, 0.5, 10.0]), np.array([0.3, 2.5, 13.0]),
+                np.array([0.0, 0.0, 9.0]), np.array([4.0, 4.0, 16.0]), np.array([-3.0, 0.0, 8.0])]
+    worst = 0.0
+    for u in commands:
+        control = _ctatt_command(u)
+        for _ in range(plant.n_inner):
+            state["wind"] = np.array([2.0, 0.0, 0.0])
+            state = vehicle.step(state, control, plant.inner_dt)
+        stepper.advance_into(x, inner, u, 0.0, None, row)
+        worst = max(worst, float(np.max(np.abs(inner[0:3] - state["x"]))))
+        assert np.max(np.abs(inner[3:6] - state["v"])) < 1e-5
+        assert np.max(np.abs(inner[13:17] - state["rotor_speeds"])) < 1e-3
+        assert np.max(np.abs(inner[6:10] - state["q"])) < 1e-6
+    assert worst < 1e-6
+    # The simulator's view is the ZYX Euler angles of rotorpy's quaternion.
+    np.testing.assert_allclose(x[6:9], quat_to_euler(inner[6:10]), atol=1e-12)
+    np.testing.assert_allclose(x[0:6], inner[0:6], atol=0)
+
+
+def test_quad_params_are_hummingbird_with_the_paper_vehicle():
+    """Reference: rotorpy's hummingbird dictionary (drag, motor, attitude gains) and issue 10's values."""
+    d = quad_params(VehicleParams(), RotorpyVehicle())
+    for key in ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap", "tau_m", "kp_att", "kd_att", "rotor_speed_min"):
+        assert d[key] == hummingbird.quad_params[key], key
+    assert set(hummingbird.quad_params) <= set(d)
+    assert (d["mass"], d["Ixx"], d["Iyy"], d["Izz"]) == (1.12, 0.01, 0.0082, 0.0148)
+    np.testing.assert_allclose(np.linalg.norm(d["rotor_pos"]["r1"]), 0.225, rtol=1e-10)
+    # 19.99 N of thrust at most, hover at 55 % of it (issue 10).
+    assert abs(RotorpyVehicle().max_thrust - 19.99) < 0.01
+    assert abs(VehicleParams().hover_force / RotorpyVehicle().max_thrust - 0.55) < 0.005
+    # Rotors start at hover speed: sqrt(m g / (4 k_eta)) = 524.1 rad/s.
+    plant = RotorpyPlant()
+    s0 = plant.initial_rotorpy_state(plant.initial_state([0, 0, 0, 0, 0, 0]))
+    np.testing.assert_allclose(s0[13:17], hover_rotor_speed(VehicleParams(), RotorpyVehicle()), rtol=1e-15)
+    assert abs(s0[13] - 524.1) < 0.1
+
+
+def test_euler_quaternion_round_trip():
+    """Reference: scipy's Rotation (intrinsic ZYX = extrinsic xyz), tolerance 1e-12 rad."""
+    for euler in ([0.1, -0.2, 0.3], [0.0, 0.0, 0.0], [-1.0, 1.2, -3.0]):
+        q = euler_to_quat(euler)
+        np.testing.assert_allclose(q, Rotation.from_euler("ZYX", euler[::-1]).as_quat(), atol=1e-12)
+        np.testing.assert_allclose(quat_to_euler(q), euler, atol=1e-12)
+
+
+def test_dryden_filter_is_rotorpys_and_its_level_is_calibrated():
+    """Reference: rotorpy's GustModelBase recursion (reproduced here in plain Python from its source),
+    the closed form sqrt(dt/(3π)) of its stationary level (rel. 1e-4: Tustin warping), and a 3000 s record of the z gust
+    (σ target 0.5 m/s, correlation time 4 s; sample std within 5 %)."""
+    L, sigma, dt = 2.0, 0.7, 1e-3
+    b, a = dryden_filter(L, sigma, dt)
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-1, 1, 500)
+    # rotorpy's run(): y_k = (C4 u_k + C5 u_k-1 + C6 u_k-2 - C2 y_k-1 - C3 y_k-2) / C1
+    y, u1, u2, y1, y2 = [], 0.0, 0.0, 0.0, 0.0
+    for uk in u:
+        yk = b[0] * uk + b[1] * u1 + b[2] * u2 - a[1] * y1 - a[2] * y2
+        u2, u1, y2, y1 = u1, uk, y1, yk
+        y.append(yk)
+    from scipy.signal import lfilter
+
+    np.testing.assert_allclose(lfilter(b, a, u), y, rtol=1e-9, atol=1e-15)
+    for length in dryden_scale_lengths(2.0):
+        assert abs(stationary_std(length, 1.0, dt) / math.sqrt(dt / (3 * math.pi)) - 1) < 1e-4
+    # Issue 10's observation: σ = 1 m/s unscaled, 1 ms step, 30 s from rest -> a few mm/s of gust.
+    bx, ax = dryden_filter(dryden_scale_lengths(2.0)[0], 1.0, dt)
+    assert lfilter(bx, ax, np.random.default_rng(0).uniform(-1, 1, 30000)).std() < 0.01
+    spec = WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=1)
+    w = spec.sequence(3_000_000, dt)
+    assert abs(w[:, 2].std() / 0.5 - 1) < 0.05
+    np.testing.assert_array_equal(spec.sequence(1000, dt), w[:1000])  # deterministic, prefix-stable
+
+
+def test_plant_bad_input_is_rejected_with_the_field_name():
+    with pytest.raises(ValueError, match="WindSpec.kind"):
+        WindSpec(kind="gale")
+    with pytest.raises(ValueError, match="rotorpy vehicle must be one of"):
+        vehicle_preset("crazyflie-xl")
+    with pytest.raises(ValueError, match="RotorpyVehicle.rotor_speed_min"):
+        RotorpyVehicle(rotor_speed_min=800.0)
+    with pytest.raises(ValueError, match="RotorpyPlant.inner_dt"):
+        RotorpyPlant(inner_dt=0.003)
+    with pytest.raises(ValueError, match="RotorpyPlant.thrust"):
+        RotorpyPlant(thrust="max")
+    with pytest.raises(ValueError, match="WindSpec.sigma"):
+        WindSpec(kind="dryden", sigma=(1.0, -1.0, 0.5))
+
+
+def test_nan_command_never_reaches_the_motors(wind_plant_stepper):
+    plant, stepper = wind_plant_stepper
+    x = plant.initial_state([0, 0, 0, 0, 0, 0])
+    inner = stepper.initial_inner_state(x)
+    before = inner.copy()
+    with pytest.raises(ValueError, match="finite"):
+        stepper.advance_into(x, inner, np.array([np.nan, 0.0, 11.0]), 0.0, None, np.zeros(10))
+    np.testing.assert_array_equal(inner, before)
+
+
+def test_missing_rotorpy_gives_one_line_install_hint(monkeypatch):
+    import importlib
+
+    real = importlib.import_module
+
+    def fake(name, *args, **kwargs):
+        if name == "rotorpy":
+            raise ImportError("No module named 'rotorpy'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", fake)
+    with pytest.raises(RotorpyMissing) as info:
+        require_rotorpy()
+    assert str(info.value) == INSTALL_HINT and "\n" not in INSTALL_HINT and "pip install" in INSTALL_HINT
+
+
+def test_short_flight_on_the_rotorpy_plant_reports_saturation_and_wind():
+    """A 2 s smc flight on the rotorpy plant through quadmpc.sim.simulate (reference: the SimResult contract;
+    the final-error bound 0.05 m is loose — accuracy is measured by benchmarks/bench_rotorpy.py)."""
+    from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.sim import simulate
+
+    config = ControllerConfig(name="smc")
+    plant = RotorpyPlant(wind=WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), seed=4))
+    result = simulate(make_controller(config), config.reference, plant, 2.0)
+    assert result.status.value == "ok" and len(result) == 20
+    err = np.linalg.norm(result.position_error, axis=1)
+    assert err[0] > 0.3 and err[-1] < 0.05  # starts 0.4 m off the lissajous, converges
+    run = result.info["plant_run"]
+    assert run["inner_steps"] == 2000 and 0.0 <= run["rotor_saturation_share"] <= 1.0
+    assert abs(run["wind_mean"][0] - 2.0) < 3.0 and all(s > 0 for s in run["wind_std"])
+    assert result.info["plant"]["wind"]["kind"] == "dryden"
