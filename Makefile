@@ -41,7 +41,7 @@ compare: build
 	$(QUADMPC) compare --out results/compare
 
 clean:
-	rm -rf build/*.so build/*.json build/reports codegen/generated results .pytest_cache
+	rm -rf build/*.so build/*.json build/*.lock build/generated build/reports results .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
 # Export tests (issue 13): cross toolchains via apt-get when root on Debian;

@@ -43,6 +43,7 @@ __all__ = [
     "BenchSettings",
     "machine_info",
     "render_markdown",
+    "report_json",
     "run_bench",
     "write_json",
     "write_markdown",
@@ -443,9 +444,14 @@ def render_markdown(report: BenchReport) -> str:
     return "\n".join(lines)
 
 
+def report_json(report: BenchReport) -> str:
+    """:meth:`BenchReport.to_dict` as strict JSON text, newline-terminated."""
+    return json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n"
+
+
 def write_json(report: BenchReport, path: PathLike) -> None:
-    """Write :meth:`BenchReport.to_dict` as strict JSON, atomically."""
-    atomic_write_text(path, json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n")
+    """Write :func:`report_json`, atomically."""
+    atomic_write_text(path, report_json(report))
 
 
 def write_markdown(report: BenchReport, path: PathLike) -> None:

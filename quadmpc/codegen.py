@@ -21,6 +21,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from quadmpc.io import atomic_write_text
+
 # Bumped whenever the layout of generated sources or manifests changes, so that
 # caches written by an older quadmpc are never mistaken for current ones.
 CODEGEN_FORMAT = "quadmpc-codegen-4"
@@ -79,7 +81,7 @@ class KernelSpec:
         Functions exported under their own names; inputs and outputs are
         densified.
     templates : tuple of str
-        File names of hand-written C sources in ``codegen/templates`` appended
+        File names of hand-written C sources in ``quadmpc/templates`` appended
         after the generated code (same translation unit, so they can call the
         generated functions directly and the compiler can inline them).
     defines : tuple of (str, str)
@@ -122,7 +124,10 @@ class KernelSpec:
 
 
 def template_text(name: str) -> str:
-    """Text of a C template shipped in ``codegen/templates``.
+    """Text of a C template shipped in the package ``quadmpc.templates`` (``quadmpc/templates/``).
+
+    Found through :mod:`importlib.resources`, so it works the same from an
+    install, an editable install or a checkout on ``PYTHONPATH``.
 
     Raises
     ------
@@ -132,7 +137,7 @@ def template_text(name: str) -> str:
     try:
         return importlib.resources.files("quadmpc.templates").joinpath(name).read_text()
     except (FileNotFoundError, IsADirectoryError) as exc:
-        raise ValueError(f"C template {name!r} not found in codegen/templates") from exc
+        raise ValueError(f"C template {name!r} not found in quadmpc/templates") from exc
 
 
 # -Bsymbolic binds the library's calls to its own functions: without it an
@@ -245,7 +250,7 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     # CasADi derives its internal symbol prefix from the file name, so the
     # source is generated under the plain kernel name inside a private
-    # directory, then renamed into place.
+    # directory, then written atomically into place.
     with tempfile.TemporaryDirectory(dir=path.parent, prefix=f".{spec.name}-") as tmpdir:
         gen = ca.CodeGenerator(f"{spec.name}.c", {"with_header": False})
         for f in spec.functions:
@@ -260,8 +265,7 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
             for t in spec.templates:
                 parts.append(f"\n/* template: {t} */\n")
                 parts.append(template_text(t))
-        tmp.write_text("".join(parts))
-        os.replace(tmp, path)
+        atomic_write_text(path, "".join(parts), fsync=False)
     return path
 
 

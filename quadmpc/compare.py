@@ -1,4 +1,4 @@
-"""Every experiment of the paper in one call (SPEC §8), and the shared flying helper.
+"""Every experiment of the paper in one call (SPEC §8).
 
 =============  =================================================  ===============
 experiment     runs                                               paper
@@ -18,40 +18,27 @@ at the paper's instants 10, 15, 20 s (0.2 s each) when the flight is long
 enough; a flight too short for them (``quick``) gets one gust at half its
 duration.
 
-:func:`run_compare` flies everything and returns a :class:`CompareReport`;
+:func:`run_compare` flies everything (each run through
+:func:`quadmpc.track.fly`) and returns a :class:`CompareReport`;
 :func:`write_compare` writes the figures, ``report.md`` and ``compare.json``
 into a staged directory that replaces the target only when complete.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import os
-import shutil
-import tempfile
 from pathlib import Path
-from types import MappingProxyType
-from typing import Any, Callable, Iterator, Mapping, Sequence, Union
+from typing import Any, Callable, Mapping, Sequence, Union
 
 from quadmpc.config import PLANT_NAMES, TrackSettings
-from quadmpc.controllers import make_controller
-from quadmpc.disturbances import Disturbance, gust_preset
-from quadmpc.io import atomic_write_text, current_umask, strict_json
-from quadmpc.plotting import (
-    plot_attitude,
-    plot_inputs,
-    plot_position_errors,
-    plot_trajectory_3d,
-    plot_update_times,
-    plot_velocities,
-    save_figure,
-)
-from quadmpc.references import Reference
+from quadmpc.disturbances import gust_preset
+from quadmpc.io import atomic_write_text, staged_directory, strict_json
+from quadmpc.plotting import write_figures
 from quadmpc.results import SimResult, compute_metrics
-from quadmpc.sim import simulate
+from quadmpc.track import fly
 
 __all__ = [
     "EXPERIMENTS",
@@ -60,10 +47,9 @@ __all__ = [
     "CompareSettings",
     "Experiment",
     "Run",
-    "fly",
+    "compare_json",
     "metrics_table",
     "run_compare",
-    "staged_directory",
     "write_compare",
 ]
 
@@ -75,68 +61,6 @@ PAPER_GUST_TIMES: tuple[float, ...] = (10.0, 15.0, 20.0)
 GUST_DURATION = 0.2
 #: Flight time of ``quick`` mode, s.
 QUICK_DURATION = 4.0
-
-#: Figure makers by file stem.
-FIGURES: Mapping[str, Callable[..., Any]] = MappingProxyType({
-    "trajectory_3d": plot_trajectory_3d,
-    "position_errors": plot_position_errors,
-    "inputs": plot_inputs,
-    "velocities": plot_velocities,
-    "attitude": plot_attitude,
-    "update_times": plot_update_times,
-})
-
-
-# ------------------------------------------------------------------------ one flight
-def fly(
-    settings: TrackSettings,
-    name: str,
-    *,
-    reference: Reference | None = None,
-    disturbance: Disturbance | None = None,
-    progress: Callable[[int, int], Any] | None = None,
-) -> SimResult:
-    """Fly the scenario of ``settings`` with controller ``name``.
-
-    Parameters
-    ----------
-    settings : TrackSettings
-        The scenario (N, k_max and the other controller settings apply to
-        ``name``).
-    name : str
-        Controller name.
-    reference : Reference, optional
-        Already built reference (default ``settings.reference()``).
-    disturbance : Disturbance, optional
-        Gusts (default ``settings.disturbance()``).
-    progress : callable, optional
-        ``progress(k, K)`` after every update, passed to :func:`quadmpc.sim.simulate`.
-
-    Returns
-    -------
-    SimResult
-        Whatever its status; ``info`` carries the controller's description.
-
-    Raises
-    ------
-    quadmpc.config.SettingError
-        For an invalid combination of settings.
-    quadmpc.codegen.CompilerError
-        If a native kernel cannot be built.
-    """
-    reference = reference if reference is not None else settings.reference()
-    config = settings.controller_config(name, reference)
-    controller = make_controller(config)
-    return simulate(
-        controller,
-        reference,
-        settings.make_plant(),
-        settings.duration,
-        x0=settings.initial_state(),
-        disturbance=disturbance if disturbance is not None else settings.disturbance(),
-        progress=progress,
-    )
-
 
 # ------------------------------------------------------------------ the experiments
 @dataclasses.dataclass(frozen=True)
@@ -218,6 +142,10 @@ EXPERIMENTS: tuple[Experiment, ...] = (
 
 #: Keys of :data:`EXPERIMENTS`.
 EXPERIMENT_KEYS: tuple[str, ...] = tuple(e.key for e in EXPERIMENTS)
+#: Files an earlier ``compare`` may have written into the folder: a new one replaces or removes them.
+COMPARE_OUTPUTS: tuple[str, ...] = tuple(
+    f"{e.key}_{f}.png" for e in EXPERIMENTS for f in e.figures
+) + ("report.md", "compare.json")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -445,78 +373,23 @@ def _report_json(report: CompareReport) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- output
-@contextlib.contextmanager
-def staged_directory(target: PathLike) -> Iterator[Path]:
-    """Yield a fresh hidden directory that becomes ``target`` when the block succeeds.
-
-    The directory is a sibling of ``target`` (same file system). On success
-    it is renamed to ``target`` when that does not exist yet (one atomic
-    rename); otherwise its files are moved into ``target`` one by one, each
-    with an atomic :func:`os.replace`, so no file is ever half-written. On
-    failure it is removed, together with any parent directory this call
-    created, and ``target`` is left as it was.
-
-    Raises
-    ------
-    NotADirectoryError
-        If ``target`` exists and is not a directory.
-    """
-    target = Path(target)
-    if target.exists() and not target.is_dir():
-        raise NotADirectoryError(f"{target} exists and is not a directory")
-    created = []
-    parent = target.parent
-    while not parent.exists():
-        created.append(parent)
-        parent = parent.parent
-    target.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    # mkdtemp makes a private (0700) directory; the output gets the usual mode.
-    os.chmod(stage, 0o777 & ~current_umask())
-    try:
-        yield stage
-        if not target.exists():
-            os.replace(stage, target)
-        else:
-            for src in sorted(stage.rglob("*")):
-                dst = target / src.relative_to(stage)
-                if src.is_dir():
-                    dst.mkdir(exist_ok=True)
-                else:
-                    dst.parent.mkdir(parents=True, exist_ok=True)
-                    os.replace(src, dst)
-            shutil.rmtree(stage, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        for directory in created:  # innermost first
-            with contextlib.suppress(OSError):
-                directory.rmdir()
-        raise
+def compare_json(report: CompareReport) -> str:
+    """The ``compare.json`` document as strict JSON text, newline-terminated."""
+    return json.dumps(strict_json(_report_json(report)), indent=2, allow_nan=False) + "\n"
 
 
-def write_figures(results: Mapping[str, SimResult], directory: Path, names: Sequence[str], prefix: str = "") -> list[Path]:
-    """Draw and save the figures ``names`` (keys of :data:`FIGURES`) of ``results``.
-
-    Returns
-    -------
-    list of pathlib.Path
-    """
-    paths = []
-    for name in names:
-        fig = FIGURES[name](dict(results))
-        paths.append(save_figure(fig, directory / f"{prefix}{name}.png"))
-        fig.clear()
-    return paths
-
-
-def write_compare(report: CompareReport, out: PathLike) -> list[Path]:
+def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike | None = None) -> list[Path]:
     """Write every figure, ``report.md`` and ``compare.json`` into ``out``.
 
     Parameters
     ----------
     report : CompareReport
     out : path
-        Output directory (created; replaced file by file if it exists).
+        Output directory (created; replaced file by file if it exists, the
+        figures of experiments not flown this time removed).
+    json_path : path, optional
+        Another file receiving ``compare.json``, written last inside the
+        staging, so a failure there leaves ``out`` as it was.
 
     Returns
     -------
@@ -525,11 +398,13 @@ def write_compare(report: CompareReport, out: PathLike) -> list[Path]:
     """
     out = Path(out)
     names = {exp.key: exp.figures for exp in report.experiments}
-    with staged_directory(out) as stage:
+    text = compare_json(report)
+    with staged_directory(out, clean=COMPARE_OUTPUTS) as stage:
         written = []
         for exp in report.experiments:
             written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_")
         written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
-        text = json.dumps(strict_json(_report_json(report)), indent=2, allow_nan=False)
-        written.append(atomic_write_text(stage / "compare.json", text + "\n"))
+        written.append(atomic_write_text(stage / "compare.json", text))
+        if json_path is not None:
+            atomic_write_text(json_path, text)
     return [out / p.relative_to(stage) for p in written]

@@ -39,6 +39,7 @@ __all__ = [
     "DEFAULT_DURATION",
     "DEFAULT_X0",
     "FAULT_NAMES",
+    "RANDOM_FAULT_NAMES",
     "PLANT_CHOICES",
     "SENSOR_FAULT_KINDS",
     "ActuatorSaturation",
@@ -67,6 +68,9 @@ FAULT_NAMES: tuple[str, ...] = (
     "far-start",
     "mass-mismatch",
 )
+
+#: The scenarios drawn from the seed (each run of a sweep differs); the others are deterministic.
+RANDOM_FAULT_NAMES: tuple[str, ...] = ("gust-storm", "strong-gust-random", "mass-mismatch")
 
 #: Kinds of :class:`SensorFault`.
 SENSOR_FAULT_KINDS: tuple[str, ...] = ("nan", "frozen")

@@ -1,14 +1,19 @@
-"""Atomic file writes.
+"""Atomic file writes, staged output folders, and output paths checked before any work.
 
-Every file that quadmpc writes (results, summaries, figures, animations) goes
-through this module so that an interrupted run (crash, Ctrl-C, full disk) never
-leaves a half-written file behind: the data are written to a temporary sibling
-of the target, flushed to disk, and then renamed over the target with
-:func:`os.replace`, which is atomic on POSIX and Windows when both paths are on
-the same file system (a sibling always is).
+Every file that quadmpc writes (results, summaries, figures, animations,
+generated C, compiled kernels and their manifests) goes through this module so
+that an interrupted run (crash, Ctrl-C, full disk) never leaves a half-written
+file behind: the data are written to a temporary sibling of the target, flushed
+to disk, and then renamed over the target with :func:`os.replace`, which is
+atomic on POSIX and Windows when both paths are on the same file system (a
+sibling always is). If the writer fails, the temporary file is removed and the
+previous version of the target (if any) is left untouched.
 
-If the writer fails, the temporary file is removed and the previous version of
-the target (if any) is left untouched.
+A folder of results is built in a hidden sibling (:func:`staged_directory`)
+that replaces the target only when complete. :func:`check_output_file` and
+:func:`check_output_dir` find an unusable destination (``/proc/x``, a path
+under a regular file, a read-only folder) *before* a long run, by creating and
+removing a probe file where the output will go; they leave nothing behind.
 """
 
 from __future__ import annotations
@@ -16,14 +21,24 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Iterator, Union
 
 import numpy as np
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+__all__ = [
+    "OutputPathError",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_output_dir",
+    "check_output_file",
+    "staged_directory",
+    "strict_json",
+]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -209,3 +224,146 @@ def strict_json(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [strict_json(v) for v in value]
     return value
+
+
+# ------------------------------------------------------------------ staged folders
+@contextlib.contextmanager
+def staged_directory(target: PathLike, *, clean: Sequence[str] = ()) -> Iterator[Path]:
+    """Yield a fresh hidden directory that becomes ``target`` when the block succeeds.
+
+    The directory is a sibling of ``target`` (same file system). On success
+    it is renamed to ``target`` when that does not exist yet (one atomic
+    rename); otherwise its files are moved into ``target`` one by one, each
+    with an atomic :func:`os.replace`, so no file is ever half-written. On
+    failure it is removed, together with any parent directory this call
+    created, and ``target`` is left as it was.
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+        The output folder.
+    clean : iterable of str, optional
+        Glob patterns (relative to ``target``) of files an earlier run of the
+        same command wrote: in an existing ``target`` those that the new run
+        does not write are removed when the block succeeds, so the folder
+        never mixes two runs. Other files are left alone.
+
+    Raises
+    ------
+    NotADirectoryError
+        If ``target`` exists and is not a directory.
+    """
+    target = Path(target)
+    patterns = tuple(clean)
+    if target.exists() and not target.is_dir():
+        raise NotADirectoryError(f"{target} exists and is not a directory")
+    created = []
+    parent = target.parent
+    while not parent.exists():
+        created.append(parent)
+        parent = parent.parent
+    target.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    # mkdtemp makes a private (0700) directory; the output gets the usual mode.
+    os.chmod(stage, 0o777 & ~current_umask())
+    try:
+        yield stage
+        if not target.exists():
+            os.replace(stage, target)
+        else:
+            written = set()
+            for src in sorted(stage.rglob("*")):
+                rel = src.relative_to(stage)
+                dst = target / rel
+                if src.is_dir():
+                    dst.mkdir(exist_ok=True)
+                else:
+                    written.add(rel)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+            for pattern in patterns:
+                for old in target.glob(pattern):
+                    if old.is_file() and old.relative_to(target) not in written:
+                        old.unlink()
+            shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        for directory in created:  # innermost first
+            with contextlib.suppress(OSError):
+                directory.rmdir()
+        raise
+
+
+# ------------------------------------------------------------ output path checks
+class OutputPathError(ValueError):
+    """An output path that cannot be written; the message says why in one line."""
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` itself or its closest ancestor that exists."""
+    for candidate in (path, *path.parents):
+        if os.path.lexists(candidate):
+            return candidate
+    return Path(".")
+
+
+def _probe_directory(directory: Path, target: Path) -> None:
+    """Create and remove a file in ``directory``, else :class:`OutputPathError`."""
+    if not directory.is_dir():
+        raise OutputPathError(f"cannot write {target}: {directory} is not a directory")
+    try:
+        fd, name = tempfile.mkstemp(prefix=".quadmpc-probe-", dir=directory)
+    except OSError as exc:
+        raise OutputPathError(f"cannot write {target}: {exc.strerror or exc} ({directory})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(name)
+
+
+def check_output_file(path: PathLike) -> Path:
+    """Check, before any work, that a file can be written at ``path``.
+
+    The path need not exist; its missing parents would be created by the
+    writer. Nothing is left behind.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputPathError
+        ``path`` is a directory, a parent is not a directory, or the nearest
+        existing folder cannot hold a new file (read-only, ``/proc``...).
+    """
+    target = Path(path)
+    if target.is_dir():
+        raise OutputPathError(f"{target} is a directory")
+    if os.path.lexists(target) and not target.is_file():
+        raise OutputPathError(f"{target} exists and is not a regular file")
+    _probe_directory(_nearest_existing(target.parent), target)
+    return target
+
+
+def check_output_dir(path: PathLike) -> Path:
+    """Check, before any work, that an output folder can be created or written at ``path``.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputPathError
+        ``path`` (or a parent) exists and is not a directory, or the folder
+        (or its nearest existing parent) cannot hold a new file.
+    """
+    target = Path(path)
+    if os.path.lexists(target) and not target.is_dir():
+        raise OutputPathError(f"{target} exists and is not a directory")
+    _probe_directory(_nearest_existing(target), target)
+    return target

@@ -4,9 +4,11 @@
 named by the spec's content hash; the cached library is reused only when the
 manifest's hash matches *and* the library file's own SHA-256 matches the one
 recorded at build time (so a truncated or corrupted file is rebuilt, never
-loaded). Every file is written under a temporary name and renamed into place,
-so two processes building the same kernel at once cannot corrupt the cache:
-the last rename wins and both results are identical.
+loaded). Every file is written under a temporary name and renamed into place
+(:mod:`quadmpc.io`), and a build holds a file lock named after the content
+hash (``<build_dir>/<name>-<hash>.lock``): a second process asking for the
+same kernel at the same time waits for the first and then reuses its library
+instead of compiling it again.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from filelock import FileLock
 
 from quadmpc.codegen import (
     CODEGEN_FORMAT,
@@ -31,14 +34,15 @@ from quadmpc.codegen import (
     content_hash,
     generate_source,
 )
+from quadmpc.io import atomic_path, atomic_write_text
 
 log = logging.getLogger("quadmpc.native")
 
 
 def _checkout_root() -> Path | None:
-    """The source checkout holding this package, if it is one (editable install)."""
+    """The source checkout holding this package, if it is one (editable install or ``PYTHONPATH``)."""
     root = Path(__file__).resolve().parent.parent
-    if (root / "pyproject.toml").is_file() and (root / "codegen").is_dir():
+    if (root / "pyproject.toml").is_file() and (root / "quadmpc" / "templates").is_dir():
         return root
     return None
 
@@ -59,14 +63,11 @@ def default_build_dir() -> Path:
 
 
 def default_source_dir(build_dir: Path) -> Path:
-    """Where generated C goes: ``<checkout>/codegen/generated`` or ``<build_dir>/generated``.
+    """Where generated C goes: ``<build_dir>/generated``.
 
-    A build directory set through ``$QUADMPC_BUILD_DIR`` (or passed in) keeps
-    its sources beside it, so separate caches never share a source folder.
+    Sources sit beside the libraries they were compiled into, so separate
+    caches never share a source folder and ``build/`` holds every build output.
     """
-    root = _checkout_root()
-    if root is not None and Path(build_dir).resolve() == (root / "build").resolve():
-        return root / "codegen" / "generated"
     return Path(build_dir) / "generated"
 
 
@@ -76,16 +77,6 @@ def _sha256_file(path: Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -302,18 +293,28 @@ def build(
     manifest, reason = _manifest_ok(manifest_path, lib_path, digest)
     if manifest is not None:
         return NativeLibrary(lib_path, manifest, BuildReport("reused", time.perf_counter() - t_start, reason))
+    # One builder per content hash: a second process waits here, then finds
+    # the first one's library in the cache.
+    with FileLock(str(manifest_path.with_suffix(".lock"))):
+        manifest, reason = _manifest_ok(manifest_path, lib_path, digest)
+        if manifest is not None:
+            report = BuildReport("reused", time.perf_counter() - t_start, "built by another process meanwhile")
+            return NativeLibrary(lib_path, manifest, report)
+        return _build_locked(spec, toolchain, digest, manifest_path, lib_path, source_dir, build_dir, reason,
+                             t_start)
 
+
+def _build_locked(spec: KernelSpec, toolchain: Toolchain, digest: str, manifest_path: Path, lib_path: Path,
+                  source_dir: Path | str | None, build_dir: Path, reason: str, t_start: float) -> NativeLibrary:
+    """Generate, compile and record ``spec`` (the caller holds the build lock)."""
     log.info("building native kernel %s (%s)", spec.name, reason)
     src_dir = Path(source_dir) if source_dir is not None else default_source_dir(build_dir)
     source = generate_source(spec, src_dir / f"{spec.name}-{digest[:16]}.c")
-    tmp_lib = lib_path.with_name(f".{lib_path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
-    try:
+    # The library and then its manifest (the commit point of the cache
+    # entry) are each written under a temporary name and renamed into place.
+    with atomic_path(lib_path, fsync=False) as tmp_lib:
         compile_library(source, tmp_lib, toolchain)
         lib_sha = _sha256_file(tmp_lib)
-        os.replace(tmp_lib, lib_path)
-    finally:
-        if tmp_lib.exists():
-            tmp_lib.unlink()
     manifest = {
         "format": CODEGEN_FORMAT,
         "name": spec.name,
@@ -329,8 +330,7 @@ def build(
         "functions": [FunctionInfo.of(f).to_json() for f in spec.functions],
         "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    # The manifest goes last: it is the commit point of the cache entry.
-    _atomic_write_text(manifest_path, json.dumps(manifest, indent=1))
+    atomic_write_text(manifest_path, json.dumps(manifest, indent=1), fsync=False)
     report = BuildReport("built", time.perf_counter() - t_start, reason)
     log.info("built %s in %.2f s", lib_path.name, report.seconds)
     return NativeLibrary(lib_path, manifest, report)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence, Union
+from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
@@ -40,6 +40,7 @@ from quadmpc.io import atomic_path
 from quadmpc.results import SimResult
 
 __all__ = [
+    "FIGURES",
     "animate_trajectory",
     "plot_attitude",
     "plot_inputs",
@@ -48,6 +49,7 @@ __all__ = [
     "plot_update_times",
     "plot_velocities",
     "save_figure",
+    "write_figures",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -360,6 +362,33 @@ def save_figure(fig: Figure, path: PathLike, *, dpi: int = 150) -> Path:
     return target
 
 
+def write_figures(
+    results: Mapping[str, SimResult], directory: PathLike, names: Sequence[str], prefix: str = ""
+) -> list[Path]:
+    """Draw and save the figures ``names`` (keys of :data:`FIGURES`) of ``results``.
+
+    Parameters
+    ----------
+    results : mapping label -> SimResult
+    directory : str or os.PathLike
+        Folder of the PNG files ``<prefix><name>.png`` (written atomically).
+    names : sequence of str
+        Keys of :data:`FIGURES`.
+    prefix : str
+        File name prefix.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    paths = []
+    for name in names:
+        fig = FIGURES[name](dict(results))
+        paths.append(save_figure(fig, Path(directory) / f"{prefix}{name}.png"))
+        fig.clear()
+    return paths
+
+
 def animate_trajectory(
     result: SimResult,
     path: PathLike,
@@ -368,6 +397,7 @@ def animate_trajectory(
     max_frames: int = 150,
     dpi: int = 80,
     title: str | None = None,
+    progress: Callable[[int, int], Any] | None = None,
 ) -> Path:
     """Write an animated GIF of the 3-D flight with the reference (the paper's video).
 
@@ -385,6 +415,8 @@ def animate_trajectory(
         Resolution, dots per inch.
     title : str, optional
         Prefix of the per-frame title (which shows the time).
+    progress : callable, optional
+        ``progress(k, K)`` after frame k = 1..K is drawn (e.g. a progress bar).
 
     Returns
     -------
@@ -432,5 +464,17 @@ def animate_trajectory(
     anim = FuncAnimation(fig, draw, frames=frames, blit=False, repeat=False)
     target = Path(path)
     with atomic_path(target) as tmp:
-        anim.save(str(tmp), writer=PillowWriter(fps=int(fps)), dpi=dpi)
+        anim.save(str(tmp), writer=PillowWriter(fps=int(fps)), dpi=dpi,
+                  progress_callback=None if progress is None else (lambda i, n: progress(i + 1, n)))
     return target
+
+
+#: Figure makers by file stem (``trajectory_3d`` -> ``trajectory_3d.png``).
+FIGURES: Mapping[str, Callable[..., Figure]] = MappingProxyType({
+    "trajectory_3d": plot_trajectory_3d,
+    "position_errors": plot_position_errors,
+    "inputs": plot_inputs,
+    "velocities": plot_velocities,
+    "attitude": plot_attitude,
+    "update_times": plot_update_times,
+})

@@ -40,6 +40,7 @@ from quadmpc.rotorpy.plant import RotorpyPlant, RotorpyStepper
 
 __all__ = [
     "ATTITUDE_LIMIT",
+    "DIVERGENCE_LIMIT",
     "DEFAULT_X0",
     "simulate",
 ]
@@ -47,6 +48,9 @@ __all__ = [
 #: ``|θ|`` (rad) beyond which the run stops with ``ATTITUDE_SINGULAR``: the
 #: ZYX Euler model is singular at π/2 ≈ 1.5708 rad.
 ATTITUDE_LIMIT = 1.45
+
+#: Default ``divergence_limit`` of :func:`simulate`: a run stops as diverged beyond this position error, m.
+DIVERGENCE_LIMIT = 5.0
 
 #: Default initial state (SPEC §1): position [0.1, 0.01, 0.01] m, at rest.
 DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
@@ -121,7 +125,7 @@ def simulate(
     t0: float = 0.0,
     disturbance: Optional[Disturbance] = None,
     progress: Optional[Callable[[int, int], Any]] = None,
-    divergence_limit: float = 5.0,
+    divergence_limit: float = DIVERGENCE_LIMIT,
     info: Optional[Mapping[str, Any]] = None,
 ) -> SimResult:
     """Run a closed-loop simulation.

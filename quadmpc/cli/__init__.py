@@ -1,0 +1,103 @@
+"""The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``sweep``, ``codegen``.
+
+The command line is thin: each command (one module of this package) parses
+and checks its options, calls the library (:mod:`quadmpc.track`,
+:mod:`quadmpc.bench`, :mod:`quadmpc.compare`, :mod:`quadmpc.sweep`,
+:mod:`quadmpc.kernels`) and prints a short summary. A command's module is
+imported only when that command runs (or shows its help), so ``quadmpc
+--help`` imports neither CasADi nor numpy nor matplotlib.
+
+* Bad input exits with status 2 and a one-line ``Error: ...`` naming the
+  option (or the configuration key), before anything is built or written;
+  output paths are checked first (:mod:`quadmpc.cli.options`).
+* Ctrl-C stops any command with status 130 and leaves no half-written file.
+* Messages of the ``quadmpc`` logger (e.g. "building native kernel ...") are
+  shown on stderr at INFO (``--verbose``: DEBUG, ``--quiet``: warnings only).
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import sys
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+import click
+
+from quadmpc.cli.options import MultiValueCommand, MultiValueOption, configure_logging, one_line
+from quadmpc.cli.options import _expand_multi_values  # noqa: F401 - importable from quadmpc.cli (tests)
+
+__all__ = ["COMMANDS", "MultiValueCommand", "MultiValueOption", "QuadmpcGroup", "cli", "main"]
+
+#: Command name -> (module defining it, one-line help shown by ``quadmpc --help``).
+COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType({
+    "track": ("quadmpc.cli.track", "Fly one closed-loop scenario, write results and the paper's figures."),
+    "bench": ("quadmpc.cli.bench", "Time per control update for several N (the paper's Table 1)."),
+    "compare": ("quadmpc.cli.compare", "Every experiment of the paper, with a Markdown report."),
+    "sweep": ("quadmpc.cli.sweep", "Monte-Carlo campaign of a fault scenario, on Dask."),
+    "codegen": ("quadmpc.cli.codegen", "Build every native kernel of the default commands ahead of time."),
+})
+
+
+class QuadmpcGroup(click.Group):
+    """The command group: commands load lazily; every usage error is one line on stderr."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS) + sorted(n for n in self.commands if n not in COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in self.commands:
+            return self.commands[cmd_name]
+        if cmd_name not in COMMANDS:
+            return None
+        module = importlib.import_module(COMMANDS[cmd_name][0])
+        command = getattr(module, cmd_name)
+        self.commands[cmd_name] = command
+        return command
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        # The one-line helps come from COMMANDS: listing them imports no command module.
+        rows = [(name, COMMANDS[name][1]) for name in COMMANDS]
+        rows += [(name, cmd.get_short_help_str()) for name, cmd in sorted(self.commands.items())
+                 if name not in COMMANDS]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.ClickException as exc:
+            message = one_line(exc.format_message())
+            ctx = getattr(exc, "ctx", None)
+            if isinstance(exc, click.UsageError) and ctx is not None:
+                message += f" (see '{ctx.command_path} --help')"
+            click.echo(f"Error: {message}", err=True)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(130)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+@click.group(cls=QuadmpcGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("-v", "--verbose", is_flag=True, help="Show debug messages of the quadmpc logger.")
+@click.option("-q", "--quiet", is_flag=True, help="Show only warnings and errors of the quadmpc logger.")
+@click.version_option(package_name="quadmpc")
+@click.pass_context
+def cli(ctx: click.Context, verbose: bool, quiet: bool) -> None:
+    """Fast nonlinear MPC (improved C/GMRES, Ma et al., Drones 2024) for quadrotor tracking.
+
+    Every command has --help and --json; those that write a folder have --out.
+    """
+    level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
+    configure_logging(ctx, level)
+
+
+def main(argv: Sequence[str] | None = None) -> Any:
+    """Console entry point ``quadmpc``."""
+    return cli.main(args=argv, prog_name="quadmpc")
+

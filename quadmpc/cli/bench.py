@@ -1,0 +1,107 @@
+"""``quadmpc bench``: time per control update for each controller and N (the paper's Table 1)."""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Mapping
+
+import click
+
+from quadmpc.cli.options import (
+    STDOUT,
+    MultiValueCommand,
+    MultiValueOption,
+    ProgressBar,
+    default_progress,
+    one_line,
+    out_file,
+)
+from quadmpc.codegen import CompilerError
+from quadmpc.config import PLANT_NAMES
+from quadmpc.controllers import CONTROLLER_NAMES
+
+__all__ = ["bench"]
+
+# BenchSettings field -> option.
+_BENCH_OPTIONS: Mapping[str, str] = MappingProxyType({"horizons": "--N", "N": "--N"})
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
+@click.command(cls=MultiValueCommand)
+@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, 100),
+              default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons to time.")
+@click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
+              help="GMRES iterations per update of the C/GMRES controllers, at most 3N.")
+@click.option("--controllers", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES),
+              default=("improved", "improved-python", "mcgmres", "ipopt"), show_default=True,
+              metavar="NAME...", help="Controllers to time (ratios need ipopt).")
+@click.option("--duration", type=click.FloatRange(min=0, max=1e7, min_open=True), default=30.0, show_default=True,
+              help="Flight time of one run, s.")
+@click.option("--repeat", type=click.IntRange(1, 1000), default=3, show_default=True,
+              help="Runs per controller and N; their update times are pooled.")
+@click.option("--plant", type=click.Choice(PLANT_NAMES), default="pointmass", show_default=True,
+              help="Simulation plant.")
+@click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
+              help="Control period = shooting interval, s.")
+@click.option("--updates", type=click.IntRange(1, 10**8), default=None,
+              help="Updates per run (long deadline statistics) [default: from --duration].")
+@click.option("--deadline-us", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Deadline per update, µs: report the share of updates over it.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Write machine info and rows as JSON ('-': standard output, the table then goes to stderr).")
+@click.option("--markdown", "markdown_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the table as Markdown.")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar per run [default: on when stderr is a terminal].")
+@click.pass_context
+def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, duration: float, repeat: int,
+          plant: str, dt: float, updates: int | None, deadline_us: float | None, json_path: str | None,
+          markdown_path: str | None, progress: bool | None) -> None:
+    """Time per control update for each controller and N (the paper's Table 1).
+
+    Flies the paper's lissajous in closed loop --repeat times per controller
+    and N, and reports median/p95/p99/p99.9/max µs per update, the native
+    kernel's median, RMSE after 5 s and the ratio to ipopt's median at the
+    same N, with the paper's Table 1 beside them and, apart from what this
+    run measured, the peer timings quoted by SPEC §8 (not measured here).
+    """
+    from quadmpc.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
+
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    md_file = out_file(markdown_path, "--markdown")
+    try:
+        settings = BenchSettings(horizons=horizons, kmax=kmax, controllers=controllers, duration=duration,
+                                 repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us)
+    except ValueError as exc:
+        # BenchSettings messages start with the field name.
+        field = str(exc).split(" ", 1)[0]
+        hint = _BENCH_OPTIONS.get(field, "--" + field.replace("_", "-"))
+        raise click.BadParameter(one_line(exc), param_hint=f"'{hint}'") from None
+    to_stdout = json_file == STDOUT
+
+    def on_row(row: dict) -> None:
+        bar.close()
+        click.echo(f"{row['controller']:>16} N={row['N']:<3} median {_fmt(row['median_us'])} µs, "
+                   f"p99 {_fmt(row['p99_us'])} µs, {row['n_updates']} updates, {row['status']}", err=True)
+
+    bar = ProgressBar(default_progress(progress))
+    ctx.call_on_close(bar.close)
+    try:
+        report = run_bench(settings, on_row=on_row, progress=bar.callback)
+    except CompilerError as exc:
+        raise click.ClickException(one_line(exc)) from None
+    if md_file is not None:
+        write_markdown(report, md_file)
+    if to_stdout:
+        click.echo(report_json(report), nl=False)
+    elif json_file is not None:
+        write_json(report, json_file)
+    click.echo(render_markdown(report), err=to_stdout)
+    bad = [r for r in report.rows if r["status"] != "ok"]
+    for r in bad:
+        click.echo(f"{r['controller']} N={r['N']}: {r['status']}: {r['message']}", err=True)
+    if bad:
+        ctx.exit(1)

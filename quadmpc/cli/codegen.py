@@ -1,0 +1,48 @@
+"""``quadmpc codegen``: generate and compile every native kernel of the default commands ahead of time."""
+
+from __future__ import annotations
+
+import time
+
+import click
+
+from quadmpc.cli.options import STDOUT, MultiValueCommand, MultiValueOption, one_line, out_file
+
+__all__ = ["codegen"]
+
+
+@click.command(cls=MultiValueCommand)
+@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, 100),
+              default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons of the C/GMRES kernels.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Write one record per kernel (label, action, seconds, library) as JSON ('-': standard output).")
+def codegen(horizons: tuple, json_path: str | None) -> None:
+    """Generate and compile every native kernel of the default commands ahead of time.
+
+    Kernels are cached by content hash: an unchanged kernel is reused. One
+    line per kernel: built or reused, and the seconds it took.
+    """
+    from quadmpc.codegen import CompilerError
+    from quadmpc.io import atomic_write_text
+    from quadmpc.kernels import default_kernels
+    from quadmpc.track import summary_json
+
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    to_stdout = json_file == STDOUT
+    records = []
+    t0 = time.perf_counter()
+    for label, build in default_kernels(horizons):
+        try:
+            lib = build()
+        except CompilerError as exc:
+            raise click.ClickException(f"{label}: {one_line(exc)}") from None
+        report = lib.report
+        click.echo(f"{report.action:<7} {label:<22} {report.seconds:7.2f} s  {lib.path.name}", err=to_stdout)
+        records.append({"kernel": label, "action": report.action, "seconds": report.seconds,
+                        "library": str(lib.path)})
+    click.echo(f"{len(records)} kernels ready in {time.perf_counter() - t0:.1f} s", err=to_stdout)
+    text = summary_json({"kernels": records})
+    if to_stdout:
+        click.echo(text, nl=False)
+    elif json_file is not None:
+        atomic_write_text(json_file, text)

@@ -1,0 +1,89 @@
+"""``quadmpc compare``: every experiment of the paper (SPEC §8), figures and a Markdown report."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+from quadmpc.cli.options import (
+    STDOUT,
+    MultiValueCommand,
+    MultiValueOption,
+    ProgressBar,
+    default_progress,
+    one_line,
+    out_dir,
+    out_file,
+)
+from quadmpc.codegen import CompilerError
+from quadmpc.compare import EXPERIMENT_KEYS
+from quadmpc.config import PLANT_NAMES
+from quadmpc.disturbances import DISTURBANCE_MODES
+
+__all__ = ["compare"]
+
+
+@click.command(cls=MultiValueCommand)
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Output folder [default: a new results/compare-YYYYmmdd-HHMMSS].")
+@click.option("--duration", type=click.FloatRange(min=1, max=1e5), default=30.0, show_default=True,
+              help="Flight time of every run, s.")
+@click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
+              help="Simulation plant.")
+@click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
+              help="How the gusts act on the plant.")
+@click.option("--quick", is_flag=True, help="Short flights (4 s, one gust) for CI and tests.")
+@click.option("--only", cls=MultiValueOption, type=click.Choice(EXPERIMENT_KEYS), default=EXPERIMENT_KEYS,
+              show_default=True, metavar="EXPERIMENT...", help="Fly only these experiments.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Also write compare.json to this file ('-': standard output, the tables then go to stderr).")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar per run [default: on when stderr is a terminal].")
+@click.pass_context
+def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wind_model: str, quick: bool,
+            only: tuple, json_path: str | None, progress: bool | None) -> None:
+    """Every experiment of the paper (SPEC §8), figures and a Markdown report.
+
+    \b
+    nominal      improved vs mcgmres vs ipopt on the lissajous (Fig. 3, 10-12)
+    grid         improved N in {5,10} x kmax in {1,5,10}, mcgmres N=5 d_max 1, 10 (Figs. 4-5)
+    gust_strong  improved vs mcgmres d_max 1 and 10 under strong gusts (Figs. 6-9)
+    gust_small   the same under small gusts (Figs. 6-9)
+    Writes <experiment>_<figure>.png, report.md and compare.json into --out.
+    """
+    from quadmpc.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
+
+    out_path = out_dir(out, "compare")
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    try:
+        settings = CompareSettings(duration=duration, plant=plant, quick=quick, wind_model=wind_model,
+                                   experiments=only)
+    except ValueError as exc:
+        raise click.BadParameter(one_line(exc), param_hint="'--duration'") from None
+    to_stdout = json_file == STDOUT
+
+    bar = ProgressBar(default_progress(progress))
+    ctx.call_on_close(bar.close)
+
+    def on_run(exp: Any, run: Any, result: Any) -> None:
+        bar.close()
+        click.echo(f"{exp.key:>12}: {run.label:<26} {result.status.value}", err=True)
+
+    try:
+        report = run_compare(settings, on_run=on_run, progress=bar.callback)
+    except CompilerError as exc:
+        raise click.ClickException(one_line(exc)) from None
+    write_compare(report, out_path, json_path=None if to_stdout else json_file)
+    if to_stdout:
+        click.echo(compare_json(report), nl=False)
+    for exp in report.experiments:
+        click.echo(f"\n{exp.title} ({exp.paper})", err=to_stdout)
+        click.echo(metrics_table(report.results[exp.key], gusts=exp.wind != "none"), err=to_stdout)
+    click.echo(f"\nwrote {out_path / 'report.md'}", err=to_stdout)
+    if not report.ok:
+        for exp in report.experiments:
+            for label, r in report.results[exp.key].items():
+                if r.status.value != "ok":
+                    click.echo(f"{exp.key} {label}: {r.status.value}: {r.message}", err=True)
+        ctx.exit(1)

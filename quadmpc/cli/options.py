@@ -1,0 +1,265 @@
+"""Click plumbing shared by the commands: multi-value options, single-use options, output paths, progress.
+
+Nothing here imports the numerical library (CasADi, numpy, matplotlib), so
+``quadmpc --help`` stays fast.
+
+Conventions
+-----------
+* List options take several values after one flag: ``--N 5 10 15``,
+  ``--controllers improved ipopt``, ``--compare mcgmres ipopt``
+  (:class:`MultiValueOption`; repeating the flag works too). Any other
+  option given twice (``--N 5 --N 10`` on a single-value option, or
+  ``--progress --no-progress``) is rejected instead of silently taking one.
+* Output paths (``--out``, ``--json``, ``--markdown``) are checked before any
+  work (:func:`out_dir`, :func:`out_file`); ``--json -`` means standard output.
+"""
+
+from __future__ import annotations
+
+import datetime
+import logging
+import re
+import sys
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import click
+
+__all__ = [
+    "STDOUT",
+    "MultiValueCommand",
+    "MultiValueOption",
+    "ProgressBar",
+    "configure_logging",
+    "default_progress",
+    "one_line",
+    "out_dir",
+    "out_file",
+    "timestamped",
+]
+
+#: The ``--json`` value that means standard output.
+STDOUT = "-"
+
+# A token that looks like a negative number is a value, not an option
+# ("--x0 -0.5 0 1"; "--N -5" must reach the range check and be reported).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def one_line(text: Any) -> str:
+    """Collapse a (possibly multi-line) message to one line."""
+    parts = [p.strip() for p in str(text).strip().splitlines() if p.strip()]
+    return "; ".join(parts) if parts else "error"
+
+
+# ------------------------------------------------------------------ multi-value options
+class MultiValueOption(click.Option):
+    """An option taking one or more values after a single flag (``--N 5 10 15``).
+
+    Click has no ``nargs=-1`` for options. :class:`MultiValueCommand`
+    rewrites ``--N 5 10 15`` into ``--N 5 --N 10 --N 15`` before parsing, and
+    this option is ``multiple=True``, so the values arrive as a tuple and
+    each goes through the option's type (range and choice checks included).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["multiple"] = True
+        super().__init__(*args, **kwargs)
+
+
+def _expand_multi_values(args: Sequence[str], flags: Iterable[str]) -> list[str]:
+    """``[--N, 5, 10]`` -> ``[--N, 5, --N, 10]`` for the flags of multi-value options.
+
+    Values are taken up to the next token that starts with ``-`` (unless it
+    looks like a negative number) or ``--``; ``--N=5`` is left alone.
+    """
+    flags = set(flags)
+    out: list[str] = []
+    i = 0
+    while i < len(args):
+        token = args[i]
+        if token == "--":
+            out.extend(args[i:])
+            break
+        i += 1
+        if token not in flags:
+            out.append(token)
+            continue
+        values = []
+        while i < len(args) and (not args[i].startswith("-") or _NEGATIVE_NUMBER.match(args[i])):
+            values.append(args[i])
+            i += 1
+        if not values:
+            out.append(token)  # click reports the missing value, naming the option
+        for value in values:
+            out += [token, value]
+    return out
+
+
+def _repeated_option(params: Sequence[click.Parameter], args: Sequence[str]) -> tuple[str, str] | None:
+    """The first single-value option given twice in ``args``, as (first spelling, second spelling)."""
+    single: dict[str, click.Option] = {}
+    takes_value: set[str] = set()
+    for p in params:
+        if not isinstance(p, click.Option):
+            continue
+        for opt in (*p.opts, *p.secondary_opts):
+            if not p.multiple and not p.count:
+                single[opt] = p
+            if not p.is_flag and not p.count:
+                takes_value.add(opt)
+    seen: dict[str, str] = {}
+    i = 0
+    while i < len(args):
+        token = args[i]
+        i += 1
+        if token == "--":
+            break
+        flag = token.split("=", 1)[0] if token.startswith("--") else token
+        if flag in takes_value and "=" not in token:
+            i += 1  # skip the value (it may look like an option)
+        p = single.get(flag)
+        if p is None:
+            continue
+        if p.name in seen:
+            return seen[p.name], flag
+        seen[p.name] = flag
+    return None
+
+
+class MultiValueCommand(click.Command):
+    """A command whose :class:`MultiValueOption` s take several values after one flag.
+
+    It also rejects a single-value option given more than once.
+    """
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        flags = [opt for p in self.params if isinstance(p, MultiValueOption) for opt in p.opts]
+        args = _expand_multi_values(args, flags)
+        repeated = _repeated_option(self.params, args)
+        if repeated is not None and not ctx.resilient_parsing and "--help" not in args and "-h" not in args:
+            first, second = repeated
+            same = "" if first == second else f" (as {first} and {second})"
+            raise click.UsageError(f"option {first} given more than once{same}; give it once", ctx=ctx)
+        return super().parse_args(ctx, args)
+
+
+# ----------------------------------------------------------------------------- logging
+class _StderrHandler(logging.Handler):
+    """Writes records to the *current* ``sys.stderr`` (which test runners swap)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            click.echo(self.format(record), err=True)
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
+
+
+def configure_logging(ctx: click.Context, level: int) -> None:
+    """Show the ``quadmpc`` logger on stderr for the duration of the command."""
+    logger = logging.getLogger("quadmpc")
+    previous = logger.level
+    handler = _StderrHandler()
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(level)
+
+    def restore() -> None:
+        logger.removeHandler(handler)
+        logger.setLevel(previous)
+
+    ctx.call_on_close(restore)
+
+
+# ---------------------------------------------------------------------------- progress
+def default_progress(value: bool | None) -> bool:
+    """``--progress/--no-progress`` if given, else whether stderr is a terminal."""
+    if value is not None:
+        return value
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+class ProgressBar:
+    """A tqdm bar on stderr driven by ``progress(k, K)`` calls.
+
+    A call with ``k == 1`` starts a new run, so one instance serves a
+    sequence of runs (bench, compare). ``callback`` is None when disabled,
+    which lets the simulator skip the call altogether.
+    """
+
+    def __init__(self, enabled: bool, unit: str = "upd") -> None:
+        self.enabled = enabled
+        self.description = ""
+        self.unit = unit
+        self._bar: Any = None
+
+    @property
+    def callback(self) -> Any:
+        return self if self.enabled else None
+
+    def __call__(self, k: int, total: int) -> None:
+        if self._bar is None or k == 1 or self._bar.total != total:
+            self.close()
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=self.description, unit=self.unit, file=sys.stderr,
+                             leave=False, dynamic_ncols=True, mininterval=0.2)
+        self._bar.update(k - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+# ------------------------------------------------------------------------ output paths
+def timestamped(prefix: str) -> Path:
+    """``results/<prefix>-YYYYmmdd-HHMMSS`` that does not exist yet."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("results") / f"{prefix}-{stamp}"
+    path, k = base, 2
+    while path.exists():
+        path = base.with_name(f"{base.name}-{k}")
+        k += 1
+    return path
+
+
+def out_dir(value: str | None, prefix: str, option: str = "--out") -> Path:
+    """The output folder of ``option`` (default a new ``results/<prefix>-<stamp>``), checked writable.
+
+    Raises
+    ------
+    click.BadParameter
+        Naming the option, in one line, before any work.
+    """
+    from quadmpc.io import OutputPathError, check_output_dir
+
+    path = Path(value) if value is not None else timestamped(prefix)
+    try:
+        return check_output_dir(path)
+    except OutputPathError as exc:
+        raise click.BadParameter(str(exc), param_hint=f"'{option}'") from None
+
+
+def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path | str | None:
+    """The output file of ``option`` checked writable; ``-`` (:data:`STDOUT`) kept when ``stdout_ok``.
+
+    Raises
+    ------
+    click.BadParameter
+        Naming the option, in one line, before any work.
+    """
+    from quadmpc.io import OutputPathError, check_output_file
+
+    if value is None:
+        return None
+    if value == STDOUT and stdout_ok:
+        return STDOUT
+    try:
+        return check_output_file(value)
+    except OutputPathError as exc:
+        raise click.BadParameter(str(exc), param_hint=f"'{option}'") from None
+

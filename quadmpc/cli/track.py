@@ -1,0 +1,180 @@
+"""``quadmpc track``: fly one closed-loop scenario and write its results and figures.
+
+The work is done by :mod:`quadmpc.track`; this module parses the options,
+merges a ``--config`` file (:mod:`quadmpc.cli.configfile`), checks the output
+paths and every setting before anything is built, and prints the table.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+from click.core import ParameterSource
+
+from quadmpc.cli.configfile import merge_config
+from quadmpc.cli.options import (
+    STDOUT,
+    MultiValueCommand,
+    MultiValueOption,
+    ProgressBar,
+    default_progress,
+    one_line,
+    out_dir,
+    out_file,
+)
+from quadmpc.codegen import CompilerError
+from quadmpc.config import PLANT_NAMES, SettingError, TrackSettings
+from quadmpc.controllers import CONTROLLER_NAMES
+from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
+from quadmpc.references import REFERENCE_NAMES
+
+__all__ = ["track"]
+
+# Setting (TrackSettings field or SettingError key) -> the option named in error messages.
+_SETTING_OPTIONS = {
+    "horizon": "--N", "trajectory_params": "trajectory_params (config)", "controller": "--controller",
+    "config": "--config",
+}
+
+
+def _option_of(key: str) -> str:
+    return _SETTING_OPTIONS.get(key, "--" + key.replace("_", "-"))
+
+
+@click.command(cls=MultiValueCommand)
+@click.option("--trajectory", type=click.Choice(REFERENCE_NAMES), default="lissajous", show_default=True,
+              help="Reference trajectory (lissajous is the paper's).")
+@click.option("--reference-csv", type=click.Path(exists=True, dir_okay=False, readable=True), default=None,
+              help="Track a CSV of timed waypoints instead (columns t, x, y, z[, yaw]).")
+@click.option("--controller", type=click.Choice(CONTROLLER_NAMES), default="improved", show_default=True,
+              help="Controller to fly.")
+@click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
+              help="Rigid body under the attitude PID, or the point mass.")
+@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True,
+              help="Prediction horizon N (shooting intervals).")
+@click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
+              help="GMRES iterations per update (the paper's d_max), at most 3N.")
+@click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0,
+              show_default=True, help="Flight time, s.")
+@click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
+              help="Shooting interval δ of the prediction (and the update period without --rate), s.")
+@click.option("--rate", type=float, default=None,
+              help="Update rate in Hz, apart from δ (e.g. 100): at least 1/δ and dividing the 1 kHz inner "
+                   "loop into whole steps [default: 1/δ].")
+@click.option("--discretization", type=click.Choice(("euler", "rk4")), default="euler", show_default=True,
+              help="Prediction model of the NMPC.")
+@click.option("--jvp", type=click.Choice(("fd", "ad")), default=None,
+              help="F_U·v products: forward difference or exact AD [default: the controller's own, fd].")
+@click.option("--lyapunov", type=click.Choice(("strict", "ball", "off")), default=None,
+              help="Lyapunov contraction check [default: the controller's own].")
+@click.option("--adaptive/--no-adaptive", default=False, show_default=True,
+              help="Adaptive horizon N in {5, 10, 15} (improved, improved-python, cgmres).")
+@click.option("--offset-free/--no-offset-free", default=False, show_default=True,
+              help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
+                   "removes the offset of a wrong mass or steady wind).")
+@click.option("--wind", type=click.Choice(GUST_PRESET_NAMES), default="none", show_default=True,
+              help="Gusts at 10, 15 and 20 s for 0.2 s (paper §4.4).")
+@click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
+              help="Gust as an acceleration m·d, or as a wind velocity through linear drag.")
+@click.option("--mass-scale", type=click.FloatRange(min=0, max=100, min_open=True), default=1.0,
+              show_default=True, help="Plant mass / model mass (parameter mismatch).")
+@click.option("--inertia-scale", type=click.FloatRange(min=0, max=100, min_open=True), default=1.0,
+              show_default=True, help="Plant inertia / model inertia (parameter mismatch).")
+@click.option("--x0", cls=MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
+              metavar="X Y Z", help="Initial position, m (at rest, level).")
+@click.option("--compare", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES), default=(),
+              metavar="NAME...", help="Further controllers flown on the same scenario, drawn in the same figures.")
+@click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
+              default=None, help="TOML file with any of these settings; command-line options override it.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Output folder [default: a new results/track-YYYYmmdd-HHMMSS].")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Also write the summary (SPEC §9 metrics) to this JSON file ('-': standard output, "
+                   "the table then goes to stderr).")
+@click.option("--animate/--no-animate", default=False, show_default=True,
+              help="Write trajectory.gif, an animation of the 3-D flight.")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar while flying [default: on when stderr is a terminal].")
+@click.pass_context
+def track(ctx: click.Context, **options: Any) -> None:
+    """Fly one closed-loop scenario and write its results and figures.
+
+    \b
+    Files in --out: <controller>.npz, <controller>.csv, <controller>.summary.json
+    per controller; summary.json; trajectory_3d.png (paper Fig. 3),
+    position_errors.png (Figs. 5, 8), inputs.png (Figs. 4, 7), velocities.png
+    (Fig. 9), attitude.png (Figs. 10-12), update_times.png; trajectory.gif
+    with --animate. Files of an earlier track into the same --out that this
+    run does not write (e.g. of a --compare controller) are removed; other
+    files are kept. The exit status is 1 if a run did not reach its end,
+    130 on Ctrl-C (nothing written).
+    """
+    from quadmpc.track import preflight, run_label, run_track, track_summary, track_table, write_track
+
+    extras, explicit = merge_config(ctx, options, options.pop("config_path"))
+    explicit |= {name for name in ("trajectory", "reference_csv")
+                 if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+    if options["reference_csv"] is not None and "trajectory" in explicit:
+        raise click.UsageError("--trajectory and --reference-csv are mutually exclusive")
+    if len(options["x0"]) != 3:
+        raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options['x0'])}", param_hint="'--x0'")
+    out = out_dir(options["out"], "track")
+    json_path = out_file(options["json_path"], "--json", stdout_ok=True)
+    try:
+        settings = TrackSettings(
+            trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
+            reference_csv=options["reference_csv"], controller=options["controller"],
+            compare=tuple(options["compare"]), plant=options["plant"], horizon=options["horizon"],
+            kmax=options["kmax"], duration=options["duration"], dt=options["dt"], rate=options["rate"],
+            discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
+            adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
+            wind_model=options["wind_model"],
+            mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
+        )
+        reference = settings.validate()
+        preflight(settings, reference)
+    except SettingError as exc:
+        raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
+
+    to_stdout = json_path == STDOUT
+    bar = ProgressBar(default_progress(options["progress"]))
+    ctx.call_on_close(bar.close)
+
+    def on_start(name: str) -> None:
+        bar.description = name
+        click.echo(f"flying {run_label(settings, name)} on the {settings.plant} plant, "
+                   f"{settings.duration:g} s ...", err=True)
+
+    try:
+        run = run_track(settings, reference=reference, on_start=on_start, on_done=lambda *_: bar.close(),
+                        progress=bar.callback)
+    except CompilerError as exc:
+        raise click.ClickException(one_line(exc)) from None
+    except SettingError as exc:
+        raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
+    if run.interrupted is not None:
+        # Ctrl-C during a flight: the run is partial, so nothing is written.
+        click.echo(f"{run.interrupted}: interrupted; nothing written", err=True)
+        ctx.exit(130)
+
+    summary = track_summary(run, out)
+    anim_bar = ProgressBar(default_progress(options["progress"]), unit="frame")
+    anim_bar.description = "animation"
+    ctx.call_on_close(anim_bar.close)
+    write_track(run, out, summary, animate=options["animate"],
+                json_path=None if to_stdout else json_path, animate_progress=anim_bar.callback)
+    anim_bar.close()
+    if to_stdout:
+        from quadmpc.track import summary_json
+
+        click.echo(summary_json(summary), nl=False)
+    click.echo(track_table(summary), err=to_stdout)
+    wrote = f"wrote {out}" + (f" and {json_path}" if json_path is not None and not to_stdout else "")
+    click.echo(wrote, err=to_stdout)
+    click.echo(f"status: {summary['status']}", err=to_stdout)
+    for name, r in run.failed.items():
+        click.echo(f"{name}: {r.status.value}: {r.message}", err=True)
+    if run.failed:
+        ctx.exit(1)

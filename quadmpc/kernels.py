@@ -1,0 +1,52 @@
+"""The native kernels the default commands use, so that they can be built ahead of time.
+
+``quadmpc codegen`` (and ``make build``) calls :func:`default_kernels` and
+builds each entry; every build goes through :func:`quadmpc.native.build`, so
+an unchanged kernel is reused from the content-hash cache.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+from quadmpc.native import NativeLibrary
+
+__all__ = ["default_kernels"]
+
+
+def default_kernels(horizons: Sequence[int]) -> list[tuple[str, Callable[[], NativeLibrary]]]:
+    """(label, build) of every kernel the default commands use, for the horizons ``horizons``.
+
+    Parameters
+    ----------
+    horizons : sequence of int
+        Prediction horizons N of the C/GMRES kernels (duplicates are built once).
+
+    Returns
+    -------
+    list of (str, callable)
+        ``build()`` compiles (or reuses) the kernel and returns its
+        :class:`~quadmpc.native.NativeLibrary`. Nothing is built by this call.
+    """
+    from quadmpc import native
+    from quadmpc.controllers import ControllerConfig
+    from quadmpc.params import VehicleParams
+    from quadmpc.plants import PointMassPlant, RigidBodyPlant
+    from quadmpc.solvers.cgmres import build_kernels
+    from quadmpc.solvers.smc import smc_kernel_spec
+
+    def cgmres_family(name: str, n: int) -> Callable[[], NativeLibrary]:
+        # The kernel does not depend on k_max (cgmres.c sizes its work for k_max = 3N);
+        # only keep the default k_max = 5 valid for N < 2.
+        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings())[n]
+
+    unique = tuple(dict.fromkeys(int(n) for n in horizons))
+    jobs: list[tuple[str, Callable[[], NativeLibrary]]] = []
+    for n in unique:
+        jobs.append((f"improved/cgmres N={n}", cgmres_family("improved", n)))
+    for n in unique:
+        jobs.append((f"mcgmres N={n}", cgmres_family("mcgmres", n)))
+    jobs.append(("smc", lambda: native.build(smc_kernel_spec(ControllerConfig(name="smc").settings()))))
+    jobs.append(("plant rigid body", lambda: native.build(RigidBodyPlant(params=VehicleParams()).kernel_spec())))
+    jobs.append(("plant point mass", lambda: native.build(PointMassPlant(params=VehicleParams()).kernel_spec())))
+    return jobs
