@@ -27,10 +27,10 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from quadmpc.config import CGMRES_CONTROLLERS, DEFAULT_X0, PLANT_NAMES, make_plant
+from quadmpc.config import CGMRES_CONTROLLERS, PLANT_NAMES, make_plant
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.io import atomic_write_text
-from quadmpc.params import VehicleParams
+from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.references import Lissajous
 from quadmpc.results import SimResult, compute_metrics
 from quadmpc.sim import simulate
@@ -275,7 +275,7 @@ def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progr
                               reference=reference, params=VehicleParams())
     controller = make_controller(config)
     return simulate(controller, reference, plant, settings.flight_time,
-                    x0=DEFAULT_X0 + (0.0, 0.0, 0.0), progress=progress)
+                    x0=DEFAULT_X0, progress=progress)
 
 
 def _row(settings: BenchSettings, name: str, horizon: int, runs: Sequence[SimResult]) -> dict[str, Any]:

@@ -30,17 +30,18 @@ Keys are the long option names of ``quadmpc track`` without the dashes;
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import sys
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Mapping, Sequence, Union
 
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, check_rate, update_period
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
-from quadmpc.params import VehicleParams
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.params import DEFAULT_X0, VehicleParams
+from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
 from quadmpc.references import REFERENCE_NAMES, CsvReference, Reference, make_reference
+from quadmpc.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Seq, Spec, Text, Vector, check_kmax
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,9 +51,9 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 __all__ = [
     "ADAPTIVE_CONTROLLERS",
     "CGMRES_CONTROLLERS",
-    "DEFAULT_X0",
     "PLANT_NAMES",
     "TRACK_KEYS",
+    "TRACK_SPECS",
     "SettingError",
     "TrackSettings",
     "load_config",
@@ -61,16 +62,12 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-#: Plant names of the command line.
-PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass")
 # Inner-loop step (s) of each command-line plant: the update rate must divide its rate.
 _PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt}
 #: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies.
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
 #: Controllers that accept the adaptive horizon.
 ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
-#: The paper's initial position X0 (SPEC §1), m; velocity, attitude and rates are zero.
-DEFAULT_X0: tuple[float, float, float] = (0.1, 0.01, 0.01)
 
 #: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
 TRACK_KEYS: tuple[str, ...] = (
@@ -83,7 +80,7 @@ TRACK_KEYS: tuple[str, ...] = (
 _KEY_ALIASES: tuple[tuple[str, str], ...] = (("n", "N"), ("horizon", "N"))
 
 
-class SettingError(ValueError):
+class SettingError(FieldError):
     """An invalid setting; ``key`` names it (a :data:`TRACK_KEYS` entry or a field).
 
     Parameters
@@ -95,54 +92,47 @@ class SettingError(ValueError):
     """
 
     def __init__(self, key: str, message: str) -> None:
-        super().__init__(message)
+        super().__init__(key, message)
         self.key = key
 
 
-# ----------------------------------------------------------------------------- helpers
-def _number(key: str, value: Any, *, low: float, high: float = math.inf, low_open: bool = True) -> float:
-    """``value`` as a finite float in (low, high] (or [low, high]), else SettingError."""
-    bracket = "(" if low_open else "["
-    valid = f"a finite number in {bracket}{low:g}, {high:g}]"
-    if isinstance(value, bool):
-        raise SettingError(key, f"{key} must be {valid}, got {value!r}")
+#: Valid values of every setting (TrackSettings fields and configuration-file
+#: keys alike; see :mod:`quadmpc.validation`). Cross-field rules (k_max <= 3N,
+#: the adaptive horizon's N, duration >= dt) are checked by TrackSettings.
+TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
+    "trajectory": OneOf(REFERENCE_NAMES),
+    "reference_csv": OrNone(Text()),
+    "controller": OneOf(CONTROLLER_NAMES),
+    "compare": Seq(OneOf(CONTROLLER_NAMES), min_len=0, unique=True),
+    "plant": OneOf(PLANT_NAMES),
+    "N": Int(lo=1, hi=100),
+    "kmax": Int(lo=1),
+    "duration": Real(lo=0.0, hi=1e6, lo_open=True, unit="s"),
+    "dt": Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
+    "rate": OrNone(Real(lo=0.0, lo_open=True, unit="Hz")),
+    "discretization": OneOf(("euler", "rk4")),
+    "jvp": OrNone(OneOf(("fd", "ad"))),
+    "lyapunov": OrNone(OneOf(("strict", "ball", "off"))),
+    "adaptive": Flag(),
+    "offset_free": Flag(),
+    "wind": OneOf(GUST_PRESET_NAMES),
+    "wind_model": OneOf(DISTURBANCE_MODES),
+    "mass_scale": Real(lo=0.0, hi=100.0, lo_open=True),
+    "inertia_scale": Real(lo=0.0, hi=100.0, lo_open=True),
+    "x0": Vector(Real(unit="m"), 3),
+    "out": Text(),
+    "json": Text(),
+    "animate": Flag(),
+    "progress": OrNone(Flag()),
+})
+
+
+def _check(key: str, value: Any, label: str | None = None) -> Any:
+    """``TRACK_SPECS[key].check`` raising :class:`SettingError` with ``key``."""
     try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise SettingError(key, f"{key} must be {valid}, got {value!r}") from None
-    if not math.isfinite(number) or number > high or number < low or (low_open and number == low):
-        raise SettingError(key, f"{key} must be {valid}, got {value!r}")
-    return number
-
-
-def _choice(key: str, value: Any, choices: Sequence[str], *, optional: bool = False) -> Any:
-    if optional and value is None:
-        return None
-    if value not in choices:
-        raise SettingError(key, f"{key} must be one of {', '.join(choices)}; got {value!r}")
-    return value
-
-
-def make_plant(name: str, params: VehicleParams, dt: float) -> Union[RigidBodyPlant, PointMassPlant]:
-    """The simulation plant of a command-line name.
-
-    Parameters
-    ----------
-    name : {"rigid", "pointmass"}
-        Rigid body under the attitude PID (SPEC §2, §6) or the point mass.
-    params : VehicleParams
-        The true vehicle (may differ from the controller's model).
-    dt : float
-        Controller period, s: the plant's outer period.
-
-    Returns
-    -------
-    RigidBodyPlant or PointMassPlant
-    """
-    _choice("plant", name, PLANT_NAMES)
-    if name == "rigid":
-        return RigidBodyPlant(params=params, outer_dt=dt)
-    return PointMassPlant(params=params, outer_dt=dt)
+        return TRACK_SPECS[key].check(key if label is None else label, value)
+    except FieldError as exc:
+        raise SettingError(key, str(exc)) from None
 
 
 # ---------------------------------------------------------------------- the settings
@@ -231,75 +221,63 @@ class TrackSettings:
     wind_model: str = "acceleration"
     mass_scale: float = 1.0
     inertia_scale: float = 1.0
-    x0: tuple = DEFAULT_X0
+    x0: tuple = DEFAULT_X0[:3]
 
     def __post_init__(self) -> None:
-        _choice("trajectory", self.trajectory, REFERENCE_NAMES)
+        _check("trajectory", self.trajectory)
         params = self.trajectory_params
         if isinstance(params, Mapping):
             params = tuple(sorted(params.items()))
         if not isinstance(params, tuple) or not all(isinstance(p, tuple) and len(p) == 2 for p in params):
             raise SettingError("trajectory_params", "trajectory_params must be a table of keyword arguments")
         object.__setattr__(self, "trajectory_params", params)
-        if self.reference_csv is not None:
-            object.__setattr__(self, "reference_csv", str(self.reference_csv))
-        _choice("controller", self.controller, CONTROLLER_NAMES)
-        compare = tuple(self.compare or ())
-        for name in compare:
-            _choice("compare", name, CONTROLLER_NAMES)
-        if len(set(compare)) != len(compare) or self.controller in compare:
-            raise SettingError("compare", f"compare must not repeat a controller (main: {self.controller!r}), got {list(compare)}")
+        if isinstance(self.reference_csv, os.PathLike):
+            object.__setattr__(self, "reference_csv", os.fspath(self.reference_csv))
+        _check("reference_csv", self.reference_csv)
+        _check("controller", self.controller)
+        compare = _check("compare", () if self.compare is None else self.compare)
+        if self.controller in compare:
+            raise SettingError("compare", f"compare must not repeat the main controller {self.controller!r}, got {list(compare)}")
         object.__setattr__(self, "compare", compare)
-        _choice("plant", self.plant, PLANT_NAMES)
-        for key in ("horizon", "kmax"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise SettingError(key, f"{_label(key)} must be an integer, got {value!r}")
-        if not 1 <= self.horizon <= 100:
-            raise SettingError("horizon", f"N must be an integer in [1, 100], got {self.horizon}")
+        _check("plant", self.plant)
+        object.__setattr__(self, "horizon", _check("N", self.horizon))
+        object.__setattr__(self, "adaptive", _check("adaptive", self.adaptive))
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise SettingError("horizon", f"with the adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
+        object.__setattr__(self, "kmax", _check("kmax", self.kmax))
         names = (self.controller,) + compare
-        # The adaptive horizon starts at N but may shrink to N_min = 5: kmax
-        # must then fit 3 N_min (CgmresSettings checks the same).
-        n_for_kmax = 5 if self.adaptive and any(n in ADAPTIVE_CONTROLLERS for n in names) else self.horizon
-        if not 1 <= self.kmax <= 3 * n_for_kmax and any(n in CGMRES_CONTROLLERS for n in names):
-            raise SettingError("kmax", f"kmax must be an integer in [1, 3N] = [1, {3 * n_for_kmax}], got {self.kmax}")
-        if self.kmax < 1:
-            raise SettingError("kmax", f"kmax must be an integer >= 1, got {self.kmax}")
-        object.__setattr__(self, "dt", _number("dt", self.dt, low=0.0, high=10.0))
-        object.__setattr__(self, "duration", _number("duration", self.duration, low=0.0, high=1e6))
+        if any(n in CGMRES_CONTROLLERS for n in names):
+            # The adaptive horizon starts at N but may shrink to N_min = 5:
+            # kmax must then fit 3 N_min (CgmresSettings applies the same rule).
+            n_for_kmax = 5 if self.adaptive and any(n in ADAPTIVE_CONTROLLERS for n in names) else self.horizon
+            try:
+                check_kmax("kmax", self.kmax, 3 * n_for_kmax)
+            except FieldError as exc:
+                raise SettingError("kmax", str(exc)) from None
+        object.__setattr__(self, "dt", _check("dt", self.dt))
+        object.__setattr__(self, "duration", _check("duration", self.duration))
         if self.rate is not None:
+            object.__setattr__(self, "rate", _check("rate", self.rate))
             try:
                 update_period(self.rate, self.dt)
                 check_rate(self.rate, _PLANT_INNER_DT.get(self.plant, RigidBodyPlant.inner_dt))
             except ValueError as exc:
                 raise SettingError("rate", _one_line(exc)) from None
-            object.__setattr__(self, "rate", float(self.rate))
         if self.duration < self.update_period - 1e-12:
             raise SettingError("duration", f"duration must be at least one control period {self.update_period:g} s, got {self.duration:g}")
-        _choice("discretization", self.discretization, ("euler", "rk4"))
-        _choice("jvp", self.jvp, ("fd", "ad"), optional=True)
-        _choice("lyapunov", self.lyapunov, ("strict", "ball", "off"), optional=True)
-        if not isinstance(self.adaptive, bool):
-            raise SettingError("adaptive", f"adaptive must be true or false, got {self.adaptive!r}")
+        _check("discretization", self.discretization)
+        _check("jvp", self.jvp)
+        _check("lyapunov", self.lyapunov)
         if self.adaptive and self.controller not in ADAPTIVE_CONTROLLERS:
             raise SettingError("adaptive", f"the adaptive horizon is available for {', '.join(ADAPTIVE_CONTROLLERS)}, not {self.controller!r}")
-        if not isinstance(self.offset_free, bool):
-            raise SettingError("offset_free", f"offset_free must be true or false, got {self.offset_free!r}")
+        object.__setattr__(self, "offset_free", _check("offset_free", self.offset_free))
         if self.offset_free and self.controller not in CGMRES_CONTROLLERS:
             raise SettingError("offset_free", f"offset_free is available for {', '.join(CGMRES_CONTROLLERS)}, not {self.controller!r}")
-        _choice("wind", self.wind, GUST_PRESET_NAMES)
-        _choice("wind_model", self.wind_model, DISTURBANCE_MODES)
+        _check("wind", self.wind)
+        _check("wind_model", self.wind_model)
         for key in ("mass_scale", "inertia_scale"):
-            object.__setattr__(self, key, _number(key, getattr(self, key), low=0.0, high=100.0))
-        try:
-            x0 = tuple(float(v) for v in self.x0)
-        except (TypeError, ValueError):
-            x0 = ()
-        if len(x0) != 3 or not all(math.isfinite(v) for v in x0):
-            raise SettingError("x0", f"x0 must be 3 finite numbers (m), got {self.x0!r}")
-        object.__setattr__(self, "x0", x0)
+            object.__setattr__(self, key, _check(key, getattr(self, key)))
+        object.__setattr__(self, "x0", _check("x0", self.x0))
 
     # ------------------------------------------------------------------ factories
     @property
@@ -417,10 +395,6 @@ class TrackSettings:
         return out
 
 
-def _label(key: str) -> str:
-    return "N" if key == "horizon" else key
-
-
 def _one_line(exc: BaseException) -> str:
     """The first line of an exception's message (library messages may be long)."""
     text = str(exc).strip() or type(exc).__name__
@@ -449,7 +423,10 @@ def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: st
     ------
     SettingError
         Key ``config``: unreadable file, invalid TOML, or an unknown key (the
-        message names it and lists the valid keys).
+        message names it and lists the valid keys). Key of the setting: a
+        value of the wrong type or outside its range (:data:`TRACK_SPECS`,
+        the same checks as :class:`TrackSettings`; a string ``"20"`` is not a
+        number, ``1`` is not ``true``).
     """
     where = str(path)
     try:
@@ -478,5 +455,13 @@ def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: st
             )
         if key in out:
             raise SettingError("config", f"config {where}: key {raw_key!r} given twice")
+        if key == "compare" and isinstance(value, str):
+            value = [value]
+        if key in TRACK_SPECS:
+            # The same specs as TrackSettings: a file's "20" is not the number 20.
+            try:
+                TRACK_SPECS[key].check(repr(raw_key), value)
+            except FieldError as exc:
+                raise SettingError(key, f"config {where}: {exc}") from None
         out[key] = value
     return out

@@ -25,11 +25,13 @@ This module is data only (numpy); it imports no solver.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
+
+from quadmpc.validation import FieldError, Int, OneOf, Real, Spec, Vector, check_fields
 
 __all__ = [
     "DISTURBANCE_MODES",
@@ -56,15 +58,11 @@ GUST_PRESET_VECTORS: tuple[tuple[str, tuple[float, float, float]], ...] = (
 GUST_PRESET_NAMES: tuple[str, ...] = tuple(name for name, _ in GUST_PRESET_VECTORS)
 
 
-def _finite_float(value: Any, name: str) -> float:
-    """Convert ``value`` to a finite float or raise ValueError naming ``name``."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    return out
+# Field specs (see :mod:`quadmpc.validation`).
+_START = Real(lo=0.0, unit="s")
+_DURATION = Real(lo=0.0, lo_open=True, unit="s")
+_VECTOR = Vector(Real(unit="m/s² (or m/s)"), 3)
+_DRAG = Real(lo=0.0, lo_open=True, unit="N·s/m")
 
 
 @dataclass(frozen=True)
@@ -92,27 +90,14 @@ class GustEvent:
     duration: float
     vector: tuple[float, float, float]
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
+        {"start": _START, "duration": _DURATION, "vector": _VECTOR}
+    )
+
     def __post_init__(self) -> None:
-        start = _finite_float(self.start, "GustEvent.start")
-        if start < 0.0:
-            raise ValueError(f"GustEvent.start must be >= 0 s, got {self.start!r}")
-        duration = _finite_float(self.duration, "GustEvent.duration")
-        if duration <= 0.0:
-            raise ValueError(f"GustEvent.duration must be > 0 s, got {self.duration!r}")
-        try:
-            vec = np.asarray(self.vector, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"GustEvent.vector must be 3 finite numbers, got {self.vector!r}"
-            ) from None
-        if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-            raise ValueError(
-                f"GustEvent.vector must be 3 finite numbers, got {self.vector!r}"
-            )
         # Normalised, hashable storage (the dataclass is frozen).
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "duration", duration)
-        object.__setattr__(self, "vector", tuple(float(c) for c in vec))
+        check_fields(self, **self.FIELD_SPECS)
 
     @property
     def end(self) -> float:
@@ -178,17 +163,8 @@ class Disturbance:
                 raise ValueError(
                     f"Disturbance.gusts[{i}] must be a GustEvent, got {type(gust).__name__}"
                 )
-        if self.mode not in DISTURBANCE_MODES:
-            raise ValueError(
-                f"Disturbance.mode must be one of {DISTURBANCE_MODES}, got {self.mode!r}"
-            )
-        kd = _finite_float(self.drag_coefficient, "Disturbance.drag_coefficient")
-        if kd <= 0.0:
-            raise ValueError(
-                f"Disturbance.drag_coefficient must be > 0 N·s/m, got {self.drag_coefficient!r}"
-            )
+        check_fields(self, mode=OneOf(DISTURBANCE_MODES), drag_coefficient=_DRAG)
         object.__setattr__(self, "gusts", gusts)
-        object.__setattr__(self, "drag_coefficient", kd)
         starts = np.array([g.start for g in gusts], dtype=float)
         ends = np.array([g.end for g in gusts], dtype=float)
         vectors = np.array([g.vector for g in gusts], dtype=float).reshape(len(gusts), 3)
@@ -383,32 +359,17 @@ def random_gust_storm(
     Disturbance
         Gusts sorted by onset.
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"random_gust_storm seed must be an integer >= 0, got {seed!r}")
-    duration = _finite_float(duration, "random_gust_storm duration")
-    if duration <= 0.0:
-        raise ValueError(f"random_gust_storm duration must be > 0 s, got {duration!r}")
-    rate = _finite_float(rate, "random_gust_storm rate")
-    if rate < 0.0:
-        raise ValueError(f"random_gust_storm rate must be >= 0 1/s, got {rate!r}")
-    max_magnitude = _finite_float(max_magnitude, "random_gust_storm max_magnitude")
-    if max_magnitude < 0.0:
-        raise ValueError(
-            f"random_gust_storm max_magnitude must be >= 0, got {max_magnitude!r}"
-        )
-    start = _finite_float(start, "random_gust_storm start")
-    if start < 0.0:
-        raise ValueError(f"random_gust_storm start must be >= 0 s, got {start!r}")
-    try:
-        low, high = (_finite_float(x, "random_gust_storm gust_duration") for x in gust_duration)
-    except TypeError:
-        raise ValueError(
-            f"random_gust_storm gust_duration must be a pair (low, high), got {gust_duration!r}"
-        ) from None
-    if not 0.0 < low <= high:
-        raise ValueError(
-            "random_gust_storm gust_duration must satisfy 0 < low <= high s, "
-            f"got {gust_duration!r}"
+    where = "random_gust_storm"
+    seed = Int(lo=0).check(f"{where} seed", seed)
+    duration = _DURATION.check(f"{where} duration", duration)
+    rate = Real(lo=0.0, unit="1/s").check(f"{where} rate", rate)
+    max_magnitude = Real(lo=0.0, unit="m/s² (or m/s)").check(f"{where} max_magnitude", max_magnitude)
+    start = _START.check(f"{where} start", start)
+    low, high = Vector(_DURATION, 2).check(f"{where} gust_duration", gust_duration)
+    if low > high:
+        raise FieldError(
+            f"{where} gust_duration",
+            f"{where} gust_duration must satisfy 0 < low <= high s, got {gust_duration!r}",
         )
     rng = np.random.default_rng(int(seed))
     count = int(rng.poisson(rate * duration))

@@ -26,21 +26,21 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Union
+from types import MappingProxyType
+from typing import Any, Callable, ClassVar, Mapping, Optional, Union
 
 import numpy as np
 
 from quadmpc.controller import FALLBACK_NONFINITE, Controller
 from quadmpc.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
-from quadmpc.params import VehicleParams
+from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.results import SimResult, UpdateRecords
+from quadmpc.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Text, Vector, check_fields
 
 __all__ = [
     "DEFAULT_DURATION",
-    "DEFAULT_X0",
     "FAULT_NAMES",
     "RANDOM_FAULT_NAMES",
-    "PLANT_CHOICES",
     "SENSOR_FAULT_KINDS",
     "ActuatorSaturation",
     "FaultScenario",
@@ -48,7 +48,6 @@ __all__ = [
     "SensorFault",
     "SensorFaultSpec",
     "fault_scenario",
-    "make_plant",
     "run_scenario",
 ]
 
@@ -75,15 +74,9 @@ RANDOM_FAULT_NAMES: tuple[str, ...] = ("gust-storm", "strong-gust-random", "mass
 #: Kinds of :class:`SensorFault`.
 SENSOR_FAULT_KINDS: tuple[str, ...] = ("nan", "frozen")
 
-#: Plants accepted by :func:`run_scenario`.
-PLANT_CHOICES: tuple[str, ...] = ("rigid", "pointmass")
-
 #: Default scenario length, s: covers the paper's gusts at 10, 15 and 20 s
 #: with time to recover from the last one.
 DEFAULT_DURATION = 30.0
-
-#: SPEC §1 initial state [p; v] (m, m/s) used when a scenario gives none.
-DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 
 # Slack on the fault window bounds, s: control instants are k·Δt computed in
 # floating point, so t = 10 may arrive as 9.999999999999998 (same slack as
@@ -97,26 +90,14 @@ _FAR_START_OFFSET = (1.0, -1.0, 0.5)
 
 
 # ----------------------------------------------------------------------- helpers
-def _finite_float(value: Any, name: str) -> float:
-    """``value`` as a finite float, else ValueError naming ``name``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return number
-
-
-def _bound_vector(value: Any, name: str) -> np.ndarray:
-    """A (3,) float vector of force bounds, N; ±inf allowed (no extra limit), NaN not."""
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers (N), got {value!r}") from None
-    if arr.shape != (3,) or np.any(np.isnan(arr)):
-        raise ValueError(f"{name} must be 3 numbers (N, ±inf allowed, no NaN), got {value!r}")
-    return arr
+# Field specs (see :mod:`quadmpc.validation`).
+_START = Real(lo=0.0, unit="s")
+_DURATION = Real(lo=0.0, lo_open=True, unit="s")
+_HOVER = Real(lo=0.0, lo_open=True, unit="N")
+_SCALE = Real(lo=0.0, lo_open=True)
+_BOUND = Vector(Real(unit="N (±inf: no extra limit)", finite=False), 3)
+_KIND = OneOf(SENSOR_FAULT_KINDS)
+_SEED = Int(lo=0)
 
 
 def _json_fields(spec: Any) -> dict:
@@ -147,9 +128,7 @@ class _FaultWrapper(Controller):
         super().__init__()
         if not isinstance(inner, Controller):
             raise ValueError(f"inner must be a quadmpc Controller, got {type(inner).__name__}")
-        hover = _finite_float(hover_force, "hover_force")
-        if hover <= 0.0:
-            raise ValueError(f"hover_force must be > 0 N, got {hover_force!r}")
+        hover = _HOVER.check("hover_force", hover_force)
         self.inner = inner
         self.name = inner.name
         self._hover_force = hover
@@ -280,17 +259,9 @@ class SensorFault(_FaultWrapper):
     def __init__(self, inner: Controller, kind: str = "nan", start: float = 10.0, duration: float = 0.5,
                  hover_force: Optional[float] = None) -> None:
         super().__init__(inner, VehicleParams().hover_force if hover_force is None else hover_force)
-        if kind not in SENSOR_FAULT_KINDS:
-            raise ValueError(f"kind must be one of {SENSOR_FAULT_KINDS}, got {kind!r}")
-        start_f = _finite_float(start, "start")
-        if start_f < 0.0:
-            raise ValueError(f"start must be >= 0 s, got {start!r}")
-        duration_f = _finite_float(duration, "duration")
-        if duration_f <= 0.0:
-            raise ValueError(f"duration must be > 0 s, got {duration!r}")
-        self.kind = kind
-        self.start = start_f
-        self.duration = duration_f
+        self.kind = _KIND.check("kind", kind)
+        self.start = _START.check("start", start)
+        self.duration = _DURATION.check("duration", duration)
         self._last: Optional[np.ndarray] = None
         self._frozen: Optional[np.ndarray] = None
 
@@ -342,8 +313,8 @@ class ActuatorSaturation(_FaultWrapper):
 
     def __init__(self, inner: Controller, u_min, u_max, hover_force: Optional[float] = None) -> None:
         super().__init__(inner, VehicleParams().hover_force if hover_force is None else hover_force)
-        lo = np.maximum(_bound_vector(u_min, "u_min"), np.asarray(inner.u_min, dtype=float))
-        hi = np.minimum(_bound_vector(u_max, "u_max"), np.asarray(inner.u_max, dtype=float))
+        lo = np.maximum(np.array(_BOUND.check("u_min", u_min)), np.asarray(inner.u_min, dtype=float))
+        hi = np.minimum(np.array(_BOUND.check("u_max", u_max)), np.asarray(inner.u_max, dtype=float))
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             raise ValueError(f"u_min/u_max: the saturated box must be finite, got {lo} and {hi}")
         if np.any(lo > hi):
@@ -388,17 +359,13 @@ class SensorFaultSpec:
     start: float = 10.0
     duration: float = 0.5
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
+        {"kind": _KIND, "start": _START, "duration": _DURATION}
+    )
+
     def __post_init__(self) -> None:
-        if self.kind not in SENSOR_FAULT_KINDS:
-            raise ValueError(f"SensorFaultSpec.kind must be one of {SENSOR_FAULT_KINDS}, got {self.kind!r}")
-        start = _finite_float(self.start, "SensorFaultSpec.start")
-        if start < 0.0:
-            raise ValueError(f"SensorFaultSpec.start must be >= 0 s, got {self.start!r}")
-        duration = _finite_float(self.duration, "SensorFaultSpec.duration")
-        if duration <= 0.0:
-            raise ValueError(f"SensorFaultSpec.duration must be > 0 s, got {self.duration!r}")
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "duration", duration)
+        check_fields(self, **self.FIELD_SPECS)
 
     def wrap(self, controller: Controller, hover_force: float) -> SensorFault:
         """Wrap ``controller`` in the sensor fault."""
@@ -418,13 +385,13 @@ class SaturationSpec:
     u_min: tuple = (-math.inf, -math.inf, -math.inf)
     u_max: tuple = (math.inf, math.inf, math.inf)
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({"u_min": _BOUND, "u_max": _BOUND})
+
     def __post_init__(self) -> None:
-        lo = _bound_vector(self.u_min, "SaturationSpec.u_min")
-        hi = _bound_vector(self.u_max, "SaturationSpec.u_max")
-        if np.any(lo > hi):
-            raise ValueError(f"SaturationSpec.u_min must be <= u_max componentwise, got {lo} and {hi}")
-        object.__setattr__(self, "u_min", tuple(float(v) for v in lo))
-        object.__setattr__(self, "u_max", tuple(float(v) for v in hi))
+        check_fields(self, **self.FIELD_SPECS)
+        if any(lo > hi for lo, hi in zip(self.u_min, self.u_max)):
+            raise ValueError(f"SaturationSpec.u_min must be <= u_max componentwise, got {self.u_min} and {self.u_max}")
 
     def wrap(self, controller: Controller, hover_force: float) -> ActuatorSaturation:
         """Wrap ``controller`` in the saturation."""
@@ -479,11 +446,21 @@ class FaultScenario:
     duration: float = DEFAULT_DURATION
     seed: Optional[int] = None
 
+    #: Valid values of the scalar fields (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "name": Text(),
+        "description": InstanceOf(str),
+        "mass_scale": _SCALE,
+        "inertia_scale": _SCALE,
+        "disturbance": OrNone(InstanceOf(Disturbance)),
+        "x0": OrNone(Vector(Real(unit="m or m/s"), 6)),
+        "x0_relative": Flag(),
+        "duration": _DURATION,
+        "seed": OrNone(_SEED),
+    })
+
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"FaultScenario.name must be a non-empty str, got {self.name!r}")
-        if not isinstance(self.description, str):
-            raise ValueError(f"FaultScenario.description must be a str, got {type(self.description).__name__}")
+        check_fields(self, **self.FIELD_SPECS)
         try:
             faults = tuple(self.faults)
         except TypeError:
@@ -494,30 +471,6 @@ class FaultScenario:
                     f"FaultScenario.faults[{i}] must be a SensorFaultSpec or SaturationSpec, got {type(f).__name__}"
                 )
         object.__setattr__(self, "faults", faults)
-        for field_name in ("mass_scale", "inertia_scale"):
-            value = _finite_float(getattr(self, field_name), f"FaultScenario.{field_name}")
-            if value <= 0.0:
-                raise ValueError(f"FaultScenario.{field_name} must be > 0, got {getattr(self, field_name)!r}")
-            object.__setattr__(self, field_name, value)
-        if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
-            raise ValueError(
-                f"FaultScenario.disturbance must be a Disturbance or None, got {type(self.disturbance).__name__}"
-            )
-        if self.x0 is not None:
-            x0 = np.asarray(self.x0, dtype=float).reshape(-1)
-            if x0.shape != (6,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f"FaultScenario.x0 must be 6 finite numbers [p; v] (m, m/s), got {self.x0!r}")
-            object.__setattr__(self, "x0", tuple(float(v) for v in x0))
-        if not isinstance(self.x0_relative, bool):
-            raise ValueError(f"FaultScenario.x0_relative must be a bool, got {self.x0_relative!r}")
-        duration = _finite_float(self.duration, "FaultScenario.duration")
-        if duration <= 0.0:
-            raise ValueError(f"FaultScenario.duration must be > 0 s, got {self.duration!r}")
-        object.__setattr__(self, "duration", duration)
-        if self.seed is not None and (
-            isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0
-        ):
-            raise ValueError(f"FaultScenario.seed must be an integer >= 0 or None, got {self.seed!r}")
 
     def initial_state(self, reference) -> np.ndarray:
         """Initial state [p; v] (6,), m and m/s, for the given reference."""
@@ -592,14 +545,8 @@ def fault_scenario(name: str, seed: int = 0, duration: Optional[float] = None) -
     """
     if name not in FAULT_NAMES:
         raise ValueError(f"name must be one of {', '.join(FAULT_NAMES)}; got {name!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    seed = int(seed)
-    if duration is None:
-        duration = DEFAULT_DURATION
-    duration = _finite_float(duration, "duration")
-    if duration <= 0.0:
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    seed = _SEED.check("seed", seed)
+    duration = _DURATION.check("duration", DEFAULT_DURATION if duration is None else duration)
 
     def make(description: str, **kwargs: Any) -> FaultScenario:
         return FaultScenario(name=name, description=description, duration=duration, seed=seed, **kwargs)
@@ -651,32 +598,6 @@ def _mass_mismatch(make: Callable[..., FaultScenario], seed: int) -> FaultScenar
 
 
 # --------------------------------------------------------------------------- run
-def make_plant(plant: str, params: VehicleParams, outer_dt: float):
-    """The plant settings object for a :func:`run_scenario` plant choice.
-
-    Parameters
-    ----------
-    plant : {"rigid", "pointmass"}
-    params : VehicleParams
-        True vehicle of the plant.
-    outer_dt : float
-        Controller period, s.
-
-    Returns
-    -------
-    RigidBodyPlant or PointMassPlant
-    """
-    # Imported here: the plants pull in CasADi code generation, which the
-    # pure-data parts of this module (scenario presets) do not need.
-    from quadmpc.plants import PointMassPlant, RigidBodyPlant
-
-    if plant == "rigid":
-        return RigidBodyPlant(params=params, outer_dt=outer_dt)
-    if plant == "pointmass":
-        return PointMassPlant(params=params, outer_dt=outer_dt)
-    raise ValueError(f"plant must be one of {', '.join(PLANT_CHOICES)}; got {plant!r}")
-
-
 def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid", build_dir=None,
                  progress: Any = None) -> SimResult:
     """Run ``scenario`` with the controller of ``controller_config``.
@@ -707,15 +628,17 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     ValueError
         Wrong argument types or an unknown plant.
     """
+    # Imported here: the controllers and plants pull in CasADi code
+    # generation, which the pure-data parts of this module do not need.
     from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.plants import PLANT_NAMES, make_plant
     from quadmpc.sim import simulate
 
     if not isinstance(scenario, FaultScenario):
         raise ValueError(f"scenario must be a FaultScenario, got {type(scenario).__name__}")
     if not isinstance(controller_config, ControllerConfig):
         raise ValueError(f"controller_config must be a ControllerConfig, got {type(controller_config).__name__}")
-    if plant not in PLANT_CHOICES:
-        raise ValueError(f"plant must be one of {', '.join(PLANT_CHOICES)}; got {plant!r}")
+    OneOf(PLANT_NAMES).check("plant", plant)
     model = controller_config.params
     plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale),
                            controller_config.update_period)

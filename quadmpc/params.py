@@ -2,23 +2,17 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
-__all__ = ["VehicleParams"]
+from quadmpc.validation import Real, Spec, Vector, check_fields
 
+__all__ = ["DEFAULT_X0", "VehicleParams"]
 
-def _positive_finite(name: str, value: object, upper: float = math.inf, unit: str = "") -> float:
-    """Return ``value`` as a float, raising ValueError unless it is in (0, upper]."""
-    rng = f"in (0, {upper:g}]{unit}" if math.isfinite(upper) else "> 0"
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}") from None
-    # bool is an int subclass; True would silently become a 1 kg vehicle.
-    if isinstance(value, bool) or not math.isfinite(number) or number <= 0.0 or number > upper:
-        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
-    return number
+#: The paper's initial state ``[p; v]`` (SPEC §1): position (0.1, 0.01, 0.01) m, at rest
+#: (m, m/s). The one default of the simulator, the scenarios and the command line.
+DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 
 
 # Physical ceilings: far above any multirotor, low enough that m·g and the
@@ -26,6 +20,9 @@ def _positive_finite(name: str, value: object, upper: float = math.inf, unit: st
 MAX_MASS = 1e4
 MAX_GRAVITY = 100.0
 MAX_INERTIA = 1e4
+
+# A dimensionless factor of scaled().
+_SCALE = Real(lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -61,26 +58,15 @@ class VehicleParams:
     gravity: float = 9.81
     inertia: tuple[float, float, float] = field(default=(0.01, 0.0082, 0.0148))
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "mass": Real(lo=0.0, hi=MAX_MASS, lo_open=True, unit="kg"),
+        "gravity": Real(lo=0.0, hi=MAX_GRAVITY, lo_open=True, unit="m/s²"),
+        "inertia": Vector(Real(lo=0.0, hi=MAX_INERTIA, lo_open=True, unit="kg·m²"), 3),
+    })
+
     def __post_init__(self) -> None:
-        # Frozen dataclass: coercion has to bypass __setattr__.
-        object.__setattr__(self, "mass", _positive_finite("mass", self.mass, MAX_MASS, " kg"))
-        object.__setattr__(self, "gravity", _positive_finite("gravity", self.gravity, MAX_GRAVITY, " m/s²"))
-        try:
-            components = tuple(self.inertia)
-        except TypeError:
-            raise ValueError(
-                "inertia must be a sequence of 3 finite numbers > 0 (kg·m²), "
-                f"got {self.inertia!r}"
-            ) from None
-        if len(components) != 3:
-            raise ValueError(
-                "inertia must be a sequence of 3 finite numbers > 0 (kg·m²), "
-                f"got {len(components)} values: {self.inertia!r}"
-            )
-        inertia = tuple(
-            _positive_finite(f"inertia[{i}]", value, MAX_INERTIA, " kg·m²") for i, value in enumerate(components)
-        )
-        object.__setattr__(self, "inertia", inertia)
+        check_fields(self, **self.FIELD_SPECS)
 
     @property
     def hover_force(self) -> float:
@@ -111,8 +97,8 @@ class VehicleParams:
         ValueError
             If a scale is outside its valid range.
         """
-        mass_scale = _positive_finite("mass_scale", mass_scale)
-        inertia_scale = _positive_finite("inertia_scale", inertia_scale)
+        mass_scale = _SCALE.check("mass_scale", mass_scale)
+        inertia_scale = _SCALE.check("inertia_scale", inertia_scale)
         return VehicleParams(
             mass=self.mass * mass_scale,
             gravity=self.gravity,

@@ -33,6 +33,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from quadmpc.disturbances import Disturbance
+from quadmpc.params import DEFAULT_X0
 from quadmpc.plants import DisturbanceInputs, PlantStepper, PointMassPlant, RigidBodyPlant
 from quadmpc.references import Reference
 from quadmpc.results import ExitStatus, SimResult, UpdateRecords
@@ -41,7 +42,6 @@ from quadmpc.rotorpy.plant import RotorpyPlant, RotorpyStepper
 __all__ = [
     "ATTITUDE_LIMIT",
     "DIVERGENCE_LIMIT",
-    "DEFAULT_X0",
     "simulate",
 ]
 
@@ -51,9 +51,6 @@ ATTITUDE_LIMIT = 1.45
 
 #: Default ``divergence_limit`` of :func:`simulate`: a run stops as diverged beyond this position error, m.
 DIVERGENCE_LIMIT = 5.0
-
-#: Default initial state (SPEC §1): position [0.1, 0.01, 0.01] m, at rest.
-DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 
 # Relative tolerance when matching the plant's outer period to controller.dt
 # and when rounding duration/dt to a whole number of periods.

@@ -32,15 +32,18 @@ import time
 import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Optional, Sequence, Union
+from types import MappingProxyType
+from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
-from quadmpc.faults import FAULT_NAMES, PLANT_CHOICES, fault_scenario, make_plant, run_scenario
+from quadmpc.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.io import atomic_write_text, strict_json
+from quadmpc.plants import PLANT_NAMES, make_plant
+from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, Seq, Spec, check_fields, check_kmax
 
 __all__ = [
     "RECORD_KEYS",
@@ -72,11 +75,11 @@ _MAX_RUNS = 1_000_000
 
 
 # ----------------------------------------------------------------------- helpers
-def _int_in(value: Any, name: str, lo: int, hi: int) -> int:
-    """``value`` as an int in [lo, hi], else ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    return int(value)
+# Field specs (see :mod:`quadmpc.validation`).
+_CONTROLLERS = Seq(OneOf(CONTROLLER_NAMES), min_len=1, unique=True)
+_SCENARIO = OneOf(FAULT_NAMES)
+_SEED = Int(lo=0, hi=2**63 - 1)
+_PLANT = OneOf(PLANT_NAMES)
 
 
 def _num(value: Any) -> float:
@@ -125,39 +128,22 @@ class SweepSpec:
     plant: str = "rigid"
     offset_free: bool = False
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`); kmax is also bounded by 3N.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "controllers": _CONTROLLERS,
+        "scenario": _SCENARIO,
+        "runs": Int(lo=1, hi=_MAX_RUNS),
+        "seed": _SEED,
+        "duration": OrNone(Real(lo=0.0, lo_open=True, unit="s")),
+        "horizon": Int(lo=1, hi=100),
+        "kmax": Int(lo=1),
+        "plant": _PLANT,
+        "offset_free": Flag(),
+    })
+
     def __post_init__(self) -> None:
-        if isinstance(self.controllers, str):
-            raise ValueError(f"SweepSpec.controllers must be a sequence of names, got the string {self.controllers!r}")
-        try:
-            controllers = tuple(self.controllers)
-        except TypeError:
-            raise ValueError(f"SweepSpec.controllers must be a sequence of names, got {self.controllers!r}") from None
-        if not controllers:
-            raise ValueError("SweepSpec.controllers must name at least one controller")
-        for c in controllers:
-            if c not in CONTROLLER_NAMES:
-                raise ValueError(f"SweepSpec.controllers: {c!r} is not one of {', '.join(CONTROLLER_NAMES)}")
-        if len(set(controllers)) != len(controllers):
-            raise ValueError(f"SweepSpec.controllers must be distinct, got {controllers}")
-        object.__setattr__(self, "controllers", controllers)
-        if self.scenario not in FAULT_NAMES:
-            raise ValueError(f"SweepSpec.scenario must be one of {', '.join(FAULT_NAMES)}; got {self.scenario!r}")
-        object.__setattr__(self, "runs", _int_in(self.runs, "SweepSpec.runs", 1, _MAX_RUNS))
-        object.__setattr__(self, "seed", _int_in(self.seed, "SweepSpec.seed", 0, 2**63 - 1))
-        if self.duration is not None:
-            try:
-                duration = float(self.duration)
-            except (TypeError, ValueError):
-                duration = math.nan
-            if isinstance(self.duration, bool) or not math.isfinite(duration) or duration <= 0.0:
-                raise ValueError(f"SweepSpec.duration must be a finite number > 0 s or None, got {self.duration!r}")
-            object.__setattr__(self, "duration", duration)
-        object.__setattr__(self, "horizon", _int_in(self.horizon, "SweepSpec.horizon", 1, 100))
-        object.__setattr__(self, "kmax", _int_in(self.kmax, "SweepSpec.kmax", 1, 3 * self.horizon))
-        if not isinstance(self.offset_free, bool):
-            raise ValueError(f"SweepSpec.offset_free must be True or False, got {self.offset_free!r}")
-        if self.plant not in PLANT_CHOICES:
-            raise ValueError(f"SweepSpec.plant must be one of {', '.join(PLANT_CHOICES)}; got {self.plant!r}")
+        check_fields(self, **self.FIELD_SPECS)
+        check_kmax("SweepSpec.kmax", self.kmax, 3 * self.horizon)
 
     def to_dict(self) -> dict:
         """JSON-serialisable copy of the fields."""
@@ -199,15 +185,17 @@ class RunSpec:
     plant: str
     offset_free: bool = False
 
+    #: Valid values of the checked fields (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "controller": OneOf(CONTROLLER_NAMES),
+        "scenario": _SCENARIO,
+        "plant": _PLANT,
+        "index": Int(lo=0, hi=_MAX_RUNS),
+        "seed": _SEED,
+    })
+
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLER_NAMES:
-            raise ValueError(f"RunSpec.controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.controller!r}")
-        if self.scenario not in FAULT_NAMES:
-            raise ValueError(f"RunSpec.scenario must be one of {', '.join(FAULT_NAMES)}; got {self.scenario!r}")
-        if self.plant not in PLANT_CHOICES:
-            raise ValueError(f"RunSpec.plant must be one of {', '.join(PLANT_CHOICES)}; got {self.plant!r}")
-        object.__setattr__(self, "index", _int_in(self.index, "RunSpec.index", 0, _MAX_RUNS))
-        object.__setattr__(self, "seed", _int_in(self.seed, "RunSpec.seed", 0, 2**63 - 1))
+        check_fields(self, **self.FIELD_SPECS)
 
     @property
     def file_name(self) -> str:
@@ -638,7 +626,7 @@ def run_sweep(
     if not isinstance(spec, SweepSpec):
         raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
     if workers is not None:
-        workers = _int_in(workers, "workers", 1, 4096)
+        workers = Int(lo=1, hi=4096).check("workers", workers)
     if scheduler is not None and not isinstance(scheduler, str):
         raise ValueError(f"scheduler must be an address string such as 'tcp://HOST:PORT', got {scheduler!r}")
     if timeout is not None and not (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)

@@ -51,12 +51,14 @@ import numpy as np
 __all__ = [
     "FieldError",
     "Flag",
+    "InstanceOf",
     "Int",
         "OneOf",
     "OrNone",
     "Real",
     "Seq",
     "Spec",
+    "Text",
     "Vector",
     "check_fields",
     "check_kmax",
@@ -234,6 +236,19 @@ class Flag(Spec):
 
 
 @dataclass(frozen=True)
+class Text(Spec):
+    """A non-empty string (a path, a name), stored as given."""
+
+    def describe(self) -> str:
+        return "a non-empty string"
+
+    def check(self, name: str, value: Any) -> str:
+        if not isinstance(value, str) or not value:
+            raise self.fail(name, value)
+        return value
+
+
+@dataclass(frozen=True)
 class OneOf(Spec):
     """One of a fixed set of values (compared with ``==``, exact type for strings).
 
@@ -253,6 +268,21 @@ class OneOf(Spec):
             if type(value) is type(option) and value == option:
                 return option
         raise self.fail(name, value)
+
+
+@dataclass(frozen=True)
+class InstanceOf(Spec):
+    """An instance of ``cls`` (e.g. a :class:`~quadmpc.params.VehicleParams`), stored as given."""
+
+    cls: type
+
+    def describe(self) -> str:
+        return f"a {self.cls.__name__}"
+
+    def check(self, name: str, value: Any) -> Any:
+        if not isinstance(value, self.cls):
+            raise FieldError(name, f"{name} must be {self.describe()}, got {type(value).__name__}")
+        return value
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ from quadmpc.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller
 from quadmpc.controllers import ControllerConfig
 from quadmpc.disturbances import Disturbance
 from quadmpc.faults import (
-    DEFAULT_X0,
     FAULT_NAMES,
     ActuatorSaturation,
     FaultScenario,
@@ -27,6 +26,7 @@ from quadmpc.faults import (
     fault_scenario,
     run_scenario,
 )
+from quadmpc.params import DEFAULT_X0
 from quadmpc.references import Lissajous
 from quadmpc.results import ExitStatus
 

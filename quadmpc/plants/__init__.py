@@ -53,12 +53,15 @@ Modules
     compilation) and :data:`MAX_INNER_STEPS`.
 :mod:`quadmpc.plants.rigid_body`, :mod:`quadmpc.plants.point_mass`
     The two plant builders.
+:mod:`quadmpc.plants.factory`
+    :data:`PLANT_NAMES` and :func:`make_plant` (a plant by name).
 
 The public names are importable from ``quadmpc.plants``. This package never
 imports :mod:`quadmpc.solvers`.
 """
 
 from quadmpc.plants.base import MAX_INNER_STEPS
+from quadmpc.plants.factory import PLANT_NAMES, make_plant
 from quadmpc.plants.forcing import DisturbanceInputs, disturbance_inputs
 from quadmpc.plants.point_mass import PointMassPlant
 from quadmpc.plants.rigid_body import RigidBodyPlant
@@ -66,10 +69,12 @@ from quadmpc.plants.stepper import PeriodResult, PlantStepper
 
 __all__ = [
     "MAX_INNER_STEPS",
+    "PLANT_NAMES",
     "DisturbanceInputs",
     "PeriodResult",
     "PlantStepper",
     "PointMassPlant",
     "RigidBodyPlant",
     "disturbance_inputs",
+    "make_plant",
 ]

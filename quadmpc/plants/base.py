@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Union
 
@@ -11,6 +10,7 @@ import casadi as ca
 from quadmpc import native
 from quadmpc.codegen import KernelSpec
 from quadmpc.plants.stepper import PlantStepper
+from quadmpc.validation import Real
 
 __all__ = ["MAX_INNER_STEPS"]
 
@@ -20,21 +20,18 @@ MAX_INNER_STEPS = 100_000
 
 
 # ----------------------------------------------------------------------------- helpers
-def _positive_float(value: Any, name: str, upper: float = math.inf) -> float:
-    """``value`` as a float in (0, upper], else ValueError naming ``name``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number in (0, {upper:g}] s, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number) or not 0.0 < number <= upper:
-        raise ValueError(f"{name} must be a finite number in (0, {upper:g}] s, got {value!r}")
-    return number
+#: Valid outer (controller) period, s.
+OUTER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
+#: Valid inner step before the check that it divides the outer period, s.
+INNER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
 
 
 def _inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
     """Number of inner steps per outer period; ValueError unless it is an integer."""
     ratio = outer_dt / inner_dt
     n = int(round(ratio))
+    if inner_dt > outer_dt:
+        raise ValueError(f"{owner}.inner_dt must be in (0, outer_dt] = (0, {outer_dt:g}] s, got {inner_dt!r}")
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ValueError(
             f"{owner}.inner_dt ({inner_dt!r} s) must divide outer_dt ({outer_dt!r} s) into an "

@@ -9,14 +9,16 @@ with the drag model it is RK4-accurate at the inner rate. State ``[p, v]``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping
 
 import casadi as ca
 import numpy as np
 
 from quadmpc.model import point_mass_rhs
 from quadmpc.params import VehicleParams
-from quadmpc.plants.base import _CompiledPlant, _inner_steps, _positive_float, _rk4_pair
+from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _inner_steps, _rk4_pair
+from quadmpc.validation import InstanceOf, Spec, check_fields
 
 __all__ = ["PointMassPlant"]
 
@@ -56,14 +58,14 @@ class PointMassPlant(_CompiledPlant):
     #: Size of the inner state (none).
     inner_size = 0
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
+        {"params": InstanceOf(VehicleParams), "outer_dt": OUTER_DT, "inner_dt": INNER_DT}
+    )
+
     def __post_init__(self) -> None:
-        if not isinstance(self.params, VehicleParams):
-            raise ValueError(f"PointMassPlant.params must be a VehicleParams, got {type(self.params).__name__}")
-        outer = _positive_float(self.outer_dt, "PointMassPlant.outer_dt", 10.0)
-        inner = _positive_float(self.inner_dt, "PointMassPlant.inner_dt", outer)
-        _inner_steps(outer, inner, "PointMassPlant")
-        object.__setattr__(self, "outer_dt", outer)
-        object.__setattr__(self, "inner_dt", inner)
+        check_fields(self, **self.FIELD_SPECS)
+        _inner_steps(self.outer_dt, self.inner_dt, "PointMassPlant")
 
     @property
     def n_inner(self) -> int:

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping
 
 import casadi as ca
 import numpy as np
@@ -21,7 +22,8 @@ import numpy as np
 from quadmpc.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_angle_casadi
 from quadmpc.model import rigid_body_rhs
 from quadmpc.params import VehicleParams
-from quadmpc.plants.base import _CompiledPlant, _inner_steps, _positive_float, _rk4_pair
+from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _inner_steps, _rk4_pair
+from quadmpc.validation import InstanceOf, Real, Spec, check_fields
 
 __all__ = ["RigidBodyPlant"]
 
@@ -69,23 +71,18 @@ class RigidBodyPlant(_CompiledPlant):
     #: Size of the inner (PID) state ``[∫e, Θ_d,prev]``.
     inner_size = 6
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "params": InstanceOf(VehicleParams),
+        "gains": InstanceOf(PidGains),
+        "outer_dt": OUTER_DT,
+        "inner_dt": INNER_DT,
+        "hold_pitch": Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad"),
+    })
+
     def __post_init__(self) -> None:
-        if not isinstance(self.params, VehicleParams):
-            raise ValueError(f"RigidBodyPlant.params must be a VehicleParams, got {type(self.params).__name__}")
-        if not isinstance(self.gains, PidGains):
-            raise ValueError(f"RigidBodyPlant.gains must be a PidGains, got {type(self.gains).__name__}")
-        outer = _positive_float(self.outer_dt, "RigidBodyPlant.outer_dt", 10.0)
-        inner = _positive_float(self.inner_dt, "RigidBodyPlant.inner_dt", outer)
-        _inner_steps(outer, inner, "RigidBodyPlant")
-        try:
-            hold = float(self.hold_pitch)
-        except (TypeError, ValueError):
-            hold = math.nan
-        if isinstance(self.hold_pitch, bool) or not 0.0 < hold < math.pi / 2:
-            raise ValueError(f"RigidBodyPlant.hold_pitch must be in (0, π/2) rad, got {self.hold_pitch!r}")
-        object.__setattr__(self, "outer_dt", outer)
-        object.__setattr__(self, "inner_dt", inner)
-        object.__setattr__(self, "hold_pitch", hold)
+        check_fields(self, **self.FIELD_SPECS)
+        _inner_steps(self.outer_dt, self.inner_dt, "RigidBodyPlant")
 
     @property
     def n_inner(self) -> int:

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
 import casadi as ca
 
 from quadmpc.references.base import Reference, Symbolic
-from quadmpc.references.checks import _finite, _nonnegative, _positive, _vector
+from quadmpc.references.checks import FINITE, NONNEGATIVE, POINT, POSITIVE
+from quadmpc.validation import Spec, Vector, check_fields
 
 __all__ = ["Circle", "Figure8", "Helix", "Hover", "Lissajous", "Step"]
 
@@ -42,10 +45,15 @@ class Lissajous(Reference):
     frequency: tuple[float, float] = (0.3, 0.6)
     altitude: float = 0.4
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "amplitude": Vector(NONNEGATIVE, 2),
+        "frequency": Vector(NONNEGATIVE, 2),
+        "altitude": FINITE,
+    })
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _vector("amplitude", self.amplitude, 2, _nonnegative))
-        object.__setattr__(self, "frequency", _vector("frequency", self.frequency, 2, _nonnegative))
-        object.__setattr__(self, "altitude", _finite("altitude", self.altitude))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         (a1, a2), (w1, w2) = self.amplitude, self.frequency
@@ -64,8 +72,11 @@ class Hover(Reference):
 
     position: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({"position": POINT})
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vector("position", self.position, 3))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         # 0*t keeps the expression's type (SX/MX) and its dependence on t.
@@ -97,11 +108,16 @@ class Step(Reference):
     t_step: float = 1.0
     rise_time: float = 1.0
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "start": POINT,
+        "end": POINT,
+        "t_step": FINITE,
+        "rise_time": POSITIVE,
+    })
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _vector("start", self.start, 3))
-        object.__setattr__(self, "end", _vector("end", self.end, 3))
-        object.__setattr__(self, "t_step", _finite("t_step", self.t_step))
-        object.__setattr__(self, "rise_time", _positive("rise_time", self.rise_time))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         s = (t - self.t_step) / self.rise_time
@@ -129,10 +145,15 @@ class Circle(Reference):
     omega: float = 0.5
     center: tuple[float, float, float] = (0.0, 0.0, 0.4)
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "radius": POSITIVE,
+        "omega": FINITE,
+        "center": POINT,
+    })
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", _positive("radius", self.radius))
-        object.__setattr__(self, "omega", _finite("omega", self.omega))
-        object.__setattr__(self, "center", _vector("center", self.center, 3))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         cx, cy, cz = self.center
@@ -161,10 +182,15 @@ class Figure8(Reference):
     omega: float = 0.4
     altitude: float = 0.4
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "amplitude": Vector(NONNEGATIVE, 2),
+        "omega": FINITE,
+        "altitude": FINITE,
+    })
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _vector("amplitude", self.amplitude, 2, _nonnegative))
-        object.__setattr__(self, "omega", _finite("omega", self.omega))
-        object.__setattr__(self, "altitude", _finite("altitude", self.altitude))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         a, b = self.amplitude
@@ -194,11 +220,16 @@ class Helix(Reference):
     climb_rate: float = 0.05
     center: tuple[float, float, float] = (0.0, 0.0, 0.2)
 
+    #: Valid values of each field (see :mod:`quadmpc.references.checks`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "radius": POSITIVE,
+        "omega": FINITE,
+        "climb_rate": FINITE,
+        "center": POINT,
+    })
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", _positive("radius", self.radius))
-        object.__setattr__(self, "omega", _finite("omega", self.omega))
-        object.__setattr__(self, "climb_rate", _finite("climb_rate", self.climb_rate))
-        object.__setattr__(self, "center", _vector("center", self.center, 3))
+        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         cx, cy, cz = self.center

@@ -22,7 +22,8 @@ import numpy as np
 from quadmpc.controllers import ControllerConfig, make_controller
 from quadmpc.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.references import Lissajous
-from quadmpc.sim import DEFAULT_X0, simulate
+from quadmpc.params import DEFAULT_X0
+from quadmpc.sim import simulate
 
 #: (case name, controller name, extra ControllerConfig fields)
 CASES = (
