@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from quadmpc.controller import Controller
+from quadmpc.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
 from quadmpc.ocp import Ocp
 from quadmpc.params import VehicleParams
 from quadmpc.references import Lissajous, Reference
@@ -81,7 +82,12 @@ class ControllerConfig:
         Adaptive horizon N ∈ {5, 10, 15} (improved/cgmres only), default False.
     offset_free : bool
         Offset-free prediction with an estimated acceleration bias (beyond
-        the paper; C/GMRES controllers only), default False.
+        the paper; C/GMRES controllers only), default False: the one-step
+        estimate of ``CgmresSettings.disturbance_gain``.
+    estimator : EstimatorSettings or None
+        Offset-free prediction through the Kalman filter on [p, v, d] of
+        :mod:`quadmpc.estimation` (C/GMRES controllers only; not with
+        ``offset_free``). Default None (off).
     """
 
     name: str = "improved"
@@ -98,6 +104,7 @@ class ControllerConfig:
     lyapunov: str | None = None
     adaptive: bool = False
     offset_free: bool = False
+    estimator: EstimatorSettings | None = None
 
     def __post_init__(self):
         if self.name not in CONTROLLER_NAMES:
@@ -109,6 +116,15 @@ class ControllerConfig:
         if self.rate is not None:
             update_period(self.rate, self.dt)  # ValueError naming `rate`
             object.__setattr__(self, "rate", float(self.rate))
+        if self.estimator is not None:
+            if not isinstance(self.estimator, EstimatorSettings):
+                raise ValueError(f"estimator must be an EstimatorSettings or None, got {type(self.estimator).__name__}")
+            if self.name in ("ipopt", "smc"):
+                raise ValueError(f"estimator is available for the C/GMRES controllers, not {self.name!r}")
+            if self.offset_free:
+                raise ValueError("estimator and offset_free are two estimators of the same bias: choose one")
+            # The bandwidth's range depends on the update period: check it now.
+            DisturbanceObserver(self.estimator, self.params, self.update_period)
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -218,4 +234,7 @@ def make_controller(config: ControllerConfig, build_dir=None) -> Controller:
         return IpoptController(settings)
     if config.name == "smc":
         return SmcController(settings, build_dir=build_dir)
-    return CgmresController(settings, build_dir=build_dir)
+    controller = CgmresController(settings, build_dir=build_dir)
+    if config.estimator is not None:
+        return OffsetFreeController(controller, config.estimator, config.params)
+    return controller

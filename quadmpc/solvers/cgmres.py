@@ -73,6 +73,9 @@ _QS = MappingProxyType(dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravit
            diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24, dgain=25, exact=26,
                           devcost=27))
 _QS_SIZE = 28
+# Value of the dgain setting that means "d̂ is set from outside" (set_disturbance):
+# the kernel shifts R by d̂ but runs no estimate of its own.
+_DGAIN_EXTERNAL = -1.0
 # Output layout (QO_* in cgmres.c).
 _QO_U, _QO_USTAR, _QO_ZETA, _QO_RES, _QO_ITERS, _QO_GMRES_RES, _QO_FALLBACK = 0, 3, 6, 9, 10, 11, 12
 _QO_V, _QO_VDOT_STAR, _QO_VDOT_ZETA, _QO_KERNEL_NS, _QO_ERR, _QO_SIZE = 13, 14, 15, 16, 17, 18
@@ -581,6 +584,35 @@ class CgmresController(Controller):
                              t_end - t_start, int(out[_QO_KERNEL_NS]) if self._fused else t_end - t_start)
         return u
 
+    def set_disturbance(self, d) -> None:
+        """Acceleration bias d (3,) m/s² (world frame) for the next updates' prediction.
+
+        The prediction model becomes ``v̇ = u/m − g e3 + d`` (and u_r moves by
+        −m d): as the model is linear this is the unbiased OCP with the
+        reference samples shifted by the bias response, which both paths
+        apply. Meant for an external estimator
+        (:class:`quadmpc.estimation.OffsetFreeController`); not with the
+        built-in one-step estimate (``disturbance_gain > 0``).
+
+        Raises
+        ------
+        ValueError
+            ``d`` not 3 finite numbers, or ``disturbance_gain > 0``.
+        """
+        if self.settings.disturbance_gain > 0.0:
+            raise ValueError("set_disturbance needs CgmresSettings.disturbance_gain = 0 "
+                             "(the built-in one-step estimate would overwrite d)")
+        try:
+            arr = np.asarray(d, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"d must be 3 finite numbers (m/s²), got {d!r}")
+        d = arr
+        for k in self._kernels.values():
+            k.settings_vec[_QS["dgain"]] = _DGAIN_EXTERNAL
+            k.dhat[:] = d
+
     def last_output(self) -> dict:
         """Details of the last update: u*, ζ_aux, V, V̇(u*), V̇(ζ), GMRES residual, error (copies)."""
         out = self._k.out
@@ -657,7 +689,7 @@ class CgmresController(Controller):
             xprev[:] = x
             bs[9] = 1.0
         R = k.ref(t)[0].copy()
-        if s.disturbance_gain > 0.0:
+        if k.settings_vec[_QS["dgain"]] != 0.0:  # own estimate, or d̂ from set_disturbance
             k.shift_reference(R, m, ocp.control_cost == "deviation")
         F0 = k.F_r(U, x, R, uprev, eps)[0].copy()
         fnorm = math.sqrt(seq_dot(F0, F0))

@@ -263,7 +263,7 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   /* Reference samples once per update, then the residual. */
   c.io.arg[0] = &t; c.io.res[0] = R;
   ref(c.io.arg, c.io.res, c.iw, c.cw, 0);
-  if (dgain > 0.0) {
+  if (dgain != 0.0) { /* > 0: the estimate above; < 0: d-hat set from outside (set_disturbance) */
     const double delta = set[QS_DELTA];
     const int nst = QM_NU / 3;
     for (int i = 0; i <= nst; ++i) {
