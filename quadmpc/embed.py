@@ -1,0 +1,201 @@
+"""Make a CasADi-generated C source embeddable: one translation unit, internal linkage, no dead code.
+
+CasADi's code generator writes a source meant for a shared library: every
+function is exported together with a dozen helper entry points
+(``*_checkout``, ``*_sparsity_in``, ``*_work``, …), internal helpers such as
+``casadi_sq`` have external linkage, and unused ``iw``/``w``/``mem``
+parameters warn under ``-Wall -Wextra``. Linked into firmware next to another
+controller, those global names would collide.
+
+:func:`embeddable` rewrites such a source without changing one arithmetic
+operation:
+
+- every top-level function and constant of the generated part is made
+  ``static``;
+- whatever the *roots* (the hand-written code that follows, e.g. the C/GMRES
+  loops and the export's API) do not reach, directly or through other kept
+  items, is removed;
+- parameters a kept function does not use are marked ``(void)``;
+- ``extern "C"`` guards are dropped (the export's header has its own).
+
+It refuses a source with a mutable file-scope variable (two controllers must
+be able to run side by side) or an ``#include`` other than ``<math.h>``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+__all__ = ["EmbedError", "embeddable", "check_embeddable"]
+
+
+class EmbedError(ValueError):
+    """The source cannot be embedded (global mutable state, a forbidden header, an unparsable item)."""
+
+
+_CPLUSPLUS_GUARD = re.compile(r"#ifdef __cplusplus\s*\n(?:extern \"C\" \{|\} /\* extern \"C\" \*/)\s*\n#endif\s*\n")
+_COMMENT = re.compile(r"/\*.*?\*/", re.S)
+_STRING = re.compile(r'"(?:\\.|[^"\\])*"')
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_INCLUDE = re.compile(r"^\s*#\s*include\s*([<\"][^>\"]*[>\"])", re.M)
+
+
+@dataclasses.dataclass
+class _Item:
+    text: str
+    kind: str  # "pp" (preprocessor / blank / comment), "func", "decl"
+    name: str = ""
+
+
+def _code_only(text: str) -> str:
+    """``text`` without comments and string literals (for brace counting and references)."""
+    return _STRING.sub('""', _COMMENT.sub(" ", text))
+
+
+def _split(text: str) -> list:
+    """Top-level items of a C source: preprocessor lines, comments, functions, declarations."""
+    items = []
+    buf = []
+    depth = 0
+    in_comment = False
+    for line in text.splitlines(keepends=True):
+        stripped = line.strip()
+        if not buf:
+            if in_comment or (stripped.startswith("/*") and "*/" not in stripped):
+                in_comment = "*/" not in stripped
+                items.append(_Item(line, "pp"))
+                continue
+            if not stripped or stripped.startswith("#") or (stripped.startswith("/*") and stripped.endswith("*/")):
+                items.append(_Item(line, "pp"))
+                continue
+        buf.append(line)
+        if stripped.startswith("#"):
+            continue
+        code = _code_only(line)
+        depth += code.count("{") - code.count("}")
+        if depth < 0:
+            raise EmbedError(f"unbalanced braces near: {line.strip()!r}")
+        if depth == 0 and (code.rstrip().endswith("}") or code.rstrip().endswith(";")):
+            items.append(_classify("".join(buf)))
+            buf = []
+    if buf:
+        raise EmbedError(f"unterminated top-level item: {''.join(buf)[:120]!r}")
+    return items
+
+
+def _classify(text: str) -> _Item:
+    code = _code_only(text)
+    head = code.split("{", 1)[0]
+    if "(" in head and "=" not in head.split("(", 1)[0] and code.rstrip().endswith("}"):
+        names = _IDENT.findall(head.split("(", 1)[0])
+        if not names:
+            raise EmbedError(f"cannot name the function: {text[:120]!r}")
+        return _Item(text, "func", names[-1])
+    decl = code.split("=", 1)[0].split("[", 1)[0].rstrip(" ;")
+    names = _IDENT.findall(decl)
+    if not names:
+        raise EmbedError(f"cannot name the declaration: {text[:120]!r}")
+    return _Item(text, "decl", names[-1])
+
+
+def _references(text: str) -> set:
+    return set(_IDENT.findall(_code_only(text)))
+
+
+def _make_static(item: _Item) -> str:
+    text = item.text
+    text = re.sub(r"^\s*CASADI_SYMBOL_EXPORT\s+", "", text, count=1)
+    if not re.match(r"\s*static\b", text):
+        text = "static " + text
+    if item.kind == "func":
+        text = _void_unused_parameters(text)
+    return text
+
+
+def _void_unused_parameters(text: str) -> str:
+    head, body = text.split("{", 1)
+    params = head[head.index("(") + 1 : head.rindex(")")]
+    if params.strip() in ("", "void"):
+        return text
+    names = []
+    for p in params.split(","):
+        ids = _IDENT.findall(p.split("[", 1)[0])
+        if ids:
+            names.append(ids[-1])
+    used = _references(body)
+    unused = [n for n in names if n not in used]
+    if not unused:
+        return text
+    casts = "".join(f" (void){n};" for n in unused)
+    return head + "{" + casts + body
+
+
+def check_embeddable(text: str) -> None:
+    """Raise :class:`EmbedError` if ``text`` includes a header other than ``<math.h>``.
+
+    Parameters
+    ----------
+    text : str
+        A complete C translation unit.
+    """
+    bad = [h for h in _INCLUDE.findall(text) if h != "<math.h>"]
+    if bad:
+        raise EmbedError(f"the exported source may include only <math.h>, found {', '.join(sorted(set(bad)))}")
+
+
+def embeddable(generated: str, roots: str) -> str:
+    """Rewrite the CasADi part ``generated`` so that ``generated + roots`` embeds cleanly.
+
+    Parameters
+    ----------
+    generated : str
+        C text written by ``casadi.CodeGenerator`` (possibly followed by
+        other generated wrappers): rewritten.
+    roots : str
+        The hand-written C that follows it (kept verbatim); only what it
+        reaches survives from ``generated``.
+
+    Returns
+    -------
+    str
+        The rewritten generated part (``roots`` is not included).
+
+    Raises
+    ------
+    EmbedError
+        If ``generated`` has a mutable file-scope variable, a header other
+        than ``<math.h>``, or a construct this pass cannot parse.
+    """
+    check_embeddable(generated)
+    text = _CPLUSPLUS_GUARD.sub("", generated)
+    items = _split(text)
+    named = [it for it in items if it.kind != "pp"]
+    for it in named:
+        if it.kind == "decl":
+            code = _code_only(it.text)
+            if not re.search(r"\bconst\b", code.split("=", 1)[0]):
+                raise EmbedError(f"mutable file-scope variable {it.name!r} in the generated code")
+    keep = set()
+    frontier = _references(roots)
+    by_name = {}
+    for it in named:
+        by_name.setdefault(it.name, []).append(it)
+    while True:
+        new = {n for n in frontier if n in by_name and n not in keep}
+        if not new:
+            break
+        keep |= new
+        frontier = set()
+        for n in new:
+            for it in by_name[n]:
+                frontier |= _references(it.text) - {n}
+    out = []
+    for it in items:
+        if it.kind == "pp":
+            out.append(it.text)
+        elif it.name in keep:
+            out.append(_make_static(it))
+        elif out and out[-1].lstrip().startswith("/*") and out[-1].rstrip().endswith("*/") and "\n" not in out[-1].rstrip():
+            out.pop()  # the signature comment of a removed function
+    return "".join(out)
