@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
-__all__ = ["EmbedError", "embeddable", "check_embeddable"]
+__all__ = ["EmbedError", "embeddable", "check_embeddable", "strip_ifdef"]
 
 
 class EmbedError(ValueError):
@@ -44,7 +44,7 @@ _INCLUDE = re.compile(r"^\s*#\s*include\s*([<\"][^>\"]*[>\"])", re.M)
 @dataclasses.dataclass
 class _Item:
     text: str
-    kind: str  # "pp" (preprocessor / blank / comment), "func", "decl"
+    kind: str  # "pp" (preprocessor / blank / comment), "func", "decl", "type"
     name: str = ""
 
 
@@ -53,30 +53,46 @@ def _code_only(text: str) -> str:
     return _STRING.sub('""', _COMMENT.sub(" ", text))
 
 
+def _blank_comments(text: str) -> str:
+    """``text`` with comments and string literals blanked, line breaks kept (same line count)."""
+
+    def blank(match):
+        return re.sub(r"[^\n]", " ", match.group(0))
+
+    return re.sub(r'/\*.*?\*/|"(?:\\.|[^"\\\n])*"', blank, text, flags=re.S)
+
+
 def _split(text: str) -> list:
     """Top-level items of a C source: preprocessor lines, comments, functions, declarations."""
     items = []
     buf = []
     depth = 0
-    in_comment = False
-    for line in text.splitlines(keepends=True):
-        stripped = line.strip()
-        if not buf:
-            if in_comment or (stripped.startswith("/*") and "*/" not in stripped):
-                in_comment = "*/" not in stripped
-                items.append(_Item(line, "pp"))
-                continue
-            if not stripped or stripped.startswith("#") or (stripped.startswith("/*") and stripped.endswith("*/")):
-                items.append(_Item(line, "pp"))
-                continue
-        buf.append(line)
-        if stripped.startswith("#"):
+    continued = False
+    lines = text.splitlines(keepends=True)
+    codes = _blank_comments(text).splitlines(keepends=True)
+    if len(lines) != len(codes):
+        raise EmbedError("cannot parse the source (line structure changed by comment removal)")
+    for line, code in zip(lines, codes):
+        c = code.strip()
+        if continued:  # a preprocessor line continued with a backslash
+            continued = code.rstrip("\r\n").endswith("\\")
+            if buf:
+                buf.append(line)
+            else:
+                items[-1].text += line
             continue
-        code = _code_only(line)
-        depth += code.count("{") - code.count("}")
+        if c.startswith("#"):
+            continued = code.rstrip("\r\n").endswith("\\")
+        if not buf and (not c or c.startswith("#")):
+            items.append(_Item(line, "pp"))  # preprocessor, blank or comment-only line
+            continue
+        buf.append(line)
+        if c.startswith("#"):
+            continue
+        depth += c.count("{") - c.count("}")
         if depth < 0:
             raise EmbedError(f"unbalanced braces near: {line.strip()!r}")
-        if depth == 0 and (code.rstrip().endswith("}") or code.rstrip().endswith(";")):
+        if depth == 0 and (c.endswith("}") or c.endswith(";")):
             items.append(_classify("".join(buf)))
             buf = []
     if buf:
@@ -92,6 +108,11 @@ def _classify(text: str) -> _Item:
         if not names:
             raise EmbedError(f"cannot name the function: {text[:120]!r}")
         return _Item(text, "func", names[-1])
+    if re.match(r"\s*typedef\b", code):
+        names = _IDENT.findall(code.rsplit("}", 1)[-1] if "}" in code else code)
+        if not names:
+            raise EmbedError(f"cannot name the typedef: {text[:120]!r}")
+        return _Item(text, "type", names[-1])
     decl = code.split("=", 1)[0].split("[", 1)[0].rstrip(" ;")
     names = _IDENT.findall(decl)
     if not names:
@@ -105,12 +126,36 @@ def _references(text: str) -> set:
 
 def _make_static(item: _Item) -> str:
     text = item.text
+    if item.kind == "type":
+        return text
     text = re.sub(r"^\s*CASADI_SYMBOL_EXPORT\s+", "", text, count=1)
     if not re.match(r"\s*static\b", text):
         text = "static " + text
     if item.kind == "func":
         text = _void_unused_parameters(text)
     return text
+
+
+def strip_ifdef(text: str, macro: str) -> str:
+    """Remove every ``#ifdef macro`` … ``#endif`` block (not nested, no ``#else``) of ``text``.
+
+    Used for blocks a build leaves out, e.g. the engine's clock reads under
+    ``QM_WITH_CLOCK``, so that their ``#include`` does not count against the
+    export's ``<math.h>``-only rule.
+
+    Raises
+    ------
+    EmbedError
+        If such a block holds ``#else``, ``#elif`` or a nested conditional.
+    """
+    pattern = re.compile(rf"^[ \t]*#[ \t]*ifdef[ \t]+{re.escape(macro)}\b[^\n]*\n(.*?)^[ \t]*#[ \t]*endif[^\n]*\n?", re.M | re.S)
+
+    def drop(match):
+        if re.search(r"^[ \t]*#[ \t]*(if|else|elif)", match.group(1), re.M):
+            raise EmbedError(f"#ifdef {macro} block with a nested conditional or #else cannot be stripped")
+        return ""
+
+    return pattern.sub(drop, text)
 
 
 def _void_unused_parameters(text: str) -> str:
@@ -131,15 +176,18 @@ def _void_unused_parameters(text: str) -> str:
     return head + "{" + casts + body
 
 
-def check_embeddable(text: str) -> None:
-    """Raise :class:`EmbedError` if ``text`` includes a header other than ``<math.h>``.
+def check_embeddable(text: str, own_headers: tuple = ()) -> None:
+    """Raise :class:`EmbedError` if ``text`` includes a header other than ``<math.h>`` (and its own).
 
     Parameters
     ----------
     text : str
         A complete C translation unit.
+    own_headers : tuple of str
+        File names of the export's own headers allowed as ``#include "name"``.
     """
-    bad = [h for h in _INCLUDE.findall(text) if h != "<math.h>"]
+    allowed = {"<math.h>", *(f'"{h}"' for h in own_headers)}
+    bad = [h for h in _INCLUDE.findall(text) if h not in allowed]
     if bad:
         raise EmbedError(f"the exported source may include only <math.h>, found {', '.join(sorted(set(bad)))}")
 
@@ -196,6 +244,6 @@ def embeddable(generated: str, roots: str) -> str:
             out.append(it.text)
         elif it.name in keep:
             out.append(_make_static(it))
-        elif out and out[-1].lstrip().startswith("/*") and out[-1].rstrip().endswith("*/") and "\n" not in out[-1].rstrip():
-            out.pop()  # the signature comment of a removed function
+        elif out and re.fullmatch(r"[ \t]*/\*[^\n]*\*/[ \t]*\n?", out[-1]):
+            out.pop()  # the one-line signature comment of a removed function
     return "".join(out)
