@@ -17,8 +17,13 @@ gusts and the way they act on the vehicle:
 Overlapping gusts superpose (their vectors add). Because the intervals are
 half-open, a fixed-step RK4 integrator whose grid contains the gust start and
 end integrates the piecewise-constant schedule exactly (the stage weight lost
-at the end of the gust is gained at its start); :meth:`Disturbance.switch_times`
-lists those instants for a simulator that wants to align its steps.
+at the end of the gust is gained at its start).
+
+The plants do not evaluate gusts themselves: per controller period,
+:func:`quadmpc.plants.forcing.disturbance_inputs` resamples the schedule onto
+the inner steps with :meth:`Disturbance.integrate` (acceleration mode: the
+exact impulse of each step), :meth:`Disturbance.vector_at` and
+:meth:`Disturbance.active_at` (drag mode: the wind at each step's midpoint).
 
 This module is data only (numpy); it imports no solver.
 """
@@ -175,24 +180,29 @@ class Disturbance:
         object.__setattr__(self, "_vectors", vectors)
 
     # ------------------------------------------------------------------ queries
-    @property
-    def is_zero(self) -> bool:
-        """True when no gust has a nonzero vector (the disturbance never acts)."""
-        return not np.any(self._vectors)
-
-    def vector_at(self, t: float) -> np.ndarray:
-        """Gust vector ``d(t)``, shape (3,): m/s² (acceleration) or m/s (drag).
+    # The plant's forcing (quadmpc.plants.forcing.disturbance_inputs) is built
+    # from these three queries only: they are the one implementation of the
+    # gust schedule.
+    def active_at(self, t: Any) -> Any:
+        """Whether some gust acts at ``t``: ``start <= t < end`` for at least one gust.
 
         Parameters
         ----------
-        t : float
-            Time, s.
-        """
-        active = (self._starts <= t) & (t < self._ends)
-        return self._vectors[active].sum(axis=0) if active.any() else np.zeros(3)
+        t : float or array_like, shape (n,)
+            Times, s.
 
-    def accel_schedule(self, t: Any) -> np.ndarray:
-        """Vectorised gust schedule ``d(t)``.
+        Returns
+        -------
+        bool or numpy.ndarray of bool, shape (n,)
+        """
+        tt = np.asarray(t, dtype=float)
+        flat = tt.reshape(-1)
+        active = (flat[:, None] >= self._starts[None, :]) & (flat[:, None] < self._ends[None, :])
+        out = active.any(axis=1)
+        return bool(out[0]) if tt.ndim == 0 else out.reshape(tt.shape)
+
+    def vector_at(self, t: Any) -> np.ndarray:
+        """Gust schedule ``d(t)``: the sum of the vectors of the gusts active at ``t``.
 
         Parameters
         ----------
@@ -202,9 +212,8 @@ class Disturbance:
         Returns
         -------
         numpy.ndarray, shape (3,) for scalar ``t`` or (n, 3)
-            Sum of the vectors of the gusts active at each time: an
-            acceleration in m/s² in acceleration mode (``F_ext/m``), the wind
-            velocity in m/s in drag mode.
+            An acceleration in m/s² in acceleration mode (``F_ext/m``), the
+            wind velocity in m/s in drag mode.
         """
         tt = np.asarray(t, dtype=float)
         flat = tt.reshape(-1)
@@ -213,50 +222,35 @@ class Disturbance:
         out = active.astype(float) @ self._vectors
         return out.reshape(3) if tt.ndim == 0 else out.reshape(tt.shape + (3,))
 
-    def force(self, t: float, v: Any, mass: float) -> np.ndarray:
-        """External force on the vehicle at time ``t``.
-
-        Parameters
-        ----------
-        t : float
-            Time, s.
-        v : array_like, shape (3,)
-            Vehicle velocity in the world frame, m/s (used in drag mode).
-        mass : float
-            Vehicle mass, kg (used in acceleration mode).
-
-        Returns
-        -------
-        numpy.ndarray, shape (3,)
-            ``F_ext`` in N, world frame.
-        """
-        active = (self._starts <= t) & (t < self._ends)
-        if not active.any():
-            return np.zeros(3)
-        d = self._vectors[active].sum(axis=0)
-        if self.mode == "acceleration":
-            return mass * d
-        return self.drag_coefficient * (d - np.asarray(v, dtype=float))
-
-    def integrate(self, t0: float, t1: float) -> np.ndarray:
-        """Exact integral ``∫_{t0}^{t1} d(t) dt`` of the schedule, shape (3,).
+    def integrate(self, t0: Any, t1: Any) -> np.ndarray:
+        """Exact integral ``∫_{t0}^{t1} d(t) dt`` of the schedule.
 
         In acceleration mode this is the velocity change the gusts impart,
         m/s (``∫ F_ext/m dt``); in drag mode it is in m (wind displacement).
 
         Parameters
         ----------
-        t0, t1 : float
-            Integration limits, s, ``t0 <= t1``.
-        """
-        if t1 < t0:
-            raise ValueError(f"integrate requires t0 <= t1, got t0={t0!r}, t1={t1!r}")
-        overlap = np.clip(np.minimum(self._ends, t1) - np.maximum(self._starts, t0), 0.0, None)
-        return overlap @ self._vectors if overlap.size else np.zeros(3)
+        t0, t1 : float or array_like, shape (n,)
+            Integration limits, s, ``t0 <= t1`` (elementwise).
 
-    def switch_times(self) -> np.ndarray:
-        """Sorted unique instants where the schedule may jump (starts and ends), s."""
-        return np.unique(np.concatenate([self._starts, self._ends]))
+        Returns
+        -------
+        numpy.ndarray, shape (3,) for scalar limits or (n, 3)
+        """
+        lo = np.asarray(t0, dtype=float)
+        hi = np.asarray(t1, dtype=float)
+        if lo.shape != hi.shape:
+            raise ValueError(f"integrate requires t0 and t1 of one shape, got {lo.shape} and {hi.shape}")
+        if np.any(hi < lo):
+            raise ValueError(f"integrate requires t0 <= t1, got t0={t0!r}, t1={t1!r}")
+        a, b = lo.reshape(-1, 1), hi.reshape(-1, 1)
+        overlap = np.clip(np.minimum(self._ends[None, :], b) - np.maximum(self._starts[None, :], a), 0.0, None)
+        out = overlap @ self._vectors
+        return out.reshape(3) if lo.ndim == 0 else out.reshape(lo.shape + (3,))
+
+    def overlaps(self, t0: float, t1: float) -> bool:
+        """Whether some gust acts during ``[t0, t1)`` (s): the cheap test before resampling."""
+        return bool(np.any((self._starts < t1) & (self._ends > t0)))
 
     # ------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -18,14 +18,15 @@ Units are SI: forces N, angles rad, torques N·m, times s.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any, Optional, Union
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Optional, Union
 
 import casadi as ca
 import numpy as np
 
 from quadmpc.params import VehicleParams
+from quadmpc.validation import OneOf, OrNone, Real, Spec, Vector, check_fields
 
 __all__ = [
     "DERIVATIVE_MODES",
@@ -176,19 +177,9 @@ def wrap_angle_casadi(angle: Symbolic) -> Symbolic:
     return ca.atan2(ca.sin(angle), ca.cos(angle))
 
 
-def _triple(value: Any, name: str, *, positive: bool, allow_zero: bool) -> tuple[float, float, float]:
-    """``value`` as 3 finite floats (> 0, or >= 0 with ``allow_zero``); ValueError naming ``name``."""
-    bound = ">= 0" if allow_zero else "> 0"
-    valid = f"3 finite numbers {bound}" if positive or allow_zero else "3 finite numbers"
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"PidGains.{name} must be {valid}, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or isinstance(value, (bool, str)):
-        raise ValueError(f"PidGains.{name} must be {valid}, got {value!r}")
-    if (allow_zero and np.any(arr < 0.0)) or (not allow_zero and positive and np.any(arr <= 0.0)):
-        raise ValueError(f"PidGains.{name} must be {valid}, got {value!r}")
-    return tuple(float(v) for v in arr)  # type: ignore[return-value]
+# Field specs (see :mod:`quadmpc.validation`).
+_GAIN = Vector(Real(lo=0.0), 3)
+_LIMIT = Vector(Real(lo=0.0, lo_open=True), 3)
 
 
 # Default gains: PidGains.from_bandwidth(VehicleParams(), 120, 0.9, 1) written
@@ -263,22 +254,18 @@ class PidGains:
     derivative: str = "measurement"
     torque_limit: Optional[tuple[float, float, float]] = None
 
+    #: Valid values of each field (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "kp": _GAIN,
+        "ki": _GAIN,
+        "kd": _GAIN,
+        "integral_limit": _LIMIT,
+        "derivative": OneOf(DERIVATIVE_MODES),
+        "torque_limit": OrNone(_LIMIT),
+    })
+
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd"):
-            object.__setattr__(self, name, _triple(getattr(self, name), name, positive=True, allow_zero=True))
-        object.__setattr__(
-            self, "integral_limit",
-            _triple(self.integral_limit, "integral_limit", positive=True, allow_zero=False),
-        )
-        if self.derivative not in DERIVATIVE_MODES:
-            raise ValueError(
-                f"PidGains.derivative must be one of {DERIVATIVE_MODES}, got {self.derivative!r}"
-            )
-        if self.torque_limit is not None:
-            object.__setattr__(
-                self, "torque_limit",
-                _triple(self.torque_limit, "torque_limit", positive=True, allow_zero=False),
-            )
+        check_fields(self, **self.FIELD_SPECS)
 
     @classmethod
     def from_bandwidth(
@@ -317,14 +304,9 @@ class PidGains:
         """
         if not isinstance(params, VehicleParams):
             raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
-        for name, value, allow_zero in (
-            ("bandwidth", bandwidth, False), ("damping", damping, False), ("integral_pole", integral_pole, True)
-        ):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) \
-                    or value < 0 or (value == 0 and not allow_zero):
-                bound = ">= 0" if allow_zero else "> 0"
-                raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
-        w, z, a = float(bandwidth), float(damping), float(integral_pole)
+        w = Real(lo=0.0, lo_open=True, unit="rad/s").check("bandwidth", bandwidth)
+        z = Real(lo=0.0, lo_open=True).check("damping", damping)
+        a = Real(lo=0.0, unit="rad/s").check("integral_pole", integral_pole)
         inertia = np.asarray(params.inertia)
         return cls(
             kp=tuple(inertia * (w * w + 2.0 * z * w * a)),

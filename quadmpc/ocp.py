@@ -33,11 +33,9 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.model import discretize, point_mass_rhs
-from quadmpc.params import VehicleParams
+from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
 from quadmpc.references import Lissajous, Reference
 
-PAPER_Q = (100.0, 100.0, 320.0, 300.0, 340.0, 160.0)
-PAPER_R = (1.0, 1.0, 1.0)
 PAPER_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0)
 CONTROL_COST_MODES = ("deviation", "absolute")
 DISCRETIZATIONS = ("euler", "rk4")

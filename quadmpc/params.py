@@ -8,11 +8,17 @@ from typing import ClassVar, Mapping
 
 from quadmpc.validation import Real, Spec, Vector, check_fields
 
-__all__ = ["DEFAULT_X0", "VehicleParams"]
+__all__ = ["DEFAULT_X0", "PAPER_Q", "PAPER_R", "VehicleParams"]
 
 #: The paper's initial state ``[p; v]`` (SPEC §1): position (0.1, 0.01, 0.01) m, at rest
 #: (m, m/s). The one default of the simulator, the scenarios and the command line.
 DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
+
+#: Diagonal of the paper's state weight Q on the ``[p; v]`` error (SPEC §4): the OCP's
+#: default and the closed-loop cost of the metrics.
+PAPER_Q: tuple[float, ...] = (100.0, 100.0, 320.0, 300.0, 340.0, 160.0)
+#: Diagonal of the paper's input weight R (SPEC §4).
+PAPER_R: tuple[float, ...] = (1.0, 1.0, 1.0)
 
 
 # Physical ceilings: far above any multirotor, low enough that m·g and the

@@ -38,6 +38,7 @@ from quadmpc.plants import DisturbanceInputs, PlantStepper, PointMassPlant, Rigi
 from quadmpc.references import Reference
 from quadmpc.results import ExitStatus, SimResult, UpdateRecords
 from quadmpc.rotorpy.plant import RotorpyPlant, RotorpyStepper
+from quadmpc.validation import Real
 
 __all__ = [
     "ATTITUDE_LIMIT",
@@ -61,16 +62,8 @@ _PLANT_TYPES = (RigidBodyPlant, PointMassPlant, PlantStepper, RotorpyPlant, Roto
 _STEPPER_TYPES = (PlantStepper, RotorpyStepper)
 
 
-def _finite_number(value: Any, name: str, *, positive: bool = False) -> float:
-    """``value`` as a finite float (> 0 if ``positive``), else ValueError naming ``name``."""
-    valid = "a finite number > 0" if positive else "a finite number"
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {valid}, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number) or (positive and number <= 0.0):
-        raise ValueError(f"{name} must be {valid}, got {value!r}")
-    return number
+# A control period, s.
+_POSITIVE = Real(lo=0.0, lo_open=True, unit="s")
 
 
 def _check_controller(controller: Any) -> float:
@@ -85,7 +78,7 @@ def _check_controller(controller: Any) -> float:
         dt = controller.dt
     except Exception as exc:  # a broken property is a broken controller
         raise ValueError(f"controller.dt could not be read: {exc}") from exc
-    return _finite_number(dt, "controller.dt", positive=True)
+    return _POSITIVE.check("controller.dt", dt)
 
 
 def _bounds(controller: Any) -> tuple[Optional[np.ndarray], Optional[np.ndarray]]:
@@ -198,9 +191,9 @@ def simulate(
             "plant must be a RigidBodyPlant, PointMassPlant, RotorpyPlant or a compiled stepper of one, "
             f"got {type(plant).__name__}"
         )
-    duration = _finite_number(duration, "duration", positive=True)
-    t0 = _finite_number(t0, "t0")
-    divergence_limit = _finite_number(divergence_limit, "divergence_limit", positive=True)
+    duration = Real(lo=0.0, lo_open=True, unit="s").check("duration", duration)
+    t0 = Real(unit="s").check("t0", t0)
+    divergence_limit = Real(lo=0.0, lo_open=True, unit="m").check("divergence_limit", divergence_limit)
     if disturbance is not None and not isinstance(disturbance, Disturbance):
         raise ValueError(f"disturbance must be a Disturbance or None, got {type(disturbance).__name__}")
     if progress is not None and not callable(progress):

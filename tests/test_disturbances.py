@@ -1,4 +1,8 @@
-"""Tests of quadmpc.disturbances (gust events, schedules, presets, storms)."""
+"""Tests of quadmpc.disturbances (gust events, schedules, presets, storms).
+
+The schedule queries are tested through the plant forcing that uses them
+(:func:`quadmpc.plants.forcing.disturbance_inputs`), the simulator's only path to a gust.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from quadmpc.disturbances import (
     gust_preset,
     random_gust_storm,
 )
+from quadmpc.plants import disturbance_inputs
 
 STRONG = np.array([2.0, 0.1, 1.0])
 SMALL = np.array([0.2, 0.1, 0.3])
@@ -26,14 +31,19 @@ def test_gust_integral_exact():
     dist = Disturbance(gusts=(GustEvent(10.0, 0.2, STRONG),))
     np.testing.assert_allclose(dist.integrate(0.0, 30.0), 0.2 * STRONG, rtol=0, atol=1e-12)
     np.testing.assert_allclose(dist.integrate(10.1, 30.0), 0.1 * STRONG, rtol=0, atol=1e-12)
-    # Midpoint rule on a 1 ms grid: exact for a piecewise-constant integrand
-    # whose jumps lie on the grid (all 200 midpoints in the gust see d_s).
-    h = 1e-3
-    mid = (np.arange(30_000) + 0.5) * h
-    mass = 1.12
-    forces = np.array([dist.force(t, np.zeros(3), mass) for t in mid[9_900:10_300]])
-    np.testing.assert_allclose(forces.sum(axis=0) * h / mass, 0.2 * STRONG, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(dist.accel_schedule(mid).sum(axis=0) * h, 0.2 * STRONG, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(dist.integrate(0.0, 10.0), np.zeros(3))
+    # Vectorised over intervals (the form the plant forcing uses): shape (n, 3).
+    lo = np.array([9.9, 10.05, 10.2])
+    np.testing.assert_allclose(dist.integrate(lo, lo + 0.1), [0.0 * STRONG, 0.1 * STRONG, 0.0 * STRONG],
+                               rtol=0, atol=1e-12)
+    # Where it runs: the plant's per-inner-step forcing over the controller periods
+    # [9.9, 10.0) … [10.2, 10.3) carries the same impulse, m ∫ d dt (1 ms steps,
+    # mass 1.12 kg); the periods before and after the gust get no forcing at all.
+    mass, h, n = 1.12, 1e-3, 100
+    periods = [disturbance_inputs(dist, 0.1 * k, n, h, mass) for k in range(99, 103)]
+    assert periods[0] is None and periods[3] is None
+    impulse = sum(p.f_const.sum(axis=0) * h for p in periods[1:3])
+    np.testing.assert_allclose(impulse / mass, 0.2 * STRONG, rtol=0, atol=1e-12)
 
 
 def test_rk4_on_aligned_grid_integrates_gust_exactly():
@@ -45,39 +55,54 @@ def test_rk4_on_aligned_grid_integrates_gust_exactly():
     v = np.zeros(3)
     for k in range(int(9.5 / h), int(10.75 / h)):
         t = k * h
-        k1 = dist.accel_schedule(t)
-        k2 = k3 = dist.accel_schedule(t + h / 2)
-        k4 = dist.accel_schedule(t + h)
+        k1 = dist.vector_at(t)
+        k2 = k3 = dist.vector_at(t + h / 2)
+        k4 = dist.vector_at(t + h)
         v = v + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(v, 0.25 * STRONG, rtol=0, atol=1e-12)
 
 
-def test_force_modes_and_half_open_interval():
-    """Reference: F_ext = m d (acceleration, exact) and k_d (d − v) (drag, 1e-15 relative) on [start, end), 0 outside."""
+def test_forcing_modes_and_half_open_interval():
+    """Reference: F_ext = m d (acceleration) and k_d (d − v) with wind d and drag k_d (drag) on [start, end), 0 outside.
+
+    Checked on the plant forcing itself (quadmpc.plants.forcing.disturbance_inputs),
+    1 ms inner steps; exact comparisons (no arithmetic beyond m·d and sums of one vector).
+    """
     g = GustEvent(start=10.0, duration=0.2, vector=SMALL)
     acc = Disturbance(gusts=(g,))
-    v = np.array([0.3, -0.2, 0.1])
-    np.testing.assert_array_equal(acc.force(10.0, v, 2.0), 2.0 * SMALL)  # active at start
-    np.testing.assert_array_equal(acc.force(10.1, v, 2.0), 2.0 * SMALL)
-    np.testing.assert_array_equal(acc.force(g.end, v, 2.0), np.zeros(3))  # inactive at end
-    np.testing.assert_array_equal(acc.force(9.999, v, 2.0), np.zeros(3))
+    assert acc.active_at(10.0) and acc.active_at(10.1)
+    assert not acc.active_at(g.end) and not acc.active_at(9.999)
+    np.testing.assert_array_equal(acc.active_at([9.999, 10.0, 10.1999, 10.2]), [False, True, True, False])
+    # Period [10.0, 10.1): every step inside the gust → f_const = m d in every row.
+    d = disturbance_inputs(acc, 10.0, 100, 1e-3, 2.0)
+    np.testing.assert_allclose(d.f_const, np.tile(2.0 * SMALL, (100, 1)), rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(d.wind, np.zeros((100, 3)))
+    np.testing.assert_array_equal(d.drag, np.zeros(100))
+    # The period that starts at the gust's end sees no force at all.
+    assert disturbance_inputs(acc, 10.2, 100, 1e-3, 2.0) is None
+    # Drag mode: wind = d and k_d while the gust acts (step midpoints), 0 outside.
     drag = Disturbance(gusts=(g,), mode="drag", drag_coefficient=0.7)
-    np.testing.assert_allclose(drag.force(10.1, v, 2.0), 0.7 * (SMALL - v), rtol=1e-15)
-    # Outside gusts the drag model exerts no force (nominal plant unchanged).
-    np.testing.assert_array_equal(drag.force(5.0, v, 2.0), np.zeros(3))
+    d = disturbance_inputs(drag, 10.15, 100, 1e-3, 2.0)  # [10.15, 10.25): gust ends after 50 steps
+    np.testing.assert_array_equal(d.drag, np.r_[np.full(50, 0.7), np.zeros(50)])
+    np.testing.assert_array_equal(d.wind, np.r_[np.tile(SMALL, (50, 1)), np.zeros((50, 3))])
+    np.testing.assert_array_equal(d.f_const, np.zeros((100, 3)))
+    # A zero-vector gust in drag mode still drags (k_d (0 − v)): not "no disturbance".
+    calm = Disturbance(gusts=(GustEvent(1.0, 1.0, (0.0, 0.0, 0.0)),), mode="drag")
+    assert disturbance_inputs(calm, 1.0, 10, 1e-3, 1.0).drag.tolist() == [0.5] * 10
 
 
-def test_accel_schedule_shapes_and_superposition():
+def test_schedule_shapes_and_superposition():
     dist = Disturbance(gusts=(GustEvent(1.0, 1.0, [1, 0, 0]), GustEvent(1.5, 1.0, [0, 2, 0])))
-    assert dist.accel_schedule(0.5).shape == (3,)
-    out = dist.accel_schedule([0.5, 1.2, 1.7, 2.2, 3.0])
+    assert dist.vector_at(0.5).shape == (3,)
+    out = dist.vector_at([0.5, 1.2, 1.7, 2.2, 3.0])
     np.testing.assert_array_equal(out, [[0, 0, 0], [1, 0, 0], [1, 2, 0], [0, 2, 0], [0, 0, 0]])
-    assert dist.accel_schedule(np.zeros((2, 4))).shape == (2, 4, 3)
+    assert dist.vector_at(np.zeros((2, 4))).shape == (2, 4, 3)
     np.testing.assert_array_equal(dist.vector_at(1.7), [1, 2, 0])
-    np.testing.assert_array_equal(dist.switch_times(), [1.0, 1.5, 2.0, 2.5])
+    assert dist.overlaps(2.4, 2.6) and not dist.overlaps(2.5, 3.0) and not dist.overlaps(0.0, 1.0)
     empty = Disturbance()
-    assert empty.is_zero and empty.accel_schedule([1.0, 2.0]).shape == (2, 3)
-    np.testing.assert_array_equal(empty.force(1.0, np.zeros(3), 1.0), np.zeros(3))
+    assert empty.vector_at([1.0, 2.0]).shape == (2, 3) and not empty.active_at(1.0)
+    np.testing.assert_array_equal(empty.integrate(0.0, 5.0), np.zeros(3))
+    assert disturbance_inputs(empty, 1.0, 10, 1e-3, 1.0) is None
 
 
 def test_presets():
@@ -87,7 +112,7 @@ def test_presets():
     assert all(g.duration == 0.2 and np.array_equal(g.vector, STRONG) for g in strong.gusts)
     small = gust_preset("small", times=(1.0,), duration=0.5, mode="drag")
     assert small.mode == "drag" and small.gusts == (GustEvent(1.0, 0.5, tuple(SMALL)),)
-    assert gust_preset("none").gusts == () and gust_preset("none").is_zero
+    assert gust_preset("none").gusts == ()
     with pytest.raises(ValueError, match="none.*small.*strong"):
         gust_preset("hurricane")
 
@@ -129,6 +154,8 @@ def test_bad_disturbance_parameters():
     assert Disturbance(gusts=[g]).gusts == (g,)  # a list is stored as a tuple
     with pytest.raises(ValueError, match="t0 <= t1"):
         Disturbance(gusts=(g,)).integrate(2.0, 1.0)
+    with pytest.raises(ValueError, match="one shape"):
+        Disturbance(gusts=(g,)).integrate([0.0, 1.0], 2.0)
 
 
 def test_random_storm_reproducible_and_bounded():

@@ -102,22 +102,15 @@ def disturbance_inputs(
     if disturbance is None or not disturbance.gusts:
         return None
     h = float(inner_dt)
-    t_end = t_start + n_steps * h
-    starts = np.array([g.start for g in disturbance.gusts])
-    ends = np.array([g.end for g in disturbance.gusts])
-    vectors = np.array([g.vector for g in disturbance.gusts]).reshape(-1, 3)
     # Cheap rejection: most periods of a run see no gust at all.
-    if not np.any((starts < t_end) & (ends > t_start)):
+    if not disturbance.overlaps(t_start, t_start + n_steps * h):
         return None
     t_lo = t_start + h * np.arange(n_steps)
-    t_hi = t_lo + h
     zeros = np.zeros((n_steps, 3))
     if disturbance.mode == "acceleration":
-        overlap = np.clip(np.minimum(ends[None, :], t_hi[:, None]) - np.maximum(starts[None, :], t_lo[:, None]), 0.0, h)
-        f_const = mass * (overlap @ vectors) / h
+        f_const = mass * disturbance.integrate(t_lo, t_lo + h) / h
         return DisturbanceInputs(f_const=f_const, wind=zeros, drag=np.zeros(n_steps))
     mid = t_lo + 0.5 * h
-    active = (starts[None, :] <= mid[:, None]) & (mid[:, None] < ends[None, :])
-    wind = active.astype(float) @ vectors
-    drag = np.where(active.any(axis=1), disturbance.drag_coefficient, 0.0)
+    wind = disturbance.vector_at(mid)
+    drag = np.where(disturbance.active_at(mid), disturbance.drag_coefficient, 0.0)
     return DisturbanceInputs(f_const=zeros, wind=wind, drag=drag)

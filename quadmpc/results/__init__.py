@@ -1,7 +1,7 @@
 """Simulation results: data containers, metrics (SPEC §9) and file formats.
 
-This package is data only (numpy + the standard library); it imports no solver
-and no CasADi, so results can be loaded, analysed and plotted anywhere.
+This package is data only (numpy, the standard library and the data-only
+:mod:`quadmpc.params`); it imports no solver and no CasADi, so results can be loaded, analysed and plotted anywhere.
 
 Modules
 -------
@@ -24,16 +24,12 @@ The public names of these modules are importable from ``quadmpc.results``.
 """
 
 from quadmpc.results.formats import CSV_COLUMNS, load_npz, save_csv, save_npz, save_summary_json
-from quadmpc.results.metrics import DEFAULT_GRAVITY, DEFAULT_MASS, DEFAULT_Q, DEFAULT_R, compute_metrics
+from quadmpc.results.metrics import compute_metrics
 from quadmpc.results.records import FALLBACK_CODES, UpdateRecords
 from quadmpc.results.result import ExitStatus, SimResult
 
 __all__ = [
     "CSV_COLUMNS",
-    "DEFAULT_MASS",
-    "DEFAULT_GRAVITY",
-    "DEFAULT_Q",
-    "DEFAULT_R",
     "FALLBACK_CODES",
     "ExitStatus",
     "SimResult",

@@ -7,20 +7,12 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
+
 if TYPE_CHECKING:
     from quadmpc.results.result import SimResult
 
-__all__ = ["DEFAULT_GRAVITY", "DEFAULT_MASS", "DEFAULT_Q", "DEFAULT_R", "compute_metrics"]
-
-#: Vehicle mass used by the metrics when ``info`` gives none, kg (SPEC §1).
-DEFAULT_MASS = 1.12
-#: Gravitational acceleration used by the metrics when ``info`` gives none, m/s².
-DEFAULT_GRAVITY = 9.81
-#: Diagonal of the state weight Q of the closed-loop cost (SPEC §4).
-DEFAULT_Q: tuple[float, ...] = (100.0, 100.0, 320.0, 300.0, 340.0, 160.0)
-#: Diagonal of the input weight R of the closed-loop cost (SPEC §4).
-DEFAULT_R: tuple[float, ...] = (1.0, 1.0, 1.0)
-
+__all__ = ["compute_metrics"]
 
 def _info_number(info: Mapping[str, Any], key: str) -> float | None:
     """``info[key]`` or ``info["params"][key]`` as a float, if present."""
@@ -106,15 +98,16 @@ def compute_metrics(
     ----------
     result : SimResult
     q : array_like, shape (6,) or (6, 6), optional
-        State weight of the closed-loop cost; default diag(100, 100, 320,
-        300, 340, 160) (SPEC §4).
+        State weight of the closed-loop cost; default
+        diag(:data:`~quadmpc.params.PAPER_Q`) = diag(100, 100, 320, 300, 340, 160) (SPEC §4).
     r : array_like, shape (3,) or (3, 3), optional
-        Input weight; default identity.
+        Input weight; default diag(:data:`~quadmpc.params.PAPER_R`), the identity.
     mass : float, optional
         Mass for the feed-forward force ``u_r = m (a_r + g e3)``, kg. Default
-        ``info["mass"]`` (or ``info["params"]["mass"]``), else 1.12.
+        ``info["mass"]`` (or ``info["params"]["mass"]``), else
+        :class:`~quadmpc.params.VehicleParams`'s default (1.12).
     gravity : float, optional
-        m/s²; default from ``info`` likewise, else 9.81.
+        m/s²; default from ``info`` likewise, else VehicleParams' 9.81.
     after_s : float, default 5.0
         Start of the window of ``rmse_after_5s_m``, s (samples with
         ``t >= after_s − 1e-9``, the slack absorbing rounding of ``k·Δt``).
@@ -176,10 +169,11 @@ def compute_metrics(
     """
     info = result.info
     nan = float("nan")
-    m = _first_number(mass, _info_number(info, "mass"), DEFAULT_MASS)
-    g = _first_number(gravity, _info_number(info, "gravity"), DEFAULT_GRAVITY)
-    Q = _weight_matrix(DEFAULT_Q if q is None else q, 6, "q")
-    R = _weight_matrix(DEFAULT_R if r is None else r, 3, "r")
+    nominal = VehicleParams()
+    m = _first_number(mass, _info_number(info, "mass"), nominal.mass)
+    g = _first_number(gravity, _info_number(info, "gravity"), nominal.gravity)
+    Q = _weight_matrix(PAPER_Q if q is None else q, 6, "q")
+    R = _weight_matrix(PAPER_R if r is None else r, 3, "r")
     t = result.t
     K = t.shape[0]
 
