@@ -37,6 +37,7 @@ COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "compare": ("quadmpc.cli.compare", "Every experiment of the paper, with a Markdown report."),
     "sweep": ("quadmpc.cli.sweep", "Monte-Carlo campaign of a fault scenario, on Dask."),
     "codegen": ("quadmpc.cli.codegen", "Build every native kernel of the default commands ahead of time."),
+    "example": ("quadmpc.cli.example", "Fly a shipped example of the general engine (cartpole, quadrotor, unicycle)."),
 })
 
 

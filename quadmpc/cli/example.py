@@ -1,0 +1,63 @@
+"""``quadmpc example NAME``: fly one of the shipped examples of the general engine, write its figure."""
+
+from __future__ import annotations
+
+import click
+
+from quadmpc.cli.options import STDOUT, MultiValueCommand, MultiValueOption, one_line, out_dir, out_file
+
+__all__ = ["example"]
+
+_NAMES = ("cartpole", "quadrotor", "unicycle")  # quadmpc.examples.EXAMPLE_NAMES (not imported for --help)
+
+
+@click.command(cls=MultiValueCommand)
+@click.argument("name", type=click.Choice(_NAMES))
+@click.option("--solver", "solvers", cls=MultiValueOption, type=click.Choice(("ipopt",)), default=None,
+              metavar="SOLVER...", help="Solvers to fly, each on the same OCP and run [default: all].")
+@click.option("--duration", type=click.FloatRange(min=0, max=1e4, min_open=True), default=None,
+              help="Run length, s [default: the example's].")
+@click.option("--N", "horizon", type=click.IntRange(1, 500), default=None,
+              help="Horizon N [default: the example's].")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Output folder for NAME.png and NAME.json [default: a new results/example-NAME-YYYYmmdd-HHMMSS].")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Write the summary (per solver: cost, status, metrics, update times) as JSON ('-': stdout).")
+def example(name: str, solvers: tuple, duration: float | None, horizon: int | None, out: str | None,
+            json_path: str | None) -> None:
+    """Fly example NAME in closed loop and write its figure.
+
+    \b
+    cartpole   swing-up with a bounded force
+    quadrotor  12-state quadrotor, the four rotor thrusts as bounded inputs (paper's vehicle)
+    unicycle   path tracking past a circular obstacle (state constraint h <= 0)
+    """
+    from quadmpc.examples.common import run_example, write_example
+    from quadmpc.io import atomic_write_text
+    from quadmpc.track import summary_json
+
+    out_path = out_dir(out, f"example-{name}")
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    changes = {k: v for k, v in (("duration", duration), ("horizon", horizon)) if v is not None}
+    try:
+        report = run_example(name, solvers=solvers or None, **changes)
+    except ValueError as exc:
+        raise click.BadParameter(one_line(exc), param_hint="'--duration' / '--N'") from None
+    paths = write_example(report, out_path)
+    to_stdout = json_file == STDOUT
+    for solver, r in report.results.items():
+        click.echo(f"{name} {solver:<7} {r.status.value:<10} closed-loop cost {r.cost:.6g}  "
+                   f"median update {r.summary()['median_update_us']:.1f} µs  {report.metrics[solver]}", err=to_stdout)
+    for solver, ratio in report.cost_ratios().items():
+        click.echo(f"{name} {solver} cost / ipopt cost = {ratio:.5f}", err=to_stdout)
+    click.echo(f"wrote {paths[0]} and {paths[1]}", err=to_stdout)
+    text = summary_json(report.summary())
+    if to_stdout:
+        click.echo(text, nl=False)
+    elif json_file is not None:
+        atomic_write_text(json_file, text)
+    if not report.ok:
+        for solver, r in report.results.items():
+            if not r.ok:
+                click.echo(f"{name} {solver}: {r.status.value}: {r.message}", err=True)
+        raise SystemExit(1)
