@@ -39,6 +39,8 @@ CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt",
 #: the last period's prediction error each update (settles in a few periods
 #: without passing the measurement noise straight into the model).
 OFFSET_FREE_GAIN = 0.5
+#: Values of :attr:`ControllerConfig.first_interval`.
+FIRST_INTERVALS = ("step", "update")
 # Relative tolerance of the rate checks (1/rate against δ and the inner step).
 _RATE_RTOL = 1e-9
 
@@ -66,6 +68,11 @@ class ControllerConfig:
         tolerance 1e-9); that it divides the inner-loop rate into a whole
         number of inner steps is checked with the plant
         (:func:`check_rate`).
+    first_interval : {"step", "update"}
+        Length of the prediction's first interval: ``step`` (default) = δ, the
+        uniform grid; ``update`` = the update period Δt (``Ocp.first_step``),
+        so that u_0 is the input of exactly the time it is applied (beyond
+        the paper; identical to ``step`` when Δt = δ).
     reference : Reference
         Trajectory, default the paper's lissajous.
     params : VehicleParams
@@ -95,6 +102,7 @@ class ControllerConfig:
     kmax: int = 5
     dt: float = 0.1
     rate: float | None = None
+    first_interval: str = "step"
     reference: Reference = dataclasses.field(default_factory=Lissajous)
     params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
     u_min: tuple = (-8.0, -8.0, 2.0)
@@ -113,6 +121,8 @@ class ControllerConfig:
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.offset_free and self.name in ("ipopt", "smc"):
             raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
+        if self.first_interval not in FIRST_INTERVALS:
+            raise ValueError(f"first_interval must be one of {FIRST_INTERVALS}, got {self.first_interval!r}")
         if self.rate is not None:
             update_period(self.rate, self.dt)  # ValueError naming `rate`
             object.__setattr__(self, "rate", float(self.rate))
@@ -141,6 +151,7 @@ class ControllerConfig:
         return Ocp(
             horizon=self.horizon,
             step=self.dt,
+            first_step=self.update_period if self.first_interval == "update" else None,
             rho=0.0 if self.name == "mcgmres" else 1.0,
             u_min=self.u_min,
             u_max=self.u_max,

@@ -60,6 +60,12 @@ class Ocp:
         Number of shooting intervals N, default 10, range [1, 100].
     step : float
         Shooting interval δ in s, default 0.1, range (0, 10].
+    first_step : float or None
+        Length δ_0 of the *first* interval in s (beyond the paper); None
+        (default) = ``step``, the uniform grid. With updates faster than δ
+        set it to the update period Δt: then u_0 is the input of exactly the
+        time it is applied, instead of the mean input of [t, t + δ] applied
+        for Δt only (a δ/2 lead). Stages 1..N−1 keep δ. Range (0, step].
     Q : tuple of 6 float
         Stage state weights on [p; v] error, default ``diag(100, 100, 320, 300, 340, 160)``, each ≥ 0.
     R : tuple of 3 float
@@ -87,6 +93,7 @@ class Ocp:
 
     horizon: int = 10
     step: float = 0.1
+    first_step: float | None = None
     Q: tuple = PAPER_Q
     R: tuple = PAPER_R
     P: tuple = PAPER_P
@@ -109,6 +116,13 @@ class Ocp:
                 or not (math.isfinite(self.step) and 0.0 < float(self.step) <= 10.0)):
             raise ValueError(f"step (δ) must be in (0, 10] s, got {self.step!r}")
         object.__setattr__(self, "step", float(self.step))
+        if self.first_step is not None:
+            f0 = self.first_step
+            if (isinstance(f0, bool) or not isinstance(f0, (int, float, np.integer, np.floating))
+                    or not (math.isfinite(f0) and 0.0 < float(f0) <= self.step)):
+                raise ValueError(f"first_step (δ_0) must be None or in (0, step] = (0, {self.step:g}] s, "
+                                 f"got {self.first_step!r}")
+            object.__setattr__(self, "first_step", float(f0))
         if isinstance(self.rho, bool) or not isinstance(self.rho, (int, float, np.integer, np.floating)):
             raise ValueError(f"rho must be a number in [0, 1e6], got {self.rho!r}")
         for name, n, positive in (("Q", 6, False), ("R", 3, True), ("P", 6, False)):
@@ -143,6 +157,24 @@ class Ocp:
         object.__setattr__(self, "barrier", bool(self.barrier))
 
     # ------------------------------------------------------------------ sizes
+    @property
+    def uniform(self) -> bool:
+        """True when every interval lasts ``step`` (``first_step`` None or equal to it)."""
+        return self.first_step is None or self.first_step == self.step
+
+    @property
+    def steps(self) -> tuple:
+        """Interval lengths (δ_0, δ, …, δ) in s, N entries."""
+        d0 = self.step if self.uniform else self.first_step
+        return (d0,) + (self.step,) * (self.horizon - 1)
+
+    def stage_times(self) -> np.ndarray:
+        """Offsets of the stage starts from t0, (N+1,) s: iδ on the uniform grid, δ_0 + (i−1)δ otherwise."""
+        i = np.arange(self.horizon + 1)
+        if self.uniform:
+            return i * self.step
+        return np.where(i == 0, 0.0, self.first_step + (i - 1) * self.step)
+
     @property
     def nu(self) -> int:
         """Length of U: 3N."""
@@ -180,10 +212,11 @@ class Ocp:
         update evaluates the (trigonometric) reference once, not once per
         GMRES product.
         """
-        N, d = self.horizon, self.step
+        N = self.horizon
+        offsets = self.stage_times()
         xs, us = [], []
         for i in range(N + 1):
-            xr, ur = self._reference_stage(t0 + i * d)
+            xr, ur = self._reference_stage(t0 + (i * self.step if self.uniform else float(offsets[i])))
             xs.append(xr)
             if i < N:
                 us.append(ur)
@@ -222,9 +255,10 @@ class Ocp:
         ex = x - xr
         return 0.5 * ca.dot(ex, ca.DM(self.P) * ex)
 
-    def model_step(self, x, u):
-        """One-step prediction Φ(x, u) over δ."""
-        return discretize(lambda xx, uu: point_mass_rhs(xx, uu, self.params), x, u, self.step, self.discretization)
+    def model_step(self, x, u, step=None):
+        """One-step prediction Φ(x, u) over ``step`` (s; default δ)."""
+        h = self.step if step is None else step
+        return discretize(lambda xx, uu: point_mass_rhs(xx, uu, self.params), x, u, h, self.discretization)
 
     def symbols(self):
         """Fresh SX symbols (U, x0, t0, u_prev, eps)."""
@@ -236,12 +270,14 @@ class Ocp:
             ca.SX.sym("eps"),
         )
 
-    def hamiltonian_functions(self):
+    def hamiltonian_functions(self, step=None):
         """``(H, H_x, H_u, H_up)`` of the discrete Hamiltonian as CasADi Functions.
 
-        ``H(x, u, u_prev, lam, x_r, u_r, eps) = δ L + λᵀ Φ(x, u)``; the three
-        gradient functions take the same inputs.
+        ``H(x, u, u_prev, lam, x_r, u_r, eps) = δ L + λᵀ Φ(x, u)`` for an
+        interval of ``step`` s (default δ); the three gradient functions take
+        the same inputs.
         """
+        h = self.step if step is None else step
         x = ca.SX.sym("x", 6)
         u = ca.SX.sym("u", 3)
         up = ca.SX.sym("u_prev", 3)
@@ -249,7 +285,7 @@ class Ocp:
         xr = ca.SX.sym("x_r", 6)
         ur = ca.SX.sym("u_r", 3)
         eps = ca.SX.sym("eps")
-        H = self.step * self.stage_cost(x, u, up, xr, ur, eps) + ca.dot(lam, self.model_step(x, u))
+        H = h * self.stage_cost(x, u, up, xr, ur, eps) + ca.dot(lam, self.model_step(x, u, h))
         args = [x, u, up, lam, xr, ur, eps]
         names = ["x", "u", "u_prev", "lam", "x_r", "u_r", "eps"]
         return (
@@ -263,24 +299,31 @@ class Ocp:
         """F (3N,) from reference samples R (see :meth:`reference_samples_expr`)."""
         N = self.horizon
         _, H_x, H_u, H_up = self.hamiltonian_functions()
+        # Stage 0 of a non-uniform grid has its own interval δ_0.
+        _, H0_x, H0_u, H0_up = (self.hamiltonian_functions(self.first_step) if not self.uniform
+                                else (None, H_x, H_u, H_up))
+        Hx = [H0_x] + [H_x] * (N - 1)
+        Hu = [H0_u] + [H_u] * (N - 1)
+        Hup = [H0_up] + [H_up] * (N - 1)
+        steps = self.steps
         xr, ur = self._split_reference(R)
         us = [U[3 * i: 3 * i + 3] for i in range(N)]
         ups = [u_prev] + us[:-1]
         xs = [x0]
         for i in range(N):  # forward sweep, eq. (11)
-            xs.append(self.model_step(xs[i], us[i]))
+            xs.append(self.model_step(xs[i], us[i], steps[i]))
         lam = [None] * (N + 1)
         xN = ca.SX.sym("xN", 6)
         xrN = ca.SX.sym("xrN", 6)
         dphi = ca.Function("phi_x", [xN, xrN], [ca.gradient(self.terminal_cost(xN, xrN), xN)])
         lam[N] = dphi(xs[N], xr[N])  # eq. (12)
         for i in range(N - 1, -1, -1):  # backward sweep, eq. (13)
-            lam[i] = H_x(xs[i], us[i], ups[i], lam[i + 1], xr[i], ur[i], eps)
+            lam[i] = Hx[i](xs[i], us[i], ups[i], lam[i + 1], xr[i], ur[i], eps)
         F = []
         for i in range(N):  # stationarity, eq. (14), with the smoothing coupling
-            g = H_u(xs[i], us[i], ups[i], lam[i + 1], xr[i], ur[i], eps)
+            g = Hu[i](xs[i], us[i], ups[i], lam[i + 1], xr[i], ur[i], eps)
             if i + 1 < N:
-                g = g + H_up(xs[i + 1], us[i + 1], ups[i + 1], lam[i + 2], xr[i + 1], ur[i + 1], eps)
+                g = g + Hup[i + 1](xs[i + 1], us[i + 1], ups[i + 1], lam[i + 2], xr[i + 1], ur[i + 1], eps)
             F.append(g)
         return ca.vertcat(*F)
 
@@ -291,7 +334,8 @@ class Ocp:
 
     def cost_expr(self, U, x0, t0, u_prev, eps):
         """Condensed cost J(U; x0, t0, u_prev, eps), scalar."""
-        N, d = self.horizon, self.step
+        N = self.horizon
+        steps = self.steps
         R, _ = self.reference_samples_expr(t0)
         xr, ur = self._split_reference(R)
         x = x0
@@ -299,8 +343,8 @@ class Ocp:
         J = 0
         for i in range(N):
             u = U[3 * i: 3 * i + 3]
-            J = J + d * self.stage_cost(x, u, up, xr[i], ur[i], eps)
-            x = self.model_step(x, u)
+            J = J + steps[i] * self.stage_cost(x, u, up, xr[i], ur[i], eps)
+            x = self.model_step(x, u, steps[i])
             up = u
         return J + self.terminal_cost(x, xr[N])
 
@@ -371,7 +415,7 @@ class Ocp:
 
     def feedforward(self, t0: float) -> np.ndarray:
         """The reference input sequence m(a_r + g e3) clipped strictly inside the box, (3N,) N."""
-        ts = t0 + self.step * np.arange(self.horizon)
+        ts = t0 + (self.step * np.arange(self.horizon) if self.uniform else self.stage_times()[:-1])
         u = self.reference.feedforward_force(ts, self.params).reshape(self.horizon, 3)
         return project_inside(u.reshape(-1), self)
 

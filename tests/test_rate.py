@@ -140,3 +140,70 @@ def test_describe_reports_the_update_period(kernels_n10):
     d = ctrl.describe()
     assert d["dt"] == pytest.approx(0.01) and ctrl.dt == pytest.approx(0.01)
     assert dataclasses.replace(ctrl.settings, dt=None).dt == 0.1  # None falls back to δ
+
+
+# ----------------------------------------------------------------- first interval = update period
+def test_first_interval_validation():
+    from quadmpc.ocp import Ocp
+
+    for bad in (0.0, -0.01, 0.2, math.nan, True, "0.01"):
+        with pytest.raises(ValueError, match="first_step"):
+            Ocp(first_step=bad)
+    with pytest.raises(ValueError, match="first_interval"):
+        ControllerConfig(first_interval="half")
+    ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update").ocp()
+    assert ocp.steps == (0.01,) + (0.1,) * 9
+    np.testing.assert_allclose(ocp.stage_times(), [0.0] + [0.01 + 0.1 * i for i in range(10)], rtol=0, atol=1e-15)
+    # With Δt = δ the "update" grid is the uniform one.
+    assert ControllerConfig(first_interval="update").ocp().uniform
+
+
+def test_non_uniform_grid_residual_is_the_gradient():
+    """F = ∇_U J also with a first interval δ_0 ≠ δ (reference: CasADi's gradient
+    of the condensed cost; tolerance 1e-10, the README's for the uniform grid)."""
+    import casadi as ca
+
+    ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization="rk4").ocp()
+    U, x0, t0, up, eps = ocp.symbols()
+    F = ocp.residual_expr(U, x0, t0, up, eps)
+    G = ca.gradient(ocp.cost_expr(U, x0, t0, up, eps), U)
+    f = ca.Function("d", [U, x0, t0, up, eps], [F - G])
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        Uv = np.tile([0.3, -0.2, 11.0], 10) + rng.normal(0, 0.5, 30)
+        diff = np.asarray(f(Uv, rng.normal(0, 0.3, 6), 1.7, [0.1, 0.0, 11.0], 1e-3)).ravel()
+        assert np.max(np.abs(diff)) < 1e-10
+
+
+def test_non_uniform_bias_response_is_the_models():
+    """bias_response() on the grid (δ_0, δ, …): the shifts of the discretised model
+    under a unit bias (reference: the model stepped in numpy; tolerance 1e-14 s²)."""
+    from quadmpc.solvers.cgmres import bias_response
+
+    for disc in ("euler", "rk4"):
+        ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).ocp()
+        dp, dv = bias_response(ocp)
+        p = v = 0.0
+        for i, h in enumerate(ocp.steps):
+            assert abs(dp[i] - p) < 1e-14 and abs(dv[i] - v) < 1e-14
+            p, v = (p + h * v + 0.5 * h * h, v + h) if disc == "rk4" else (p + h * v, v + h)
+        assert abs(dp[-1] - p) < 1e-14 and abs(dv[-1] - v) < 1e-14
+
+
+def test_non_uniform_grid_fused_and_python_agree():
+    """Fused kernel and numpy driver on the grid (Δt, δ, …) with an external bias
+    (reference: the 1e-9 agreement of the two paths)."""
+    from quadmpc.estimation import EstimatorSettings, OffsetFreeController
+    from quadmpc.solvers.cgmres import build_kernels
+
+    plant = PointMassPlant(params=ControllerConfig().params.scaled(1.2, 1.0), outer_dt=0.01).compile()
+    base = ControllerConfig(name="improved", rate=100.0, first_interval="update", discretization="rk4")
+    libs = build_kernels(base.settings())
+    runs = []
+    for name in ("improved", "improved-python"):
+        config = dataclasses.replace(base, name=name)
+        ctrl = OffsetFreeController(CgmresController(config.settings(), libraries=libs),
+                                    EstimatorSettings(bandwidth=2.0), config.params)
+        runs.append(simulate(ctrl, config.reference, plant, duration=0.5))
+    np.testing.assert_allclose(runs[0].u, runs[1].u, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(runs[0].records.fallback, runs[1].records.fallback)

@@ -71,8 +71,8 @@ PATHS = ("fused", "python")
 # Index of each setting in the double vector read by cgmres.c (QS_* there).
 _QS = MappingProxyType(dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
            diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24, dgain=25, exact=26,
-                          devcost=27))
-_QS_SIZE = 28
+                          devcost=27, delta0=28))
+_QS_SIZE = 29
 # Value of the dgain setting that means "d̂ is set from outside" (set_disturbance):
 # the kernel shifts R by d̂ but runs no estimate of its own.
 _DGAIN_EXTERNAL = -1.0
@@ -296,17 +296,25 @@ def bias_response(ocp: Ocp) -> tuple:
     Returns
     -------
     dp : (N+1,) array
-        Position shift per stage per m/s² of bias, s² (RK4: ½(iδ)², exact; Euler: ½δ² i(i−1)).
+        Position shift per stage per m/s² of bias, s² (RK4: ½T_i², exact; Euler: ½δ² i(i−1)
+        on the uniform grid, ``δ((i−1)δ_0 + δ(i−1)(i−2)/2)`` with a first interval δ_0).
     dv : (N+1,) array
-        Velocity shift per stage, s (iδ).
+        Velocity shift per stage, s: T_i, the stage's time offset (iδ on the uniform grid).
 
     The arithmetic is the one of cgmres.c, so both paths agree bitwise.
     """
     d = ocp.step
-    dp = np.array([0.5 * (i * d) * (i * d) if ocp.discretization == "rk4" else 0.5 * d * d * i * (i - 1)
+    rk4 = ocp.discretization == "rk4"
+    if ocp.uniform:
+        dp = np.array([0.5 * (i * d) * (i * d) if rk4 else 0.5 * d * d * i * (i - 1)
+                       for i in range(ocp.horizon + 1)])
+        dv = np.array([i * d for i in range(ocp.horizon + 1)])
+        return dp, dv
+    d0 = ocp.first_step
+    ts = [0.0 if i == 0 else d0 + (i - 1) * d for i in range(ocp.horizon + 1)]
+    dp = np.array([0.5 * ts[i] * ts[i] if rk4 else (0.0 if i == 0 else d * ((i - 1) * d0 + 0.5 * d * (i - 1) * (i - 2)))
                    for i in range(ocp.horizon + 1)])
-    dv = np.array([i * d for i in range(ocp.horizon + 1)])
-    return dp, dv
+    return dp, np.array(ts)
 
 
 def kernel_spec(ocp: Ocp, smc: SmcSettings) -> KernelSpec:
@@ -382,10 +390,12 @@ class _Kernel:
         sv[_QS["tau"]] = s.boundary_fraction
         sv[_QS["precond"]] = 1.0 if s.preconditioner == "jacobi" else 0.0
         sv[_QS["delta"]] = ocp.step
+        sv[_QS["delta0"]] = ocp.steps[0]
         sv[_QS["dgain"]] = s.disturbance_gain
         sv[_QS["exact"]] = 1.0 if ocp.discretization == "rk4" else 0.0
         sv[_QS["devcost"]] = 1.0 if ocp.control_cost == "deviation" else 0.0
         self.bias_dp, self.bias_dv = bias_response(ocp)
+        self.steps3 = np.repeat(np.asarray(ocp.steps), 3)  # interval of every entry of U, s
         self.lo3 = np.tile(np.asarray(ocp.u_min), self.N)
         self.hi3 = np.tile(np.asarray(ocp.u_max), self.N)
 
@@ -737,7 +747,7 @@ class CgmresController(Controller):
                 mm = k.D0.copy()
                 if ocp.barrier:
                     a, bb = U - k.lo3, k.hi3 - U
-                    mm = mm + (ocp.step * eps) * (1.0 / (a * a) + 1.0 / (bb * bb))
+                    mm = mm + (k.steps3 * eps) * (1.0 / (a * a) + 1.0 / (bb * bb))
                 minv = np.where(mm > 0.0, 1.0 / np.where(mm > 0.0, mm, 1.0), 1.0)
             Wn, info = gmres(matvec, b, W, s.kmax, s.gmres_tol, minv=minv)
             iters, gres = info.iterations, info.residual

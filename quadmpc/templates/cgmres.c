@@ -45,7 +45,8 @@
 #define QS_DGAIN 25    /* gain of the acceleration-bias estimate (0: off) */
 #define QS_EXACT 26    /* 1: RK4 prediction (exact for a constant bias), 0: Euler */
 #define QS_DEVCOST 27  /* 1: control cost on u - m(a_r + g e3) */
-#define QS_SIZE 28
+#define QS_DELTA0 28   /* first interval delta_0, s (= QS_DELTA on the uniform grid) */
+#define QS_SIZE 29
 
 /* State vector layout: U (NU) | W = Udot (NU) | u_prev (3) | c (3) | eps (1) | D0 (NU).
  * D0 is diag(F_U) without the barrier, set at reset (constant for the
@@ -265,10 +266,16 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
   ref(c.io.arg, c.io.res, c.iw, c.cw, 0);
   if (dgain != 0.0) { /* > 0: the estimate above; < 0: d-hat set from outside (set_disturbance) */
     const double delta = set[QS_DELTA];
+    const double delta0 = set[QS_DELTA0];
+    const int uniform = delta0 == delta;
     const int nst = QM_NU / 3;
     for (int i = 0; i <= nst; ++i) {
-      double ti = i * delta;
-      double dp = set[QS_EXACT] != 0.0 ? 0.5 * ti * ti : 0.5 * delta * delta * i * (i - 1);
+      /* Time offset T_i of stage i and the bias response (as bias_response() in cgmres.py). */
+      double ti = uniform ? i * delta : (i == 0 ? 0.0 : delta0 + (i - 1) * delta);
+      double dp;
+      if (set[QS_EXACT] != 0.0) dp = 0.5 * ti * ti;
+      else if (uniform) dp = 0.5 * delta * delta * i * (i - 1);
+      else dp = i == 0 ? 0.0 : delta * ((i - 1) * delta0 + 0.5 * delta * (i - 1) * (i - 2));
       for (int j = 0; j < 3; ++j) {
         R[6 * i + j] -= dp * dhat[j];
         R[6 * i + 3 + j] -= ti * dhat[j];
@@ -335,11 +342,12 @@ CASADI_SYMBOL_EXPORT int qm_update(const double* set, const double* in, double* 
 
     /* Right preconditioner M^-1 (identity unless QS_PRECOND). */
     if (set[QS_PRECOND] != 0.0) {
-      const double de = set[QS_DELTA] * eps;
       for (int i = 0; i < n; ++i) {
         int j = i % 3;
         double mm = D0[i];
         if (barrier) {
+          /* the barrier is weighted by the interval of its stage */
+          const double de = (i < 3 ? set[QS_DELTA0] : set[QS_DELTA]) * eps;
           double a = U[i] - umin[j], bb = umax[j] - U[i];
           mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
         }
