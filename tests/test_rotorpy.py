@@ -178,3 +178,77 @@ def test_short_flight_on_the_rotorpy_plant_reports_saturation_and_wind():
     assert run["inner_steps"] == 2000 and 0.0 <= run["rotor_saturation_share"] <= 1.0
     assert abs(run["wind_mean"][0] - 2.0) < 3.0 and all(s > 0 for s in run["wind_std"])
     assert result.info["plant"]["wind"]["kind"] == "dryden"
+
+
+def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment():
+    """A quadmpc controller (smc) through RotorpyController in rotorpy's own Environment (real Multirotor,
+    cmd_ctatt, 1 kHz) for 0.5 s. Reference: the same controller on RotorpyPlant through quadmpc.sim.simulate;
+    tolerance 1e-6 m on the final position (measured 5e-10 m)."""
+    from rotorpy.environments import Environment
+
+    from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.sim import simulate
+
+    config = ControllerConfig(name="smc")
+    plant = RotorpyPlant()
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
+    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
+    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial, control_abstraction="cmd_ctatt")
+    adapter = RotorpyController(make_controller(config))
+    env = Environment(vehicle=vehicle, controller=adapter, trajectory=ReferenceTrajectory(config.reference), sim_rate=1000)
+    out = env.run(t_final=0.5, terminate=False)
+    assert abs(out["time"][-1] - 0.5) < 1e-9 and adapter.updates == 6 and adapter.fallbacks == 0
+    result = simulate(make_controller(config), config.reference, plant, 0.5, x0=x0)
+    np.testing.assert_allclose(out["state"]["x"][-1], result.info["final_state"][0:3], atol=1e-6)
+    assert len(adapter.records()) == 6
+
+
+def test_adapter_never_sends_nan_to_the_motors():
+    from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.rotorpy.adapter import RotorpyController
+
+    class Broken:
+        dt = 0.1
+
+        def reset(self, x0, t0=0.0):
+            pass
+
+        def step(self, t, x):
+            return np.array([np.nan, 0.0, 11.0]) if t < 0.05 else np.array([0.0, 0.0, 11.0])
+
+    adapter = RotorpyController(Broken())
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3)}
+    out = adapter.update(0.0, state, {"yaw": 0.0})
+    assert adapter.fallbacks == 1 and "u =" in adapter.last_error
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in out.values())
+    np.testing.assert_allclose(out["cmd_thrust"], VehicleParams().hover_force)
+    np.testing.assert_allclose(out["cmd_q"], [0, 0, 0, 1], atol=1e-12)
+    bad = dict(state, x=np.array([np.nan, 0.0, 0.0]))
+    out = adapter.update(0.1, bad, {"yaw": 0.0})
+    assert adapter.fallbacks == 2 and all(np.all(np.isfinite(np.asarray(v))) for v in out.values())
+    adapter = RotorpyController(make_controller(ControllerConfig(name="smc")))
+    assert np.isfinite(adapter.update(0.0, state, {"yaw": 0.0})["cmd_thrust"])
+
+
+def test_rotorpy_se3_on_the_plant_is_rotorpys_se3_loop():
+    """rotorpy's SE3Control via RotorpySE3 on RotorpyPlant(thrust="projected", 1 ms) for 0.2 s. Reference:
+    rotorpy's SE3Control driving rotorpy's Multirotor (cmd_ctatt) step by step; tolerance 1e-6 m."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+
+    from quadmpc.references import Lissajous
+    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpySE3
+    from quadmpc.sim import simulate
+
+    reference = Lissajous()
+    plant = RotorpyPlant(outer_dt=1e-3, thrust="projected")
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    result = simulate(RotorpySE3(reference), reference, plant, 0.2, x0=x0)
+    s = plant.initial_rotorpy_state(plant.initial_state(x0))
+    state = {"x": s[0:3], "v": s[3:6], "q": s[6:10], "w": s[10:13], "wind": np.zeros(3), "rotor_speeds": s[13:17]}
+    params = quad_params(plant.params, plant.vehicle)
+    vehicle, se3, traj = Multirotor(params, control_abstraction="cmd_ctatt"), SE3Control(params), ReferenceTrajectory(reference)
+    for k in range(200):
+        state = vehicle.step(state, se3.update(k * 1e-3, state, traj.update(k * 1e-3)), 1e-3)
+    np.testing.assert_allclose(result.info["final_state"][0:3], state["x"], atol=1e-6)

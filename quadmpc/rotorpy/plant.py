@@ -548,15 +548,16 @@ class RotorpyStepper:
         self._u_in[:] = u
         self._yaw_in[0] = yaw_d
         wind = self._next_wind(self.n_inner)
-        self._wind_in[...] = wind.T
+        self._wind_in[...] = wind.T.reshape(self._wind_in.shape)
         self._wind_sum += wind.sum(axis=0)
         self._wind_sq += (wind * wind).sum(axis=0)
         if dist is not None:
             if dist.n_steps != self.n_inner:
                 raise ValueError(f"dist has {dist.n_steps} inner steps, the plant takes {self.n_inner} per period")
-            self._fc_in[...] = dist.f_const.T
-            self._wq_in[...] = dist.wind.T
-            self._kd_in[...] = dist.drag[None, :]
+            # (3, n) kernel inputs are column-major; with n = 1 they are 1-D buffers.
+            self._fc_in[...] = dist.f_const.T.reshape(self._fc_in.shape)
+            self._wq_in[...] = dist.wind.T.reshape(self._wq_in.shape)
+            self._kd_in[...] = dist.drag.reshape(self._kd_in.shape)
             self._dist_dirty = True
         elif self._dist_dirty:
             self._fc_in[...] = 0.0
