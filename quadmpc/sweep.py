@@ -63,7 +63,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 RECORD_KEYS: tuple[str, ...] = (
     "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
-    "bound_violations", "nan_reached_plant", "wall_s",
+    "bound_violations", "nan_reached_plant", "degraded", "rotor_saturation_share", "wall_s",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
@@ -246,7 +246,7 @@ def _error_record(run: RunSpec, message: str, wall_s: float) -> dict:
     record = dict(run.identity())
     record.update(status="error", message=message, rmse_m=None, rmse_after_5s_m=None, max_error_m=None,
                   fallbacks=None, fallback_rate=None, bound_violations=None, nan_reached_plant=False,
-                  wall_s=wall_s)
+                  degraded=None, rotor_saturation_share=None, wall_s=wall_s)
     return strict_json({k: record[k] for k in RECORD_KEYS})
 
 
@@ -268,7 +268,8 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         raised), ``message``, ``rmse_m``, ``rmse_after_5s_m``,
         ``max_error_m`` (m), ``fallbacks``, ``fallback_rate``,
         ``bound_violations``, ``nan_reached_plant`` (any non-finite commanded
-        input in the result) and ``wall_s`` (wall time of the whole call,
+        input in the result), ``degraded`` and ``rotor_saturation_share``
+        (:func:`~quadmpc.results.compute_metrics`) and ``wall_s`` (wall time of the whole call,
         including building the controller, s). Non-finite numbers are None.
 
     Raises
@@ -298,6 +299,8 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
             fallback_rate=metrics["fallback_rate"],
             bound_violations=metrics["bound_violations"],
             nan_reached_plant=bool(not np.all(np.isfinite(result.u))),
+            degraded=metrics["degraded"],
+            rotor_saturation_share=metrics["rotor_saturation_share"],
             wall_s=time.perf_counter() - t0,
         )
         return strict_json({k: record[k] for k in RECORD_KEYS})
@@ -342,8 +345,12 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
         with, per controller (in order of first appearance):
 
         ``runs``, ``successes``, ``success_rate``
-            A success is ``status == "ok"``, no bound violation and no NaN
-            reaching the plant.
+            A success is ``status == "ok"``, no bound violation, no NaN
+            reaching the plant and not ``degraded`` (the error stays above
+            the threshold of :func:`~quadmpc.results.compute_metrics` after
+            settling).
+        ``degraded``
+            Number of runs flagged degraded.
         ``rmse_after_5s_m``
             ``{"median", "p90", "worst"}`` (m) over the runs with a finite
             value (``numpy.percentile``, linear; worst = max); None if none.
@@ -366,6 +373,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
         recs = sorted(recs, key=lambda r: int(r["index"]))
         success = [
             r["status"] == "ok" and r.get("bound_violations") == 0 and not r.get("nan_reached_plant", False)
+            and not r.get("degraded", False)
             for r in recs
         ]
         late = np.array([_num(r.get("rmse_after_5s_m")) for r in recs])
@@ -377,6 +385,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
         out[name] = {
             "runs": len(recs),
             "successes": int(sum(success)),
+            "degraded": int(sum(bool(r.get("degraded")) for r in recs)),
             "success_rate": sum(success) / len(recs),
             "rmse_after_5s_m": {
                 "median": float(np.median(late)) if late.size else None,
@@ -386,7 +395,8 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
             "rmse_m_median": float(np.median(whole)) if whole.size else None,
             "fallback_rate_mean": float(np.mean(fb)) if fb.size else None,
             "failures": [
-                {"index": int(r["index"]), "seed": int(r["seed"]), "status": r["status"], "message": r["message"]}
+                {"index": int(r["index"]), "seed": int(r["seed"]), "status": r["status"],
+                 "message": r["message"] or ("degraded: no longer tracks" if r.get("degraded") else "")}
                 for r, ok in zip(recs, success) if not ok
             ],
             "wall_s": float(sum(_num(r.get("wall_s")) for r in recs if r.get("wall_s") is not None)),
@@ -494,6 +504,8 @@ class SweepResult:
 
     def markdown(self) -> str:
         """The per-controller summary as a Markdown table."""
+        from quadmpc.results.metrics import DEFAULT_DEGRADED_THRESHOLD_M
+
         s = self.spec
         lines = [
             f"# Sweep: {s.scenario}, {s.runs} runs per controller",
@@ -502,11 +514,12 @@ class SweepResult:
             f"{'default' if s.duration is None else f'{s.duration:g} s'}, master seed {s.seed}; "
             f"wall time {self.wall_s:.1f} s ({self.resumed} runs resumed from files).",
             "",
-            "A success is status ok, no bound violation and no NaN reaching the plant.",
+            "A success is status ok, no bound violation, no NaN reaching the plant and not degraded "
+            f"(median error after 5 s above {DEFAULT_DEGRADED_THRESHOLD_M:g} m).",
             "",
-            "| controller | runs | successes | success rate | RMSE after 5 s median [mm] | p90 [mm] "
+            "| controller | runs | successes | success rate | degraded | RMSE after 5 s median [mm] | p90 [mm] "
             "| worst [mm] | mean fallback rate | failures |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
         ]
         for name, a in self.aggregate["controllers"].items():
             fails = ", ".join(f"#{f['index']} {f['status']}" for f in a["failures"][:5])
@@ -515,7 +528,8 @@ class SweepResult:
             fb = a["fallback_rate_mean"]
             r = a["rmse_after_5s_m"]
             lines.append(
-                f"| {name} | {a['runs']} | {a['successes']} | {a['success_rate']:.2f} | {_mm(r['median'])} "
+                f"| {name} | {a['runs']} | {a['successes']} | {a['success_rate']:.2f} | {a.get('degraded', 0)} "
+                f"| {_mm(r['median'])} "
                 f"| {_mm(r['p90'])} | {_mm(r['worst'])} | {'n/a' if fb is None else f'{fb:.3f}'} "
                 f"| {fails or '—'} |"
             )

@@ -252,3 +252,36 @@ def test_rotorpy_se3_on_the_plant_is_rotorpys_se3_loop():
     for k in range(200):
         state = vehicle.step(state, se3.update(k * 1e-3, state, traj.update(k * 1e-3)), 1e-3)
     np.testing.assert_allclose(result.info["final_state"][0:3], state["x"], atol=1e-6)
+
+
+def _result_with_error(error_m: float, status: str = "ok", plant_run=None):
+    from quadmpc.results import SimResult
+
+    t = np.arange(0.0, 10.0, 0.1)
+    ref = np.zeros((t.size, 3))
+    x = np.zeros((t.size, 12))
+    x[:, 0] = error_m
+    info = {} if plant_run is None else {"plant_run": plant_run}
+    return SimResult(t=t, x=x, u=np.tile([0.0, 0.0, 11.0], (t.size, 1)), ref_p=ref, ref_v=ref, ref_a=ref,
+                     status=status, info=info)
+
+
+def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
+    """Reference: the definitions in compute_metrics (median error after 5 s > 0.3 m, status ok) and the
+    sweep's success rule (a degraded run is not a success)."""
+    from quadmpc.results import compute_metrics
+    from quadmpc.sweep import aggregate
+
+    far = compute_metrics(_result_with_error(0.5, plant_run={"rotor_saturation_share": 0.25}))
+    assert far["degraded"] is True and far["degraded_threshold_m"] == 0.3 and far["rotor_saturation_share"] == 0.25
+    assert abs(far["median_error_after_5s_m"] - 0.5) < 1e-12
+    near = compute_metrics(_result_with_error(0.1))
+    assert near["degraded"] is False and math.isnan(near["rotor_saturation_share"])
+    assert compute_metrics(_result_with_error(0.5, status="diverged"))["degraded"] is False
+    assert compute_metrics(_result_with_error(0.1), degraded_threshold_m=0.05)["degraded"] is True
+    with pytest.raises(ValueError, match="degraded_threshold_m"):
+        compute_metrics(_result_with_error(0.1), degraded_threshold_m=0.0)
+    base = {"controller": "cgmres", "seed": 0, "status": "ok", "message": "", "rmse_m": 0.1, "rmse_after_5s_m": 0.1,
+            "bound_violations": 0, "nan_reached_plant": False, "fallback_rate": 0.0, "wall_s": 1.0}
+    agg = aggregate([dict(base, index=0, degraded=False), dict(base, index=1, degraded=True)])["controllers"]["cgmres"]
+    assert agg["successes"] == 1 and agg["degraded"] == 1 and agg["failures"][0]["index"] == 1

@@ -12,7 +12,15 @@ from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
 if TYPE_CHECKING:
     from quadmpc.results.result import SimResult
 
-__all__ = ["compute_metrics"]
+__all__ = ["DEFAULT_DEGRADED_THRESHOLD_M", "compute_metrics"]
+
+#: Median position error after settling (t >= after_s) above which a run that
+#: did not diverge is flagged ``degraded``: it no longer tracks, m. 0.3 m is
+#: far beyond every nominal, windy or mismatched run of the README (the worst,
+#: cgmres in the Dryden turbulence on rotorpy, has a median near 0.2 m) and
+#: well below the 1.1 m limit cycles of issue 10.
+DEFAULT_DEGRADED_THRESHOLD_M = 0.3
+
 
 def _info_number(info: Mapping[str, Any], key: str) -> float | None:
     """``info[key]`` or ``info["params"][key]`` as a float, if present."""
@@ -86,6 +94,7 @@ def compute_metrics(
     pre_gust_s: float = 1.0,
     recovery_floor_m: float = 5e-3,
     bound_tol: float = 1e-9,
+    degraded_threshold_m: float = DEFAULT_DEGRADED_THRESHOLD_M,
 ) -> dict[str, Any]:
     """Metrics of a run (SPEC §9), as plain JSON-serialisable Python types.
 
@@ -125,6 +134,8 @@ def compute_metrics(
         Lowest recovery threshold, m.
     bound_tol : float, default 1e-9
         Tolerance of the bound-violation count, N.
+    degraded_threshold_m : float, default 0.3
+        Threshold of the ``degraded`` flag, m (:data:`DEFAULT_DEGRADED_THRESHOLD_M`).
 
     Returns
     -------
@@ -135,6 +146,17 @@ def compute_metrics(
             The same over ``t >= after_s``, m.
         ``max_error_m``
             ``max ‖p − p_r‖``, m.
+        ``median_error_after_5s_m``
+            Median of ``‖p − p_r‖`` over ``t >= after_s``, m.
+        ``degraded``, ``degraded_threshold_m``
+            True when the run ended ``ok`` but no longer tracks: its error
+            stays above ``degraded_threshold_m`` after settling (the median
+            error over ``t >= after_s`` exceeds it, i.e. more than half of the
+            settled samples do). False without settled samples.
+        ``rotor_saturation_share``
+            Fraction of the plant's inner steps in which a rotor command was
+            clipped to its speed limits (``info["plant_run"]``, reported by
+            the rotorpy plant); NaN for plants without rotors.
         ``closed_loop_cost``
             ``Σ_k [½ e_kᵀ Q e_k + ½ (u_k − u_r,k)ᵀ R (u_k − u_r,k)] Δt_k`` with
             ``e = [p − p_r; v − v_r]``, ``Δt_k = t_{k+1} − t_k`` (left
@@ -185,6 +207,14 @@ def compute_metrics(
     rmse = math.sqrt(float(np.mean(err_ok**2))) if err_ok.size else nan
     rmse_late = math.sqrt(float(np.mean(err[late] ** 2))) if late.any() else nan
     max_err = float(np.max(err_ok)) if err_ok.size else nan
+    median_late = float(np.median(err[late])) if late.any() else nan
+    threshold = float(degraded_threshold_m)
+    if not (math.isfinite(threshold) and threshold > 0.0) or isinstance(degraded_threshold_m, bool):
+        raise ValueError(f"degraded_threshold_m must be a finite number > 0 m, got {degraded_threshold_m!r}")
+    degraded = bool(result.status.value == "ok" and late.any() and median_late > threshold)
+    plant_run = info.get("plant_run") if isinstance(info.get("plant_run"), Mapping) else {}
+    saturation = plant_run.get("rotor_saturation_share")
+    saturation = float(saturation) if isinstance(saturation, (int, float)) and not isinstance(saturation, bool) else nan
 
     # Closed-loop cost: stage cost weighted by the interval each input acts on.
     e_x = np.hstack([result.position_error, result.velocity_error])
@@ -256,6 +286,10 @@ def compute_metrics(
         "rmse_m": rmse,
         "rmse_after_5s_m": rmse_late,
         "max_error_m": max_err,
+        "median_error_after_5s_m": median_late,
+        "degraded": degraded,
+        "degraded_threshold_m": threshold,
+        "rotor_saturation_share": saturation,
         "closed_loop_cost": cost,
         "median_update_us": _stat(upd_us, np.median),
         "p95_update_us": _stat(upd_us, lambda a: np.percentile(a, 95)),
