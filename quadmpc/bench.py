@@ -28,6 +28,7 @@ from typing import Any, Callable, Mapping, Sequence, Union
 import numpy as np
 
 from quadmpc.config import CGMRES_CONTROLLERS, PLANT_NAMES, make_plant
+from quadmpc.plants.factory import require_plant
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.io import atomic_write_text
 from quadmpc.params import DEFAULT_X0, VehicleParams
@@ -153,6 +154,10 @@ class BenchSettings:
             raise ValueError(f"repeat must be an integer in [1, 1000], got {self.repeat!r}")
         if self.plant not in PLANT_NAMES:
             raise ValueError(f"plant must be one of {', '.join(PLANT_NAMES)}; got {self.plant!r}")
+        try:
+            require_plant(self.plant)
+        except ImportError as exc:  # rotorpy missing: one line saying how to install it
+            raise ValueError(f"plant {exc}") from None
         if self.updates is not None and (
             isinstance(self.updates, bool) or not isinstance(self.updates, (int, np.integer)) or not 1 <= self.updates <= 10**8
         ):

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, Union
 
 from quadmpc.config import PLANT_NAMES, TrackSettings
+from quadmpc.plants.factory import require_plant
 from quadmpc.disturbances import gust_preset
 from quadmpc.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.plotting import write_figures
@@ -181,6 +182,10 @@ class CompareSettings:
         object.__setattr__(self, "duration", float(self.duration))
         if self.plant not in PLANT_NAMES:
             raise ValueError(f"plant must be one of {', '.join(PLANT_NAMES)}; got {self.plant!r}")
+        try:
+            require_plant(self.plant)
+        except ImportError as exc:  # rotorpy missing: one line saying how to install it
+            raise ValueError(f"plant {exc}") from None
         experiments = tuple(dict.fromkeys(self.experiments))
         if not experiments or any(k not in EXPERIMENT_KEYS for k in experiments):
             raise ValueError(f"experiments must be among {', '.join(EXPERIMENT_KEYS)}; got {list(experiments)}")

@@ -40,6 +40,10 @@ from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, check_rate, 
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
+from quadmpc.plants.factory import require_plant
+from quadmpc.rotorpy.plant import RotorpyPlant
+from quadmpc.rotorpy.vehicle import VEHICLE_NAMES
+from quadmpc.rotorpy.wind import WIND_KINDS, WindSpec
 from quadmpc.references import REFERENCE_NAMES, CsvReference, Reference, make_reference
 from quadmpc.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Seq, Spec, Text, Vector, check_kmax
 
@@ -63,7 +67,14 @@ __all__ = [
 PathLike = Union[str, "os.PathLike[str]"]
 
 # Inner-loop step (s) of each command-line plant: the update rate must divide its rate.
-_PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt}
+_PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt,
+                   "rotorpy": RotorpyPlant.inner_dt}
+#: Defaults of the rotorpy plant's options (issue 10's scenarios); any other
+#: value needs ``plant = "rotorpy"``.
+ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
+    "rotorpy_wind": "none", "rotorpy_wind_mean": (2.0, 0.0, 0.0), "rotorpy_gust_sigma": (1.0, 1.0, 0.5),
+    "rotorpy_vehicle": "paper-hummingbird", "rotorpy_seed": 0,
+})
 #: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies.
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
 #: Controllers that accept the adaptive horizon.
@@ -74,6 +85,7 @@ TRACK_KEYS: tuple[str, ...] = (
     "trajectory", "trajectory_params", "reference_csv", "controller", "plant", "N", "kmax",
     "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
+    "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "rotorpy_vehicle", "rotorpy_seed",
 )  # fmt: skip
 
 # Alternative spellings accepted in files, mapped to the canonical key.
@@ -124,6 +136,11 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "json": Text(),
     "animate": Flag(),
     "progress": OrNone(Flag()),
+    "rotorpy_wind": OneOf(WIND_KINDS),
+    "rotorpy_wind_mean": Vector(Real(lo=-100.0, hi=100.0, unit="m/s"), 3),
+    "rotorpy_gust_sigma": Vector(Real(lo=0.0, hi=100.0, unit="m/s"), 3),
+    "rotorpy_vehicle": OneOf(VEHICLE_NAMES),
+    "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
 })
 
 
@@ -156,8 +173,9 @@ class TrackSettings:
     compare : tuple of str
         Further controllers flown on the same scenario, default none; no
         duplicates, none equal to ``controller``.
-    plant : {"rigid", "pointmass"}
-        Default ``"rigid"``.
+    plant : {"rigid", "pointmass", "rotorpy"}
+        Default ``"rigid"``. ``"rotorpy"`` needs the ``rotorpy`` extra (a
+        SettingError saying how to install it otherwise).
     horizon : int
         N, default 10, in [1, 100] (5, 10 or 15 with ``adaptive``).
     kmax : int
@@ -194,6 +212,20 @@ class TrackSettings:
     x0 : tuple of 3 float
         Initial position, m, default the paper's (0.1, 0.01, 0.01); the
         vehicle starts at rest and level.
+    rotorpy_wind : {"none", "constant", "dryden"}
+        Wind of the rotorpy plant (:class:`~quadmpc.rotorpy.wind.WindSpec`),
+        default ``"none"``. Options other than the defaults need
+        ``plant = "rotorpy"``.
+    rotorpy_wind_mean : tuple of 3 float
+        Constant / mean wind, m/s, default (2, 0, 0); each in [−100, 100].
+    rotorpy_gust_sigma : tuple of 3 float
+        Dryden gust standard deviation per axis, m/s, default (1, 1, 0.5);
+        each in [0, 100].
+    rotorpy_vehicle : str
+        rotorpy vehicle preset (:data:`~quadmpc.rotorpy.vehicle.VEHICLE_NAMES`),
+        default ``"paper-hummingbird"`` (issue 10's vehicle).
+    rotorpy_seed : int
+        Seed of the Dryden gust, default 0, >= 0.
 
     Raises
     ------
@@ -222,6 +254,11 @@ class TrackSettings:
     mass_scale: float = 1.0
     inertia_scale: float = 1.0
     x0: tuple = DEFAULT_X0[:3]
+    rotorpy_wind: str = "none"
+    rotorpy_wind_mean: tuple = (2.0, 0.0, 0.0)
+    rotorpy_gust_sigma: tuple = (1.0, 1.0, 0.5)
+    rotorpy_vehicle: str = "paper-hummingbird"
+    rotorpy_seed: int = 0
 
     def __post_init__(self) -> None:
         _check("trajectory", self.trajectory)
@@ -278,6 +315,14 @@ class TrackSettings:
         for key in ("mass_scale", "inertia_scale"):
             object.__setattr__(self, key, _check(key, getattr(self, key)))
         object.__setattr__(self, "x0", _check("x0", self.x0))
+        for key in ROTORPY_DEFAULTS:
+            object.__setattr__(self, key, _check(key, getattr(self, key)))
+            if self.plant != "rotorpy" and getattr(self, key) != ROTORPY_DEFAULTS[key]:
+                raise SettingError(key, f"{key} applies to plant = rotorpy only, not {self.plant!r}")
+        try:
+            require_plant(self.plant)
+        except ImportError as exc:  # quadmpc.rotorpy.RotorpyMissing: one line saying how to install it
+            raise SettingError("plant", str(exc)) from None
 
     # ------------------------------------------------------------------ factories
     @property
@@ -316,9 +361,15 @@ class TrackSettings:
         """The true vehicle: the nominal one scaled by ``mass_scale``/``inertia_scale``."""
         return self.model_params().scaled(self.mass_scale, self.inertia_scale)
 
-    def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant]:
+    def rotorpy_wind_spec(self) -> WindSpec:
+        """The rotorpy plant's wind (:class:`~quadmpc.rotorpy.wind.WindSpec`)."""
+        return WindSpec(kind=self.rotorpy_wind, mean=self.rotorpy_wind_mean, sigma=self.rotorpy_gust_sigma,
+                        seed=self.rotorpy_seed)
+
+    def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
         """The plant settings (not compiled)."""
-        return make_plant(self.plant, self.plant_params(), self.update_period)
+        return make_plant(self.plant, self.plant_params(), self.update_period,
+                          rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle)
 
     def disturbance(self) -> Disturbance:
         """The gust scenario of ``wind`` and ``wind_model``."""

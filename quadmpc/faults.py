@@ -599,7 +599,7 @@ def _mass_mismatch(make: Callable[..., FaultScenario], seed: int) -> FaultScenar
 
 # --------------------------------------------------------------------------- run
 def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid", build_dir=None,
-                 progress: Any = None) -> SimResult:
+                 progress: Any = None, rotorpy_wind: Any = None) -> SimResult:
     """Run ``scenario`` with the controller of ``controller_config``.
 
     The controller is built by :func:`quadmpc.controllers.make_controller`
@@ -611,11 +611,13 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     ----------
     scenario : FaultScenario
     controller_config : quadmpc.controllers.ControllerConfig
-    plant : {"rigid", "pointmass"}, default "rigid"
+    plant : {"rigid", "pointmass", "rotorpy"}, default "rigid"
     build_dir : path, optional
         Native kernel cache, default :func:`quadmpc.native.default_build_dir`.
     progress : optional
         Passed to :func:`quadmpc.sim.simulate`.
+    rotorpy_wind : quadmpc.rotorpy.wind.WindSpec, optional
+        Wind of the rotorpy plant (default none).
 
     Returns
     -------
@@ -641,7 +643,7 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     OneOf(PLANT_NAMES).check("plant", plant)
     model = controller_config.params
     plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale),
-                           controller_config.update_period)
+                           controller_config.update_period, rotorpy_wind=rotorpy_wind)
     controller = scenario.wrap(make_controller(controller_config, build_dir=build_dir), model.hover_force)
     x0 = scenario.initial_state(controller_config.reference)
     result = simulate(

@@ -63,11 +63,12 @@ PathLike = Union[str, "os.PathLike[str]"]
 RECORD_KEYS: tuple[str, ...] = (
     "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
-    "bound_violations", "nan_reached_plant", "degraded", "rotor_saturation_share", "wall_s",
+    "bound_violations", "nan_reached_plant", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
-_IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free")
+_IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
+                  "rotorpy_wind")
 
 # Largest runs per controller: far above any campaign; keeps file names and
 # memory sane if a typo asks for 10**9.
@@ -80,6 +81,20 @@ _CONTROLLERS = Seq(OneOf(CONTROLLER_NAMES), min_len=1, unique=True)
 _SCENARIO = OneOf(FAULT_NAMES)
 _SEED = Int(lo=0, hi=2**63 - 1)
 _PLANT = OneOf(PLANT_NAMES)
+_ROTORPY_WIND = OneOf(("none", "constant", "dryden"))  # quadmpc.rotorpy.wind.WIND_KINDS
+
+
+def _check_rotorpy(owner: str, plant: str, wind: str, installed: bool) -> None:
+    """ValueError naming ``owner.rotorpy_wind`` for wind on another plant, or ``owner.plant`` if rotorpy is missing."""
+    if wind != "none" and plant != "rotorpy":
+        raise ValueError(f"{owner}.rotorpy_wind applies to plant rotorpy only, not {plant!r}")
+    if installed and plant == "rotorpy":
+        from quadmpc.plants.factory import require_plant
+
+        try:
+            require_plant(plant)
+        except ImportError as exc:  # quadmpc.rotorpy.RotorpyMissing
+            raise ValueError(f"{owner}.plant: {exc}") from None
 
 
 def _num(value: Any) -> float:
@@ -110,7 +125,11 @@ class SweepSpec:
         N of the NMPC controllers, in [1, 100].
     kmax : int, default 5
         GMRES iterations per update, in [1, 3N].
-    plant : {"rigid", "pointmass"}, default "rigid"
+    plant : {"rigid", "pointmass", "rotorpy"}, default "rigid"
+    offset_free : bool, default False
+    rotorpy_wind : {"none", "constant", "dryden"}, default "none"
+        Wind of the rotorpy plant (mean 2 m/s along x; Dryden σ (1, 1, 0.5)
+        m/s, its gust seeded by the run's seed); "none" for the other plants.
 
     Raises
     ------
@@ -127,6 +146,7 @@ class SweepSpec:
     kmax: int = 5
     plant: str = "rigid"
     offset_free: bool = False
+    rotorpy_wind: str = "none"
 
     #: Valid values of each field (see :mod:`quadmpc.validation`); kmax is also bounded by 3N.
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -139,11 +159,13 @@ class SweepSpec:
         "kmax": Int(lo=1),
         "plant": _PLANT,
         "offset_free": Flag(),
+        "rotorpy_wind": _ROTORPY_WIND,
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
         check_kmax("SweepSpec.kmax", self.kmax, 3 * self.horizon)
+        _check_rotorpy("SweepSpec", self.plant, self.rotorpy_wind, installed=True)
 
     def to_dict(self) -> dict:
         """JSON-serialisable copy of the fields."""
@@ -170,9 +192,11 @@ class RunSpec:
         N and GMRES iterations.
     duration : float or None
         Simulated time, s (None = scenario default).
-    plant : {"rigid", "pointmass"}
+    plant : {"rigid", "pointmass", "rotorpy"}
     offset_free : bool
         Offset-free prediction for the C/GMRES controllers (ipopt and smc ignore it).
+    rotorpy_wind : {"none", "constant", "dryden"}
+        Wind of the rotorpy plant (see :class:`SweepSpec`).
     """
 
     controller: str
@@ -184,6 +208,7 @@ class RunSpec:
     duration: Optional[float]
     plant: str
     offset_free: bool = False
+    rotorpy_wind: str = "none"
 
     #: Valid values of the checked fields (see :mod:`quadmpc.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -192,10 +217,12 @@ class RunSpec:
         "plant": _PLANT,
         "index": Int(lo=0, hi=_MAX_RUNS),
         "seed": _SEED,
+        "rotorpy_wind": _ROTORPY_WIND,
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
+        _check_rotorpy("RunSpec", self.plant, self.rotorpy_wind, installed=False)
 
     @property
     def file_name(self) -> str:
@@ -211,7 +238,15 @@ class RunSpec:
         """The fields that identify the run, as stored in its record."""
         return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
                 "horizon": self.horizon, "kmax": self.kmax, "duration": self.duration, "plant": self.plant,
-                "offset_free": self.offset_free}
+                "offset_free": self.offset_free, "rotorpy_wind": self.rotorpy_wind}
+
+    def wind_spec(self) -> Any:
+        """The rotorpy plant's :class:`~quadmpc.rotorpy.wind.WindSpec` of this run (None for other plants)."""
+        if self.plant != "rotorpy":
+            return None
+        from quadmpc.rotorpy.wind import WindSpec
+
+        return WindSpec(kind=self.rotorpy_wind, mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=self.seed)
 
 
 def run_seed(master_seed: int, index: int) -> int:
@@ -235,7 +270,8 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
     seeds = [run_seed(spec.seed, i) for i in range(spec.runs)]
     return [
         RunSpec(controller=c, index=i, scenario=spec.scenario, seed=seeds[i], horizon=spec.horizon,
-                kmax=spec.kmax, duration=spec.duration, plant=spec.plant, offset_free=spec.offset_free)
+                kmax=spec.kmax, duration=spec.duration, plant=spec.plant, offset_free=spec.offset_free,
+                rotorpy_wind=spec.rotorpy_wind)
         for c in spec.controllers
         for i in range(spec.runs)
     ]
@@ -282,7 +318,8 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         from quadmpc.results import ExitStatus, compute_metrics
 
         scenario = fault_scenario(run.scenario, seed=run.seed, duration=run.duration)
-        result = run_scenario(scenario, run.controller_config(), plant=run.plant, build_dir=build_dir)
+        result = run_scenario(scenario, run.controller_config(), plant=run.plant, build_dir=build_dir,
+                              rotorpy_wind=run.wind_spec())
         if result.status is ExitStatus.INTERRUPTED:
             # The simulator turns Ctrl-C into a status; for a sweep it must
             # stop the campaign and leave no record, so a resume reruns it.

@@ -285,3 +285,67 @@ def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
             "bound_violations": 0, "nan_reached_plant": False, "fallback_rate": 0.0, "wall_s": 1.0}
     agg = aggregate([dict(base, index=0, degraded=False), dict(base, index=1, degraded=True)])["controllers"]["cgmres"]
     assert agg["successes"] == 1 and agg["degraded"] == 1 and agg["failures"][0]["index"] == 1
+
+
+# ------------------------------------------------------------------------------ command line
+def test_cli_track_and_sweep_on_the_rotorpy_plant(tmp_path):
+    """`--plant rotorpy` for track (with a rotorpy wind) and sweep (serial, 2 short mass-mismatch runs)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+
+    runner = CliRunner()
+    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--controller", "smc", "--duration", "1",
+                              "--rotorpy-wind", "dryden", "--rotorpy-seed", "3", "--out", str(tmp_path / "t"),
+                              "--json", str(tmp_path / "t.json"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "t.json").read_text())
+    assert summary["status"] == "ok" and summary["degraded"] is False
+    assert 0.0 <= summary["rotor_saturation_share"] <= 1.0
+    assert summary["settings"]["rotorpy_wind"] == "dryden"
+    res = runner.invoke(cli, ["sweep", "--serial", "--runs", "2", "--controllers", "smc", "--scenario", "mass-mismatch",
+                              "--duration", "1", "--plant", "rotorpy", "--rotorpy-wind", "constant",
+                              "--out", str(tmp_path / "s"), "--json", str(tmp_path / "s.json"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    agg = json.loads((tmp_path / "s.json").read_text())["controllers"]["smc"]
+    assert agg["runs"] == 2 and agg["degraded"] == 0
+    record = json.loads(next((tmp_path / "s" / "runs").glob("*.json")).read_text())
+    assert record["plant"] == "rotorpy" and record["rotorpy_wind"] == "constant"
+    assert record["rotor_saturation_share"] is not None
+
+
+def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, monkeypatch):
+    import importlib
+
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+    from quadmpc.cli.options import ROTORPY_VEHICLES, ROTORPY_WIND_KINDS
+    from quadmpc.rotorpy.vehicle import VEHICLE_NAMES
+    from quadmpc.rotorpy.wind import WIND_KINDS
+
+    assert ROTORPY_WIND_KINDS == WIND_KINDS and ROTORPY_VEHICLES == VEHICLE_NAMES
+    runner = CliRunner()
+    for args, needle in ((["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind"),
+                         (["--plant", "rotorpy", "--rotorpy-vehicle", "blimp"], "--rotorpy-vehicle"),
+                         (["--plant", "rotorpy", "--rotorpy-wind-mean", "1", "2"], "--rotorpy-wind-mean"),
+                         (["--rotorpy-wind", "constant"], "plant = rotorpy only")):
+        out = tmp_path / "never"
+        res = runner.invoke(cli, ["track", *args, "--out", str(out)])
+        assert res.exit_code == 2 and needle in res.output, res.output
+        assert not (out / "summary.json").exists()
+    real = importlib.import_module
+
+    def no_rotorpy(name, *a, **k):
+        if name == "rotorpy":
+            raise ImportError("No module named 'rotorpy'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", no_rotorpy)
+    for command in (["track", "--out", str(tmp_path / "n1")], ["sweep", "--serial", "--out", str(tmp_path / "n2")],
+                    ["bench", "--json", str(tmp_path / "n3.json")], ["compare", "--out", str(tmp_path / "n4")]):
+        res = runner.invoke(cli, [*command, "--plant", "rotorpy"])
+        assert res.exit_code != 0 and INSTALL_HINT in res.output, (command, res.output)
+        assert not (tmp_path / "n3.json").exists()

@@ -28,6 +28,8 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "wind": "wind", "wind_model": "wind_model", "mass_scale": "mass_scale",
     "inertia_scale": "inertia_scale", "x0": "x0", "compare": "compare", "out": "out",
     "json": "json_path", "animate": "animate", "progress": "progress",
+    "rotorpy_wind": "rotorpy_wind", "rotorpy_wind_mean": "rotorpy_wind_mean",
+    "rotorpy_gust_sigma": "rotorpy_gust_sigma", "rotorpy_vehicle": "rotorpy_vehicle", "rotorpy_seed": "rotorpy_seed",
 })  # fmt: skip
 
 #: Keys holding a path to read, resolved against the configuration file's folder when relative.

@@ -35,8 +35,17 @@ __all__ = [
     "one_line",
     "out_dir",
     "out_file",
+    "check_rotorpy_options",
+    "rotorpy_options",
+    "rotorpy_settings",
     "timestamped",
 ]
+
+#: Valid ``--rotorpy-wind`` / ``--rotorpy-vehicle`` values (kept equal to
+#: quadmpc.rotorpy.wind.WIND_KINDS and quadmpc.rotorpy.vehicle.VEHICLE_NAMES by
+#: tests/test_rotorpy.py; spelled out so ``--help`` imports no numerical code).
+ROTORPY_WIND_KINDS = ("none", "constant", "dryden")
+ROTORPY_VEHICLES = ("paper-hummingbird", "paper-hummingbird-noaero")
 
 #: The ``--json`` value that means standard output.
 STDOUT = "-"
@@ -263,3 +272,40 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
     except OutputPathError as exc:
         raise click.BadParameter(str(exc), param_hint=f"'{option}'") from None
 
+
+# ------------------------------------------------------------------ rotorpy plant options
+def rotorpy_options(command: Any) -> Any:
+    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed) to a command."""
+    opts = [
+        click.option("--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
+                     help="Wind of --plant rotorpy: none, constant (--rotorpy-wind-mean) or rotorpy's Dryden "
+                          "turbulence about that mean, calibrated to --rotorpy-gust-sigma."),
+        click.option("--rotorpy-wind-mean", cls=MultiValueOption, type=float, default=(2.0, 0.0, 0.0),
+                     show_default=True, metavar="X Y Z", help="Constant / mean wind of --plant rotorpy, m/s."),
+        click.option("--rotorpy-gust-sigma", cls=MultiValueOption, type=float, default=(1.0, 1.0, 0.5),
+                     show_default=True, metavar="X Y Z",
+                     help="Standard deviation of the Dryden gust per axis, m/s (--rotorpy-wind dryden)."),
+        click.option("--rotorpy-vehicle", type=click.Choice(ROTORPY_VEHICLES), default="paper-hummingbird",
+                     show_default=True, help="Vehicle of --plant rotorpy (issue 10's; -noaero: rotorpy's "
+                                             "aerodynamics off)."),
+        click.option("--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
+                     help="Seed of the Dryden gust of --plant rotorpy."),
+    ]
+    for opt in reversed(opts):
+        command = opt(command)
+    return command
+
+
+def check_rotorpy_options(options: dict[str, Any]) -> None:
+    """click.BadParameter for a rotorpy vector option without exactly 3 values (before any work)."""
+    for name in ("rotorpy_wind_mean", "rotorpy_gust_sigma"):
+        if len(options[name]) != 3:
+            flag = "--" + name.replace("_", "-")
+            raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options[name])}", param_hint=f"'{flag}'")
+
+
+def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
+    """The rotorpy fields of :class:`quadmpc.config.TrackSettings` from the parsed options."""
+    return {"rotorpy_wind": options["rotorpy_wind"], "rotorpy_wind_mean": tuple(options["rotorpy_wind_mean"]),
+            "rotorpy_gust_sigma": tuple(options["rotorpy_gust_sigma"]),
+            "rotorpy_vehicle": options["rotorpy_vehicle"], "rotorpy_seed": options["rotorpy_seed"]}

@@ -7,6 +7,7 @@ import re
 import click
 
 from quadmpc.cli.options import (
+    ROTORPY_WIND_KINDS,
     STDOUT,
     MultiValueCommand,
     MultiValueOption,
@@ -41,6 +42,9 @@ __all__ = ["sweep"]
               help="GMRES iterations per update (d_max).")
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Simulation plant.")
+@click.option("--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
+              help="Wind of --plant rotorpy: none, constant 2 m/s along x, or rotorpy's Dryden turbulence about "
+                   "it (σ = 1, 1, 0.5 m/s, each run's gust from its seed).")
 @click.option("--offset-free/--no-offset-free", default=False, show_default=True,
               help="Offset-free prediction for the C/GMRES controllers (ipopt and smc fly without it).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
@@ -60,7 +64,7 @@ __all__ = ["sweep"]
               help="Progress bar [default: on when stderr is a terminal].")
 @click.pass_context
 def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
-          kmax: int, plant: str, offset_free: bool, seed: int, workers: int | None, scheduler: str | None, serial: bool,
+          kmax: int, plant: str, rotorpy_wind: str, offset_free: bool, seed: int, workers: int | None, scheduler: str | None, serial: bool,
           out: str | None, json_path: str | None, progress: bool | None) -> None:
     """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
 
@@ -84,7 +88,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     json_file = out_file(json_path, "--json", stdout_ok=True)
     try:
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, duration=duration,
-                         horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free)
+                         horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free, rotorpy_wind=rotorpy_wind)
     except ValueError as exc:
         field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":")
         raise click.BadParameter(one_line(exc), param_hint=f"'--{field.replace('_', '-')}'") from None

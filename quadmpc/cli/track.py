@@ -16,6 +16,9 @@ from click.core import ParameterSource
 from quadmpc.cli.configfile import merge_config
 from quadmpc.cli.options import (
     STDOUT,
+    check_rotorpy_options,
+    rotorpy_options,
+    rotorpy_settings,
     MultiValueCommand,
     MultiValueOption,
     ProgressBar,
@@ -51,7 +54,8 @@ def _option_of(key: str) -> str:
 @click.option("--controller", type=click.Choice(CONTROLLER_NAMES), default="improved", show_default=True,
               help="Controller to fly.")
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
-              help="Rigid body under the attitude PID, or the point mass.")
+              help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
+                   "(needs pip install 'quadmpc[rotorpy]').")
 @click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True,
               help="Prediction horizon N (shooting intervals).")
 @click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
@@ -84,6 +88,7 @@ def _option_of(key: str) -> str:
               show_default=True, help="Plant inertia / model inertia (parameter mismatch).")
 @click.option("--x0", cls=MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
               metavar="X Y Z", help="Initial position, m (at rest, level).")
+@rotorpy_options
 @click.option("--compare", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES), default=(),
               metavar="NAME...", help="Further controllers flown on the same scenario, drawn in the same figures.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
@@ -120,6 +125,7 @@ def track(ctx: click.Context, **options: Any) -> None:
         raise click.UsageError("--trajectory and --reference-csv are mutually exclusive")
     if len(options["x0"]) != 3:
         raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options['x0'])}", param_hint="'--x0'")
+    check_rotorpy_options(options)
     out = out_dir(options["out"], "track")
     json_path = out_file(options["json_path"], "--json", stdout_ok=True)
     try:
@@ -132,6 +138,7 @@ def track(ctx: click.Context, **options: Any) -> None:
             adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
             wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
+            **rotorpy_settings(options),
         )
         reference = settings.validate()
         preflight(settings, reference)

@@ -2,34 +2,50 @@
 
 from __future__ import annotations
 
-from typing import Union
+from typing import Any, Union
 
 from quadmpc.params import VehicleParams
 from quadmpc.plants.point_mass import PointMassPlant
 from quadmpc.plants.rigid_body import RigidBodyPlant
 from quadmpc.validation import OneOf
 
-__all__ = ["PLANT_NAMES", "make_plant"]
+__all__ = ["PLANT_NAMES", "make_plant", "require_plant"]
 
 #: Plant names of the command line, the scenarios and the sweeps.
-PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass")
+PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass", "rotorpy")
 
 
-def make_plant(name: str, params: VehicleParams, outer_dt: float) -> Union[RigidBodyPlant, PointMassPlant]:
+def require_plant(name: str) -> None:
+    """Raise :class:`quadmpc.rotorpy.RotorpyMissing` (one line saying how to install it) if ``name`` is
+    ``"rotorpy"`` and rotorpy is not installed; nothing otherwise."""
+    if name == "rotorpy":
+        from quadmpc.rotorpy import require_rotorpy
+
+        require_rotorpy()
+
+
+def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_wind: Any = None,
+               rotorpy_vehicle: str = "paper-hummingbird") -> Any:
     """The plant settings (not compiled) of a plant name.
 
     Parameters
     ----------
-    name : {"rigid", "pointmass"}
-        Rigid body under the attitude PID (SPEC §2, §6) or the point mass.
+    name : {"rigid", "pointmass", "rotorpy"}
+        Rigid body under the attitude PID (SPEC §2, §6), the point mass, or
+        rotorpy's multirotor (issue 10, :class:`quadmpc.rotorpy.plant.RotorpyPlant`).
     params : VehicleParams
         The true vehicle (may differ from the controller's model).
     outer_dt : float
         Controller period, s: the plant's outer period.
+    rotorpy_wind : quadmpc.rotorpy.wind.WindSpec, optional
+        Wind of the rotorpy plant, default none (ignored by the other plants).
+    rotorpy_vehicle : str
+        Vehicle preset of the rotorpy plant
+        (:data:`quadmpc.rotorpy.vehicle.VEHICLE_NAMES`), default the issue-10 vehicle.
 
     Returns
     -------
-    RigidBodyPlant or PointMassPlant
+    RigidBodyPlant, PointMassPlant or RotorpyPlant
 
     Raises
     ------
@@ -40,4 +56,13 @@ def make_plant(name: str, params: VehicleParams, outer_dt: float) -> Union[Rigid
     OneOf(PLANT_NAMES).check("plant", name)
     if name == "rigid":
         return RigidBodyPlant(params=params, outer_dt=outer_dt)
-    return PointMassPlant(params=params, outer_dt=outer_dt)
+    if name == "pointmass":
+        return PointMassPlant(params=params, outer_dt=outer_dt)
+    # Imported here: quadmpc.rotorpy.plant imports this package's modules.
+    from quadmpc.rotorpy.plant import RotorpyPlant
+    from quadmpc.rotorpy.vehicle import VEHICLE_NAMES, vehicle_preset
+    from quadmpc.rotorpy.wind import WindSpec
+
+    OneOf(VEHICLE_NAMES).check("rotorpy_vehicle", rotorpy_vehicle)
+    return RotorpyPlant(params=params, vehicle=vehicle_preset(rotorpy_vehicle),
+                        wind=rotorpy_wind if rotorpy_wind is not None else WindSpec(), outer_dt=outer_dt)

@@ -60,7 +60,8 @@ from quadmpc import native
 from quadmpc.codegen import KernelSpec
 from quadmpc.disturbances import Disturbance
 from quadmpc.params import VehicleParams
-from quadmpc.plants import DisturbanceInputs, disturbance_inputs
+from quadmpc.plants.base import MAX_INNER_STEPS
+from quadmpc.plants.forcing import DisturbanceInputs, disturbance_inputs
 from quadmpc.rotorpy.vehicle import ROTOR_DIRECTIONS, RotorpyVehicle, hover_rotor_speed
 from quadmpc.rotorpy.wind import WindSpec
 
@@ -195,8 +196,6 @@ class RotorpyPlant:
     inner_size = ROTORPY_STATE_SIZE
 
     def __post_init__(self) -> None:
-        from quadmpc.plants import MAX_INNER_STEPS
-
         for name, cls in (("params", VehicleParams), ("vehicle", RotorpyVehicle), ("wind", WindSpec)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"RotorpyPlant.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
