@@ -71,6 +71,7 @@ from quadmpc.controller import (
     Controller,
     validate_state,
 )
+from quadmpc.interrupt import sigint_guard
 from quadmpc.ocp import Ocp
 
 #: IPOPT return statuses accepted as a solution.
@@ -346,7 +347,9 @@ class IpoptController(Controller):
         p = [*x.tolist(), float(t), *self._u_prev.tolist()]
         ok = True
         try:
-            sol = solver(x0=U0.tolist(), p=p, lbx=self._lbx, ubx=self._ubx, lam_x0=lam0.tolist())
+            # CasADi swallows a Ctrl-C during the solve; the guard re-raises it here.
+            with sigint_guard():
+                sol = solver(x0=U0.tolist(), p=p, lbx=self._lbx, ubx=self._ubx, lam_x0=lam0.tolist())
             stats = solver.stats()
         except RuntimeError as exc:  # CasADi raises only on internal errors (error_on_fail is False)
             sol, stats, ok = None, {"return_status": f"exception: {exc}"}, False

@@ -1,0 +1,109 @@
+"""Ctrl-C stops a command with exit status 130 and writes nothing, IPOPT runs included.
+
+CasADi catches a SIGINT that arrives while IPOPT solves and returns normally
+(status ``NonIpopt_Exception_Thrown``); :func:`quadmpc.interrupt.sigint_guard`
+re-raises it. The flight is long (3000 updates of ~1-2 ms, almost all inside
+IPOPT), the signal is sent once the progress bar shows the flight running.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from quadmpc.interrupt import sigint_guard
+
+
+def _interrupt_when_flying(args, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "quadmpc", "track", *args, "--out", str(out), "--json", str(tmp_path / "s.json"),
+           "--progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    seen = threading.Event()
+    chunks = []
+
+    def read() -> None:
+        while True:
+            data = proc.stderr.read1(4096)
+            if not data:
+                return
+            chunks.append(data)
+            if b"upd" in data:
+                seen.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert seen.wait(120), b"".join(chunks).decode(errors="replace")
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(5)
+    return proc.returncode, out, b"".join(chunks).decode(errors="replace")
+
+
+def test_ctrl_c_during_ipopt_exits_130_and_writes_nothing(tmp_path):
+    code, out, err = _interrupt_when_flying(
+        ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "100"], tmp_path)
+    assert code == 130, err[-2000:]
+    assert "interrupted" in err
+    assert not out.exists() and not (tmp_path / "s.json").exists()
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
+def test_sigint_guard_reraises_a_swallowed_interrupt():
+    swallowed = []
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_guard():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)  # the handler runs here
+            except KeyboardInterrupt:
+                swallowed.append(True)  # as CasADi does
+    assert swallowed == [True]
+    # The handler is restored afterwards.
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_sigint_guard_is_silent_without_a_signal():
+    with sigint_guard():
+        value = 1 + 1
+    assert value == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+class _SwallowingSolver:
+    """Stands in for a CasADi nlpsol: gets a SIGINT mid-solve and swallows it, as CasADi does with IPOPT."""
+
+    def __call__(self, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            pass
+        return {}
+
+    def stats(self):
+        return {"return_status": "NonIpopt_Exception_Thrown", "iter_count": 0}
+
+
+def test_ipopt_controller_raises_the_interrupt_its_solver_swallowed():
+    import numpy as np
+
+    from quadmpc.ocp import Ocp
+    from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
+
+    ctrl = IpoptController(IpoptSettings(ocp=Ocp(horizon=2)))
+    ctrl.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+    ctrl._cold = ctrl._warm = _SwallowingSolver()
+    with pytest.raises(KeyboardInterrupt):
+        ctrl.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
