@@ -407,7 +407,8 @@ def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike |
     with staged_directory(out, clean=COMPARE_OUTPUTS) as stage:
         written = []
         for exp in report.experiments:
-            written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_")
+            written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_",
+                                     subtitle=exp.title)
         written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
         written.append(atomic_write_text(stage / "compare.json", text))
         if json_path is not None:

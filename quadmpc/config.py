@@ -347,7 +347,8 @@ class TrackSettings:
             try:
                 return CsvReference.from_file(self.reference_csv)
             except (OSError, ValueError) as exc:
-                raise SettingError("reference_csv", f"reference_csv {self.reference_csv}: {_one_line(exc)}") from None
+                # The message names the file already (CsvReference.from_file).
+                raise SettingError("reference_csv", _one_line(exc)) from None
         try:
             return make_reference(self.trajectory, **dict(self.trajectory_params))
         except (TypeError, ValueError) as exc:

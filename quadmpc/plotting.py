@@ -20,7 +20,13 @@ animate_trajectory         the video: an animated 3-D flight (GIF)
 =========================  ================================================
 
 Gust intervals found in ``info["disturbance"]["gusts"]`` are shaded in the
-time plots.
+time plots. Each run gets its own colour *and* line style (the first one
+widest), so runs that overlap stay visible. The y range of a time plot is
+set by the runs that reached their end when some did not (a diverged run
+does not squash the others), and ``plot_inputs`` zooms on the settled part
+(after ``settle`` s) when the first seconds' spikes would otherwise hide it.
+Figures use a fixed layout (no constrained layout: it cost most of the
+rendering time) with the legend above the axes.
 """
 
 from __future__ import annotations
@@ -31,16 +37,16 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from quadmpc.io import atomic_path
-from quadmpc.results import SimResult
+from quadmpc.results import ExitStatus, SimResult
 
 __all__ = [
     "FIGURES",
+    "FIGURE_TITLES",
     "animate_trajectory",
     "plot_attitude",
     "plot_inputs",
@@ -57,7 +63,12 @@ Results = Union[SimResult, Sequence[SimResult], Mapping[str, SimResult]]
 
 _AXIS_NAMES = ("x", "y", "z")
 _EULER_NAMES = ("φ", "θ", "ψ")
-_REFERENCE_STYLE = MappingProxyType({"color": "black", "linestyle": "--", "linewidth": 1.2})
+_REFERENCE_STYLE = MappingProxyType({"color": "black", "linestyle": "--", "linewidth": 1.0, "zorder": 3})
+# Line styles and widths of successive runs: the first drawn widest, so an overlapping later run stays visible on it.
+_LINESTYLES = ("-", "--", "-.", ":")
+_LINEWIDTHS = (2.4, 1.7, 1.3, 1.1)
+#: Inches kept above the axes of a time plot for the title and the legend.
+_TOP_INCHES = 0.85
 
 
 # --------------------------------------------------------------------------- helpers
@@ -92,7 +103,7 @@ def _as_mapping(results: Results) -> dict[str, SimResult]:
 
 
 def _new_figure(figsize: tuple[float, float]) -> Figure:
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = Figure(figsize=figsize)
     # An explicit Agg canvas: rendering never depends on the pyplot backend.
     FigureCanvasAgg(fig)
     return fig
@@ -101,6 +112,51 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
 def _color(i: int) -> str:
     # "C<i>" cycles through the active colour cycle; black is kept for the reference.
     return f"C{i % 10}"
+
+
+def _style(i: int) -> dict[str, Any]:
+    """Colour, line style and width of run ``i``."""
+    return {"color": _color(i), "linestyle": _LINESTYLES[i % len(_LINESTYLES)],
+            "linewidth": _LINEWIDTHS[min(i, len(_LINEWIDTHS) - 1)]}
+
+
+def _scale_runs(runs: Mapping[str, SimResult]) -> list[SimResult]:
+    """The runs whose data set the axis ranges: those that reached their end, if some did not."""
+    ok = [r for r in runs.values() if r.status is ExitStatus.OK]
+    return ok if ok and len(ok) < len(runs) else list(runs.values())
+
+
+def _limits(values: Sequence[np.ndarray], pad: float = 0.08) -> tuple[float, float] | None:
+    """Padded (low, high) of the finite entries of ``values``, or None."""
+    finite = [v[np.isfinite(v)] for v in values]
+    finite = [v for v in finite if v.size]
+    if not finite:
+        return None
+    lo = min(float(v.min()) for v in finite)
+    hi = max(float(v.max()) for v in finite)
+    span = hi - lo
+    margin = pad * span if span > 0 else max(abs(hi), 1e-3) * 0.1
+    return lo - margin, hi + margin
+
+
+def _set_ylim(ax: Axes, series: Sequence[tuple[np.ndarray, np.ndarray]], settle: float | None = None,
+              extra: Sequence[float] = ()) -> bool:
+    """Set the y range of ``ax`` from ``series`` = [(t, y), ...] (plus the values ``extra``).
+
+    With ``settle``, the range comes from the samples at ``t >= settle``
+    when the whole series spans more than 3 times that (start-up spikes);
+    returns whether it zoomed so.
+    """
+    whole = _limits([y for _, y in series] + [np.asarray(extra, dtype=float)])
+    if whole is None:
+        return False
+    zoomed = False
+    if settle is not None:
+        settled = _limits([y[t >= settle] for t, y in series] + [np.asarray(extra, dtype=float)], pad=0.15)
+        if settled is not None and (whole[1] - whole[0]) > 3.0 * (settled[1] - settled[0]):
+            whole, zoomed = settled, True
+    ax.set_ylim(*whole)
+    return zoomed
 
 
 def _gust_intervals(result: SimResult) -> list[tuple[float, float]]:
@@ -122,8 +178,13 @@ def _shade_gusts(axes: Sequence[Axes], runs: Mapping[str, SimResult]) -> None:
 
 
 def _time_grid(n_rows: int, n_cols: int = 1, height: float = 2.0) -> tuple[Figure, np.ndarray]:
-    fig = _new_figure((7.0 * n_cols, height * n_rows + 0.6))
-    axes = np.asarray(fig.subplots(n_rows, n_cols, sharex=True, squeeze=False))
+    total = height * n_rows + _TOP_INCHES + 0.5
+    fig = _new_figure((7.0 * n_cols, total))
+    axes = np.asarray(fig.subplots(
+        n_rows, n_cols, sharex=True, squeeze=False,
+        gridspec_kw={"left": 0.12 / n_cols, "right": 1.0 - 0.03 / n_cols, "bottom": 0.5 / total,
+                     "top": 1.0 - _TOP_INCHES / total, "hspace": 0.12, "wspace": 0.3},
+    ))
     return fig, axes
 
 
@@ -132,14 +193,33 @@ def _finish_time_axes(axes: np.ndarray, title: str | None) -> None:
         ax.set_xlabel("t [s]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    axes.flat[0].legend(loc="best", fontsize="small")
+    _figure_legend(axes.flat[0], title)
+
+
+def _figure_legend(ax: Axes, title: str | None) -> None:
+    """Title and legend (of ``ax``'s lines) above the axes, the axes shrunk to make room."""
+    fig = ax.figure
+    height = fig.get_figheight()
+    handles, labels = ax.get_legend_handles_labels()
+    ncol = min(len(handles), 4) or 1
+    rows = -(-len(handles) // ncol)
+    title_in = 0.4 if title else 0.1
+    if handles:
+        # Above the axes: never over the data, and no costly "best" placement.
+        fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,
+                   bbox_to_anchor=(0.5, 1.0 - title_in / height))
     if title:
-        axes.flat[0].figure.suptitle(title)
+        fig.suptitle(title, y=1.0 - 0.08 / height, va="top")
+    fig.subplots_adjust(top=1.0 - (title_in + 0.22 * rows + 0.12) / height)
 
 
 # ------------------------------------------------------------------------ figures
 def plot_trajectory_3d(
-    results: Results, *, title: str | None = None, show_reference: bool = True
+    results: Results,
+    *,
+    title: str | None = None,
+    show_reference: bool = True,
+    waypoints: Any = None,
 ) -> Figure:
     """3-D flight paths with the reference in black (paper Figs. 3 and 6).
 
@@ -149,31 +229,56 @@ def plot_trajectory_3d(
     title : str, optional
     show_reference : bool, default True
         Draw the reference position of the first run (black, dashed).
+    waypoints : array_like, shape (n, 3), optional
+        Waypoints of a CSV reference, m: marked with crosses.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One 3-D axes, positions in m.
+        One 3-D axes, positions in m. Its box is set by the reference, the
+        waypoints and the runs that reached their end (when some did not).
     """
     runs = _as_mapping(results)
     fig = _new_figure((7.0, 6.0))
     ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.9)
     for i, (label, res) in enumerate(runs.items()):
         p = res.p
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_color(i), linewidth=1.4, label=label)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **_style(i))
         if len(res):
             ax.scatter(p[:1, 0], p[:1, 1], p[:1, 2], color=_color(i), marker="o", s=20)
+    first = next(iter(runs.values()))
+    boxes = [first.ref_p] if show_reference else []
     if show_reference:
         # Drawn last so that runs tracking it closely do not hide it.
-        ref = next(iter(runs.values())).ref_p
+        ref = first.ref_p
         ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REFERENCE_STYLE)
+    if waypoints is not None:
+        wp = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+        ax.scatter(wp[:, 0], wp[:, 1], wp[:, 2], color="black", marker="x", s=40, label="waypoints",
+                   depthshade=False)
+        boxes.append(wp)
+    scaled = _scale_runs(runs)
+    if len(scaled) < len(runs) or boxes:
+        points = [r.p for r in scaled] + boxes
+        for j, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+            lim = _limits([pts[:, j] for pts in points if len(pts)])
+            if lim is not None:
+                setter(*lim)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left", fontsize="small")
     if title:
-        ax.set_title(title)
+        fig.suptitle(title)
     return fig
+
+
+def _time_series(runs: Mapping[str, SimResult], values: Any) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """Per axis j, the (t, values(res)[:, j]) of the runs that set the scale."""
+    scaled = _scale_runs(runs)
+    data = [(r.t, values(r)) for r in scaled]
+    return [[(t, v[:, j]) for t, v in data] for j in range(3)]
 
 
 def plot_position_errors(results: Results, *, title: str | None = None) -> Figure:
@@ -189,19 +294,31 @@ def plot_position_errors(results: Results, *, title: str | None = None) -> Figur
     for i, (label, res) in enumerate(runs.items()):
         err = res.position_error
         for j in range(3):
-            axes[j, 0].plot(res.t, err[:, j], color=_color(i), label=label)
+            axes[j, 0].plot(res.t, err[:, j], label=label, **_style(i))
+    series = _time_series(runs, lambda r: r.position_error)
     for j, name in enumerate(_AXIS_NAMES):
         axes[j, 0].axhline(0.0, color="black", linewidth=0.6)
         axes[j, 0].set_ylabel(f"e_{name} [m]")
+        _set_ylim(axes[j, 0], series[j], extra=(0.0,))
     _shade_gusts(axes[:, 0], runs)
     _finish_time_axes(axes, title)
     return fig
 
 
-def plot_inputs(results: Results, *, title: str | None = None) -> Figure:
+def plot_inputs(results: Results, *, title: str | None = None, settle: float | None = 2.0) -> Figure:
     """Commanded world force per axis with the input bounds dashed (Figs. 4 and 7).
 
     The input is drawn as a staircase (held over each control period).
+
+    Parameters
+    ----------
+    results : SimResult, sequence or mapping label -> SimResult
+    title : str, optional
+    settle : float or None, default 2
+        Time, s, after which the start-up transient is over: when the inputs
+        before it span more than 3 times the range after it, each axis is
+        zoomed on ``t >= settle`` (the clipped spikes are noted in the axes).
+        None: always the whole range.
 
     Returns
     -------
@@ -214,15 +331,19 @@ def plot_inputs(results: Results, *, title: str | None = None) -> Figure:
     for i, (label, res) in enumerate(runs.items()):
         for j in range(3):
             ax = axes[j, 0]
-            ax.step(res.t, res.u[:, j], where="post", color=_color(i), label=label)
+            ax.step(res.t, res.u[:, j], where="post", label=label, **_style(i))
             for bound in (res.u_min, res.u_max):
                 # Draw each distinct bound once, in grey, however many runs share it.
                 if bound is not None and (j, float(bound[j])) not in bounds_drawn:
                     bounds_drawn.add((j, float(bound[j])))
                     ax.axhline(bound[j], color="0.4", linestyle="--", linewidth=1.0,
                                label="bounds" if j == 0 and len(bounds_drawn) == 1 else None)
+    series = _time_series(runs, lambda r: r.u)
     for j, name in enumerate(_AXIS_NAMES):
         axes[j, 0].set_ylabel(f"u_{name} [N]")
+        if _set_ylim(axes[j, 0], series[j], settle=settle):
+            axes[j, 0].text(0.01, 0.96, f"y range of t ≥ {settle:g} s; start-up spikes clipped",
+                            transform=axes[j, 0].transAxes, fontsize="x-small", va="top", color="0.3")
     _shade_gusts(axes[:, 0], runs)
     _finish_time_axes(axes, title)
     return fig
@@ -239,13 +360,15 @@ def plot_velocities(results: Results, *, title: str | None = None) -> Figure:
     runs = _as_mapping(results)
     fig, axes = _time_grid(3)
     first = next(iter(runs.values()))
-    for j in range(3):
-        axes[j, 0].plot(first.t, first.ref_v[:, j], label="reference", **_REFERENCE_STYLE)
     for i, (label, res) in enumerate(runs.items()):
         for j in range(3):
-            axes[j, 0].plot(res.t, res.v[:, j], color=_color(i), label=label)
+            axes[j, 0].plot(res.t, res.v[:, j], label=label, **_style(i))
+    for j in range(3):
+        axes[j, 0].plot(first.t, first.ref_v[:, j], label="reference", **_REFERENCE_STYLE)
+    series = _time_series(runs, lambda r: r.v)
     for j, name in enumerate(_AXIS_NAMES):
         axes[j, 0].set_ylabel(f"v_{name} [m/s]")
+        _set_ylim(axes[j, 0], series[j] + [(first.t, first.ref_v[:, j])])
     _shade_gusts(axes[:, 0], runs)
     _finish_time_axes(axes, title)
     return fig
@@ -276,11 +399,15 @@ def plot_attitude(
         err = res.attitude_error * scale
         rate = res.euler_rate * scale
         for j in range(3):
-            axes[j, 0].plot(res.t, err[:, j], color=_color(i), label=label)
-            axes[j, 1].plot(res.t, rate[:, j], color=_color(i), label=label)
+            axes[j, 0].plot(res.t, err[:, j], label=label, **_style(i))
+            axes[j, 1].plot(res.t, rate[:, j], label=label, **_style(i))
+    errors = _time_series(runs, lambda r: r.attitude_error * scale)
+    rates = _time_series(runs, lambda r: r.euler_rate * scale)
     for j, name in enumerate(_EULER_NAMES):
         axes[j, 0].set_ylabel(f"{name}_d − {name} [{unit}]")
         axes[j, 1].set_ylabel(f"d{name}/dt [{unit}/s]")
+        _set_ylim(axes[j, 0], errors[j], extra=(0.0,))
+        _set_ylim(axes[j, 1], rates[j], extra=(0.0,))
     _shade_gusts(axes.ravel(), runs)
     _finish_time_axes(axes, title)
     return fig
@@ -309,7 +436,7 @@ def plot_update_times(
     if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:
         raise ValueError(f"bins must be an integer >= 1, got {bins!r}")
     runs = _as_mapping(results)
-    fig = _new_figure((7.0, 4.0))
+    fig = _new_figure((7.0, 4.5))
     ax = fig.add_subplot()
     samples = {label: res.records.update_ns[res.records.update_ns > 0] / 1e3 for label, res in runs.items()}
     everything = np.concatenate([s for s in samples.values()] + [np.zeros(0)])
@@ -329,12 +456,11 @@ def plot_update_times(
             ax.hist(us, bins=edges, color=_color(i), alpha=0.5,
                     label=f"{label} (median {np.median(us):.1f} µs)")
             ax.axvline(float(np.median(us)), color=_color(i), linewidth=1.2)
-        ax.legend(loc="best", fontsize="small")
     ax.set_xlabel("update time [µs]")
     ax.set_ylabel("updates")
     ax.grid(True, alpha=0.3)
-    if title:
-        ax.set_title(title)
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13)
+    _figure_legend(ax, title)
     return fig
 
 
@@ -363,7 +489,13 @@ def save_figure(fig: Figure, path: PathLike, *, dpi: int = 150) -> Path:
 
 
 def write_figures(
-    results: Mapping[str, SimResult], directory: PathLike, names: Sequence[str], prefix: str = ""
+    results: Mapping[str, SimResult],
+    directory: PathLike,
+    names: Sequence[str],
+    prefix: str = "",
+    *,
+    subtitle: str | None = None,
+    waypoints: Any = None,
 ) -> list[Path]:
     """Draw and save the figures ``names`` (keys of :data:`FIGURES`) of ``results``.
 
@@ -376,6 +508,10 @@ def write_figures(
         Keys of :data:`FIGURES`.
     prefix : str
         File name prefix.
+    subtitle : str, optional
+        Appended to each figure's title (:data:`FIGURE_TITLES`), e.g. the scenario.
+    waypoints : array_like, shape (n, 3), optional
+        CSV waypoints, m, marked in the 3-D figure.
 
     Returns
     -------
@@ -383,7 +519,9 @@ def write_figures(
     """
     paths = []
     for name in names:
-        fig = FIGURES[name](dict(results))
+        title = FIGURE_TITLES[name] + (f" — {subtitle}" if subtitle else "")
+        extra = {"waypoints": waypoints} if name == "trajectory_3d" and waypoints is not None else {}
+        fig = FIGURES[name](dict(results), title=title, **extra)
         paths.append(save_figure(fig, Path(directory) / f"{prefix}{name}.png"))
         fig.clear()
     return paths
@@ -438,7 +576,9 @@ def animate_trajectory(
     label = _label_of(result, 0)
 
     fig = _new_figure((5.5, 5.0))
+    fig.set_dpi(dpi)
     ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.03, top=0.92)
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REFERENCE_STYLE)
     (path_line,) = ax.plot([], [], [], color=_color(0), linewidth=1.5, label=label)
     (marker,) = ax.plot([], [], [], color=_color(0), marker="o", markersize=6, linestyle="")
@@ -454,20 +594,36 @@ def animate_trajectory(
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left", fontsize="small")
     prefix = f"{title}  " if title else ""
+    stamp = fig.text(0.5, 0.975, "", ha="center", va="top")
+    for artist in (path_line, marker, stamp):
+        artist.set_animated(True)
 
-    def draw(k: int) -> tuple[Any, ...]:
+    # The static part (axes, panes, reference, legend) is rendered once; each
+    # frame restores it and draws only the path, the marker and the time
+    # (blitting), instead of redrawing the whole 3-D scene.
+    from PIL import Image
+
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for n, k in enumerate(frames, start=1):
+        canvas.restore_region(background)
         path_line.set_data_3d(p[: k + 1, 0], p[: k + 1, 1], p[: k + 1, 2])
         marker.set_data_3d(p[k : k + 1, 0], p[k : k + 1, 1], p[k : k + 1, 2])
-        ax.set_title(f"{prefix}t = {t[k]:.1f} s")
-        return path_line, marker
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False, repeat=False)
+        stamp.set_text(f"{prefix}t = {t[k]:.1f} s")
+        for artist in (path_line, marker):
+            ax.draw_artist(artist)
+        fig.draw_artist(stamp)
+        rgba = np.asarray(canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=64, method=Image.Quantize.MEDIANCUT))
+        if progress is not None:
+            progress(n, len(frames))
     target = Path(path)
     with atomic_path(target) as tmp:
-        anim.save(str(tmp), writer=PillowWriter(fps=int(fps)), dpi=dpi,
-                  progress_callback=None if progress is None else (lambda i, n: progress(i + 1, n)))
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=int(round(1000 / int(fps))), loop=0)
     return target
-
 
 #: Figure makers by file stem (``trajectory_3d`` -> ``trajectory_3d.png``).
 FIGURES: Mapping[str, Callable[..., Figure]] = MappingProxyType({
@@ -477,4 +633,14 @@ FIGURES: Mapping[str, Callable[..., Figure]] = MappingProxyType({
     "velocities": plot_velocities,
     "attitude": plot_attitude,
     "update_times": plot_update_times,
+})
+
+#: Title of each figure of :data:`FIGURES` (with the paper's figure numbers).
+FIGURE_TITLES: Mapping[str, str] = MappingProxyType({
+    "trajectory_3d": "3-D trajectory (paper Figs. 3, 6)",
+    "position_errors": "Position error p − p_r (Figs. 5, 8)",
+    "inputs": "Inputs: commanded world force (Figs. 4, 7)",
+    "velocities": "Velocities (Fig. 9)",
+    "attitude": "Attitude error Θ_d − Θ and Euler rates (Figs. 10–12)",
+    "update_times": "Time per controller update",
 })

@@ -38,6 +38,7 @@ __all__ = [
     "preflight",
     "run_label",
     "run_track",
+    "scenario_title",
     "summary_json",
     "track_summary",
     "track_table",
@@ -151,14 +152,13 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     for name in settings.controllers:
         config = settings.controller_config(name, reference)
         lo, hi = np.asarray(config.u_min, dtype=float), np.asarray(config.u_max, dtype=float)
-        outside = (force < lo) | (force > hi)
-        if outside.any():
-            k, axis = (int(i) for i in np.argwhere(outside)[0])
-            worst = force[:, axis][np.argmax(np.abs(force[:, axis] - 0.5 * (lo[axis] + hi[axis])))]
+        excess = np.maximum(lo - force, force - hi)  # > 0 outside the box, N
+        if np.any(excess > 0.0):
+            k, axis = np.unravel_index(int(np.argmax(excess)), excess.shape)
             raise SettingError(key, (
                 f"{source} needs a force m(a_r + g e3) of {force[k, axis]:.4g} N on axis {'xyz'[axis]} at "
-                f"t = {times[k]:g} s (up to {worst:.4g} N), outside the input box [{lo[axis]:g}, {hi[axis]:g}] N "
-                f"of {name}: slow it down or enlarge the box"))
+                f"t = {times[k]:g} s, outside the input box [{lo[axis]:g}, {hi[axis]:g}] N of {name}: "
+                "slow it down or enlarge the box"))
     start = np.asarray(settings.x0, dtype=float)
     diff = start - sample.p[0]
     scale = float(np.max(np.abs(diff)))
@@ -192,6 +192,13 @@ class TrackRun:
 
     settings: TrackSettings
     results: Mapping[str, SimResult]
+    reference: Reference | None = None
+
+    @property
+    def waypoints(self) -> Any:
+        """Waypoint positions (n, 3), m, of a CSV reference; None for an analytic one."""
+        positions = getattr(self.reference, "positions", None)
+        return None if positions is None else [list(p) for p in positions]
 
     @property
     def interrupted(self) -> str | None:
@@ -243,7 +250,7 @@ def run_track(
             on_done(name, result)
         if result.status is ExitStatus.INTERRUPTED:
             break
-    return TrackRun(settings=settings, results=results)
+    return TrackRun(settings=settings, results=results, reference=reference)
 
 
 def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
@@ -267,6 +274,17 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
         "out": None if out is None else str(out),
         "runs": runs,
     }
+
+
+def scenario_title(settings: TrackSettings) -> str:
+    """A short description of the scenario for figure titles: ``lissajous, rigid plant, 30 s``."""
+    reference = (Path(settings.reference_csv).name if settings.reference_csv is not None else settings.trajectory)
+    parts = [reference, f"{settings.plant} plant", f"{settings.duration:g} s"]
+    if settings.wind != "none":
+        parts.append(f"{settings.wind} gusts")
+    if settings.mass_scale != 1.0 or settings.inertia_scale != 1.0:
+        parts.append(f"mass ×{settings.mass_scale:g}, inertia ×{settings.inertia_scale:g}")
+    return ", ".join(parts)
 
 
 def summary_json(summary: Mapping[str, Any]) -> str:
@@ -358,7 +376,8 @@ def write_track(
             save_npz(result, stage / f"{name}.npz")
             save_csv(result, stage / f"{name}.csv")
             save_summary_json(result, stage / f"{name}.summary.json")
-        write_figures(run.results, stage, TRACK_FIGURES)
+        write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
+                      waypoints=run.waypoints)
         if animate:
             animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
         atomic_write_text(stage / "summary.json", text)

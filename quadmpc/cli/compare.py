@@ -74,7 +74,10 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
         report = run_compare(settings, on_run=on_run, progress=bar.callback)
     except CompilerError as exc:
         raise click.ClickException(one_line(exc)) from None
-    write_compare(report, out_path, json_path=None if to_stdout else json_file)
+    try:
+        write_compare(report, out_path, json_path=None if to_stdout else json_file)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write the report: {one_line(exc)}; nothing written") from None
     if to_stdout:
         click.echo(compare_json(report), nl=False)
     for exp in report.experiments:

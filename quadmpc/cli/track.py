@@ -170,8 +170,12 @@ def track(ctx: click.Context, **options: Any) -> None:
     anim_bar = ProgressBar(default_progress(options["progress"]), unit="frame")
     anim_bar.description = "animation"
     ctx.call_on_close(anim_bar.close)
-    write_track(run, out, summary, animate=options["animate"],
-                json_path=None if to_stdout else json_path, animate_progress=anim_bar.callback)
+    try:
+        write_track(run, out, summary, animate=options["animate"],
+                    json_path=None if to_stdout else json_path, animate_progress=anim_bar.callback)
+    except OSError as exc:
+        # Nothing of the run was written: the staged folder is discarded.
+        raise click.ClickException(f"cannot write the results: {one_line(exc)}; nothing written") from None
     anim_bar.close()
     if to_stdout:
         from quadmpc.track import summary_json

@@ -11,7 +11,6 @@ from typing import Any, Union
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from quadmpc.references.base import Reference, Symbolic
 from quadmpc.references.checks import MAX_MAGNITUDE, MIN_KNOT_SPACING
@@ -70,10 +69,10 @@ class CsvReference(Reference):
             bad = int(np.argmax(~(np.diff(times) >= MIN_KNOT_SPACING)))
             raise ValueError(
                 f"times must be strictly increasing by at least {MIN_KNOT_SPACING} s; times[{bad + 1}] = "
-                f"{times[bad + 1]!r} follows times[{bad}] = {times[bad]!r}"
+                f"{float(times[bad + 1]):g} follows times[{bad}] = {float(times[bad]):g}"
             )
         if np.max(np.abs(times)) > MAX_MAGNITUDE:
-            raise ValueError(f"times must lie in [-1e6, 1e6] s, got up to {np.max(np.abs(times))!r}")
+            raise ValueError(f"times must lie in [-1e6, 1e6] s, got up to {float(np.max(np.abs(times))):g}")
         try:
             positions = np.asarray(self.positions, dtype=float)
         except (TypeError, ValueError):
@@ -133,7 +132,8 @@ class CsvReference(Reference):
         """
         name = os.fspath(path)
         try:
-            with open(name, newline="", encoding="utf-8") as handle:
+            # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column's name.
+            with open(name, newline="", encoding="utf-8-sig") as handle:
                 lines = [
                     line for line in handle if line.strip() and not line.lstrip().startswith("#")
                 ]
@@ -170,9 +170,9 @@ class CsvReference(Reference):
         data = np.asarray(rows)
         try:
             return cls(
-                times=tuple(data[:, 0]),
-                positions=tuple(map(tuple, data[:, 1:4])),
-                yaws=tuple(data[:, 4]) if "yaw" in index else None,
+                times=tuple(data[:, 0].tolist()),
+                positions=tuple(map(tuple, data[:, 1:4].tolist())),
+                yaws=tuple(data[:, 4].tolist()) if "yaw" in index else None,
                 boundary=boundary,
             )
         except ValueError as exc:
@@ -191,6 +191,9 @@ class CsvReference(Reference):
         values = np.asarray(self.positions)
         if self.yaws is not None:
             values = np.column_stack([values, np.asarray(self.yaws)])
+        # Imported here: scipy.interpolate costs ~0.4 s to import, needed only for CSV references.
+        from scipy.interpolate import CubicSpline
+
         spline = CubicSpline(times, values, axis=0, bc_type=self.boundary)
         d = values.shape[1]
         n = times.shape[0]
