@@ -7,8 +7,10 @@ the controller's update alone) is pooled: median, p95, p99, p99.9 and max in
 µs, the native kernel's own median (``solver_ns``), the number of updates,
 the position RMSE after 5 s, and the ratio of the median to the median of
 ``ipopt`` (the paper's "Hamiltonian-based NMPC") at the same N measured in
-the same run of the benchmark. The paper's own Table 1 and the peers
-measured for SPEC §8 are reported beside the measurements.
+the same run of the benchmark. Apart from the measurements, and labelled as
+quoted figures with their source, a report repeats the paper's own Table 1
+and the peer timings that SPEC §8 quotes (measured elsewhere; nothing here
+reproduces them).
 
 The numbers describe *this* machine: :func:`machine_info` records the CPU,
 core count, Python, CasADi, numpy and compiler with every report.
@@ -33,12 +35,14 @@ from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_control
 from quadmpc.io import atomic_write_text
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.references import Lissajous
-from quadmpc.results import SimResult, compute_metrics
+from quadmpc.results import ExitStatus, SimResult, compute_metrics
 from quadmpc.sim import simulate
 
 __all__ = [
     "BENCH_CONTROLLERS",
     "PAPER_TABLE1_US",
+    "PAPER_SOURCE",
+    "PEERS_SOURCE",
     "PEERS_US",
     "BenchReport",
     "BenchSettings",
@@ -60,12 +64,27 @@ PAPER_TABLE1_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
     "improved C/GMRES (paper)": MappingProxyType({5: 1.2e3, 10: 4.1e3, 15: 6.5e3}),
     "Hamiltonian NMPC (paper)": MappingProxyType({5: 0.15e6, 10: 0.19e6, 15: 1.28e6}),
 })
-#: Peers measured on a 2-core Zen 4 VM on the point-mass problem (SPEC §8), median µs per update.
+#: Where :data:`PAPER_TABLE1_US` comes from (quoted, not measured here).
+PAPER_SOURCE: Mapping[str, str] = MappingProxyType({
+    "source": "Ma et al., Drones 2024, Table 1",
+    "machine": "the authors' machine (not this one)",
+    "date": "published 2024",
+})
+#: Peer timings QUOTED from SPEC §8, median µs per update on the point-mass problem. Not measured by
+#: quadmpc, on another machine than the one a report describes; see :data:`PEERS_SOURCE`.
 PEERS_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
     "C++ C/GMRES, kmax 5, no bounds": MappingProxyType({5: 3.2, 10: 5.6, 15: 7.8}),
     "C++ C/GMRES, box, kmax 10": MappingProxyType({5: 8.7, 10: 16.3, 15: 24.6}),
     "acados SQP-RTI (solver)": MappingProxyType({5: 22.0, 10: 37.0, 15: 54.0}),
     "IPOPT via CasADi": MappingProxyType({5: 1.8e3, 10: 2.2e3, 15: 2.7e3}),
+})
+#: Where :data:`PEERS_US` comes from: figures quoted from the technical reference, reproduced by nothing here.
+PEERS_SOURCE: Mapping[str, str] = MappingProxyType({
+    "source": "SPEC §8 (quadmpc's technical reference), quoted as written there",
+    "machine": "a 2-core Zen 4 VM, as SPEC §8 states (not this machine)",
+    "date": "measurement date not stated in SPEC §8; quoted into quadmpc on 2026-12-14",
+    "problem": "the SPEC §2 point-mass problem, N = 5/10/15, shooting interval 0.1 s; acados: solver time only",
+    "reproduced": "no: nothing in this repository runs these peers",
 })
 # Which paper column a controller corresponds to (the others have none).
 _PAPER_COLUMN: Mapping[str, str] = MappingProxyType({
@@ -206,13 +225,15 @@ class BenchReport:
     rows: tuple
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document: ``machine``, ``settings``, ``rows``, ``paper_us``, ``peers_us``."""
+        """The JSON document: ``machine``, ``settings``, ``rows`` (measured by this run), and apart
+        from them the quoted ``paper_us``, ``peers_us`` with their ``quoted_sources``."""
         return {
             "machine": self.machine,
             "settings": self.settings.to_dict(),
             "rows": [dict(r) for r in self.rows],
             "paper_us": {k: {str(n): v for n, v in d.items()} for k, d in PAPER_TABLE1_US.items()},
             "peers_us": {k: {str(n): v for n, v in d.items()} for k, d in PEERS_US.items()},
+            "quoted_sources": {"paper_us": dict(PAPER_SOURCE), "peers_us": dict(PEERS_SOURCE)},
         }
 
 
@@ -279,8 +300,11 @@ def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progr
     config = ControllerConfig(name=name, horizon=horizon, kmax=settings.kmax, dt=settings.dt,
                               reference=reference, params=VehicleParams())
     controller = make_controller(config)
-    return simulate(controller, reference, plant, settings.flight_time,
-                    x0=DEFAULT_X0, progress=progress)
+    result = simulate(controller, reference, plant, settings.flight_time,
+                      x0=DEFAULT_X0, progress=progress)
+    if result.status is ExitStatus.INTERRUPTED:
+        raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole benchmark, write nothing
+    return result
 
 
 def _row(settings: BenchSettings, name: str, horizon: int, runs: Sequence[SimResult]) -> dict[str, Any]:
@@ -401,6 +425,8 @@ def render_markdown(report: BenchReport) -> str:
     lines = [
         "# quadmpc bench — time per control update (paper Table 1)",
         "",
+        "## Measured by this run",
+        "",
         f"Machine: {m.get('cpu')}, {m.get('cores')} cores ({m.get('cores_available')} available); "
         f"Python {m.get('python')}, CasADi {m.get('casadi')}, numpy {m.get('numpy')}; "
         f"compiler {m.get('compiler')}; {m.get('date')}.",
@@ -411,7 +437,7 @@ def render_markdown(report: BenchReport) -> str:
     ]
     deadline = s.deadline_us is not None
     head = ["controller", "N", "kmax", "median µs", "p95 µs", "p99 µs", "p99.9 µs", "max µs",
-            "kernel median µs", "updates", "RMSE > 5 s [mm]", "× ipopt", "paper µs"]
+            "kernel median µs", "updates", "RMSE > 5 s [mm]", "× ipopt", "paper µs (quoted)"]
     if deadline:
         head.append(f"over {s.deadline_us:g} µs")
     head.append("status")
@@ -432,20 +458,17 @@ def render_markdown(report: BenchReport) -> str:
         "`median µs` is the wall time of the controller's update alone (Python call included); "
         "`kernel median µs` the time inside the native kernel (IPOPT: its own wall time).",
         "",
-        "## Reference figures (median µs per update)",
+        "## Quoted figures — not measured by this run, not on this machine",
         "",
     ]
-    columns = list(PAPER_TABLE1_US) + list(PEERS_US)
-    table = {**PAPER_TABLE1_US, **PEERS_US}
-    lines += ["| N | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
-    for n in s.horizons:
-        lines.append(f"| {n} | " + " | ".join(_fmt_us(table[c].get(n)) for c in columns) + " |")
-    lines += [
-        "",
-        "Paper: Ma et al., Drones 2024, Table 1 (their machine). Peers: SPEC §8, measured on a 2-core "
-        "Zen 4 VM on the point-mass problem (acados: solver time; 95–220 µs per closed-loop step from Python).",
-        "",
-    ]
+    for title, values, source in (("Paper (µs per update)", PAPER_TABLE1_US, PAPER_SOURCE),
+                                  ("Peers (median µs per update)", PEERS_US, PEERS_SOURCE)):
+        columns = list(values)
+        lines.append(f"{title}: " + "; ".join(f"{k} {v}" for k, v in source.items()) + ".")
+        lines += ["", "| N | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
+        for n in s.horizons:
+            lines.append(f"| {n} | " + " | ".join(_fmt_us(values[c].get(n)) for c in columns) + " |")
+        lines.append("")
     return "\n".join(lines)
 
 

@@ -38,7 +38,7 @@ from quadmpc.plants.factory import require_plant
 from quadmpc.disturbances import gust_preset
 from quadmpc.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.plotting import write_figures
-from quadmpc.results import SimResult, compute_metrics
+from quadmpc.results import ExitStatus, SimResult, compute_metrics
 from quadmpc.track import fly
 
 __all__ = [
@@ -64,14 +64,27 @@ GUST_DURATION = 0.2
 QUICK_DURATION = 4.0
 
 # ------------------------------------------------------------------ the experiments
+#: Statuses that an experiment may expect of a run (the run left the reference), unlike a controller error.
+DIVERGENCE_STATUSES: tuple[ExitStatus, ...] = (
+    ExitStatus.DIVERGED, ExitStatus.ATTITUDE_SINGULAR, ExitStatus.NON_FINITE_STATE,
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Run:
-    """One flight of an experiment: a controller with its N and k_max (d_max)."""
+    """One flight of an experiment: a controller with its N and k_max (d_max).
+
+    ``may_diverge`` marks a configuration that the experiment shows failing
+    (mC/GMRES with d_max = 1: too few GMRES iterations for the plain
+    continuation to track the optimum). Its divergence is a result of the
+    experiment, reported as such, not a failure of the command.
+    """
 
     label: str
     controller: str
     horizon: int
     kmax: int
+    may_diverge: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,7 +106,7 @@ def _label(name: str, horizon: int, kmax: int | None) -> str:
 def _gust_runs() -> tuple:
     return (
         Run(_label("improved", 10, 5), "improved", 10, 5),
-        Run(_label("mcgmres", 5, 1), "mcgmres", 5, 1),
+        Run(_label("mcgmres", 5, 1), "mcgmres", 5, 1, may_diverge=True),
         Run(_label("mcgmres", 5, 10), "mcgmres", 5, 10),
     )
 
@@ -119,7 +132,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         wind="none",
         runs=tuple(
             Run(_label("improved", n, k), "improved", n, k) for n in (5, 10) for k in (1, 5, 10)
-        ) + tuple(Run(_label("mcgmres", 5, k), "mcgmres", 5, k) for k in (1, 10)),
+        ) + tuple(Run(_label("mcgmres", 5, k), "mcgmres", 5, k, may_diverge=k == 1) for k in (1, 10)),
         figures=("inputs", "position_errors"),
     ),
     Experiment(
@@ -223,10 +236,27 @@ class CompareReport:
     def experiments(self) -> tuple[Experiment, ...]:
         return tuple(e for e in EXPERIMENTS if e.key in self.results)
 
+    def outcomes(self) -> list[tuple[Experiment, Run, SimResult, str]]:
+        """Every run with its outcome: ``"ok"``, ``"expected"`` (a divergence the experiment expects) or ``"failed"``."""
+        out = []
+        for exp in self.experiments:
+            for run in exp.runs:
+                result = self.results[exp.key].get(run.label)
+                if result is None:
+                    continue
+                if result.status is ExitStatus.OK:
+                    kind = "ok"
+                elif run.may_diverge and result.status in DIVERGENCE_STATUSES:
+                    kind = "expected"
+                else:
+                    kind = "failed"
+                out.append((exp, run, result, kind))
+        return out
+
     @property
     def ok(self) -> bool:
-        """Whether every run reached its planned duration."""
-        return all(r.status.value == "ok" for runs in self.results.values() for r in runs.values())
+        """Whether every run reached its planned duration or failed as its experiment expects."""
+        return all(kind != "failed" for *_, kind in self.outcomes())
 
 
 def run_compare(
@@ -262,6 +292,8 @@ def run_compare(
                 duration=settings.flight_time, wind=exp.wind, wind_model=settings.wind_model,
             )
             result = fly(scenario, run.controller, disturbance=disturbance, progress=progress)
+            if result.status is ExitStatus.INTERRUPTED:
+                raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole comparison
             runs[run.label] = result
             if on_run is not None:
                 on_run(exp, run, result)
@@ -337,9 +369,11 @@ def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]
         lines += [f"## {exp.title} ({exp.paper})", ""]
         lines.append(metrics_table(report.results[exp.key], gusts=exp.wind != "none"))
         lines.append("")
-        bad = [(label, r) for label, r in report.results[exp.key].items() if r.status.value != "ok"]
-        for label, r in bad:
-            lines.append(f"- {label}: **{r.status.value}** — {r.message}")
+        bad = [(run.label, r, kind) for e, run, r, kind in report.outcomes() if e.key == exp.key and kind != "ok"]
+        for label, r, kind in bad:
+            note = " (expected: mC/GMRES with d_max = 1 does not keep up, the point of this experiment)" \
+                if kind == "expected" else ""
+            lines.append(f"- {label}: **{r.status.value}**{note} — {r.message}")
         if bad:
             lines.append("")
         lines += [f"![{exp.key} {f}]({exp.key}_{f}.png)" for f in figures[exp.key]]
@@ -365,6 +399,7 @@ def _report_json(report: CompareReport) -> dict[str, Any]:
                         "N": run.horizon,
                         "kmax": run.kmax if run.controller != "ipopt" else None,
                         "status": report.results[exp.key][run.label].status.value,
+                        "may_diverge": run.may_diverge,
                         "message": report.results[exp.key][run.label].message,
                         "metrics": compute_metrics(report.results[exp.key][run.label]),
                     }

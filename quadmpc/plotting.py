@@ -201,7 +201,10 @@ def _figure_legend(ax: Axes, title: str | None) -> None:
     fig = ax.figure
     height = fig.get_figheight()
     handles, labels = ax.get_legend_handles_labels()
-    ncol = min(len(handles), 4) or 1
+    # As many columns as fit the width (small font: ~4.6 pt per character, ~35 pt handle and gap).
+    longest = max((len(label) for label in labels), default=1)
+    fit = int(fig.get_figwidth() * 72 * 0.95 // (4.6 * longest + 35))
+    ncol = max(1, min(len(handles), 4, fit))
     rows = -(-len(handles) // ncol)
     title_in = 0.4 if title else 0.1
     if handles:

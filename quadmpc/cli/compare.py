@@ -50,7 +50,11 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     grid         improved N in {5,10} x kmax in {1,5,10}, mcgmres N=5 d_max 1, 10 (Figs. 4-5)
     gust_strong  improved vs mcgmres d_max 1 and 10 under strong gusts (Figs. 6-9)
     gust_small   the same under small gusts (Figs. 6-9)
-    Writes <experiment>_<figure>.png, report.md and compare.json into --out.
+    Writes <experiment>_<figure>.png, report.md and compare.json into --out
+    (files of an earlier compare there that this one does not write are
+    removed). Exit status 0 when every run reached its end or diverged as its
+    experiment expects (mcgmres with d_max = 1: reported as a result), 1 when
+    another run failed, 130 on Ctrl-C (nothing written).
     """
     from quadmpc.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
 
@@ -84,9 +88,11 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
         click.echo(f"\n{exp.title} ({exp.paper})", err=to_stdout)
         click.echo(metrics_table(report.results[exp.key], gusts=exp.wind != "none"), err=to_stdout)
     click.echo(f"\nwrote {out_path / 'report.md'}", err=to_stdout)
+    for exp, run, r, kind in report.outcomes():
+        if kind == "expected":
+            click.echo(f"{exp.key} {run.label}: {r.status.value}, as the experiment expects (a result, not an error)",
+                       err=True)
+        elif kind == "failed":
+            click.echo(f"{exp.key} {run.label}: {r.status.value}: {r.message}", err=True)
     if not report.ok:
-        for exp in report.experiments:
-            for label, r in report.results[exp.key].items():
-                if r.status.value != "ok":
-                    click.echo(f"{exp.key} {label}: {r.status.value}: {r.message}", err=True)
         ctx.exit(1)
