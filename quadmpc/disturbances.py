@@ -149,6 +149,10 @@ class Disturbance:
     gusts: tuple[GustEvent, ...] = ()
     mode: str = "acceleration"
     drag_coefficient: float = 0.5
+    #: Valid values of the scalar fields (see :mod:`quadmpc.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
+        {"mode": OneOf(DISTURBANCE_MODES), "drag_coefficient": _DRAG}
+    )
     # Packed copies of the gust data for fast evaluation (derived, not compared).
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
     _ends: np.ndarray = field(init=False, repr=False, compare=False)
@@ -168,7 +172,7 @@ class Disturbance:
                 raise ValueError(
                     f"Disturbance.gusts[{i}] must be a GustEvent, got {type(gust).__name__}"
                 )
-        check_fields(self, mode=OneOf(DISTURBANCE_MODES), drag_coefficient=_DRAG)
+        check_fields(self, **self.FIELD_SPECS)
         object.__setattr__(self, "gusts", gusts)
         starts = np.array([g.start for g in gusts], dtype=float)
         ends = np.array([g.end for g in gusts], dtype=float)
