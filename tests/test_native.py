@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import stat
 import subprocess
 import sys
@@ -90,15 +91,46 @@ def test_changed_description_or_flags_rebuild(tmp_path, counting_compiler):
     assert len(manifests) == 3
 
 
-def test_hash_covers_casadi_version_compiler_and_templates(monkeypatch):
-    spec = KernelSpec("h", (_small_function(),))
+def _fake_compiler(path, version_line):
+    """An executable that answers ``--version`` like a compiler (first line ``version_line``)."""
+    path.write_text(f"#!/bin/sh\necho '{version_line}'\necho 'second line is not hashed'\n")
+    path.chmod(path.stat().st_mode | stat.S_IXUSR)
+    return path
+
+
+def test_hash_covers_casadi_version_compiler_and_templates(monkeypatch, tmp_path):
+    spec = KernelSpec("h", (_small_function(),), templates=("cgmres.c",))
     tc = Toolchain()
     base = codegen.content_hash(spec, tc)
-    assert base == codegen.content_hash(KernelSpec("h", (_small_function(),)), tc)
+    # Deterministic: the same description and toolchain give the same hash.
+    assert base == codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("cgmres.c",)), Toolchain())
+    # CasADi version.
     monkeypatch.setattr(ca, "__version__", "0.0.0-test")
     assert codegen.content_hash(spec, tc) != base
     monkeypatch.undo()
-    assert codegen.content_hash(KernelSpec("h", (_small_function(),), defines=(("QM_X", "1"),)), tc) != base
+    # Compiler identity: another compiler, and the same compiler path after an upgrade.
+    fake = _fake_compiler(tmp_path / "cc", "fakecc 1.0.0")
+    first = codegen.content_hash(spec, Toolchain(compiler=str(fake)))
+    assert first != base
+    assert Toolchain(compiler=str(fake)).identity == f"{fake}|fakecc 1.0.0"
+    _fake_compiler(fake, "fakecc 1.0.1")
+    assert codegen.content_hash(spec, Toolchain(compiler=str(fake))) not in (first, base)
+    # Compiler flags, and their order (the command line differs).
+    assert codegen.content_hash(spec, Toolchain(flags=("-O2", "-fPIC", "-shared"))) != base
+    reordered = Toolchain(flags=tuple(reversed(tc.flags)))
+    assert codegen.content_hash(spec, reordered) != base
+    # Template text: the hash reads the template the build appends, so one
+    # changed character of cgmres.c changes it.
+    real = codegen.template_text("cgmres.c")
+    assert real == (pathlib.Path(codegen.__file__).parent / "templates" / "cgmres.c").read_text()
+    monkeypatch.setattr(codegen, "template_text", lambda name: real + " " if name == "cgmres.c" else real)
+    assert codegen.content_hash(spec, tc) != base
+    monkeypatch.undo()
+    assert codegen.content_hash(spec, tc) == base
+    # Macros, and a template added to the spec.
+    assert codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("cgmres.c",),
+                                           defines=(("QM_X", "1"),)), tc) != base
+    assert codegen.content_hash(KernelSpec("h", (_small_function(),)), tc) != base
 
 
 def test_corrupted_library_is_detected_and_rebuilt(tmp_path):
