@@ -63,7 +63,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 RECORD_KEYS: tuple[str, ...] = (
     "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
-    "bound_violations", "nan_reached_plant", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
+    "bound_violations", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
@@ -281,7 +281,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
 def _error_record(run: RunSpec, message: str, wall_s: float) -> dict:
     record = dict(run.identity())
     record.update(status="error", message=message, rmse_m=None, rmse_after_5s_m=None, max_error_m=None,
-                  fallbacks=None, fallback_rate=None, bound_violations=None, nan_reached_plant=False,
+                  fallbacks=None, fallback_rate=None, bound_violations=None,
                   degraded=None, rotor_saturation_share=None, wall_s=wall_s)
     return strict_json({k: record[k] for k in RECORD_KEYS})
 
@@ -303,8 +303,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         :class:`~quadmpc.results.ExitStatus` value, or ``"error"`` if the run
         raised), ``message``, ``rmse_m``, ``rmse_after_5s_m``,
         ``max_error_m`` (m), ``fallbacks``, ``fallback_rate``,
-        ``bound_violations``, ``nan_reached_plant`` (any non-finite commanded
-        input in the result), ``degraded`` and ``rotor_saturation_share``
+        ``bound_violations``, ``degraded`` and ``rotor_saturation_share``
         (:func:`~quadmpc.results.compute_metrics`) and ``wall_s`` (wall time of the whole call,
         including building the controller, s). Non-finite numbers are None.
 
@@ -335,7 +334,6 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
             fallbacks=metrics["fallbacks"],
             fallback_rate=metrics["fallback_rate"],
             bound_violations=metrics["bound_violations"],
-            nan_reached_plant=bool(not np.all(np.isfinite(result.u))),
             degraded=metrics["degraded"],
             rotor_saturation_share=metrics["rotor_saturation_share"],
             wall_s=time.perf_counter() - t0,
@@ -382,10 +380,12 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
         with, per controller (in order of first appearance):
 
         ``runs``, ``successes``, ``success_rate``
-            A success is ``status == "ok"``, no bound violation, no NaN
-            reaching the plant and not ``degraded`` (the error stays above
-            the threshold of :func:`~quadmpc.results.compute_metrics` after
-            settling).
+            A success is ``status == "ok"``, no bound violation and not
+            ``degraded`` (the error stays above the threshold of
+            :func:`~quadmpc.results.compute_metrics` after settling). A
+            non-finite input is no criterion: it never reaches the plant
+            (:func:`quadmpc.sim.simulate` ends the run with
+            ``controller_error`` before applying it, already not ``ok``).
         ``degraded``
             Number of runs flagged degraded.
         ``rmse_after_5s_m``
@@ -409,8 +409,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
     for name, recs in by_controller.items():
         recs = sorted(recs, key=lambda r: int(r["index"]))
         success = [
-            r["status"] == "ok" and r.get("bound_violations") == 0 and not r.get("nan_reached_plant", False)
-            and not r.get("degraded", False)
+            r["status"] == "ok" and r.get("bound_violations") == 0 and not r.get("degraded", False)
             for r in recs
         ]
         late = np.array([_num(r.get("rmse_after_5s_m")) for r in recs])
@@ -551,7 +550,7 @@ class SweepResult:
             f"{'default' if s.duration is None else f'{s.duration:g} s'}, master seed {s.seed}; "
             f"wall time {self.wall_s:.1f} s ({self.resumed} runs resumed from files).",
             "",
-            "A success is status ok, no bound violation, no NaN reaching the plant and not degraded "
+            "A success is status ok, no bound violation and not degraded "
             f"(median error after 5 s above {DEFAULT_DEGRADED_THRESHOLD_M:g} m).",
             "",
             "| controller | runs | successes | success rate | degraded | RMSE after 5 s median [mm] | p90 [mm] "

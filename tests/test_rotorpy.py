@@ -282,7 +282,7 @@ def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
     with pytest.raises(ValueError, match="degraded_threshold_m"):
         compute_metrics(_result_with_error(0.1), degraded_threshold_m=0.0)
     base = {"controller": "cgmres", "seed": 0, "status": "ok", "message": "", "rmse_m": 0.1, "rmse_after_5s_m": 0.1,
-            "bound_violations": 0, "nan_reached_plant": False, "fallback_rate": 0.0, "wall_s": 1.0}
+            "bound_violations": 0, "fallback_rate": 0.0, "wall_s": 1.0}
     agg = aggregate([dict(base, index=0, degraded=False), dict(base, index=1, degraded=True)])["controllers"]["cgmres"]
     assert agg["successes"] == 1 and agg["degraded"] == 1 and agg["failures"][0]["index"] == 1
 

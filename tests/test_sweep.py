@@ -45,8 +45,7 @@ def _close(a, b, tol=TOL):
 def _assert_same_records(got, want):
     assert len(got) == len(want)
     for g, w in zip(got, want):
-        for key in ("controller", "index", "seed", "status", "message", "fallbacks", "bound_violations",
-                    "nan_reached_plant"):
+        for key in ("controller", "index", "seed", "status", "message", "fallbacks", "bound_violations"):
             assert g[key] == w[key], (key, g, w)
         for key in NUMBERS:
             assert _close(g[key], w[key]), (key, g[key], w[key])
@@ -130,7 +129,7 @@ def test_serial_sweep_writes_records_and_resumes(serial_sweep):
     saved = json.loads((out / "sweep.json").read_text())
     assert saved["aggregate"]["runs"] == 4
     for rec in result.records:
-        assert rec["status"] == "ok" and rec["bound_violations"] == 0 and not rec["nan_reached_plant"]
+        assert rec["status"] == "ok" and rec["bound_violations"] == 0
     # Resume after an "interrupt": one record lost, the others are reused as is.
     (out / "runs" / "improved-1.json").unlink()
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.json")}
