@@ -49,7 +49,8 @@ def test_sweep_serial_writes_records_and_json(tmp_path):
     assert max(r["rmse_after_5s_m"] for r in records["improved"]) < 0.020
     assert all(0.005 < r["rmse_after_5s_m"] < 0.250 for r in records["smc"])
     md = (out / "sweep.md").read_text()
-    assert "| improved | 3 | 3 | 1.00 |" in md and "A success is status ok and no bound violation." in md
+    assert "| improved | 3 | 3 | 1.00 | 0 |" in md and "A success is status ok, no bound violation and not degraded" in md
+    assert all(agg["degraded"] == 0 for agg in data["controllers"].values())
     assert (out / "sweep_rmse.png").stat().st_size > 0
 
 
