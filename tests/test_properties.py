@@ -272,12 +272,14 @@ TRACK_CASES = sorted(k for k in TRACK_SPECS if k not in TRACK_SKIP)
 def test_track_setting_inside_and_outside_its_range(key):
     spec = TRACK_SPECS[key]
     field = TRACK_FIELD.get(key, key)
+    # The rotorpy plant's options need that plant (a cross-field rule).
+    base = {"plant": "rotorpy"} if key.startswith("rotorpy_") else {}
 
     @fast
     @given(value=valid_values(spec))
     def check(value):
         try:
-            settings_ = TrackSettings(**{field: value})
+            settings_ = TrackSettings(**base, **{field: value})
         except SettingError as exc:  # only a cross-field rule may refuse a value in range
             assert exc.key in ("adaptive", "offset_free"), str(exc)
             return
@@ -290,7 +292,7 @@ def test_track_setting_inside_and_outside_its_range(key):
         values = [v for v in values if v is not None]
     for value in values:
         with pytest.raises(SettingError) as err:
-            TrackSettings(**{field: value})
+            TrackSettings(**base, **{field: value})
         assert err.value.key == key
         msg = str(err.value)
         ranges = [spec.describe(), _inner(spec).describe()] + ([spec.item.describe()] if isinstance(spec, Vector) else [])
