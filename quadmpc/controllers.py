@@ -91,6 +91,12 @@ class ControllerConfig:
         Offset-free prediction with an estimated acceleration bias (beyond
         the paper; C/GMRES controllers only), default False: the one-step
         estimate of ``CgmresSettings.disturbance_gain``.
+    Q : tuple of 6 float or None
+        Stage weights on the [p; v] error (``Ocp.Q``); None = the paper's
+        ``diag(100, 100, 320, 300, 340, 160)``.
+    rho : float or None
+        Smoothing weight ρ (``Ocp.rho``); None = the configuration's own (1,
+        0 for ``mcgmres``).
     estimator : EstimatorSettings or None
         Offset-free prediction through the Kalman filter on [p, v, d] of
         :mod:`quadmpc.estimation` (C/GMRES controllers only; not with
@@ -112,6 +118,8 @@ class ControllerConfig:
     lyapunov: str | None = None
     adaptive: bool = False
     offset_free: bool = False
+    Q: tuple | None = None
+    rho: float | None = None
     estimator: EstimatorSettings | None = None
 
     def __post_init__(self):
@@ -152,7 +160,8 @@ class ControllerConfig:
             horizon=self.horizon,
             step=self.dt,
             first_step=self.update_period if self.first_interval == "update" else None,
-            rho=0.0 if self.name == "mcgmres" else 1.0,
+            rho=(0.0 if self.name == "mcgmres" else 1.0) if self.rho is None else self.rho,
+            **({} if self.Q is None else {"Q": self.Q}),
             u_min=self.u_min,
             u_max=self.u_max,
             discretization=self.discretization,

@@ -53,7 +53,7 @@ import scipy.linalg
 
 from quadmpc.controller import Controller, validate_state
 from quadmpc.params import VehicleParams
-from quadmpc.validation import Real, Vector, check_fields
+from quadmpc.validation import OrNone, Real, Vector, check_fields
 
 __all__ = [
     "MAX_BANDWIDTH_PERIODS",
@@ -90,6 +90,12 @@ class EstimatorSettings:
     lag : float
         Time constant τ of the applied force's first-order response to the
         command, s; 0 (default) = the force applies at once. In [0, 1].
+    max_thrust : float or None
+        Largest collective thrust the vehicle can produce, N (rotorpy's
+        issue-10 vehicle: 4 k_η ω_max² = 19.99 N). The filter's input is the
+        commanded force scaled down to this norm, so that a command the
+        rotors cannot deliver is not read as a disturbance (observer
+        anti-windup). Default None (no limit); in (0, 1e4].
     max_disturbance : float
         The estimate is clipped to ``|d̂_j| ≤`` this, m/s² (a safety bound, so
         that a wild transient never reaches the prediction). Default 5, in
@@ -101,6 +107,7 @@ class EstimatorSettings:
     velocity_noise: float = 1e-2
     drag: tuple = (0.0, 0.0, 0.0)
     lag: float = 0.0
+    max_thrust: float | None = None
     max_disturbance: float = 5.0
 
     def __post_init__(self) -> None:
@@ -111,6 +118,7 @@ class EstimatorSettings:
             velocity_noise=Real(lo=0.0, lo_open=True, hi=10.0, unit="m/s"),
             drag=Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
             lag=Real(lo=0.0, hi=1.0, unit="s"),
+            max_thrust=OrNone(Real(lo=0.0, lo_open=True, hi=1e4, unit="N")),
             max_disturbance=Real(lo=0.0, lo_open=True, hi=100.0, unit="m/s²"),
         )
 
@@ -252,7 +260,13 @@ class DisturbanceObserver:
         """
         if not self._ready:
             raise RuntimeError("call reset(x0) before update()")
-        a = np.asarray(u_prev, dtype=float) / self._m - self._g
+        u = np.asarray(u_prev, dtype=float)
+        limit = self.settings.max_thrust
+        if limit is not None:
+            norm = math.sqrt(float(u @ u)) if u.shape == (3,) else math.nan
+            if norm > limit:
+                u = u * (limit / norm)
+        a = u / self._m - self._g
         if not np.all(np.isfinite(a)):
             a = np.zeros(3)
         xi = np.einsum("jab,jb->ja", self._A, self._xi) + self._B * a[:, None]

@@ -156,3 +156,41 @@ def test_registry_builds_the_wrapped_controller():
     c = make_controller(ControllerConfig(name="cgmres", rate=100.0, estimator=EstimatorSettings(bandwidth=3.0)))
     assert isinstance(c, OffsetFreeController) and c.name == "cgmres"
     assert c.dt == pytest.approx(0.01) and c.observer.dt == pytest.approx(0.01)
+
+
+def test_thrust_limit_keeps_an_undeliverable_command_out_of_the_estimate():
+    """Commands above max_thrust are applied at max_thrust by the (simulated) vehicle;
+    with the limit in the filter d̂ is the true bias (reference: the bias flown,
+    tolerance 1e-6 m/s² after 20 s at 100 Hz), without it d̂ absorbs the shortfall."""
+    d = np.array([0.2, 0.0, -0.3])
+    g = np.array([0.0, 0.0, P.gravity])
+    out = {}
+    for limit in (20.0, None):
+        obs = DisturbanceObserver(EstimatorSettings(max_thrust=limit), P, 0.01)
+        x = np.zeros(6)
+        obs.reset(x)
+        u = np.array([1.0, 0.0, 25.0])  # ‖u‖ > 20 N: the vehicle gives 20 N along u
+        applied = u * 20.0 / np.linalg.norm(u)
+        a = applied / P.mass - g + d
+        for k in range(2000):
+            t1 = 0.01 * (k + 1)
+            x = np.concatenate([0.5 * a * t1 ** 2, a * t1])
+            obs.update(x, u)
+        out[limit] = obs.estimate
+    np.testing.assert_allclose(out[20.0], d, rtol=0, atol=1e-6)
+    assert np.max(np.abs(out[None] - d)) > 1.0
+    with pytest.raises(ValueError, match="max_thrust"):
+        EstimatorSettings(max_thrust=0.0)
+
+
+def test_weights_and_smoothing_of_a_configuration():
+    from quadmpc.params import PAPER_Q
+
+    q = tuple(10 * v for v in PAPER_Q)
+    ocp = ControllerConfig(name="cgmres", Q=q, rho=0.0).ocp()
+    assert ocp.Q == q and ocp.rho == 0.0
+    assert ControllerConfig(name="mcgmres").ocp().rho == 0.0 and ControllerConfig().ocp().rho == 1.0
+    with pytest.raises(ValueError, match="Q"):
+        ControllerConfig(Q=(1.0, 2.0))
+    with pytest.raises(ValueError, match="rho"):
+        ControllerConfig(rho=-1.0)
