@@ -349,3 +349,23 @@ def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, monkeypatch):
         res = runner.invoke(cli, [*command, "--plant", "rotorpy"])
         assert res.exit_code != 0 and INSTALL_HINT in res.output, (command, res.output)
         assert not (tmp_path / "n3.json").exists()
+
+
+def test_play_wind_record_is_flown_like_the_equivalent_spec(wind_plant_stepper):
+    """A constant record of 2 m/s played through play_wind flies bit-identically to WindSpec(constant, 2 m/s)."""
+    plant, stepper = wind_plant_stepper
+    u = np.array([0.5, -0.3, 11.2])
+    finals = []
+    for record in (None, np.tile([2.0, 0.0, 0.0], (plant.n_inner * 4, 1))):
+        stepper.play_wind(record)
+        x = plant.initial_state([0, 0, 0, 0, 0, 0])
+        inner = stepper.initial_inner_state(x)
+        for _ in range(4):
+            stepper.advance_into(x, inner, u, 0.0, None, np.zeros(10))
+        finals.append(inner.copy())
+    with pytest.raises(ValueError, match="wind record"):
+        stepper.advance_into(x, inner, u, 0.0, None, np.zeros(10))
+    stepper.play_wind(None)
+    np.testing.assert_array_equal(finals[0], finals[1])
+    with pytest.raises(ValueError, match="shape"):
+        stepper.play_wind(np.zeros((3, 2)))

@@ -456,6 +456,7 @@ class RotorpyStepper:
         self._s_in, self._u_in, self._yaw_in = ins[0], ins[1], ins[2]
         self._wind_in, self._fc_in, self._wq_in, self._kd_in = ins[3], ins[4], ins[5], ins[6]
         self._dist_dirty = False
+        self._wind_record: Optional[np.ndarray] = None
         self._reset_counters()
 
     # ------------------------------------------------------------ properties
@@ -506,8 +507,33 @@ class RotorpyStepper:
         self._wind_all: Optional[np.ndarray] = None
         self._wind_pos = 0
 
+    def play_wind(self, record: Optional[Any]) -> None:
+        """Fly a given wind record instead of the plant's :class:`WindSpec` (None: back to the spec).
+
+        Parameters
+        ----------
+        record : array_like, shape (n, 3), or None
+            World wind at each inner step from t = 0, m/s, finite; every run
+            (each :meth:`initial_inner_state`) starts it again. A run longer
+            than ``n`` steps raises ValueError.
+        """
+        if record is None:
+            self._wind_record = None
+            return
+        arr = np.array(record, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
+            raise ValueError(f"record must be a finite array of shape (n, 3) (m/s), got shape {arr.shape}")
+        self._wind_record = arr
+
     def _next_wind(self, n: int) -> np.ndarray:
         """The next ``n`` wind samples (m/s, (n, 3)); the whole run's sequence is drawn once, grown as needed."""
+        if self._wind_record is not None:
+            need = self._wind_pos + n
+            if need > self._wind_record.shape[0]:
+                raise ValueError(f"the wind record has {self._wind_record.shape[0]} steps, the run needs more")
+            out = self._wind_record[self._wind_pos:need]
+            self._wind_pos = need
+            return out
         spec = self.plant.wind
         if spec.kind != "dryden":
             return np.tile(np.asarray(spec.mean if spec.kind == "constant" else (0.0, 0.0, 0.0)), (n, 1))
