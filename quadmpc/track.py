@@ -140,7 +140,11 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     K = max(int(math.ceil(settings.duration / period - 1e-9)), 1)
     times = period * np.arange(K + 1)
     with np.errstate(all="ignore"):
-        sample = reference.evaluate(times)
+        try:
+            sample = reference.evaluate(times)
+        except (ValueError, OverflowError, FloatingPointError) as exc:
+            raise SettingError(key, f"{source} is not finite: {str(exc).strip().splitlines()[0]} (are the "
+                                    "waypoints within a sane range?)") from None
         bad = ~(np.all(np.isfinite(sample.p), axis=1) & np.all(np.isfinite(sample.v), axis=1)
                 & np.all(np.isfinite(sample.a), axis=1) & np.isfinite(sample.yaw))
     if bad.any():
