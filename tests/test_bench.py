@@ -91,11 +91,37 @@ def test_json_and_markdown_files(report, tmp_path):
     assert "over 500 µs" in md and "acados SQP-RTI" in md
 
 
-def test_machine_info():
+def test_machine_info_identifies_this_machine_and_software():
+    """Reference: the sources machine_info documents (/proc/cpuinfo, os, platform, the packages, the toolchain)."""
+    import datetime
+    import os
+    import platform
+
+    import casadi
+    import numpy as np
+
+    from quadmpc.codegen import Toolchain
+
+    before = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0)
     info = machine_info()
-    assert info["cores"] >= 1
-    assert isinstance(info["python"], str) and info["casadi"] and info["numpy"]
-    assert info["compiler"] is None or "|" in info["compiler"]
+    after = datetime.datetime.now(datetime.timezone.utc)
+    with open("/proc/cpuinfo", encoding="utf-8") as fh:
+        models = [line.split(":", 1)[1].strip() for line in fh if line.lower().startswith("model name")]
+    assert info["cpu"] == models[0]
+    assert info["cores"] == os.cpu_count()
+    assert info["cores_available"] == len(os.sched_getaffinity(0)) and 1 <= info["cores_available"] <= info["cores"]
+    assert info["platform"] == platform.platform()
+    assert info["python"] == platform.python_version()
+    assert (info["casadi"], info["numpy"]) == (casadi.__version__, np.__version__)
+    assert info["compiler"] == Toolchain().identity  # the compiler the kernels are built with
+    stamp = datetime.datetime.fromisoformat(info["date"])
+    assert stamp.utcoffset() == datetime.timedelta(0) and before <= stamp <= after
+
+
+def test_markdown_states_the_machine_of_the_run(report):
+    md = render_markdown(report)
+    m = report.machine
+    assert f"Machine: {m['cpu']}, {m['cores']} cores ({m['cores_available']} available)" in md
 
 
 @pytest.mark.parametrize(
