@@ -1,4 +1,9 @@
-"""Tests of quadmpc.plotting: every figure builds headless and saves."""
+"""Tests of quadmpc.plotting: every figure builds headless, saves, and shows the result's data.
+
+The content tests compare the drawn lines with the result's arrays exactly
+(the figures plot the arrays themselves, scaled by a constant at most) and
+check the titles, axis labels, bounds and gust shading.
+"""
 
 from __future__ import annotations
 
@@ -68,6 +73,124 @@ def test_plot_returns_figure_with_data_and_saves_png(plotter, many, tmp_path):
     path = save_figure(fig, tmp_path / "figs" / f"{plotter.__name__}.png")
     data = path.read_bytes()
     assert len(data) > 1000 and data.startswith(PNG_MAGIC)
+
+
+RUNS = {"improved": make_result(), "mC/GMRES": make_result(offset=0.03, seed=1)}
+
+
+def _lines(ax, label):
+    return [line for line in ax.get_lines() if line.get_label() == label]
+
+
+def _one_line(ax, label):
+    (line,) = _lines(ax, label)
+    return line
+
+
+def _assert_time_figure(fig, title, ylabels, n_cols=1):
+    assert fig.get_suptitle() == title
+    axes = np.asarray(fig.axes).reshape(3, n_cols)
+    assert [[ax.get_ylabel() for ax in row] for row in axes] == ylabels
+    assert all(ax.get_xlabel() == "t [s]" for ax in axes[-1])
+    legend_labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    return axes, legend_labels
+
+
+def _gust_spans(ax):
+    """(start, end) of the shaded gust intervals of ``ax``, s."""
+    return [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches]
+
+
+def test_position_errors_show_each_runs_error_per_axis():
+    fig = plot_position_errors(RUNS, title="Position error")
+    axes, legend = _assert_time_figure(fig, "Position error", [["e_x [m]"], ["e_y [m]"], ["e_z [m]"]])
+    assert legend[:2] == ["improved", "mC/GMRES"] and "gust" in legend
+    for j in range(3):
+        for label, res in RUNS.items():
+            line = _one_line(axes[j, 0], label)
+            np.testing.assert_array_equal(line.get_xdata(), res.t)
+            np.testing.assert_array_equal(line.get_ydata(), res.position_error[:, j])
+        # The small gust at 5 s for 0.2 s (axvspan stores the width: 1e-15 s rounding).
+        assert _gust_spans(axes[j, 0]) == [pytest.approx((5.0, 5.2), abs=1e-12)]
+    # Two runs are told apart by style as well as colour.
+    a, b = (_one_line(axes[0, 0], label) for label in RUNS)
+    assert (a.get_color(), a.get_linestyle()) != (b.get_color(), b.get_linestyle())
+
+
+def test_inputs_are_staircases_with_the_bounds():
+    fig = plot_inputs(RUNS, title="Inputs")
+    axes, legend = _assert_time_figure(fig, "Inputs", [["u_x [N]"], ["u_y [N]"], ["u_z [N]"]])
+    assert "bounds" in legend
+    res = RUNS["improved"]
+    for j in range(3):
+        line = _one_line(axes[j, 0], "improved")
+        assert line.get_drawstyle() == "steps-post"  # u_k is held over [t_k, t_k+1)
+        np.testing.assert_array_equal(line.get_xdata(), res.t)
+        np.testing.assert_array_equal(line.get_ydata(), res.u[:, j])
+        levels = sorted(float(ln.get_ydata()[0]) for ln in axes[j, 0].get_lines()
+                        if ln.get_linestyle() == "--" and ln.get_label() not in RUNS)
+        assert levels == [res.u_min[j], res.u_max[j]]
+
+
+def test_velocities_against_the_reference():
+    fig = plot_velocities(RUNS, title="Velocity")
+    axes, legend = _assert_time_figure(fig, "Velocity", [["v_x [m/s]"], ["v_y [m/s]"], ["v_z [m/s]"]])
+    assert "reference" in legend
+    for j in range(3):
+        for label, res in RUNS.items():
+            np.testing.assert_array_equal(_one_line(axes[j, 0], label).get_ydata(), res.v[:, j])
+        ref = _one_line(axes[j, 0], "reference")
+        np.testing.assert_array_equal(ref.get_ydata(), RUNS["improved"].ref_v[:, j])
+        assert ref.get_color() == "black"
+
+
+def test_attitude_errors_and_rates_in_degrees():
+    fig = plot_attitude(RUNS, title="Attitude")
+    axes, _ = _assert_time_figure(
+        fig, "Attitude",
+        [["φ_d − φ [deg]", "dφ/dt [deg/s]"], ["θ_d − θ [deg]", "dθ/dt [deg/s]"], ["ψ_d − ψ [deg]", "dψ/dt [deg/s]"]],
+        n_cols=2,
+    )
+    res = RUNS["mC/GMRES"]
+    for j in range(3):
+        np.testing.assert_array_equal(_one_line(axes[j, 0], "mC/GMRES").get_ydata(),
+                                      res.attitude_error[:, j] * (180.0 / np.pi))
+        np.testing.assert_array_equal(_one_line(axes[j, 1], "mC/GMRES").get_ydata(),
+                                      res.euler_rate[:, j] * (180.0 / np.pi))
+    rad = plot_attitude(res, degrees=False)
+    assert rad.axes[0].get_ylabel() == "φ_d − φ [rad]"
+    np.testing.assert_array_equal(rad.axes[0].get_lines()[0].get_ydata(), res.attitude_error[:, 0])
+
+
+def test_trajectory_3d_draws_the_paths_reference_and_waypoints():
+    waypoints = np.array([[0.0, 0.0, 0.4], [0.5, 0.3, 0.4]])
+    fig = plot_trajectory_3d(RUNS, title="Flight", waypoints=waypoints)
+    assert fig.get_suptitle() == "Flight"
+    (ax,) = fig.axes
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x [m]", "y [m]", "z [m]")
+    for label, res in RUNS.items():
+        xs, ys, zs = _one_line(ax, label).get_data_3d()
+        np.testing.assert_array_equal(np.column_stack([xs, ys, zs]), res.p)
+    xs, ys, zs = _one_line(ax, "reference").get_data_3d()
+    np.testing.assert_array_equal(np.column_stack([xs, ys, zs]), RUNS["improved"].ref_p)
+    (marks,) = [c for c in ax.collections if c.get_label() == "waypoints"]
+    np.testing.assert_array_equal(np.column_stack(marks._offsets3d), waypoints)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["improved", "mC/GMRES", "reference", "waypoints"]
+
+
+def test_update_times_histogram_counts_every_update():
+    fig = plot_update_times(RUNS, title="Update time", bins=20)
+    (ax,) = fig.axes
+    assert fig.get_suptitle() == "Update time"
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_xscale()) == ("update time [µs]", "updates", "log")
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    for i, (label, res) in enumerate(RUNS.items()):
+        us = res.records.update_ns / 1e3
+        bars = [p for p in ax.patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb(f"C{i}")]
+        assert sum(p.get_height() for p in bars) == len(us)  # every update in some bin
+        assert f"{label} (median {np.median(us):.1f} µs)" in legend
+        medians = [ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_color() == f"C{i}"]
+        assert medians == [np.median(us)]
 
 
 def test_inputs_show_bounds_and_sequence_input(tmp_path):
