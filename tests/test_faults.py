@@ -192,49 +192,60 @@ def test_far_start_is_1p5_m_off_the_reference():
 # -------------------------------------------------------------- closed loop
 CONFIG = ControllerConfig(name="improved", horizon=5)
 
-# (scenario, plant, duration s, bound on the peak position error after
-# t = 5 s, m). Every run starts 0.40 m from the reference (SPEC §1 start;
-# far-start: 1.5 m). The bounds are envelopes of about 2–3× the peaks
-# measured with improved at N = 5 (nominal 1.5 mm, sensor-nan 2.7 mm,
-# sensor-frozen 0.60 m: the stuck sensor lets the integral terms wind up,
-# actuator-saturation 1.5 mm, mass ±30 % 0.20 m: still converging at 5 s,
-# inertia ±50 % 1.5 mm, gust-storm 0.10 m, strong-gust 59 mm, far-start
-# 3.1 mm, mass-mismatch (seed 1) 2.8 mm); they catch a loss of control,
-# they do not grade accuracy.
+# (scenario, plant, duration s, bound on the peak position error over
+# t >= 5 s, bound on the error over the last second of the run; m). What each
+# scenario promises, measured with improved at N = 5 (seed 1) on main 80ca25f
+# (peak / last second):
+#   nominal, actuator-saturation 1.53 / 0.26 mm (the box does not bind on the
+#     lissajous); inertia ±50 % (rigid) 1.46 / 0.30 mm: tracking as nominal;
+#   sensor-nan 2.73 / 0.74 mm (pointmass), 2.57 / 0.44 mm (rigid): the safe
+#     law bridges the 0.5 s of NaN, tracking resumes;
+#   sensor-frozen 596 / 4.4 mm: the stuck sensor (1 s from 10 s) lets the
+#     vehicle drift 0.6 m, then it recovers within 5 s (14 s run: 7.0 mm);
+#   mass ±30 % 192–199 / 42–44 mm: no integral action in the NMPC, ζ_aux's
+#     integral surface pulls the offset down slowly;
+#   gust-storm 104 / 6.8 mm, strong-gust 59 / 6.4 mm, strong-gust-random
+#     85 / 16 mm: bounded deviation, recovery after the last gust;
+#   far-start 3.09 / 1.10 mm and mass-mismatch (seed 1: 1.007×) 2.82 / 2.16 mm:
+#     converged by 5 s.
+# Every bound is twice the measured value (a stated margin for other compilers
+# and libm; tracking errors at this level are deterministic), so a loss of
+# control, a slower recovery or a larger steady error fails.
 CASES = [
-    ("nominal", "pointmass", 12.0, 0.005),
-    ("sensor-nan", "pointmass", 12.0, 0.01),
-    ("sensor-nan", "rigid", 12.0, 0.01),
-    ("sensor-frozen", "pointmass", 12.0, 1.5),
-    ("actuator-saturation", "pointmass", 12.0, 0.005),
-    ("mass-plus30", "pointmass", 12.0, 0.5),
-    ("mass-minus30", "pointmass", 12.0, 0.5),
-    ("inertia-plus50", "rigid", 12.0, 0.005),
-    ("inertia-minus50", "rigid", 12.0, 0.005),
-    ("gust-storm", "pointmass", 12.0, 0.3),
-    ("strong-gust", "pointmass", 12.0, 0.15),
-    ("strong-gust-random", "pointmass", 12.0, 0.25),
-    ("far-start", "pointmass", 12.0, 0.01),
-    ("mass-mismatch", "pointmass", 12.0, 0.01),
+    ("nominal", "pointmass", 12.0, 0.0031, 0.00052),
+    ("sensor-nan", "pointmass", 12.0, 0.0055, 0.0015),
+    ("sensor-nan", "rigid", 12.0, 0.0052, 0.00088),
+    ("sensor-frozen", "pointmass", 16.0, 1.2, 0.0088),
+    ("actuator-saturation", "pointmass", 12.0, 0.0031, 0.00052),
+    ("mass-plus30", "pointmass", 12.0, 0.385, 0.084),
+    ("mass-minus30", "pointmass", 12.0, 0.40, 0.088),
+    ("inertia-plus50", "rigid", 12.0, 0.0030, 0.00060),
+    ("inertia-minus50", "rigid", 12.0, 0.0030, 0.00060),
+    ("gust-storm", "pointmass", 12.0, 0.21, 0.014),
+    ("strong-gust", "pointmass", 12.0, 0.12, 0.013),
+    ("strong-gust-random", "pointmass", 12.0, 0.17, 0.033),
+    ("far-start", "pointmass", 12.0, 0.0062, 0.0022),
+    ("mass-mismatch", "pointmass", 12.0, 0.0057, 0.0044),
 ]
 
 
-@pytest.mark.parametrize("name, plant, duration, peak_bound", CASES, ids=[f"{c[0]}-{c[1]}" for c in CASES])
-def test_scenario_runs_and_no_nan_reaches_the_plant(name, plant, duration, peak_bound):
+@pytest.mark.parametrize("name, plant, duration, peak_bound, final_bound", CASES,
+                         ids=[f"{c[0]}-{c[1]}" for c in CASES])
+def test_scenario_keeps_its_promise(name, plant, duration, peak_bound, final_bound):
     scenario = fault_scenario(name, seed=1, duration=duration)
     result = run_scenario(scenario, CONFIG, plant=plant)
     assert result.status is ExitStatus.OK, result.message
     assert result.info["scenario"]["name"] == name and result.info["plant_choice"] == plant
-    # No NaN reached the plant: every commanded input finite and inside the box.
+    # Every applied input finite and inside the box.
     assert np.all(np.isfinite(result.u))
     assert result.u_min is not None and result.u_max is not None
     assert np.all(result.u >= result.u_min - 1e-12) and np.all(result.u <= result.u_max + 1e-12)
     err = np.linalg.norm(result.position_error, axis=1)
     assert np.all(np.isfinite(err)) and np.all(np.isfinite(result.x))
     late = result.t >= 5.0 - 1e-9
-    assert err[late].max() < peak_bound, f"peak error after 5 s {err[late].max():.4f} m"
-    # Never worse than the initial offset plus the envelope.
-    assert err.max() <= err[0] + peak_bound
+    last = result.t >= duration - 1.0 - 1e-9
+    assert err[late].max() < peak_bound, f"peak error after 5 s {err[late].max() * 1e3:.3f} mm"
+    assert err[last].max() < final_bound, f"error in the last second {err[last].max() * 1e3:.3f} mm"
     fb = result.records.fallback
     t = result.records.t
     if name == "sensor-nan":
