@@ -36,9 +36,9 @@ def default_kernels(horizons: Sequence[int]) -> list[tuple[str, Callable[[], Nat
     from quadmpc.solvers.smc import smc_kernel_spec
 
     def cgmres_family(name: str, n: int) -> Callable[[], NativeLibrary]:
-        # The kernel does not depend on k_max (cgmres.c sizes its work for k_max = 3N);
+        # One engine library per configuration serves every N and k_max;
         # only keep the default k_max = 5 valid for N < 2.
-        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings())[n]
+        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings())["engine"]
 
     unique = tuple(dict.fromkeys(int(n) for n in horizons))
     jobs: list[tuple[str, Callable[[], NativeLibrary]]] = []

@@ -11,7 +11,8 @@ import pytest
 from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.model import discretize, point_mass_rhs
 from quadmpc.ocp import Ocp
-from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings, _Kernel, bias_response
+from quadmpc.engine.quadrotor import global_parameters, quadrotor_description, stage_parameters
+from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.solvers.gmres import gmres
 from quadmpc.solvers.initializer import epsilon_sequence
 from quadmpc.solvers.smc import SmcController, SmcSettings
@@ -128,18 +129,18 @@ def test_epsilon_sequence():
 
 
 def test_fd_and_ad_products_agree(kernels_n10):
-    """FDGMRES product (h = 1e-6) vs the exact forward-mode AD product; tolerance 1e-6 relative."""
+    """FDGMRES product (h = 1e-6) vs the engine's exact forward-mode product; tolerance 1e-6 relative."""
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
     c.reset(X0, 0.0)
-    k = c._k
+    e = c.engine
     rng = np.random.default_rng(4)
-    R = k.ref(0.7)[0].copy()
+    ps = stage_parameters(c.settings.ocp.reference, 0.7, 10, 0.1)
     x = X0 + rng.normal(size=6) * 0.05
-    F0 = k.F_r(k.U, x, R, k.uprev, 1e-3)[0].copy()
+    F0 = e.residual(0.7, e.U, x, ps, e.u_prev, 1e-3)
     for _ in range(5):
-        v = rng.normal(size=k.nu)
-        fd = (k.F_r(k.U + 1e-6 * v, x, R, k.uprev, 1e-3)[0] - F0) / 1e-6
-        ad = k.F_r_jvp(k.U, x, R, k.uprev, 1e-3, v, np.zeros(6), np.zeros(R.size), np.zeros(3))[0]
+        v = rng.normal(size=e.U.size)
+        fd = (e.residual(0.7, e.U + 1e-6 * v, x, ps, e.u_prev, 1e-3) - F0) / 1e-6
+        ad = e.jvp(0.7, e.U, x, ps, e.u_prev, 1e-3, dU=v)
         assert np.linalg.norm(fd - ad) <= 1e-6 * np.linalg.norm(ad)
 
 
@@ -218,7 +219,7 @@ def test_cgmres_close_to_ipopt_converged_ocp(kernels_n10):
     m, g, dt = 1.12, np.array([0, 0, 9.81]), st.dt
     worst = 0.0
     for k in range(100):
-        up = c._k.uprev.copy()
+        up = c.engine.u_prev.copy()
         u = c.step(k * dt, x)
         if k % 10 == 9:
             ref = _ipopt_solution(st.ocp, x, k * dt, up, st.eps_min, c.U)
@@ -274,9 +275,9 @@ def test_lyapunov_fallback_when_u_star_would_increase_V(kernels_n10):
         c.reset(X0, 0.0)
         x = X0.copy()
         x[3:6] += np.array([0.2, -0.1, 0.1])  # velocity error → s ≠ 0
-        s_dir = np.sign(x[3:6] - c._k.cint)
-        c._k.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + sign * 3.0 * s_dir, 10)
-        c._k.W[:] = 0.0
+        s_dir = np.sign(x[3:6] - c.engine.z)
+        c.engine.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + sign * 3.0 * s_dir, 10)
+        c.engine.W[:] = 0.0
         u = c.step(0.0, x)
         out = c.last_output()
         assert out["fallback"] == expected, out
@@ -307,8 +308,8 @@ def test_ball_rule_skips_check_inside_ball(kernels_n10):
     c.reset(X0, 0.0)
     x = X0.copy()
     x[3:6] += np.array([0.2, -0.1, 0.1])
-    s_dir = np.sign(x[3:6] - c._k.cint)
-    c._k.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + 3.0 * s_dir, 10)
+    s_dir = np.sign(x[3:6] - c.engine.z)
+    c.engine.U[:] = np.tile(np.array([0.0, 0.0, 1.12 * 9.81]) + 3.0 * s_dir, 10)
     c.step(0.0, x)
     assert c.last_output()["fallback"] == FALLBACK_NONE and c.last_output()["V"] <= 1.0
 
@@ -390,9 +391,9 @@ def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
 
 
 @pytest.mark.parametrize("disc", ["euler", "rk4"])
-def test_bias_shift_of_reference_equals_biased_model(disc):
-    """Residual with the reference samples shifted by the bias response == ∇_U J of the OCP whose
-    model is v̇ = u/m − g e3 + d and whose feed-forward is m(a_r + g e3 − d); tolerance 1e-10."""
+def test_bias_parameter_equals_biased_model(disc, kernels_n10):
+    """The engine's residual with the acceleration bias d as a global parameter == ∇_U J of the OCP
+    whose model is v̇ = u/m − g e3 + d and whose feed-forward is m(a_r + g e3 − d); tolerance 1e-10."""
     ocp = Ocp(horizon=6, discretization=disc)
     d_val = np.array([0.3, -0.2, 0.9])
     U, x0, t0, up, eps = ocp.symbols()
@@ -408,18 +409,13 @@ def test_bias_shift_of_reference_equals_biased_model(disc):
         prev = u
     J += ocp.terminal_cost(x, xr[ocp.horizon])
     grad = ca.Function("g", [U, x0, t0, up, eps, d], [ca.gradient(J, U)])
-    ref, _, F_r, _ = ocp.sampled_pieces()
-    # Only the bias tables and the d̂ view of a kernel are needed: borrow them without a library.
-    k = SimpleNamespace(N=ocp.horizon, nu=ocp.nu, state=np.zeros(3 * ocp.nu + 17))
-    k.dhat = k.state[3 * ocp.nu + 7: 3 * ocp.nu + 10]
-    k.bias_dp, k.bias_dv = bias_response(ocp)
-    k.dhat[:] = d_val
+    c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10 if disc == "euler" else None)
+    e = c.engine
+    e.p_global[:] = global_parameters(ocp, bias=d_val)
     rng = np.random.default_rng(5)
     Uv = np.tile([0.0, 0.0, 11.0], 6) + rng.normal(size=18)
     x0v, upv = rng.normal(size=6) * 0.2, np.array([0.0, 0.0, 11.0])
-    Rs = np.array(ref(2.0)).ravel()
-    _Kernel.shift_reference(k, Rs, ocp.params.mass, True)
-    got = np.array(F_r(Uv, x0v, Rs, upv, 1e-3)).ravel()
+    got = e.residual(2.0, Uv, x0v, stage_parameters(ocp.reference, 2.0, 6, ocp.step), upv, 1e-3)
     want = np.array(grad(Uv, x0v, 2.0, upv, 1e-3, d_val)).ravel()
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
 

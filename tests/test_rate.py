@@ -11,6 +11,7 @@ import pytest
 
 from quadmpc.config import SettingError, TrackSettings
 from quadmpc.controllers import ControllerConfig, check_rate, update_period
+from quadmpc.engine.quadrotor import stage_parameters
 from quadmpc.plants import PointMassPlant
 from quadmpc.sim import simulate
 from quadmpc.solvers.cgmres import CgmresController
@@ -100,14 +101,15 @@ def test_high_rate_records_and_integral_state(kernels_n10, point_mass_100hz):
     assert len(rec) == 200 == len(res.t)
     np.testing.assert_allclose(rec.t, 0.01 * np.arange(200), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(rec.t, res.t)
-    k = ctrl._k
-    m = config.params.mass
+    e = ctrl.engine
+    aux = e.description.functions()["qe_aux"]  # (x, z, p_stage, p_global) -> (ζ_aux, ż = u_nom/m, V)
     x0 = res.x[0, :6]
     c = x0[3:6] - config.reference.evaluate(0.0).v
     for i in range(len(res.t)):
-        unom = k.smc(res.x[i, :6], res.t[i], c)[2].copy()
-        c = c + unom / m * 0.01
-    np.testing.assert_allclose(k.cint, c, rtol=0, atol=1e-12)
+        ps0 = stage_parameters(config.reference, res.t[i], 1, config.dt)[0]
+        zdot = np.array(aux(res.x[i, :6], c, ps0, e.p_global)[1]).ravel()
+        c = c + zdot * 0.01
+    np.testing.assert_allclose(e.z, c, rtol=0, atol=1e-12)
     # Every row's input is the applied one: u* or ζ_aux as the record says.
     assert set(np.unique(rec.fallback)) <= {0, 1}
 
@@ -175,19 +177,41 @@ def test_non_uniform_grid_residual_is_the_gradient():
         assert np.max(np.abs(diff)) < 1e-10
 
 
-def test_non_uniform_bias_response_is_the_models():
-    """bias_response() on the grid (δ_0, δ, …): the shifts of the discretised model
-    under a unit bias (reference: the model stepped in numpy; tolerance 1e-14 s²)."""
-    from quadmpc.solvers.cgmres import bias_response
+@pytest.mark.parametrize("disc", ["euler", "rk4"])
+def test_non_uniform_grid_engine_residual_is_the_ocps(disc, kernels_n10):
+    """The engine's residual on the grid (δ_0, δ, …) with an acceleration bias d equals the former
+    Ocp's residual with its reference shifted by the bias's response (reference: CasADi's gradient
+    of the biased condensed cost, tolerance 1e-10)."""
+    import casadi as ca
 
-    for disc in ("euler", "rk4"):
-        ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).ocp()
-        dp, dv = bias_response(ocp)
-        p = v = 0.0
-        for i, h in enumerate(ocp.steps):
-            assert abs(dp[i] - p) < 1e-14 and abs(dv[i] - v) < 1e-14
-            p, v = (p + h * v + 0.5 * h * h, v + h) if disc == "rk4" else (p + h * v, v + h)
-        assert abs(dp[-1] - p) < 1e-14 and abs(dv[-1] - v) < 1e-14
+    from quadmpc.engine.quadrotor import global_parameters
+    from quadmpc.model import discretize, point_mass_rhs
+
+    ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).ocp()
+    d_val = np.array([0.3, -0.2, 0.9])
+    U, x0, t0, up, eps = ocp.symbols()
+    d = ca.SX.sym("d", 3)
+    R, _ = ocp.reference_samples_expr(t0)
+    xr, ur = ocp._split_reference(R)
+    x, prev, J = x0, up, 0
+    for i, h in enumerate(ocp.steps):
+        u = U[3 * i: 3 * i + 3]
+        J += h * ocp.stage_cost(x, u, prev, xr[i], ur[i] - ocp.params.mass * d, eps)
+        x = discretize(lambda xx, uu: point_mass_rhs(xx, uu, ocp.params) + ca.vertcat(0, 0, 0, d), x, u, h, disc)
+        prev = u
+    J += ocp.terminal_cost(x, xr[ocp.horizon])
+    grad = ca.Function("g", [U, x0, t0, up, eps, d], [ca.gradient(J, U)])
+    st = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).settings()
+    c = CgmresController(st, libraries=kernels_n10 if disc == "euler" else None)
+    e = c.engine
+    e.p_global[:] = global_parameters(ocp, bias=d_val)
+    rng = np.random.default_rng(5)
+    Uv = np.tile([0.0, 0.0, 11.0], 10) + rng.normal(size=30)
+    x0v, upv = rng.normal(size=6) * 0.2, np.array([0.0, 0.0, 11.0])
+    ps = stage_parameters(ocp.reference, 2.0, 10, ocp.step, first_step=ocp.first_step)
+    got = e.residual(2.0, Uv, x0v, ps, upv, 1e-3)
+    want = np.array(grad(Uv, x0v, 2.0, upv, 1e-3, d_val)).ravel()
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
 
 
 def test_non_uniform_grid_fused_and_python_agree():

@@ -196,6 +196,10 @@ class OcpDescription:
     safe_input : SX (nu, 1) or None
         Safe input u_safe(p_global) applied on a non-finite state, clipped into
         the box; default 0 clipped into the box.
+    first_step : float or None
+        Length δ_0 of the first interval in s (a non-uniform grid δ_0, δ, …, δ,
+        e.g. δ_0 = the update period); default None = ``step``; in (0, step];
+        fixed step only. A runtime value (not in the generated code).
     """
 
     name: str
@@ -221,6 +225,7 @@ class OcpDescription:
     lyapunov: LyapunovCheck | None = None
     tracking_error: ca.SX | None = None
     safe_input: ca.SX | None = None
+    first_step: float | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -283,6 +288,13 @@ class OcpDescription:
                 raise ValueError(f"OcpDescription.alpha must be in (0, 1e3] 1/s, got {self.alpha!r}")
             object.__setattr__(self, "horizon_length", float(self.horizon_length))
             object.__setattr__(self, "alpha", float(self.alpha))
+        if self.first_step is not None:
+            if self.growing:
+                raise ValueError("OcpDescription.first_step needs a fixed step (not the growing horizon)")
+            if not (_is_real(self.first_step) and 0.0 < self.first_step <= self.step):
+                raise ValueError(f"OcpDescription.first_step (δ_0) must be None or in (0, step] = (0, {self.step:g}] s, "
+                                 f"got {self.first_step!r}")
+            object.__setattr__(self, "first_step", float(self.first_step))
         if not (_is_real(self.rho) and 0.0 <= self.rho <= 1e6):
             raise ValueError(f"OcpDescription.rho must be in [0, 1e6], got {self.rho!r}")
         object.__setattr__(self, "rho", float(self.rho))
@@ -377,6 +389,14 @@ class OcpDescription:
         T = self.horizon_length * (1.0 - math.exp(-self.alpha * t))
         return max(T, 1e-6 * self.horizon_length) / n
 
+    def stage_offsets(self, t: float, N: int | None = None) -> np.ndarray:
+        """Start times of the stages 0..N relative to t, (N+1,) s: iδ, or 0, δ_0, δ_0 + δ, … with ``first_step``."""
+        n = self.horizon if N is None else int(N)
+        d = self.delta(t, n)
+        if self.first_step is None or self.first_step == self.step:
+            return np.array([i * d for i in range(n + 1)])
+        return np.array([0.0] + [self.first_step + (i - 1) * d for i in range(1, n + 1)])
+
     def replace(self, **changes) -> "OcpDescription":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
@@ -443,8 +463,9 @@ class OcpDescription:
                 raise ValueError(f"OcpDescription.{field} is not differentiable by CasADi: {exc}") from exc
 
         phi = ca.Function("phi", [self.x, self.p_stage, self.p_global], [self.terminal_cost])(x, ps, pg)
-        xn = self.model_step(x, u, ps, pg, delta)
-        H = self.hamiltonian(s)
+        d_in = delta
+        xn = self.model_step(x, u, ps, pg, d_in)
+        H = self.hamiltonian(dict(s, delta=d_in))
         Hx, Hu, Hup = grad(H, x, "f"), grad(H, u, "stage_cost"), grad(H, up, "rho")
         phix = grad(phi, x, "terminal_cost")
         dx, du, dup, dlam = (ca.SX.sym(n, m) for n, m in (("dx", self.nx), ("du", self.nu), ("du_prev", self.nu),
@@ -518,7 +539,7 @@ class OcpDescription:
         Lval = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])(x, u, ps, pg)
         out["qe_stage_cost"] = ca.Function(
             "qe_stage_cost", [x, u, up, ps, pg, eps, delta],
-            [delta * (Lval + 0.5 * self.rho * ca.dot(du_, du_) + eps * self.barrier_expr(u)
+            [d_in * (Lval + 0.5 * self.rho * ca.dot(du_, du_) + eps * self.barrier_expr(u)
                       - (eps * ca.sum1(relaxed_log(-hval, self.h_relaxation)) if self.h is not None else 0))],
             ["x", "u", "u_prev", "p_stage", "p_global", "eps", "delta"], ["cost"])
         out["qe_terminal_cost"] = ca.Function("qe_terminal_cost", [x, ps, pg], [phi], ["x", "p_stage", "p_global"],

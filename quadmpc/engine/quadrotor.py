@@ -16,9 +16,8 @@ The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r =
 smoothing ρ, the log barrier of the force box and the terminal cost
 ``½‖x_N − x_r,N‖²_P`` are those of :class:`quadmpc.ocp.Ocp`. The auxiliary law
 of the Lyapunov check is ζ_aux (:mod:`quadmpc.solvers.smc`) with its
-integrator state ``c`` as the law's own state ``z``. The expressions are
-written in the operation order of the former whole-horizon kernel, so that
-the engine reproduces its closed-loop inputs.
+integrator state ``c`` as the law's own state ``z``; its V̇ is written in the
+summation order of the former kernel, so that the contraction check decides alike.
 """
 
 from __future__ import annotations
@@ -66,12 +65,16 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     ps = ca.SX.sym("ref", N_STAGE)
     pg = ca.SX.sym("pg", N_GLOBAL)
     m = pg[0]
-    Q, R, P, d = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]], pg[GLOBAL_LAYOUT["bias"]]
+    Q, R, P = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]]
+    d = pg[GLOBAL_LAYOUT["bias"]]
     p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
     gravity = ca.DM([0.0, 0.0, g])
     f = ca.vertcat(x[3:6], u / m - gravity + d)
     xr = ca.vertcat(p_r, v_r)
-    ur = m * (a_r + gravity) - m * d if ocp.control_cost == "deviation" else ca.SX.zeros(3, 1)
+    if ocp.control_cost == "deviation":
+        ur = m * (a_r + gravity) - m * d
+    else:
+        ur = ca.SX.zeros(3, 1)
     ex = x - xr
     eu = u - ur
     L = 0.5 * ca.dot(ex, Q * ex) + 0.5 * ca.dot(eu, R * eu)
@@ -95,6 +98,7 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
         u_min=ocp.u_min, u_max=ocp.u_max, discretization=ocp.discretization, horizon=ocp.horizon,
         max_horizon=max_horizon, step=ocp.step, rho=ocp.rho, barrier=ocp.barrier, lyapunov=lyap,
         tracking_error=ca.sqrt(ca.dot(e1, e1)), safe_input=ca.vertcat(0.0, 0.0, m * g),
+        first_step=None if ocp.uniform else ocp.first_step,
     )
 
 
@@ -110,14 +114,18 @@ def global_parameters(ocp: Ocp, bias=None) -> np.ndarray:
     return pg
 
 
-def stage_parameters(reference: Reference, t: float, N: int, delta: float, out: np.ndarray | None = None) -> np.ndarray:
-    """Reference samples ``[p_r; v_r; a_r]`` at ``t + iδ``, i = 0..N, shape (N+1, 9) (m, m/s, m/s²).
+def stage_parameters(reference: Reference, t: float, N: int, delta: float, out: np.ndarray | None = None,
+                     first_step: float | None = None) -> np.ndarray:
+    """Reference samples ``[p_r; v_r; a_r]`` at the stage times, shape (N+1, 9) (m, m/s, m/s²).
 
-    ``out`` (at least (N+1, 9)) is filled in place when given.
+    Stage i starts at ``t + iδ``, or at ``t``, ``t + δ_0``, ``t + δ_0 + δ``, …
+    with a first interval ``first_step`` = δ_0. ``out`` (at least (N+1, 9))
+    is filled in place when given.
     """
-    times = t + delta * np.arange(N + 1)
-    # As the former kernel: t + i·δ with i·δ formed first.
-    times = np.array([t + i * delta for i in range(N + 1)])
+    if first_step is None or first_step == delta:
+        times = np.array([t + i * delta for i in range(N + 1)])
+    else:
+        times = np.array([t] + [t + (first_step + (i - 1) * delta) for i in range(1, N + 1)])
     smp = reference.evaluate(times)
     res = np.empty((N + 1, N_STAGE)) if out is None else out[: N + 1]
     res[:, 0:3] = smp.p

@@ -16,43 +16,40 @@ One update at time t with measured state x:
 6. Safety: a non-finite state gives the bounded hover force; a non-finite or
    diverging residual restarts the iterate and applies ζ_aux. Both are flagged.
 
-Two paths run this algorithm: ``fused`` (one call into the compiled template
-``codegen/templates/cgmres.c``) and ``python`` (numpy GMRES over the compiled
-F, F·v, ẋ and ζ_aux). They agree to 1e-9 relative.
+The controller is the paper's quadrotor as one instance of the general engine
+(:mod:`quadmpc.engine`): :func:`quadmpc.engine.quadrotor.quadrotor_description`
+describes the OCP with the reference samples, the weights, the mass and the
+acceleration bias as runtime parameters, so a new trajectory, CSV, weights or
+mass compile nothing. Two paths run the update: ``fused`` (one call into the
+engine's C loops, ``engine.c``) and ``python`` (the engine's numpy twin over the
+compiled residual and products). They agree to 1e-9 relative.
 
 Adaptive horizon (Algorithm 2's N_min, N_max, ΔN): N grows by ΔN when the
 position error exceeds ``grow_error`` or ‖F‖ exceeds ``grow_residual``, and
 shrinks by ΔN after ``calm_updates`` consecutive updates with the error below
 ``shrink_error``. The iterate is resampled onto the new horizon (new stages
-take the reference feed-forward) and refined by dense Newton. Kernels for
-every N in the range are compiled when the controller is built.
+take the reference feed-forward) and refined by dense Newton. One engine
+library serves every N ≤ N_max (the largest horizon of the rule).
 """
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import logging
 import math
 import time
-from types import MappingProxyType
 
 import numpy as np
 
+from quadmpc.controller import Controller, validate_state
+from quadmpc.engine.generate import engine_spec
+from quadmpc.engine.quadrotor import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
+from quadmpc.engine.solver import Engine, EngineSettings
 from quadmpc import native
-from quadmpc.codegen import KernelSpec
-from quadmpc.controller import (
-    FALLBACK_DIVERGED,
-    FALLBACK_LYAPUNOV,
-    FALLBACK_NONE,
-    FALLBACK_NONFINITE,
-    Controller,
-    validate_state,
-)
-from quadmpc.ocp import Ocp, interior_margin, project_inside
-from quadmpc.solvers.gmres import gmres, seq_dot
-from quadmpc.solvers.initializer import epsilon_sequence, newton_continuation
-from quadmpc.solvers.smc import SmcSettings, smc_function
+from quadmpc.ocp import Ocp
+from quadmpc.solvers.initializer import epsilon_sequence
+from quadmpc.solvers.smc import SmcSettings
+from quadmpc.validation import check_kmax
 
 def _real(value) -> float:
     """``value`` as a float, or NaN when it is not a real number (bools included),
@@ -67,19 +64,6 @@ log = logging.getLogger("quadmpc.cgmres")
 LYAPUNOV_RULES = ("strict", "ball", "off")
 JVP_MODES = ("fd", "ad")
 PATHS = ("fused", "python")
-
-# Index of each setting in the double vector read by cgmres.c (QS_* there).
-_QS = MappingProxyType(dict(dt=0, zeta=1, fd_step=2, gmres_tol=3, mass=4, gravity=5, umin=6, umax=9, margin=12,
-           diverge=15, vmin=16, kmax=17, jvp_ad=18, predictor=19, lyapunov=20, barrier=21, tau=22, precond=23, delta=24, dgain=25, exact=26,
-                          devcost=27, delta0=28))
-_QS_SIZE = 29
-# Value of the dgain setting that means "d̂ is set from outside" (set_disturbance):
-# the kernel shifts R by d̂ but runs no estimate of its own.
-_DGAIN_EXTERNAL = -1.0
-# Output layout (QO_* in cgmres.c).
-_QO_U, _QO_USTAR, _QO_ZETA, _QO_RES, _QO_ITERS, _QO_GMRES_RES, _QO_FALLBACK = 0, 3, 6, 9, 10, 11, 12
-_QO_V, _QO_VDOT_STAR, _QO_VDOT_ZETA, _QO_KERNEL_NS, _QO_ERR, _QO_SIZE = 13, 14, 15, 16, 17, 18
-
 
 @dataclasses.dataclass(frozen=True)
 class AdaptiveHorizon:
@@ -242,8 +226,7 @@ class CgmresSettings:
             raise ValueError(f"CgmresSettings.zeta must be in (0, 1e6] 1/s, got {self.zeta!r}")
         object.__setattr__(self, "zeta", float(zeta))
         n_min = self.ocp.nu if self.adaptive is None else 3 * self.adaptive.n_min
-        if isinstance(self.kmax, bool) or not isinstance(self.kmax, (int, np.integer)) or not 1 <= self.kmax <= n_min:
-            raise ValueError(f"CgmresSettings.kmax must be an integer in [1, 3N] = [1, {n_min}], got {self.kmax!r}")
+        object.__setattr__(self, "kmax", check_kmax("CgmresSettings.kmax", self.kmax, n_min))
         if self.jvp not in JVP_MODES:
             raise ValueError(f"CgmresSettings.jvp must be one of {JVP_MODES}, got {self.jvp!r}")
         if not (math.isfinite(_real(self.fd_step)) and 0 < self.fd_step <= 1e-2):
@@ -290,180 +273,41 @@ class CgmresSettings:
         return dataclasses.replace(self, **changes)
 
 
-def bias_response(ocp: Ocp) -> tuple:
-    """Response of the predicted position and velocity to a unit constant acceleration bias.
-
-    Returns
-    -------
-    dp : (N+1,) array
-        Position shift per stage per m/s² of bias, s² (RK4: ½T_i², exact; Euler: ½δ² i(i−1)
-        on the uniform grid, ``δ((i−1)δ_0 + δ(i−1)(i−2)/2)`` with a first interval δ_0).
-    dv : (N+1,) array
-        Velocity shift per stage, s: T_i, the stage's time offset (iδ on the uniform grid).
-
-    The arithmetic is the one of cgmres.c, so both paths agree bitwise.
-    """
-    d = ocp.step
-    rk4 = ocp.discretization == "rk4"
-    if ocp.uniform:
-        dp = np.array([0.5 * (i * d) * (i * d) if rk4 else 0.5 * d * d * i * (i - 1)
-                       for i in range(ocp.horizon + 1)])
-        dv = np.array([i * d for i in range(ocp.horizon + 1)])
-        return dp, dv
-    d0 = ocp.first_step
-    ts = [0.0 if i == 0 else d0 + (i - 1) * d for i in range(ocp.horizon + 1)]
-    dp = np.array([0.5 * ts[i] * ts[i] if rk4 else (0.0 if i == 0 else d * ((i - 1) * d0 + 0.5 * d * (i - 1) * (i - 2)))
-                   for i in range(ocp.horizon + 1)])
-    return dp, np.array(ts)
-
-
-def kernel_spec(ocp: Ocp, smc: SmcSettings) -> KernelSpec:
-    """The native kernel description of one horizon: F, F·v, F_U, J, ẋ, ζ_aux and the fused update."""
-    F, _, F_U = ocp.residual_pieces()
-    ref, ref_dot, F_r, F_r_jvp = ocp.sampled_pieces()
-    return KernelSpec(
-        name=f"cgmres_n{ocp.horizon}",
-        functions=(ref, ref_dot, F_r, F_r_jvp, F, F_U, ocp.cost_function(), ocp.rate_function(),
-                   smc_function(smc, ocp.reference, ocp.params)),
-        templates=("cgmres.c",),
-        defines=(("QM_NU", str(ocp.nu)), ("QM_NR", str(ocp.n_ref))),
+def quadrotor_engine_settings(settings: CgmresSettings) -> EngineSettings:
+    """The engine's runtime settings of a controller configuration."""
+    s = settings
+    return EngineSettings(
+        dt=s.dt, zeta=s.zeta, kmax=s.kmax, jvp=s.jvp, fd_step=s.fd_step, predictor=s.predictor, lyapunov=s.lyapunov,
+        v_min=s.v_min, eps0=s.eps0, eps_min=s.eps_min, omega=s.omega, newton_tol=s.newton_tol,
+        newton_max_iter=s.newton_max_iter, gmres_tol=s.gmres_tol, diverge_norm=s.diverge_norm,
+        boundary_fraction=s.boundary_fraction, preconditioner=s.preconditioner,
     )
 
 
-class _Kernel:
-    """Buffers and entry points of one horizon's library."""
+def controller_description(settings: CgmresSettings):
+    """The engine description of a controller configuration (N_max = its largest horizon)."""
+    return quadrotor_description(settings.ocp, settings.smc, max_horizon=max(settings.horizons()))
 
-    def __init__(self, lib: native.NativeLibrary, ocp: Ocp, settings: CgmresSettings):
-        self.lib = lib
-        self.ocp = ocp
-        self.N = ocp.horizon
-        self.nu = ocp.nu
-        raw = lib.raw
-        for fname in ("qm_work_size", "qm_iwork_size", "qm_nu", "qm_layout"):
-            getattr(raw, fname).restype = ctypes.c_longlong
-        raw.qm_layout.argtypes = [ctypes.c_longlong]
-        if raw.qm_nu() != self.nu or raw.qm_layout(0) != _QS_SIZE or raw.qm_layout(2) != _QO_SIZE:
-            raise RuntimeError(f"native kernel {lib.path.name} does not match this quadmpc version")
-        margin = interior_margin(ocp)
-        # Box of the iterate, kept strictly inside the bounds (the barrier's domain).
-        self.U_lo = np.tile(np.asarray(ocp.u_min) + margin, self.N)
-        self.U_hi = np.tile(np.asarray(ocp.u_max) - margin, self.N)
-        self.settings_vec = np.zeros(_QS_SIZE)
-        self.inp = np.zeros(7)
-        self.state = np.zeros(raw.qm_layout(1))
-        self.out = np.zeros(_QO_SIZE)
-        self.work = np.zeros(raw.qm_work_size())
-        self.iwork = np.zeros(raw.qm_iwork_size(), dtype=np.int64)
-        self._ctx = np.array([a.ctypes.data for a in (self.settings_vec, self.inp, self.state, self.out,
-                                                      self.work, self.iwork)], dtype=np.uintp)
-        self.ctxp = int(self._ctx.ctypes.data)
-        self.update = raw.qm_update_ctx
-        self.update.restype = ctypes.c_int
-        self.update.argtypes = [ctypes.c_void_p]
-        self.F = lib.function("F")
-        self.ref = lib.function("ref")
-        self.ref_dot = lib.function("ref_dot")
-        self.F_r = lib.function("F_r")
-        self.F_r_jvp = lib.function("F_r_jvp")
-        self.F_U = lib.function("F_U")
-        self.J = lib.function("J")
-        self.xdot = lib.function("xdot")
-        self.smc = lib.function("smc")
-        s = settings
-        sv = self.settings_vec
-        sv[_QS["dt"]] = s.dt
-        sv[_QS["zeta"]] = s.zeta
-        sv[_QS["fd_step"]] = s.fd_step
-        sv[_QS["gmres_tol"]] = s.gmres_tol
-        sv[_QS["mass"]] = ocp.params.mass
-        sv[_QS["gravity"]] = ocp.params.gravity
-        sv[_QS["umin"]:_QS["umin"] + 3] = ocp.u_min
-        sv[_QS["umax"]:_QS["umax"] + 3] = ocp.u_max
-        sv[_QS["margin"]:_QS["margin"] + 3] = interior_margin(ocp)
-        sv[_QS["diverge"]] = s.diverge_norm
-        sv[_QS["vmin"]] = s.v_min
-        sv[_QS["kmax"]] = s.kmax
-        sv[_QS["jvp_ad"]] = 1.0 if s.jvp == "ad" else 0.0
-        sv[_QS["predictor"]] = 1.0 if s.predictor else 0.0
-        sv[_QS["lyapunov"]] = {"off": 0.0, "strict": 1.0, "ball": 2.0}[s.lyapunov]
-        sv[_QS["barrier"]] = 1.0 if ocp.barrier else 0.0
-        sv[_QS["tau"]] = s.boundary_fraction
-        sv[_QS["precond"]] = 1.0 if s.preconditioner == "jacobi" else 0.0
-        sv[_QS["delta"]] = ocp.step
-        sv[_QS["delta0"]] = ocp.steps[0]
-        sv[_QS["dgain"]] = s.disturbance_gain
-        sv[_QS["exact"]] = 1.0 if ocp.discretization == "rk4" else 0.0
-        sv[_QS["devcost"]] = 1.0 if ocp.control_cost == "deviation" else 0.0
-        self.bias_dp, self.bias_dv = bias_response(ocp)
-        self.steps3 = np.repeat(np.asarray(ocp.steps), 3)  # interval of every entry of U, s
-        self.lo3 = np.tile(np.asarray(ocp.u_min), self.N)
-        self.hi3 = np.tile(np.asarray(ocp.u_max), self.N)
 
-    # Views of the state vector: U | W | u_prev | c | eps
-    @property
-    def U(self):
-        return self.state[: self.nu]
-
-    @property
-    def W(self):
-        return self.state[self.nu: 2 * self.nu]
-
-    @property
-    def uprev(self):
-        return self.state[2 * self.nu: 2 * self.nu + 3]
-
-    @property
-    def cint(self):
-        return self.state[2 * self.nu + 3: 2 * self.nu + 6]
-
-    def set_eps(self, eps: float) -> None:
-        self.state[2 * self.nu + 6] = eps
-
-    @property
-    def D0(self):
-        return self.state[2 * self.nu + 7: 3 * self.nu + 7]
-
-    @property
-    def bias_state(self):
-        """d̂ (3) | previous x (6) | have-previous flag (1): the offset-free estimator."""
-        return self.state[3 * self.nu + 7: 3 * self.nu + 17]
-
-    @property
-    def dhat(self):
-        return self.state[3 * self.nu + 7: 3 * self.nu + 10]
-
-    def shift_reference(self, R, params_mass: float, deviation: bool) -> None:
-        """R ← R − (bias response of the prediction, and −m d̂ on u_r), in place."""
-        n1 = self.N + 1
-        dh = self.dhat
-        Rx = R[: 6 * n1].reshape(n1, 6)
-        Rx[:, 0:3] -= self.bias_dp[:, None] * dh[None, :]
-        Rx[:, 3:6] -= self.bias_dv[:, None] * dh[None, :]
-        if deviation:
-            R[6 * n1:].reshape(self.N, 3)[:] -= params_mass * dh[None, :]
-
-    def set_preconditioner_base(self, x, t) -> None:
-        """D0 = diag(F_U) without the barrier at the current iterate (constant for a linear model)."""
-        self.D0[:] = np.diag(self.F_U(self.U, x, t, self.uprev, 0.0)[0])
+def kernel_spec(ocp: Ocp, smc: SmcSettings | None = None):
+    """The native kernel description of the quadrotor engine for ``ocp`` (any N, reference, weights, mass)."""
+    return engine_spec(quadrotor_description(ocp, smc))
 
 
 def build_kernels(settings: CgmresSettings, build_dir=None) -> dict:
-    """Compile (or reuse) the kernel of every horizon the settings may use.
+    """Compile (or reuse) the engine library of the settings: one library serves every horizon.
 
     Returns
     -------
     dict
-        ``N -> quadmpc.native.NativeLibrary``.
+        ``{"engine": quadmpc.native.NativeLibrary}`` (a dict, so that callers may merge
+        the libraries of several configurations).
     """
-    libs = {}
-    for N in settings.horizons():
-        ocp = settings.ocp.replace(horizon=N)
-        libs[N] = native.build(kernel_spec(ocp, settings.smc), build_dir=build_dir)
-    return libs
+    return {"engine": native.build(engine_spec(controller_description(settings)), build_dir=build_dir)}
 
 
 class CgmresController(Controller):
-    """Improved C/GMRES NMPC through the controller interface.
+    """Improved C/GMRES NMPC through the controller interface (the quadrotor instance of the engine).
 
     Parameters
     ----------
@@ -472,7 +316,7 @@ class CgmresController(Controller):
     build_dir : path, optional
         Kernel cache directory (default :func:`quadmpc.native.default_build_dir`).
     libraries : dict, optional
-        Already built ``N -> NativeLibrary`` (e.g. shared by a test session).
+        Already built libraries (from :func:`build_kernels`, e.g. shared by a test session).
     """
 
     def __init__(self, settings: CgmresSettings | None = None, build_dir=None, libraries: dict | None = None):
@@ -481,35 +325,80 @@ class CgmresController(Controller):
         if not isinstance(self.settings, CgmresSettings):
             raise ValueError("settings must be a CgmresSettings")
         self.name = self.settings.name
-        libs = libraries if libraries is not None else build_kernels(self.settings, build_dir)
-        self._kernels = {}
-        for N in self.settings.horizons():
-            if N not in libs:
-                raise ValueError(f"no kernel for horizon N={N}")
-            self._kernels[N] = _Kernel(libs[N], self.settings.ocp.replace(horizon=N), self.settings)
-        self._k = self._kernels[self.settings.ocp.horizon]
-        ocp = self.settings.ocp
-        self._configure(self.settings.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
-        self._eps = self.settings.eps_min
+        s = self.settings
+        desc = controller_description(s)
+        if libraries is not None:
+            if "engine" not in libraries:
+                raise ValueError("libraries must hold the engine library under 'engine' (see build_kernels)")
+            lib = libraries["engine"]
+        else:
+            lib = native.build(engine_spec(desc), build_dir=build_dir)
+        self._engine = Engine(desc, quadrotor_engine_settings(s), library=lib)
+        ocp = s.ocp
+        self._configure(s.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
         self._calm = 0
-        self._fused = self.settings.path == "fused"
+        self._fused = s.path == "fused"
         self._ready = False
+        self._mass = ocp.params.mass
+        self._g = np.array([0.0, 0.0, ocp.params.gravity])
+        self._bias = self._engine.p_global[GLOBAL_LAYOUT["bias"]]
+        # Offset-free estimate (disturbance_gain > 0): previous measurement and whether it is usable.
+        self._xprev = np.zeros(6)
+        self._have_prev = False
+        self._external_bias = np.zeros(3)
+        self._engine.p_global[:] = global_parameters(ocp)
 
     # ------------------------------------------------------------ interface
     @property
+    def engine(self) -> Engine:
+        """The engine instance (buffers, settings, description)."""
+        return self._engine
+
+    @property
     def horizon(self) -> int:
         """Current N."""
-        return self._k.N
+        return self._engine.N
 
     @property
     def U(self) -> np.ndarray:
         """Current iterate U (3N,), N (a copy)."""
-        return self._k.U.copy()
+        return self._engine.U.copy()
 
     @property
     def Udot(self) -> np.ndarray:
         """Current U̇ (3N,), N/s (a copy)."""
-        return self._k.W.copy()
+        return self._engine.W.copy()
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """The acceleration bias d̂ (3,) in m/s² in the prediction model ``v̇ = u/m − g e3 + d̂`` (a copy)."""
+        return self._bias.copy()
+
+    def set_disturbance(self, d) -> None:
+        """Acceleration bias d (3,) m/s² (world frame) for the next updates' prediction.
+
+        The prediction model becomes ``v̇ = u/m − g e3 + d`` (and u_r moves by
+        −m d): d enters the engine as a global parameter (no compile) and
+        stays until changed (reset keeps it). Meant for an external estimator
+        (:class:`quadmpc.estimation.OffsetFreeController`); not with the
+        built-in one-step estimate (``disturbance_gain > 0``).
+
+        Raises
+        ------
+        ValueError
+            ``d`` not 3 finite numbers, or ``disturbance_gain > 0``.
+        """
+        if self.settings.disturbance_gain > 0.0:
+            raise ValueError("set_disturbance needs CgmresSettings.disturbance_gain = 0 "
+                             "(the built-in one-step estimate would overwrite d)")
+        try:
+            arr = np.asarray(d, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"d must be 3 finite numbers (m/s²), got {d!r}")
+        self._external_bias[:] = arr
+        self._bias[:] = arr
 
     def describe(self) -> dict:
         """The configuration as a JSON-serialisable dict (for result files)."""
@@ -528,7 +417,14 @@ class CgmresController(Controller):
             "adaptive": None if s.adaptive is None else dataclasses.asdict(s.adaptive),
             "disturbance_gain": s.disturbance_gain,
             "dt": s.dt,
+            "engine": self._engine.lib.path.name,
         }
+
+    def _stage_parameters(self, t: float) -> None:
+        e = self._engine
+        ocp = self.settings.ocp
+        stage_parameters(ocp.reference, t, e.N, ocp.step, out=e.p_stage,
+                         first_step=None if ocp.uniform else ocp.first_step)
 
     def reset(self, x0, t0: float = 0.0) -> None:
         """Solve ``F(U, x0, t0) = 0`` along the ε sequence and prepare U̇ (Algorithm 2, lines 1–4)."""
@@ -536,31 +432,20 @@ class CgmresController(Controller):
         if not math.isfinite(t0):
             raise ValueError(f"t0 must be finite, got {t0!r}")
         s = self.settings
+        e = self._engine
         self._records.clear()
-        self._k = self._kernels[s.ocp.horizon]
         self._calm = 0
-        for k in self._kernels.values():
-            k.state[:] = 0.0
-        k = self._k
-        k.uprev[:] = self._hover
-        self._eps = s.eps_min
-        U, info = self._newton(k, x0, t0, project_inside(k.ocp.feedforward(t0), k.ocp),
-                               epsilon_sequence(s.eps0, s.eps_min, s.omega) if k.ocp.barrier else (s.eps_min,),
-                               s.newton_max_iter)
-        k.U[:] = U
-        k.set_eps(self._eps)
-        k.set_preconditioner_base(x0, t0)
-        # U̇ consistent with the continuation at t0: the warm start of the first GMRES.
-        b = self._rhs(k, x0, t0)
-        J = k.F_U(k.U, x0, t0, k.uprev, self._eps)[0]
-        try:
-            k.W[:] = np.linalg.solve(J, b)
-        except np.linalg.LinAlgError:
-            # Only the warm start of the first GMRES is lost; the update still runs.
+        e.set_horizon(s.ocp.horizon)
+        self._have_prev = False
+        self._bias[:] = 0.0 if s.disturbance_gain > 0.0 else self._external_bias
+        self._stage_parameters(t0)
+        ocp = s.ocp.replace(horizon=e.N)
+        info = e.reset(t0, x0, U0=ocp.feedforward(t0), u_prev=self._hover)
+        if not info.converged:
+            log.warning("initial Newton did not converge: ‖F‖ = %.3g after %d iterations",
+                        info.residual_norm, info.iterations)
+        if info.singular:
             log.warning("F_U singular at reset: the first GMRES starts from U̇ = 0")
-            k.W[:] = 0.0
-        ref = k.ocp.reference.evaluate(t0)
-        k.cint[:] = x0[3:6] - ref.v  # s(0) = 0
         self.init_info = info
         self._ready = True
 
@@ -577,256 +462,83 @@ class CgmresController(Controller):
             raise RuntimeError("call reset(x0, t0) before step()")
         if self.settings.adaptive is not None:
             self._adapt(t, x)
-        k = self._k
+        e = self._engine
         t_start = time.perf_counter_ns()
-        if self._fused:
-            inp = k.inp
-            inp[0] = t
-            inp[1:7] = x
-            if k.update(k.ctxp):
-                raise RuntimeError(f"native C/GMRES update of {k.lib.path.name} failed")
-            out = k.out
-        else:
-            out = self._python_update(k, t, x)
-        u = out[0:3].copy()
+        x = np.asarray(x, dtype=float)
+        finite = math.isfinite(t) and bool(np.all(np.isfinite(x)))
+        gain = self.settings.disturbance_gain
+        if gain > 0.0:
+            self._estimate_bias(x, finite, gain)
+        if finite:
+            self._stage_parameters(t)
+        out = e.update(t, x) if self._fused else e.update_python(t, x)
+        oi = e.oi
+        u = out[oi["u"]].copy()
         t_end = time.perf_counter_ns()
-        self._records.append(t, out[_QO_RES], int(out[_QO_ITERS]), int(out[_QO_FALLBACK]), k.N,
-                             t_end - t_start, int(out[_QO_KERNEL_NS]) if self._fused else t_end - t_start)
+        self._records.append(t, out[oi["residual_norm"]], int(out[oi["iterations"]]), int(out[oi["fallback"]]), e.N,
+                             t_end - t_start, int(out[oi["kernel_ns"]]) if self._fused else t_end - t_start)
         return u
 
-    def set_disturbance(self, d) -> None:
-        """Acceleration bias d (3,) m/s² (world frame) for the next updates' prediction.
-
-        The prediction model becomes ``v̇ = u/m − g e3 + d`` (and u_r moves by
-        −m d): as the model is linear this is the unbiased OCP with the
-        reference samples shifted by the bias response, which both paths
-        apply. Meant for an external estimator
-        (:class:`quadmpc.estimation.OffsetFreeController`); not with the
-        built-in one-step estimate (``disturbance_gain > 0``).
-
-        Raises
-        ------
-        ValueError
-            ``d`` not 3 finite numbers, or ``disturbance_gain > 0``.
-        """
-        if self.settings.disturbance_gain > 0.0:
-            raise ValueError("set_disturbance needs CgmresSettings.disturbance_gain = 0 "
-                             "(the built-in one-step estimate would overwrite d)")
-        try:
-            arr = np.asarray(d, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.full(1, np.nan)
-        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"d must be 3 finite numbers (m/s²), got {d!r}")
-        d = arr
-        for k in self._kernels.values():
-            k.settings_vec[_QS["dgain"]] = _DGAIN_EXTERNAL
-            k.dhat[:] = d
+    def _estimate_bias(self, x, finite: bool, gain: float) -> None:
+        """d̂ ← d̂ + α (a_meas − d̂) from the last period's velocity prediction error (offset-free prediction)."""
+        if not finite:
+            self._have_prev = False  # the next estimate needs two good measurements
+            return
+        if self._have_prev:
+            with np.errstate(all="ignore"):
+                ainn = (x[3:6] - self._xprev[3:6]) / self.dt - (self._engine.u_prev / self._mass - self._g)
+            self._bias += np.where(np.isfinite(ainn), gain * (ainn - self._bias), 0.0)
+        self._xprev[:] = x
+        self._have_prev = True
 
     def last_output(self) -> dict:
         """Details of the last update: u*, ζ_aux, V, V̇(u*), V̇(ζ), GMRES residual, error (copies)."""
-        out = self._k.out
+        e = self._engine
+        out, oi = e.out, e.oi
         return {
-            "u": out[0:3].copy(), "u_star": out[3:6].copy(), "zeta": out[6:9].copy(),
-            "residual_norm": float(out[_QO_RES]), "iterations": int(out[_QO_ITERS]),
-            "gmres_residual": float(out[_QO_GMRES_RES]), "fallback": int(out[_QO_FALLBACK]),
-            "V": float(out[_QO_V]), "Vdot_star": float(out[_QO_VDOT_STAR]),
-            "Vdot_zeta": float(out[_QO_VDOT_ZETA]), "error_m": float(out[_QO_ERR]),
+            "u": out[oi["u"]].copy(), "u_star": out[oi["u_star"]].copy(), "zeta": out[oi["u_aux"]].copy(),
+            "residual_norm": float(out[oi["residual_norm"]]), "iterations": int(out[oi["iterations"]]),
+            "gmres_residual": float(out[oi["gmres_residual"]]), "fallback": int(out[oi["fallback"]]),
+            "V": float(out[oi["V"]]), "Vdot_star": float(out[oi["Vdot_star"]]),
+            "Vdot_zeta": float(out[oi["Vdot_aux"]]), "error_m": float(out[oi["error"]]),
         }
 
-    # ------------------------------------------------------------ pieces
-    def _newton(self, k: _Kernel, x, t, U0, eps_values, max_iter):
-        lo = np.tile(np.asarray(k.ocp.u_min), k.N)
-        hi = np.tile(np.asarray(k.ocp.u_max), k.N)
-        up = k.uprev.copy()
-        barrier = k.ocp.barrier
-        return newton_continuation(
-            lambda U, e: k.F(U, x, t, up, e)[0].copy(),
-            lambda U, e: k.F_U(U, x, t, up, e)[0].copy(),
-            U0, eps_values,
-            lower=lo if barrier else None, upper=hi if barrier else None,
-            tol=self.settings.newton_tol, max_iter=max_iter,
-        )
-
-    def _rhs(self, k: _Kernel, x, t):
-        """Continuation right-hand side with exact AD (used at reset)."""
-        R = k.ref(t)[0].copy()
-        F0 = k.F_r(k.U, x, R, k.uprev, self._eps)[0].copy()
-        if not self.settings.predictor:
-            return -self.settings.zeta * F0
-        Rd = k.ref_dot(t)[0].copy()
-        xd = k.xdot(x, k.U[0:3])[0].copy()
-        upd = (k.U[0:3] - k.uprev) / self.settings.dt
-        jv = k.F_r_jvp(k.U, x, R, k.uprev, self._eps, np.zeros(k.nu), xd, Rd, upd)[0].copy()
-        return -self.settings.zeta * F0 - jv
-
-    def _python_update(self, k: _Kernel, t, x) -> np.ndarray:
-        """The readable driver: the same algorithm as cgmres.c, in numpy."""
-        # Absurd measurements overflow on the way to the divergence check,
-        # exactly as in C; the check, not a warning, handles them.
-        with np.errstate(all="ignore"):
-            return self._python_update_body(k, t, x)
-
-    def _python_update_body(self, k: _Kernel, t, x) -> np.ndarray:
-        s = self.settings
-        ocp = k.ocp
-        out = k.out
-        out[:] = 0.0
-        m, g0 = ocp.params.mass, ocp.params.gravity
-        umin, umax = self._u_min, self._u_max
-        x = np.asarray(x, dtype=float)
-        U, W, uprev, cint = k.U, k.W, k.uprev, k.cint
-        eps = self._eps
-        if not (math.isfinite(t) and np.all(np.isfinite(x))):
-            out[0:3] = self._hover
-            uprev[:] = self._hover
-            k.bias_state[9] = 0.0
-            out[_QO_FALLBACK] = FALLBACK_NONFINITE
-            out[_QO_RES] = np.nan
-            out[_QO_ERR] = np.nan
-            return out
-        zraw, sv, unom, ar, e1 = (a.copy() for a in k.smc(x, t, cint))
-        zc = np.clip(zraw, umin, umax)
-        if not np.all(np.isfinite(zc)):
-            zc = self._hover.copy()
-        out[_QO_ERR] = math.sqrt(seq_dot(e1, e1))
-        if s.disturbance_gain > 0.0:  # offset-free prediction, as in cgmres.c
-            bs = k.bias_state
-            dh, xprev = bs[0:3], bs[3:9]
-            if bs[9] != 0.0:
-                ainn = (x[3:6] - xprev[3:6]) / s.dt - (uprev / m - np.array([0.0, 0.0, g0]))
-                dh += np.where(np.isfinite(ainn), s.disturbance_gain * (ainn - dh), 0.0)
-            xprev[:] = x
-            bs[9] = 1.0
-        R = k.ref(t)[0].copy()
-        if k.settings_vec[_QS["dgain"]] != 0.0:  # own estimate, or d̂ from set_disturbance
-            k.shift_reference(R, m, ocp.control_cost == "deviation")
-        F0 = k.F_r(U, x, R, uprev, eps)[0].copy()
-        fnorm = math.sqrt(seq_dot(F0, F0))
-        out[_QO_RES] = fnorm
-        diverged = not math.isfinite(fnorm) or fnorm > s.diverge_norm
-        iters, gres = 0, 0.0
-        if not diverged:
-            h = s.fd_step
-            xd = np.zeros(6)
-            upd = np.zeros(3)
-            Rd = np.zeros(R.size)
-            if s.predictor:
-                xd = k.xdot(x, U[0:3])[0].copy()
-                upd = (U[0:3] - uprev) / s.dt
-                Rd = k.ref_dot(t)[0].copy()
-            tdot = 1.0 if s.predictor else 0.0
-            Uc, upc = U.copy(), uprev.copy()
-            if s.jvp == "ad":
-                zeros_u = np.zeros(k.nu)
-                zeros_r = np.zeros(R.size)
-                if s.predictor:
-                    b = -s.zeta * F0 - k.F_r_jvp(Uc, x, R, upc, eps, zeros_u, xd, Rd, upd)[0]
-                else:
-                    b = -s.zeta * F0
-
-                def matvec(v):
-                    return k.F_r_jvp(Uc, x, R, upc, eps, v, np.zeros(6), zeros_r, np.zeros(3))[0].copy()
-            else:
-                xs, Rs, ups = x + h * xd, R + h * tdot * Rd, uprev + h * upd
-                Fs = k.F_r(Uc, xs, Rs, ups, eps)[0].copy() if s.predictor else F0
-                b = -s.zeta * F0 - (Fs - F0) / h
-
-                fr = k.F_r
-                fin, fout = fr.inputs, fr.outputs[0]
-                fin[1][:], fin[2][:], fin[3][:], fin[4][...] = xs, Rs, ups, eps
-
-                def matvec(v):
-                    # Only U changes between products: write it in place.
-                    np.multiply(v, h, out=fin[0])
-                    fin[0] += Uc
-                    fr.call()
-                    return (fout - Fs) / h
-            minv = None
-            if s.preconditioner == "jacobi":
-                mm = k.D0.copy()
-                if ocp.barrier:
-                    a, bb = U - k.lo3, k.hi3 - U
-                    mm = mm + (k.steps3 * eps) * (1.0 / (a * a) + 1.0 / (bb * bb))
-                minv = np.where(mm > 0.0, 1.0 / np.where(mm > 0.0, mm, 1.0), 1.0)
-            Wn, info = gmres(matvec, b, W, s.kmax, s.gmres_tol, minv=minv)
-            iters, gres = info.iterations, info.residual
-            W[:] = Wn
-            Ut = U + s.dt * W
-            diverged = not np.all(np.isfinite(Ut))
-        if diverged:
-            U[:] = np.tile(self._hover, k.N)
-            W[:] = 0.0
-            out[0:3] = zc
-            out[3:6] = np.nan
-            out[_QO_FALLBACK] = FALLBACK_DIVERGED
-        else:
-            if ocp.barrier:
-                # Fraction to the boundary, as in cgmres.c.
-                tau = s.boundary_fraction
-                Ut = np.where(Ut > k.U_hi, U + tau * (k.U_hi - U), Ut)
-                Ut = np.where(Ut < k.U_lo, U + tau * (k.U_lo - U), Ut)
-                np.clip(Ut, k.U_lo, k.U_hi, out=U)
-            else:
-                U[:] = Ut
-            ustar = np.clip(U[0:3], umin, umax)
-            base = -ar - unom / m - np.array([0.0, 0.0, g0])
-            vdot_s = seq_dot(sv, ustar / m + base)
-            vdot_z = seq_dot(sv, zc / m + base)
-            V = 0.5 * seq_dot(sv, sv)
-            use_zeta = False
-            if s.lyapunov == "strict" or (s.lyapunov == "ball" and V > s.v_min):
-                use_zeta = vdot_s > vdot_z
-            out[3:6] = ustar
-            out[0:3] = zc if use_zeta else ustar
-            out[_QO_FALLBACK] = FALLBACK_LYAPUNOV if use_zeta else FALLBACK_NONE
-            out[_QO_V], out[_QO_VDOT_STAR], out[_QO_VDOT_ZETA] = V, vdot_s, vdot_z
-        out[6:9] = zc
-        uprev[:] = out[0:3]
-        cint += unom / m * s.dt
-        out[_QO_ITERS] = iters
-        out[_QO_GMRES_RES] = gres
-        return out
-
+    # ------------------------------------------------------------ adaptive horizon
     def _adapt(self, t, x) -> None:
         """Apply the adaptive-horizon rule before the update (see the module docstring)."""
         rule = self.settings.adaptive
-        k = self._k
+        e = self._engine
         if not len(self._records):
             return
-        err = k.out[_QO_ERR]
-        res = k.out[_QO_RES]
-        target = k.N
+        oi = e.oi
+        err = e.out[oi["error"]]
+        res = e.out[oi["residual_norm"]]
+        N = e.N
+        target = N
         if (math.isfinite(err) and err > rule.grow_error) or (math.isfinite(res) and res > rule.grow_residual):
-            target = min(k.N + rule.delta, rule.n_max)
+            target = min(N + rule.delta, rule.n_max)
             self._calm = 0
         elif math.isfinite(err) and err < rule.shrink_error:
             self._calm += 1
             if self._calm >= rule.calm_updates:
-                target = max(k.N - rule.delta, rule.n_min)
+                target = max(N - rule.delta, rule.n_min)
                 self._calm = 0
         else:
             self._calm = 0
-        if target == k.N or not (math.isfinite(t) and np.all(np.isfinite(x))):
+        if target == N or not (math.isfinite(t) and np.all(np.isfinite(x))):
             return
-        new = self._kernels[target]
-        n_keep = min(k.N, target)
-        U = np.empty(new.nu)
-        U[: 3 * n_keep] = k.U[: 3 * n_keep]
-        W = np.zeros(new.nu)
-        W[: 3 * n_keep] = k.W[: 3 * n_keep]
-        if target > k.N:
+        n_keep = min(N, target)
+        U_old, W_old = e.U.copy(), e.W.copy()
+        e.set_horizon(target)
+        ocp = self.settings.ocp.replace(horizon=target)
+        U = np.empty(3 * target)
+        U[: 3 * n_keep] = U_old[: 3 * n_keep]
+        if target > N:
             # New stages start from the reference feed-forward at their times.
-            U[3 * n_keep:] = new.ocp.feedforward(t)[3 * n_keep:]
-        new.uprev[:] = k.uprev
-        new.cint[:] = k.cint
-        new.bias_state[:] = k.bias_state
-        new.out[:] = k.out
-        new.set_eps(self._eps)
-        x = np.asarray(x, dtype=float)
-        if rule.newton_iterations:
-            U, _ = self._newton(new, x, t, project_inside(U, new.ocp), (self._eps,), rule.newton_iterations)
-        new.U[:] = U
-        new.W[:] = W
-        new.set_preconditioner_base(x, t)
-        self._k = new
+            U[3 * n_keep:] = ocp.feedforward(t)[3 * n_keep:]
+        W = np.zeros(3 * target)
+        W[: 3 * n_keep] = W_old[: 3 * n_keep]
+        e.U[:] = e.project_inside(U)
+        e.W[:] = W
+        self._stage_parameters(t)
+        e.refine(t, np.asarray(x, dtype=float), self.settings.adaptive.newton_iterations)

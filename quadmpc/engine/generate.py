@@ -1,0 +1,93 @@
+"""Generate the engine's C from a description: per-stage CasADi functions + the hand-written loops.
+
+:func:`engine_spec` turns an :class:`~quadmpc.engine.description.OcpDescription`
+into a :class:`~quadmpc.codegen.KernelSpec`: the twelve per-stage functions of
+:meth:`OcpDescription.engine_functions`, the template ``engine.c`` and the
+macros of the description's sizes and bounds. Nothing depends on the horizon
+N, the step δ or any runtime parameter, so the compiled library serves every
+N ≤ N_max, every reference and every weight/mass value. :func:`engine_source`
+returns the same C text without compiling (for ``quadmpc export``).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+from quadmpc.codegen import KernelSpec, generate_source
+from quadmpc.engine.description import OcpDescription
+
+#: Name of the C template of the loops.
+TEMPLATE = "engine.c"
+
+
+def _c_float(v: float) -> str:
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    return repr(float(v))
+
+
+def _c_array(values) -> str:
+    return "{" + ", ".join(_c_float(v) for v in values) + "}"
+
+
+def interior_margins(desc: OcpDescription) -> tuple:
+    """Distance kept from each input bound by the iterate, (nu,): 1e-6 of the box width,
+    or 1e-6·max(1, |bound|) for a one-sided entry (the unit of the input)."""
+    out = []
+    for lo, hi in zip(desc.u_min, desc.u_max):
+        if math.isfinite(lo) and math.isfinite(hi):
+            out.append(1e-6 * (hi - lo))
+        elif math.isfinite(lo) or math.isfinite(hi):
+            b = lo if math.isfinite(lo) else hi
+            out.append(1e-6 * max(1.0, abs(b)))
+        else:
+            out.append(0.0)
+    return tuple(out)
+
+
+def engine_defines(desc: OcpDescription, functions, with_clock: bool = True) -> tuple:
+    """The macros of the template: sizes, work sizes of the (densified) functions, bounds."""
+    sz = {"QE_ARG": 1, "QE_RES": 1, "QE_IW": 1, "QE_W": 1}
+    for f in functions:
+        sz["QE_ARG"] = max(sz["QE_ARG"], int(f.sz_arg()))
+        sz["QE_RES"] = max(sz["QE_RES"], int(f.sz_res()))
+        sz["QE_IW"] = max(sz["QE_IW"], int(f.sz_iw()))
+        sz["QE_W"] = max(sz["QE_W"], int(f.sz_w()))
+    defines = [
+        ("QE_NX", str(desc.nx)), ("QE_NU", str(desc.nu)), ("QE_NPS", str(desc.n_ps)), ("QE_NPG", str(desc.n_pg)),
+        ("QE_NZ", str(desc.nz)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
+        *((k, str(v)) for k, v in sz.items()),
+        ("QE_UMIN_INIT", _c_array(desc.u_min)), ("QE_UMAX_INIT", _c_array(desc.u_max)),
+        ("QE_MARGIN_INIT", _c_array(interior_margins(desc))),
+    ]
+    if with_clock:
+        defines.append(("QM_WITH_CLOCK", "1"))
+    return tuple(defines)
+
+
+def engine_spec(desc: OcpDescription, with_clock: bool = True) -> KernelSpec:
+    """The kernel description of ``desc`` (compiles nothing).
+
+    Parameters
+    ----------
+    desc : OcpDescription
+    with_clock : bool
+        Define ``QM_WITH_CLOCK`` (the update measures its own time with
+        ``clock_gettime``), default True; the export leaves it out.
+    """
+    if not isinstance(desc, OcpDescription):
+        raise ValueError(f"engine_spec needs an OcpDescription, got {type(desc).__name__}")
+    spec = KernelSpec(name=f"engine_{desc.name}", functions=desc.engine_functions(), templates=(TEMPLATE,))
+    # The work sizes are those of the densified functions the spec holds.
+    return KernelSpec(name=spec.name, functions=spec.functions, templates=spec.templates,
+                      defines=engine_defines(desc, spec.functions, with_clock))
+
+
+def engine_source(desc: OcpDescription, with_clock: bool = False) -> str:
+    """The complete C source of the engine of ``desc`` (CasADi part, macros, loops), without compiling."""
+    spec = engine_spec(desc, with_clock=with_clock)
+    with tempfile.TemporaryDirectory(prefix="quadmpc-engine-") as tmp:
+        path = generate_source(spec, Path(tmp) / f"{spec.name}.c")
+        return path.read_text()

@@ -1,0 +1,596 @@
+"""The C/GMRES engine at run time: settings, buffers, the fused update and its numpy twin.
+
+:class:`Engine` owns every buffer the C loops of ``engine.c`` use (settings,
+inputs, stage and global parameters, state, outputs, work), so one update is
+one native call (:meth:`Engine.update`). :meth:`Engine.update_python` is the
+readable twin of that call: the same algorithm in numpy, calling the compiled
+residual and directional derivative for F and F_U·v; the two agree to 1e-9
+relative (tests/test_engine.py). The initialisation (:meth:`Engine.reset`,
+dense Newton along the ε sequence) runs in C for both.
+
+Layouts (indices in the double arrays) are the ``QE_*`` macros of
+``engine.c``; :data:`SETTINGS_INDEX` and :data:`OUTPUT_INDEX` mirror them and
+are checked against the library at load.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import math
+from types import MappingProxyType
+
+import numpy as np
+
+from quadmpc import native
+from quadmpc.engine.description import OcpDescription
+from quadmpc.engine.generate import engine_spec, interior_margins
+from quadmpc.solvers.gmres import gmres, seq_dot
+from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
+
+LYAPUNOV_RULES = ("strict", "ball", "off")
+JVP_MODES = ("fd", "ad")
+
+SETTINGS_INDEX = MappingProxyType(dict(
+    dt=0, zeta=1, fd_step=2, gmres_tol=3, kmax=4, jvp_ad=5, predictor=6, lyapunov=7, vmin=8, tau=9, precond=10,
+    diverge=11, N=12, step=13, tf=14, alpha=15, barrier=16, newton_tol=17, newton_max=18, eps0=19, eps_min=20,
+    omega=21, refresh=22, step0=23))
+SETTINGS_SIZE = 24
+FALLBACK_NONE, FALLBACK_LYAPUNOV, FALLBACK_NONFINITE, FALLBACK_DIVERGED = 0, 1, 2, 3
+
+
+def output_index(nu: int) -> MappingProxyType:
+    """Positions in the output array of ``engine.c`` for an input size nu."""
+    return MappingProxyType(dict(
+        u=slice(0, nu), u_star=slice(nu, 2 * nu), u_aux=slice(2 * nu, 3 * nu), residual_norm=3 * nu,
+        iterations=3 * nu + 1, gmres_residual=3 * nu + 2, fallback=3 * nu + 3, V=3 * nu + 4, Vdot_star=3 * nu + 5,
+        Vdot_aux=3 * nu + 6, kernel_ns=3 * nu + 7, error=3 * nu + 8, newton_iterations=3 * nu + 9,
+        newton_residual=3 * nu + 10, newton_converged=3 * nu + 11, delta=3 * nu + 12))
+
+
+class _Ctx(ctypes.Structure):
+    _fields_ = [("set", ctypes.c_void_p), ("inp", ctypes.c_void_p), ("ps", ctypes.c_void_p), ("psd", ctypes.c_void_p),
+                ("pg", ctypes.c_void_p), ("st", ctypes.c_void_p), ("out", ctypes.c_void_p), ("w", ctypes.c_void_p),
+                ("iw", ctypes.c_void_p), ("nmax", ctypes.c_longlong), ("kmax", ctypes.c_longlong)]
+
+
+@dataclasses.dataclass(frozen=True)
+class EngineSettings:
+    """Runtime settings of the C/GMRES engine (changing them compiles nothing).
+
+    Parameters
+    ----------
+    dt : float or None
+        Update period Δt in s: the continuation step ``U ← U + Δt U̇`` and the
+        aux law's integration step, set apart from the shooting interval δ;
+        default None = the description's fixed step δ (required with the
+        growing horizon); range (0, 10].
+    zeta : float or None
+        Continuation gain ζ in 1/s, default None = 1/Δt; range (0, 1e6].
+    kmax : int
+        GMRES iterations per update, default 5, in [1, N nu] (checked by the engine).
+    jvp : {"fd", "ad"}
+        ``F_U v`` by forward difference (default) or exact forward-mode AD.
+    fd_step : float
+        Forward-difference step h, default 1e-6, in (0, 1e-2].
+    predictor : bool
+        Add the parameter-rate terms ``F_x ẋ + F_p ṗ + F_{u_prev} u̇_prev`` to
+        the right-hand side (default False: a correction at the current parameters).
+    lyapunov : {"strict", "ball", "off"}
+        Contraction-check rule, default ``off``; ``strict``/``ball`` need the
+        description's :class:`~quadmpc.engine.description.LyapunovCheck`.
+    v_min : float
+        Ball radius of the ``ball`` rule (units of V), default 1e-4, ≥ 0.
+    eps0, eps_min, omega : float
+        Barrier continuation ε_{n+1} = ω ε_n from eps0 (default 1, > 0) to
+        eps_min (default 1e-3, in (0, eps0]) at reset; ω default 0.4 in (0, 1).
+    newton_tol : float
+        Initialisation tolerance on ‖F‖, default 1e-8, > 0.
+    newton_max_iter : int
+        Newton iterations per ε, default 50, in [1, 1000].
+    gmres_tol : float
+        Relative GMRES tolerance, default 1e-12, ≥ 0.
+    diverge_norm : float
+        ‖F‖ above which the iterate restarts and the aux law flies, default 1e6, > 0.
+    boundary_fraction : float
+        τ of the fraction-to-boundary rule, default 0.5, in (0, 1).
+    preconditioner : {"jacobi", "none"}
+        Right Jacobi preconditioner diag(F_U) (default) or none.
+    precond_refresh : int
+        Recompute diag(F_U) every this many updates (n exact products each);
+        default 0 = at reset only (exact for a linear model), in [0, 1e6].
+    """
+
+    dt: float | None = None
+    zeta: float | None = None
+    kmax: int = 5
+    jvp: str = "fd"
+    fd_step: float = 1e-6
+    predictor: bool = False
+    lyapunov: str = "off"
+    v_min: float = 1e-4
+    eps0: float = 1.0
+    eps_min: float = 1e-3
+    omega: float = 0.4
+    newton_tol: float = 1e-8
+    newton_max_iter: int = 50
+    gmres_tol: float = 1e-12
+    diverge_norm: float = 1e6
+    boundary_fraction: float = 0.5
+    preconditioner: str = "jacobi"
+    precond_refresh: int = 0
+
+    def __post_init__(self):
+        check_fields(
+            self,
+            dt=OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
+            zeta=OrNone(Real(lo=0.0, hi=1e6, lo_open=True, unit="1/s")),
+            kmax=Int(lo=1, hi=100000),
+            jvp=OneOf(JVP_MODES),
+            fd_step=Real(lo=0.0, hi=1e-2, lo_open=True),
+            predictor=Flag(),
+            lyapunov=OneOf(LYAPUNOV_RULES),
+            v_min=Real(lo=0.0),
+            eps0=Real(lo=0.0, lo_open=True),
+            eps_min=Real(lo=0.0, lo_open=True),
+            omega=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+            newton_tol=Real(lo=0.0, lo_open=True),
+            newton_max_iter=Int(lo=1, hi=1000),
+            gmres_tol=Real(lo=0.0),
+            diverge_norm=Real(lo=0.0, lo_open=True),
+            boundary_fraction=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+            preconditioner=OneOf(("jacobi", "none")),
+            precond_refresh=Int(lo=0, hi=1000000),
+        )
+        if self.eps_min > self.eps0:
+            raise ValueError(f"EngineSettings.eps_min must be in (0, eps0] = (0, {self.eps0:g}], got {self.eps_min!r}")
+
+    def replace(self, **changes) -> "EngineSettings":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class ResetInfo:
+    """Outcome of :meth:`Engine.reset`: Newton iterations (all ε), final ‖F‖, converged, F_U singular."""
+
+    iterations: int
+    residual_norm: float
+    converged: bool
+    singular: bool
+
+
+def build_engine(desc: OcpDescription, build_dir=None) -> native.NativeLibrary:
+    """Compile (or reuse from the content-hash cache) the engine library of ``desc``."""
+    return native.build(engine_spec(desc), build_dir=build_dir)
+
+
+class Engine:
+    """One C/GMRES controller instance of a description: buffers, reset, update.
+
+    Parameters
+    ----------
+    description : OcpDescription
+    settings : EngineSettings
+    library : NativeLibrary, optional
+        The compiled engine of ``description`` (default: built or reused now).
+    build_dir : path, optional
+        Kernel cache directory.
+    kmax_capacity : int, optional
+        GMRES buffer capacity (default ``settings.kmax``).
+
+    Attributes
+    ----------
+    p_stage : (N_max+1, n_ps) array
+        Stage parameters read by the next reset/update (row i = stage i); write in place.
+    p_stage_rate : (N_max+1, n_ps) array
+        Their time rates (predictor only), default zeros.
+    p_global : (n_pg,) array
+        Global parameters read by the next reset/update.
+    out : array
+        Outputs of the last update (see :func:`output_index`).
+    """
+
+    def __init__(self, description: OcpDescription, settings: EngineSettings | None = None, library=None,
+                 build_dir=None, kmax_capacity: int | None = None):
+        if not isinstance(description, OcpDescription):
+            raise ValueError("Engine needs an OcpDescription")
+        self.description = d = description
+        self.settings = s = settings if settings is not None else EngineSettings()
+        if not isinstance(s, EngineSettings):
+            raise ValueError("Engine settings must be an EngineSettings")
+        if d.growing and s.dt is None:
+            raise ValueError("EngineSettings.dt is required with the growing horizon (there is no fixed step δ)")
+        if s.lyapunov != "off" and d.lyapunov is None:
+            raise ValueError(f"EngineSettings.lyapunov={s.lyapunov!r} needs the description's lyapunov check")
+        self.lib = library if library is not None else build_engine(d, build_dir)
+        raw = self.lib.raw
+        raw.qe_layout.restype = ctypes.c_longlong
+        raw.qe_layout.argtypes = [ctypes.c_longlong] * 3
+        self.nmax = d.n_max
+        self.kcap = int(kmax_capacity if kmax_capacity is not None else s.kmax)
+        nm, kc = self.nmax, self.kcap
+        lay = lambda i: int(raw.qe_layout(i, nm, kc))  # noqa: E731
+        if lay(0) != SETTINGS_SIZE or lay(1) != 1 + d.nx or lay(3) != 3 * d.nu + 13 or lay(12) != ctypes.sizeof(_Ctx):
+            raise RuntimeError(f"native engine {self.lib.path.name} does not match this quadmpc version")
+        self.nu, self.nx = d.nu, d.nx
+        self.set = np.zeros(SETTINGS_SIZE)
+        self.inp = np.zeros(1 + d.nx)
+        self.p_stage = np.zeros((nm + 1, d.n_ps))
+        self.p_stage_rate = np.zeros((nm + 1, d.n_ps))
+        self.p_global = np.zeros(d.n_pg)
+        self.state = np.zeros(lay(2))
+        self.out = np.zeros(lay(3))
+        self.work = np.zeros(lay(4))
+        self.iwork = np.zeros(lay(5), dtype=np.int64)
+        self._off = dict(W=lay(6), uprev=lay(7), z=lay(8), eps=lay(9), count=lay(10), D0=lay(11))
+        self.oi = output_index(d.nu)
+        self._ctx = _Ctx(*(a.ctypes.data for a in (self.set, self.inp, self.p_stage, self.p_stage_rate, self.p_global,
+                                                   self.state, self.out, self.work, self.iwork)), nm, kc)
+        self._ctxp = ctypes.addressof(self._ctx)
+        vp = ctypes.c_void_p
+        self._update = raw.qe_update
+        self._update.restype, self._update.argtypes = ctypes.c_int, [vp]
+        self._reset = raw.qe_reset
+        self._reset.restype, self._reset.argtypes = ctypes.c_int, [vp]
+        self._refine = raw.qe_refine
+        self._refine.restype, self._refine.argtypes = ctypes.c_int, [vp, ctypes.c_longlong]
+        self._precond = raw.qe_precondition
+        self._precond.restype, self._precond.argtypes = ctypes.c_int, [vp]
+        self._res = raw.qe_eval_residual
+        self._res.restype, self._res.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double, vp]
+        self._jvp = raw.qe_eval_jvp
+        self._jvp.restype, self._jvp.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double] + [vp] * 5
+        self.dt = float(s.dt if s.dt is not None else d.step)
+        self.zeta = float(s.zeta if s.zeta is not None else 1.0 / self.dt)
+        self._margin = np.asarray(interior_margins(d))
+        self._lo = np.asarray(d.u_min)
+        self._hi = np.asarray(d.u_max)
+        self._N = d.horizon
+        self._write_settings()
+        self.set_horizon(d.horizon)
+
+    # ------------------------------------------------------------------ settings and views
+    def _write_settings(self) -> None:
+        s, d, v, i = self.settings, self.description, self.set, SETTINGS_INDEX
+        v[i["dt"]] = self.dt
+        v[i["zeta"]] = self.zeta
+        v[i["fd_step"]] = s.fd_step
+        v[i["gmres_tol"]] = s.gmres_tol
+        v[i["kmax"]] = s.kmax
+        v[i["jvp_ad"]] = 1.0 if s.jvp == "ad" else 0.0
+        v[i["predictor"]] = 1.0 if s.predictor else 0.0
+        v[i["lyapunov"]] = {"off": 0.0, "strict": 1.0, "ball": 2.0}[s.lyapunov]
+        v[i["vmin"]] = s.v_min
+        v[i["tau"]] = s.boundary_fraction
+        v[i["precond"]] = 1.0 if s.preconditioner == "jacobi" else 0.0
+        v[i["diverge"]] = s.diverge_norm
+        v[i["step"]] = 0.0 if d.growing else d.step
+        v[i["tf"]] = d.horizon_length if d.growing else 0.0
+        v[i["alpha"]] = d.alpha if d.growing else 0.0
+        v[i["barrier"]] = 1.0 if d.barrier and any(math.isfinite(b) for b in d.u_min + d.u_max) else 0.0
+        v[i["newton_tol"]] = s.newton_tol
+        v[i["newton_max"]] = s.newton_max_iter
+        v[i["eps0"]] = s.eps0
+        v[i["eps_min"]] = s.eps_min
+        v[i["omega"]] = s.omega
+        v[i["refresh"]] = s.precond_refresh
+        v[i["step0"]] = d.first_step if d.first_step is not None else 0.0
+
+    @property
+    def N(self) -> int:
+        """The current horizon."""
+        return self._N
+
+    def set_horizon(self, N: int) -> None:
+        """Set the runtime horizon N (in [1, N_max] and with k_max ≤ N nu); compiles nothing."""
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= self.nmax:
+            raise ValueError(f"horizon N must be an integer in [1, N_max] = [1, {self.nmax}], got {N!r}")
+        if self.settings.kmax > N * self.nu:
+            raise ValueError(f"EngineSettings.kmax must be in [1, N nu] = [1, {N * self.nu}], got {self.settings.kmax}")
+        self._N = int(N)
+        self.set[SETTINGS_INDEX["N"]] = N
+
+    def delta(self, t: float) -> float:
+        """Shooting interval δ (s) used at time t with the current N."""
+        return self.description.delta(t, self._N)
+
+    @property
+    def U(self) -> np.ndarray:
+        """The iterate U (N nu,), a view."""
+        return self.state[: self._N * self.nu]
+
+    @property
+    def W(self) -> np.ndarray:
+        """U̇ (N nu,), a view."""
+        o = self._off["W"]
+        return self.state[o: o + self._N * self.nu]
+
+    @property
+    def u_prev(self) -> np.ndarray:
+        """The previously applied input (nu,), a view."""
+        o = self._off["uprev"]
+        return self.state[o: o + self.nu]
+
+    @property
+    def z(self) -> np.ndarray:
+        """The aux law's state (nz,), a view."""
+        o = self._off["z"]
+        return self.state[o: o + self.description.nz]
+
+    @property
+    def eps(self) -> float:
+        """The barrier weight ε of the updates."""
+        return float(self.state[self._off["eps"]])
+
+    @eps.setter
+    def eps(self, value: float) -> None:
+        self.state[self._off["eps"]] = value
+
+    @property
+    def D0(self) -> np.ndarray:
+        """diag(F_U) without the barrier (N nu,), a view."""
+        o = self._off["D0"]
+        return self.state[o: o + self._N * self.nu]
+
+    def project_inside(self, U: np.ndarray) -> np.ndarray:
+        """U (k nu,) pulled strictly inside the box by the interior margins (a new array)."""
+        k = U.size // self.nu
+        lo = np.tile(self._lo + self._margin, k)
+        hi = np.tile(self._hi - self._margin, k)
+        return np.minimum(np.maximum(U, lo), hi)
+
+    # ------------------------------------------------------------------ parameters
+    def set_parameters(self, p_stage=None, p_global=None, p_stage_rate=None) -> None:
+        """Copy runtime parameters into the engine's buffers (validated).
+
+        Parameters
+        ----------
+        p_stage : (N+1, n_ps) array_like, optional
+            Row i for stage i = 0..N (N the current horizon).
+        p_global : (n_pg,) array_like, optional
+        p_stage_rate : (N+1, n_ps) array_like, optional
+            Time rates of the stage parameters (predictor).
+        """
+        d, N = self.description, self._N
+        for name, val, buf in (("p_stage", p_stage, self.p_stage), ("p_stage_rate", p_stage_rate, self.p_stage_rate)):
+            if val is None:
+                continue
+            a = np.asarray(val, dtype=float)
+            if a.shape != (N + 1, d.n_ps):
+                raise ValueError(f"{name} must have shape (N+1, n_ps) = ({N + 1}, {d.n_ps}), got {a.shape}")
+            buf[: N + 1] = a
+        if p_global is not None:
+            a = np.asarray(p_global, dtype=float).reshape(-1)
+            if a.shape != (d.n_pg,):
+                raise ValueError(f"p_global must have n_pg = {d.n_pg} entries, got {a.size}")
+            self.p_global[:] = a
+
+    def _state_input(self, t, x, name) -> None:
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape != (self.nx,):
+            raise ValueError(f"{name} must have nx = {self.nx} entries, got {x.size}")
+        self.inp[0] = t
+        self.inp[1:] = x
+
+    # ------------------------------------------------------------------ reset / update
+    def reset(self, t0: float, x0, p_stage=None, p_global=None, U0=None, u_prev=None) -> ResetInfo:
+        """Solve F(U; x0, t0) = 0 along the ε sequence and prepare U̇ (Algorithm 2, lines 1–4).
+
+        Parameters
+        ----------
+        t0 : float
+            Time, s (finite).
+        x0 : (nx,) array_like
+            State (finite).
+        p_stage, p_global : arrays, optional
+            Parameters (see :meth:`set_parameters`); default the buffers' contents.
+        U0 : (N nu,) array_like, optional
+            Initial guess; pulled strictly inside the box. Default the safe input at every stage.
+        u_prev : (nu,) array_like, optional
+            The input applied before t0, default the safe input.
+        """
+        if not math.isfinite(t0):
+            raise ValueError(f"t0 must be finite, got {t0!r}")
+        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be {self.nx} finite numbers, got {x0.tolist()}")
+        self.set_parameters(p_stage, p_global)
+        self.state[:] = 0.0
+        usafe = self.safe_input()
+        n = self._N * self.nu
+        if U0 is None:
+            U0 = np.tile(usafe, self._N)
+        U0 = np.asarray(U0, dtype=float).reshape(-1)
+        if U0.shape != (n,):
+            raise ValueError(f"U0 must have N nu = {n} entries, got {U0.size}")
+        self.U[:] = self.project_inside(U0) if self.set[SETTINGS_INDEX["barrier"]] else U0
+        self.u_prev[:] = usafe if u_prev is None else np.asarray(u_prev, dtype=float).reshape(self.nu)
+        self._state_input(t0, x0, "x0")
+        singular = bool(self._reset(self._ctxp))
+        oi = self.oi
+        return ResetInfo(int(self.out[oi["newton_iterations"]]), float(self.out[oi["newton_residual"]]),
+                         bool(self.out[oi["newton_converged"]]), singular)
+
+    def safe_input(self) -> np.ndarray:
+        """u_safe(p_global) clipped into the box (nu,)."""
+        f = self.description.functions()["qe_misc"]
+        return np.array(f(np.zeros(self.nx), np.zeros(self.description.n_ps), self.p_global)[1]).reshape(-1)
+
+    def refine(self, t: float, x, max_iter: int) -> None:
+        """At most ``max_iter`` Newton iterations at the current ε (after a change of N), then diag(F_U)."""
+        self._state_input(t, x, "x")
+        self._refine(self._ctxp, int(max_iter))
+        if self.settings.preconditioner == "jacobi":
+            self._precond(self._ctxp)
+
+    def update(self, t: float, x) -> np.ndarray:
+        """One fused native update at time t (s) with the measured state x (nx,), using the parameter buffers.
+
+        Returns
+        -------
+        out : array
+            The output buffer (a view, overwritten by the next update); ``out[oi["u"]]`` is the applied input.
+        """
+        inp = self.inp
+        inp[0] = t
+        inp[1:] = x
+        self._update(self._ctxp)
+        return self.out
+
+    # ------------------------------------------------------------------ residual and products
+    def residual(self, t: float, U, x0, p_stage, u_prev, eps: float) -> np.ndarray:
+        """F (N nu,) at (U; x0, p_stage, u_prev, ε) for the current N and p_global (a new array)."""
+        U = np.ascontiguousarray(U, dtype=float)
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        ps = np.ascontiguousarray(p_stage, dtype=float)
+        up = np.ascontiguousarray(u_prev, dtype=float)
+        F = np.empty(self._N * self.nu)
+        self._res(self._ctxp, t, U.ctypes.data, x0.ctypes.data, ps.ctypes.data, up.ctypes.data, eps, F.ctypes.data)
+        return F
+
+    def jvp(self, t: float, U, x0, p_stage, u_prev, eps: float, dU=None, dx0=None, dp_stage=None, du_prev=None):
+        """Exact directional derivative of F (N nu,) in (dU, dx0, dp_stage, du_prev); None = zero."""
+        arrs = [np.ascontiguousarray(a, dtype=float) for a in (U, x0, p_stage, u_prev)]
+        dirs = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (dU, dx0, dp_stage, du_prev)]
+        out = np.empty(self._N * self.nu)
+        self._jvp(self._ctxp, t, *(a.ctypes.data for a in arrs), eps,
+                  *(None if a is None else a.ctypes.data for a in dirs), out.ctypes.data)
+        return out
+
+    # ------------------------------------------------------------------ the numpy twin
+    def update_python(self, t: float, x) -> np.ndarray:
+        """The readable twin of :meth:`update`: the same algorithm in numpy (same outputs to 1e-9)."""
+        with np.errstate(all="ignore"):
+            return self._update_python(t, np.asarray(x, dtype=float))
+
+    def _update_python(self, t: float, x: np.ndarray) -> np.ndarray:
+        s, d = self.settings, self.description
+        oi, out = self.oi, self.out
+        out[:] = 0.0
+        fs = d.functions()
+        N, nu = self._N, self.nu
+        n = N * nu
+        U, W, uprev, z = self.U, self.W, self.u_prev, self.z
+        eps = self.eps
+        dt, zeta, h = self.dt, self.zeta, s.fd_step
+        delta = d.delta(t, N) if math.isfinite(t) else math.nan
+        out[oi["delta"]] = delta
+        ps = self.p_stage[: N + 1]
+        pg = self.p_global
+        err, usafe = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_misc"](x, ps[0], pg))
+        if not (math.isfinite(t) and np.all(np.isfinite(x))):
+            out[oi["u"]] = usafe
+            uprev[:] = usafe
+            out[oi["fallback"]] = FALLBACK_NONFINITE
+            out[oi["residual_norm"]] = math.nan
+            out[oi["error"]] = math.nan
+            return out
+        ua, zd, V = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_aux"](x, z, ps[0], pg))
+        if d.lyapunov is not None:
+            zc = np.clip(ua, self._lo, self._hi)
+            if not np.all(np.isfinite(zc)):
+                zc = usafe.copy()
+        else:
+            zc = usafe.copy()
+        out[oi["error"]] = err[0]
+        if s.precond_refresh > 0 and s.preconditioner == "jacobi":
+            c = self._off["count"]
+            self.state[c] += 1.0
+            if self.state[c] >= s.precond_refresh:
+                self.inp[0] = t
+                self.inp[1:] = x
+                self._precond(self._ctxp)
+        F0 = self.residual(t, U, x, ps, uprev, eps)
+        fnorm = math.sqrt(seq_dot(F0, F0))
+        out[oi["residual_norm"]] = fnorm
+        diverged = not math.isfinite(fnorm) or fnorm > s.diverge_norm
+        iters, gres = 0, 0.0
+        if not diverged:
+            xd = np.zeros(self.nx)
+            upd = np.zeros(nu)
+            if s.predictor:
+                xd = np.array(fs["qe_xdot"](x, U[0:nu], ps[0], pg), dtype=float).reshape(-1)
+                upd = (U[0:nu] - uprev) / dt
+            if s.jvp == "ad":
+                if s.predictor:
+                    if d.growing:
+                        raise NotImplementedError("the numpy twin has no predictor with the growing horizon")
+                    jv = self.jvp(t, U, x, ps, uprev, eps, None, xd, self.p_stage_rate[: N + 1], upd)
+                    b = -zeta * F0 - jv
+                else:
+                    b = -zeta * F0
+                Uc, upc = U.copy(), uprev.copy()
+
+                def matvec(v):
+                    return self.jvp(t, Uc, x, ps, upc, eps, v, None, None, None)
+            else:
+                xs, ups = x + h * xd, uprev + h * upd
+                if s.predictor:
+                    if d.growing:
+                        raise NotImplementedError("the numpy twin has no predictor with the growing horizon")
+                    pss = ps + h * self.p_stage_rate[: N + 1]
+                    Fs = self.residual(t, U, xs, pss, ups, eps)
+                    b = -zeta * F0 - (Fs - F0) / h
+                else:
+                    pss, Fs = ps, F0
+                    b = -zeta * F0
+                Uc = U.copy()
+
+                def matvec(v):
+                    return (self.residual(t, Uc + h * v, xs, pss, ups, eps) - Fs) / h
+            minv = None
+            if s.preconditioner == "jacobi":
+                mm = self.D0.copy()
+                if self.set[SETTINGS_INDEX["barrier"]]:
+                    scale = 1.0 / delta if d.growing else 1.0
+                    d0 = d.first_step if d.first_step is not None and not d.growing else delta
+                    de = np.full(n, delta * eps * scale)
+                    de[:nu] = d0 * eps * scale
+                    lo, hi = np.tile(self._lo, N), np.tile(self._hi, N)
+                    a, bb = U - lo, hi - U
+                    both = np.isfinite(lo) & np.isfinite(hi)
+                    add = np.where(both, de * (1.0 / (a * a) + 1.0 / (bb * bb)),
+                                   np.where(np.isfinite(lo), de * (1.0 / (a * a)),
+                                            np.where(np.isfinite(hi), de * (1.0 / (bb * bb)), 0.0)))
+                    mm = mm + add
+                minv = np.where(mm > 0.0, 1.0 / np.where(mm > 0.0, mm, 1.0), 1.0)
+            Wn, info = gmres(matvec, b, W, min(s.kmax, self.kcap, n), s.gmres_tol, minv=minv)
+            iters, gres = info.iterations, info.residual
+            W[:] = Wn
+            Ut = U + dt * W
+            diverged = not np.all(np.isfinite(Ut))
+        if diverged:
+            U[:] = np.tile(usafe, N)
+            W[:] = 0.0
+            out[oi["u"]] = zc
+            out[oi["u_star"]] = np.nan
+            out[oi["fallback"]] = FALLBACK_DIVERGED
+        else:
+            if self.set[SETTINGS_INDEX["barrier"]]:
+                tau = s.boundary_fraction
+                U_lo = np.tile(self._lo + self._margin, N)
+                U_hi = np.tile(self._hi - self._margin, N)
+                Ut = np.where(Ut > U_hi, U + tau * (U_hi - U), np.where(Ut < U_lo, U + tau * (U_lo - U), Ut))
+                np.clip(Ut, U_lo, U_hi, out=U)
+            else:
+                U[:] = Ut
+            ustar = np.clip(U[0:nu], self._lo, self._hi)
+            vdot_s = vdot_z = 0.0
+            use_aux = False
+            if d.lyapunov is not None:
+                vdot_s = float(fs["qe_vdot"](x, z, ustar, ps[0], pg))
+                vdot_z = float(fs["qe_vdot"](x, z, zc, ps[0], pg))
+                if s.lyapunov == "strict" or (s.lyapunov == "ball" and V[0] > s.v_min):
+                    use_aux = vdot_s > vdot_z
+            out[oi["u_star"]] = ustar
+            out[oi["u"]] = zc if use_aux else ustar
+            out[oi["fallback"]] = FALLBACK_LYAPUNOV if use_aux else FALLBACK_NONE
+            out[oi["V"]], out[oi["Vdot_star"]], out[oi["Vdot_aux"]] = V[0], vdot_s, vdot_z
+        out[oi["u_aux"]] = zc
+        uprev[:] = out[oi["u"]]
+        if d.nz:
+            z += zd * dt
+        out[oi["iterations"]] = iters
+        out[oi["gmres_residual"]] = gres
+        return out

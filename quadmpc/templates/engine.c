@@ -1,0 +1,845 @@
+/*
+ * quadmpc general C/GMRES engine: hand-written loops around per-stage CasADi functions.
+ *
+ * Appended after the CasADi-generated per-stage functions of an engine
+ * description (quadmpc/engine/description.py): qe_step, qe_step_jvp, qe_grad,
+ * qe_grad_jvp, qe_phix, qe_phix_jvp, qe_xdot, qe_h, qe_misc, qe_aux, qe_vdot,
+ * qe_zinit. The horizon N (<= the capacity nmax), the stage parameters of
+ * every stage, the global parameters and every setting are runtime inputs:
+ * code size and compile time do not depend on N.
+ *
+ * One update (qe_update) performs SPEC 5: the residual by a forward and a
+ * backward sweep, the continuation right-hand side, k_max Arnoldi steps
+ * (modified Gram-Schmidt, Givens rotations) on F_U M^-1 with the right
+ * Jacobi preconditioner M = diag(F_U), forward-difference or exact
+ * forward-mode products, U <- U + dt Udot with the fraction-to-boundary
+ * rule, the Lyapunov contraction check against the auxiliary law and the
+ * safety fallbacks (record codes 0 none, 1 Lyapunov -> aux, 2 non-finite
+ * state -> safe input, 3 diverged residual -> aux law). qe_reset solves
+ * F = 0 by dense Newton along the barrier sequence eps0, omega eps0, ...,
+ * eps_min.
+ *
+ * Portable C99: only <math.h>; no allocation, no global mutable state
+ * (every buffer is the caller's, reached through one qe_ctx), the clock is
+ * read only when QM_WITH_CLOCK is defined. The numpy driver in
+ * quadmpc/engine/solver.py is the readable twin of qe_update; both agree to
+ * 1e-9 relative (tests/test_engine.py).
+ *
+ * Required macros (emitted by quadmpc/engine/generate.py): QE_NX, QE_NU,
+ * QE_NPS, QE_NPG, QE_NZ, QE_HAS_AUX, QE_ARG, QE_RES, QE_IW, QE_W and the
+ * constant arrays QE_UMIN_INIT, QE_UMAX_INIT, QE_MARGIN_INIT (brace lists).
+ */
+#include <math.h>
+#ifdef QM_WITH_CLOCK
+#include <time.h>
+#endif
+
+#ifndef QE_NX
+#error "QE_NX and the other engine macros must be defined"
+#endif
+
+/* ---------------------------------------------------------------- layouts */
+/* Settings (casadi_real array). */
+#define QE_S_DT 0          /* update period (continuation step, aux-law integral), s */
+#define QE_S_ZETA 1        /* continuation gain, 1/s */
+#define QE_S_FD_STEP 2     /* forward-difference step h */
+#define QE_S_GMRES_TOL 3   /* relative GMRES tolerance */
+#define QE_S_KMAX 4        /* GMRES iterations per update */
+#define QE_S_JVP_AD 5      /* 1: exact forward-mode products, 0: forward differences */
+#define QE_S_PREDICTOR 6   /* 1: parameter-rate terms in the right-hand side */
+#define QE_S_LYAPUNOV 7    /* 0 off, 1 strict, 2 ball */
+#define QE_S_VMIN 8        /* ball radius of rule 2 */
+#define QE_S_TAU 9         /* fraction to the boundary */
+#define QE_S_PRECOND 10    /* 1: right Jacobi preconditioner */
+#define QE_S_DIVERGE 11    /* ||F|| above which the iterate restarts */
+#define QE_S_N 12          /* horizon N (<= nmax) */
+#define QE_S_STEP 13       /* fixed shooting interval delta, s (when QE_S_TF == 0) */
+#define QE_S_TF 14         /* T_f of the growing horizon T(t) = T_f (1 - exp(-alpha t)), s; 0: fixed step */
+#define QE_S_ALPHA 15      /* alpha of the growing horizon, 1/s */
+#define QE_S_BARRIER 16    /* 1: the box is enforced through the barrier (and the fraction-to-boundary rule) */
+#define QE_S_NEWTON_TOL 17 /* Newton tolerance on ||F|| */
+#define QE_S_NEWTON_MAX 18 /* Newton iterations per eps */
+#define QE_S_EPS0 19
+#define QE_S_EPS_MIN 20
+#define QE_S_OMEGA 21
+#define QE_S_REFRESH 22    /* recompute diag(F_U) every this many updates (0: at reset only) */
+#define QE_S_STEP0 23      /* length of the first interval delta_0, s (0: delta, the uniform grid) */
+#define QE_S_SIZE 24
+
+/* Inputs: [t, x (NX)]. */
+#define QE_I_SIZE (1 + QE_NX)
+
+/* State (persistent between updates), for a capacity nmax. */
+#define QE_ST_U(nm) 0
+#define QE_ST_W(nm) ((nm) * QE_NU)
+#define QE_ST_UPREV(nm) (2 * (nm) * QE_NU)
+#define QE_ST_Z(nm) (2 * (nm) * QE_NU + QE_NU)
+#define QE_ST_EPS(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ)
+#define QE_ST_COUNT(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ + 1)
+#define QE_ST_D0(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ + 2)
+#define QE_ST_SIZE(nm) (3 * (nm) * QE_NU + QE_NU + QE_NZ + 2)
+
+/* Outputs. */
+#define QE_O_U 0                          /* applied input (NU) */
+#define QE_O_USTAR (QE_NU)                /* C/GMRES input (NU) */
+#define QE_O_UAUX (2 * QE_NU)             /* auxiliary law, clipped (NU) */
+#define QE_O_RES (3 * QE_NU)              /* ||F|| at the start of the update */
+#define QE_O_ITERS (3 * QE_NU + 1)
+#define QE_O_GMRES_RES (3 * QE_NU + 2)
+#define QE_O_FALLBACK (3 * QE_NU + 3)     /* 0 none, 1 Lyapunov, 2 non-finite state, 3 diverged */
+#define QE_O_V (3 * QE_NU + 4)
+#define QE_O_VDOT_STAR (3 * QE_NU + 5)
+#define QE_O_VDOT_AUX (3 * QE_NU + 6)
+#define QE_O_KERNEL_NS (3 * QE_NU + 7)
+#define QE_O_ERR (3 * QE_NU + 8)          /* tracking error of the description */
+#define QE_O_NEWTON_ITERS (3 * QE_NU + 9)
+#define QE_O_NEWTON_RES (3 * QE_NU + 10)
+#define QE_O_NEWTON_OK (3 * QE_NU + 11)
+#define QE_O_DELTA (3 * QE_NU + 12)       /* shooting interval used, s */
+#define QE_O_SIZE (3 * QE_NU + 13)
+
+/* Work (casadi_real) for a capacity nmax and kmax. */
+#define QE_WK_NV(nm) ((nm) * QE_NU)
+#define QE_WORK_SIZE(nm, km)                                                                    \
+  (QE_W + 4 * ((nm) + 1) * QE_NX + 2 * QE_NX + 14 * QE_WK_NV(nm) + ((km) + 1) * QE_WK_NV(nm) + \
+   ((km) + 1) * (km) + 2 * (km) + 2 * ((km) + 1) + QE_WK_NV(nm) * QE_WK_NV(nm) + ((nm) + 1) * QE_NPS + 4 * QE_NU + \
+   QE_NX + QE_NZ + 8)
+#define QE_IWORK_SIZE(nm) (QE_IW + QE_WK_NV(nm) + 1)
+
+static const casadi_real qe_umin[QE_NU] = QE_UMIN_INIT;
+static const casadi_real qe_umax[QE_NU] = QE_UMAX_INIT;
+static const casadi_real qe_margin[QE_NU] = QE_MARGIN_INIT;
+
+/* Every buffer of one controller. Sizes: set QE_S_SIZE, in QE_I_SIZE, ps and psd (nmax+1) x QE_NPS
+ * (row i = stage i), pg QE_NPG, st QE_ST_SIZE(nmax), out QE_O_SIZE, w QE_WORK_SIZE(nmax, kmax),
+ * iw QE_IWORK_SIZE(nmax). psd (the time rates of ps, predictor only) may be 0 (zero rates). */
+typedef struct {
+  const casadi_real* set;
+  const casadi_real* in;
+  const casadi_real* ps;
+  const casadi_real* psd;
+  const casadi_real* pg;
+  casadi_real* st;
+  casadi_real* out;
+  casadi_real* w;
+  casadi_int* iw;
+  casadi_int nmax;
+  casadi_int kmax;
+} qe_ctx;
+
+/* Scratch pointers carved out of c->w. */
+typedef struct {
+  casadi_real *cw, *xs, *lam, *xt, *lt, *dx, *dl, *F0, *Fs, *b, *r, *Ut, *minv, *zv, *tmp, *hup, *dhup, *Fn, *Un,
+      *dU, *e, *V, *H, *cs, *sn, *g, *y, *J, *pss, *xsft, *ups, *upd, *ua, *zd, *us;
+  casadi_int* piv;
+  casadi_int* ciw;
+} qe_ws;
+
+static void qe_carve(const qe_ctx* c, qe_ws* s) {
+  const casadi_int nm = c->nmax, km = c->kmax, nv = nm * QE_NU;
+  casadi_real* p = c->w;
+  s->cw = p; p += QE_W;
+  s->xs = p; p += (nm + 1) * QE_NX;
+  s->lam = p; p += (nm + 1) * QE_NX;
+  s->xt = p; p += (nm + 1) * QE_NX;
+  s->lt = p; p += (nm + 1) * QE_NX;
+  s->dx = p; p += QE_NX;
+  s->dl = p; p += QE_NX;
+  s->F0 = p; p += nv;
+  s->Fs = p; p += nv;
+  s->b = p; p += nv;
+  s->r = p; p += nv;
+  s->Ut = p; p += nv;
+  s->minv = p; p += nv;
+  s->zv = p; p += nv;
+  s->tmp = p; p += nv;
+  s->hup = p; p += nv;
+  s->dhup = p; p += nv;
+  s->Fn = p; p += nv;
+  s->Un = p; p += nv;
+  s->dU = p; p += nv;
+  s->e = p; p += nv;
+  s->V = p; p += (km + 1) * nv;
+  s->H = p; p += (km + 1) * km; /* column-major, leading dimension km + 1 */
+  s->cs = p; p += km;
+  s->sn = p; p += km;
+  s->g = p; p += km + 1;
+  s->y = p; p += km + 1;
+  s->J = p; p += nv * nv;
+  s->pss = p; p += (nm + 1) * QE_NPS;
+  s->ups = p; p += QE_NU;
+  s->upd = p; p += QE_NU;
+  s->ua = p; p += QE_NU;
+  s->us = p; p += QE_NU;
+  s->xsft = p; p += QE_NX;
+  s->zd = p; p += QE_NZ;
+  s->ciw = c->iw;
+  s->piv = c->iw + QE_IW;
+}
+
+/* ---------------------------------------------------------------- helpers */
+/* Four interleaved partial sums (quadmpc.solvers.gmres.seq_dot sums in exactly this order). */
+static casadi_real qe_dot(const casadi_real* a, const casadi_real* b, casadi_int n) {
+  casadi_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  casadi_int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+    s2 += a[i + 2] * b[i + 2];
+    s3 += a[i + 3] * b[i + 3];
+  }
+  for (; i < n; ++i) s0 += a[i] * b[i];
+  return (s0 + s1) + (s2 + s3);
+}
+
+static int qe_finite(const casadi_real* a, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) if (!isfinite(a[i])) return 0;
+  return 1;
+}
+
+static casadi_real qe_clip(casadi_real v, casadi_real lo, casadi_real hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+static void qe_copy(casadi_real* dst, const casadi_real* src, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) dst[i] = src[i];
+}
+
+static void qe_zero(casadi_real* dst, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) dst[i] = 0.0;
+}
+
+/* Shooting interval and residual scale at time t: fixed delta (scale 1), or the growing
+ * horizon delta = max(T(t), 1e-6 T_f)/N with the residual scaled by 1/delta (the stationarity
+ * of the continuous Hamiltonian, defined at T = 0). ddelta: d delta/dt. delta0: the first
+ * interval (QE_S_STEP0 on a fixed grid, else delta). */
+static void qe_delta(const casadi_real* set, casadi_real t, casadi_int N, casadi_real* delta, casadi_real* scale,
+                     casadi_real* ddelta, casadi_real* delta0) {
+  const casadi_real tf = set[QE_S_TF];
+  if (tf > 0.0) {
+    const casadi_real a = set[QE_S_ALPHA];
+    casadi_real T = tf * (1.0 - exp(-a * t));
+    casadi_real floor_ = 1e-6 * tf;
+    *ddelta = T > floor_ ? tf * a * exp(-a * t) / (casadi_real)N : 0.0;
+    if (T < floor_) T = floor_;
+    *delta = T / (casadi_real)N;
+    *scale = 1.0 / *delta;
+    *delta0 = *delta;
+  } else {
+    *delta = set[QE_S_STEP];
+    *scale = 1.0;
+    *ddelta = 0.0;
+    *delta0 = set[QE_S_STEP0] > 0.0 ? set[QE_S_STEP0] : *delta;
+  }
+}
+
+/* ---------------------------------------------------------------- sweeps */
+/* F(U; x0, ps, up, eps, delta) (N NU, times scale) by the forward and backward sweeps; the states
+ * and costates stay in xs, lam ((N+1) NX each) for the directional derivatives. */
+static void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x0,
+                        const casadi_real* ps, const casadi_real* up, casadi_real eps, casadi_real delta,
+                        casadi_real delta0, casadi_real scale, casadi_real* F, casadi_real* xs, casadi_real* lam) {
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  const casadi_real* pg = c->pg;
+  casadi_int i, j;
+  qe_copy(xs, x0, QE_NX);
+  for (i = 0; i < N; ++i) {
+    arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = ps + i * QE_NPS; arg[3] = pg; arg[4] = i ? &delta : &delta0;
+    res[0] = xs + (i + 1) * QE_NX;
+    qe_step(arg, res, s->ciw, s->cw, 0);
+  }
+  arg[0] = xs + N * QE_NX; arg[1] = ps + N * QE_NPS; arg[2] = pg;
+  res[0] = lam + N * QE_NX;
+  qe_phix(arg, res, s->ciw, s->cw, 0);
+  for (i = N - 1; i >= 0; --i) {
+    arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = i ? U + (i - 1) * QE_NU : up;
+    arg[3] = lam + (i + 1) * QE_NX; arg[4] = ps + i * QE_NPS; arg[5] = pg; arg[6] = &eps; arg[7] = i ? &delta : &delta0;
+    res[0] = lam + i * QE_NX; res[1] = F + i * QE_NU; res[2] = s->hup + i * QE_NU;
+    qe_grad(arg, res, s->ciw, s->cw, 0);
+    if (i + 1 < N)
+      for (j = 0; j < QE_NU; ++j) F[i * QE_NU + j] = F[i * QE_NU + j] + s->hup[(i + 1) * QE_NU + j];
+  }
+  if (scale != 1.0)
+    for (i = 0; i < N * QE_NU; ++i) F[i] *= scale;
+}
+
+/* Directional derivative of F at the point whose sweeps are in xs, lam (from qe_residual), in the
+ * direction (dU, dx0, dps, dup, ddelta); a null direction is zero. Output times scale (the
+ * derivative of the scale itself is added by the caller where delta moves). */
+static void qe_jvp(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* ps,
+                   const casadi_real* up, casadi_real eps, casadi_real delta, casadi_real delta0, casadi_real scale,
+                   const casadi_real* xs, const casadi_real* lam, const casadi_real* dU, const casadi_real* dx0,
+                   const casadi_real* dps, const casadi_real* dup, const casadi_real* ddelta, casadi_real* out) {
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  const casadi_real* pg = c->pg;
+  casadi_real* dxs = s->xt; /* (N+1) NX */
+  casadi_real* dls = s->lt;
+  casadi_int i, j;
+  if (dx0) qe_copy(dxs, dx0, QE_NX); else qe_zero(dxs, QE_NX);
+  for (i = 0; i < N; ++i) {
+    arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = ps + i * QE_NPS; arg[3] = pg; arg[4] = i ? &delta : &delta0;
+    arg[5] = dxs + i * QE_NX; arg[6] = dU ? dU + i * QE_NU : 0; arg[7] = dps ? dps + i * QE_NPS : 0; arg[8] = ddelta;
+    res[0] = dxs + (i + 1) * QE_NX;
+    qe_step_jvp(arg, res, s->ciw, s->cw, 0);
+  }
+  arg[0] = xs + N * QE_NX; arg[1] = ps + N * QE_NPS; arg[2] = pg; arg[3] = dxs + N * QE_NX;
+  arg[4] = dps ? dps + N * QE_NPS : 0;
+  res[0] = dls + N * QE_NX;
+  qe_phix_jvp(arg, res, s->ciw, s->cw, 0);
+  for (i = N - 1; i >= 0; --i) {
+    arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = i ? U + (i - 1) * QE_NU : up;
+    arg[3] = lam + (i + 1) * QE_NX; arg[4] = ps + i * QE_NPS; arg[5] = pg; arg[6] = &eps; arg[7] = i ? &delta : &delta0;
+    arg[8] = dxs + i * QE_NX; arg[9] = dU ? dU + i * QE_NU : 0; arg[10] = i ? (dU ? dU + (i - 1) * QE_NU : 0) : dup;
+    arg[11] = dls + (i + 1) * QE_NX; arg[12] = dps ? dps + i * QE_NPS : 0; arg[13] = ddelta;
+    res[0] = dls + i * QE_NX; res[1] = out + i * QE_NU; res[2] = s->dhup + i * QE_NU;
+    qe_grad_jvp(arg, res, s->ciw, s->cw, 0);
+    if (i + 1 < N)
+      for (j = 0; j < QE_NU; ++j) out[i * QE_NU + j] = out[i * QE_NU + j] + s->dhup[(i + 1) * QE_NU + j];
+  }
+  if (scale != 1.0)
+    for (i = 0; i < N * QE_NU; ++i) out[i] *= scale;
+}
+
+/* ---------------------------------------------------------------- dense Newton */
+/* LU with partial pivoting of the n x n column-major A, in place; 0 if singular. */
+static int qe_lu(casadi_real* A, casadi_int n, casadi_int* piv) {
+  casadi_int i, j, k;
+  for (k = 0; k < n; ++k) {
+    casadi_int p = k;
+    casadi_real best = fabs(A[k + k * n]);
+    for (i = k + 1; i < n; ++i) if (fabs(A[i + k * n]) > best) { best = fabs(A[i + k * n]); p = i; }
+    piv[k] = p;
+    if (!(best > 0.0) || !isfinite(best)) return 0;
+    if (p != k)
+      for (j = 0; j < n; ++j) { casadi_real t_ = A[k + j * n]; A[k + j * n] = A[p + j * n]; A[p + j * n] = t_; }
+    for (i = k + 1; i < n; ++i) A[i + k * n] /= A[k + k * n];
+    for (j = k + 1; j < n; ++j) {
+      const casadi_real a = A[k + j * n];
+      if (a != 0.0)
+        for (i = k + 1; i < n; ++i) A[i + j * n] -= A[i + k * n] * a;
+    }
+  }
+  return 1;
+}
+
+static void qe_lu_solve(const casadi_real* A, casadi_int n, const casadi_int* piv, casadi_real* x) {
+  casadi_int i, j;
+  for (i = 0; i < n; ++i) { casadi_int p = piv[i]; if (p != i) { casadi_real t_ = x[i]; x[i] = x[p]; x[p] = t_; } }
+  for (j = 0; j < n; ++j) for (i = j + 1; i < n; ++i) x[i] -= A[i + j * n] * x[j];
+  for (j = n - 1; j >= 0; --j) { x[j] /= A[j + j * n]; for (i = 0; i < j; ++i) x[i] -= A[i + j * n] * x[j]; }
+}
+
+/* The dense Jacobian F_U at U (column j = the exact product with e_j) into s->J. */
+static void qe_jacobian(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x0,
+                        const casadi_real* ps, const casadi_real* up, casadi_real eps, casadi_real delta, casadi_real delta0,
+                        casadi_real scale) {
+  const casadi_int n = N * QE_NU;
+  casadi_int j;
+  qe_residual(c, s, N, U, x0, ps, up, eps, delta, delta0, scale, s->tmp, s->xs, s->lam);
+  qe_zero(s->e, n);
+  for (j = 0; j < n; ++j) {
+    s->e[j] = 1.0;
+    qe_jvp(c, s, N, U, ps, up, eps, delta, delta0, scale, s->xs, s->lam, s->e, 0, 0, 0, 0, s->J + j * n);
+    s->e[j] = 0.0;
+  }
+}
+
+/* Newton's method on F(U, eps) = 0 at one eps, from st U: the line search and the
+ * fraction-to-boundary rule of quadmpc.solvers.initializer.newton_continuation. */
+static int qe_newton_eps(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* x0, casadi_real eps,
+                         casadi_real delta, casadi_real delta0, casadi_real scale, casadi_int max_iter, casadi_real* fnorm_out,
+                         int* converged) {
+  const casadi_real* set = c->set;
+  const casadi_int n = N * QE_NU;
+  const casadi_real tol = set[QE_S_NEWTON_TOL];
+  const int bounds = set[QE_S_BARRIER] != 0.0;
+  casadi_real* U = c->st + QE_ST_U(c->nmax);
+  const casadi_real* up = c->st + QE_ST_UPREV(c->nmax);
+  casadi_int it, i, ls, total = 0;
+  casadi_real fnorm, fn = 0.0, alpha;
+  qe_residual(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale, s->Fn, s->xs, s->lam);
+  fnorm = sqrt(qe_dot(s->Fn, s->Fn, n));
+  *converged = fnorm < tol;
+  for (it = 0; it < max_iter; ++it) {
+    if (*converged || !isfinite(fnorm)) break;
+    qe_jacobian(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale);
+    for (i = 0; i < n; ++i) s->dU[i] = -s->Fn[i];
+    if (!qe_lu(s->J, n, s->piv)) break; /* singular Jacobian: stop at this eps */
+    qe_lu_solve(s->J, n, s->piv, s->dU);
+    alpha = 1.0;
+    if (bounds) {
+      for (i = 0; i < n; ++i) {
+        const casadi_int j = i % QE_NU;
+        if (s->dU[i] < 0.0 && isfinite(qe_umin[j])) {
+          casadi_real a = 0.995 * (qe_umin[j] - U[i]) / s->dU[i];
+          if (a < alpha) alpha = a;
+        } else if (s->dU[i] > 0.0 && isfinite(qe_umax[j])) {
+          casadi_real a = 0.995 * (qe_umax[j] - U[i]) / s->dU[i];
+          if (a < alpha) alpha = a;
+        }
+      }
+      if (alpha < 0.0) alpha = 0.0;
+    }
+    for (ls = 0; ls < 30; ++ls) {
+      for (i = 0; i < n; ++i) s->Un[i] = U[i] + alpha * s->dU[i];
+      qe_residual(c, s, N, s->Un, x0, c->ps, up, eps, delta, delta0, scale, s->Fs, s->xs, s->lam);
+      fn = sqrt(qe_dot(s->Fs, s->Fs, n));
+      if ((isfinite(fn) && fn < fnorm * (1.0 - 1e-4 * alpha)) || fn < tol) break;
+      alpha *= 0.5;
+    }
+    qe_copy(U, s->Un, n);
+    qe_copy(s->Fn, s->Fs, n);
+    fnorm = fn;
+    ++total;
+    *converged = fnorm < tol;
+  }
+  *fnorm_out = fnorm;
+  return (int)total;
+}
+
+/* diag(F_U) at eps = 0 (the barrier's exact diagonal is added at every update). */
+static void qe_diag(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* x0, casadi_real delta, casadi_real delta0,
+                    casadi_real scale) {
+  const casadi_int n = N * QE_NU;
+  const casadi_real* U = c->st + QE_ST_U(c->nmax);
+  const casadi_real* up = c->st + QE_ST_UPREV(c->nmax);
+  casadi_real* D0 = c->st + QE_ST_D0(c->nmax);
+  casadi_int j;
+  qe_residual(c, s, N, U, x0, c->ps, up, 0.0, delta, delta0, scale, s->tmp, s->xs, s->lam);
+  qe_zero(s->e, n);
+  for (j = 0; j < n; ++j) {
+    s->e[j] = 1.0;
+    qe_jvp(c, s, N, U, c->ps, up, 0.0, delta, delta0, scale, s->xs, s->lam, s->e, 0, 0, 0, 0, s->r);
+    D0[j] = s->r[j];
+    s->e[j] = 0.0;
+  }
+}
+
+/* Continuation right-hand side b = -zeta F0 (- the exact parameter-rate terms with the predictor)
+ * at the point of s->xs, s->lam. */
+static void qe_rhs_exact(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x,
+                         const casadi_real* up, casadi_real eps, casadi_real delta, casadi_real delta0, casadi_real scale,
+                         casadi_real ddelta, const casadi_real* F0, casadi_real* b) {
+  const casadi_real* set = c->set;
+  const casadi_int n = N * QE_NU;
+  const casadi_real zeta = set[QE_S_ZETA], dt = set[QE_S_DT];
+  casadi_int i;
+  if (set[QE_S_PREDICTOR] != 0.0) {
+    const casadi_real* arg[QE_ARG];
+    casadi_real* res[QE_RES];
+    casadi_real xd[QE_NX > 0 ? QE_NX : 1];
+    arg[0] = x; arg[1] = U; arg[2] = c->ps; arg[3] = c->pg; res[0] = xd;
+    qe_xdot(arg, res, s->ciw, s->cw, 0);
+    for (i = 0; i < QE_NU; ++i) s->upd[i] = (U[i] - up[i]) / dt;
+    qe_jvp(c, s, N, U, c->ps, up, eps, delta, delta0, scale, s->xs, s->lam, 0, xd, c->psd, s->upd, &ddelta, b);
+    for (i = 0; i < n; ++i) b[i] = -zeta * F0[i] - (b[i] - F0[i] * scale * ddelta);
+  } else {
+    for (i = 0; i < n; ++i) b[i] = -zeta * F0[i];
+  }
+}
+
+/* ---------------------------------------------------------------- entry points */
+/* Newton along eps0, omega eps0, ..., eps_min (continuation != 0) or at the state's eps, with at
+ * most max_iter iterations per eps; then eps = eps_min (continuation) and the outputs
+ * QE_O_NEWTON_*. in = [t, x]. */
+static void qe_newton_run(const qe_ctx* c, qe_ws* s, int continuation, casadi_int max_iter) {
+  const casadi_real* set = c->set;
+  const casadi_int N = (casadi_int)set[QE_S_N];
+  const casadi_real t = c->in[0];
+  const casadi_real* x0 = c->in + 1;
+  casadi_real delta, scale, ddelta, delta0, fnorm = NAN;
+  casadi_real* st = c->st;
+  int conv = 0;
+  casadi_int total = 0;
+  qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
+  if (continuation) {
+    const casadi_real eps_min = set[QE_S_EPS_MIN], omega = set[QE_S_OMEGA];
+    casadi_real eps = set[QE_S_BARRIER] != 0.0 ? set[QE_S_EPS0] : eps_min;
+    for (;;) {
+      total += qe_newton_eps(c, s, N, x0, eps, delta, delta0, scale, max_iter, &fnorm, &conv);
+      if (eps * omega > eps_min) eps = eps * omega;
+      else if (eps != eps_min) eps = eps_min;
+      else break;
+    }
+    st[QE_ST_EPS(c->nmax)] = eps_min;
+  } else {
+    total = qe_newton_eps(c, s, N, x0, st[QE_ST_EPS(c->nmax)], delta, delta0, scale, max_iter, &fnorm, &conv);
+  }
+  c->out[QE_O_NEWTON_ITERS] = (casadi_real)total;
+  c->out[QE_O_NEWTON_RES] = fnorm;
+  c->out[QE_O_NEWTON_OK] = conv ? 1.0 : 0.0;
+  c->out[QE_O_DELTA] = delta;
+}
+
+/* Recompute diag(F_U) (the Jacobi preconditioner's base) at the current iterate; in = [t, x]. */
+CASADI_SYMBOL_EXPORT int qe_precondition(const qe_ctx* c) {
+  qe_ws s;
+  casadi_real delta, scale, ddelta, delta0;
+  const casadi_int N = (casadi_int)c->set[QE_S_N];
+  qe_carve(c, &s);
+  qe_delta(c->set, c->in[0], N, &delta, &scale, &ddelta, &delta0);
+  qe_diag(c, &s, N, c->in + 1, delta, delta0, scale);
+  c->st[QE_ST_COUNT(c->nmax)] = 0.0;
+  return 0;
+}
+
+/* Refine the iterate by at most max_iter Newton iterations at the current eps (after a change of N). */
+CASADI_SYMBOL_EXPORT int qe_refine(const qe_ctx* c, casadi_int max_iter) {
+  qe_ws s;
+  qe_carve(c, &s);
+  qe_newton_run(c, &s, 0, max_iter);
+  return 0;
+}
+
+/*
+ * Initialise from in = [t0, x0]: the caller has put the initial guess in st U (strictly inside the
+ * box) and the previous input in st u_prev. Solves F = 0 along the eps sequence, sets eps = eps_min,
+ * diag(F_U), Udot = F_U^-1 b (the warm start of the first GMRES; 0 if F_U is singular), the aux
+ * law's state z = z_init(x0) and the update counter. Returns 0, or 1 when F_U was singular.
+ */
+CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
+  qe_ws s;
+  const casadi_real* set = c->set;
+  const casadi_int N = (casadi_int)set[QE_S_N], n = N * QE_NU, nm = c->nmax;
+  const casadi_real t = c->in[0];
+  const casadi_real* x0 = c->in + 1;
+  casadi_real* st = c->st;
+  casadi_real* U = st + QE_ST_U(nm);
+  casadi_real* W = st + QE_ST_W(nm);
+  const casadi_real* up = st + QE_ST_UPREV(nm);
+  casadi_real delta, scale, ddelta, delta0, eps;
+  int status = 0;
+  casadi_int i;
+  qe_carve(c, &s);
+  qe_newton_run(c, &s, 1, (casadi_int)set[QE_S_NEWTON_MAX]);
+  eps = st[QE_ST_EPS(nm)];
+  qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
+  if (set[QE_S_PRECOND] != 0.0) qe_diag(c, &s, N, x0, delta, delta0, scale);
+  else qe_zero(st + QE_ST_D0(nm), n);
+  st[QE_ST_COUNT(nm)] = 0.0;
+  qe_jacobian(c, &s, N, U, x0, c->ps, up, eps, delta, delta0, scale); /* leaves F in s.tmp and the sweeps in s.xs, s.lam */
+  qe_rhs_exact(c, &s, N, U, x0, up, eps, delta, delta0, scale, ddelta, s.tmp, s.b);
+  if (qe_lu(s.J, n, s.piv)) {
+    qe_copy(W, s.b, n);
+    qe_lu_solve(s.J, n, s.piv, W);
+  } else {
+    qe_zero(W, n);
+    status = 1;
+  }
+  for (i = n; i < nm * QE_NU; ++i) W[i] = 0.0;
+  {
+    const casadi_real* arg[QE_ARG];
+    casadi_real* res[QE_RES];
+    arg[0] = x0; arg[1] = c->ps; arg[2] = c->pg; res[0] = st + QE_ST_Z(nm);
+    qe_zinit(arg, res, s.ciw, s.cw, 0);
+  }
+  return status;
+}
+
+/* The residual F(U; x0, ps, up, eps) at time t (N from the settings; scaled like the update's). */
+CASADI_SYMBOL_EXPORT int qe_eval_residual(const qe_ctx* c, casadi_real t, const casadi_real* U, const casadi_real* x0,
+                                          const casadi_real* ps, const casadi_real* up, casadi_real eps,
+                                          casadi_real* F) {
+  qe_ws s;
+  casadi_real delta, scale, ddelta, delta0;
+  const casadi_int N = (casadi_int)c->set[QE_S_N];
+  qe_carve(c, &s);
+  qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
+  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, F, s.xs, s.lam);
+  return 0;
+}
+
+/* The exact directional derivative of F at (U; x0, ps, up, eps) in the direction (dU, dx0, dps, dup)
+ * at time t (the growing horizon's d delta/dt is not included). */
+CASADI_SYMBOL_EXPORT int qe_eval_jvp(const qe_ctx* c, casadi_real t, const casadi_real* U, const casadi_real* x0,
+                                     const casadi_real* ps, const casadi_real* up, casadi_real eps,
+                                     const casadi_real* dU, const casadi_real* dx0, const casadi_real* dps,
+                                     const casadi_real* dup, casadi_real* out) {
+  qe_ws s;
+  casadi_real delta, scale, ddelta, delta0;
+  const casadi_int N = (casadi_int)c->set[QE_S_N];
+  qe_carve(c, &s);
+  qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
+  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, s.tmp, s.xs, s.lam);
+  qe_jvp(c, &s, N, U, ps, up, eps, delta, delta0, scale, s.xs, s.lam, dU, dx0, dps, dup, 0, out);
+  return 0;
+}
+
+/* One control update from in = [t, x]; the state st is advanced, the outputs written to out. */
+CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
+#ifdef QM_WITH_CLOCK
+  struct timespec t_start, t_end;
+  clock_gettime(CLOCK_MONOTONIC, &t_start);
+#endif
+  qe_ws s;
+  const casadi_real* set = c->set;
+  const casadi_int nm = c->nmax;
+  const casadi_int N = (casadi_int)set[QE_S_N], n = N * QE_NU;
+  const casadi_real dt = set[QE_S_DT], zeta = set[QE_S_ZETA], h = set[QE_S_FD_STEP];
+  casadi_int kmax = (casadi_int)set[QE_S_KMAX];
+  const int use_ad = set[QE_S_JVP_AD] != 0.0, predictor = set[QE_S_PREDICTOR] != 0.0;
+  const int lyap = (int)set[QE_S_LYAPUNOV], barrier = set[QE_S_BARRIER] != 0.0;
+  const casadi_real t = c->in[0];
+  const casadi_real* x = c->in + 1;
+  const casadi_real* ps = c->ps;
+  const casadi_real* pg = c->pg;
+  casadi_real* st = c->st;
+  casadi_real* out = c->out;
+  casadi_real* U = st + QE_ST_U(nm);
+  casadi_real* W = st + QE_ST_W(nm);
+  casadi_real* uprev = st + QE_ST_UPREV(nm);
+  casadi_real* z = st + QE_ST_Z(nm);
+  const casadi_real eps = st[QE_ST_EPS(nm)];
+  const casadi_real* D0 = st + QE_ST_D0(nm);
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_real delta, scale, ddelta, delta0, err, usafe[QE_NU], zc[QE_NU], Vv = 0.0, fnorm, gres = 0.0;
+  casadi_int i, j, iters = 0;
+  int diverged;
+  if (kmax > c->kmax) kmax = c->kmax;
+  if (kmax > n) kmax = n;
+  if (kmax < 1) kmax = 1;
+  qe_carve(c, &s);
+  for (i = 0; i < QE_O_SIZE; ++i) out[i] = 0.0;
+  qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
+  out[QE_O_DELTA] = delta;
+
+  /* Tracking error and the safe input (which depends on the global parameters only). */
+  arg[0] = x; arg[1] = ps; arg[2] = pg; res[0] = &err; res[1] = usafe;
+  qe_misc(arg, res, s.ciw, s.cw, 0);
+
+  if (!(isfinite(t) && qe_finite(x, QE_NX))) {
+    /* No trustworthy state: neither the NMPC nor the auxiliary law can be evaluated. */
+    for (j = 0; j < QE_NU; ++j) { out[QE_O_U + j] = usafe[j]; uprev[j] = usafe[j]; }
+    out[QE_O_FALLBACK] = 2;
+    out[QE_O_RES] = NAN;
+    out[QE_O_ERR] = NAN;
+    goto done;
+  }
+
+  /* The auxiliary law at the measured state, clipped (the safe input if it is not finite). */
+  arg[0] = x; arg[1] = z; arg[2] = ps; arg[3] = pg; res[0] = s.ua; res[1] = s.zd; res[2] = &Vv;
+  qe_aux(arg, res, s.ciw, s.cw, 0);
+#if QE_HAS_AUX
+  for (j = 0; j < QE_NU; ++j) zc[j] = qe_clip(s.ua[j], qe_umin[j], qe_umax[j]);
+  if (!qe_finite(zc, QE_NU)) for (j = 0; j < QE_NU; ++j) zc[j] = usafe[j];
+#else
+  for (j = 0; j < QE_NU; ++j) zc[j] = usafe[j];
+#endif
+  out[QE_O_ERR] = err;
+
+  if (set[QE_S_REFRESH] > 0.0 && set[QE_S_PRECOND] != 0.0) {
+    st[QE_ST_COUNT(nm)] += 1.0;
+    if (st[QE_ST_COUNT(nm)] >= set[QE_S_REFRESH]) {
+      qe_diag(c, &s, N, x, delta, delta0, scale);
+      st[QE_ST_COUNT(nm)] = 0.0;
+    }
+  }
+
+  qe_residual(c, &s, N, U, x, ps, uprev, eps, delta, delta0, scale, s.F0, s.xs, s.lam);
+  fnorm = sqrt(qe_dot(s.F0, s.F0, n));
+  out[QE_O_RES] = fnorm;
+  diverged = !isfinite(fnorm) || fnorm > set[QE_S_DIVERGE];
+  if (!diverged) {
+    const casadi_real* psd = c->psd;
+    const casadi_real* psS = ps;
+    casadi_real xd[QE_NX], delta_s = delta, delta0_s = delta0, scale_s = scale;
+    for (j = 0; j < QE_NX; ++j) xd[j] = 0.0;
+    for (j = 0; j < QE_NU; ++j) s.upd[j] = 0.0;
+    if (predictor) {
+      arg[0] = x; arg[1] = U; arg[2] = ps; arg[3] = pg; res[0] = xd;
+      qe_xdot(arg, res, s.ciw, s.cw, 0);
+      for (j = 0; j < QE_NU; ++j) s.upd[j] = (U[j] - uprev[j]) / dt;
+    }
+    if (use_ad) {
+      qe_rhs_exact(c, &s, N, U, x, uprev, eps, delta, delta0, scale, ddelta, s.F0, s.b);
+    } else {
+      /* The paper's FDGMRES: products at the point shifted along the parameters. */
+      for (j = 0; j < QE_NX; ++j) s.xsft[j] = x[j] + h * xd[j];
+      for (j = 0; j < QE_NU; ++j) s.ups[j] = uprev[j] + h * s.upd[j];
+      if (predictor) {
+        if (psd) {
+          for (i = 0; i < (N + 1) * QE_NPS; ++i) s.pss[i] = ps[i] + h * psd[i];
+          psS = s.pss;
+        }
+        if (ddelta != 0.0) { delta_s = delta + h * ddelta; delta0_s = delta_s; scale_s = 1.0 / delta_s; }
+        qe_residual(c, &s, N, U, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.Fs, s.xt, s.lt);
+        for (i = 0; i < n; ++i) s.b[i] = -zeta * s.F0[i] - (s.Fs[i] - s.F0[i]) / h;
+      } else {
+        qe_copy(s.Fs, s.F0, n);
+        for (i = 0; i < n; ++i) s.b[i] = -zeta * s.F0[i];
+      }
+    }
+
+#define QE_MATVEC(vin, vout)                                                                        \
+  do {                                                                                              \
+    if (use_ad) {                                                                                   \
+      qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, (vin), 0, 0, 0, 0, (vout));    \
+    } else {                                                                                        \
+      for (i = 0; i < n; ++i) s.Ut[i] = U[i] + h * (vin)[i];                                        \
+      qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt);  \
+      for (i = 0; i < n; ++i) (vout)[i] = ((vout)[i] - s.Fs[i]) / h;                                \
+    }                                                                                               \
+  } while (0)
+
+    /* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
+    if (set[QE_S_PRECOND] != 0.0) {
+      const casadi_real de1 = delta * eps * scale, de0 = delta0 * eps * scale;
+      for (i = 0; i < n; ++i) {
+        const casadi_int jj = i % QE_NU;
+        const casadi_real de = i < QE_NU ? de0 : de1;
+        casadi_real mm = D0[i];
+        if (barrier) {
+          const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i];
+          if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
+          else if (isfinite(qe_umin[jj])) mm += de * (1.0 / (a * a));
+          else if (isfinite(qe_umax[jj])) mm += de * (1.0 / (bb * bb));
+        }
+        s.minv[i] = mm > 0.0 ? 1.0 / mm : 1.0;
+      }
+    } else {
+      for (i = 0; i < n; ++i) s.minv[i] = 1.0;
+    }
+
+    /* GMRES(kmax) warm-started from the previous Udot, on A M^-1. */
+    QE_MATVEC(W, s.r);
+    for (i = 0; i < n; ++i) s.r[i] = s.b[i] - s.r[i];
+    {
+      const casadi_real beta = sqrt(qe_dot(s.r, s.r, n));
+      const casadi_real bnorm = sqrt(qe_dot(s.b, s.b, n));
+      const casadi_real tol = set[QE_S_GMRES_TOL] * (bnorm > 0.0 ? bnorm : 1.0);
+      const casadi_int ld = c->kmax + 1;
+      gres = beta;
+      if (isfinite(beta) && beta > 0.0) {
+        const casadi_real binv = 1.0 / beta;
+        casadi_int k;
+        for (i = 0; i < n; ++i) s.V[i] = s.r[i] * binv;
+        for (k = 0; k <= kmax; ++k) s.g[k] = 0.0;
+        s.g[0] = beta;
+        for (k = 0; k < kmax; ++k) {
+          casadi_real* vk1 = s.V + (k + 1) * n;
+          casadi_real* Hk = s.H + k * ld;
+          casadi_real hnext, den;
+          for (i = 0; i < n; ++i) s.zv[i] = s.minv[i] * s.V[k * n + i];
+          QE_MATVEC(s.zv, vk1);
+          for (j = 0; j <= k; ++j) {
+            Hk[j] = qe_dot(vk1, s.V + j * n, n);
+            for (i = 0; i < n; ++i) vk1[i] -= Hk[j] * s.V[j * n + i];
+          }
+          hnext = sqrt(qe_dot(vk1, vk1, n));
+          for (j = 0; j < k; ++j) { /* previous rotations */
+            const casadi_real a = Hk[j], bb = Hk[j + 1];
+            Hk[j] = s.cs[j] * a + s.sn[j] * bb;
+            Hk[j + 1] = -s.sn[j] * a + s.cs[j] * bb;
+          }
+          den = sqrt(Hk[k] * Hk[k] + hnext * hnext);
+          if (den == 0.0) { s.cs[k] = 1.0; s.sn[k] = 0.0; } else { s.cs[k] = Hk[k] / den; s.sn[k] = hnext / den; }
+          Hk[k] = den;
+          s.g[k + 1] = -s.sn[k] * s.g[k];
+          s.g[k] = s.cs[k] * s.g[k];
+          iters = k + 1;
+          gres = fabs(s.g[k + 1]);
+          if (!(hnext > 1e-14 * beta) || gres <= tol) break; /* lucky breakdown or converged */
+          {
+            const casadi_real inv = 1.0 / hnext;
+            for (i = 0; i < n; ++i) vk1[i] *= inv;
+          }
+        }
+        /* Back substitution R y = g. */
+        for (i = iters - 1; i >= 0; --i) {
+          casadi_real acc = s.g[i], d;
+          for (j = i + 1; j < iters; ++j) acc -= s.H[j * ld + i] * s.y[j];
+          d = s.H[i * ld + i];
+          s.y[i] = d != 0.0 ? acc / d : 0.0;
+        }
+        for (i = 0; i < n; ++i) s.zv[i] = 0.0;
+        for (j = 0; j < iters; ++j)
+          for (i = 0; i < n; ++i) s.zv[i] += s.y[j] * s.V[j * n + i];
+        for (i = 0; i < n; ++i) W[i] += s.minv[i] * s.zv[i];
+      }
+    }
+#undef QE_MATVEC
+    for (i = 0; i < n; ++i) s.Ut[i] = U[i] + dt * W[i];
+    if (!qe_finite(s.Ut, n)) diverged = 1;
+  }
+
+  if (diverged) {
+    /* Start the iterate again from the safe input and let the auxiliary law fly meanwhile. */
+    for (i = 0; i < n; ++i) { U[i] = usafe[i % QE_NU]; W[i] = 0.0; }
+    for (j = 0; j < QE_NU; ++j) { out[QE_O_U + j] = zc[j]; out[QE_O_USTAR + j] = NAN; }
+    out[QE_O_FALLBACK] = 3;
+  } else {
+    /* Fraction to the boundary: an input whose step would leave the box moves only a fraction
+     * tau of its remaining distance, so the barrier never sees an iterate at the edge. */
+    const casadi_real tau = set[QE_S_TAU];
+    casadi_real vdot_s = 0.0, vdot_z = 0.0;
+    int use_aux = 0;
+    for (i = 0; i < n; ++i) {
+      const casadi_int jj = i % QE_NU;
+      if (barrier) {
+        const casadi_real lo = qe_umin[jj] + qe_margin[jj], hi = qe_umax[jj] - qe_margin[jj];
+        if (s.Ut[i] > hi) s.Ut[i] = U[i] + tau * (hi - U[i]);
+        else if (s.Ut[i] < lo) s.Ut[i] = U[i] + tau * (lo - U[i]);
+        U[i] = qe_clip(s.Ut[i], lo, hi);
+      } else {
+        U[i] = s.Ut[i];
+      }
+    }
+    for (j = 0; j < QE_NU; ++j) s.us[j] = qe_clip(U[j], qe_umin[j], qe_umax[j]);
+#if QE_HAS_AUX
+    /* Lyapunov contraction check (Algorithm 2, lines 9-10). */
+    arg[0] = x; arg[1] = z; arg[2] = s.us; arg[3] = ps; arg[4] = pg; res[0] = &vdot_s;
+    qe_vdot(arg, res, s.ciw, s.cw, 0);
+    arg[2] = zc; res[0] = &vdot_z;
+    qe_vdot(arg, res, s.ciw, s.cw, 0);
+    if (lyap == 1 || (lyap == 2 && Vv > set[QE_S_VMIN])) use_aux = vdot_s > vdot_z;
+#else
+    (void)lyap;
+#endif
+    for (j = 0; j < QE_NU; ++j) {
+      out[QE_O_USTAR + j] = s.us[j];
+      out[QE_O_U + j] = use_aux ? zc[j] : s.us[j];
+    }
+    out[QE_O_FALLBACK] = use_aux ? 1 : 0;
+    out[QE_O_V] = Vv;
+    out[QE_O_VDOT_STAR] = vdot_s;
+    out[QE_O_VDOT_AUX] = vdot_z;
+  }
+  for (j = 0; j < QE_NU; ++j) {
+    out[QE_O_UAUX + j] = zc[j];
+    uprev[j] = out[QE_O_U + j];
+  }
+  for (j = 0; j < QE_NZ; ++j) z[j] += s.zd[j] * dt; /* the aux law's state runs whichever law flies */
+  out[QE_O_ITERS] = (casadi_real)iters;
+  out[QE_O_GMRES_RES] = gres;
+
+done:
+#ifdef QM_WITH_CLOCK
+  clock_gettime(CLOCK_MONOTONIC, &t_end);
+  out[QE_O_KERNEL_NS] = (casadi_real)(t_end.tv_sec - t_start.tv_sec) * 1e9 + (casadi_real)(t_end.tv_nsec - t_start.tv_nsec);
+#endif
+  return 0;
+}
+
+/* Sizes and layout indices for a capacity (nmax, kmax), for callers that allocate at run time. */
+CASADI_SYMBOL_EXPORT long long qe_layout(long long which, long long nmax, long long kmax) {
+  switch (which) {
+    case 0: return QE_S_SIZE;
+    case 1: return QE_I_SIZE;
+    case 2: return QE_ST_SIZE(nmax);
+    case 3: return QE_O_SIZE;
+    case 4: return QE_WORK_SIZE(nmax, kmax);
+    case 5: return QE_IWORK_SIZE(nmax);
+    case 6: return QE_ST_W(nmax);
+    case 7: return QE_ST_UPREV(nmax);
+    case 8: return QE_ST_Z(nmax);
+    case 9: return QE_ST_EPS(nmax);
+    case 10: return QE_ST_COUNT(nmax);
+    case 11: return QE_ST_D0(nmax);
+    case 12: return (long long)sizeof(qe_ctx);
+    default: return -1;
+  }
+}
