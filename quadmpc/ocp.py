@@ -57,7 +57,7 @@ class Ocp:
     Parameters
     ----------
     horizon : int
-        Number of shooting intervals N, default 10, range [1, 100].
+        Number of shooting intervals N, default 10, range [1, 500] (the engine's range).
     step : float
         Shooting interval δ in s, default 0.1, range (0, 10].
     first_step : float or None
@@ -109,8 +109,8 @@ class Ocp:
     def __post_init__(self):
         h = self.horizon
         if (isinstance(h, bool) or not isinstance(h, (int, float, np.integer, np.floating))
-                or not (math.isfinite(h) and float(h).is_integer() and 1 <= h <= 100)):
-            raise ValueError(f"horizon (N) must be an integer in [1, 100], got {self.horizon!r}")
+                or not (math.isfinite(h) and float(h).is_integer() and 1 <= h <= 500)):
+            raise ValueError(f"horizon (N) must be an integer in [1, 500], got {self.horizon!r}")
         object.__setattr__(self, "horizon", int(h))
         if (isinstance(self.step, bool) or not isinstance(self.step, (int, float, np.integer, np.floating))
                 or not (math.isfinite(self.step) and 0.0 < float(self.step) <= 10.0)):

@@ -34,13 +34,13 @@ def _plain_python_env(tmp_path: Path) -> dict[str, str]:
 
 
 def test_checkout_on_pythonpath_builds_a_templated_kernel(tmp_path):
-    # The C/GMRES kernel is the one that appends a C template (cgmres.c).
+    # The C/GMRES engine is the kernel that appends a C template (engine.c).
     code = textwrap.dedent("""
         import json, sys
         import quadmpc
         from quadmpc.ocp import Ocp
         from quadmpc.solvers.cgmres import CgmresSettings, build_kernels
-        lib = build_kernels(CgmresSettings(ocp=Ocp(horizon=2), kmax=2))[2]
+        lib = build_kernels(CgmresSettings(ocp=Ocp(horizon=2), kmax=2))["engine"]
         print(json.dumps({"package": quadmpc.__file__, "action": lib.report.action,
                           "editable_hook": any("editable" in type(f).__name__.lower() or
                                                "editable" in getattr(f, "__name__", "").lower()

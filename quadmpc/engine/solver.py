@@ -424,14 +424,20 @@ class Engine:
         if self.settings.preconditioner == "jacobi":
             self._precond(self._ctxp)
 
-    def update(self, t: float, x) -> np.ndarray:
-        """One fused native update at time t (s) with the measured state x (nx,), using the parameter buffers.
+    def update(self, t: float, x, p_stage=None, p_global=None) -> np.ndarray:
+        """One fused native update at time t (s) with the measured state x (nx,).
+
+        ``p_stage`` ((N+1, n_ps)) and ``p_global`` ((n_pg,)), when given, are
+        validated and copied into the buffers first (:meth:`set_parameters`);
+        otherwise the buffers' contents are used (the zero-copy path).
 
         Returns
         -------
         out : array
             The output buffer (a view, overwritten by the next update); ``out[oi["u"]]`` is the applied input.
         """
+        if p_stage is not None or p_global is not None:
+            self.set_parameters(p_stage, p_global)
         inp = self.inp
         inp[0] = t
         inp[1:] = x
@@ -459,8 +465,10 @@ class Engine:
         return out
 
     # ------------------------------------------------------------------ the numpy twin
-    def update_python(self, t: float, x) -> np.ndarray:
+    def update_python(self, t: float, x, p_stage=None, p_global=None) -> np.ndarray:
         """The readable twin of :meth:`update`: the same algorithm in numpy (same outputs to 1e-9)."""
+        if p_stage is not None or p_global is not None:
+            self.set_parameters(p_stage, p_global)
         with np.errstate(all="ignore"):
             return self._update_python(t, np.asarray(x, dtype=float))
 

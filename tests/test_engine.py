@@ -1,0 +1,186 @@
+"""The general C/GMRES engine: fused update vs its numpy twin, runtime N and parameters, bad input.
+
+Tolerances are named per test. The generic problem is a small nonlinear
+pendulum-on-a-cart with a bounded force, a state constraint h ≤ 0 and the
+smoothing term (so every part of the engine runs), built here.
+"""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadmpc import native
+from quadmpc.engine import LyapunovCheck, OcpDescription
+from quadmpc.engine.generate import engine_source, engine_spec
+from quadmpc.engine.quadrotor import global_parameters, quadrotor_description, stage_parameters
+from quadmpc.engine.solver import Engine, EngineSettings
+from quadmpc.ocp import Ocp
+from quadmpc.references import Circle, CsvReference, Lissajous
+
+
+def _pendulum(**kw):
+    x = ca.SX.sym("x", 4)  # cart position, angle, their rates
+    u = ca.SX.sym("u", 1)
+    ps = ca.SX.sym("ref", 1)  # cart position reference per stage
+    pg = ca.SX.sym("pg", 2)  # gravity/length, weight on the angle
+    f = ca.vertcat(x[2], x[3], u[0], pg[0] * ca.sin(x[1]) - ca.cos(x[1]) * u[0])
+    L = (x[0] - ps[0]) ** 2 + pg[1] * x[1] ** 2 + 0.1 * ca.sumsqr(x[2:4]) + 0.01 * u[0] ** 2
+    args = dict(name="pendulum_test", x=x, u=u, p_stage=ps, p_global=pg, f=f, stage_cost=L,
+                terminal_cost=10 * ((x[0] - ps[0]) ** 2 + x[1] ** 2) + ca.sumsqr(x[2:4]),
+                u_min=(-5.0,), u_max=(5.0,), h=ca.vertcat(x[0] - 1.0), rho=0.5, horizon=8, max_horizon=20,
+                step=0.05, discretization="rk4",
+                lyapunov=LyapunovCheck(V=0.5 * (x[1] ** 2 + x[3] ** 2) + 0.5 * (x[0] - ps[0]) ** 2,
+                                       u_aux=ca.vertcat(-2.0 * (x[0] - ps[0]) - 2.0 * x[2] + 10 * x[1])),
+                tracking_error=ca.fabs(x[0] - ps[0]))
+    args.update(kw)
+    return OcpDescription(**args)
+
+
+@pytest.fixture(scope="module")
+def pendulum_lib(tmp_path_factory):
+    return native.build(engine_spec(_pendulum()), build_dir=tmp_path_factory.mktemp("eng"))
+
+
+def _plant(x, u, dt, g=9.81):
+    for _ in range(10):
+        h = dt / 10
+        a = np.array([x[2], x[3], u[0], g * math.sin(x[1]) - math.cos(x[1]) * u[0]])
+        x = x + h * a
+    return x
+
+
+@pytest.mark.parametrize("jvp, lyapunov, predictor", [("fd", "strict", False), ("ad", "ball", False),
+                                                      ("fd", "off", True), ("ad", "off", True)])
+def test_fused_update_equals_numpy_twin(pendulum_lib, jvp, lyapunov, predictor):
+    """60 closed-loop updates of the fused C update and of the numpy twin from the same reset:
+    inputs, U and U̇ agree to 1e-9 relative, fallback codes and iterations exactly."""
+    desc = _pendulum()
+    st = EngineSettings(kmax=4, jvp=jvp, lyapunov=lyapunov, predictor=predictor, dt=0.05, eps0=0.1, eps_min=1e-2)
+    a, b = Engine(desc, st, library=pendulum_lib), Engine(desc, st, library=pendulum_lib)
+    x = np.array([0.2, 0.1, 0.0, 0.0])
+    pg = np.array([9.81, 5.0])
+    for e in (a, b):
+        e.reset(0.0, x, np.full((9, 1), 0.5), pg)
+        e.p_stage_rate[:] = 0.1
+    for k in range(60):
+        t = 0.05 * k
+        ps = np.full((9, 1), 0.5 + 0.1 * t)
+        oa = a.update(t, x, ps, pg).copy()
+        ob = b.update_python(t, x, ps, pg).copy()
+        oi = a.oi
+        for va, vb in ((oa[oi["u"]], ob[oi["u"]]), (a.U, b.U), (a.W, b.W)):
+            assert np.linalg.norm(va - vb) <= 1e-9 * max(np.linalg.norm(va), 1e-12), k
+        assert oa[oi["fallback"]] == ob[oi["fallback"]] and oa[oi["iterations"]] == ob[oi["iterations"]]
+        x = _plant(x, oa[oi["u"]], 0.05)
+    assert np.all(np.isfinite(x))
+
+
+def test_runtime_horizon_and_reset_solves_F(pendulum_lib):
+    """One library for every N ≤ N_max: reset at N = 3, 8 and 20 solves F to ‖F‖ < 1e-8 (newton_tol)."""
+    desc = _pendulum()
+    for N in (3, 8, 20):
+        e = Engine(desc, EngineSettings(kmax=3, dt=0.05), library=pendulum_lib)
+        e.set_horizon(N)
+        info = e.reset(0.0, np.array([0.2, 0.1, 0.0, 0.0]), np.full((N + 1, 1), 0.5), np.array([9.81, 5.0]))
+        assert info.converged and info.residual_norm < 1e-8
+        F = e.residual(0.0, e.U, np.array([0.2, 0.1, 0.0, 0.0]), e.p_stage[: N + 1], e.u_prev, e.eps)
+        assert np.linalg.norm(F) < 1e-8 and F.size == N
+    with pytest.raises(ValueError, match=r"horizon N must be an integer in \[1, N_max\] = \[1, 20\]"):
+        e.set_horizon(21)
+
+
+def test_growing_horizon_runs(tmp_path):
+    """T(t) = T_f(1 − e^{−αt}): reset at t = 0 (δ at its floor) and 40 updates stay finite, δ grows to ~T_f/N."""
+    desc = _pendulum(step=None, horizon_length=0.5, alpha=2.0, h=None, name="pendulum_grow")
+    e = Engine(desc, EngineSettings(kmax=3, dt=0.05, lyapunov="off"), build_dir=tmp_path)
+    x = np.array([0.2, 0.1, 0.0, 0.0])
+    pg = np.array([9.81, 5.0])
+    info = e.reset(0.0, x, np.full((9, 1), 0.5), pg)
+    assert info.converged
+    for k in range(40):
+        out = e.update(0.05 * k, x)
+        x = _plant(x, out[e.oi["u"]], 0.05)
+        assert np.all(np.isfinite(out[e.oi["u"]]))
+    assert out[e.oi["delta"]] == pytest.approx(0.5 * (1 - math.exp(-2.0 * 1.95)) / 8, rel=1e-12)
+
+
+def test_bad_runtime_input_names_the_parameter(pendulum_lib):
+    e = Engine(_pendulum(), EngineSettings(kmax=3, dt=0.05), library=pendulum_lib)
+    with pytest.raises(ValueError, match=r"p_stage must have shape \(N\+1, n_ps\) = \(9, 1\)"):
+        e.update(0.0, np.zeros(4), np.zeros((8, 1)), None)
+    with pytest.raises(ValueError, match="p_global must have n_pg = 2 entries"):
+        e.set_parameters(p_global=np.zeros(3))
+    with pytest.raises(ValueError, match="x0 must be 4 finite numbers"):
+        e.reset(0.0, np.array([0.0, math.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="EngineSettings.kmax must be in"):
+        Engine(_pendulum(), EngineSettings(kmax=9, dt=0.05), library=pendulum_lib).set_horizon(1)
+    with pytest.raises(ValueError, match="needs the description's lyapunov check"):
+        Engine(_pendulum(lyapunov=None), EngineSettings(lyapunov="strict"), library=pendulum_lib)
+    with pytest.raises(ValueError, match="EngineSettings.fd_step"):
+        EngineSettings(fd_step=0.0)
+
+
+def test_non_finite_state_gives_the_safe_input(pendulum_lib):
+    e = Engine(_pendulum(), EngineSettings(kmax=3, dt=0.05), library=pendulum_lib)
+    e.reset(0.0, np.array([0.2, 0.1, 0.0, 0.0]), np.full((9, 1), 0.5), np.array([9.81, 5.0]))
+    for upd in (e.update, e.update_python):
+        out = upd(0.1, np.array([math.nan, 0.0, 0.0, 0.0]))
+        assert out[e.oi["fallback"]] == 2 and out[e.oi["u"]][0] == 0.0
+
+
+def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
+    """The quadrotor engine: a new trajectory, a CSV, new weights, a new mass or another N reuse the
+    one library (the compiler is counted: 1 call for the first build, 0 afterwards)."""
+    calls = []
+    real = native.compile_library
+
+    def counting(source, output, toolchain):
+        calls.append(source)
+        return real(source, output, toolchain)
+
+    monkeypatch.setattr(native, "compile_library", counting)
+    from quadmpc.params import VehicleParams
+    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+
+    csv = tmp_path / "wp.csv"
+    csv.write_text("t,x,y,z\n0,0,0,0.4\n2,0.5,0.2,0.5\n4,0.2,-0.3,0.6\n6,0,0,0.4\n")
+    variants = [Ocp(), Ocp(reference=Circle()), Ocp(reference=CsvReference.from_file(csv)),
+                Ocp(Q=(1.0,) * 6, R=(2.0, 2.0, 2.0)), Ocp(params=VehicleParams(mass=1.5)), Ocp(horizon=40),
+                Ocp(step=0.05)]
+    for ocp in variants:
+        c = CgmresController(CgmresSettings(ocp=ocp), build_dir=tmp_path / "build")
+        c.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+        assert np.all(np.isfinite(c.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))))
+    assert len(calls) == 1
+
+
+def test_quadrotor_parameters_enter_at_runtime(kernels_n10):
+    """Weights and mass are runtime: the engine's F with the mass/weight vector of an Ocp equals that
+    Ocp's own CasADi residual (1e-12 relative), with the library built for the default Ocp."""
+    from quadmpc.params import VehicleParams
+    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+
+    ocp = Ocp(Q=(50.0, 60.0, 70.0, 80.0, 90.0, 10.0), P=(1.0,) * 6, params=VehicleParams(mass=1.4))
+    c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10)
+    e = c.engine
+    e.p_global[:] = global_parameters(ocp)
+    rng = np.random.default_rng(2)
+    U = ocp.feedforward(1.0) + rng.normal(size=30) * 0.2
+    x0, up = rng.normal(size=6) * 0.1, np.array([0.0, 0.0, 13.0])
+    got = e.residual(1.0, U, x0, stage_parameters(ocp.reference, 1.0, 10, 0.1), up, 1e-3)
+    want = np.array(ocp.residual_function()(U, x0, 1.0, up, 1e-3)).ravel()
+    assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
+
+
+def test_generated_code_does_not_grow_with_N():
+    """The C source is the same text for N = 5 and N = 200 (N is a runtime input); only <math.h> in the loops."""
+    a = engine_source(quadrotor_description(Ocp(horizon=5)))
+    b = engine_source(quadrotor_description(Ocp(horizon=200)))
+    assert a == b
+    loops = a[a.index("quadmpc general C/GMRES engine"):]
+    includes = [ln for ln in loops.splitlines() if ln.startswith("#include")]
+    assert includes == ["#include <math.h>", "#include <time.h>"]
+    assert "QM_WITH_CLOCK" in loops and "malloc" not in loops
+    assert Lissajous().key() not in a
