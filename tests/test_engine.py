@@ -184,3 +184,32 @@ def test_generated_code_does_not_grow_with_N():
     assert includes == ["#include <math.h>", "#include <time.h>"]
     assert "QM_WITH_CLOCK" in loops and "malloc" not in loops
     assert Lissajous().key() not in a
+
+
+def test_stage_program_equals_reference_evaluate(tmp_path, kernels_n10):
+    """The engine's interpreter of a reference's CasADi instructions gives the samples of
+    Reference.evaluate (CasADi's VM) bit for bit, for every reference kind and a CSV."""
+    from quadmpc.references import REFERENCE_NAMES, make_reference
+    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+
+    csv = tmp_path / "wp.csv"
+    csv.write_text("t,x,y,z\n0,0,0,0.4\n2,0.5,0.2,0.5\n4,0.2,-0.3,0.6\n6,0,0,0.4\n")
+    refs = [make_reference(n) for n in REFERENCE_NAMES] + [CsvReference.from_file(csv)]
+    for ref in refs:
+        c = CgmresController(CgmresSettings(ocp=Ocp(reference=ref)), libraries=kernels_n10)
+        assert not c._sample_in_python, type(ref).__name__
+        e = c.engine
+        for t in (0.0, 0.35, 1.9, 5.0, 7.3):
+            e.sample_stages(t)
+            want = stage_parameters(ref, t, 10, 0.1)
+            np.testing.assert_array_equal(e.p_stage[:11], want, err_msg=f"{type(ref).__name__} t={t}")
+
+
+def test_stage_program_rejects_what_it_cannot_run():
+    from quadmpc.engine.program import stage_program
+
+    t = ca.SX.sym("t")
+    with pytest.raises(ValueError, match="not supported"):
+        stage_program(ca.Function("f", [t], [ca.erf(t)]))
+    with pytest.raises(ValueError, match="one scalar"):
+        stage_program(ca.Function("f", [ca.SX.sym("a", 2)], [t * 0]))

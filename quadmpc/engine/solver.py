@@ -51,7 +51,8 @@ def output_index(nu: int) -> MappingProxyType:
 class _Ctx(ctypes.Structure):
     _fields_ = [("set", ctypes.c_void_p), ("inp", ctypes.c_void_p), ("ps", ctypes.c_void_p), ("psd", ctypes.c_void_p),
                 ("pg", ctypes.c_void_p), ("st", ctypes.c_void_p), ("out", ctypes.c_void_p), ("w", ctypes.c_void_p),
-                ("iw", ctypes.c_void_p), ("nmax", ctypes.c_longlong), ("kmax", ctypes.c_longlong)]
+                ("iw", ctypes.c_void_p), ("nmax", ctypes.c_longlong), ("kmax", ctypes.c_longlong),
+                ("prog", ctypes.c_void_p), ("pconst", ctypes.c_void_p), ("pwork", ctypes.c_void_p)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,7 +227,9 @@ class Engine:
         self._off = dict(W=lay(6), uprev=lay(7), z=lay(8), eps=lay(9), count=lay(10), D0=lay(11))
         self.oi = output_index(d.nu)
         self._ctx = _Ctx(*(a.ctypes.data for a in (self.set, self.inp, self.p_stage, self.p_stage_rate, self.p_global,
-                                                   self.state, self.out, self.work, self.iwork)), nm, kc)
+                                                   self.state, self.out, self.work, self.iwork)), nm, kc,
+                         None, None, None)
+        self._program = None
         self._ctxp = ctypes.addressof(self._ctx)
         vp = ctypes.c_void_p
         self._update = raw.qe_update
@@ -239,6 +242,8 @@ class Engine:
         self._precond.restype, self._precond.argtypes = ctypes.c_int, [vp]
         self._res = raw.qe_eval_residual
         self._res.restype, self._res.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double, vp]
+        self._sample = raw.qe_sample_stages
+        self._sample.restype, self._sample.argtypes = ctypes.c_int, [vp, ctypes.c_double]
         self._jvp = raw.qe_eval_jvp
         self._jvp.restype, self._jvp.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double] + [vp] * 5
         self.dt = float(s.dt if s.dt is not None else d.step)
@@ -366,6 +371,33 @@ class Engine:
                 raise ValueError(f"p_global must have n_pg = {d.n_pg} entries, got {a.size}")
             self.p_global[:] = a
 
+    def set_stage_program(self, program) -> None:
+        """Let the engine compute the stage parameters itself from ``program`` at every reset/update.
+
+        Parameters
+        ----------
+        program : quadmpc.engine.program.StageProgram or None
+            A function of time run by the engine's interpreter at the stage
+            times (no compile; e.g. a reference trajectory); None: the caller
+            fills :attr:`p_stage` again.
+        """
+        if program is None:
+            self._program = None
+            self._ctx.prog = self._ctx.pconst = self._ctx.pwork = None
+            return
+        if program.n_ps != self.description.n_ps:
+            raise ValueError(f"the stage program writes {program.n_ps} values, the description has n_ps = "
+                             f"{self.description.n_ps}")
+        work = np.zeros(program.n_work)
+        self._program = (program, work)  # keep the arrays alive
+        self._ctx.prog = program.code.ctypes.data
+        self._ctx.pconst = program.consts.ctypes.data
+        self._ctx.pwork = work.ctypes.data
+
+    def sample_stages(self, t: float) -> None:
+        """Fill :attr:`p_stage` from the stage program at time t (the fused update does this itself)."""
+        self._sample(self._ctxp, t)
+
     def _state_input(self, t, x, name) -> None:
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.shape != (self.nx,):
@@ -484,6 +516,8 @@ class Engine:
         dt, zeta, h = self.dt, self.zeta, s.fd_step
         delta = d.delta(t, N) if math.isfinite(t) else math.nan
         out[oi["delta"]] = delta
+        if self._program is not None and math.isfinite(t):
+            self.sample_stages(t)
         ps = self.p_stage[: N + 1]
         pg = self.p_global
         err, usafe = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_misc"](x, ps[0], pg))

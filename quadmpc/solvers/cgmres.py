@@ -43,6 +43,7 @@ import numpy as np
 
 from quadmpc.controller import Controller, validate_state
 from quadmpc.engine.generate import engine_spec
+from quadmpc.engine.program import stage_program
 from quadmpc.engine.quadrotor import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
 from quadmpc.engine.solver import Engine, EngineSettings
 from quadmpc import native
@@ -347,6 +348,14 @@ class CgmresController(Controller):
         self._have_prev = False
         self._external_bias = np.zeros(3)
         self._engine.p_global[:] = global_parameters(ocp)
+        # The reference runs inside the engine as a program of its CasADi expression (no compile);
+        # one the interpreter cannot run is sampled in Python at every update instead.
+        try:
+            self._engine.set_stage_program(stage_program(ocp.reference.function(), columns=(0, 3, 6, None)))
+            self._sample_in_python = False
+        except ValueError as exc:
+            log.info("reference sampled in Python: %s", exc)
+            self._sample_in_python = True
 
     # ------------------------------------------------------------ interface
     @property
@@ -465,12 +474,13 @@ class CgmresController(Controller):
         e = self._engine
         t_start = time.perf_counter_ns()
         x = np.asarray(x, dtype=float)
-        finite = math.isfinite(t) and bool(np.all(np.isfinite(x)))
         gain = self.settings.disturbance_gain
-        if gain > 0.0:
-            self._estimate_bias(x, finite, gain)
-        if finite:
-            self._stage_parameters(t)
+        if gain > 0.0 or self._sample_in_python:
+            finite = math.isfinite(t) and bool(np.isfinite(x).all())
+            if gain > 0.0:
+                self._estimate_bias(x, finite, gain)
+            if finite and self._sample_in_python:
+                self._stage_parameters(t)
         out = e.update(t, x) if self._fused else e.update_python(t, x)
         oi = e.oi
         u = out[oi["u"]].copy()

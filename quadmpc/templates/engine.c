@@ -112,7 +112,9 @@ static const casadi_real qe_margin[QE_NU] = QE_MARGIN_INIT;
 
 /* Every buffer of one controller. Sizes: set QE_S_SIZE, in QE_I_SIZE, ps and psd (nmax+1) x QE_NPS
  * (row i = stage i), pg QE_NPG, st QE_ST_SIZE(nmax), out QE_O_SIZE, w QE_WORK_SIZE(nmax, kmax),
- * iw QE_IWORK_SIZE(nmax). psd (the time rates of ps, predictor only) may be 0 (zero rates). */
+ * iw QE_IWORK_SIZE(nmax). psd (the time rates of ps, predictor only) may be 0 (zero rates).
+ * With a stage-parameter program (prog != 0) the update and the reset fill the rows 0..N of ps
+ * (which must then be writable) from the program at the stage times. */
 typedef struct {
   const casadi_real* set;
   const casadi_real* in;
@@ -125,6 +127,9 @@ typedef struct {
   casadi_int* iw;
   casadi_int nmax;
   casadi_int kmax;
+  const casadi_int* prog;    /* stage-parameter program (quadmpc/engine/program.py), or 0 */
+  const casadi_real* pconst; /* its constants */
+  casadi_real* pwork;        /* its work (prog[1] values) */
 } qe_ctx;
 
 /* Scratch pointers carved out of c->w. */
@@ -231,6 +236,79 @@ static void qe_delta(const casadi_real* set, casadi_real t, casadi_int N, casadi
     *scale = 1.0;
     *ddelta = 0.0;
     *delta0 = set[QE_S_STEP0] > 0.0 ? set[QE_S_STEP0] : *delta;
+  }
+}
+
+/* ---------------------------------------------------------------- stage-parameter program */
+/* Evaluate the program at time t into row (an interpreter of CasADi's SX instructions; each
+ * operation as CasADi's own virtual machine computes it). */
+static void qe_program(const casadi_int* prog, const casadi_real* cst, casadi_real* w, casadi_real t,
+                       casadi_real* row) {
+  const casadi_int n = prog[0];
+  const casadi_int* in = prog + 4;
+  casadi_int k;
+  for (k = 0; k < n; ++k, in += 4) {
+    const casadi_int d = in[1], a = in[2], b = in[3];
+    switch (in[0]) {
+      case 0: w[d] = w[a]; break;                           /* OP_ASSIGN */
+      case 1: w[d] = w[a] + w[b]; break;                    /* OP_ADD */
+      case 2: w[d] = w[a] - w[b]; break;                    /* OP_SUB */
+      case 3: w[d] = w[a] * w[b]; break;                    /* OP_MUL */
+      case 4: w[d] = w[a] / w[b]; break;                    /* OP_DIV */
+      case 5: w[d] = -w[a]; break;                          /* OP_NEG */
+      case 6: w[d] = exp(w[a]); break;
+      case 7: w[d] = log(w[a]); break;
+      case 8: case 9: w[d] = pow(w[a], w[b]); break;        /* OP_POW, OP_CONSTPOW */
+      case 10: w[d] = sqrt(w[a]); break;
+      case 11: w[d] = w[a] * w[a]; break;                   /* OP_SQ */
+      case 12: w[d] = 2. * w[a]; break;                     /* OP_TWICE */
+      case 13: w[d] = sin(w[a]); break;
+      case 14: w[d] = cos(w[a]); break;
+      case 15: w[d] = tan(w[a]); break;
+      case 16: w[d] = asin(w[a]); break;
+      case 17: w[d] = acos(w[a]); break;
+      case 18: w[d] = atan(w[a]); break;
+      case 19: w[d] = w[a] < w[b]; break;
+      case 20: w[d] = w[a] <= w[b]; break;
+      case 21: w[d] = w[a] == w[b]; break;
+      case 22: w[d] = w[a] != w[b]; break;
+      case 23: w[d] = !w[a]; break;
+      case 24: w[d] = w[a] && w[b]; break;
+      case 25: w[d] = w[a] || w[b]; break;
+      case 26: w[d] = floor(w[a]); break;
+      case 27: w[d] = ceil(w[a]); break;
+      case 28: w[d] = fmod(w[a], w[b]); break;
+      case 29: w[d] = fabs(w[a]); break;
+      case 30: w[d] = w[a] < 0 ? -1 : (w[a] > 0 ? 1 : w[a]); break; /* OP_SIGN */
+      case 31: w[d] = copysign(w[a], w[b]); break;
+      case 32: w[d] = w[a] == 0 ? 0 : w[b]; break;          /* OP_IF_ELSE_ZERO */
+      case 34: w[d] = fmin(w[a], w[b]); break;
+      case 35: w[d] = fmax(w[a], w[b]); break;
+      case 36: w[d] = 1. / w[a]; break;                     /* OP_INV */
+      case 37: w[d] = sinh(w[a]); break;
+      case 38: w[d] = cosh(w[a]); break;
+      case 39: w[d] = tanh(w[a]); break;
+      case 43: w[d] = atan2(w[a], w[b]); break;
+      case 44: w[d] = cst[a]; break;                        /* OP_CONST */
+      case 45: w[d] = t; break;                             /* OP_INPUT */
+      case 46: if (d >= 0) row[d] = w[a]; break;            /* OP_OUTPUT */
+      default: break;
+    }
+  }
+}
+
+/* Fill the rows 0..N of ps from the program at the stage times t + i delta (or t, t + delta_0,
+ * t + delta_0 + delta, ...), when there is a program. */
+static void qe_fill_stages(const qe_ctx* c, casadi_real t, casadi_int N, casadi_real delta, casadi_real delta0) {
+  casadi_real* ps = (casadi_real*)c->ps;
+  casadi_int i;
+  if (!c->prog) return;
+  for (i = 0; i <= N; ++i) {
+    const casadi_real ti = delta0 == delta ? t + (casadi_real)i * delta
+                                           : (i ? t + (delta0 + (casadi_real)(i - 1) * delta) : t);
+    casadi_int j;
+    for (j = 0; j < QE_NPS; ++j) ps[i * QE_NPS + j] = 0.0; /* structural zeros of the program's outputs */
+    qe_program(c->prog, c->pconst, c->pwork, ti, ps + i * QE_NPS);
   }
 }
 
@@ -514,6 +592,8 @@ CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
   int status = 0;
   casadi_int i;
   qe_carve(c, &s);
+  qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
+  qe_fill_stages(c, t, N, delta, delta0);
   qe_newton_run(c, &s, 1, (casadi_int)set[QE_S_NEWTON_MAX]);
   eps = st[QE_ST_EPS(nm)];
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
@@ -537,6 +617,15 @@ CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
     qe_zinit(arg, res, s.ciw, s.cw, 0);
   }
   return status;
+}
+
+/* Fill the stage parameters from the program at time t (no-op without a program). */
+CASADI_SYMBOL_EXPORT int qe_sample_stages(const qe_ctx* c, casadi_real t) {
+  casadi_real delta, scale, ddelta, delta0;
+  const casadi_int N = (casadi_int)c->set[QE_S_N];
+  qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
+  qe_fill_stages(c, t, N, delta, delta0);
+  return 0;
 }
 
 /* The residual F(U; x0, ps, up, eps) at time t (N from the settings; scaled like the update's). */
@@ -606,6 +695,8 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   for (i = 0; i < QE_O_SIZE; ++i) out[i] = 0.0;
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
   out[QE_O_DELTA] = delta;
+
+  if (isfinite(t)) qe_fill_stages(c, t, N, delta, delta0);
 
   /* Tracking error and the safe input (which depends on the global parameters only). */
   arg[0] = x; arg[1] = ps; arg[2] = pg; res[0] = &err; res[1] = usafe;

@@ -1,0 +1,135 @@
+"""The general engine against the former whole-horizon fused kernel, side by side in one run.
+
+    .venv/bin/python benchmarks/bench_engine.py --old-checkout /tmp/oldmain --N 5 10 15 --rounds 3
+
+``--old-checkout`` is a throwaway checkout of the commit before the engine
+(``git worktree add /tmp/oldmain f1246d4``); the script links its
+``codegen/templates`` as ``quadmpc/templates`` (so that it imports without an
+editable install) and builds its kernels into a temporary cache. Each (implementation, N) runs in its own worker process,
+alternating old/new for ``--rounds`` rounds so that the machine's drift hits
+both alike; a worker flies the ``improved`` controller (N, k_max = 5, bounds
+on, Lyapunov check strict) on the exact zero-order-hold point mass along the
+paper's lissajous and reports the median of the native kernel's own time
+(``solver_ns``) and of the whole ``step()`` (``update_ns``). The engine is
+additionally timed at ``--engine-only`` horizons (e.g. 100), and its compile
+time is measured from a fresh cache. Prints a Markdown table; ``--json``
+writes the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from pathlib import Path
+
+WORKER = r"""
+import json, sys, time
+import numpy as np
+from quadmpc.ocp import Ocp
+from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+N, updates = int(sys.argv[1]), int(sys.argv[2])
+t0 = time.perf_counter()
+c = CgmresController(CgmresSettings(ocp=Ocp(horizon=N), kmax=5, lyapunov="strict"))
+build_s = time.perf_counter() - t0
+m, g, dt = 1.12, np.array([0.0, 0.0, 9.81]), c.dt
+kernel, step = [], []
+for rep in range(max(1, updates // 300)):
+    x = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    c.reset(x, 0.0)
+    for k in range(300):
+        u = c.step(k * dt, x)
+        a = u / m - g
+        x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * a * dt * dt, x[3:] + a * dt])
+    r = c.records()
+    kernel.append(np.asarray(r.solver_ns)); step.append(np.asarray(r.update_ns))
+kernel, step = np.concatenate(kernel), np.concatenate(step)
+print(json.dumps({"kernel_us": float(np.median(kernel)) / 1e3, "step_us": float(np.median(step)) / 1e3,
+                  "kernel_p99_us": float(np.percentile(kernel, 99)) / 1e3, "build_s": build_s,
+                  "fallbacks": int(np.sum(r.fallback == 1))}))
+"""
+
+
+def _worker(checkout: Path | None, build_dir: Path, N: int, updates: int) -> dict:
+    env = dict(os.environ, QUADMPC_BUILD_DIR=str(build_dir))
+    cmd = [sys.executable, "-c", WORKER, str(N), str(updates)]
+    if checkout is not None:
+        # The old checkout's own code and templates, without this environment's editable install
+        # (-S skips its import hook; the dependencies come from site-packages directly).
+        paths = sysconfig.get_paths()
+        env["PYTHONPATH"] = os.pathsep.join([str(checkout), paths["purelib"], paths["platlib"]])
+        cmd.insert(1, "-S")
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, timeout=3600)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _engine_compile_seconds() -> float:
+    """Wall time of generating and compiling the quadrotor engine into an empty cache (s)."""
+    from quadmpc import native
+    from quadmpc.engine.generate import engine_spec
+    from quadmpc.engine.quadrotor import quadrotor_description
+    from quadmpc.ocp import Ocp
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        native.build(engine_spec(quadrotor_description(Ocp(horizon=200))), build_dir=tmp)
+        return time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--old-checkout", type=Path, required=True, help="checkout of the pre-engine commit")
+    ap.add_argument("--N", type=int, nargs="+", default=[5, 10, 15])
+    ap.add_argument("--engine-only", type=int, nargs="*", default=[100])
+    ap.add_argument("--updates", type=int, default=3000, help="updates per worker (multiples of 300)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    link = args.old_checkout / "quadmpc" / "templates"
+    if not link.exists():
+        link.symlink_to(Path("..") / "codegen" / "templates")
+    rows: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        old_build, new_build = Path(tmp) / "old", Path(tmp) / "new"
+        for N in args.N:  # warm the caches (compile outside the timed runs)
+            _worker(args.old_checkout, old_build, N, 300)
+            _worker(None, new_build, N, 300)
+        for r in range(args.rounds):
+            for N in args.N:
+                for name, co, bd in (("old", args.old_checkout, old_build), ("engine", None, new_build)):
+                    rows.setdefault((name, N), []).append(_worker(co, bd, N, args.updates))
+        for N in args.engine_only:
+            _worker(None, new_build, N, 300)
+            rows[("engine", N)] = [_worker(None, new_build, N, args.updates) for _ in range(args.rounds)]
+    compile_s = _engine_compile_seconds()
+
+    def med(name, N, key):
+        vals = sorted(x[key] for x in rows[(name, N)])
+        return vals[len(vals) // 2]
+
+    print("| N | former kernel µs | engine kernel µs | ratio | former step() µs | engine step() µs |")
+    print("|---|---|---|---|---|---|")
+    result = {"compile_s": compile_s, "rows": []}
+    for N in args.N:
+        ko, ke = med("old", N, "kernel_us"), med("engine", N, "kernel_us")
+        so, se = med("old", N, "step_us"), med("engine", N, "step_us")
+        print(f"| {N} | {ko:.2f} | {ke:.2f} | {ke / ko:.2f} | {so:.2f} | {se:.2f} |")
+        result["rows"].append({"N": N, "old_kernel_us": ko, "engine_kernel_us": ke, "old_step_us": so,
+                               "engine_step_us": se})
+    for N in args.engine_only:
+        ke, se = med("engine", N, "kernel_us"), med("engine", N, "step_us")
+        print(f"| {N} | – | {ke:.2f} | – | – | {se:.2f} |")
+        result["rows"].append({"N": N, "engine_kernel_us": ke, "engine_step_us": se})
+    print(f"\nengine compile time (fresh cache, any N): {compile_s:.2f} s")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
