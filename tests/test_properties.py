@@ -351,9 +351,9 @@ def test_ocp_inside_its_documented_ranges(horizon, step, rho, q, r, margin_lo, m
 
 
 @pytest.mark.parametrize("kwargs, field, bounds", [
-    ({"horizon": 0}, "horizon", (1, 100)),
-    ({"horizon": 101}, "horizon", (1, 100)),
-    ({"horizon": True}, "horizon", (1, 100)),
+    ({"horizon": 0}, "horizon", (1, 500)),
+    ({"horizon": 501}, "horizon", (1, 500)),
+    ({"horizon": True}, "horizon", (1, 500)),
     ({"step": 0.0}, "step", (0, 10)),
     ({"step": float(np.nextafter(10.0, 11.0))}, "step", (0, 10)),
     ({"step": "0.1"}, "step", (0, 10)),
