@@ -47,19 +47,12 @@ import time
 import numpy as np
 
 from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import EstimatorSettings
+from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
+from quadmpc.inner import PidGains
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import PAPER_Q, VehicleParams
 from quadmpc.plants import RigidBodyPlant
 from quadmpc.sim import simulate
-
-
-def rotorpy_linear_drag(params: VehicleParams, vehicle) -> tuple:
-    """rotorpy's rotor H-force linearised at hover: D = 4 ω_hover (k_d, k_d, k_z), N·s/m (world ≈ body near hover)."""
-    from quadmpc.rotorpy.vehicle import hover_rotor_speed
-
-    w = 4.0 * hover_rotor_speed(params, vehicle)
-    return (w * vehicle.k_d, w * vehicle.k_d, w * vehicle.k_z)
 
 
 #: The "fast" tuning (beyond the paper): 100 Hz, RK4, position weights × 10, first interval = Δt.
@@ -68,14 +61,8 @@ FAST = dict(rate=100.0, discretization="rk4", first_interval="update", Q=FAST_Q)
 
 
 #: First-order force lag of each plant's inner loop in the filter's model, s: rotorpy's
-#: 23 rad/s attitude loop (0.05 s, the better of 0.05 and 0.09 = 2ζ/ω in a scan) and
-#: the own plant's 120 rad/s PID (2ζ/ω = 2·0.9/120 = 0.015 s).
-LAG = {"rotorpy": 0.05, "own": 0.015}
-
-
-def rotorpy_max_thrust(vehicle) -> float:
-    """Largest collective thrust of the rotorpy vehicle, 4 k_η ω_max², N."""
-    return 4.0 * vehicle.k_eta * vehicle.rotor_speed_max ** 2
+#: 23 rad/s attitude loop (ROTORPY_LAG) and the own plant's 120 rad/s PID (K_D/K_P).
+LAG = {"rotorpy": ROTORPY_LAG, "own": PidGains().kd[0] / PidGains().kp[0]}
 
 
 def controllers(drag: tuple, lag: float, max_thrust=None) -> dict:
@@ -129,7 +116,7 @@ def main() -> None:
 
     params = VehicleParams()
     vehicle = RotorpyVehicle()
-    drag = rotorpy_linear_drag(params, vehicle)
+    drag = rotor_drag_coefficients(params, vehicle)
     winds = {
         "rotorpy, no wind": WindSpec(),
         "rotorpy, constant 2 m/s": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
@@ -154,7 +141,7 @@ def main() -> None:
         d = (0.0, 0.0, 0.0) if own else drag
         results[scenario] = {}
         for label, config in controllers(d, LAG["own" if own else "rotorpy"],
-                                         None if own else rotorpy_max_thrust(vehicle)).items():
+                                         None if own else rotor_thrust_limit(vehicle)).items():
             row = fly(config, stepper(scenario, config.update_period), args.duration)
             results[scenario][label] = row
             print(f"{scenario:26s} {label:18s} {row['status']:>4s} {row['rmse_after_5s_mm']:8.2f} "

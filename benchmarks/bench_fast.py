@@ -40,9 +40,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bench_estimator import FAST, LAG, fly, rotorpy_linear_drag, rotorpy_max_thrust  # noqa: E402  (same folder)
+from bench_estimator import FAST, LAG, fly  # noqa: E402  (same folder)
 from quadmpc.controllers import ControllerConfig  # noqa: E402
-from quadmpc.estimation import EstimatorSettings  # noqa: E402
+from quadmpc.estimation import EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit  # noqa: E402
 from quadmpc.io import atomic_path, atomic_write_text, strict_json  # noqa: E402
 from quadmpc.params import VehicleParams  # noqa: E402
 from quadmpc.plants import RigidBodyPlant  # noqa: E402
@@ -79,7 +79,7 @@ def main() -> None:
     params = VehicleParams()
     vehicle = RotorpyVehicle()
     plants = {"own rigid": ((0.0, 0.0, 0.0), LAG["own"], None),
-              "rotorpy": (rotorpy_linear_drag(params, vehicle), LAG["rotorpy"], rotorpy_max_thrust(vehicle))}
+              "rotorpy": (rotor_drag_coefficients(params, vehicle), LAG["rotorpy"], rotor_thrust_limit(vehicle))}
     steppers: dict = {}
 
     def stepper(plant: str, dt: float):

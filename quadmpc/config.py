@@ -36,7 +36,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence, Union
 
-from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, check_rate, update_period
+from quadmpc.controllers import CONTROLLER_NAMES, FIRST_INTERVALS, ControllerConfig, check_rate, update_period
+from quadmpc.estimation import estimator_for_plant
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
@@ -83,7 +84,8 @@ ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres"
 #: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
 TRACK_KEYS: tuple[str, ...] = (
     "trajectory", "trajectory_params", "reference_csv", "controller", "plant", "N", "kmax",
-    "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "wind", "wind_model",
+    "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free",
+    "estimator", "estimator_bandwidth", "first_interval", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
     "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "rotorpy_vehicle", "rotorpy_seed",
 )  # fmt: skip
@@ -127,6 +129,9 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "lyapunov": OrNone(OneOf(("strict", "ball", "off"))),
     "adaptive": Flag(),
     "offset_free": Flag(),
+    "estimator": Flag(),
+    "estimator_bandwidth": Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s"),
+    "first_interval": OneOf(FIRST_INTERVALS),
     "wind": OneOf(GUST_PRESET_NAMES),
     "wind_model": OneOf(DISTURBANCE_MODES),
     "mass_scale": Real(lo=0.0, hi=100.0, lo_open=True),
@@ -202,6 +207,17 @@ class TrackSettings:
     offset_free : bool
         Offset-free prediction for the C/GMRES controllers, default False; a
         compared ipopt/smc flies without it.
+    estimator : bool
+        Offset-free prediction through the [p, v, d] Kalman filter
+        (:mod:`quadmpc.estimation`) for the C/GMRES controllers, with the
+        plant's inner-loop lag, drag and thrust limit
+        (:func:`~quadmpc.estimation.estimator_for_plant`); default False; not
+        with ``offset_free``.
+    estimator_bandwidth : float
+        Its bandwidth ω_d, rad/s, default 1.5, in (0, 0.2/Δt].
+    first_interval : {"step", "update"}
+        First prediction interval δ (default) or the update period Δt
+        (:attr:`~quadmpc.controllers.ControllerConfig.first_interval`).
     wind : {"none", "small", "strong"}
         Gust preset (SPEC §7: at 10, 15, 20 s for 0.2 s), default ``"none"``.
     wind_model : {"acceleration", "drag"}
@@ -249,6 +265,9 @@ class TrackSettings:
     lyapunov: str | None = None
     adaptive: bool = False
     offset_free: bool = False
+    estimator: bool = False
+    estimator_bandwidth: float = 1.5
+    first_interval: str = "step"
     wind: str = "none"
     wind_model: str = "acceleration"
     mass_scale: float = 1.0
@@ -308,6 +327,12 @@ class TrackSettings:
         if self.adaptive and self.controller not in ADAPTIVE_CONTROLLERS:
             raise SettingError("adaptive", f"the adaptive horizon is available for {', '.join(ADAPTIVE_CONTROLLERS)}, not {self.controller!r}")
         object.__setattr__(self, "offset_free", _check("offset_free", self.offset_free))
+        for key in ("estimator", "estimator_bandwidth", "first_interval"):
+            object.__setattr__(self, key, _check(key, getattr(self, key)))
+        if self.estimator and self.offset_free:
+            raise SettingError("estimator", "estimator and offset_free are two estimators of the same bias: choose one")
+        if self.estimator and self.controller not in CGMRES_CONTROLLERS:
+            raise SettingError("estimator", f"estimator is available for {', '.join(CGMRES_CONTROLLERS)}, not {self.controller!r}")
         if self.offset_free and self.controller not in CGMRES_CONTROLLERS:
             raise SettingError("offset_free", f"offset_free is available for {', '.join(CGMRES_CONTROLLERS)}, not {self.controller!r}")
         _check("wind", self.wind)
@@ -409,10 +434,14 @@ class TrackSettings:
                 lyapunov=self.lyapunov,
                 adaptive=self.adaptive and name in ADAPTIVE_CONTROLLERS,
                 offset_free=self.offset_free and name in CGMRES_CONTROLLERS,
+                first_interval=self.first_interval,
+                estimator=(estimator_for_plant(self.make_plant(), self.estimator_bandwidth)
+                           if self.estimator and name in CGMRES_CONTROLLERS else None),
             )
             config.settings()  # validates the controller's own settings now, before any run
         except ValueError as exc:
-            raise SettingError("controller", f"controller {name}: {_one_line(exc)}") from None
+            key = "estimator_bandwidth" if "EstimatorSettings.bandwidth" in str(exc) else "controller"
+            raise SettingError(key, f"controller {name}: {_one_line(exc)}") from None
         return config
 
     def validate(self) -> Reference:

@@ -57,14 +57,22 @@ from quadmpc.validation import OrNone, Real, Vector, check_fields
 
 __all__ = [
     "MAX_BANDWIDTH_PERIODS",
+    "ROTORPY_LAG",
     "DisturbanceObserver",
     "EstimatorSettings",
     "OffsetFreeController",
+    "estimator_for_plant",
+    "rotor_drag_coefficients",
+    "rotor_thrust_limit",
 ]
 
 #: ω_d Δt must not exceed this: a random-walk estimate faster than a fifth of
 #: the update rate (in rad per update) has no separation from the loop itself.
 MAX_BANDWIDTH_PERIODS = 0.2
+
+#: Force lag (s) of rotorpy's ``cmd_ctatt`` attitude loop (kp 544, kd 46.64, ~23 rad/s)
+#: in the filter's model: the better of 0.05 and kd/kp = 0.086 in a scan (README).
+ROTORPY_LAG = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -353,3 +361,53 @@ class OffsetFreeController(Controller):
         out["estimator"] = self.settings.to_dict()
         out["estimator_spectral_radius"] = self.observer.spectral_radius
         return out
+
+
+def rotor_drag_coefficients(params: VehicleParams, vehicle: Any) -> tuple:
+    """rotorpy's rotor H-force ``−ω_i diag(k_d, k_d, k_z) v`` summed over 4 rotors at hover speed.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        Mass (kg) and gravity.
+    vehicle : quadmpc.rotorpy.vehicle.RotorpyVehicle
+        Read for ``k_eta`` (N/(rad/s)²), ``k_d``, ``k_z`` (N/(m/s)/(rad/s)).
+
+    Returns
+    -------
+    tuple of 3 float
+        Linear drag D = 4 ω_hover (k_d, k_d, k_z), N·s/m (body axes ≈ world
+        axes near hover): (0.2495, 0.2495, 0.4864) for the issue-10 vehicle.
+    """
+    w = 4.0 * math.sqrt(params.mass * params.gravity / (4.0 * vehicle.k_eta))
+    return (w * vehicle.k_d, w * vehicle.k_d, w * vehicle.k_z)
+
+
+def rotor_thrust_limit(vehicle: Any) -> float:
+    """Largest collective thrust 4 k_η ω_max² of a rotorpy vehicle, N (19.99 for the issue-10 vehicle)."""
+    return 4.0 * vehicle.k_eta * vehicle.rotor_speed_max ** 2
+
+
+def estimator_for_plant(plant: Any, bandwidth: float = 1.5) -> EstimatorSettings:
+    """Filter settings that know a simulation plant's inner-loop lag, drag and thrust limit.
+
+    Parameters
+    ----------
+    plant : RigidBodyPlant, PointMassPlant or quadmpc.rotorpy.plant.RotorpyPlant
+        Rigid body: lag = K_D/K_P of the roll PID (2ζ/ω of its dominant pair,
+        0.0148 s for the default gains), no drag. Point mass: no lag, no drag.
+        rotorpy (anything with a ``vehicle``): :data:`ROTORPY_LAG`, the rotor
+        drag of :func:`rotor_drag_coefficients` when its aerodynamics are on,
+        and the thrust limit of :func:`rotor_thrust_limit`.
+    bandwidth : float
+        ω_d, rad/s.
+    """
+    vehicle = getattr(plant, "vehicle", None)
+    if vehicle is not None:
+        drag = rotor_drag_coefficients(plant.params, vehicle) if getattr(vehicle, "aero", True) else (0.0, 0.0, 0.0)
+        return EstimatorSettings(bandwidth=bandwidth, lag=ROTORPY_LAG, drag=drag,
+                                 max_thrust=rotor_thrust_limit(vehicle))
+    gains = getattr(plant, "gains", None)
+    if gains is not None:
+        return EstimatorSettings(bandwidth=bandwidth, lag=float(gains.kd[0]) / float(gains.kp[0]))
+    return EstimatorSettings(bandwidth=bandwidth)

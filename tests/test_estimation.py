@@ -194,3 +194,39 @@ def test_weights_and_smoothing_of_a_configuration():
         ControllerConfig(Q=(1.0, 2.0))
     with pytest.raises(ValueError, match="rho"):
         ControllerConfig(rho=-1.0)
+
+
+def test_track_settings_estimator():
+    from quadmpc.config import SettingError, TrackSettings
+    from quadmpc.inner import PidGains
+
+    s = TrackSettings(controller="cgmres", compare=("smc",), estimator=True, rate=100.0, estimator_bandwidth=4.0,
+                      first_interval="update")
+    est = s.controller_config("cgmres").estimator
+    assert est.bandwidth == 4.0 and est.lag == pytest.approx(PidGains().kd[0] / PidGains().kp[0])
+    assert s.controller_config("smc").estimator is None  # a compared smc flies without it
+    assert s.controller_config("cgmres").ocp().first_step == pytest.approx(0.01)
+    with pytest.raises(SettingError) as info:
+        TrackSettings(controller="cgmres", estimator=True, estimator_bandwidth=4.0).validate()  # 10 Hz: ≤ 2 rad/s
+    assert info.value.key == "estimator_bandwidth"
+    for bad in (dict(estimator=True, offset_free=True), dict(controller="smc", estimator=True),
+                dict(estimator="yes"), dict(first_interval="half"), dict(estimator_bandwidth=0.0)):
+        with pytest.raises(SettingError):
+            TrackSettings(**{"controller": "cgmres", **bad})
+
+
+def test_estimator_for_rotorpy_knows_its_drag_and_thrust():
+    from quadmpc.estimation import ROTORPY_LAG, estimator_for_plant, rotor_drag_coefficients, rotor_thrust_limit
+
+    pytest.importorskip("rotorpy")
+    from quadmpc.rotorpy.plant import RotorpyPlant
+    from quadmpc.rotorpy.vehicle import RotorpyVehicle
+
+    v = RotorpyVehicle()
+    # issue 10's vehicle: hover at sqrt(m g / 4 k_eta) = 524.1 rad/s; ω_max = 707 rad/s
+    np.testing.assert_allclose(rotor_drag_coefficients(P, v), (0.24947, 0.24947, 0.48636), rtol=1e-4)
+    assert rotor_thrust_limit(v) == pytest.approx(19.994, rel=1e-4)
+    est = estimator_for_plant(RotorpyPlant())
+    assert est.lag == ROTORPY_LAG and est.max_thrust == pytest.approx(19.994, rel=1e-4)
+    assert estimator_for_plant(RotorpyPlant(vehicle=RotorpyVehicle(aero=False))).drag == (0.0, 0.0, 0.0)
+    assert estimator_for_plant(PointMassPlant()).lag == 0.0

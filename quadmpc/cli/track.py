@@ -78,6 +78,13 @@ def _option_of(key: str) -> str:
 @click.option("--offset-free/--no-offset-free", default=False, show_default=True,
               help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
                    "removes the offset of a wrong mass or steady wind).")
+@click.option("--estimator/--no-estimator", default=False, show_default=True,
+              help="Offset-free prediction through a Kalman filter on [p, v, d] that knows the plant's inner-loop "
+                   "lag, drag and thrust limit (C/GMRES controllers; not with --offset-free).")
+@click.option("--estimator-bandwidth", type=float, default=1.5, show_default=True,
+              help="Bandwidth of the disturbance estimate, rad/s, at most 0.2 x the update rate.")
+@click.option("--first-interval", type=click.Choice(("step", "update")), default="step", show_default=True,
+              help="First prediction interval: the shooting interval δ, or the update period 1/rate.")
 @click.option("--wind", type=click.Choice(GUST_PRESET_NAMES), default="none", show_default=True,
               help="Gusts at 10, 15 and 20 s for 0.2 s (paper §4.4).")
 @click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
@@ -136,6 +143,8 @@ def track(ctx: click.Context, **options: Any) -> None:
             kmax=options["kmax"], duration=options["duration"], dt=options["dt"], rate=options["rate"],
             discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
             adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
+            estimator=options["estimator"], estimator_bandwidth=options["estimator_bandwidth"],
+            first_interval=options["first_interval"],
             wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
             **rotorpy_settings(options),
