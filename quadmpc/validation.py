@@ -62,6 +62,7 @@ __all__ = [
     "Vector",
     "check_fields",
     "check_kmax",
+    "real_array",
 ]
 
 
@@ -404,6 +405,46 @@ def check_fields(obj: Any, owner: _Opt[str] = None, **specs: Spec) -> None:
     for field_name, spec in specs.items():
         label = f"{prefix}.{field_name}" if prefix else field_name
         object.__setattr__(obj, field_name, spec.check(label, getattr(obj, field_name)))
+
+
+def real_array(name: str, value: Any, what: str) -> np.ndarray:
+    """``value`` as a float array, with the one behaviour for arrays: items must be real numbers.
+
+    For array-valued fields (waypoint tables) checked as a whole with numpy:
+    bools, strings and other objects are rejected before conversion, so
+    ``("0", "1")`` is not the times 0 and 1 s. Shape and range checks are the
+    caller's.
+
+    Parameters
+    ----------
+    name : str
+        Field name for the message.
+    value : array_like
+        The value.
+    what : str
+        The valid values, e.g. ``"a 1-D sequence of finite numbers (s)"``.
+
+    Returns
+    -------
+    numpy.ndarray of float64
+
+    Raises
+    ------
+    FieldError
+        ``name must be <what>, got <value>``.
+    """
+    error = FieldError(name, f"{name} must be {what}, got {_got(value)}")
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise error
+        return value.astype(float)
+    try:
+        items = np.asarray(value, dtype=object)
+    except (TypeError, ValueError):
+        raise error from None
+    if items.ndim == 0 or not all(_is_number(v) for v in items.reshape(-1)):
+        raise error
+    return items.astype(float)
 
 
 def check_kmax(name: str, kmax: Any, n_unknowns: int, what: str = "3N") -> int:

@@ -24,6 +24,7 @@ from quadmpc.validation import (
     Vector,
     check_fields,
     check_kmax,
+    real_array,
 )
 
 DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
@@ -147,3 +148,12 @@ def test_check_kmax_is_the_one_statement_of_the_rule():
     for bad in (0, 31, 5.0, True):
         with pytest.raises(FieldError, match=r"^kmax must be an integer in \[1, 3N\] = \[1, 30\], got "):
             check_kmax("kmax", bad, 30)
+
+
+def test_real_array_rejects_bools_strings_and_ragged_input():
+    np.testing.assert_array_equal(real_array("times", (0, 1.5), "times"), [0.0, 1.5])
+    np.testing.assert_array_equal(real_array("p", np.arange(6).reshape(2, 3), "p"), np.arange(6.0).reshape(2, 3))
+    assert real_array("p", [[0, 1, 2], [3, 4, 5]], "p").shape == (2, 3)
+    for bad in (("0", "1"), (True, 2.0), np.array([True, False]), [[0, 1], [2]], 3.0, None, [object()]):
+        with pytest.raises(FieldError, match=r"^times must be 1-D numbers \(s\), got "):
+            real_array("times", bad, "1-D numbers (s)")

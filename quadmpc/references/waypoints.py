@@ -14,6 +14,7 @@ import numpy as np
 
 from quadmpc.references.base import Reference, Symbolic
 from quadmpc.references.checks import MAX_MAGNITUDE, MIN_KNOT_SPACING
+from quadmpc.validation import OneOf, real_array
 
 __all__ = ["SPLINE_BOUNDARIES", "CsvReference"]
 
@@ -56,10 +57,7 @@ class CsvReference(Reference):
     boundary: str = "clamped"
 
     def __post_init__(self) -> None:
-        try:
-            times = np.asarray(self.times, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"times must be a 1-D sequence of finite numbers (s), got {self.times!r}") from None
+        times = real_array("times", self.times, "a 1-D sequence of finite numbers (s)")
         if times.ndim != 1 or times.shape[0] < 2:
             raise ValueError(f"times must be a 1-D sequence of at least 2 times (s), got shape {times.shape}")
         if not np.all(np.isfinite(times)):
@@ -73,10 +71,7 @@ class CsvReference(Reference):
             )
         if np.max(np.abs(times)) > MAX_MAGNITUDE:
             raise ValueError(f"times must lie in [-1e6, 1e6] s, got up to {float(np.max(np.abs(times))):g}")
-        try:
-            positions = np.asarray(self.positions, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"positions must be an (n, 3) array of finite numbers (m), got {self.positions!r}") from None
+        positions = real_array("positions", self.positions, "an (n, 3) array of finite numbers (m)")
         if positions.shape != (times.shape[0], 3):
             raise ValueError(
                 f"positions must have shape (n, 3) = ({times.shape[0]}, 3) to match times (m), "
@@ -86,10 +81,7 @@ class CsvReference(Reference):
             raise ValueError("positions must be finite (m); found NaN or infinite values")
         yaws = None
         if self.yaws is not None:
-            try:
-                yaws_arr = np.asarray(self.yaws, dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"yaws must be a 1-D sequence of finite numbers (rad) or None, got {self.yaws!r}") from None
+            yaws_arr = real_array("yaws", self.yaws, "a 1-D sequence of finite numbers (rad) or None")
             if yaws_arr.shape != times.shape:
                 raise ValueError(
                     f"yaws must have shape ({times.shape[0]},) to match times (rad), got {yaws_arr.shape}"
@@ -97,8 +89,7 @@ class CsvReference(Reference):
             if not np.all(np.isfinite(yaws_arr)):
                 raise ValueError("yaws must be finite (rad); found NaN or infinite values")
             yaws = tuple(float(y) for y in yaws_arr)
-        if self.boundary not in SPLINE_BOUNDARIES:
-            raise ValueError(f"boundary must be one of {SPLINE_BOUNDARIES}, got {self.boundary!r}")
+        OneOf(SPLINE_BOUNDARIES).check("boundary", self.boundary)
         object.__setattr__(self, "times", tuple(float(x) for x in times))
         object.__setattr__(self, "positions", tuple(tuple(float(c) for c in row) for row in positions))
         object.__setattr__(self, "yaws", yaws)
