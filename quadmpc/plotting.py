@@ -40,6 +40,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from quadmpc.io import atomic_path
 from quadmpc.results import ExitStatus, SimResult
@@ -188,11 +189,18 @@ def _time_grid(n_rows: int, n_cols: int = 1, height: float = 2.0) -> tuple[Figur
     return fig, axes
 
 
+def _few_ticks(*axes: Any) -> None:
+    """At most ~6 major ticks per linear axis: fewer tick objects, the costliest part of drawing."""
+    for axis in axes:
+        axis.set_major_locator(MaxNLocator(6))
+
+
 def _finish_time_axes(axes: np.ndarray, title: str | None) -> None:
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
+        _few_ticks(ax.xaxis, ax.yaxis)
     _figure_legend(axes.flat[0], title)
 
 
@@ -271,6 +279,7 @@ def plot_trajectory_3d(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+    _few_ticks(ax.xaxis, ax.yaxis, ax.zaxis)
     ax.legend(loc="upper left", fontsize="small")
     if title:
         fig.suptitle(title)
