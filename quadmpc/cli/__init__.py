@@ -1,4 +1,4 @@
-"""The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``sweep``, ``codegen``.
+"""The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``sweep``, ``codegen``, ``example``, ``export``.
 
 The command line is thin: each command (one module of this package) parses
 and checks its options, calls the library (:mod:`quadmpc.track`,
@@ -38,6 +38,7 @@ COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "sweep": ("quadmpc.cli.sweep", "Monte-Carlo campaign of a fault scenario, on Dask."),
     "codegen": ("quadmpc.cli.codegen", "Build every native kernel of the default commands ahead of time."),
     "example": ("quadmpc.cli.example", "Fly a shipped example of the general engine (cartpole, quadrotor, unicycle)."),
+    "export": ("quadmpc.cli.export", "Write a controller as dependency-free C for a flight computer."),
 })
 
 

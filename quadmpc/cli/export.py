@@ -1,0 +1,61 @@
+"""``quadmpc export``: write a controller as dependency-free C (quadmpc.export)."""
+
+from __future__ import annotations
+
+import click
+
+from quadmpc.cli.options import STDOUT, one_line, out_file
+
+__all__ = ["export"]
+
+_EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.export.EXPORTABLE (not imported for --help)
+
+
+@click.command()
+@click.option("--controller", type=click.Choice(_EXPORTABLE), default="improved", show_default=True,
+              help="Configuration of the registry to export.")
+@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True, help="Horizon N.")
+@click.option("--kmax", type=click.IntRange(1, 300), default=5, show_default=True, help="GMRES iterations per update.")
+@click.option("--float32", "float32", is_flag=True, default=False,
+              help="Single precision (qmpc_real is float; products by exact forward-mode AD).")
+@click.option("--prefix", default="qmpc", show_default=True, help="Prefix of the C names and files.")
+@click.option("--force", is_flag=True, default=False, help="Replace a previous export in --out (never other files).")
+@click.option("--out", required=True, type=click.Path(file_okay=False),
+              help="Folder to write: must not exist, be empty, or (with --force) hold a previous export.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Write the manifest (sizes, configuration, file digests) as JSON ('-': stdout).")
+def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str, force: bool, out: str,
+           json_path: str | None) -> None:
+    """Write the controller as one .c, one .h, an example main.c and a README.
+
+    \b
+    The C is the general engine's (the same the Python fused controller
+    runs): C99, only <math.h>, no allocation, no clock, no global state.
+    """
+    import json
+
+    from quadmpc.controllers import ControllerConfig
+    from quadmpc.export import ExportError, ExportSettings, check_target_folder, export_controller
+    from quadmpc.io import atomic_write_text
+
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    try:
+        config = ControllerConfig(name=controller, horizon=horizon, kmax=kmax)
+        settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
+        check_target_folder(out, overwrite=force)
+    except ExportError as exc:
+        raise click.BadParameter(one_line(exc), param_hint="'--out' / '--prefix'") from None
+    except ValueError as exc:
+        raise click.BadParameter(one_line(exc), param_hint="'--N' / '--kmax'") from None
+    try:
+        result = export_controller(config, out, settings)
+    except ExportError as exc:
+        raise click.ClickException(one_line(exc)) from None
+    to_stdout = json_file == STDOUT
+    click.echo(f"wrote {result.path}: {', '.join(result.files)}; state {result.state_bytes} bytes "
+               f"({settings.precision})", err=to_stdout)
+    text = json.dumps(result.manifest, indent=2, sort_keys=True) + "\n"
+    if to_stdout:
+        click.echo(text, nl=False)
+    elif json_file is not None:
+        atomic_write_text(json_file, text)
