@@ -940,7 +940,21 @@ def export_files(config, settings: ExportSettings) -> tuple:
     return files, view
 
 
-_MEASURED = """(filled from measured numbers; see quadmpc's README, section "Export")"""
+_MEASURED = """- **double**: the exported closed loop reproduces the Python fused
+  controller's inputs on the paper's lissajous (N = 10, k_max = 5, point-mass
+  plant) to 1e-12 N (tested; measured: identical bits), and an aarch64 build
+  run under qemu reproduces the x86-64 inputs to 1e-12 N (tested).
+- **float32** (`--float32`; products by exact forward-mode AD, Newton
+  tolerance 1e-5): against the double export on the lissajous, `improved`
+  N = 10, 30 s: input RMSE 2.5e-3 N, max |Δu| 0.025 N (a few updates where
+  the Lyapunov check picks the other law), position ≤ 0.28 mm, median ‖F‖
+  0.311 vs 0.315. Tested over 10 s: RMSE ≤ 1e-3 N, |Δu| ≤ 0.05 N,
+  |Δp| ≤ 1 mm, median ‖F‖ within 5 %.
+- Cortex-M7 (`-O2`, fpv5-d16), `improved` N = 10: `.text` ≈ 20.7 KB,
+  `.data` = `.bss` = 0 (no file-scope state); state `sizeof(qmpc_t)` =
+  17360 bytes (double), 8744 bytes (float32).
+- Time per update on the build machine: quadmpc's
+  `python benchmarks/bench_export.py --N 5 10 15` (its README, "Export")."""
 
 
 #: Newton tolerance of a float32 export: ‖F‖ cannot fall much below ~1e-6 in
