@@ -201,7 +201,12 @@ def _write_folder(out: Path, files: dict, overwrite: bool) -> None:
                 raise ExportError(f"export folder {out} was filled while the export was written")
             old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
             os.replace(out, old / out.name)
-        os.replace(tmp, out)  # an empty target directory is replaced atomically
+        try:
+            os.replace(tmp, out)  # an empty target directory is replaced atomically
+        except OSError:
+            if old is not None:  # put the previous export back
+                os.replace(old / out.name, out)
+            raise
         tmp = None
     finally:
         if tmp is not None:
@@ -835,6 +840,11 @@ def _check_config(config) -> None:
             "the adaptive horizon cannot be exported: its rule runs in Python (export a fixed N; "
             "the engine serves any N <= N_max at run time)"
         )
+    if getattr(config, "estimator", None) is not None:
+        raise ExportError(
+            "estimator cannot be exported: the Kalman filter runs in Python; export without it and pass "
+            "your estimate as the bias entries of p_global (<prefix>_set_global)"
+        )
     if config.offset_free:
         raise ExportError(
             "offset_free cannot be exported: its bias estimate runs in Python; export without it and "
@@ -921,8 +931,8 @@ def export_files(config, settings: ExportSettings) -> tuple:
     t = ca.SX.sym("t")
     p, v, a, _ = config.reference.function()(t)
     stage = ca.Function("example_stage", [t], [ca.vertcat(p, v, a)])
-    plant = PointMassPlant(params=config.params, outer_dt=config.dt)
-    steps = int(round(settings.example_duration / config.dt))
+    plant = PointMassPlant(params=config.params, outer_dt=view.dt)
+    steps = int(round(settings.example_duration / view.dt))
     files = {
         f"{prefix}.h": _header(view, prefix, precision, about),
         f"{prefix}.c": _controller_c(view, prefix, about),
@@ -931,7 +941,7 @@ def export_files(config, settings: ExportSettings) -> tuple:
             precision,
             stage,
             {"mass": config.params.mass, "gravity": config.params.gravity, "inner_steps": plant.n_inner},
-            {"x0": (0.1, 0.01, 0.01, 0.0, 0.0, 0.0), "t0": 0.0, "steps": max(steps, 1), "dt": config.dt,
+            {"x0": (0.1, 0.01, 0.01, 0.0, 0.0, 0.0), "t0": 0.0, "steps": max(steps, 1), "dt": view.dt,
              "delta": view.delta, "horizon": view.horizon},
         ),
     }

@@ -23,6 +23,7 @@ import pytest
 
 from quadmpc import crossbuild
 from quadmpc.controllers import ControllerConfig, make_controller
+from quadmpc.estimation import EstimatorSettings
 from quadmpc.export import MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
 from quadmpc.plants import PointMassPlant
 from quadmpc.references import Lissajous
@@ -205,6 +206,7 @@ def test_reentrant_and_safe(exported, tmp_path):
         (ControllerConfig(name="improved-python"), "cannot be exported"),
         (ControllerConfig(name="improved", adaptive=True), "adaptive horizon"),
         (ControllerConfig(name="improved", offset_free=True), "offset_free"),
+        (ControllerConfig(name="improved", estimator=EstimatorSettings()), "estimator"),
     ],
 )
 def test_unsupported_configuration_writes_nothing(tmp_path, config, match):
@@ -257,3 +259,22 @@ def test_failed_write_leaves_nothing(tmp_path):
     with pytest.raises(OSError):
         _write_folder(out, {"ok.txt": "x", "sub/missing.txt": "y"}, overwrite=False)
     assert os.listdir(tmp_path) == []
+
+
+def test_cli_export(tmp_path):
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+
+    runner = CliRunner()
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "x.c").write_text("")
+    bad = runner.invoke(cli, ["export", "--out", str(taken)])
+    assert bad.exit_code == 2 and "holds other files" in bad.output
+    out = tmp_path / "qmpc32"
+    ok = runner.invoke(cli, ["export", "--N", "5", "--float32", "--out", str(out), "--json", str(tmp_path / "m.json")])
+    assert ok.exit_code == 0, ok.output
+    manifest = json.loads((tmp_path / "m.json").read_text())
+    assert manifest["precision"] == "float32" and manifest["horizon"] == 5
+    assert sorted(os.listdir(out)) == sorted(manifest["files"] + [MANIFEST])
