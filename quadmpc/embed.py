@@ -247,3 +247,39 @@ def embeddable(generated: str, roots: str) -> str:
         elif out and re.fullmatch(r"[ \t]*/\*[^\n]*\*/[ \t]*\n?", out[-1]):
             out.pop()  # the one-line signature comment of a removed function
     return "".join(out)
+
+
+def resolve_conditional(text: str, macro: str, value) -> str:
+    """Keep the branch of every ``#if macro`` / ``#ifdef macro`` / ``#ifndef macro`` block that ``value`` selects.
+
+    ``value`` None means undefined; a number is the macro's value. Blocks may
+    have an ``#else`` but no nested conditional. The dead-code pass then sees
+    only the code the compiler will see (a function called only in a dropped
+    branch is removed instead of triggering ``-Wunused-function``).
+
+    Raises
+    ------
+    EmbedError
+        If such a block holds a nested conditional or ``#elif``.
+    """
+    pattern = re.compile(
+        rf"^[ \t]*#[ \t]*(if|ifdef|ifndef)[ \t]+{re.escape(macro)}[ \t]*(?://[^\n]*|/\*.*?\*/)?[ \t]*\n"
+        r"(.*?)^[ \t]*#[ \t]*endif[^\n]*\n?",
+        re.M | re.S,
+    )
+
+    def pick(match):
+        kind, block = match.group(1), match.group(2)
+        if re.search(r"^[ \t]*#[ \t]*(if|elif)", block, re.M):
+            raise EmbedError(f"#{kind} {macro} block with a nested conditional or #elif cannot be resolved")
+        parts = re.split(r"^[ \t]*#[ \t]*else[^\n]*\n", block, maxsplit=1, flags=re.M)
+        then, other = parts[0], (parts[1] if len(parts) > 1 else "")
+        if kind == "ifdef":
+            take = value is not None
+        elif kind == "ifndef":
+            take = value is None
+        else:
+            take = value is not None and float(value) != 0.0
+        return then if take else other
+
+    return pattern.sub(pick, text)

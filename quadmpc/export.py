@@ -666,10 +666,13 @@ def _view_from_engine(engine, describe: dict) -> _EngineView:
 
 def _controller_c(view: _EngineView, prefix: str, about: str) -> str:
     """``<prefix>.c``: the engine's C made embeddable, then the API."""
-    from quadmpc.embed import check_embeddable, embeddable, strip_ifdef
+    from quadmpc.embed import check_embeddable, embeddable, resolve_conditional
 
     api = _api_c(view, prefix)
-    engine = strip_ifdef(view.source, "QM_WITH_CLOCK")
+    engine = resolve_conditional(view.source, "QM_WITH_CLOCK", None)  # the export never reads a clock
+    has_aux = re.search(r"^#define QE_HAS_AUX (\d+)", engine, re.M)
+    if has_aux:
+        engine = resolve_conditional(engine, "QE_HAS_AUX", int(has_aux.group(1)))
     body = embeddable(engine, api)
     head = f"""/*
  * {prefix}.c - {about}
@@ -989,3 +992,183 @@ def _single_precision(view: _EngineView) -> _EngineView:
     describe = dict(view.describe, jvp="ad (float32: forward differences cancel in single precision)",
                     newton_tol=values[SETTINGS_INDEX["newton_tol"]])
     return dataclasses.replace(view, settings=tuple(values), describe=describe)
+
+
+def _generic_main(prefix: str, precision: str, desc, problem, view: _EngineView, table) -> str:
+    """``main.c`` of a general OCP: the closed loop against the description's own model (RK4).
+
+    ``table`` (steps, (N+1) n_ps) holds the stage parameters of every update
+    of the example flight (computed in Python from ``problem.stage_parameters``).
+    """
+    import casadi as ca
+
+    from quadmpc.embed import embeddable
+
+    real, fmt = _REAL_FMT[precision]
+    P = prefix.upper()
+    f = ca.Function("example_f", [desc.x, desc.u, desc.p_stage, desc.p_global], [desc.f])
+    nx, nu, n_ps = desc.nx, desc.nu, desc.n_ps
+    steps = table.shape[0]
+    flat = [float(v) for v in table.reshape(-1)] or [0.0]
+    x_fmt = " ".join([fmt] * nx)
+    u_fmt = " ".join([fmt] * nu)
+    x_args = ", ".join(f"x[{j}]" for j in range(nx))
+    u_args = ", ".join(f"(double)u[{j}]" for j in range(nu))
+    body = f"""
+/* ---- example closed loop ------------------------------------------------ */
+
+/* Stage parameters of every update of this flight (row k: stages 0..N at t_k + i*delta). */
+static const double example_p_stage[{len(flat)}] = {_c_list(flat)};
+
+/* The plant: the description's own model x' = f(x, u, p_stage row 0, p_global),
+ * classical RK4 with {problem.substeps} steps per period, the input held. */
+static void plant_rhs(const double* x, const double* u, const double* ps, const double* pg, double* dx) {{
+  const casadi_real* arg[{max(1, int(f.sz_arg()))}];
+  casadi_real* res[{max(1, int(f.sz_res()))}];
+  casadi_int iw[{max(1, int(f.sz_iw()))}];
+  casadi_real w[{max(1, int(f.sz_w()))}];
+  arg[0] = x; arg[1] = u; arg[2] = ps; arg[3] = pg;
+  res[0] = dx;
+  example_f(arg, res, iw, w, 0);
+}}
+
+static void plant_period(double* x, const double* u, const double* ps, const double* pg) {{
+  const double h = {view.dt!r} / {problem.substeps};
+  double k1[{nx}], k2[{nx}], k3[{nx}], k4[{nx}], xs[{nx}];
+  int s, j;
+  for (s = 0; s < {problem.substeps}; ++s) {{
+    plant_rhs(x, u, ps, pg, k1);
+    for (j = 0; j < {nx}; ++j) xs[j] = x[j] + (h / 2) * k1[j];
+    plant_rhs(xs, u, ps, pg, k2);
+    for (j = 0; j < {nx}; ++j) xs[j] = x[j] + (h / 2) * k2[j];
+    plant_rhs(xs, u, ps, pg, k3);
+    for (j = 0; j < {nx}; ++j) xs[j] = x[j] + h * k3[j];
+    plant_rhs(xs, u, ps, pg, k4);
+    for (j = 0; j < {nx}; ++j) x[j] = x[j] + (h / 6) * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+  }}
+}}
+
+int main(int argc, char** argv) {{
+  static {prefix}_t ctrl; /* {P}_SIZEOF bytes; any storage the caller likes */
+  static {prefix}_real ps[{max(1, (view.horizon + 1) * n_ps)}];
+  const double pg[{max(1, view.n_pg)}] = {_c_list(view.p_global or (0.0,))};
+  {prefix}_status_t st;
+  double x[{nx}] = {_c_list(problem.x0)};
+  double u[{nu}];
+  {prefix}_real xr[{nx}], ur[{nu}];
+  const double dt = {view.dt!r};
+  long steps = {steps}, k;
+  int j;
+  if (argc > 1) steps = strtol(argv[1], 0, 10);
+  if (steps > {steps}) steps = {steps}; /* the table of stage parameters covers this flight */
+  if ({prefix}_init(&ctrl) != 0) {{ fprintf(stderr, "{prefix}_init failed\\n"); return 1; }}
+  for (j = 0; j < {nx}; ++j) xr[j] = ({prefix}_real)x[j];
+  for (j = 0; j < {(view.horizon + 1) * n_ps}; ++j) ps[j] = ({prefix}_real)example_p_stage[j];
+  if ({prefix}_reset(&ctrl, 0, xr, ps, &st) < 0) {{ fprintf(stderr, "{prefix}_reset failed\\n"); return 1; }}
+  printf("# reset: %d Newton iterations, ||F|| = %g, converged %d\\n", st.newton_iterations,
+         (double)st.newton_residual, st.newton_converged);
+  printf("# k t x[{nx}] u[{nu}] fallback residual iterations\\n");
+  for (k = 0; k < steps; ++k) {{
+    const double t = k * dt;
+    for (j = 0; j < {nx}; ++j) xr[j] = ({prefix}_real)x[j];
+    for (j = 0; j < {(view.horizon + 1) * n_ps}; ++j) ps[j] = ({prefix}_real)example_p_stage[k * {(view.horizon + 1) * n_ps} + j];
+    {prefix}_update(&ctrl, ({prefix}_real)t, xr, ps, ur, &st);
+    for (j = 0; j < {nu}; ++j) u[j] = (double)ur[j];
+    printf("%ld {fmt} {x_fmt} {u_fmt} %d {fmt} %d\\n", k, t, {x_args}, {u_args}, st.fallback,
+           (double)st.residual, st.iterations);
+    plant_period(x, u, example_p_stage + k * {(view.horizon + 1) * n_ps}, pg);
+  }}
+  return 0;
+}}
+"""
+    generated = embeddable(_casadi_c([f], "example_f"), body)
+    head = f"""/*
+ * Example for the exported controller {prefix}.h: the closed loop against the
+ * description's own model (RK4), printing one line per update
+ * (k, t [s], x, u, fallback code, ||F||, GMRES iterations).
+ *
+ *   cc -std=c99 -O2 {prefix}.c main.c -lm -o example && ./example [updates]
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include "{prefix}.h"
+
+#define casadi_real double
+#define casadi_int int
+"""
+    return head + generated + body
+
+
+def export_problem(problem, engine_settings, out_dir: PathLike, settings: Union[ExportSettings, None] = None,
+                   example_steps: Union[int, None] = None) -> ExportResult:
+    """Export the engine of any OCP: a :class:`quadmpc.examples.common.ClosedLoopProblem` and its settings.
+
+    Parameters
+    ----------
+    problem : ClosedLoopProblem
+        The description, and the example flight of ``main.c`` (x0, Δt,
+        stage parameters, global parameters, plant substeps); its
+        ``p_global`` becomes the exported default.
+    engine_settings : quadmpc.engine.EngineSettings
+        Runtime settings of the engine (k_max, products, Lyapunov rule, ε schedule, ...).
+    out_dir : path
+        As for :func:`export_controller`.
+    settings : ExportSettings, optional
+        ``example_duration`` is ignored (the problem's duration is flown,
+        or ``example_steps`` updates).
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    ExportError
+        Before anything is written (bad problem, settings or target folder).
+    """
+    import numpy as np
+
+    from quadmpc.engine.solver import Engine, EngineSettings
+    from quadmpc.examples.common import ClosedLoopProblem
+
+    settings = ExportSettings() if settings is None else settings
+    if not isinstance(settings, ExportSettings):
+        raise ExportError(f"settings must be an ExportSettings, got {type(settings).__name__}")
+    if not isinstance(problem, ClosedLoopProblem):
+        raise ExportError(f"problem must be a quadmpc.examples.common.ClosedLoopProblem, got {type(problem).__name__}")
+    if not isinstance(engine_settings, EngineSettings):
+        raise ExportError(f"engine_settings must be an EngineSettings, got {type(engine_settings).__name__}")
+    out = check_target_folder(out_dir, overwrite=settings.overwrite)
+    desc = problem.description
+    engine = Engine(desc, engine_settings.replace(dt=problem.dt) if engine_settings.dt is None else engine_settings)
+    engine.p_global[:] = problem.p_global
+    describe = {"description": desc.name, "nx": desc.nx, "nu": desc.nu, "horizon": desc.horizon,
+                "engine_settings": dataclasses.asdict(engine.settings), "p_global": list(problem.p_global)}
+    view = _view_from_engine(engine, describe)
+    if settings.precision == "float32":
+        view = _single_precision(view)
+    steps = problem.steps if example_steps is None else int(example_steps)
+    N = engine.N
+    table = np.array([problem.parameters_at(np.array([k * view.dt + i * desc.delta(k * view.dt, N)
+                                                       for i in range(N + 1)])).reshape(-1)
+                      for k in range(steps)])
+    prefix, precision = settings.prefix, settings.precision
+    about = f"quadmpc C/GMRES engine of {desc.name}, N = {N}, k_max = {engine.settings.kmax} ({precision})"
+    layout = (f"Description {desc.name}: x ({desc.nx}), u ({desc.nu}), p_stage rows of {desc.n_ps}, "
+              f"p_global ({desc.n_pg}) as in the OcpDescription's symbols.")
+    files = {
+        f"{prefix}.h": _header(view, prefix, precision, about),
+        f"{prefix}.c": _controller_c(view, prefix, about),
+        "main.c": _generic_main(prefix, precision, desc, problem, view, table),
+    }
+    files["README.md"] = _readme(view, prefix, precision, about, layout, _MEASURED_GENERIC)
+    files[MANIFEST] = json.dumps(_manifest(view, settings, files), indent=2, sort_keys=True, default=str) + "\n"
+    _write_folder(out, files, settings.overwrite)
+    return ExportResult(path=out, files=tuple(sorted(files)), state_bytes=_sizeof(view, precision),
+                        manifest=json.loads(files[MANIFEST]))
+
+
+_MEASURED_GENERIC = """quadmpc's tests check a general export (the cart-pole example) against the
+Python engine: the exported update reproduces `Engine.update` to 1e-12
+along the same closed loop. Accuracy of a float32 build of this OCP has not
+been measured: compare it with the double export before flying it."""

@@ -112,3 +112,13 @@ def test_other_headers_are_refused():
 def test_missing_target_is_named():
     with pytest.raises(ValueError, match="target must be one of"):
         crossbuild.target("avr")
+
+
+def test_resolve_conditional_keeps_the_selected_branch():
+    from quadmpc.embed import resolve_conditional
+
+    text = "a\n#if FLAG\nyes\n#else\nno\n#endif\n#ifdef CLOCK\n#include <time.h>\n#endif\nb\n"
+    assert resolve_conditional(resolve_conditional(text, "FLAG", 1), "CLOCK", None) == "a\nyes\nb\n"
+    assert resolve_conditional(text, "FLAG", 0).startswith("a\nno\n")
+    with pytest.raises(EmbedError, match="nested"):
+        resolve_conditional("#if FLAG\n#if X\n#endif\n#endif\n", "FLAG", 1)

@@ -278,3 +278,35 @@ def test_cli_export(tmp_path):
     manifest = json.loads((tmp_path / "m.json").read_text())
     assert manifest["precision"] == "float32" and manifest["horizon"] == 5
     assert sorted(os.listdir(out)) == sorted(manifest["files"] + [MANIFEST])
+
+
+def test_general_ocp_export_equals_engine(tmp_path):
+    """Any OCP the engine solves: the cart-pole example (no stage parameters, 1 input, RK4 model).
+
+    Reference: the Python engine (quadmpc.engine.Engine, one fused call per
+    update) fed with the states the exported closed loop printed (exact
+    %.17g); applied inputs to 1e-12 N.
+    """
+    _need("host")
+    from quadmpc.engine.solver import Engine, EngineSettings
+    from quadmpc.examples import cartpole
+    from quadmpc.export import export_problem
+
+    s = cartpole.CartPoleSettings(horizon=10)
+    problem = cartpole.problem(s)
+    es = EngineSettings(kmax=5)
+    res = export_problem(problem, es, tmp_path / "cartpole", example_steps=40)
+    folder = res.path
+    for target in ("host", "clang"):
+        if crossbuild.missing_reason(target) is None:
+            for name in ("qmpc.c", "main.c"):
+                assert crossbuild.compile_object(target, folder / name, tmp_path / f"{target}-{name}.o",
+                                                 flags=("-O2",)) == ""
+    rows = _rows(crossbuild.run_executable("host", _example("host", folder, tmp_path), ["40"]))
+    assert rows.shape == (40, 1 + 1 + 4 + 1 + 3)
+    eng = Engine(problem.description, es.replace(dt=problem.dt))
+    eng.p_global[:] = problem.p_global
+    eng.reset(0.0, np.asarray(problem.x0), p_stage=np.zeros((eng.N + 1, 0)))
+    u_py = np.array([eng.update(r[1], r[2:6])[eng.oi["u"]].copy() for r in rows])
+    np.testing.assert_allclose(rows[:, 6:7], u_py, rtol=0, atol=1e-12)
+    assert np.all(np.abs(rows[:, 6]) <= s.force_max)
