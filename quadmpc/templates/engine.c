@@ -100,10 +100,13 @@
 
 /* Work (casadi_real) for a capacity nmax and kmax. */
 #define QE_WK_NV(nm) ((nm) * QE_NU)
-#define QE_WORK_SIZE(nm, km)                                                                    \
-  (QE_W + 4 * ((nm) + 1) * QE_NX + 2 * QE_NX + 14 * QE_WK_NV(nm) + ((km) + 1) * QE_WK_NV(nm) + \
-   ((km) + 1) * (km) + 2 * (km) + 2 * ((km) + 1) + QE_WK_NV(nm) * QE_WK_NV(nm) + ((nm) + 1) * QE_NPS + 4 * QE_NU + \
-   QE_NX + QE_NZ + 8)
+/* The GMRES block (update only) and the Newton block (reset/refine only) share one region. */
+#define QE_WK_GMRES(nm, km) (((km) + 1) * QE_WK_NV(nm) + ((km) + 1) * (km) + 2 * (km) + 2 * ((km) + 1))
+#define QE_WK_NEWTON(nm) (4 * QE_WK_NV(nm) + QE_WK_NV(nm) * QE_WK_NV(nm))
+#define QE_WK_SHARED(nm, km) (QE_WK_GMRES(nm, km) > QE_WK_NEWTON(nm) ? QE_WK_GMRES(nm, km) : QE_WK_NEWTON(nm))
+#define QE_WORK_SIZE(nm, km)                                                                        \
+  (QE_W + 4 * ((nm) + 1) * QE_NX + 2 * QE_NX + 10 * QE_WK_NV(nm) + QE_WK_SHARED(nm, km) +           \
+   ((nm) + 1) * QE_NPS + 4 * QE_NU + QE_NX + QE_NZ + 8)
 #define QE_IWORK_SIZE(nm) (QE_IW + QE_WK_NV(nm) + 1)
 
 static const casadi_real qe_umin[QE_NU] = QE_UMIN_INIT;
@@ -160,17 +163,24 @@ static void qe_carve(const qe_ctx* c, qe_ws* s) {
   s->tmp = p; p += nv;
   s->hup = p; p += nv;
   s->dhup = p; p += nv;
-  s->Fn = p; p += nv;
-  s->Un = p; p += nv;
-  s->dU = p; p += nv;
-  s->e = p; p += nv;
-  s->V = p; p += (km + 1) * nv;
-  s->H = p; p += (km + 1) * km; /* column-major, leading dimension km + 1 */
-  s->cs = p; p += km;
-  s->sn = p; p += km;
-  s->g = p; p += km + 1;
-  s->y = p; p += km + 1;
-  s->J = p; p += nv * nv;
+  {
+    /* Shared region: the GMRES block is used only by qe_update, the Newton block only by
+     * qe_reset/qe_refine (never both in one call), so they overlay each other. */
+    casadi_real* q = p;
+    s->V = q; q += (km + 1) * nv;
+    s->H = q; q += (km + 1) * km; /* column-major, leading dimension km + 1 */
+    s->cs = q; q += km;
+    s->sn = q; q += km;
+    s->g = q; q += km + 1;
+    s->y = q;
+    q = p;
+    s->Fn = q; q += nv;
+    s->Un = q; q += nv;
+    s->dU = q; q += nv;
+    s->e = q; q += nv;
+    s->J = q;
+    p += QE_WK_SHARED(nm, km);
+  }
   s->pss = p; p += (nm + 1) * QE_NPS;
   s->ups = p; p += QE_NU;
   s->upd = p; p += QE_NU;
