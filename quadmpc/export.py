@@ -440,6 +440,9 @@ static void {p}_ctx_({p}_t* c, const {p}_real* p_stage, qe_ctx* q) {{
   q->iw = c->i_;
   q->nmax = {P}_NMAX_;
   q->kmax = {P}_KMAX_;
+  q->prog = 0; /* the caller fills the stage parameters */
+  q->pconst = 0;
+  q->pwork = 0;
 }}
 
 static void {p}_status_(const casadi_real* out, {p}_status_t* s) {{
