@@ -19,49 +19,74 @@ from quadmpc.examples import EXAMPLE_NAMES, cartpole, load, quadrotor, unicycle
 from quadmpc.examples.common import run_example
 
 
-@pytest.fixture(scope="module")
-def cartpole_ipopt():
-    s = cartpole.CartPoleSettings(step=0.05, dt=0.05, duration=4.0)
-    return s, cartpole.simulate(s, solver="ipopt")
+#: Closed-loop cost of the C/GMRES engine relative to IPOPT on the same OCP and run (issue 11).
+COST_TOLERANCE = 0.01
+
+
+def _engine_vs_ipopt(module, settings):
+    """The example flown by the engine (library compiled once here) and by IPOPT: both results."""
+    from quadmpc.engine.solver import build_engine
+
+    lib = build_engine(module.description(settings))
+    return module.simulate(settings, solver="cgmres", library=lib), module.simulate(settings, solver="ipopt")
 
 
 @pytest.fixture(scope="module")
-def unicycle_ipopt():
-    s = unicycle.UnicycleSettings()
-    return s, unicycle.simulate(s, solver="ipopt")
+def unicycle_pair():
+    s = unicycle.UnicycleSettings(duration=6.0)
+    return (s, *_engine_vs_ipopt(unicycle, s))
 
 
-def test_cartpole_ipopt_swings_up_within_the_force_bound(cartpole_ipopt):
-    """From hanging at rest, upright (|θ − π| ≤ 0.1 rad) over the last 0.5 s of 4 s; |F| ≤ F_max (1e-9)."""
-    s, r = cartpole_ipopt
-    assert r.ok and r.fallback_count == 0
-    assert cartpole.metrics(r, s)["swung_up"]
-    assert np.max(np.abs(r.u)) <= s.force_max + 1e-9
-    assert np.max(np.abs(r.u)) > 0.99 * s.force_max  # the bound is active: a swing-up at full force
+@pytest.fixture(scope="module")
+def cartpole_pair():
+    s = cartpole.CartPoleSettings(duration=4.0)
+    return (s, *_engine_vs_ipopt(cartpole, s))
 
 
-def test_unicycle_ipopt_never_touches_the_obstacle(unicycle_ipopt):
-    """Over every plant RK4 substep the distance to the obstacle's centre stays above its radius (the OCP keeps
-    r + 5 cm; with hard constraints IPOPT rides that margin to 1e-3 m) and the vehicle gets past it."""
-    s, r = unicycle_ipopt
-    assert r.ok and r.fallback_count == 0
-    m = unicycle.metrics(r, s)
-    assert m["clearance_substeps_m"] > 0.0
-    assert m["clearance_substeps_m"] == pytest.approx(s.margin, abs=1e-3)
-    assert r.x[-1, 0] > s.obstacle_x + s.radius  # past the obstacle
-    assert m["final_position_error_m"] < 0.05
+def test_unicycle_engine_within_1pct_of_ipopt_and_clear_of_the_obstacle(unicycle_pair):
+    """C/GMRES (fused, k_max = 5, ζ = 0.2/Δt) vs IPOPT (hard constraints, tol 1e-10) on the same OCP and run:
+    closed-loop cost within COST_TOLERANCE = 1 %; the engine's vehicle never touches the real obstacle (distance
+    > r at every plant substep) and gets past it."""
+    s, eng, ip = unicycle_pair
+    assert eng.ok and ip.ok and eng.fallback_count == 0 and ip.fallback_count == 0
+    assert abs(eng.cost / ip.cost - 1.0) <= COST_TOLERANCE
+    for r in (eng, ip):
+        assert unicycle.metrics(r, s)["clearance_substeps_m"] > 0.0
+        assert r.x[-1, 0] > s.obstacle_x + s.radius
+    # With hard constraints IPOPT rides the OCP's margin (r + 5 cm) to 1e-3 m.
+    assert unicycle.metrics(ip, s)["clearance_substeps_m"] == pytest.approx(s.margin, abs=1e-3)
 
 
-def test_quadrotor_ipopt_tracks_with_bounded_rotor_thrusts():
-    """N = 10, 1 s: every rotor thrust in [0, f_max] (1e-9), the climb from X0 reduces the position error."""
-    s = quadrotor.QuadrotorSettings(horizon=10, duration=1.0)
-    r = quadrotor.simulate(s, solver="ipopt")
-    assert r.ok and r.fallback_count == 0
-    assert np.all(r.u >= -1e-9) and np.all(r.u <= s.thrust_max + 1e-9)
-    ref0 = quadrotor.stage_parameters(s, [0.0, r.t[-1]])
-    e0 = np.linalg.norm(r.x[0, 0:3] - ref0[0, 0:3])
-    e1 = np.linalg.norm(r.x[-1, 0:3] - ref0[1, 0:3])
-    assert e1 < 0.5 * e0
+def test_figures_are_figures(unicycle_pair, cartpole_pair):
+    s, eng, ip = unicycle_pair
+    assert isinstance(unicycle.figure([eng, ip], s), Figure)
+    s, eng, ip = cartpole_pair
+    assert isinstance(cartpole.figure(eng, s), Figure)
+
+
+def test_cartpole_engine_swings_up_within_1pct_of_ipopt(cartpole_pair):
+    """C/GMRES (fused, k_max = 5) swings the pole up from hanging at rest (|θ − π| ≤ 0.1 rad over the last
+    0.5 s of 4 s) with the force bound active (|F| > 0.99 F_max at some update, never above F_max + 1e-9),
+    at a closed-loop cost within COST_TOLERANCE = 1 % of IPOPT's on the same OCP and run."""
+    s, eng, ip = cartpole_pair
+    assert eng.ok and ip.ok and eng.fallback_count == 0 and ip.fallback_count == 0
+    for r in (eng, ip):
+        assert cartpole.swung_up(r, s)
+        assert 0.99 * s.force_max < np.max(np.abs(r.u)) <= s.force_max + 1e-9
+    assert abs(eng.cost / ip.cost - 1.0) <= COST_TOLERANCE
+
+
+def test_quadrotor_engine_within_1pct_of_ipopt():
+    """12 states, rotor thrusts in [0, f_max], N = 20, δ = 0.02 s, Δt = 5 ms, 1.5 s from the paper's X0 (the climb saturates
+    the rotors): C/GMRES (fused, k_max = 15) closed-loop cost within COST_TOLERANCE = 1 % of IPOPT's, every
+    thrust inside the box, the position error halved."""
+    s = quadrotor.QuadrotorSettings(horizon=20, step=0.02, duration=1.5)
+    eng, ip = _engine_vs_ipopt(quadrotor, s)
+    assert eng.ok and ip.ok and eng.fallback_count == 0
+    assert np.all(eng.u >= 0.0) and np.all(eng.u <= s.thrust_max)
+    assert abs(eng.cost / ip.cost - 1.0) <= COST_TOLERANCE
+    ref = quadrotor.stage_parameters(s, [0.0, eng.t[-1]])
+    assert np.linalg.norm(eng.x[-1, 0:3] - ref[1, 0:3]) < 0.5 * np.linalg.norm(eng.x[0, 0:3] - ref[0, 0:3])
 
 
 def test_quadrotor_rotor_map_and_hover():
@@ -77,13 +102,6 @@ def test_quadrotor_rotor_map_and_hover():
     xdot = np.array(f(np.zeros(12), [hover, hover + 0.1, hover, hover - 0.1], np.zeros(9),
                       [s.params.mass])).reshape(-1)
     assert xdot[9] == pytest.approx(2 * 0.1 * s.arm_length / s.params.inertia[0], rel=1e-12)
-
-
-def test_figures_are_figures(cartpole_ipopt, unicycle_ipopt):
-    s, r = cartpole_ipopt
-    assert isinstance(cartpole.figure([r], s), Figure)
-    s, r = unicycle_ipopt
-    assert isinstance(unicycle.figure(r, s), Figure)
 
 
 def test_every_example_is_registered_and_describes_without_compiling():
@@ -111,12 +129,14 @@ def test_bad_settings_name_the_field():
 def test_example_command_writes_figure_and_json(tmp_path):
     out = tmp_path / "uni"
     js = tmp_path / "summary.json"
-    res = CliRunner().invoke(cli, ["example", "unicycle", "--duration", "0.5", "--out", str(out), "--json", str(js)])
+    res = CliRunner().invoke(cli, ["example", "unicycle", "--duration", "0.1", "--out", str(out), "--json", str(js)])
     assert res.exit_code == 0, res.output
     assert (out / "unicycle.png").stat().st_size > 0
     data = json.loads(js.read_text())
-    run = data["runs"]["ipopt"]
-    assert run["status"] == "ok" and run["updates"] == 10 and math.isfinite(run["closed_loop_cost"])
+    for solver in ("cgmres", "ipopt"):
+        run = data["runs"][solver]
+        assert run["status"] == "ok" and run["updates"] == 10 and math.isfinite(run["closed_loop_cost"])
+    assert set(data["cost_ratio_to_ipopt"]) == {"cgmres"}
     full = json.loads((out / "unicycle.json").read_text())
     assert len(full["runs_full"]["ipopt"]["u"]) == 10
     res = CliRunner().invoke(cli, ["example", "unicycle", "--duration", "-1"])

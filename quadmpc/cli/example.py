@@ -13,8 +13,10 @@ _NAMES = ("cartpole", "quadrotor", "unicycle")  # quadmpc.examples.EXAMPLE_NAMES
 
 @click.command(cls=MultiValueCommand)
 @click.argument("name", type=click.Choice(_NAMES))
-@click.option("--solver", "solvers", cls=MultiValueOption, type=click.Choice(("ipopt",)), default=None,
-              metavar="SOLVER...", help="Solvers to fly, each on the same OCP and run [default: all].")
+@click.option("--solver", "solvers", cls=MultiValueOption, type=click.Choice(("cgmres", "cgmres-python", "ipopt")),
+              default=None, metavar="SOLVER...",
+              help="Solvers to fly, each on the same OCP and run: the engine's fused update, its numpy twin, IPOPT "
+                   "[default: cgmres ipopt].")
 @click.option("--duration", type=click.FloatRange(min=0, max=1e4, min_open=True), default=None,
               help="Run length, s [default: the example's].")
 @click.option("--N", "horizon", type=click.IntRange(1, 500), default=None,
@@ -32,6 +34,7 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     quadrotor  12-state quadrotor, the four rotor thrusts as bounded inputs (paper's vehicle)
     unicycle   path tracking past a circular obstacle (state constraint h <= 0)
     """
+    from quadmpc.codegen import CompilerError
     from quadmpc.examples.common import run_example, write_example
     from quadmpc.io import atomic_write_text
     from quadmpc.track import summary_json
@@ -41,6 +44,8 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     changes = {k: v for k, v in (("duration", duration), ("horizon", horizon)) if v is not None}
     try:
         report = run_example(name, solvers=solvers or None, **changes)
+    except CompilerError as exc:
+        raise click.ClickException(one_line(exc)) from None
     except ValueError as exc:
         raise click.BadParameter(one_line(exc), param_hint="'--duration' / '--N'") from None
     paths = write_example(report, out_path)

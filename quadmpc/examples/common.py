@@ -18,6 +18,7 @@ summed over the run.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import time
 from typing import Any, Callable
@@ -26,13 +27,17 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
+from quadmpc.recording import RecordBuffer
 from quadmpc.results import ExitStatus, UpdateRecords
 
 __all__ = ["SOLVERS", "ClosedLoopProblem", "ExampleResult", "run_closed_loop", "closed_loop_cost_function",
-           "make_controller", "simulate", "ExampleReport", "run_example", "write_example"]
+           "make_controller", "simulate", "EngineController", "EngineStep", "ExampleReport", "run_example", "write_example"]
 
-#: Solvers an example can be flown with: IPOPT on the OCP (solved to convergence every update).
-SOLVERS = ("ipopt",)
+#: Solvers an example can be flown with: the C/GMRES engine (fused native update, or its numpy twin) and
+#: IPOPT on the same OCP, solved to convergence at every update.
+SOLVERS = ("cgmres", "cgmres-python", "ipopt")
+#: What ``quadmpc example NAME`` flies by default: the fused engine and its optimality reference.
+DEFAULT_SOLVERS = ("cgmres", "ipopt")
 #: A run is stopped as diverged when a state exceeds this magnitude (units of the state).
 DIVERGENCE_LIMIT = 1e6
 
@@ -252,6 +257,13 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         delta = d.delta(tk)
         return problem.parameters_at(np.array([tk + i * delta for i in range(N + 1)]))
 
+    wants_rate = "p_stage_rate" in inspect.signature(controller.update).parameters
+
+    def stage_rate(tk: float) -> np.ndarray:
+        # d/dt of the samples at t + iδ(t) (δ fixed or growing), central difference over 1e-6 s.
+        h = 1e-6
+        return (stage_params(tk + h) - stage_params(max(tk - h, 0.0))) / (tk + h - max(tk - h, 0.0))
+
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
     try:
@@ -260,7 +272,10 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)
-            step = controller.update(tk, x[k], P, pg)
+            if wants_rate:
+                step = controller.update(tk, x[k], P, pg, p_stage_rate=stage_rate(tk))
+            else:
+                step = controller.update(tk, x[k], P, pg)
             uk = np.asarray(step.u, dtype=float).reshape(-1)
             if uk.shape != (d.nu,) or not np.all(np.isfinite(uk)):
                 raise RuntimeError(f"the controller returned a non-finite or mis-sized input {uk.tolist()}")
@@ -294,7 +309,98 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     )
 
 
-def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None):
+class EngineController:
+    """The C/GMRES engine (:class:`quadmpc.engine.solver.Engine`) behind the examples' controller calls.
+
+    ``reset`` runs the engine's Newton initialisation along the ε sequence;
+    ``update`` copies the parameters into the engine's buffers and makes one
+    fused native update (or, with ``python=True``, one update of the numpy
+    twin). Every update leaves a record (‖F‖, GMRES iterations, fallback code,
+    N, update wall time, time inside the kernel).
+
+    Parameters
+    ----------
+    description : OcpDescription
+        The OCP.
+    settings : EngineSettings
+        The engine's runtime settings (``dt`` is the control period).
+    library : NativeLibrary, optional
+        The compiled engine of ``description`` (default built or reused from the cache).
+    python : bool
+        Use the numpy twin instead of the fused native update, default False.
+    """
+
+    name = "cgmres"
+
+    def __init__(self, description: OcpDescription, settings, library=None, python: bool = False):
+        from quadmpc.engine.solver import Engine
+
+        self.engine = Engine(description, settings, library=library)
+        self.description = description
+        self.settings = self.engine.settings
+        self.python = bool(python)
+        self._oi = self.engine.oi
+        self._records = RecordBuffer()
+        self.reset_info = None
+
+    def describe(self) -> dict:
+        """JSON-serialisable description of the solver and its settings."""
+        s = self.settings
+        return {"controller": self.name, "solver": "cgmres", "path": "python" if self.python else "fused",
+                "N": self.engine.N, "dt": self.engine.dt, "zeta": self.engine.zeta,
+                **{f.name: getattr(s, f.name) for f in dataclasses.fields(s) if f.name not in ("dt", "zeta")}}
+
+    def reset(self, t0: float, x0, p_stage, p_global, U0=None, u_prev=None) -> None:
+        """Newton along the ε sequence at (t0, x0) (see :meth:`Engine.reset`); clears the records."""
+        U0 = None if U0 is None else np.asarray(U0, dtype=float).reshape(-1)
+        self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev)
+        self._records.clear()
+
+    def update(self, t: float, x, p_stage, p_global, p_stage_rate=None):
+        """One update at (t, x); a step with ``u`` (nu,), ``fallback``, ``residual_norm``, ``iterations``.
+
+        ``p_stage_rate`` (N + 1, n_ps): time rates of the stage parameters, used by the engine's predictor
+        (``EngineSettings.predictor``); default None leaves the previous rates (zeros after construction).
+        """
+        t_start = time.perf_counter_ns()
+        e, oi = self.engine, self._oi
+        n = e.N + 1
+        # The engine's buffers are written in place (shape-checked here, cheaper than Engine.set_parameters).
+        for name, val, buf in (("p_stage", p_stage, e.p_stage), ("p_stage_rate", p_stage_rate, e.p_stage_rate)):
+            if val is not None:
+                if np.shape(val) != (n, buf.shape[1]):
+                    raise ValueError(f"{name} must have shape (N+1, n_ps) = ({n}, {buf.shape[1]}), got {np.shape(val)}")
+                buf[:n] = val
+        if np.shape(p_global) != e.p_global.shape:
+            raise ValueError(f"p_global must have n_pg = {e.p_global.size} entries, got shape {np.shape(p_global)}")
+        e.p_global[:] = p_global
+        out = e.update_python(t, x) if self.python else e.update(t, x)
+        u = out[oi["u"]].copy()
+        update_ns = time.perf_counter_ns() - t_start
+        kernel_ns = update_ns if self.python else int(out[oi["kernel_ns"]])
+        step = EngineStep(u=u, fallback=int(out[oi["fallback"]]), residual_norm=float(out[oi["residual_norm"]]),
+                          iterations=int(out[oi["iterations"]]), update_ns=update_ns, solver_ns=kernel_ns)
+        self._records.append(float(t), step.residual_norm, step.iterations, step.fallback, e.N, update_ns, kernel_ns)
+        return step
+
+    def records(self) -> UpdateRecords:
+        """Per-update records since the last ``reset``."""
+        return self._records.freeze()
+
+
+@dataclasses.dataclass(frozen=True)
+class EngineStep:
+    """One update of :class:`EngineController`: input (nu,), fallback code, ‖F‖, GMRES iterations, ns timings."""
+
+    u: np.ndarray
+    fallback: int
+    residual_norm: float
+    iterations: int
+    update_ns: int
+    solver_ns: int
+
+
+def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None, engine=None, library=None):
     """The controller of ``solver`` for ``problem`` (its description, at its control period).
 
     Parameters
@@ -302,27 +408,42 @@ def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None):
     problem : ClosedLoopProblem
         The run.
     solver : str
-        One of :data:`SOLVERS`.
+        One of :data:`SOLVERS`: ``cgmres`` (the engine, fused native update), ``cgmres-python`` (its numpy
+        twin) or ``ipopt``.
     ipopt : IpoptOcpSettings, optional
-        IPOPT settings (default hard bounds, tolerances of :class:`IpoptOcpSettings`); ``dt`` is set to the
-        run's control period.
+        IPOPT settings (default hard bounds and the tolerances of :class:`IpoptOcpSettings`).
+    engine : EngineSettings, optional
+        Engine settings (default ``EngineSettings()``).
+    library : NativeLibrary, optional
+        A compiled engine of the description to reuse.
+
+    In both cases ``dt`` is set to the run's control period.
     """
     from quadmpc.engine.ipopt import IpoptOcpController, IpoptOcpSettings
+    from quadmpc.engine.solver import EngineSettings
 
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    settings = (ipopt if ipopt is not None else IpoptOcpSettings()).replace(dt=problem.dt)
-    return IpoptOcpController(problem.description, settings)
+    if solver == "ipopt":
+        settings = (ipopt if ipopt is not None else IpoptOcpSettings()).replace(dt=problem.dt)
+        return IpoptOcpController(problem.description, settings)
+    settings = (engine if engine is not None else EngineSettings()).replace(dt=problem.dt)
+    ctl = EngineController(problem.description, settings, library=library, python=solver == "cgmres-python")
+    ctl.name = solver
+    return ctl
 
 
-def simulate(module, settings=None, solver: str = "ipopt", ipopt=None) -> ExampleResult:
+def simulate(module, settings=None, solver: str = "cgmres", ipopt=None, engine=None, library=None) -> ExampleResult:
     """Fly an example module (see :mod:`quadmpc.examples`) with ``solver``; its :class:`ExampleResult`.
 
-    ``info`` records the example's settings, the solver's description, N, δ and Δt.
+    ``engine`` defaults to the module's ``engine_settings(settings)`` when it has one. ``info`` records the
+    example's settings, the solver's description, N, δ and Δt.
     """
     s = settings if settings is not None else module.default_settings()
     pr = module.problem(s)
-    ctl = make_controller(pr, solver, ipopt=ipopt)
+    if engine is None and hasattr(module, "engine_settings"):
+        engine = module.engine_settings(s)
+    ctl = make_controller(pr, solver, ipopt=ipopt, engine=engine, library=library)
     d = pr.description
     info = {"example": module.NAME, "settings": settings_dict(s), "solver": ctl.describe(), "N": d.horizon,
             "step": d.step, "dt": pr.dt, "duration": pr.duration, "discretization": d.discretization,
@@ -385,8 +506,8 @@ class ExampleReport:
                 "cost_ratio_to_ipopt": self.cost_ratios()}
 
 
-def run_example(name: str, solvers=None, settings=None, ipopt=None, **changes) -> ExampleReport:
-    """Fly example ``name`` with each of ``solvers`` (default all of :data:`SOLVERS`).
+def run_example(name: str, solvers=None, settings=None, ipopt=None, engine=None, **changes) -> ExampleReport:
+    """Fly example ``name`` with each of ``solvers`` (default :data:`DEFAULT_SOLVERS`: the engine and IPOPT).
 
     ``changes`` replace fields of the example's default settings (e.g.
     ``duration=2.0, horizon=20``) and are validated by them before anything runs.
@@ -394,7 +515,7 @@ def run_example(name: str, solvers=None, settings=None, ipopt=None, **changes) -
     from quadmpc.examples import load
 
     module = load(name)
-    solvers = tuple(SOLVERS if solvers is None else solvers)
+    solvers = tuple(DEFAULT_SOLVERS if solvers is None else solvers)
     for s in solvers:
         if s not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {s!r}")
@@ -405,7 +526,7 @@ def run_example(name: str, solvers=None, settings=None, ipopt=None, **changes) -
         s = s.replace(**changes)
     results, metrics = {}, {}
     for solver in dict.fromkeys(solvers):
-        r = module.simulate(s, solver=solver, ipopt=ipopt)
+        r = module.simulate(s, solver=solver, ipopt=ipopt, engine=engine)
         results[solver] = r
         metrics[solver] = module.metrics(r, s)
     return ExampleReport(name=name, settings=s, results=results, metrics=metrics)

@@ -45,7 +45,7 @@ from quadmpc.validation import Int, OneOf, Real, Vector, check_fields
 
 __all__ = [
     "NAME", "QuadrotorSettings", "description", "problem", "stage_parameters", "rotor_map", "figure",
-    "default_settings", "metrics", "simulate", "position_rmse",
+    "default_settings", "engine_settings", "metrics", "simulate", "position_rmse",
 ]
 
 NAME = "quadrotor"
@@ -78,11 +78,11 @@ class QuadrotorSettings:
     horizon : int
         N, default 50, range [1, 500].
     step : float
-        Shooting interval δ in s, default 0.02, range (0, 1].
+        Shooting interval δ in s, default 0.01 (horizon T = N δ = 0.5 s), range (0, 1].
     dt : float
-        Control period Δt in s, default 0.02, range (0, step].
+        Control period Δt in s, default 0.005, range (0, step].
     duration : float
-        Run length in s, default 10, range (0, 1e4].
+        Run length in s, default 3 (climb from X0 and settle onto the lissajous), range (0, 1e4].
     discretization : {"euler", "rk4"}
         One-step model, default ``rk4``.
     x0 : tuple of 12 float
@@ -98,9 +98,9 @@ class QuadrotorSettings:
     P: tuple = DEFAULT_P
     reference: Reference = dataclasses.field(default_factory=Lissajous)
     horizon: int = 50
-    step: float = 0.02
-    dt: float = 0.02
-    duration: float = 10.0
+    step: float = 0.01
+    dt: float = 0.005
+    duration: float = 3.0
     discretization: str = "rk4"
     x0: tuple = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -262,8 +262,20 @@ def metrics(result, settings: QuadrotorSettings | None = None) -> dict:
             "max_thrust_N": float(np.max(result.u)) if result.u.size else None}
 
 
-def simulate(settings: QuadrotorSettings | None = None, solver: str = "ipopt", ipopt=None):
+def simulate(settings: QuadrotorSettings | None = None, solver: str = "cgmres", ipopt=None, engine=None, library=None):
     """Fly the example (:func:`quadmpc.examples.common.simulate`); an ExampleResult."""
     from quadmpc.examples import common
 
-    return common.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt)
+    return common.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt, engine=engine, library=library)
+
+
+def engine_settings(settings: QuadrotorSettings | None = None):
+    """The C/GMRES settings of the example: predictor on, k_max = 15, ζ = 1/Δt.
+
+    Measured (``benchmarks/bench_scaling.py``): N = 50, δ = 0.01 s, Δt = 5 ms, 1.5 s from X0: k_max = 15 is
+    within 0.3 % of IPOPT's closed-loop cost; k_max = 6 loses the solution in the saturated climb (fallbacks).
+    """
+    from quadmpc.engine.solver import EngineSettings
+
+    s = settings if settings is not None else QuadrotorSettings()
+    return EngineSettings(dt=s.dt, kmax=15, predictor=True)
