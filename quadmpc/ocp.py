@@ -35,6 +35,7 @@ import numpy as np
 from quadmpc.model import discretize, point_mass_rhs
 from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
 from quadmpc.references import Lissajous, Reference
+from quadmpc.validation import Int
 
 PAPER_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0)
 CONTROL_COST_MODES = ("deviation", "absolute")
@@ -107,11 +108,8 @@ class Ocp:
     reference: Reference = dataclasses.field(default_factory=Lissajous)
 
     def __post_init__(self):
-        h = self.horizon
-        if (isinstance(h, bool) or not isinstance(h, (int, float, np.integer, np.floating))
-                or not (math.isfinite(h) and float(h).is_integer() and 1 <= h <= 500)):
-            raise ValueError(f"horizon (N) must be an integer in [1, 500], got {self.horizon!r}")
-        object.__setattr__(self, "horizon", int(h))
+        # An integral type (not a bool, not 5.0), in the engine's range.
+        object.__setattr__(self, "horizon", Int(lo=1, hi=500).check("horizon (N)", self.horizon))
         if (isinstance(self.step, bool) or not isinstance(self.step, (int, float, np.integer, np.floating))
                 or not (math.isfinite(self.step) and 0.0 < float(self.step) <= 10.0)):
             raise ValueError(f"step (δ) must be in (0, 10] s, got {self.step!r}")

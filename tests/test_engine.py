@@ -51,13 +51,16 @@ def _plant(x, u, dt, g=9.81):
     return x
 
 
-@pytest.mark.parametrize("jvp, lyapunov, predictor", [("fd", "strict", False), ("ad", "ball", False),
-                                                      ("fd", "off", True), ("ad", "off", True)])
-def test_fused_update_equals_numpy_twin(pendulum_lib, jvp, lyapunov, predictor):
+@pytest.mark.parametrize("jvp, lyapunov, predictor, shift", [("fd", "strict", False, 0), ("ad", "ball", False, 0),
+                                                             ("fd", "off", True, 0), ("ad", "off", True, 0),
+                                                             ("fd", "strict", False, 1)])
+def test_fused_update_equals_numpy_twin(pendulum_lib, jvp, lyapunov, predictor, shift):
     """60 closed-loop updates of the fused C update and of the numpy twin from the same reset:
-    inputs, U and U̇ agree to 1e-9 relative, fallback codes and iterations exactly."""
+    inputs, U and U̇ agree to 1e-9 relative, fallback codes and iterations exactly (also with the
+    plan shifted by one stage per update)."""
     desc = _pendulum()
-    st = EngineSettings(kmax=4, jvp=jvp, lyapunov=lyapunov, predictor=predictor, dt=0.05, eps0=0.1, eps_min=1e-2)
+    st = EngineSettings(kmax=4, jvp=jvp, lyapunov=lyapunov, predictor=predictor, dt=0.05, eps0=0.1, eps_min=1e-2,
+                        shift_stages=shift)
     a, b = Engine(desc, st, library=pendulum_lib), Engine(desc, st, library=pendulum_lib)
     x = np.array([0.2, 0.1, 0.0, 0.0])
     pg = np.array([9.81, 5.0])

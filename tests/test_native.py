@@ -99,11 +99,11 @@ def _fake_compiler(path, version_line):
 
 
 def test_hash_covers_casadi_version_compiler_and_templates(monkeypatch, tmp_path):
-    spec = KernelSpec("h", (_small_function(),), templates=("cgmres.c",))
+    spec = KernelSpec("h", (_small_function(),), templates=("engine.c",))
     tc = Toolchain()
     base = codegen.content_hash(spec, tc)
     # Deterministic: the same description and toolchain give the same hash.
-    assert base == codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("cgmres.c",)), Toolchain())
+    assert base == codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("engine.c",)), Toolchain())
     # CasADi version.
     monkeypatch.setattr(ca, "__version__", "0.0.0-test")
     assert codegen.content_hash(spec, tc) != base
@@ -120,15 +120,15 @@ def test_hash_covers_casadi_version_compiler_and_templates(monkeypatch, tmp_path
     reordered = Toolchain(flags=tuple(reversed(tc.flags)))
     assert codegen.content_hash(spec, reordered) != base
     # Template text: the hash reads the template the build appends, so one
-    # changed character of cgmres.c changes it.
-    real = codegen.template_text("cgmres.c")
-    assert real == (pathlib.Path(codegen.__file__).parent / "templates" / "cgmres.c").read_text()
-    monkeypatch.setattr(codegen, "template_text", lambda name: real + " " if name == "cgmres.c" else real)
+    # changed character of engine.c changes it.
+    real = codegen.template_text("engine.c")
+    assert real == (pathlib.Path(codegen.__file__).parent / "templates" / "engine.c").read_text()
+    monkeypatch.setattr(codegen, "template_text", lambda name: real + " " if name == "engine.c" else real)
     assert codegen.content_hash(spec, tc) != base
     monkeypatch.undo()
     assert codegen.content_hash(spec, tc) == base
     # Macros, and a template added to the spec.
-    assert codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("cgmres.c",),
+    assert codegen.content_hash(KernelSpec("h", (_small_function(),), templates=("engine.c",),
                                            defines=(("QM_X", "1"),)), tc) != base
     assert codegen.content_hash(KernelSpec("h", (_small_function(),)), tc) != base
 

@@ -354,6 +354,7 @@ def test_ocp_inside_its_documented_ranges(horizon, step, rho, q, r, margin_lo, m
     ({"horizon": 0}, "horizon", (1, 500)),
     ({"horizon": 501}, "horizon", (1, 500)),
     ({"horizon": True}, "horizon", (1, 500)),
+    ({"horizon": 5.0}, "horizon", (1, 500)),
     ({"step": 0.0}, "step", (0, 10)),
     ({"step": float(np.nextafter(10.0, 11.0))}, "step", (0, 10)),
     ({"step": "0.1"}, "step", (0, 10)),
@@ -400,6 +401,8 @@ def test_cgmres_settings_inside_their_documented_ranges(dt, zeta, fd_step, v_min
     ({"boundary_fraction": 0.0}, "boundary_fraction", (0, 1)),
     ({"kmax": 0}, "kmax", (1, 15)),
     ({"kmax": 16}, "kmax", (1, 15)),
+    ({"predictor": "yes"}, "predictor", ()),
+    ({"predictor": 1}, "predictor", ()),
 ])
 def test_cgmres_settings_just_outside_names_field_and_range(kwargs, field, bounds):
     with pytest.raises(ValueError) as err:

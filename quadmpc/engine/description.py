@@ -200,6 +200,10 @@ class OcpDescription:
         Length δ_0 of the first interval in s (a non-uniform grid δ_0, δ, …, δ,
         e.g. δ_0 = the update period); default None = ``step``; in (0, step];
         fixed step only. A runtime value (not in the generated code).
+    initial_input : SX (nu, 1) or None
+        Initial guess u_init(p_stage, p_global) of every stage for the Newton
+        initialisation (evaluated by the C reset at each stage's parameters,
+        pulled inside the box); default None = the safe input.
     """
 
     name: str
@@ -226,6 +230,7 @@ class OcpDescription:
     tracking_error: ca.SX | None = None
     safe_input: ca.SX | None = None
     first_step: float | None = None
+    initial_input: ca.SX | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -310,6 +315,9 @@ class OcpDescription:
                                                              ca.vertcat(x, ps, pg), xpp))
         if self.safe_input is not None:
             object.__setattr__(self, "safe_input", _expr(self.safe_input, "safe_input", (nu, 1), pg, "p_global"))
+        if self.initial_input is not None:
+            object.__setattr__(self, "initial_input", _expr(self.initial_input, "initial_input", (nu, 1),
+                                                            ca.vertcat(ps, pg), "p_stage, p_global"))
         if self.lyapunov is not None:
             self._check_lyapunov()
         self.functions()  # derive everything now: a non-differentiable model fails here, naming its field
@@ -507,6 +515,9 @@ class OcpDescription:
         else:
             usafe = ca.SX.zeros(self.nu, 1)
         usafe = ca.fmin(ca.fmax(usafe, ca.DM(self.u_min)), ca.DM(self.u_max))
+        uinit = (ca.Function("ui", [self.p_stage, self.p_global], [self.initial_input])(ps, pg)
+                 if self.initial_input is not None else usafe)
+        out["qe_uinit"] = ca.Function("qe_uinit", [ps, pg], [uinit], ["p_stage", "p_global"], ["u"])
         out["qe_misc"] = ca.Function("qe_misc", [x, ps, pg], [err, usafe], ["x", "p_stage", "p_global"],
                                      ["error", "u_safe"])
         z = ca.SX.sym("z", self.nz)
@@ -558,7 +569,7 @@ class OcpDescription:
             u_prev, λ, ps, δ); ``qe_phix(x, ps, pg)``, ``qe_phix_jvp``;
             ``qe_xdot(x, u, ps, pg)``; ``qe_h``; ``qe_misc -> (error,
             u_safe)``; ``qe_aux(x, z, ps, pg) -> (u_aux, ż, V)``; ``qe_vdot``;
-            ``qe_zinit``; ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
+            ``qe_zinit``; ``qe_uinit(ps, pg)``; ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
             by the C engine).
         """
         return dict(self._functions)
@@ -566,7 +577,7 @@ class OcpDescription:
     def engine_functions(self) -> tuple:
         """The Functions the C engine calls, in a fixed order."""
         names = ("qe_step", "qe_step_jvp", "qe_grad", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
-                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit")
+                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit")
         fs = self._functions
         return tuple(fs[n] for n in names)
 

@@ -99,6 +99,7 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
         max_horizon=max_horizon, step=ocp.step, rho=ocp.rho, barrier=ocp.barrier, lyapunov=lyap,
         tracking_error=ca.sqrt(ca.dot(e1, e1)), safe_input=ca.vertcat(0.0, 0.0, m * g),
         first_step=None if ocp.uniform else ocp.first_step,
+        initial_input=m * (a_r + gravity) - m * d,
     )
 
 

@@ -34,8 +34,8 @@ JVP_MODES = ("fd", "ad")
 SETTINGS_INDEX = MappingProxyType(dict(
     dt=0, zeta=1, fd_step=2, gmres_tol=3, kmax=4, jvp_ad=5, predictor=6, lyapunov=7, vmin=8, tau=9, precond=10,
     diverge=11, N=12, step=13, tf=14, alpha=15, barrier=16, newton_tol=17, newton_max=18, eps0=19, eps_min=20,
-    omega=21, refresh=22, step0=23))
-SETTINGS_SIZE = 24
+    omega=21, refresh=22, step0=23, shift=24, init=25))
+SETTINGS_SIZE = 26
 FALLBACK_NONE, FALLBACK_LYAPUNOV, FALLBACK_NONFINITE, FALLBACK_DIVERGED = 0, 1, 2, 3
 
 
@@ -100,6 +100,10 @@ class EngineSettings:
     precond_refresh : int
         Recompute diag(F_U) every this many updates (n exact products each);
         default 0 = at reset only (exact for a linear model), in [0, 1e6].
+    shift_stages : int
+        Move U and U̇ on by this many stages before every update (the last
+        stage repeated), for Δt = k δ with long horizons; default 0 (the
+        C/GMRES literature's continuous tracking, no shift), in [0, 500].
     """
 
     dt: float | None = None
@@ -120,6 +124,7 @@ class EngineSettings:
     boundary_fraction: float = 0.5
     preconditioner: str = "jacobi"
     precond_refresh: int = 0
+    shift_stages: int = 0
 
     def __post_init__(self):
         check_fields(
@@ -142,6 +147,7 @@ class EngineSettings:
             boundary_fraction=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
             preconditioner=OneOf(("jacobi", "none")),
             precond_refresh=Int(lo=0, hi=1000000),
+            shift_stages=Int(lo=0, hi=500),
         )
         if self.eps_min > self.eps0:
             raise ValueError(f"EngineSettings.eps_min must be in (0, eps0] = (0, {self.eps0:g}], got {self.eps_min!r}")
@@ -281,6 +287,7 @@ class Engine:
         v[i["omega"]] = s.omega
         v[i["refresh"]] = s.precond_refresh
         v[i["step0"]] = d.first_step if d.first_step is not None else 0.0
+        v[i["shift"]] = s.shift_stages
 
     @property
     def N(self) -> int:
@@ -418,7 +425,8 @@ class Engine:
         p_stage, p_global : arrays, optional
             Parameters (see :meth:`set_parameters`); default the buffers' contents.
         U0 : (N nu,) array_like, optional
-            Initial guess; pulled strictly inside the box. Default the safe input at every stage.
+            Initial guess; pulled strictly inside the box. Default the
+            description's initial input at every stage (evaluated in C).
         u_prev : (nu,) array_like, optional
             The input applied before t0, default the safe input.
         """
@@ -431,12 +439,12 @@ class Engine:
         self.state[:] = 0.0
         usafe = self.safe_input()
         n = self._N * self.nu
-        if U0 is None:
-            U0 = np.tile(usafe, self._N)
-        U0 = np.asarray(U0, dtype=float).reshape(-1)
-        if U0.shape != (n,):
-            raise ValueError(f"U0 must have N nu = {n} entries, got {U0.size}")
-        self.U[:] = self.project_inside(U0) if self.set[SETTINGS_INDEX["barrier"]] else U0
+        self.set[SETTINGS_INDEX["init"]] = 1.0 if U0 is None else 0.0
+        if U0 is not None:
+            U0 = np.asarray(U0, dtype=float).reshape(-1)
+            if U0.shape != (n,):
+                raise ValueError(f"U0 must have N nu = {n} entries, got {U0.size}")
+            self.U[:] = self.project_inside(U0) if self.set[SETTINGS_INDEX["barrier"]] else U0
         self.u_prev[:] = usafe if u_prev is None else np.asarray(u_prev, dtype=float).reshape(self.nu)
         self._state_input(t0, x0, "x0")
         singular = bool(self._reset(self._ctxp))
@@ -543,6 +551,11 @@ class Engine:
                 self.inp[0] = t
                 self.inp[1:] = x
                 self._precond(self._ctxp)
+        k = s.shift_stages
+        if k:
+            src = np.minimum(np.arange(N) + k, N - 1)
+            U[:] = U.reshape(N, nu)[src].reshape(-1)
+            W[:] = W.reshape(N, nu)[src].reshape(-1)
         F0 = self.residual(t, U, x, ps, uprev, eps)
         fnorm = math.sqrt(seq_dot(F0, F0))
         out[oi["residual_norm"]] = fnorm

@@ -50,7 +50,7 @@ from quadmpc import native
 from quadmpc.ocp import Ocp
 from quadmpc.solvers.initializer import epsilon_sequence
 from quadmpc.solvers.smc import SmcSettings
-from quadmpc.validation import check_kmax
+from quadmpc.validation import Flag, check_kmax
 
 def _real(value) -> float:
     """``value`` as a float, or NaN when it is not a real number (bools included),
@@ -262,7 +262,7 @@ class CgmresSettings:
                 raise ValueError(
                     f"ocp.horizon={self.ocp.horizon} must be one of the adaptive horizons {self.adaptive.horizons()}"
                 )
-        object.__setattr__(self, "predictor", bool(self.predictor))
+        object.__setattr__(self, "predictor", Flag().check("CgmresSettings.predictor", self.predictor))
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("CgmresSettings.name must be a non-empty string")
 
@@ -448,8 +448,9 @@ class CgmresController(Controller):
         self._have_prev = False
         self._bias[:] = 0.0 if s.disturbance_gain > 0.0 else self._external_bias
         self._stage_parameters(t0)
-        ocp = s.ocp.replace(horizon=e.N)
-        info = e.reset(t0, x0, U0=ocp.feedforward(t0), u_prev=self._hover)
+        # Initial guess: the feed-forward m(a_r + g e3 − d) at every stage (the description's
+        # initial input, evaluated by the engine; = Ocp.feedforward), strictly inside the box.
+        info = e.reset(t0, x0, u_prev=self._hover)
         if not info.converged:
             log.warning("initial Newton did not converge: ‖F‖ = %.3g after %d iterations",
                         info.residual_norm, info.iterations)

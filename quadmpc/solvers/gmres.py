@@ -114,13 +114,13 @@ def gmres(
     sn = [0.0] * k_lim
     g = [0.0] * (k_lim + 1)
     g[0] = beta
-    np.multiply(r, 1.0 / beta, out=V[0])  # as cgmres.c: one reciprocal
+    np.multiply(r, 1.0 / beta, out=V[0])  # as engine.c: one reciprocal
     iters = 0
     gres = beta
     for k in range(k_lim):
         w = np.array(matvec(V[k] if minv is None else minv * V[k]), dtype=float)
         col = H[k]
-        for j in range(k + 1):  # modified Gram-Schmidt, as in cgmres.c
+        for j in range(k + 1):  # modified Gram-Schmidt, as in engine.c
             hj = seq_dot(w, V[j])
             col[j] = hj
             w -= hj * V[j]
@@ -129,7 +129,7 @@ def gmres(
             a, c = col[j], col[j + 1]
             col[j] = cs[j] * a + sn[j] * c
             col[j + 1] = -sn[j] * a + cs[j] * c
-        den = math.sqrt(col[k] * col[k] + hnext * hnext)  # as in cgmres.c
+        den = math.sqrt(col[k] * col[k] + hnext * hnext)  # as in engine.c
         if den == 0.0:
             cs[k], sn[k] = 1.0, 0.0
         else:

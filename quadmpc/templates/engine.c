@@ -4,7 +4,7 @@
  * Appended after the CasADi-generated per-stage functions of an engine
  * description (quadmpc/engine/description.py): qe_step, qe_step_jvp, qe_grad,
  * qe_grad_jvp, qe_phix, qe_phix_jvp, qe_xdot, qe_h, qe_misc, qe_aux, qe_vdot,
- * qe_zinit. The horizon N (<= the capacity nmax), the stage parameters of
+ * qe_zinit, qe_uinit. The horizon N (<= the capacity nmax), the stage parameters of
  * every stage, the global parameters and every setting are runtime inputs:
  * code size and compile time do not depend on N.
  *
@@ -64,7 +64,9 @@
 #define QE_S_OMEGA 21
 #define QE_S_REFRESH 22    /* recompute diag(F_U) every this many updates (0: at reset only) */
 #define QE_S_STEP0 23      /* length of the first interval delta_0, s (0: delta, the uniform grid) */
-#define QE_S_SIZE 24
+#define QE_S_SHIFT 24      /* shift U and Udot by this many stages before each update (0: none) */
+#define QE_S_INIT 25       /* 1: qe_reset starts from the description's initial input at every stage */
+#define QE_S_SIZE 26
 
 /* Inputs: [t, x (NX)]. */
 #define QE_I_SIZE (1 + QE_NX)
@@ -529,6 +531,18 @@ static void qe_rhs_exact(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_r
   }
 }
 
+/* U_i <- U_{min(i+k, N-1)} (and the same for Udot): the plan moved k stages on (Delta t = k delta). */
+static void qe_shift(casadi_real* U, casadi_real* W, casadi_int N, casadi_int k) {
+  casadi_int i, j;
+  for (i = 0; i < N; ++i) {
+    const casadi_int src = i + k < N ? i + k : N - 1;
+    for (j = 0; j < QE_NU; ++j) {
+      U[i * QE_NU + j] = U[src * QE_NU + j];
+      W[i * QE_NU + j] = W[src * QE_NU + j];
+    }
+  }
+}
+
 /* ---------------------------------------------------------------- entry points */
 /* Newton along eps0, omega eps0, ..., eps_min (continuation != 0) or at the state's eps, with at
  * most max_iter iterations per eps; then eps = eps_min (continuation) and the outputs
@@ -604,6 +618,19 @@ CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
   qe_carve(c, &s);
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
   qe_fill_stages(c, t, N, delta, delta0);
+  if (set[QE_S_INIT] != 0.0) {
+    /* The description's initial input at every stage, strictly inside the box. */
+    const casadi_real* arg[QE_ARG];
+    casadi_real* res[QE_RES];
+    casadi_int j;
+    for (i = 0; i < N; ++i) {
+      arg[0] = c->ps + i * QE_NPS; arg[1] = c->pg; res[0] = U + i * QE_NU;
+      qe_uinit(arg, res, s.ciw, s.cw, 0);
+      if (set[QE_S_BARRIER] != 0.0)
+        for (j = 0; j < QE_NU; ++j)
+          U[i * QE_NU + j] = qe_clip(U[i * QE_NU + j], qe_umin[j] + qe_margin[j], qe_umax[j] - qe_margin[j]);
+    }
+  }
   qe_newton_run(c, &s, 1, (casadi_int)set[QE_S_NEWTON_MAX]);
   eps = st[QE_ST_EPS(nm)];
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
@@ -740,6 +767,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     }
   }
 
+  if (set[QE_S_SHIFT] > 0.0) qe_shift(U, W, N, (casadi_int)set[QE_S_SHIFT]);
   qe_residual(c, &s, N, U, x, ps, uprev, eps, delta, delta0, scale, s.F0, s.xs, s.lam);
   fnorm = sqrt(qe_dot(s.F0, s.F0, n));
   out[QE_O_RES] = fnorm;
