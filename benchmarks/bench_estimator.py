@@ -19,6 +19,7 @@ cgmres+KF              the same + the [p, v, d] Kalman filter of
                        quadmpc.estimation (bandwidth 4 rad/s, the plant's
                        force lag (LAG below), rotorpy's linear rotor drag D
                        on rotorpy, D = 0 on the own plant)
+cgmres+KF, no drag     the same without D in the filter
 improved+KF            the same with the strict Lyapunov check
 cgmres (paper)+KF      10 Hz Euler with the filter at its default bandwidth
                        (1.5 rad/s; 2 rad/s is its limit at 10 Hz)
@@ -77,6 +78,8 @@ def controllers(drag: tuple, lag: float, max_thrust=None) -> dict:
                                                                                       max_thrust=max_thrust)),
         "cgmres 100 Hz": ControllerConfig(name="cgmres", **fast),
         "cgmres+KF": ControllerConfig(name="cgmres", estimator=kf, **fast),
+        "cgmres+KF, no drag": ControllerConfig(name="cgmres", estimator=EstimatorSettings(
+            bandwidth=4.0, lag=lag, max_thrust=max_thrust), **fast),
         "improved 100 Hz": ControllerConfig(name="improved", **fast),
         "improved+KF": ControllerConfig(name="improved", estimator=kf, **fast),
         "cgmres fast": ControllerConfig(name="cgmres", **FAST),
