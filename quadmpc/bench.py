@@ -33,6 +33,7 @@ from quadmpc.config import CGMRES_CONTROLLERS, PLANT_NAMES, make_plant
 from quadmpc.plants.factory import require_plant
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.io import atomic_write_text
+from quadmpc.validation import Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.references import Lissajous
 from quadmpc.results import ExitStatus, SimResult, compute_metrics
@@ -138,53 +139,24 @@ class BenchSettings:
     deadline_us: float | None = None
 
     def __post_init__(self) -> None:
-        horizons = tuple(self.horizons)
-        if not horizons:
-            raise ValueError("horizons (N) must hold at least one value")
-        for n in horizons:
-            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 100:
-                raise ValueError(f"N must be integers in [1, 100], got {n!r}")
-        if len(set(horizons)) != len(horizons):
-            raise ValueError(f"N must not repeat a value, got {list(horizons)}")
-        object.__setattr__(self, "horizons", tuple(int(n) for n in horizons))
-        controllers = tuple(self.controllers)
-        if not controllers:
-            raise ValueError("controllers must hold at least one name")
-        for name in controllers:
-            if name not in CONTROLLER_NAMES:
-                raise ValueError(f"controllers must be among {', '.join(CONTROLLER_NAMES)}; got {name!r}")
-        if len(set(controllers)) != len(controllers):
-            raise ValueError(f"controllers must not repeat a name, got {list(controllers)}")
-        object.__setattr__(self, "controllers", controllers)
-        if isinstance(self.kmax, bool) or not isinstance(self.kmax, (int, np.integer)) or self.kmax < 1:
-            raise ValueError(f"kmax must be an integer >= 1, got {self.kmax!r}")
-        if any(c in CGMRES_CONTROLLERS for c in controllers) and self.kmax > 3 * min(horizons):
-            raise ValueError(
-                f"kmax must be in [1, 3N] = [1, {3 * min(horizons)}] for N = {min(horizons)}, got {self.kmax}"
-            )
-        if isinstance(self.dt, bool) or not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt)
-                                             and 0 < self.dt <= 10):
-            raise ValueError(f"dt must be in (0, 10] s, got {self.dt!r}")
-        if isinstance(self.duration, bool) or not (isinstance(self.duration, (int, float))
-                                                   and math.isfinite(self.duration)
-                                                   and self.dt <= self.duration <= 1e7):
-            raise ValueError(f"duration must be in [dt, 1e7] s = [{self.dt:g}, 1e7], got {self.duration!r}")
-        if isinstance(self.repeat, bool) or not isinstance(self.repeat, (int, np.integer)) or not 1 <= self.repeat <= 1000:
-            raise ValueError(f"repeat must be an integer in [1, 1000], got {self.repeat!r}")
-        if self.plant not in PLANT_NAMES:
-            raise ValueError(f"plant must be one of {', '.join(PLANT_NAMES)}; got {self.plant!r}")
+        check_fields(
+            self,
+            horizons=Seq(Int(lo=1, hi=100), unique=True),
+            controllers=Seq(OneOf(CONTROLLER_NAMES), unique=True),
+            kmax=Int(lo=1),
+            dt=Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
+            repeat=Int(lo=1, hi=1000),
+            plant=OneOf(PLANT_NAMES),
+            updates=OrNone(Int(lo=1, hi=10**8)),
+            deadline_us=OrNone(Real(lo=0.0, lo_open=True, unit="µs")),
+        )
+        check_fields(self, duration=Real(lo=self.dt, hi=1e7, unit="s"))
+        if any(c in CGMRES_CONTROLLERS for c in self.controllers):
+            check_kmax("BenchSettings.kmax", self.kmax, n_unknowns=3 * min(self.horizons))
         try:
             require_plant(self.plant)
         except ImportError as exc:  # rotorpy missing: one line saying how to install it
             raise ValueError(f"plant {exc}") from None
-        if self.updates is not None and (
-            isinstance(self.updates, bool) or not isinstance(self.updates, (int, np.integer)) or not 1 <= self.updates <= 10**8
-        ):
-            raise ValueError(f"updates must be an integer in [1, 1e8], got {self.updates!r}")
-        if self.deadline_us is not None and (isinstance(self.deadline_us, bool) or not (
-            isinstance(self.deadline_us, (int, float)) and math.isfinite(self.deadline_us) and self.deadline_us > 0
-        )):
-            raise ValueError(f"deadline_us must be a finite number > 0 µs, got {self.deadline_us!r}")
 
     @property
     def flight_time(self) -> float:

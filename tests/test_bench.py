@@ -127,9 +127,11 @@ def test_markdown_states_the_machine_of_the_run(report):
 @pytest.mark.parametrize(
     "kwargs, fragment",
     [
-        (dict(horizons=()), "N"),
-        (dict(horizons=(0,)), "N"),
-        (dict(horizons=(5, 5)), "repeat a value"),
+        (dict(horizons=()), "horizons"),
+        (dict(horizons=(0,)), r"horizons\[0\] must be an integer in \[1, 100\]"),
+        (dict(horizons=(5, 5)), "repeated items"),
+        (dict(horizons=5), "horizons must be a sequence"),
+        (dict(kmax=True), "kmax"),
         (dict(horizons=(5,), kmax=16), "kmax"),
         (dict(controllers=("bogus",)), "controllers"),
         (dict(controllers=("ipopt", "ipopt")), "controllers"),

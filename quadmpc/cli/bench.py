@@ -76,8 +76,9 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
         settings = BenchSettings(horizons=horizons, kmax=kmax, controllers=controllers, duration=duration,
                                  repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us)
     except ValueError as exc:
-        # BenchSettings messages start with the field name.
-        field = str(exc).split(" ", 1)[0]
+        # FieldError names the field ("BenchSettings.horizons[1]"); other messages start with it.
+        field = getattr(exc, "field", str(exc).split(" ", 1)[0])
+        field = field.removeprefix("BenchSettings.").split("[", 1)[0]
         hint = _BENCH_OPTIONS.get(field, "--" + field.replace("_", "-"))
         raise click.BadParameter(one_line(exc), param_hint=f"'{hint}'") from None
     to_stdout = json_file == STDOUT
