@@ -9,7 +9,10 @@ clock around each ``qmpc_update`` (the driver reads the clock, the controller
 does not); in the same run the Python fused controller flies the same loop
 and its records give the time inside the native update (``kernel_ns``, also
 read around the C update, inside the library). Medians over all updates of
-all repeats. The Cortex-M7 build (``arm-none-eabi-gcc -O2 -mcpu=cortex-m7
+all repeats. The fused kernel evaluates the reference samples inside its
+update (the engine's stage program); the export's caller fills ``p_stage``
+itself, so the table also gives the exported update plus the driver's own
+filling of ``p_stage`` (closed-form lissajous). The Cortex-M7 build (``arm-none-eabi-gcc -O2 -mcpu=cortex-m7
 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16``) of the N = 10 export gives
 ``.text``/``.data``/``.bss`` and the state struct ``sizeof(qmpc_t)``.
 
@@ -59,7 +62,7 @@ int main(int argc, char** argv) {
   int j;
   double x[6] = {0.1, 0.01, 0.01, 0, 0, 0};
   qmpc_real xr[6], u[3];
-  struct timespec a, b;
+  struct timespec a0, a, b;
   (void)argc;
   qmpc_init(&ctrl);
   for (j = 0; j < 6; ++j) xr[j] = (qmpc_real)x[j];
@@ -68,11 +71,13 @@ int main(int argc, char** argv) {
   for (k = 0; k < steps; ++k) {
     double t = k * QMPC_DT;
     for (j = 0; j < 6; ++j) xr[j] = (qmpc_real)x[j];
+    clock_gettime(CLOCK_MONOTONIC, &a0);
     samples(t, ps);
     clock_gettime(CLOCK_MONOTONIC, &a);
     qmpc_update(&ctrl, (qmpc_real)t, xr, ps, u, 0);
     clock_gettime(CLOCK_MONOTONIC, &b);
-    printf("%.0f\n", (double)(b.tv_sec - a.tv_sec) * 1e9 + (double)(b.tv_nsec - a.tv_nsec));
+    printf("%.0f %.0f\n", (double)(b.tv_sec - a.tv_sec) * 1e9 + (double)(b.tv_nsec - a.tv_nsec),
+           (double)(b.tv_sec - a0.tv_sec) * 1e9 + (double)(b.tv_nsec - a0.tv_nsec));
     for (j = 0; j < 3; ++j) { /* exact point mass over one period (constant input) */
       double acc = (double)u[j] / 1.12 - (j == 2 ? 9.81 : 0.0);
       x[j] += QMPC_DT * x[3 + j] + 0.5 * QMPC_DT * QMPC_DT * acc;
@@ -96,10 +101,12 @@ def bench(horizons, duration: float, repeat: int, workdir: Path) -> dict:
         (folder / "bench.c").write_text(DRIVER)
         exe = workdir / f"bench-n{N}"
         crossbuild.link_executable("host", [folder / "qmpc.c", folder / "bench.c"], exe, flags=("-O3",), strict=False)
-        c_ns, py_kernel_ns, py_step_ns = [], [], []
+        c_ns, c_ref_ns, py_kernel_ns, py_step_ns = [], [], [], []
         for _ in range(repeat):  # interleaved, so drift of the shared machine hits both alike
-            out = crossbuild.run_executable("host", exe, [str(steps)])
-            c_ns += [float(v) for v in out.split()]
+            out = np.array([[float(v) for v in line.split()] for line in
+                            crossbuild.run_executable("host", exe, [str(steps)]).splitlines()])
+            c_ns += list(out[:, 0])
+            c_ref_ns += list(out[:, 1])
             ctrl = make_controller(cfg)
             sim = simulate(ctrl, Lissajous(), PointMassPlant(), duration=duration)
             py_kernel_ns += list(np.asarray(sim.records.solver_ns, dtype=float))
@@ -108,11 +115,13 @@ def bench(horizons, duration: float, repeat: int, workdir: Path) -> dict:
             "N": N,
             "export_median_us": float(np.median(c_ns)) / 1e3,
             "export_p99_us": float(np.percentile(c_ns, 99)) / 1e3,
+            "export_with_samples_median_us": float(np.median(c_ref_ns)) / 1e3,
             "fused_kernel_median_us": float(np.median(py_kernel_ns)) / 1e3,
             "fused_step_median_us": float(np.median(py_step_ns)) / 1e3,
             "state_bytes": res.state_bytes,
         }
         row["ratio_export_over_kernel"] = row["export_median_us"] / row["fused_kernel_median_us"]
+        row["ratio_with_samples_over_kernel"] = row["export_with_samples_median_us"] / row["fused_kernel_median_us"]
         rows.append(row)
         if N == 10 and crossbuild.missing_reason("cortex-m7") is None:
             obj = workdir / "qmpc-m7.o"
@@ -130,11 +139,13 @@ def bench(horizons, duration: float, repeat: int, workdir: Path) -> dict:
 
 
 def markdown(report: dict) -> str:
-    lines = ["| N | exported C median µs | p99 µs | fused kernel median µs | export / kernel | fused step() µs | state bytes |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| N | exported update median µs | p99 µs | + filling p_stage µs | fused kernel median µs | "
+             "export / kernel | (+ p_stage) / kernel | fused step() µs | state bytes |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in report["rows"]:
         lines.append(f"| {r['N']} | {r['export_median_us']:.2f} | {r['export_p99_us']:.2f} | "
-                     f"{r['fused_kernel_median_us']:.2f} | {r['ratio_export_over_kernel']:.2f} | "
+                     f"{r['export_with_samples_median_us']:.2f} | {r['fused_kernel_median_us']:.2f} | "
+                     f"{r['ratio_export_over_kernel']:.2f} | {r['ratio_with_samples_over_kernel']:.2f} | "
                      f"{r['fused_step_median_us']:.2f} | {r['state_bytes']} |")
     m7 = report["cortex_m7"]
     if m7:

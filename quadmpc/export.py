@@ -966,9 +966,9 @@ _MEASURED = """- **double**: the exported closed loop reproduces the Python fuse
   the Lyapunov check picks the other law), position ≤ 0.28 mm, median ‖F‖
   0.311 vs 0.315. Tested over 10 s: RMSE ≤ 1e-3 N, |Δu| ≤ 0.05 N,
   |Δp| ≤ 1 mm, median ‖F‖ within 5 %.
-- Cortex-M7 (`-O2`, fpv5-d16), `improved` N = 10: `.text` ≈ 20.7 KB,
-  `.data` = `.bss` = 0 (no file-scope state); state `sizeof(qmpc_t)` =
-  17360 bytes (double), 8744 bytes (float32).
+- Cortex-M7 (`-O2`, fpv5-d16), `improved` N = 10: `.text` 23216 bytes
+  (float32: 23724), `.data` = `.bss` = 0 (no file-scope state); state
+  `sizeof(qmpc_t)` = 15512 bytes (double), 7820 bytes (float32).
 - Time per update on the build machine: quadmpc's
   `python benchmarks/bench_export.py --N 5 10 15` (its README, "Export")."""
 
