@@ -216,6 +216,23 @@ def test_gust_peak_and_recovery():
     assert m4["gust_recovery_time_s"] == [0.0]
 
 
+@pytest.mark.parametrize("kwargs, message", [
+    ({"after_s": "5"}, "after_s must be a finite number, got '5' (a string)"),
+    ({"mass": True}, "mass must be None or a finite number > 0, got True (a bool)"),
+    ({"gravity": 0.0}, "gravity must be None or a finite number > 0, got 0.0"),
+    ({"dt": -0.1}, "dt must be None or a finite number > 0, got -0.1"),
+    ({"gust_window_s": 0.0}, "gust_window_s must be a finite number > 0, got 0.0"),
+    ({"pre_gust_s": float("nan")}, "pre_gust_s must be a finite number >= 0, got nan"),
+    ({"recovery_floor_m": -1e-3}, "recovery_floor_m must be a finite number >= 0, got -0.001"),
+    ({"bound_tol": None}, "bound_tol must be a finite number >= 0, got None"),
+    ({"degraded_threshold_m": False}, "degraded_threshold_m must be a finite number > 0, got False (a bool)"),
+])
+def test_metric_arguments_are_validated(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        compute_metrics(make_result(), **kwargs)
+    assert str(err.value) == message
+
+
 def test_metrics_are_plain_json():
     m = compute_metrics(_gust_result())
     assert_plain_json(m)

@@ -8,11 +8,18 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 
 from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
+from quadmpc.validation import OrNone, Real
 
 if TYPE_CHECKING:
     from quadmpc.results.result import SimResult
 
 __all__ = ["DEFAULT_DEGRADED_THRESHOLD_M", "compute_metrics"]
+
+# Specs of the scalar arguments (see :mod:`quadmpc.validation`).
+_TIME = Real()
+_POSITIVE = Real(lo=0.0, lo_open=True)
+_NONNEGATIVE = Real(lo=0.0)
+_MAYBE_POSITIVE = OrNone(_POSITIVE)
 
 #: Median position error after settling (t >= after_s) above which a run that
 #: did not diverge is flagged ``degraded``: it no longer tracks, m. 0.3 m is
@@ -189,6 +196,15 @@ def compute_metrics(
         ``status``, ``sim_wall_s``, ``n_samples``, ``n_updates``, ``duration_s``
             Run bookkeeping.
     """
+    mass = _MAYBE_POSITIVE.check("mass", mass)
+    gravity = _MAYBE_POSITIVE.check("gravity", gravity)
+    dt = _MAYBE_POSITIVE.check("dt", dt)
+    after_s = _TIME.check("after_s", after_s)
+    gust_window_s = _POSITIVE.check("gust_window_s", gust_window_s)
+    pre_gust_s = _NONNEGATIVE.check("pre_gust_s", pre_gust_s)
+    recovery_floor_m = _NONNEGATIVE.check("recovery_floor_m", recovery_floor_m)
+    bound_tol = _NONNEGATIVE.check("bound_tol", bound_tol)
+    threshold = _POSITIVE.check("degraded_threshold_m", degraded_threshold_m)
     info = result.info
     nan = float("nan")
     nominal = VehicleParams()
@@ -208,9 +224,6 @@ def compute_metrics(
     rmse_late = math.sqrt(float(np.mean(err[late] ** 2))) if late.any() else nan
     max_err = float(np.max(err_ok)) if err_ok.size else nan
     median_late = float(np.median(err[late])) if late.any() else nan
-    threshold = float(degraded_threshold_m)
-    if not (math.isfinite(threshold) and threshold > 0.0) or isinstance(degraded_threshold_m, bool):
-        raise ValueError(f"degraded_threshold_m must be a finite number > 0 m, got {degraded_threshold_m!r}")
     degraded = bool(result.status.value == "ok" and late.any() and median_late > threshold)
     plant_run = info.get("plant_run") if isinstance(info.get("plant_run"), Mapping) else {}
     saturation = plant_run.get("rotor_saturation_share")
