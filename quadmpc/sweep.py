@@ -394,7 +394,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
         ``rmse_m_median`` (m), ``fallback_rate_mean``
             Over the runs with a finite value.
         ``failures``
-            ``[{"index", "seed", "status", "message"}]`` of the runs that are
+            ``[{"index", "seed", "status", "degraded", "message"}]`` of the runs that are
             not successes.
         ``wall_s``
             Sum of the runs' wall times, s.
@@ -432,6 +432,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict:
             "fallback_rate_mean": float(np.mean(fb)) if fb.size else None,
             "failures": [
                 {"index": int(r["index"]), "seed": int(r["seed"]), "status": r["status"],
+                 "degraded": bool(r.get("degraded")),
                  "message": r["message"] or ("degraded: no longer tracks" if r.get("degraded") else "")}
                 for r, ok in zip(recs, success) if not ok
             ],
@@ -558,7 +559,8 @@ class SweepResult:
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
         ]
         for name, a in self.aggregate["controllers"].items():
-            fails = ", ".join(f"#{f['index']} {f['status']}" for f in a["failures"][:5])
+            fails = ", ".join(f"#{f['index']} {'degraded' if f.get('degraded') else f['status']}"
+                              for f in a["failures"][:5])
             if len(a["failures"]) > 5:
                 fails += f", … ({len(a['failures'])} in all)"
             fb = a["fallback_rate_mean"]

@@ -369,3 +369,31 @@ def test_play_wind_record_is_flown_like_the_equivalent_spec(wind_plant_stepper):
     np.testing.assert_array_equal(finals[0], finals[1])
     with pytest.raises(ValueError, match="shape"):
         stepper.play_wind(np.zeros((3, 2)))
+
+
+def test_a_diverging_rotorpy_run_ends_with_the_usual_status_and_no_nan():
+    """A controller that tips the vehicle over (a 20 N sideways force) on the rotorpy plant: the run stops
+    with ATTITUDE_SINGULAR or DIVERGED, its message says why, and no stored value is non-finite."""
+    from quadmpc.controller import Controller
+    from quadmpc.references import Lissajous
+    from quadmpc.sim import simulate
+
+    class TipOver(Controller):
+        name = "tip-over"
+
+        def __init__(self):
+            super().__init__()
+            self._configure(0.1, (-50.0, -50.0, -50.0), (50.0, 50.0, 50.0), VehicleParams().hover_force)
+
+        def reset(self, x0, t0=0.0):
+            self._records.clear()
+
+        def step(self, t, x):
+            self._records.append(t, math.nan, 0, 0, 0, 0, 0)
+            return np.array([20.0, 0.0, 1.0])
+
+    result = simulate(TipOver(), Lissajous(), RotorpyPlant(), 30.0)
+    assert result.status.value in ("attitude_singular", "diverged") and result.message
+    assert len(result) < 300
+    for name in ("x", "u", "thrust", "torque", "euler_d", "f_ext"):
+        assert np.all(np.isfinite(getattr(result, name))), name
