@@ -215,7 +215,7 @@ def engine_settings(settings: CartPoleSettings | None = None):
     Measured (``quadmpc example cartpole``): with these defaults (l = 1 m, F_max = 10 N, Δt = 5 ms) the engine
     swings up at 0.25 % above IPOPT's closed-loop cost with the bound active. The swing-up is the hardest of
     the examples for a continuation method: with the same Δt, F_max = 12 or 14 N (or l = 0.5 m) the
-    continuation loses the solution at the swing reversal and the cost is 2–3× IPOPT's.
+    continuation loses the solution at the swing reversal and the cost is 3–15× IPOPT's.
     """
     from quadmpc.engine.solver import EngineSettings
 
