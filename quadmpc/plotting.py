@@ -495,8 +495,10 @@ def save_figure(fig: Figure, path: PathLike, *, dpi: int = 150) -> Path:
     """
     target = Path(path)
     fmt = target.suffix.lstrip(".").lower() or "png"
+    # PNG: zlib level 3 instead of 6 encodes in about half the time for ~25 % larger files.
+    extra = {"pil_kwargs": {"compress_level": 3}} if fmt == "png" else {}
     with atomic_path(target) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=dpi)
+        fig.savefig(tmp, format=fmt, dpi=dpi, **extra)
     return target
 
 
