@@ -344,3 +344,18 @@ def test_top_level_help_lists_sweep(runner):
     assert "\n  sweep " in result.output
 
 
+
+
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["bench", "--N", "5", "--controllers", "smc", "--duration", "0.5", "--repeat", "1", "--no-progress"], "rows"),
+        (["codegen", "--N", "5"], "kernels"),
+    ],
+)
+def test_json_dash_is_stdout_for_bench_and_codegen(runner, tmp_path, monkeypatch, args, key):
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(cli, [*args, "--json", "-"])
+    assert result.exit_code == 0, result.output
+    assert key in json.loads(result.stdout)
+    assert list(tmp_path.iterdir()) == []
