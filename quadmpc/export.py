@@ -385,7 +385,6 @@ class _EngineView:
     n_real: int  # reals of the state struct
     n_int: int  # ints of the state struct
     describe: dict  # configuration, for the manifest and the README
-    initial_input: Union[str, None] = None  # C statements setting u0[QE_NU] of stage i, or None (the safe input)
 
 
 def _sizeof(view: _EngineView, precision: str) -> int:
@@ -398,10 +397,6 @@ def _sizeof(view: _EngineView, precision: str) -> int:
 def _api_c(view: _EngineView, prefix: str) -> str:
     """The exported API, appended after the engine's loops (the roots of the dead-code pass)."""
     p, P = prefix, prefix.upper()
-    if view.initial_input is None:
-        init_guess = "    for (j = 0; j < QE_NU; ++j) u0[j] = usafe[j];"
-    else:
-        init_guess = view.initial_input
     return f"""
 /* ======================================================================= */
 /* Exported API ({p}.h). Every buffer is a slice of the caller's {p}_t.      */
@@ -490,7 +485,7 @@ int {p}_reset({p}_t* c, {p}_real t0, const {p}_real* x0, const {p}_real* p_stage
   const casadi_real* arg[QE_ARG];
   casadi_real* res[QE_RES];
   casadi_int i, j;
-  const casadi_int N = (casadi_int){p}_settings_[QE_S_N], nm = {P}_NMAX_;
+  const casadi_int nm = {P}_NMAX_;
   casadi_real* in;
   int r;
   if (!c || !x0 || !p_stage || !isfinite(t0)) return -1;
@@ -504,17 +499,8 @@ int {p}_reset({p}_t* c, {p}_real t0, const {p}_real* x0, const {p}_real* p_stage
   arg[0] = q.in + 1; arg[1] = q.w + QE_W; arg[2] = q.pg;
   res[0] = &err; res[1] = usafe;
   qe_misc(arg, res, q.iw, q.w, 0);
-  /* Initial guess U0, stage by stage, strictly inside the box. */
-  for (i = 0; i < N; ++i) {{
-    casadi_real u0[QE_NU];
-{init_guess}
-    for (j = 0; j < QE_NU; ++j) {{
-      casadi_real v = u0[j];
-      if (q.set[QE_S_BARRIER] != 0.0) v = qe_clip(v, qe_umin[j] + qe_margin[j], qe_umax[j] - qe_margin[j]);
-      q.st[QE_ST_U(nm) + i * QE_NU + j] = v;
-    }}
-  }}
   for (j = 0; j < QE_NU; ++j) q.st[QE_ST_UPREV(nm) + j] = usafe[j];
+  /* U0: the description's initial input at every stage, evaluated by qe_reset (QE_S_INIT = 1). */
   in[0] = t0;
   for (j = 0; j < QE_NX; ++j) in[1 + j] = x0[j];
   r = qe_reset(&q);
@@ -641,6 +627,16 @@ int {p}_update({p}_t* c, {p}_real t, const {p}_real* x, const {p}_real* p_stage,
 """
 
 
+def _reset_settings(engine) -> tuple:
+    """The engine's settings vector as :meth:`Engine.reset` with ``U0=None`` leaves it (the C reset
+    starts from the description's initial input at every stage)."""
+    from quadmpc.engine.solver import SETTINGS_INDEX
+
+    values = [float(v) for v in engine.set]
+    values[SETTINGS_INDEX["init"]] = 1.0
+    return tuple(values)
+
+
 def _view_from_engine(engine, describe: dict) -> _EngineView:
     """The export view of a configured :class:`quadmpc.engine.Engine` (its settings and default parameters)."""
     from quadmpc.engine.generate import engine_source
@@ -659,7 +655,7 @@ def _view_from_engine(engine, describe: dict) -> _EngineView:
         kcap=int(engine.kcap),
         dt=float(engine.dt),
         delta=float(engine.delta(0.0)),
-        settings=tuple(float(v) for v in engine.set),
+        settings=_reset_settings(engine),
         p_global=tuple(float(v) for v in engine.p_global),
         n_real=n_real,
         n_int=int(engine.iwork.size),
@@ -818,15 +814,6 @@ def _manifest(view: _EngineView, settings: ExportSettings, files: dict) -> dict:
     }
 
 
-def _quadrotor_initial_input(gravity: float) -> str:
-    """C of the quadrotor's initial guess: the feed-forward m (a_r + g e3) of stage i (Ocp.feedforward)."""
-    return (
-        "    /* quadrotor instance: u0 = m (a_r,i + g e3), the feed-forward of quadmpc.ocp.Ocp.feedforward */\n"
-        "    for (j = 0; j < QE_NU; ++j)\n"
-        f"      u0[j] = q.pg[0] * (p_stage[i * QE_NPS + 6 + j] + (j == 2 ? {gravity!r} : 0.0));"
-    )
-
-
 #: Controllers of the registry that run on the engine and can be exported.
 EXPORTABLE = ("improved", "cgmres", "mcgmres")
 
@@ -845,6 +832,11 @@ def _check_config(config) -> None:
         raise ExportError(
             "the adaptive horizon cannot be exported: its rule runs in Python (export a fixed N; "
             "the engine serves any N <= N_max at run time)"
+        )
+    if getattr(config, "first_interval", "step") != "step":
+        raise ExportError(
+            "first_interval='update' cannot be exported yet: the export's API and example assume the "
+            "uniform grid (row i of p_stage at t + i*delta); export with first_interval='step'"
         )
     if getattr(config, "estimator", None) is not None:
         raise ExportError(
@@ -927,9 +919,7 @@ def export_files(config, settings: ExportSettings) -> tuple:
         "gravity_m_s2": config.params.gravity,
         "example_reference": config.reference.key(),
     }
-    view = dataclasses.replace(
-        _view_from_engine(engine, describe), initial_input=_quadrotor_initial_input(config.params.gravity)
-    )
+    view = _view_from_engine(engine, describe)
     if settings.precision == "float32":
         view = _single_precision(view)
     prefix, precision = settings.prefix, settings.precision
@@ -966,9 +956,9 @@ _MEASURED = """- **double**: the exported closed loop reproduces the Python fuse
   the Lyapunov check picks the other law), position ≤ 0.28 mm, median ‖F‖
   0.311 vs 0.315. Tested over 10 s: RMSE ≤ 1e-3 N, |Δu| ≤ 0.05 N,
   |Δp| ≤ 1 mm, median ‖F‖ within 5 %.
-- Cortex-M7 (`-O2`, fpv5-d16), `improved` N = 10: `.text` 23216 bytes
-  (float32: 23724), `.data` = `.bss` = 0 (no file-scope state); state
-  `sizeof(qmpc_t)` = 15512 bytes (double), 7820 bytes (float32).
+- Cortex-M7 (`-O2`, fpv5-d16), `improved` N = 10: `.text` 23364 bytes
+  (float32: 23880), `.data` = `.bss` = 0 (no file-scope state); state
+  `sizeof(qmpc_t)` = 15528 bytes (double), 7828 bytes (float32).
 - Time per update on the build machine: quadmpc's
   `python benchmarks/bench_export.py --N 5 10 15` (its README, "Export")."""
 

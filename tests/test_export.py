@@ -207,6 +207,7 @@ def test_reentrant_and_safe(exported, tmp_path):
         (ControllerConfig(name="improved", adaptive=True), "adaptive horizon"),
         (ControllerConfig(name="improved", offset_free=True), "offset_free"),
         (ControllerConfig(name="improved", estimator=EstimatorSettings()), "estimator"),
+        (ControllerConfig(name="improved", first_interval="update", rate=20.0), "first_interval"),
     ],
 )
 def test_unsupported_configuration_writes_nothing(tmp_path, config, match):
