@@ -101,6 +101,7 @@ def fly(config: ControllerConfig, stepper, duration: float) -> dict:
         "rmse_after_5s_mm": 1e3 * m["rmse_after_5s_m"],
         "max_after_5s_mm": 1e3 * float(np.max(err)) if err.size else float("nan"),
         "fallback_rate": m["fallback_rate"],
+        "degraded": bool(m.get("degraded", False)),
         "rotor_saturation_share": run.get("rotor_saturation_share"),
         "wall_s": result.sim_wall_s,
     }

@@ -231,3 +231,18 @@ def test_non_uniform_grid_fused_and_python_agree():
         runs.append(simulate(ctrl, config.reference, plant, duration=0.5))
     np.testing.assert_allclose(runs[0].u, runs[1].u, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(runs[0].records.fallback, runs[1].records.fallback)
+
+
+def test_ipopt_runs_at_the_same_rate(kernels_n10, point_mass_100hz):
+    """IPOPT re-solves every Δt = 0.01 s like C/GMRES; the closed-loop costs of the
+    two over 1 s agree (reference: IPOPT, the converged OCP; tolerance 1 %, as at Δt = δ)."""
+    from quadmpc.solvers.ipopt import IpoptController
+
+    costs = {}
+    for name in ("ipopt", "cgmres"):
+        config = ControllerConfig(name=name, rate=100.0)
+        ctrl = IpoptController(config.settings()) if name == "ipopt" else _cgmres(config, kernels_n10)
+        res = simulate(ctrl, config.reference, point_mass_100hz, duration=1.0)
+        assert res.status.name == "OK" and len(res.records) == 100
+        costs[name] = res.metrics()["closed_loop_cost"]
+    assert abs(costs["cgmres"] - costs["ipopt"]) <= 0.01 * costs["ipopt"]
