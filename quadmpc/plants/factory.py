@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Union
+from typing import Any
 
 from quadmpc.params import VehicleParams
 from quadmpc.plants.point_mass import PointMassPlant
