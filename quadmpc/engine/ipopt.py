@@ -56,6 +56,7 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
+from quadmpc.interrupt import sigint_guard
 from quadmpc.recording import RecordBuffer
 from quadmpc.results import UpdateRecords
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
@@ -446,7 +447,8 @@ class IpoptOcpSolver:
             guess = np.tile(up, (self.N, 1)) if U0 is None else np.asarray(U0, dtype=float).reshape(self.N, self.nu)
             args["x0"] = self.initial_guess(x0, P, q, guess, delta)
         try:
-            sol = solver(**args)
+            with sigint_guard():  # CasADi swallows Ctrl-C inside IPOPT; re-raised after the call
+                sol = solver(**args)
             stats = solver.stats()
         except RuntimeError as exc:  # internal CasADi errors only (error_on_fail is False)
             sol, stats = None, {"return_status": f"exception: {exc}"}
