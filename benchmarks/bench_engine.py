@@ -64,7 +64,10 @@ def _worker(checkout: Path | None, build_dir: Path, N: int, updates: int) -> dic
         paths = sysconfig.get_paths()
         env["PYTHONPATH"] = os.pathsep.join([str(checkout), paths["purelib"], paths["platlib"]])
         cmd.insert(1, "-S")
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, timeout=3600)
+    # `python -c` puts the working directory first on sys.path: run the old worker inside its checkout,
+    # or a run started from this worktree would import this worktree's quadmpc for "old" too.
+    cwd = str(checkout) if checkout is not None else None
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, timeout=3600, cwd=cwd)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -90,6 +93,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    args.old_checkout = args.old_checkout.resolve()
     link = args.old_checkout / "quadmpc" / "templates"
     if not link.exists():
         link.symlink_to(Path("..") / "codegen" / "templates")
