@@ -26,6 +26,81 @@ SUPPORTED_OPS = frozenset(getattr(ca, n) for n in (
     "OP_ATAN2", "OP_CONST", "OP_INPUT", "OP_OUTPUT"))
 
 
+#: The interpreter's own operation: ``(OP_SINCOS, d_sin, a, d_cos)`` sets w[d_sin] = sin(w[a]) and
+#: w[d_cos] = cos(w[a]) next to each other (so that the compiler makes them one sincos call).
+OP_SINCOS = 100
+
+_BINARY = frozenset(getattr(ca, n) for n in (
+    "OP_ADD", "OP_SUB", "OP_MUL", "OP_DIV", "OP_POW", "OP_CONSTPOW", "OP_LT", "OP_LE", "OP_EQ", "OP_NE", "OP_AND",
+    "OP_OR", "OP_FMOD", "OP_COPYSIGN", "OP_IF_ELSE_ZERO", "OP_FMIN", "OP_FMAX", "OP_ATAN2"))
+
+
+def _optimise(rows, consts):
+    """Rewrite CasADi's instruction rows into fewer, equivalent ones.
+
+    Every value gets its own work slot (single assignment), so that repeated
+    operations on one value (CasADi's SX instructions compute e.g. sin(ω t)
+    once per output that uses it) are evaluated once, equal constants are
+    loaded once, assignments become aliases, values no output needs are
+    dropped, and a sin and a cos of one value become one ``OP_SINCOS``. Each
+    remaining operation is the same C call on the same operands, so every
+    output keeps its bits.
+
+    Returns
+    -------
+    rows : list of (op, dst, a, b)
+    n_work : int
+        Work doubles the rewritten rows need.
+    """
+    slot = {}      # CasADi work index -> value id
+    values = []    # value id -> (op, a, b) on value ids (a = constant index for OP_CONST)
+    key_of = {}    # (op, operands) -> value id
+    outputs = []   # (column or -1, value id)
+    for op, dst, a, b in rows:
+        if op == ca.OP_OUTPUT:
+            if dst >= 0:  # an output the row keeps
+                outputs.append((dst, slot[a]))
+            continue
+        if op == ca.OP_ASSIGN:
+            slot[dst] = slot[a]
+            continue
+        if op == ca.OP_CONST:
+            key = (op, np.float64(consts[a]).tobytes())
+            operands = (a, 0)
+        elif op == ca.OP_INPUT:
+            key = (op,)
+            operands = (0, 0)
+        else:
+            operands = (slot[a], slot[b] if op in _BINARY else 0)
+            key = (op, *operands)
+        if key not in key_of:
+            key_of[key] = len(values)
+            values.append((op, *operands))
+        slot[dst] = key_of[key]
+    live = [False] * len(values)
+    for _, v in outputs:
+        live[v] = True
+    for v in range(len(values) - 1, -1, -1):
+        op, a, b = values[v]
+        if live[v] and op not in (ca.OP_CONST, ca.OP_INPUT):
+            live[a] = True
+            if op in _BINARY:
+                live[b] = True
+    cos_of = {a: v for v, (op, a, _) in enumerate(values) if live[v] and op == ca.OP_COS}
+    sin_of = {a: v for v, (op, a, _) in enumerate(values) if live[v] and op == ca.OP_SIN}
+    out_rows, done = [], set()
+    for v, (op, a, b) in enumerate(values):
+        if not live[v] or v in done:
+            continue
+        if op in (ca.OP_SIN, ca.OP_COS) and a in sin_of and a in cos_of:
+            out_rows.append((OP_SINCOS, sin_of[a], a, cos_of[a]))
+            done.update((sin_of[a], cos_of[a]))
+        else:
+            out_rows.append((op, v, a, b))
+    out_rows.extend((ca.OP_OUTPUT, col, v, 0) for col, v in outputs)
+    return out_rows, len(values)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class StageProgram:
     """The arrays of one stage-parameter program.
@@ -34,7 +109,7 @@ class StageProgram:
     ----------
     code : (4 + 4 n_ins,) int64 array
         ``[n_ins, n_work, n_out, 0]`` then per instruction ``(op, dst, a, b)``
-        (work indices; for an output ``dst`` is the column of the stage row or −1 to drop;
+        (CasADi's op codes and :data:`OP_SINCOS`, after :func:`_optimise`; work indices; for an output ``dst`` is the column of the stage row or −1 to drop;
         structural zeros of the outputs are written as zeros by the engine).
     consts : (n_const,) float64 array
         Constants referenced by ``OP_CONST`` instructions (``a`` = index).
@@ -100,8 +175,9 @@ def stage_program(fun: ca.Function, columns=None) -> StageProgram:
             rows.append((op, -1 if col is None else int(col) + int(dense_index[outs[0]][outs[1]]), ins[0], 0))
         else:
             rows.append((op, outs[0], ins[0], ins[1] if len(ins) > 1 else 0))
+    rows, n_work = _optimise(rows, consts)
     code = np.zeros(4 + 4 * len(rows), dtype=np.int64)
-    code[0:4] = (len(rows), max(int(fun.sz_w()), 1), n_ps, 0)
+    code[0:4] = (len(rows), max(n_work, 1), n_ps, 0)
     if rows:
         code[4:] = np.asarray(rows, dtype=np.int64).reshape(-1)
     return StageProgram(code=code, consts=np.asarray(consts if consts else [0.0], dtype=float), n_ps=int(n_ps))

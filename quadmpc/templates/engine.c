@@ -304,6 +304,11 @@ static void qe_program(const casadi_int* prog, const casadi_real* cst, casadi_re
       case 44: w[d] = cst[a]; break;                        /* OP_CONST */
       case 45: w[d] = t; break;                             /* OP_INPUT */
       case 46: if (d >= 0) row[d] = w[a]; break;            /* OP_OUTPUT */
+      case 100: {                                           /* sin and cos of one value: one sincos call */
+        const casadi_real v = w[a], sv = sin(v), cv = cos(v);
+        w[d] = sv; w[b] = cv;
+        break;
+      }
       default: break;
     }
   }
