@@ -143,7 +143,10 @@ def template_text(name: str) -> str:
 # -Bsymbolic binds the library's calls to its own functions: without it an
 # exported name that an already-loaded library also defines (glibc exports
 # e.g. `advance`) would be interposed and silently called instead.
-DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared", "-Wl,-Bsymbolic")
+# -fno-semantic-interposition tells the compiler the same (the library's own
+# definitions are the ones called), so it may inline an exported function into
+# its callers (the engine's loops call the generated per-stage functions).
+DEFAULT_FLAGS = ("-O3", "-fPIC", "-fno-semantic-interposition", "-shared", "-Wl,-Bsymbolic")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +159,7 @@ class Toolchain:
         Compiler command; default ``$CC`` if set, else ``cc``. Must be found
         on ``PATH`` (checked when the library is built, not here).
     flags : tuple of str
-        Compiler flags, default ``("-O3", "-fPIC", "-shared", "-Wl,-Bsymbolic")``; must contain
+        Compiler flags, default ``("-O3", "-fPIC", "-fno-semantic-interposition", "-shared", "-Wl,-Bsymbolic")``; must contain
         ``-shared`` (the output is a shared library).
     """
 
