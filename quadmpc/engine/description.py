@@ -140,6 +140,14 @@ class LyapunovCheck:
     V_dot: ca.SX | None = None
 
 
+def _cse(fun: ca.Function) -> ca.Function:
+    """``fun`` with CasADi's common-subexpression elimination: a repeated operation on the same operands
+    is evaluated once (the same operations on the same values, so the same bits; the C compiler cannot
+    merge repeated library calls such as ``pow`` itself, as they may set errno)."""
+    ins = fun.sx_in()
+    return ca.Function(fun.name(), ins, fun.call(ins), fun.name_in(), fun.name_out(), {"cse": True})
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class OcpDescription:
     """A general OCP for the C/GMRES engine (see the module docstring for the problem).
@@ -555,7 +563,7 @@ class OcpDescription:
             ["x", "u", "u_prev", "p_stage", "p_global", "eps", "delta"], ["cost"])
         out["qe_terminal_cost"] = ca.Function("qe_terminal_cost", [x, ps, pg], [phi], ["x", "p_stage", "p_global"],
                                               ["cost"])
-        return out
+        return {k: _cse(f) for k, f in out.items()}
 
     def functions(self) -> dict:
         """The per-stage CasADi Functions of the engine, by C name.
