@@ -107,3 +107,17 @@ def test_ipopt_controller_raises_the_interrupt_its_solver_swallowed():
     ctrl._cold = ctrl._warm = _SwallowingSolver()
     with pytest.raises(KeyboardInterrupt):
         ctrl.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
+
+
+def test_engine_ipopt_solver_raises_the_interrupt_its_solver_swallowed():
+    import numpy as np
+
+    from quadmpc.engine.ipopt import IpoptOcpSolver
+    from quadmpc.examples import unicycle
+
+    s = unicycle.UnicycleSettings(horizon=4, x0=(-0.9, -0.05, 0.1), start_x=-0.6)
+    solver = IpoptOcpSolver(unicycle.description(s))
+    solver._cold = solver._warm = _SwallowingSolver()
+    P = unicycle.reference(s, s.step * np.arange(5))
+    with pytest.raises(KeyboardInterrupt):
+        solver.solve(s.x0, P, s.obstacle, np.array([s.speed, 0.0]), s.step)
