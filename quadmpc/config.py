@@ -119,7 +119,7 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "controller": OneOf(CONTROLLER_NAMES),
     "compare": Seq(OneOf(CONTROLLER_NAMES), min_len=0, unique=True),
     "plant": OneOf(PLANT_NAMES),
-    "N": Int(lo=1, hi=100),
+    "N": Int(lo=1, hi=500),
     "kmax": Int(lo=1),
     "duration": Real(lo=0.0, hi=1e6, lo_open=True, unit="s"),
     "dt": Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
@@ -182,7 +182,7 @@ class TrackSettings:
         Default ``"rigid"``. ``"rotorpy"`` needs the ``rotorpy`` extra (a
         SettingError saying how to install it otherwise).
     horizon : int
-        N, default 10, in [1, 100] (5, 10 or 15 with ``adaptive``).
+        N, default 10, in [1, 500] like Ocp.horizon (5, 10 or 15 with ``adaptive``).
     kmax : int
         GMRES iterations per update (d_max), default 5, in [1, 3N].
     duration : float

@@ -486,3 +486,12 @@ def test_reset_rejects_bad_initial_state(kernels_n10, bad):
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
     with pytest.raises(ValueError, match="x0"):
         c.reset(bad, 0.0)
+
+
+def test_track_horizon_range_is_the_ocp_range():
+    """TrackSettings accepts exactly the horizons Ocp accepts ([1, 500]; reference: Ocp.horizon's spec)."""
+    assert TrackSettings(horizon=500).horizon == Ocp(horizon=500).horizon == 500
+    with pytest.raises(SettingError, match=r"\[1, 500\]"):
+        TrackSettings(horizon=501)
+    with pytest.raises(ValueError, match=r"\[1, 500\]"):
+        Ocp(horizon=501)
