@@ -56,7 +56,7 @@ def _option_of(key: str) -> str:
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
                    "(needs pip install 'quadmpc[rotorpy]').")
-@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True,
+@click.option("--N", "horizon", type=click.IntRange(1, 500), default=10, show_default=True,
               help="Prediction horizon N (shooting intervals).")
 @click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
               help="GMRES iterations per update (the paper's d_max), at most 3N.")
