@@ -27,7 +27,8 @@ augmented with the previous input as a state. With it, ``F = ∇_U J`` exactly.
 from __future__ import annotations
 
 import dataclasses
-import math
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
 import casadi as ca
 import numpy as np
@@ -35,20 +36,11 @@ import numpy as np
 from quadmpc.model import discretize, point_mass_rhs
 from quadmpc.params import PAPER_Q, PAPER_R, VehicleParams
 from quadmpc.references import Lissajous, Reference
-from quadmpc.validation import Int
+from quadmpc.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
 
 PAPER_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0)
 CONTROL_COST_MODES = ("deviation", "absolute")
 DISCRETIZATIONS = ("euler", "rk4")
-
-
-def _vector(value, n: int, name: str) -> tuple:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return tuple(float(a) for a in arr)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,52 +99,39 @@ class Ocp:
     params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
     reference: Reference = dataclasses.field(default_factory=Lissajous)
 
+    # One declaration of each field's type and range (quadmpc.validation): bools and
+    # strings are never numbers, only True/False is a flag, NaN is never valid.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "horizon": Int(lo=1, hi=500),
+        "step": Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
+        "first_step": OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
+        "rho": Real(lo=0.0, hi=1e6, unit="1/(N² s)"),
+        "Q": Vector(Real(lo=0.0), 6),
+        "R": Vector(Real(lo=0.0, lo_open=True), 3),
+        "P": Vector(Real(lo=0.0), 6),
+        "control_cost": OneOf(CONTROL_COST_MODES),
+        "u_min": Vector(Real(), 3),
+        "u_max": Vector(Real(), 3),
+        "barrier": Flag(),
+        "discretization": OneOf(DISCRETIZATIONS),
+        "params": InstanceOf(VehicleParams),
+        "reference": InstanceOf(Reference),
+    })
+
     def __post_init__(self):
-        # An integral type (not a bool, not 5.0), in the engine's range.
-        object.__setattr__(self, "horizon", Int(lo=1, hi=500).check("horizon (N)", self.horizon))
-        if (isinstance(self.step, bool) or not isinstance(self.step, (int, float, np.integer, np.floating))
-                or not (math.isfinite(self.step) and 0.0 < float(self.step) <= 10.0)):
-            raise ValueError(f"step (δ) must be in (0, 10] s, got {self.step!r}")
-        object.__setattr__(self, "step", float(self.step))
-        if self.first_step is not None:
-            f0 = self.first_step
-            if (isinstance(f0, bool) or not isinstance(f0, (int, float, np.integer, np.floating))
-                    or not (math.isfinite(f0) and 0.0 < float(f0) <= self.step)):
-                raise ValueError(f"first_step (δ_0) must be None or in (0, step] = (0, {self.step:g}] s, "
-                                 f"got {self.first_step!r}")
-            object.__setattr__(self, "first_step", float(f0))
-        if isinstance(self.rho, bool) or not isinstance(self.rho, (int, float, np.integer, np.floating)):
-            raise ValueError(f"rho must be a number in [0, 1e6], got {self.rho!r}")
-        for name, n, positive in (("Q", 6, False), ("R", 3, True), ("P", 6, False)):
-            vals = _vector(getattr(self, name), n, name)
-            if any(v < 0 for v in vals) or (positive and any(v <= 0 for v in vals)):
-                rng = "> 0" if positive else ">= 0"
-                raise ValueError(f"{name} entries must be {rng}, got {vals}")
-            object.__setattr__(self, name, vals)
-        if not (np.isfinite(self.rho) and 0.0 <= float(self.rho) <= 1e6):
-            raise ValueError(f"rho must be in [0, 1e6], got {self.rho!r}")
-        object.__setattr__(self, "rho", float(self.rho))
-        if self.control_cost not in CONTROL_COST_MODES:
-            raise ValueError(f"control_cost must be one of {CONTROL_COST_MODES}, got {self.control_cost!r}")
-        if self.discretization not in DISCRETIZATIONS:
-            raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
-        lo = _vector(self.u_min, 3, "u_min")
-        hi = _vector(self.u_max, 3, "u_max")
+        check_fields(self, **self.FIELD_SPECS)
+        if self.first_step is not None and self.first_step > self.step:
+            raise ValueError(f"Ocp.first_step (δ_0) must be None or in (0, step] = (0, {self.step:g}] s, "
+                             f"got {self.first_step!r}")
+        lo, hi = self.u_min, self.u_max
         if any(a >= b for a, b in zip(lo, hi)):
-            raise ValueError(f"u_min must be < u_max component-wise, got u_min={lo}, u_max={hi}")
-        object.__setattr__(self, "u_min", lo)
-        object.__setattr__(self, "u_max", hi)
-        if not isinstance(self.params, VehicleParams):
-            raise ValueError("params must be a VehicleParams")
-        if not isinstance(self.reference, Reference):
-            raise ValueError("reference must be a quadmpc.references.Reference")
+            raise ValueError(f"Ocp.u_min must be < Ocp.u_max component-wise, got u_min={lo}, u_max={hi}")
         hover = self.params.hover_force
         if not (lo[0] < 0.0 < hi[0] and lo[1] < 0.0 < hi[1] and lo[2] < hover < hi[2]):
             raise ValueError(
                 f"the hover force (0, 0, {hover:.4g}) N must lie strictly inside the box "
                 f"u_min={lo}, u_max={hi}"
             )
-        object.__setattr__(self, "barrier", bool(self.barrier))
 
     # ------------------------------------------------------------------ sizes
     @property

@@ -6,7 +6,7 @@ it (the bound itself when open, the next float beyond a closed bound, far
 beyond, NaN, bools and strings), where the error must be a ValueError whose
 message names the field and states its range. The ranges come from each
 class's ``FIELD_SPECS`` (:mod:`quadmpc.validation`), so the tests follow the
-declaration; classes without specs (``Ocp``, ``CgmresSettings``) are drawn
+declaration; ``Ocp`` and ``CgmresSettings`` are also drawn
 from their documented ranges.
 
 Controllers: no state, however bad, makes a controller return a non-finite or
@@ -364,6 +364,12 @@ def test_ocp_inside_its_documented_ranges(horizon, step, rho, q, r, margin_lo, m
     ({"Q": (1, 1, 1, 1, 1, -1e-9)}, "Q", (0,)),
     ({"R": (1.0, 0.0, 1.0)}, "R", (0,)),
     ({"u_min": (-8, -8, 11.0)}, "hover", ()),
+    ({"barrier": "yes"}, "barrier", ()),
+    ({"barrier": 1}, "barrier", ()),
+    ({"Q": (True,) * 6}, "Q", (0,)),
+    ({"u_max": (8, 8, "22")}, "u_max", ()),
+    ({"first_step": 0.2}, "first_step", (0, 0.1)),
+    ({"discretization": "rk45"}, "discretization", ()),
 ])
 def test_ocp_just_outside_names_field_and_range(kwargs, field, bounds):
     with pytest.raises(ValueError) as err:
