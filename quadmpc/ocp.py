@@ -125,7 +125,7 @@ class Ocp:
                              f"got {self.first_step!r}")
         lo, hi = self.u_min, self.u_max
         if any(a >= b for a, b in zip(lo, hi)):
-            raise ValueError(f"Ocp.u_min must be < Ocp.u_max component-wise, got u_min={lo}, u_max={hi}")
+            raise ValueError(f"Ocp: u_min must be < u_max component-wise, got u_min={lo}, u_max={hi}")
         hover = self.params.hover_force
         if not (lo[0] < 0.0 < hi[0] and lo[1] < 0.0 < hi[1] and lo[2] < hover < hi[2]):
             raise ValueError(

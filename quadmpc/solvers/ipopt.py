@@ -377,8 +377,12 @@ class IpoptController(Controller):
             fallback = FALLBACK_DIVERGED
         self._u_prev = u.copy()
         self.last_status = status
+        update_ns = time.perf_counter_ns() - t_start
+        # IPOPT's t_wall_total comes from CasADi's own clock, not perf_counter: on a
+        # loaded machine it was seen to exceed the enclosing update by a few µs. The
+        # solver's share of an update cannot exceed the update, so bound it.
         self._records.append(float(t), residual, iters, fallback, self._N,
-                             time.perf_counter_ns() - t_start, solver_ns)
+                             update_ns, min(solver_ns, update_ns))
         return u
 
     # ------------------------------------------------------------ pieces
