@@ -81,7 +81,7 @@ class KernelSpec:
         Functions exported under their own names; inputs and outputs are
         densified.
     templates : tuple of str
-        File names of hand-written C sources in ``quadmpc/templates`` appended
+        File names of hand-written C sources in ``codegen/templates`` appended
         after the generated code (same translation unit, so they can call the
         generated functions directly and the compiler can inline them).
     defines : tuple of (str, str)
@@ -123,21 +123,35 @@ class KernelSpec:
         return tuple(f.name() for f in self.functions)
 
 
-def template_text(name: str) -> str:
-    """Text of a C template shipped in the package ``quadmpc.templates`` (``quadmpc/templates/``).
+def checkout_templates() -> Path:
+    """``codegen/templates`` of the source checkout holding this package (may not exist)."""
+    return Path(__file__).resolve().parent.parent / "codegen" / "templates"
 
-    Found through :mod:`importlib.resources`, so it works the same from an
-    install, an editable install or a checkout on ``PYTHONPATH``.
+
+def template_text(name: str) -> str:
+    """Text of a C template from ``codegen/templates`` (shipped as the package ``quadmpc.templates``).
+
+    An install or an editable install maps ``quadmpc.templates`` onto that
+    folder and :mod:`importlib.resources` finds it; a checkout used on
+    ``PYTHONPATH`` without installing has no such package, so the checkout's
+    own folder is read instead: the same text either way.
 
     Raises
     ------
     ValueError
         If no template of that name exists.
     """
+    folders = [checkout_templates()]
     try:
-        return importlib.resources.files("quadmpc.templates").joinpath(name).read_text()
-    except (FileNotFoundError, IsADirectoryError) as exc:
-        raise ValueError(f"C template {name!r} not found in quadmpc/templates") from exc
+        folders.insert(0, importlib.resources.files("quadmpc.templates"))
+    except ModuleNotFoundError:
+        pass
+    for folder in folders:
+        try:
+            return folder.joinpath(name).read_text()
+        except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+            continue
+    raise ValueError(f"C template {name!r} not found in codegen/templates")
 
 
 # -Bsymbolic binds the library's calls to its own functions: without it an

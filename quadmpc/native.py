@@ -42,7 +42,7 @@ log = logging.getLogger("quadmpc.native")
 def _checkout_root() -> Path | None:
     """The source checkout holding this package, if it is one (editable install or ``PYTHONPATH``)."""
     root = Path(__file__).resolve().parent.parent
-    if (root / "pyproject.toml").is_file() and (root / "quadmpc" / "templates").is_dir():
+    if (root / "pyproject.toml").is_file() and (root / "codegen" / "templates").is_dir():
         return root
     return None
 
@@ -63,11 +63,16 @@ def default_build_dir() -> Path:
 
 
 def default_source_dir(build_dir: Path) -> Path:
-    """Where generated C goes: ``<build_dir>/generated``.
+    """Where generated C goes.
 
-    Sources sit beside the libraries they were compiled into, so separate
-    caches never share a source folder and ``build/`` holds every build output.
+    ``<checkout>/codegen/generated`` (ignored by git) for the checkout's own
+    ``build/``, beside the templates it is generated from; for any other
+    build directory ``<build_dir>/generated``, so separate caches never share a
+    source folder.
     """
+    root = _checkout_root()
+    if root is not None and Path(build_dir).resolve() == (root / "build").resolve():
+        return root / "codegen" / "generated"
     return Path(build_dir) / "generated"
 
 

@@ -122,7 +122,7 @@ def test_hash_covers_casadi_version_compiler_and_templates(monkeypatch, tmp_path
     # Template text: the hash reads the template the build appends, so one
     # changed character of engine.c changes it.
     real = codegen.template_text("engine.c")
-    assert real == (pathlib.Path(codegen.__file__).parent / "templates" / "engine.c").read_text()
+    assert real == (codegen.checkout_templates() / "engine.c").read_text()
     monkeypatch.setattr(codegen, "template_text", lambda name: real + " " if name == "engine.c" else real)
     assert codegen.content_hash(spec, tc) != base
     monkeypatch.undo()
