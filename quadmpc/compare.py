@@ -31,15 +31,17 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence, Union
+from types import MappingProxyType
+from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
 from quadmpc.config import PLANT_NAMES, TrackSettings
 from quadmpc.plants.factory import require_plant
-from quadmpc.disturbances import gust_preset
+from quadmpc.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.plotting import write_figures
 from quadmpc.results import ExitStatus, SimResult, compute_metrics
 from quadmpc.track import fly
+from quadmpc.validation import Flag, OneOf, Real, Seq, Spec, check_fields
 
 __all__ = [
     "EXPERIMENTS",
@@ -187,24 +189,22 @@ class CompareSettings:
     wind_model: str = "acceleration"
     experiments: tuple = EXPERIMENT_KEYS
 
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "duration": Real(lo=1.0, hi=1e5, unit="s"),
+        "plant": OneOf(PLANT_NAMES),
+        "quick": Flag(),
+        "wind_model": OneOf(DISTURBANCE_MODES),
+        "experiments": Seq(OneOf(EXPERIMENT_KEYS)),
+    })
+
     def __post_init__(self) -> None:
-        if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)) or not (
-            math.isfinite(self.duration) and 1.0 <= self.duration <= 1e5
-        ):
-            raise ValueError(f"duration must be in [1, 1e5] s, got {self.duration!r}")
-        object.__setattr__(self, "duration", float(self.duration))
-        if self.plant not in PLANT_NAMES:
-            raise ValueError(f"plant must be one of {', '.join(PLANT_NAMES)}; got {self.plant!r}")
+        check_fields(self, **self.FIELD_SPECS)
         try:
             require_plant(self.plant)
         except ImportError as exc:  # rotorpy missing: one line saying how to install it
             raise ValueError(f"plant {exc}") from None
-        experiments = tuple(dict.fromkeys(self.experiments))
-        if not experiments or any(k not in EXPERIMENT_KEYS for k in experiments):
-            raise ValueError(f"experiments must be among {', '.join(EXPERIMENT_KEYS)}; got {list(experiments)}")
-        object.__setattr__(self, "experiments", experiments)
-        object.__setattr__(self, "quick", bool(self.quick))
-        gust_preset("none", mode=self.wind_model)  # validates wind_model
+        # A key named twice flies once.
+        object.__setattr__(self, "experiments", tuple(dict.fromkeys(self.experiments)))
 
     @property
     def flight_time(self) -> float:

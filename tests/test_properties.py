@@ -23,6 +23,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from quadmpc.compare import CompareSettings
 from quadmpc.config import TRACK_SPECS, SettingError, TrackSettings, load_config
 from quadmpc.controller import FALLBACK_NONFINITE
 from quadmpc.disturbances import Disturbance, GustEvent
@@ -115,6 +116,7 @@ SCALAR_CLASSES = [
     (SensorFaultSpec, ("kind", "start", "duration")),
     (FaultScenario, ("mass_scale", "inertia_scale", "duration", "x0_relative", "seed")),
     (SweepSpec, ("scenario", "runs", "seed", "duration", "plant", "offset_free")),
+    (CompareSettings, ("duration", "plant", "quick", "wind_model")),
 ]
 VECTOR_CLASSES = [
     (VehicleParams, ("inertia",)),
