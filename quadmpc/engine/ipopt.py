@@ -90,6 +90,58 @@ def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
+def nlpsol_options(print_level: int, tol: float, acceptable_tol: float, acceptable_iter: int,
+                   max_iter: int, *, warm: bool, warm_mu_init: float, interior: bool,
+                   warm_slacks: bool) -> dict:
+    """CasADi ``nlpsol("ipopt")`` options shared by every IPOPT controller here.
+
+    Parameters
+    ----------
+    print_level, tol, acceptable_tol, acceptable_iter, max_iter
+        IPOPT's options of the same names.
+    warm : bool
+        Options of the warm-started solver (primal and dual start from the
+        previous update, bound pushes of 1e-9, ``mu_init = warm_mu_init``).
+    interior : bool
+        True when the cost holds ln(u − u_min) (the barrier form): every
+        iterate stays strictly inside the box (``bound_relax_factor = 0``).
+        False for hard bounds: the result is projected back into the box
+        (``honor_original_bounds``), since IPOPT relaxes bounds by 1e-8.
+    warm_slacks : bool
+        Also push the warm start's slacks by 1e-9 (the multiple-shooting
+        problems of :mod:`quadmpc.engine.ipopt` have inequality slacks).
+    """
+    opts = {
+        "print_time": False,
+        "record_time": True,
+        "error_on_fail": False,
+        "ipopt.print_level": print_level,
+        "ipopt.sb": "yes",
+        "ipopt.tol": tol,
+        "ipopt.acceptable_tol": acceptable_tol,
+        "ipopt.acceptable_iter": acceptable_iter,
+        "ipopt.max_iter": max_iter,
+    }
+    if interior:
+        opts["ipopt.bound_relax_factor"] = 0.0
+    else:
+        opts["ipopt.honor_original_bounds"] = "yes"
+    if warm:
+        opts.update({
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-9,
+            "ipopt.warm_start_bound_frac": 1e-9,
+            "ipopt.warm_start_mult_bound_push": 1e-9,
+            "ipopt.mu_init": warm_mu_init,
+        })
+        if warm_slacks:
+            opts.update({
+                "ipopt.warm_start_slack_bound_push": 1e-9,
+                "ipopt.warm_start_slack_bound_frac": 1e-9,
+            })
+    return opts
+
+
 @dataclasses.dataclass(frozen=True)
 class IpoptOcpSettings:
     """Settings of the IPOPT reference on an engine OCP.
@@ -169,34 +221,9 @@ class IpoptOcpSettings:
 
     def ipopt_options(self, warm: bool) -> dict:
         """The ``nlpsol`` options of the cold (``warm=False``) or warm solver."""
-        opts = {
-            "print_time": False,
-            "record_time": True,
-            "error_on_fail": False,
-            "ipopt.print_level": self.print_level,
-            "ipopt.sb": "yes",
-            "ipopt.tol": self.tol,
-            "ipopt.acceptable_tol": self.acceptable_tol,
-            "ipopt.acceptable_iter": self.acceptable_iter,
-            "ipopt.max_iter": self.max_iter,
-        }
-        if self.bounds == "barrier":
-            # Keep every iterate strictly inside the box: the cost has ln(u − u_min) in it.
-            opts["ipopt.bound_relax_factor"] = 0.0
-        else:
-            # IPOPT relaxes the bounds by 1e-8 internally; project the result back into the box.
-            opts["ipopt.honor_original_bounds"] = "yes"
-        if warm:
-            opts.update({
-                "ipopt.warm_start_init_point": "yes",
-                "ipopt.warm_start_bound_push": 1e-9,
-                "ipopt.warm_start_bound_frac": 1e-9,
-                "ipopt.warm_start_slack_bound_push": 1e-9,
-                "ipopt.warm_start_slack_bound_frac": 1e-9,
-                "ipopt.warm_start_mult_bound_push": 1e-9,
-                "ipopt.mu_init": self.warm_mu_init,
-            })
-        return opts
+        return nlpsol_options(self.print_level, self.tol, self.acceptable_tol, self.acceptable_iter,
+                              self.max_iter, warm=warm, warm_mu_init=self.warm_mu_init,
+                              interior=self.bounds == "barrier", warm_slacks=True)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -71,6 +71,7 @@ from quadmpc.controller import (
     Controller,
     validate_state,
 )
+from quadmpc.engine.ipopt import nlpsol_options
 from quadmpc.interrupt import sigint_guard
 from quadmpc.ocp import Ocp
 
@@ -193,27 +194,9 @@ class IpoptSettings:
 
     def ipopt_options(self, warm: bool) -> dict:
         """The ``nlpsol`` options of the cold (``warm=False``) or warm solver."""
-        opts = {
-            "print_time": False,
-            "record_time": True,
-            "error_on_fail": False,
-            "ipopt.print_level": self.print_level,
-            "ipopt.sb": "yes",
-            "ipopt.tol": self.tol,
-            "ipopt.acceptable_tol": self.acceptable_tol,
-            "ipopt.acceptable_iter": self.acceptable_iter,
-            "ipopt.max_iter": self.max_iter,
-            # IPOPT relaxes the bounds by 1e-8 internally; project the result back into the box.
-            "ipopt.honor_original_bounds": "yes",
-        }
-        if warm:
-            opts.update({
-                "ipopt.warm_start_init_point": "yes",
-                "ipopt.warm_start_bound_push": 1e-9,
-                "ipopt.warm_start_bound_frac": 1e-9,
-                "ipopt.warm_start_mult_bound_push": 1e-9,
-                "ipopt.mu_init": self.warm_mu_init,
-            })
+        opts = nlpsol_options(self.print_level, self.tol, self.acceptable_tol, self.acceptable_iter,
+                              self.max_iter, warm=warm, warm_mu_init=self.warm_mu_init,
+                              interior=False, warm_slacks=False)
         if self.jit:
             opts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
                          "jit_options": {"flags": ["-O2"], "verbose": False}})
