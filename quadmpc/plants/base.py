@@ -10,7 +10,7 @@ import casadi as ca
 from quadmpc import native
 from quadmpc.codegen import KernelSpec
 from quadmpc.plants.stepper import PlantStepper
-from quadmpc.validation import Real
+from quadmpc.validation import Real, check_fields
 
 __all__ = ["MAX_INNER_STEPS"]
 
@@ -61,9 +61,19 @@ def _rk4_pair(rhs: Any, force: Any, x: ca.SX, h: float) -> tuple[ca.SX, ca.SX]:
 class _CompiledPlant:
     """What both plants share: the kernel's name, description and compilation.
 
-    Subclasses set the class attribute ``name`` and define ``n_inner`` and
-    ``advance_function()``.
+    Subclasses are frozen dataclasses with ``outer_dt``/``inner_dt`` fields
+    and a ``FIELD_SPECS`` mapping; they set the class attribute ``name`` and
+    define ``advance_function()``.
     """
+
+    def __post_init__(self) -> None:
+        check_fields(self, **self.FIELD_SPECS)
+        _inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
+
+    @property
+    def n_inner(self) -> int:
+        """Inner (integration) steps per outer period, ``outer_dt / inner_dt``."""
+        return _inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
 
     def _kernel_name(self) -> str:
         # Exported C symbols must not collide with libc's: glibc exports an

@@ -17,8 +17,8 @@ import numpy as np
 
 from quadmpc.model import point_mass_rhs
 from quadmpc.params import VehicleParams
-from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _inner_steps, _rk4_pair
-from quadmpc.validation import InstanceOf, Spec, check_fields
+from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _rk4_pair
+from quadmpc.validation import InstanceOf, Spec
 
 __all__ = ["PointMassPlant"]
 
@@ -62,15 +62,6 @@ class PointMassPlant(_CompiledPlant):
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
         {"params": InstanceOf(VehicleParams), "outer_dt": OUTER_DT, "inner_dt": INNER_DT}
     )
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
-        _inner_steps(self.outer_dt, self.inner_dt, "PointMassPlant")
-
-    @property
-    def n_inner(self) -> int:
-        """RK4 steps per outer period, ``outer_dt / inner_dt``."""
-        return _inner_steps(self.outer_dt, self.inner_dt, "PointMassPlant")
 
     def initial_state(self, x0: Any) -> np.ndarray:
         """Plant state ``[p, v]`` (6,) from ``x0``.

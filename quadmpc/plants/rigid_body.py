@@ -22,8 +22,8 @@ import numpy as np
 from quadmpc.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_angle_casadi
 from quadmpc.model import rigid_body_rhs
 from quadmpc.params import VehicleParams
-from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _inner_steps, _rk4_pair
-from quadmpc.validation import InstanceOf, Real, Spec, check_fields
+from quadmpc.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _rk4_pair
+from quadmpc.validation import InstanceOf, Real, Spec
 
 __all__ = ["RigidBodyPlant"]
 
@@ -79,15 +79,6 @@ class RigidBodyPlant(_CompiledPlant):
         "inner_dt": INNER_DT,
         "hold_pitch": Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad"),
     })
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
-        _inner_steps(self.outer_dt, self.inner_dt, "RigidBodyPlant")
-
-    @property
-    def n_inner(self) -> int:
-        """Inner steps per outer period, ``outer_dt / inner_dt``."""
-        return _inner_steps(self.outer_dt, self.inner_dt, "RigidBodyPlant")
 
     def initial_state(self, x0: Any) -> np.ndarray:
         """Plant state from an initial condition.
