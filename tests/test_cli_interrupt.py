@@ -41,6 +41,9 @@ def _interrupt_when_flying(args, tmp_path):
     reader.start()
     assert seen.wait(120), b"".join(chunks).decode(errors="replace")
     time.sleep(0.5)
+    # The flight must still be running when the signal is sent; otherwise the
+    # test would measure nothing (an exit 0 of a finished flight).
+    assert proc.poll() is None, "the flight ended before Ctrl-C was sent: lengthen it"
     proc.send_signal(signal.SIGINT)
     try:
         proc.wait(60)
@@ -53,7 +56,7 @@ def _interrupt_when_flying(args, tmp_path):
 
 def test_ctrl_c_during_ipopt_exits_130_and_writes_nothing(tmp_path):
     code, out, err = _interrupt_when_flying(
-        ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "100"], tmp_path)
+        ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "2000"], tmp_path)
     assert code == 130, err[-2000:]
     assert "interrupted" in err
     assert not out.exists() and not (tmp_path / "s.json").exists()
