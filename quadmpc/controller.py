@@ -17,12 +17,7 @@ import numpy as np
 
 from quadmpc.recording import RecordBuffer
 from quadmpc.results import UpdateRecords
-
-# Fallback codes of UpdateRecords.fallback.
-FALLBACK_NONE = 0
-FALLBACK_LYAPUNOV = 1
-FALLBACK_NONFINITE = 2
-FALLBACK_DIVERGED = 3
+from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 
 
 def validate_state(x0, name: str = "x0") -> np.ndarray:

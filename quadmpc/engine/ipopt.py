@@ -59,6 +59,7 @@ from quadmpc.engine.description import OcpDescription
 from quadmpc.interrupt import sigint_guard
 from quadmpc.recording import RecordBuffer
 from quadmpc.results import UpdateRecords
+from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
 
 __all__ = [
@@ -76,10 +77,6 @@ BOUND_MODES = ("hard", "barrier")
 #: IPOPT return statuses accepted as a solution.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
-# Fallback codes of the update records (same meaning as quadmpc.results.FALLBACK_CODES).
-_FALLBACK_NONE = 0
-_FALLBACK_NONFINITE = 2
-_FALLBACK_FAILED = 3
 
 
 def _is_number(value) -> bool:
@@ -618,7 +615,7 @@ class IpoptOcpController:
         if not np.all(np.isfinite(x)) or not (_is_number(t) and math.isfinite(t)):
             u = s.safe_input(P[0], q)
             self._warm = None
-            return self._finish(t, u, _FALLBACK_NONFINITE, math.nan, 0, "", 0, t_start)
+            return self._finish(t, u, FALLBACK_NONFINITE, math.nan, 0, "", 0, t_start)
         delta = s.delta(t)
         if self._warm is not None:
             sol, raw = s.solve(x, P, q, self._u_prev, delta, warm_start=s.shifted(self._warm, self._k_shift))
@@ -628,10 +625,10 @@ class IpoptOcpController:
         self.last_solution = sol
         if sol.success:
             self._warm = raw
-            u, fallback = np.clip(sol.U[0], s.u_min, s.u_max), _FALLBACK_NONE
+            u, fallback = np.clip(sol.U[0], s.u_min, s.u_max), FALLBACK_NONE
         else:
             self._warm = None
-            u, fallback = np.clip(self._u_prev, s.u_min, s.u_max), _FALLBACK_FAILED
+            u, fallback = np.clip(self._u_prev, s.u_min, s.u_max), FALLBACK_DIVERGED
         solver_ns = int(round(sol.solver_s * 1e9)) if math.isfinite(sol.solver_s) else 0
         return self._finish(t, u, fallback, sol.kkt, sol.iterations, sol.status, solver_ns, t_start)
 

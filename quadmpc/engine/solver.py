@@ -25,6 +25,7 @@ import numpy as np
 from quadmpc import native
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.generate import engine_spec, interior_margins
+from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.solvers.gmres import gmres, seq_dot
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
 
@@ -36,7 +37,6 @@ SETTINGS_INDEX = MappingProxyType(dict(
     diverge=11, N=12, step=13, tf=14, alpha=15, barrier=16, newton_tol=17, newton_max=18, eps0=19, eps_min=20,
     omega=21, refresh=22, step0=23, shift=24, init=25))
 SETTINGS_SIZE = 26
-FALLBACK_NONE, FALLBACK_LYAPUNOV, FALLBACK_NONFINITE, FALLBACK_DIVERGED = 0, 1, 2, 3
 
 
 def output_index(nu: int) -> MappingProxyType:

@@ -13,14 +13,24 @@ import numpy as np
 
 from quadmpc.results._arrays import _float_array, _int_array
 
-__all__ = ["FALLBACK_CODES", "RECORD_FIELDS", "UpdateRecords"]
+__all__ = [
+    "FALLBACK_CODES", "FALLBACK_DIVERGED", "FALLBACK_LYAPUNOV", "FALLBACK_NONE", "FALLBACK_NONFINITE",
+    "RECORD_FIELDS", "UpdateRecords",
+]
+
+# The fallback codes of :attr:`UpdateRecords.fallback`, stated once: the engine's C
+# (``QE_O_FALLBACK`` in codegen/templates/engine.c) writes the same numbers.
+FALLBACK_NONE = 0
+FALLBACK_LYAPUNOV = 1
+FALLBACK_NONFINITE = 2
+FALLBACK_DIVERGED = 3
 
 #: Meaning of the :attr:`UpdateRecords.fallback` codes.
 FALLBACK_CODES: tuple[tuple[int, str], ...] = (
-    (0, "none"),
-    (1, "Lyapunov check failed: auxiliary law zeta_aux applied"),
-    (2, "non-finite state or input: safe law applied"),
-    (3, "diverged residual: safe law applied"),
+    (FALLBACK_NONE, "none"),
+    (FALLBACK_LYAPUNOV, "Lyapunov check failed: auxiliary law zeta_aux applied"),
+    (FALLBACK_NONFINITE, "non-finite state or input: safe law applied"),
+    (FALLBACK_DIVERGED, "diverged residual: safe law applied"),
 )
 
 #: Names of the :class:`UpdateRecords` arrays, in file and CSV order.
