@@ -37,6 +37,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Union
 
+from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.validation import Flag, Int, OneOf, Real, check_fields
 
 __all__ = [
@@ -567,10 +568,10 @@ typedef {real} {p}_real;
 #define {P}_DELTA {_c_real(view.delta)}         /* shooting interval: row i of p_stage is for time t + i * {P}_DELTA, s */
 
 /* Fallback codes of {p}_status_t.fallback. */
-#define {P}_FALLBACK_NONE 0       /* the C/GMRES input was applied */
-#define {P}_FALLBACK_LYAPUNOV 1   /* the Lyapunov check chose the auxiliary law */
-#define {P}_FALLBACK_NONFINITE 2  /* non-finite state or time: the safe input was applied */
-#define {P}_FALLBACK_DIVERGED 3   /* residual diverged: the iterate restarts, the auxiliary law flies */
+#define {P}_FALLBACK_NONE {FALLBACK_NONE}       /* the C/GMRES input was applied */
+#define {P}_FALLBACK_LYAPUNOV {FALLBACK_LYAPUNOV}   /* the Lyapunov check chose the auxiliary law */
+#define {P}_FALLBACK_NONFINITE {FALLBACK_NONFINITE}  /* non-finite state or time: the safe input was applied */
+#define {P}_FALLBACK_DIVERGED {FALLBACK_DIVERGED}   /* residual diverged: the iterate restarts, the auxiliary law flies */
 
 /* Every buffer of one controller: settings, parameters, iterate, outputs, work.
  * Opaque: use the functions below. sizeof({p}_t) == {P}_SIZEOF (checked at compile time). */
