@@ -42,7 +42,7 @@ from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturban
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
 from quadmpc.plants.factory import require_plant
-from quadmpc.rotorpy.plant import RotorpyPlant
+from quadmpc.rotorpy.plant import INNER_LOOPS, RotorpyPlant
 from quadmpc.rotorpy.vehicle import VEHICLE_NAMES
 from quadmpc.rotorpy.wind import WIND_KINDS, WindSpec
 from quadmpc.references import REFERENCE_NAMES, CsvReference, Reference, make_reference
@@ -74,7 +74,7 @@ _PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant
 #: value needs ``plant = "rotorpy"``.
 ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
     "rotorpy_wind": "none", "rotorpy_wind_mean": (2.0, 0.0, 0.0), "rotorpy_gust_sigma": (1.0, 1.0, 0.5),
-    "rotorpy_vehicle": "paper-hummingbird", "rotorpy_seed": 0,
+    "rotorpy_vehicle": "paper-hummingbird", "rotorpy_seed": 0, "rotorpy_inner": "rotorpy",
 })
 #: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies.
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
@@ -88,6 +88,7 @@ TRACK_KEYS: tuple[str, ...] = (
     "estimator", "estimator_bandwidth", "first_interval", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
     "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "rotorpy_vehicle", "rotorpy_seed",
+    "rotorpy_inner",
 )  # fmt: skip
 
 # Alternative spellings accepted in files, mapped to the canonical key.
@@ -146,6 +147,7 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "rotorpy_gust_sigma": Vector(Real(lo=0.0, hi=100.0, unit="m/s"), 3),
     "rotorpy_vehicle": OneOf(VEHICLE_NAMES),
     "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
+    "rotorpy_inner": OneOf(INNER_LOOPS),
 })
 
 
@@ -242,6 +244,11 @@ class TrackSettings:
         default ``"paper-hummingbird"`` (issue 10's vehicle).
     rotorpy_seed : int
         Seed of the Dryden gust, default 0, >= 0.
+    rotorpy_inner : {"rotorpy", "quadmpc"}
+        Attitude loop of the rotorpy plant: rotorpy's ``cmd_ctatt`` controller
+        (default) or quadmpc's inner loop (decoupling + attitude PID) whose
+        thrust and torque are mapped to rotorpy's motor-speed commands
+        (:attr:`quadmpc.rotorpy.plant.RotorpyPlant.inner`).
 
     Raises
     ------
@@ -278,6 +285,7 @@ class TrackSettings:
     rotorpy_gust_sigma: tuple = (1.0, 1.0, 0.5)
     rotorpy_vehicle: str = "paper-hummingbird"
     rotorpy_seed: int = 0
+    rotorpy_inner: str = "rotorpy"
 
     def __post_init__(self) -> None:
         _check("trajectory", self.trajectory)
@@ -395,7 +403,8 @@ class TrackSettings:
     def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
         """The plant settings (not compiled)."""
         return make_plant(self.plant, self.plant_params(), self.update_period,
-                          rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle)
+                          rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle,
+                          rotorpy_inner=self.rotorpy_inner)
 
     def disturbance(self) -> Disturbance:
         """The gust scenario of ``wind`` and ``wind_model``."""

@@ -46,6 +46,8 @@ __all__ = [
 #: tests/test_rotorpy.py; spelled out so ``--help`` imports no numerical code).
 ROTORPY_WIND_KINDS = ("none", "constant", "dryden")
 ROTORPY_VEHICLES = ("paper-hummingbird", "paper-hummingbird-noaero")
+#: Valid ``--rotorpy-inner`` values (quadmpc.rotorpy.plant.INNER_LOOPS).
+ROTORPY_INNER_LOOPS = ("rotorpy", "quadmpc")
 
 #: The ``--json`` value that means standard output.
 STDOUT = "-"
@@ -275,7 +277,7 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
 
 # ------------------------------------------------------------------ rotorpy plant options
 def rotorpy_options(command: Any) -> Any:
-    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed) to a command."""
+    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed, inner loop) to a command."""
     opts = [
         click.option("--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
                      help="Wind of --plant rotorpy: none, constant (--rotorpy-wind-mean) or rotorpy's Dryden "
@@ -290,6 +292,10 @@ def rotorpy_options(command: Any) -> Any:
                                              "aerodynamics off)."),
         click.option("--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
                      help="Seed of the Dryden gust of --plant rotorpy."),
+        click.option("--rotorpy-inner", type=click.Choice(ROTORPY_INNER_LOOPS), default="rotorpy", show_default=True,
+                     help="Attitude loop of --plant rotorpy: rotorpy's cmd_ctatt controller, or quadmpc's inner "
+                          "loop (attitude PID) whose thrust and torque go through rotorpy's mixer to its motor-speed "
+                          "commands."),
     ]
     for opt in reversed(opts):
         command = opt(command)
@@ -308,4 +314,5 @@ def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
     """The rotorpy fields of :class:`quadmpc.config.TrackSettings` from the parsed options."""
     return {"rotorpy_wind": options["rotorpy_wind"], "rotorpy_wind_mean": tuple(options["rotorpy_wind_mean"]),
             "rotorpy_gust_sigma": tuple(options["rotorpy_gust_sigma"]),
-            "rotorpy_vehicle": options["rotorpy_vehicle"], "rotorpy_seed": options["rotorpy_seed"]}
+            "rotorpy_vehicle": options["rotorpy_vehicle"], "rotorpy_seed": options["rotorpy_seed"],
+            "rotorpy_inner": options["rotorpy_inner"]}

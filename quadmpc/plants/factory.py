@@ -25,7 +25,7 @@ def require_plant(name: str) -> None:
 
 
 def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_wind: Any = None,
-               rotorpy_vehicle: str = "paper-hummingbird") -> Any:
+               rotorpy_vehicle: str = "paper-hummingbird", rotorpy_inner: str = "rotorpy") -> Any:
     """The plant settings (not compiled) of a plant name.
 
     Parameters
@@ -42,6 +42,10 @@ def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_win
     rotorpy_vehicle : str
         Vehicle preset of the rotorpy plant
         (:data:`quadmpc.rotorpy.vehicle.VEHICLE_NAMES`), default the issue-10 vehicle.
+    rotorpy_inner : {"rotorpy", "quadmpc"}
+        Attitude loop of the rotorpy plant (:data:`quadmpc.rotorpy.plant.INNER_LOOPS`):
+        rotorpy's ``cmd_ctatt`` controller (default) or quadmpc's inner loop
+        feeding rotorpy's motor-speed commands.
 
     Returns
     -------
@@ -59,10 +63,12 @@ def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_win
     if name == "pointmass":
         return PointMassPlant(params=params, outer_dt=outer_dt)
     # Imported here: quadmpc.rotorpy.plant imports this package's modules.
-    from quadmpc.rotorpy.plant import RotorpyPlant
+    from quadmpc.rotorpy.plant import INNER_LOOPS, RotorpyPlant
     from quadmpc.rotorpy.vehicle import VEHICLE_NAMES, vehicle_preset
     from quadmpc.rotorpy.wind import WindSpec
 
     OneOf(VEHICLE_NAMES).check("rotorpy_vehicle", rotorpy_vehicle)
+    OneOf(INNER_LOOPS).check("rotorpy_inner", rotorpy_inner)
     return RotorpyPlant(params=params, vehicle=vehicle_preset(rotorpy_vehicle),
-                        wind=rotorpy_wind if rotorpy_wind is not None else WindSpec(), outer_dt=outer_dt)
+                        wind=rotorpy_wind if rotorpy_wind is not None else WindSpec(), outer_dt=outer_dt,
+                        inner=rotorpy_inner)

@@ -31,6 +31,25 @@ rotorpy's ``SE3Control`` construction). With ``thrust="projected"`` the
 thrust is ``u · b3`` at every inner step instead, as rotorpy's own
 ``SE3Control`` computes it (used to fly that controller at the inner rate).
 
+quadmpc's inner loop instead (``inner="quadmpc"``, issue 10: "quadmpc's
+inner loop feeding rotorpy's motor commands"). Step 1 is replaced by the
+inner loop of quadmpc's own rigid plant (:mod:`quadmpc.inner`): per period
+``u`` is decoupled into ``f = ‖u‖`` and ``Θ_d = (φ_d, θ_d, ψ_d)``
+(:func:`~quadmpc.inner.decouple_casadi`); at every inner step the attitude
+PID (:func:`~quadmpc.inner.pid_torque_casadi`, gains
+:attr:`RotorpyPlant.gains`, by default the rigid plant's) acts on the ZYX
+Euler angles and rates of rotorpy's state and gives the generalised torque
+``τ`` conjugate to ``Θ``; the body moment is ``M = W(Θ)^{-T} τ`` (the
+kinetic energy ``½ ωᵀIω`` with ``ω = W Θ̇`` makes ``J = WᵀIW`` and
+``τ = WᵀM``, so the PID sees exactly the rigid plant's rotational
+dynamics). ``[f, M]`` goes through rotorpy's allocation matrix ``TM_to_f``
+(the vehicle's arm geometry and ``k_m/k_eta``) to rotor thrusts, rotor
+speeds ``sign(f_i/k_eta) sqrt(|f_i/k_eta|)`` clipped to
+``[ω_min, ω_max]``: rotorpy's ``cmd_motor_speeds`` abstraction, fed to the
+same motor dynamics (``τ_m``) and vehicle model. The inner state then also
+carries the PID's ``[∫e, Θ_d,prev]``; a clipped rotor command counts as
+rotor saturation as in the default mode.
+
 What the simulator sees. The full rotorpy state ``[p, v, q (x, y, z, w),
 ω_body, rotor speeds]`` (17,) is the plant's *inner* state, opaque to the
 simulator; the state ``x`` is the 12-vector ``[p, v, Θ, Θ̇]`` (ZYX Euler
@@ -59,16 +78,23 @@ import numpy as np
 from quadmpc import native
 from quadmpc.codegen import KernelSpec
 from quadmpc.disturbances import Disturbance
+from quadmpc.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_angle_casadi
 from quadmpc.params import VehicleParams
 from quadmpc.plants.base import MAX_INNER_STEPS
 from quadmpc.plants.forcing import DisturbanceInputs, disturbance_inputs
 from quadmpc.rotorpy.vehicle import ROTOR_DIRECTIONS, RotorpyVehicle, hover_rotor_speed
 from quadmpc.rotorpy.wind import WindSpec
 
-__all__ = ["THRUST_MODES", "RotorpyPlant", "RotorpyStepper", "euler_to_quat", "quat_to_euler"]
+__all__ = ["INNER_LOOPS", "THRUST_MODES", "RotorpyPlant", "RotorpyStepper", "euler_to_quat", "quat_to_euler"]
 
 #: Valid :attr:`RotorpyPlant.thrust` values.
 THRUST_MODES: tuple[str, ...] = ("norm", "projected")
+#: Valid :attr:`RotorpyPlant.inner` values: rotorpy's ``cmd_ctatt`` attitude
+#: controller, or quadmpc's own inner loop (decoupling + attitude PID) feeding
+#: rotorpy's motor-speed commands.
+INNER_LOOPS: tuple[str, ...] = ("rotorpy", "quadmpc")
+#: Size of quadmpc's inner-loop state ``[∫e, Θ_d,prev]`` appended to rotorpy's state.
+PID_STATE_SIZE = 6
 
 #: Size of rotorpy's state vector ``[p, v, q, ω, rotor speeds]``.
 ROTORPY_STATE_SIZE = 17
@@ -173,6 +199,15 @@ class RotorpyPlant:
         Collective thrust command from the world force ``u``: ``‖u‖``
         (default, held over the period) or ``u · b3`` at every inner step
         (rotorpy's ``SE3Control``).
+    inner : {"rotorpy", "quadmpc"}
+        Attitude loop: rotorpy's ``cmd_ctatt`` controller (default, gains
+        ``vehicle.kp_att``/``kd_att``) or quadmpc's inner loop (decoupling and
+        attitude PID with :attr:`gains`) whose torque and thrust are mapped
+        to rotorpy's motor-speed commands (module docstring).
+    gains : PidGains
+        Attitude PID gains of ``inner="quadmpc"`` (unused otherwise). Default
+        :class:`~quadmpc.inner.PidGains` () (the rigid plant's: ω = 120
+        rad/s, ζ = 0.9).
 
     Raises
     ------
@@ -187,13 +222,18 @@ class RotorpyPlant:
     outer_dt: float = 0.1
     substeps: int = 2
     thrust: str = "norm"
+    inner: str = "rotorpy"
+    gains: PidGains = field(default_factory=PidGains)
 
     #: Plant name used in results.
     name = "rotorpy"
     #: Size of the state the simulator sees, ``[p, v, Θ, Θ̇]``.
     state_size = 12
-    #: Size of the inner state (rotorpy's full state).
-    inner_size = ROTORPY_STATE_SIZE
+
+    @property
+    def inner_size(self) -> int:
+        """Size of the inner state: rotorpy's full state (17), plus ``[∫e, Θ_d,prev]`` (6) with ``inner="quadmpc"``."""
+        return ROTORPY_STATE_SIZE + (PID_STATE_SIZE if self.inner == "quadmpc" else 0)
 
     def __post_init__(self) -> None:
         for name, cls in (("params", VehicleParams), ("vehicle", RotorpyVehicle), ("wind", WindSpec)):
@@ -221,6 +261,10 @@ class RotorpyPlant:
         object.__setattr__(self, "substeps", int(self.substeps))
         if self.thrust not in THRUST_MODES:
             raise ValueError(f"RotorpyPlant.thrust must be one of {', '.join(THRUST_MODES)}; got {self.thrust!r}")
+        if self.inner not in INNER_LOOPS:
+            raise ValueError(f"RotorpyPlant.inner must be one of {', '.join(INNER_LOOPS)}; got {self.inner!r}")
+        if not isinstance(self.gains, PidGains):
+            raise ValueError(f"RotorpyPlant.gains must be a PidGains, got {type(self.gains).__name__}")
 
     @property
     def n_inner(self) -> int:
@@ -250,14 +294,22 @@ class RotorpyPlant:
         return np.concatenate([x[0:6], euler_to_quat(x[6:9]), w_body, np.full(4, hover)])
 
     def initial_inner_state(self, x: Any) -> np.ndarray:
-        """Same as :meth:`initial_rotorpy_state` (the inner state is rotorpy's full state)."""
-        return self.initial_rotorpy_state(x)
+        """The inner state at the start of a run, shape (:attr:`inner_size`,).
+
+        :meth:`initial_rotorpy_state`; with ``inner="quadmpc"`` followed by the
+        PID's zero integral and ``Θ_d,prev = Θ`` (as the rigid plant starts).
+        """
+        s = self.initial_rotorpy_state(x)
+        if self.inner != "quadmpc":
+            return s
+        return np.concatenate([s, np.zeros(3), np.asarray(x, dtype=float).reshape(12)[6:9]])
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
         return {
             "name": self.name, "inner_dt": self.inner_dt, "outer_dt": self.outer_dt, "n_inner": self.n_inner,
-            "substeps": self.substeps, "thrust": self.thrust,
+            "substeps": self.substeps, "thrust": self.thrust, "inner": self.inner,
+            **({"gains": self.gains.to_dict()} if self.inner == "quadmpc" else {}),
             "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
             "vehicle": self.vehicle.to_dict(), "wind": self.wind.to_dict(),
             "hover_rotor_speed": hover_rotor_speed(self.params, self.vehicle),
@@ -265,7 +317,7 @@ class RotorpyPlant:
 
     # --------------------------------------------------------------- kernel
     def _kernel_name(self) -> str:
-        return f"qm_plant_rotorpy_n{self.n_inner}"
+        return f"qm_plant_rotorpy{'_qinner' if self.inner == 'quadmpc' else ''}_n{self.n_inner}"
 
     @property
     def advance_function_name(self) -> str:
@@ -331,46 +383,43 @@ class RotorpyPlant:
         ])
         return np.linalg.inv(f_to_tm)
 
-    def advance_function(self) -> ca.Function:
-        """The CasADi function compiled by :meth:`compile`.
-
-        ``advance(s, u, yaw_d, wind, f_const, wind_q, drag) -> (s_next, x12,
-        thrust, torque, euler_d, f_ext, max_abs_pitch, saturated_steps)``:
-        ``s`` (17,1) rotorpy state, ``u`` (3,1) world force command N,
-        ``yaw_d`` rad, ``wind`` (3,n) rotorpy wind per inner step m/s,
-        ``f_const`` (3,n) N, ``wind_q`` (3,n) m/s and ``drag`` (1,n) N·s/m
-        quadmpc's gust inputs (:class:`~quadmpc.plants.DisturbanceInputs`);
-        outputs: state after the period, its ``[p, v, Θ, Θ̇]`` view, mean rotor
-        thrust ``Σ k_eta ω²`` (N), mean attitude-controller moment (3,1) N·m,
-        desired attitude (ZYX, rad), mean aerodynamic + external world force
-        (3,1) N, largest ``|θ|`` (rad) and the number of inner steps with a
-        clipped rotor command.
-        """
-        veh, par = self.vehicle, self.params
-        n, h = self.n_inner, self.inner_dt
-        sub = self.substeps
-        hs = h / sub
-        inertia = ca.DM(np.diag(par.inertia))
-        alloc = ca.DM(self._allocation())
-
-        s = ca.SX.sym("s", ROTORPY_STATE_SIZE + 2)  # rotorpy state, max |θ|, saturated steps
-        u = ca.SX.sym("u", 3)
-        yaw = ca.SX.sym("yaw")
-        wind = ca.SX.sym("wind", 3)
-        fc = ca.SX.sym("f_const", 3)
-        wq = ca.SX.sym("wind_q", 3)
-        kd = ca.SX.sym("drag")
-        x, pmax, nsat = s[0:ROTORPY_STATE_SIZE], s[ROTORPY_STATE_SIZE], s[ROTORPY_STATE_SIZE + 1]
-
-        # 1. rotorpy's cmd_ctatt attitude controller at the start of the step.
+    def _ctatt_moment(self, x: ca.SX, R_d: ca.SX) -> ca.SX:
+        """rotorpy's ``cmd_ctatt`` attitude law: body moment (3,1) N·m at rotorpy state ``x`` (17,1)."""
+        veh = self.vehicle
+        inertia = ca.DM(np.diag(self.params.inertia))
         R = _quat_to_rot(x[6:10])
         w = x[10:13]
-        R_d = _desired_rotation(u, yaw)
         S = 0.5 * (R_d.T @ R - R.T @ R_d)
         att_err = ca.vertcat(-S[1, 2], S[0, 2], -S[0, 1])
-        moment = inertia @ (-veh.kp_att * att_err - veh.kd_att * w) + ca.cross(w, inertia @ w)
-        thrust_cmd = ca.norm_2(u) if self.thrust == "norm" else ca.dot(u, R[:, 2])
-        forces = alloc @ ca.vertcat(thrust_cmd, moment)
+        return inertia @ (-veh.kp_att * att_err - veh.kd_att * w) + ca.cross(w, inertia @ w)
+
+    def _pid_moment(self, x: ca.SX, integral: ca.SX, att_d: ca.SX, att_d_rate: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """quadmpc's attitude PID on rotorpy's state ``x`` (17,1): body moment (3,1) N·m and the next ``∫e``.
+
+        The PID gives the generalised torque ``τ`` conjugate to the ZYX Euler
+        angles; the body moment is ``M = W(Θ)^{-T} τ`` with ``ω = W(Θ) Θ̇``,
+        ``W = [[1, 0, −sθ], [0, cφ, sφcθ], [0, −sφ, cφcθ]]`` (det ``cθ``, kept
+        at least 1e-6 in magnitude so that a vehicle tipping through
+        ``θ = ±π/2`` gets a large but finite command; the simulator stops the
+        run at ``|θ|`` = 1.45 rad).
+        """
+        R = _quat_to_rot(x[6:10])
+        euler, rates = _euler_view(R, x[10:13])
+        torque, integral_next = pid_torque_casadi(self.gains, att_d, att_d_rate, euler, rates, integral,
+                                                  self.inner_dt)
+        phi, theta = euler[0], euler[1]
+        cf, sf, st = ca.cos(phi), ca.sin(phi), ca.sin(theta)
+        ct = ca.cos(theta)
+        ct = ca.if_else(ca.fabs(ct) < 1e-6, ca.if_else(ct < 0, -1e-6, 1e-6), ct)
+        # M = W^{-T} τ solved by hand: M1 = τ1, cφ M2 − sφ M3 = τ2, sφ M2 + cφ M3 = (τ3 + sθ τ1)/cθ.
+        b = (torque[2] + st * torque[0]) / ct
+        moment = ca.vertcat(torque[0], cf * torque[1] + sf * b, -sf * torque[1] + cf * b)
+        return moment, integral_next
+
+    def _motor_speeds(self, thrust: ca.SX, moment: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """rotorpy's allocation: ``[f, M]`` -> rotor speed commands clipped to the limits, and 1 if any was clipped."""
+        veh = self.vehicle
+        forces = ca.DM(self._allocation()) @ ca.vertcat(thrust, moment)
         speeds = forces / veh.k_eta
         speeds = ca.sign(speeds) * ca.sqrt(ca.fabs(speeds))
         lo, hi = veh.rotor_speed_min, veh.rotor_speed_max
@@ -378,6 +427,68 @@ class RotorpyPlant:
         saturated = ca.SX(0)
         for i in range(4):
             saturated = ca.fmax(saturated, ca.if_else(ca.logic_or(speeds[i] < lo, speeds[i] > hi), 1.0, 0.0))
+        return clipped, saturated
+
+    def mixer_function(self) -> ca.Function:
+        """The plant's mapping of collective thrust and body moment to rotor speed commands (for tests).
+
+        ``mixer(thrust, moment) -> (speeds, saturated)``: ``thrust`` N,
+        ``moment`` (3,1) N·m body frame; ``speeds`` (4,1) rad/s clipped to
+        ``[ω_min, ω_max]`` (rotorpy's ``TM_to_f``, ``k_eta``), ``saturated``
+        1 if a command was clipped, else 0.
+        """
+        f, m = ca.SX.sym("thrust"), ca.SX.sym("moment", 3)
+        speeds, sat = self._motor_speeds(f, m)
+        return ca.Function("rotorpy_mixer", [f, m], [speeds, sat], ["thrust", "moment"], ["speeds", "saturated"])
+
+    def advance_function(self) -> ca.Function:
+        """The CasADi function compiled by :meth:`compile`.
+
+        ``advance(s, u, yaw_d, wind, f_const, wind_q, drag) -> (s_next, x12,
+        thrust, torque, euler_d, f_ext, max_abs_pitch, saturated_steps)``:
+        ``s`` (:attr:`inner_size`,1) the inner state (rotorpy's state (17,),
+        with ``inner="quadmpc"`` followed by the PID's ``[∫e, Θ_d,prev]``),
+        ``u`` (3,1) world force command N,
+        ``yaw_d`` rad, ``wind`` (3,n) rotorpy wind per inner step m/s,
+        ``f_const`` (3,n) N, ``wind_q`` (3,n) m/s and ``drag`` (1,n) N·s/m
+        quadmpc's gust inputs (:class:`~quadmpc.plants.DisturbanceInputs`);
+        outputs: state after the period, its ``[p, v, Θ, Θ̇]`` view, mean rotor
+        thrust ``Σ k_eta ω²`` (N), mean commanded body moment of the attitude
+        loop (3,1) N·m, desired attitude (ZYX, rad; quadmpc's ``Θ_d`` with
+        ``inner="quadmpc"``), mean aerodynamic + external world force
+        (3,1) N, largest ``|θ|`` (rad) and the number of inner steps with a
+        clipped rotor command.
+        """
+        veh, par = self.vehicle, self.params
+        n, h = self.n_inner, self.inner_dt
+        sub = self.substeps
+        hs = h / sub
+        quadmpc_inner = self.inner == "quadmpc"
+        extra = PID_STATE_SIZE // 2 if quadmpc_inner else 0  # the PID's integral rides along in the loop
+
+        # rotorpy state, [∫e], max |θ|, saturated steps
+        s = ca.SX.sym("s", ROTORPY_STATE_SIZE + extra + 2)
+        u = ca.SX.sym("u", 3)
+        yaw = ca.SX.sym("yaw")
+        att_d = ca.SX.sym("att_d", 3)  # quadmpc's Θ_d (held) ...
+        att_d_rate = ca.SX.sym("att_d_rate", 3)  # ... and its rate (the PID's "error" derivative)
+        wind = ca.SX.sym("wind", 3)
+        fc = ca.SX.sym("f_const", 3)
+        wq = ca.SX.sym("wind_q", 3)
+        kd = ca.SX.sym("drag")
+        x = s[0:ROTORPY_STATE_SIZE]
+        pmax, nsat = s[ROTORPY_STATE_SIZE + extra], s[ROTORPY_STATE_SIZE + extra + 1]
+
+        # 1. The attitude loop at the start of the step: body moment and motor-speed commands.
+        R = _quat_to_rot(x[6:10])
+        thrust_cmd = ca.norm_2(u) if self.thrust == "norm" else ca.dot(u, R[:, 2])
+        if quadmpc_inner:
+            moment, integral_next = self._pid_moment(x, s[ROTORPY_STATE_SIZE:ROTORPY_STATE_SIZE + 3], att_d,
+                                                     att_d_rate)
+        else:
+            moment = self._ctatt_moment(x, _desired_rotation(u, yaw))
+        clipped, saturated = self._motor_speeds(thrust_cmd, moment)
+        lo, hi = veh.rotor_speed_min, veh.rotor_speed_max
 
         # 2. RK4 of the ODE with the commands and the wind held.
         def rhs(xx: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -396,17 +507,19 @@ class RotorpyPlant:
         q_next = xs[6:10] / ca.norm_2(xs[6:10])
         rotors_next = ca.fmin(ca.fmax(xs[13:17], lo), hi)
         x_next = ca.vertcat(xs[0:6], q_next, xs[10:13], rotors_next)
+        if quadmpc_inner:
+            x_next = ca.vertcat(x_next, integral_next)
         pitch = ca.fabs(ca.asin(ca.fmin(ca.fmax(2 * (q_next[3] * q_next[1] - q_next[2] * q_next[0]), -1.0), 1.0)))
         pmax_next = ca.if_else(pitch > pmax, pitch, pmax)
         rotor_thrust = veh.k_eta * ca.sumsqr(x[13:17])
         step = ca.Function(
             "rotorpy_inner_step",
-            [s, u, yaw, wind, fc, wq, kd],
+            [s, u, yaw, att_d, att_d_rate, wind, fc, wq, kd],
             [ca.vertcat(x_next, pmax_next, nsat + saturated), rotor_thrust, moment, f_sum / sub],
         )
         loop = step.mapaccum("rotorpy_inner_loop", n)
 
-        S0 = ca.MX.sym("s", ROTORPY_STATE_SIZE)
+        S0 = ca.MX.sym("s", self.inner_size)
         U = ca.MX.sym("u", 3)
         YAW = ca.MX.sym("yaw_d")
         W = ca.MX.sym("wind", 3, n)
@@ -415,11 +528,25 @@ class RotorpyPlant:
         KD = ca.MX.sym("drag", 1, n)
         q0 = S0[6:10] / ca.norm_2(S0[6:10])
         pitch0 = ca.fabs(ca.asin(ca.fmin(ca.fmax(2 * (q0[3] * q0[1] - q0[2] * q0[0]), -1.0), 1.0)))
+        if quadmpc_inner:
+            # quadmpc's decoupling once per period (u and ψ_d are held), as in the rigid plant; the
+            # rate of Θ_d is its jump since the previous period, spread over the first inner step.
+            _, phi_d, theta_d = decouple_casadi(U, YAW, par)
+            ATT = ca.vertcat(phi_d, theta_d, YAW)
+            prev = S0[ROTORPY_STATE_SIZE + 3:ROTORPY_STATE_SIZE + 6]
+            jump = wrap_angle_casadi(ATT - prev) / h
+            RATE = ca.horzcat(jump, ca.MX.zeros(3, n - 1)) if n > 1 else jump
+            s_start = ca.vertcat(S0[0:ROTORPY_STATE_SIZE + 3], pitch0, 0)
+        else:
+            ATT, RATE = ca.MX.zeros(3), ca.MX.zeros(3, n)
+            s_start = ca.vertcat(S0, pitch0, 0)
         s_all, thrust_all, moment_all, f_all = loop(
-            ca.vertcat(S0, pitch0, 0), ca.repmat(U, 1, n), ca.repmat(YAW, 1, n), W, FC, WQ, KD
+            s_start, ca.repmat(U, 1, n), ca.repmat(YAW, 1, n), ca.repmat(ATT, 1, n), RATE, W, FC, WQ, KD
         )
         s_end = s_all[:, n - 1]
         x_end = s_end[0:ROTORPY_STATE_SIZE]
+        inner_end = ca.vertcat(s_end[0:ROTORPY_STATE_SIZE + 3], ATT) if quadmpc_inner else x_end
+        pmax_end, nsat_end = s_end[ROTORPY_STATE_SIZE + extra], s_end[ROTORPY_STATE_SIZE + extra + 1]
         # The simulator's 12-state view and the desired attitude (SX helpers applied to MX).
         xs_sym = ca.SX.sym("x", ROTORPY_STATE_SIZE)
         euler, rates = _euler_view(_quat_to_rot(xs_sym[6:10]), xs_sym[10:13])
@@ -431,8 +558,8 @@ class RotorpyPlant:
         return ca.Function(
             self.advance_function_name,
             [S0, U, YAW, W, FC, WQ, KD],
-            [x_end, view(x_end), ca.sum2(thrust_all) / n, ca.sum2(moment_all) / n, desired(U, YAW),
-             ca.sum2(f_all) / n, s_end[ROTORPY_STATE_SIZE], s_end[ROTORPY_STATE_SIZE + 1]],
+            [inner_end, view(x_end), ca.sum2(thrust_all) / n, ca.sum2(moment_all) / n,
+             ATT if quadmpc_inner else desired(U, YAW), ca.sum2(f_all) / n, pmax_end, nsat_end],
             ["s", "u", "yaw_d", "wind", "f_const", "wind_q", "drag"],
             ["s_next", "x", "thrust", "torque", "euler_d", "f_ext", "max_abs_pitch", "saturated_steps"],
         )
@@ -490,7 +617,7 @@ class RotorpyStepper:
         """rotorpy's state for a run starting at ``x`` (12,); also restarts the wind and the counters."""
         self._reset_counters()
         self._next_wind(0)  # draw the wind up front, outside the timed loop
-        return self.plant.initial_rotorpy_state(x)
+        return self.plant.initial_inner_state(x)
 
     def disturbance_inputs(self, disturbance: Optional[Disturbance], t_start: float) -> Optional[DisturbanceInputs]:
         """quadmpc's gust inputs of the period starting at ``t_start`` (s), as for the other plants."""
