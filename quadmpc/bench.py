@@ -32,6 +32,7 @@ import numpy as np
 from quadmpc.config import CGMRES_CONTROLLERS, PLANT_NAMES, make_plant
 from quadmpc.plants.factory import require_plant
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.engine.description import HORIZON_RANGE
 from quadmpc.io import atomic_write_text
 from quadmpc.validation import Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
 from quadmpc.params import DEFAULT_X0, VehicleParams
@@ -103,7 +104,7 @@ class BenchSettings:
     Parameters
     ----------
     horizons : tuple of int
-        Horizons N, default (5, 10, 15); each in [1, 100], no duplicates.
+        Horizons N, default (5, 10, 15); each in [1, 500] (the engine's range), no duplicates.
     kmax : int
         GMRES iterations per update of the C/GMRES controllers, default 5,
         in [1, 3 min(N)].
@@ -141,7 +142,7 @@ class BenchSettings:
     def __post_init__(self) -> None:
         check_fields(
             self,
-            horizons=Seq(Int(lo=1, hi=100), unique=True),
+            horizons=Seq(Int(lo=HORIZON_RANGE[0], hi=HORIZON_RANGE[1]), unique=True),
             controllers=Seq(OneOf(CONTROLLER_NAMES), unique=True),
             kmax=Int(lo=1),
             dt=Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),

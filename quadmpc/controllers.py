@@ -54,7 +54,7 @@ class ControllerConfig:
     name : str
         One of :data:`CONTROLLER_NAMES`.
     horizon : int
-        N, default 10, in [1, 100].
+        N, default 10, in [1, 500] (``Ocp.horizon``, the engine's range).
     kmax : int
         GMRES iterations per update (the paper's d_max), default 5, in [1, 3N].
     dt : float

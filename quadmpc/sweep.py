@@ -40,6 +40,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.engine.description import HORIZON_RANGE
 from quadmpc.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.plants import PLANT_NAMES, make_plant
@@ -122,7 +123,7 @@ class SweepSpec:
         Simulated time per run, s, ``> 0``; None = the scenario default
         (:data:`quadmpc.faults.DEFAULT_DURATION`).
     horizon : int, default 10
-        N of the NMPC controllers, in [1, 100].
+        N of the NMPC controllers, in [1, 500] (the engine's range).
     kmax : int, default 5
         GMRES iterations per update, in [1, 3N].
     plant : {"rigid", "pointmass", "rotorpy"}, default "rigid"
@@ -155,7 +156,7 @@ class SweepSpec:
         "runs": Int(lo=1, hi=_MAX_RUNS),
         "seed": _SEED,
         "duration": OrNone(Real(lo=0.0, lo_open=True, unit="s")),
-        "horizon": Int(lo=1, hi=100),
+        "horizon": Int(lo=HORIZON_RANGE[0], hi=HORIZON_RANGE[1]),
         "kmax": Int(lo=1),
         "plant": _PLANT,
         "offset_free": Flag(),

@@ -373,6 +373,59 @@ def test_codegen_reports_every_kernel(runner, tmp_path):
     assert len([line for line in result.stdout.splitlines() if line.startswith(("built", "reused"))]) == 5
 
 
+# --------------------------------------------------------------- the horizon range of every command
+_HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
+
+
+@pytest.mark.parametrize("command", _HORIZON_COMMANDS)
+def test_every_horizon_option_has_the_engine_range(command):
+    # Reference: the engine's own range (quadmpc.engine.description.HORIZON_RANGE), which Ocp.horizon,
+    # BenchSettings.horizons and SweepSpec.horizon use too.
+    from quadmpc.bench import BenchSettings
+    from quadmpc.cli.options import MAX_HORIZON
+    from quadmpc.engine.description import HORIZON_RANGE
+    from quadmpc.ocp import Ocp
+    from quadmpc.sweep import SweepSpec
+
+    assert (1, MAX_HORIZON) == HORIZON_RANGE == (1, 500)
+    (opt,) = [p for p in cli.get_command(click.Context(cli), command).params if "--N" in p.opts]
+    assert (opt.type.min, opt.type.max) == HORIZON_RANGE
+    assert Ocp(horizon=500).horizon == 500
+    assert BenchSettings(horizons=(5, 500), controllers=("smc",)).horizons == (5, 500)
+    assert SweepSpec(horizon=500).horizon == 500
+    for bad in (lambda: Ocp(horizon=501), lambda: BenchSettings(horizons=(501,), controllers=("smc",)),
+                lambda: SweepSpec(horizon=501)):
+        with pytest.raises(ValueError, match=r"horizon.*500"):
+            bad()
+
+
+@pytest.mark.parametrize("command", _HORIZON_COMMANDS)
+def test_horizon_above_the_range_is_rejected_before_any_work(runner, tmp_path, command):
+    js = tmp_path / "x.json"
+    args = {"track": ["--out", str(tmp_path / "o")], "bench": ["--controllers", "smc"],
+            "export": ["--out", str(tmp_path / "o")], "codegen": [], "sweep": ["--out", str(tmp_path / "o")]}[command]
+    result = runner.invoke(cli, [command, "--N", "501", *args, "--json", str(js)])
+    assert result.exit_code == 2, result.output
+    line = _error_line(result)
+    assert "--N" in line and "501" in line and "500" in line
+    assert not js.exists() and not (tmp_path / "o").exists()
+
+
+def test_codegen_and_export_at_the_largest_horizon(runner, tmp_path):
+    # N = 500, the top of the range: the engine's C does not depend on N (reused from the cache), the
+    # export writes its N.
+    js = tmp_path / "kernels.json"
+    result = runner.invoke(cli, ["codegen", "--N", "500", "--json", str(js)])
+    assert result.exit_code == 0, result.output
+    labels = [k["kernel"] for k in json.loads(js.read_text())["kernels"]]
+    assert labels[:2] == ["improved/cgmres N=500", "mcgmres N=500"]
+    out = tmp_path / "exp"
+    result = runner.invoke(cli, ["export", "--N", "500", "--controller", "cgmres", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert json.loads((out / "export.json").read_text())["horizon"] == 500
+    assert "#define QMPC_N 500 " in (out / "qmpc.h").read_text()
+
+
 def test_progress_bar_and_build_messages_on_stderr(runner, tmp_path, monkeypatch):
     # A fresh kernel cache: the (small) smc and point-mass kernels are built
     # here, and the build is announced by the "quadmpc" logger on stderr.

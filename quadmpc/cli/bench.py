@@ -8,6 +8,7 @@ from typing import Mapping
 import click
 
 from quadmpc.cli.options import (
+    MAX_HORIZON,
     STDOUT,
     MultiValueCommand,
     MultiValueOption,
@@ -31,7 +32,7 @@ def _fmt(value: float | None) -> str:
 
 
 @click.command(cls=MultiValueCommand)
-@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, 100),
+@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, MAX_HORIZON),
               default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons to time.")
 @click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
               help="GMRES iterations per update of the C/GMRES controllers, at most 3N.")

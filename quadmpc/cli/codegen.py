@@ -6,13 +6,13 @@ import time
 
 import click
 
-from quadmpc.cli.options import STDOUT, MultiValueCommand, MultiValueOption, one_line, out_file
+from quadmpc.cli.options import MAX_HORIZON, STDOUT, MultiValueCommand, MultiValueOption, one_line, out_file
 
 __all__ = ["codegen"]
 
 
 @click.command(cls=MultiValueCommand)
-@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, 100),
+@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, MAX_HORIZON),
               default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons of the C/GMRES kernels.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
               help="Write one record per kernel (label, action, seconds, library) as JSON ('-': standard output).")

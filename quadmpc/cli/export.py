@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from quadmpc.cli.options import STDOUT, one_line, out_file
+from quadmpc.cli.options import MAX_HORIZON, STDOUT, one_line, out_file
 
 __all__ = ["export"]
 
@@ -14,7 +14,7 @@ _EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.export.EXPORTABLE (no
 @click.command()
 @click.option("--controller", type=click.Choice(_EXPORTABLE), default="improved", show_default=True,
               help="Configuration of the registry to export.")
-@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True, help="Horizon N.")
+@click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True, help="Horizon N.")
 @click.option("--kmax", type=click.IntRange(1, 300), default=5, show_default=True, help="GMRES iterations per update.")
 @click.option("--float32", "float32", is_flag=True, default=False,
               help="Single precision (qmpc_real is float; products by exact forward-mode AD).")

@@ -27,6 +27,7 @@ import click
 
 __all__ = [
     "STDOUT",
+    "MAX_HORIZON",
     "MultiValueCommand",
     "MultiValueOption",
     "ProgressBar",
@@ -51,6 +52,9 @@ ROTORPY_INNER_LOOPS = ("rotorpy", "quadmpc")
 
 #: The ``--json`` value that means standard output.
 STDOUT = "-"
+#: Largest horizon N any command accepts: the engine's range (``quadmpc.engine.description.HORIZON_RANGE``,
+#: ``Ocp.horizon``), written out here so that ``--help`` imports no CasADi (tests/test_cli.py checks they agree).
+MAX_HORIZON = 500
 
 # A token that looks like a negative number is a value, not an option
 # ("--x0 -0.5 0 1"; "--N -5" must reach the range check and be reported).

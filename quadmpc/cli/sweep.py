@@ -7,6 +7,7 @@ import re
 import click
 
 from quadmpc.cli.options import (
+    MAX_HORIZON,
     ROTORPY_WIND_KINDS,
     STDOUT,
     MultiValueCommand,
@@ -36,7 +37,7 @@ __all__ = ["sweep"]
               help="Controllers to compare, each flown on the same seeded scenarios.")
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=None,
               help="Simulated seconds per run [default: the scenario's own, 30 s].")
-@click.option("--N", "horizon", type=click.IntRange(1, 100), default=10, show_default=True,
+@click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True,
               help="Prediction horizon of the NMPC controllers.")
 @click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
               help="GMRES iterations per update (d_max).")

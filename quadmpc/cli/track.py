@@ -15,6 +15,7 @@ from click.core import ParameterSource
 
 from quadmpc.cli.configfile import merge_config
 from quadmpc.cli.options import (
+    MAX_HORIZON,
     STDOUT,
     check_rotorpy_options,
     rotorpy_options,
@@ -56,7 +57,7 @@ def _option_of(key: str) -> str:
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
                    "(needs pip install 'quadmpc[rotorpy]').")
-@click.option("--N", "horizon", type=click.IntRange(1, 500), default=10, show_default=True,
+@click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True,
               help="Prediction horizon N (shooting intervals).")
 @click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
               help="GMRES iterations per update (the paper's d_max), at most 3N.")
