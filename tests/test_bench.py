@@ -128,7 +128,8 @@ def test_markdown_states_the_machine_of_the_run(report):
     "kwargs, fragment",
     [
         (dict(horizons=()), "horizons"),
-        (dict(horizons=(0,)), r"horizons\[0\] must be an integer in \[1, 100\]"),
+        (dict(horizons=(0,)), r"horizons\[0\] must be an integer in \[1, 500\]"),
+        (dict(horizons=(501,)), r"horizons\[0\] must be an integer in \[1, 500\]"),
         (dict(horizons=(5, 5)), "repeated items"),
         (dict(horizons=5), "horizons must be a sequence"),
         (dict(kmax=True), "kmax"),

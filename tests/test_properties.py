@@ -202,7 +202,7 @@ DOCUMENTED_RANGES = [
     ("SensorFaultSpec.start", "a finite number >= 0 s"),
     ("FaultScenario.mass_scale", "a finite number > 0"),
     ("SweepSpec.runs", "an integer in [1, 1000000]"),
-    ("SweepSpec.horizon", "an integer in [1, 100]"),
+    ("SweepSpec.horizon", "an integer in [1, 500]"),
 ]
 _CLASSES = {c.__name__: c for c, _ in SCALAR_CLASSES + VECTOR_CLASSES}
 
