@@ -36,7 +36,14 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence, Union
 
-from quadmpc.controllers import CONTROLLER_NAMES, FIRST_INTERVALS, ControllerConfig, check_rate, update_period
+from quadmpc.controllers import (
+    CONTROLLER_NAMES,
+    FIRST_INTERVALS,
+    ControllerConfig,
+    check_rate,
+    make_controller,
+    update_period,
+)
 from quadmpc.estimation import estimator_for_plant
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
 from quadmpc.params import DEFAULT_X0, VehicleParams
@@ -56,7 +63,9 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 __all__ = [
     "ADAPTIVE_CONTROLLERS",
     "CGMRES_CONTROLLERS",
+    "PLANT_CONTROLLERS",
     "PLANT_NAMES",
+    "TRACK_CONTROLLER_NAMES",
     "TRACK_KEYS",
     "TRACK_SPECS",
     "SettingError",
@@ -80,6 +89,12 @@ ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
 #: Controllers that accept the adaptive horizon.
 ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
+#: Controllers of ``track`` that are not in the registry, each with the one plant it flies on: ``se3`` is
+#: rotorpy's own SE3 geometric controller (``SE3Control``, default gains) at the plant's inner rate (1 kHz)
+#: with rotorpy's attitude loop (:class:`quadmpc.rotorpy.adapter.RotorpySE3`; issue 10's comparison row).
+PLANT_CONTROLLERS: Mapping[str, str] = MappingProxyType({"se3": "rotorpy"})
+#: Every controller name ``track`` accepts (``--controller``, ``--compare``).
+TRACK_CONTROLLER_NAMES: tuple[str, ...] = CONTROLLER_NAMES + tuple(PLANT_CONTROLLERS)
 
 #: Keys a configuration file of ``quadmpc track`` may hold (canonical spelling).
 TRACK_KEYS: tuple[str, ...] = (
@@ -117,8 +132,8 @@ class SettingError(FieldError):
 TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "trajectory": OneOf(REFERENCE_NAMES),
     "reference_csv": OrNone(Text()),
-    "controller": OneOf(CONTROLLER_NAMES),
-    "compare": Seq(OneOf(CONTROLLER_NAMES), min_len=0, unique=True),
+    "controller": OneOf(TRACK_CONTROLLER_NAMES),
+    "compare": Seq(OneOf(TRACK_CONTROLLER_NAMES), min_len=0, unique=True),
     "plant": OneOf(PLANT_NAMES),
     "N": Int(lo=1, hi=500),
     "kmax": Int(lo=1),
@@ -175,8 +190,10 @@ class TrackSettings:
     reference_csv : str or None
         CSV of timed waypoints (:meth:`CsvReference.from_file`), default None.
     controller : str
-        Main controller, one of :data:`~quadmpc.controllers.CONTROLLER_NAMES`,
-        default ``"improved"``.
+        Main controller, one of :data:`~quadmpc.controllers.CONTROLLER_NAMES`
+        or ``"se3"`` (:data:`PLANT_CONTROLLERS`: rotorpy's SE3 geometric
+        controller at 1 kHz, with ``plant = "rotorpy"`` and
+        ``rotorpy_inner = "rotorpy"`` only), default ``"improved"``.
     compare : tuple of str
         Further controllers flown on the same scenario, default none; no
         duplicates, none equal to ``controller``.
@@ -352,6 +369,15 @@ class TrackSettings:
             object.__setattr__(self, key, _check(key, getattr(self, key)))
             if self.plant != "rotorpy" and getattr(self, key) != ROTORPY_DEFAULTS[key]:
                 raise SettingError(key, f"{key} applies to plant = rotorpy only, not {self.plant!r}")
+        for key, names in (("controller", (self.controller,)), ("compare", compare)):
+            for name in names:
+                need = PLANT_CONTROLLERS.get(name)
+                if need is not None and self.plant != need:
+                    raise SettingError(key, f"{key} {name} (rotorpy's SE3 geometric controller) flies on plant = "
+                                            f"{need} only, not {self.plant!r}: add --plant {need}")
+        if "se3" in self.controllers and self.rotorpy_inner != "rotorpy":
+            raise SettingError("rotorpy_inner", "controller se3 is rotorpy's SE3 with rotorpy's own attitude loop: "
+                                                f"it needs rotorpy_inner = 'rotorpy', got {self.rotorpy_inner!r}")
         try:
             require_plant(self.plant)
         except ImportError as exc:  # quadmpc.rotorpy.RotorpyMissing: one line saying how to install it
@@ -400,11 +426,39 @@ class TrackSettings:
         return WindSpec(kind=self.rotorpy_wind, mean=self.rotorpy_wind_mean, sigma=self.rotorpy_gust_sigma,
                         seed=self.rotorpy_seed)
 
-    def make_plant(self) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
-        """The plant settings (not compiled)."""
-        return make_plant(self.plant, self.plant_params(), self.update_period,
-                          rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle,
-                          rotorpy_inner=self.rotorpy_inner)
+    def make_plant(self, controller: str | None = None) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
+        """The plant settings (not compiled) that ``controller`` flies on.
+
+        For ``"se3"`` the rotorpy plant updates at its inner rate
+        (``outer_dt = inner_dt``, 1 ms) with the thrust projected on the body z
+        axis at every step (``thrust="projected"``), i.e. rotorpy's SE3 +
+        ``cmd_ctatt`` loop; for every other controller (and None) the plant of
+        the update period.
+        """
+        plant = make_plant(self.plant, self.plant_params(), self.update_period,
+                           rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle,
+                           rotorpy_inner=self.rotorpy_inner)
+        if controller in PLANT_CONTROLLERS:
+            plant = dataclasses.replace(plant, outer_dt=plant.inner_dt, thrust="projected")
+        return plant
+
+    def make_controller(self, name: str, reference: Reference | None = None) -> Any:
+        """The controller object of ``name``, ready for :func:`quadmpc.sim.simulate`.
+
+        Registry controllers through :meth:`controller_config` and
+        :func:`~quadmpc.controllers.make_controller` (compiling or reusing
+        their kernels); ``"se3"``: :class:`~quadmpc.rotorpy.adapter.RotorpySE3`
+        with the model's mass and the rotorpy vehicle, updating every
+        ``make_plant("se3").outer_dt`` (1 ms).
+        """
+        reference = reference if reference is not None else self.reference()
+        if name == "se3":
+            from quadmpc.rotorpy.adapter import RotorpySE3
+            from quadmpc.rotorpy.vehicle import vehicle_preset
+
+            return RotorpySE3(reference, params=self.model_params(), vehicle=vehicle_preset(self.rotorpy_vehicle),
+                              dt=self.make_plant(name).outer_dt)
+        return make_controller(self.controller_config(name, reference))
 
     def disturbance(self) -> Disturbance:
         """The gust scenario of ``wind`` and ``wind_model``."""
@@ -427,8 +481,12 @@ class TrackSettings:
         Raises
         ------
         SettingError
-            When the combination is invalid (key ``controller``).
+            When the combination is invalid (key ``controller``), or for a
+            controller outside the registry (``se3``: see :meth:`make_controller`).
         """
+        if name in PLANT_CONTROLLERS:
+            raise SettingError("controller", f"controller {name} is not a registry controller (no ControllerConfig); "
+                                             "use TrackSettings.make_controller")
         try:
             config = ControllerConfig(
                 name=name,
@@ -463,7 +521,8 @@ class TrackSettings:
         """
         reference = self.reference()
         for name in self.controllers:
-            self.controller_config(name, reference)
+            if name not in PLANT_CONTROLLERS:
+                self.controller_config(name, reference)
         try:
             self.make_plant()
         except ValueError as exc:

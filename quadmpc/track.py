@@ -22,8 +22,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, Union
 
-from quadmpc.config import CGMRES_CONTROLLERS, TrackSettings
-from quadmpc.controllers import CONTROLLER_NAMES, make_controller
+from quadmpc.config import CGMRES_CONTROLLERS, PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES, TrackSettings
 from quadmpc.disturbances import Disturbance
 from quadmpc.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.references import Reference
@@ -90,12 +89,11 @@ def fly(
         If a native kernel cannot be built.
     """
     reference = reference if reference is not None else settings.reference()
-    config = settings.controller_config(name, reference)
-    controller = make_controller(config)
+    controller = settings.make_controller(name, reference)
     return simulate(
         controller,
         reference,
-        settings.make_plant(),
+        settings.make_plant(name),
         settings.duration,
         x0=settings.initial_state(),
         disturbance=disturbance if disturbance is not None else settings.disturbance(),
@@ -154,6 +152,8 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     params = settings.plant_params()
     force = params.mass * (sample.a + np.array([0.0, 0.0, params.gravity]))
     for name in settings.controllers:
+        if name in PLANT_CONTROLLERS:
+            continue  # rotorpy's SE3 has no input box
         config = settings.controller_config(name, reference)
         lo, hi = np.asarray(config.u_min, dtype=float), np.asarray(config.u_max, dtype=float)
         excess = np.maximum(lo - force, force - hi)  # > 0 outside the box, N
@@ -179,6 +179,8 @@ def run_label(settings: TrackSettings, name: str) -> str:
     if name in CGMRES_CONTROLLERS:
         horizon = "adaptive N from " if settings.adaptive and name != "mcgmres" else "N="
         return f"{name} ({horizon}{settings.horizon}, kmax={settings.kmax})"
+    if name == "se3":
+        return "se3 (rotorpy's SE3Control, 1 kHz)"
     return name if name == "smc" else f"{name} (N={settings.horizon})"
 
 
@@ -328,7 +330,7 @@ def track_table(summary: Mapping[str, Any]) -> str:
 
 #: Files an earlier ``track`` may have written into the folder: a new one replaces or removes them.
 TRACK_OUTPUTS: tuple[str, ...] = tuple(
-    f"{name}{suffix}" for name in CONTROLLER_NAMES for suffix in (".npz", ".csv", ".summary.json")
+    f"{name}{suffix}" for name in TRACK_CONTROLLER_NAMES for suffix in (".npz", ".csv", ".summary.json")
 ) + tuple(f"{name}.png" for name in TRACK_FIGURES) + ("summary.json", "trajectory.gif")
 
 

@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.compare import CompareSettings
-from quadmpc.config import TRACK_SPECS, SettingError, TrackSettings, load_config
+from quadmpc.config import PLANT_CONTROLLERS, TRACK_SPECS, SettingError, TrackSettings, load_config
 from quadmpc.controller import FALLBACK_NONFINITE
 from quadmpc.disturbances import Disturbance, GustEvent
 from quadmpc.faults import FaultScenario, SaturationSpec, SensorFaultSpec
@@ -283,7 +283,9 @@ def test_track_setting_inside_and_outside_its_range(key):
         try:
             settings_ = TrackSettings(**base, **{field: value})
         except SettingError as exc:  # only a cross-field rule may refuse a value in range
-            assert exc.key in ("adaptive", "offset_free"), str(exc)
+            # (a plant-specific controller such as se3 needs its plant: PLANT_CONTROLLERS)
+            plant_rule = exc.key == "controller" and value in PLANT_CONTROLLERS
+            assert exc.key in ("adaptive", "offset_free") or plant_rule, str(exc)
             return
         stored = getattr(settings_, field)
         assert stored == (tuple(value) if isinstance(value, list) else value)

@@ -29,8 +29,7 @@ from quadmpc.cli.options import (
     out_file,
 )
 from quadmpc.codegen import CompilerError
-from quadmpc.config import PLANT_NAMES, SettingError, TrackSettings
-from quadmpc.controllers import CONTROLLER_NAMES
+from quadmpc.config import PLANT_NAMES, TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
 from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
 from quadmpc.references import REFERENCE_NAMES
 
@@ -52,8 +51,8 @@ def _option_of(key: str) -> str:
               help="Reference trajectory (lissajous is the paper's).")
 @click.option("--reference-csv", type=click.Path(exists=True, dir_okay=False, readable=True), default=None,
               help="Track a CSV of timed waypoints instead (columns t, x, y, z[, yaw]).")
-@click.option("--controller", type=click.Choice(CONTROLLER_NAMES), default="improved", show_default=True,
-              help="Controller to fly.")
+@click.option("--controller", type=click.Choice(TRACK_CONTROLLER_NAMES), default="improved", show_default=True,
+              help="Controller to fly (se3: rotorpy's SE3 geometric controller at 1 kHz, --plant rotorpy only).")
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
                    "(needs pip install 'quadmpc[rotorpy]').")
@@ -97,7 +96,7 @@ def _option_of(key: str) -> str:
 @click.option("--x0", cls=MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
               metavar="X Y Z", help="Initial position, m (at rest, level).")
 @rotorpy_options
-@click.option("--compare", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES), default=(),
+@click.option("--compare", cls=MultiValueOption, type=click.Choice(TRACK_CONTROLLER_NAMES), default=(),
               metavar="NAME...", help="Further controllers flown on the same scenario, drawn in the same figures.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
               default=None, help="TOML file with any of these settings; command-line options override it.")
