@@ -12,13 +12,18 @@ vehicle
 wind
     :class:`WindSpec` (none / constant / rotorpy's Dryden, calibrated).
 plant
-    :class:`RotorpyPlant`: rotorpy's ``Multirotor`` under ``cmd_ctatt`` as a
-    compiled fixed-step kernel for :func:`quadmpc.sim.simulate`.
+    :class:`RotorpyPlant`: rotorpy's ``Multirotor`` under ``cmd_ctatt``
+    (or, ``inner="quadmpc"``, under quadmpc's own inner loop feeding its
+    motor-speed commands) as a compiled fixed-step kernel for
+    :func:`quadmpc.sim.simulate`.
 adapter
     :class:`RotorpyController`: any quadmpc controller as a rotorpy
     controller (``update(t, state, flat_output)``) for rotorpy's
     ``Environment``; :class:`RotorpySE3`: rotorpy's ``SE3Control`` as a
-    quadmpc controller.
+    quadmpc controller (``quadmpc track --plant rotorpy --controller se3``).
+environment
+    :func:`environment_result`: a flight through rotorpy's own
+    ``Environment`` as a quadmpc :class:`~quadmpc.results.SimResult`.
 """
 
 from __future__ import annotations

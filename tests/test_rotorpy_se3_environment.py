@@ -1,0 +1,128 @@
+"""rotorpy's SE3 controller from the command line, and rotorpy Environment flights as quadmpc results (issue 10)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from quadmpc.rotorpy.plant import RotorpyPlant
+
+
+def test_track_se3_is_rotorpys_se3_loop_on_the_rotorpy_plant():
+    """`track`'s se3 (TrackSettings.make_controller / make_plant) against RotorpySE3 on
+    RotorpyPlant(thrust="projected", outer_dt=1 ms), the loop tests/test_rotorpy.py checks against rotorpy's
+    SE3Control + Multirotor.step (1e-6 m). Reference: that run; tolerance 0 (the same computation)."""
+    from quadmpc.config import TrackSettings
+    from quadmpc.rotorpy.adapter import RotorpySE3
+    from quadmpc.sim import simulate
+    from quadmpc.track import fly
+
+    settings = TrackSettings(plant="rotorpy", controller="se3", duration=0.2, rotorpy_wind="constant")
+    plant = settings.make_plant("se3")
+    assert plant.outer_dt == plant.inner_dt == 1e-3 and plant.thrust == "projected" and plant.inner == "rotorpy"
+    assert settings.make_plant("smc").outer_dt == 0.1 and settings.make_plant("smc").thrust == "norm"
+    result = fly(settings, "se3")
+    reference = settings.reference()
+    expected = simulate(RotorpySE3(reference), reference, plant, 0.2, x0=settings.initial_state())
+    assert result.status.value == "ok" and len(result) == 200 and result.info["controller"] == "rotorpy-se3"
+    np.testing.assert_array_equal(result.x, expected.x)
+    with pytest.raises(ValueError, match="not a registry controller"):
+        settings.controller_config("se3")
+
+
+def test_cli_track_se3_and_its_errors(tmp_path):
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+
+    runner = CliRunner()
+    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--controller", "smc", "--compare", "se3",
+                              "--duration", "0.3", "--out", str(tmp_path / "t"), "--json", str(tmp_path / "t.json"),
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "t.json").read_text())
+    assert summary["runs"]["se3"]["status"] == "ok" and summary["runs"]["se3"]["n_updates"] == 300
+    assert (tmp_path / "t" / "se3.npz").exists() and (tmp_path / "t" / "position_errors.png").exists()
+    for args, needle in ((["--controller", "se3"], "'--controller'"),
+                         (["--plant", "pointmass", "--compare", "se3"], "'--compare'"),
+                         (["--plant", "rotorpy", "--controller", "se3", "--rotorpy-inner", "quadmpc"], "'--rotorpy-inner'")):
+        out = tmp_path / "never"
+        res = runner.invoke(cli, ["track", *args, "--out", str(out)])
+        assert res.exit_code == 2 and needle in res.output, res.output
+        assert "se3" in res.output and not (out / "summary.json").exists()
+
+
+def _environment_flight(duration: float):
+    """smc through RotorpyController in rotorpy's own Environment (Multirotor, cmd_ctatt, 1 kHz)."""
+    from rotorpy.environments import Environment
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.rotorpy.vehicle import quad_params
+
+    config = ControllerConfig(name="smc")
+    plant = RotorpyPlant()
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
+    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
+    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial, control_abstraction="cmd_ctatt")
+    env = Environment(vehicle=vehicle, controller=RotorpyController(make_controller(config)),
+                      trajectory=ReferenceTrajectory(config.reference), sim_rate=1000)
+    env.run(t_final=duration, terminate=False)
+    return env, config, plant, x0
+
+
+def test_environment_flight_as_a_quadmpc_result(tmp_path):
+    """Reference: the same controller on RotorpyPlant through quadmpc.sim.simulate (which agrees with
+    rotorpy's Multirotor.step to 1e-6 m, tests/test_rotorpy.py). Tolerances: state 1e-6 (m, m/s, rad, rad/s),
+    force 1e-6 N, mean thrust 1e-5 N, commanded moment 1e-6 N·m, desired attitude 1e-8 rad, aerodynamic
+    force 5e-3 N (a momentum balance over 1 ms samples against the plant's RK4 quadrature; measured 5.5e-4 N),
+    metrics 1e-8 relative."""
+    from quadmpc.plotting import write_figures
+    from quadmpc.results import compute_metrics, load_npz, save_npz
+    from quadmpc.rotorpy.environment import environment_result
+    from quadmpc.sim import simulate
+
+    env, config, plant, x0 = _environment_flight(0.3)
+    result = environment_result(env)
+    from quadmpc.controllers import make_controller
+
+    expected = simulate(make_controller(config), config.reference, plant, 0.3, x0=x0)
+    assert result.status.value == "ok" and len(result) == len(expected) == 3
+    np.testing.assert_allclose(result.t, expected.t, atol=1e-12)
+    np.testing.assert_allclose(result.x, expected.x, atol=1e-6)
+    np.testing.assert_allclose(result.u, expected.u, atol=1e-6)
+    np.testing.assert_allclose(result.thrust, expected.thrust, atol=1e-5)
+    np.testing.assert_allclose(result.torque, expected.torque, atol=1e-6)
+    np.testing.assert_allclose(result.euler_d, expected.euler_d, atol=1e-8)
+    np.testing.assert_allclose(result.f_ext, expected.f_ext, atol=5e-3)
+    np.testing.assert_allclose(result.ref_p, expected.ref_p, atol=1e-12)
+    assert len(result.records) == 3
+    got, want = compute_metrics(result), compute_metrics(expected)
+    for key in ("rmse_m", "closed_loop_cost", "rotor_saturation_share", "duration_s"):
+        np.testing.assert_allclose(got[key], want[key], rtol=1e-8, err_msg=key)
+    assert got["degraded"] is False and got["n_updates"] == 3
+    assert result.info["plant_name"] == "rotorpy-environment" and result.info["rotorpy_exit"] == "TIMEOUT"
+    # The usual files and figures work on it.
+    save_npz(result, tmp_path / "env.npz")
+    assert load_npz(tmp_path / "env.npz").equals(result)
+    write_figures({"smc (rotorpy Environment)": result}, tmp_path, ("position_errors", "inputs"))
+    assert (tmp_path / "position_errors.png").exists() and (tmp_path / "inputs.png").exists()
+
+
+def test_environment_result_rejects_what_it_cannot_convert():
+    from quadmpc.rotorpy.environment import ROTORPY_EXIT_STATUS, environment_result
+
+    from rotorpy.simulate import ExitStatus as RotorpyExit
+
+    assert set(ROTORPY_EXIT_STATUS) == {e.name for e in RotorpyExit}  # every rotorpy exit is mapped
+
+    class NotAnEnvironment:
+        controller = object()
+        vehicle = None
+
+    with pytest.raises(ValueError, match="RotorpyController"):
+        environment_result(NotAnEnvironment())
