@@ -398,14 +398,20 @@ def estimator_for_plant(plant: Any, bandwidth: float = 1.5) -> EstimatorSettings
         0.0148 s for the default gains), no drag. Point mass: no lag, no drag.
         rotorpy (anything with a ``vehicle``): :data:`ROTORPY_LAG`, the rotor
         drag of :func:`rotor_drag_coefficients` when its aerodynamics are on,
-        and the thrust limit of :func:`rotor_thrust_limit`.
+        and the thrust limit of :func:`rotor_thrust_limit`; with quadmpc's
+        inner loop on it (``inner="quadmpc"``) the lag is that PID's K_D/K_P
+        plus the motor time constant ``tau_m`` (0.0148 + 0.005 s for the
+        defaults; README, "quadmpc's inner loop on rotorpy").
     bandwidth : float
         ω_d, rad/s.
     """
     vehicle = getattr(plant, "vehicle", None)
     if vehicle is not None:
         drag = rotor_drag_coefficients(plant.params, vehicle) if getattr(vehicle, "aero", True) else (0.0, 0.0, 0.0)
-        return EstimatorSettings(bandwidth=bandwidth, lag=ROTORPY_LAG, drag=drag,
+        lag = ROTORPY_LAG
+        if getattr(plant, "inner", "rotorpy") == "quadmpc":
+            lag = float(plant.gains.kd[0]) / float(plant.gains.kp[0]) + float(vehicle.tau_m)
+        return EstimatorSettings(bandwidth=bandwidth, lag=lag, drag=drag,
                                  max_thrust=rotor_thrust_limit(vehicle))
     gains = getattr(plant, "gains", None)
     if gains is not None:

@@ -188,3 +188,15 @@ def test_cli_track_with_rotorpy_inner_quadmpc(tmp_path):
         res = runner.invoke(cli, ["track", *args, "--out", str(tmp_path / "never")])
         assert res.exit_code == 2 and needle in res.output, res.output
         assert not (tmp_path / "never" / "summary.json").exists()
+
+
+def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
+    """Reference: the force lag stated in quadmpc.estimation.estimator_for_plant (rotorpy's attitude loop:
+    ROTORPY_LAG; quadmpc's PID: K_D/K_P + τ_m). Tolerance 1e-12 relative."""
+    from quadmpc.estimation import ROTORPY_LAG, estimator_for_plant
+
+    assert estimator_for_plant(RotorpyPlant(), 2.0).lag == ROTORPY_LAG
+    gains = PidGains()
+    settings = estimator_for_plant(RotorpyPlant(inner="quadmpc"), 2.0)
+    assert settings.lag == pytest.approx(gains.kd[0] / gains.kp[0] + 0.005, rel=1e-12)
+    assert settings.drag == estimator_for_plant(RotorpyPlant(), 2.0).drag
