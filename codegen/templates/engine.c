@@ -4,7 +4,7 @@
  * Appended after the CasADi-generated per-stage functions of an engine
  * description (quadmpc/engine/description.py): qe_step, qe_step_jvp, qe_grad,
  * qe_grad_jvp, qe_phix, qe_phix_jvp, qe_xdot, qe_h, qe_misc, qe_aux, qe_vdot,
- * qe_zinit, qe_uinit. The horizon N (<= the capacity nmax), the stage parameters of
+ * qe_zinit, qe_uinit, qe_lyap. The horizon N (<= the capacity nmax), the stage parameters of
  * every stage, the global parameters and every setting are runtime inputs:
  * code size and compile time do not depend on N.
  *
@@ -119,7 +119,8 @@ static const casadi_real qe_margin[QE_NU] = QE_MARGIN_INIT;
  * (row i = stage i), pg QE_NPG, st QE_ST_SIZE(nmax), out QE_O_SIZE, w QE_WORK_SIZE(nmax, kmax),
  * iw QE_IWORK_SIZE(nmax). psd (the time rates of ps, predictor only) may be 0 (zero rates).
  * With a stage-parameter program (prog != 0) the update and the reset fill the rows 0..N of ps
- * (which must then be writable) from the program at the stage times. */
+ * (which must then be writable) from the program at the stage times; pwork then holds
+ * prog[1] (nmax + 1) values. */
 typedef struct {
   const casadi_real* set;
   const casadi_real* in;
@@ -134,7 +135,7 @@ typedef struct {
   casadi_int kmax;
   const casadi_int* prog;    /* stage-parameter program (quadmpc/engine/program.py), or 0 */
   const casadi_real* pconst; /* its constants */
-  casadi_real* pwork;        /* its work (prog[1] values) */
+  casadi_real* pwork;        /* its work (prog[1] (nmax + 1) values: every stage at once) */
 } qe_ctx;
 
 /* Scratch pointers carved out of c->w. */
@@ -227,6 +228,20 @@ static void qe_zero(casadi_real* dst, casadi_int n) {
   for (i = 0; i < n; ++i) dst[i] = 0.0;
 }
 
+/* The auxiliary law ua clipped to the box into zc, or the safe input when that is not finite (or
+ * without an auxiliary law); returns 1 when zc is the safe input. */
+static int qe_aux_clip(const casadi_real* ua, const casadi_real* usafe, casadi_real* zc) {
+  casadi_int j;
+#if QE_HAS_AUX
+  for (j = 0; j < QE_NU; ++j) zc[j] = qe_clip(ua[j], qe_umin[j], qe_umax[j]);
+  if (qe_finite(zc, QE_NU)) return 0;
+#else
+  (void)ua;
+#endif
+  for (j = 0; j < QE_NU; ++j) zc[j] = usafe[j];
+  return 1;
+}
+
 /* Shooting interval and residual scale at time t: fixed delta (scale 1), or the growing
  * horizon delta = max(T(t), 1e-6 T_f)/N with the residual scaled by 1/delta (the stationarity
  * of the continuous Hamiltonian, defined at T = 0). ddelta: d delta/dt. delta0: the first
@@ -252,67 +267,102 @@ static void qe_delta(const casadi_real* set, casadi_real t, casadi_int N, casadi
 }
 
 /* ---------------------------------------------------------------- stage-parameter program */
-/* Evaluate the program at time t into row (an interpreter of CasADi's SX instructions; each
- * operation as CasADi's own virtual machine computes it). */
-static void qe_program(const casadi_int* prog, const casadi_real* cst, casadi_real* w, casadi_real t,
-                       casadi_real* row) {
+/* Evaluate the program at the times t_i of the stages i = 0..nst-1 into the rows ps + i QE_NPS (an
+ * interpreter of CasADi's SX instructions; each operation as CasADi's own virtual machine computes it).
+ * One pass over the instructions serves every stage: the work holds value v of stage i at
+ * w[v stride + i] (stride >= nst), so each instruction is decoded once and applied in a loop over the
+ * stages. t_i = t + i delta, or t, t + delta0, t + delta0 + delta, ... when delta0 != delta. */
+#define QE_PLOOP(expr)                                                                             \
+  do {                                                                                             \
+    casadi_real* wd_ = w + d * stride;                                                             \
+    const casadi_real* wa_ = w + a * stride;                                                       \
+    const casadi_real* wb_ = w + b * stride;                                                       \
+    for (i = 0; i < nst; ++i) {                                                                    \
+      const casadi_real va = wa_[i], vb = wb_[i];                                                  \
+      (void)vb;                                                                                    \
+      wd_[i] = (expr);                                                                             \
+    }                                                                                              \
+  } while (0)
+static void qe_program(const casadi_int* prog, const casadi_real* cst, casadi_real* w, casadi_int stride,
+                       casadi_int nst, casadi_real t, casadi_real delta, casadi_real delta0, casadi_real* ps) {
   const casadi_int n = prog[0];
   const casadi_int* in = prog + 4;
-  casadi_int k;
+  casadi_int k, i;
   for (k = 0; k < n; ++k, in += 4) {
-    const casadi_int d = in[1], a = in[2], b = in[3];
+    const casadi_int d = in[1], a = in[0] == 44 ? 0 : in[2], b = in[3];
     switch (in[0]) {
-      case 0: w[d] = w[a]; break;                           /* OP_ASSIGN */
-      case 1: w[d] = w[a] + w[b]; break;                    /* OP_ADD */
-      case 2: w[d] = w[a] - w[b]; break;                    /* OP_SUB */
-      case 3: w[d] = w[a] * w[b]; break;                    /* OP_MUL */
-      case 4: w[d] = w[a] / w[b]; break;                    /* OP_DIV */
-      case 5: w[d] = -w[a]; break;                          /* OP_NEG */
-      case 6: w[d] = exp(w[a]); break;
-      case 7: w[d] = log(w[a]); break;
-      case 8: case 9: w[d] = pow(w[a], w[b]); break;        /* OP_POW, OP_CONSTPOW */
-      case 10: w[d] = sqrt(w[a]); break;
-      case 11: w[d] = w[a] * w[a]; break;                   /* OP_SQ */
-      case 12: w[d] = 2. * w[a]; break;                     /* OP_TWICE */
-      case 13: w[d] = sin(w[a]); break;
-      case 14: w[d] = cos(w[a]); break;
-      case 15: w[d] = tan(w[a]); break;
-      case 16: w[d] = asin(w[a]); break;
-      case 17: w[d] = acos(w[a]); break;
-      case 18: w[d] = atan(w[a]); break;
-      case 19: w[d] = w[a] < w[b]; break;
-      case 20: w[d] = w[a] <= w[b]; break;
-      case 21: w[d] = w[a] == w[b]; break;
-      case 22: w[d] = w[a] != w[b]; break;
-      case 23: w[d] = !w[a]; break;
-      case 24: w[d] = w[a] && w[b]; break;
-      case 25: w[d] = w[a] || w[b]; break;
-      case 26: w[d] = floor(w[a]); break;
-      case 27: w[d] = ceil(w[a]); break;
-      case 28: w[d] = fmod(w[a], w[b]); break;
-      case 29: w[d] = fabs(w[a]); break;
-      case 30: w[d] = w[a] < 0 ? -1 : (w[a] > 0 ? 1 : w[a]); break; /* OP_SIGN */
-      case 31: w[d] = copysign(w[a], w[b]); break;
-      case 32: w[d] = w[a] == 0 ? 0 : w[b]; break;          /* OP_IF_ELSE_ZERO */
-      case 34: w[d] = fmin(w[a], w[b]); break;
-      case 35: w[d] = fmax(w[a], w[b]); break;
-      case 36: w[d] = 1. / w[a]; break;                     /* OP_INV */
-      case 37: w[d] = sinh(w[a]); break;
-      case 38: w[d] = cosh(w[a]); break;
-      case 39: w[d] = tanh(w[a]); break;
-      case 43: w[d] = atan2(w[a], w[b]); break;
-      case 44: w[d] = cst[a]; break;                        /* OP_CONST */
-      case 45: w[d] = t; break;                             /* OP_INPUT */
-      case 46: if (d >= 0) row[d] = w[a]; break;            /* OP_OUTPUT */
+      case 0: QE_PLOOP(va); break;                          /* OP_ASSIGN */
+      case 1: QE_PLOOP(va + vb); break;                     /* OP_ADD */
+      case 2: QE_PLOOP(va - vb); break;                     /* OP_SUB */
+      case 3: QE_PLOOP(va * vb); break;                     /* OP_MUL */
+      case 4: QE_PLOOP(va / vb); break;                     /* OP_DIV */
+      case 5: QE_PLOOP(-va); break;                         /* OP_NEG */
+      case 6: QE_PLOOP(exp(va)); break;
+      case 7: QE_PLOOP(log(va)); break;
+      case 8: case 9: QE_PLOOP(pow(va, vb)); break;         /* OP_POW, OP_CONSTPOW */
+      case 10: QE_PLOOP(sqrt(va)); break;
+      case 11: QE_PLOOP(va * va); break;                    /* OP_SQ */
+      case 12: QE_PLOOP(2. * va); break;                    /* OP_TWICE */
+      case 13: QE_PLOOP(sin(va)); break;
+      case 14: QE_PLOOP(cos(va)); break;
+      case 15: QE_PLOOP(tan(va)); break;
+      case 16: QE_PLOOP(asin(va)); break;
+      case 17: QE_PLOOP(acos(va)); break;
+      case 18: QE_PLOOP(atan(va)); break;
+      case 19: QE_PLOOP(va < vb); break;
+      case 20: QE_PLOOP(va <= vb); break;
+      case 21: QE_PLOOP(va == vb); break;
+      case 22: QE_PLOOP(va != vb); break;
+      case 23: QE_PLOOP(!va); break;
+      case 24: QE_PLOOP(va && vb); break;
+      case 25: QE_PLOOP(va || vb); break;
+      case 26: QE_PLOOP(floor(va)); break;
+      case 27: QE_PLOOP(ceil(va)); break;
+      case 28: QE_PLOOP(fmod(va, vb)); break;
+      case 29: QE_PLOOP(fabs(va)); break;
+      case 30: QE_PLOOP(va < 0 ? -1 : (va > 0 ? 1 : va)); break; /* OP_SIGN */
+      case 31: QE_PLOOP(copysign(va, vb)); break;
+      case 32: QE_PLOOP(va == 0 ? 0 : vb); break;           /* OP_IF_ELSE_ZERO */
+      case 34: QE_PLOOP(fmin(va, vb)); break;
+      case 35: QE_PLOOP(fmax(va, vb)); break;
+      case 36: QE_PLOOP(1. / va); break;                    /* OP_INV */
+      case 37: QE_PLOOP(sinh(va)); break;
+      case 38: QE_PLOOP(cosh(va)); break;
+      case 39: QE_PLOOP(tanh(va)); break;
+      case 43: QE_PLOOP(atan2(va, vb)); break;
+      case 44: {                                            /* OP_CONST */
+        const casadi_real v = cst[in[2]];
+        casadi_real* wd = w + d * stride;
+        for (i = 0; i < nst; ++i) wd[i] = v;
+        break;
+      }
+      case 45: {                                            /* OP_INPUT: the stage times */
+        casadi_real* wd = w + d * stride;
+        for (i = 0; i < nst; ++i)
+          wd[i] = delta0 == delta ? t + (casadi_real)i * delta : (i ? t + (delta0 + (casadi_real)(i - 1) * delta) : t);
+        break;
+      }
+      case 46:                                              /* OP_OUTPUT */
+        if (d >= 0) {
+          const casadi_real* wa = w + a * stride;
+          for (i = 0; i < nst; ++i) ps[i * QE_NPS + d] = wa[i];
+        }
+        break;
       case 100: {                                           /* sin and cos of one value: one sincos call */
-        const casadi_real v = w[a], sv = sin(v), cv = cos(v);
-        w[d] = sv; w[b] = cv;
+        casadi_real* ws = w + d * stride;
+        casadi_real* wc = w + b * stride;
+        const casadi_real* wa = w + a * stride;
+        for (i = 0; i < nst; ++i) {
+          const casadi_real v = wa[i], sv = sin(v), cv = cos(v);
+          ws[i] = sv; wc[i] = cv;
+        }
         break;
       }
       default: break;
     }
   }
 }
+#undef QE_PLOOP
 
 /* Fill the rows 0..N of ps from the program at the stage times t + i delta (or t, t + delta_0,
  * t + delta_0 + delta, ...), when there is a program. */
@@ -320,13 +370,8 @@ static void qe_fill_stages(const qe_ctx* c, casadi_real t, casadi_int N, casadi_
   casadi_real* ps = (casadi_real*)c->ps;
   casadi_int i;
   if (!c->prog) return;
-  for (i = 0; i <= N; ++i) {
-    const casadi_real ti = delta0 == delta ? t + (casadi_real)i * delta
-                                           : (i ? t + (delta0 + (casadi_real)(i - 1) * delta) : t);
-    casadi_int j;
-    for (j = 0; j < QE_NPS; ++j) ps[i * QE_NPS + j] = 0.0; /* structural zeros of the program's outputs */
-    qe_program(c->prog, c->pconst, c->pwork, ti, ps + i * QE_NPS);
-  }
+  for (i = 0; i < (N + 1) * QE_NPS; ++i) ps[i] = 0.0; /* structural zeros of the program's outputs */
+  qe_program(c->prog, c->pconst, c->pwork, c->nmax + 1, N + 1, t, delta, delta0, ps);
 }
 
 /* ---------------------------------------------------------------- sweeps */
@@ -753,15 +798,8 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     goto done;
   }
 
-  /* The auxiliary law at the measured state, clipped (the safe input if it is not finite). */
-  arg[0] = x; arg[1] = z; arg[2] = ps; arg[3] = pg; res[0] = s.ua; res[1] = s.zd; res[2] = &Vv;
-  qe_aux(arg, res, s.ciw, s.cw, 0);
-#if QE_HAS_AUX
-  for (j = 0; j < QE_NU; ++j) zc[j] = qe_clip(s.ua[j], qe_umin[j], qe_umax[j]);
-  if (!qe_finite(zc, QE_NU)) for (j = 0; j < QE_NU; ++j) zc[j] = usafe[j];
-#else
-  for (j = 0; j < QE_NU; ++j) zc[j] = usafe[j];
-#endif
+  /* The auxiliary law at the measured state is evaluated after GMRES (it depends on neither U nor
+   * Udot), together with the contraction check's V-dot (qe_lyap), or alone when the iterate diverged. */
   out[QE_O_ERR] = err;
 
   if (set[QE_S_REFRESH] > 0.0 && set[QE_S_PRECOND] != 0.0) {
@@ -901,6 +939,10 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   }
 
   if (diverged) {
+    /* The auxiliary law at the measured state, clipped (the safe input if it is not finite). */
+    arg[0] = x; arg[1] = z; arg[2] = ps; arg[3] = pg; res[0] = s.ua; res[1] = s.zd; res[2] = &Vv;
+    qe_aux(arg, res, s.ciw, s.cw, 0);
+    qe_aux_clip(s.ua, usafe, zc);
     /* Start the iterate again from the safe input and let the auxiliary law fly meanwhile. */
     for (i = 0; i < n; ++i) { U[i] = usafe[i % QE_NU]; W[i] = 0.0; }
     for (j = 0; j < QE_NU; ++j) { out[QE_O_U + j] = zc[j]; out[QE_O_USTAR + j] = NAN; }
@@ -923,14 +965,21 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       }
     }
     for (j = 0; j < QE_NU; ++j) s.us[j] = qe_clip(U[j], qe_umin[j], qe_umax[j]);
+    /* The auxiliary law at the measured state (clipped: zc) and V-dot at u* and at zc in one call. */
+    arg[0] = x; arg[1] = z; arg[2] = s.us; arg[3] = ps; arg[4] = pg;
+    res[0] = s.ua; res[1] = s.zd; res[2] = &Vv; res[3] = &vdot_s; res[4] = &vdot_z;
+    qe_lyap(arg, res, s.ciw, s.cw, 0);
 #if QE_HAS_AUX
+    if (qe_aux_clip(s.ua, usafe, zc)) {
+      /* zc is the safe input: V-dot there instead of at the clipped law. */
+      arg[2] = zc; res[0] = &vdot_z;
+      qe_vdot(arg, res, s.ciw, s.cw, 0);
+    }
     /* Lyapunov contraction check (Algorithm 2, lines 9-10). */
-    arg[0] = x; arg[1] = z; arg[2] = s.us; arg[3] = ps; arg[4] = pg; res[0] = &vdot_s;
-    qe_vdot(arg, res, s.ciw, s.cw, 0);
-    arg[2] = zc; res[0] = &vdot_z;
-    qe_vdot(arg, res, s.ciw, s.cw, 0);
     if (lyap == 1 || (lyap == 2 && Vv > set[QE_S_VMIN])) use_aux = vdot_s > vdot_z;
 #else
+    qe_aux_clip(s.ua, usafe, zc);
+    vdot_s = vdot_z = 0.0;
     (void)lyap;
 #endif
     for (j = 0; j < QE_NU; ++j) {

@@ -553,6 +553,15 @@ class OcpDescription:
         out["qe_vdot"] = ca.Function("qe_vdot", [x, z, u, ps, pg], [vd], ["x", "z", "u", "p_stage", "p_global"],
                                      ["V_dot"])
         out["qe_zinit"] = ca.Function("qe_zinit", [x, ps, pg], [zi], ["x", "p_stage", "p_global"], ["z"])
+        # The auxiliary law and both V̇ of the contraction check in one function, so that the work they share
+        # (e.g. the pow calls of ζ_aux's u_nom) is done once per update: V̇ at u and at the auxiliary law
+        # clipped to the box (fmin/fmax equal the engine's clip for every non-NaN u_aux; the engine falls
+        # back to qe_vdot when the clipped law is not finite).
+        vfun = ca.Function("vd", [x, z, u, ps, pg], [vd])
+        ua_clip = ca.fmin(ca.fmax(ua, ca.DM(self.u_min)), ca.DM(self.u_max))
+        out["qe_lyap"] = ca.Function(
+            "qe_lyap", [x, z, u, ps, pg], [ua, zd, V, vd, vfun(x, z, ua_clip, ps, pg)],
+            ["x", "z", "u", "p_stage", "p_global"], ["u_aux", "z_dot", "V", "V_dot", "V_dot_aux"])
         # The cost of one stage and of the end (numeric evaluation and tests; not in the C engine).
         du_ = u - up
         Lval = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])(x, u, ps, pg)
@@ -577,7 +586,8 @@ class OcpDescription:
             u_prev, λ, ps, δ); ``qe_phix(x, ps, pg)``, ``qe_phix_jvp``;
             ``qe_xdot(x, u, ps, pg)``; ``qe_h``; ``qe_misc -> (error,
             u_safe)``; ``qe_aux(x, z, ps, pg) -> (u_aux, ż, V)``; ``qe_vdot``;
-            ``qe_zinit``; ``qe_uinit(ps, pg)``; ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
+            ``qe_zinit``; ``qe_uinit(ps, pg)``; ``qe_lyap(x, z, u, ps, pg) -> (u_aux, ż, V, V̇(u),
+            V̇(clip(u_aux)))`` (qe_aux and both V̇ of the check in one function); ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
             by the C engine).
         """
         return dict(self._functions)
@@ -585,7 +595,7 @@ class OcpDescription:
     def engine_functions(self) -> tuple:
         """The Functions the C engine calls, in a fixed order."""
         names = ("qe_step", "qe_step_jvp", "qe_grad", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
-                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit")
+                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit", "qe_lyap")
         fs = self._functions
         return tuple(fs[n] for n in names)
 

@@ -395,7 +395,7 @@ class Engine:
         if program.n_ps != self.description.n_ps:
             raise ValueError(f"the stage program writes {program.n_ps} values, the description has n_ps = "
                              f"{self.description.n_ps}")
-        work = np.zeros(program.n_work)
+        work = np.zeros(program.n_work * (self.nmax + 1))  # the interpreter runs every stage at once
         self._program = (program, work)  # keep the arrays alive
         self._ctx.prog = program.code.ctypes.data
         self._ctx.pconst = program.consts.ctypes.data
