@@ -86,12 +86,18 @@ class KernelSpec:
         generated functions directly and the compiler can inline them).
     defines : tuple of (str, str)
         C macros defined before the templates, e.g. ``("QM_NU", "30")``.
+    strict : tuple of str
+        Names of functions whose every argument and result pointer the
+        callers always give (never null): their generated C reads and writes
+        them without CasADi's null-pointer tests (the same operations, fewer
+        branches). Default none.
     """
 
     name: str
     functions: tuple
     templates: tuple = ()
     defines: tuple = ()
+    strict: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -115,6 +121,11 @@ class KernelSpec:
             if not _IDENT.match(key):
                 raise ValueError(f"KernelSpec.defines key {key!r} is not a C identifier")
         object.__setattr__(self, "defines", defines)
+        strict = tuple(str(n) for n in self.strict)
+        unknown = sorted(set(strict) - names)
+        if unknown:
+            raise ValueError(f"KernelSpec.strict names functions the spec does not hold: {unknown}")
+        object.__setattr__(self, "strict", strict)
         for t in self.templates:
             template_text(t)  # fail at description time on a missing template
 
@@ -242,6 +253,8 @@ def content_hash(spec: KernelSpec, toolchain: Toolchain) -> str:
         put("function", f.serialize())
     for key, value in spec.defines:
         put("define", f"{key}={value}")
+    for name in spec.strict:
+        put("strict", name)
     for t in spec.templates:
         put("template-name", t)
         put("template", template_text(t))
@@ -274,7 +287,7 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
             gen.add(f)
         gen.generate(tmpdir + os.sep)
         tmp = Path(tmpdir) / f"{spec.name}.c"
-        parts = [tmp.read_text(), _context_wrappers(spec)]
+        parts = [_strict_bodies(tmp.read_text(), spec.strict), _context_wrappers(spec)]
         if spec.templates or spec.defines:
             parts.append("\n/* ---- quadmpc templates ---- */\n")
             for key, value in spec.defines:
@@ -284,6 +297,38 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
                 parts.append(template_text(t))
         atomic_write_text(path, "".join(parts), fsync=False)
     return path
+
+
+_NULL_TESTED_ARG = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_NULL_TESTED_RES = re.compile(r"if \(res\[\d+\]!=0\) ")
+
+
+def _strict_bodies(text: str, names: tuple) -> str:
+    """``text`` (CasADi's C) with the null-pointer tests removed from the bodies of the functions ``names``.
+
+    CasADi reads an input as ``arg[i]? arg[i][k] : 0`` and writes an output
+    under ``if (res[i]!=0)``; for a function whose callers always pass every
+    pointer these become ``arg[i][k]`` and the bare assignment.
+
+    Raises
+    ------
+    ValueError
+        If the body of a named function is not found in CasADi's layout.
+    """
+    for name in names:
+        # CasADi writes "/* name:(...)->(...) */" above the static body "casadi_fK" and then
+        # "int name(...){ return casadi_fK(...); }".
+        m = re.search(r"\b" + re.escape(name) + r"\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+                      r"casadi_real\* w, int mem\)\s*\{\s*return (casadi_f\d+)\(", text)
+        if m is None:
+            raise ValueError(f"strict function {name!r}: its entry point is not in CasADi's generated C")
+        start = text.find(f"static int {m.group(1)}(")
+        end = text.find("\n}\n", start)
+        if start < 0 or end < 0:
+            raise ValueError(f"strict function {name!r}: the body of {m.group(1)} is not in CasADi's generated C")
+        body = _NULL_TESTED_RES.sub("", _NULL_TESTED_ARG.sub(r"arg[\1][\2]", text[start:end]))
+        text = text[:start] + body + text[end:]
+    return text
 
 
 def _context_wrappers(spec: KernelSpec) -> str:

@@ -69,6 +69,26 @@ def test_dense_output_of_sparse_jacobian(tmp_path):
     np.testing.assert_allclose(out[1], np.array(f([0.1, 0.2, 0.3], [2.0, 3.0])[1]), atol=1e-14)
 
 
+def test_strict_function_without_null_tests_same_values(tmp_path):
+    """A ``strict`` function's C reads and writes its pointers without CasADi's null tests, with the
+    same values: reference the non-strict build of the same function, bit for bit; the hash differs;
+    an unknown name is refused."""
+    f = _small_function()
+    src = codegen.generate_source(KernelSpec("strict_f", (f,), strict=("f",)), tmp_path / "s.c").read_text()
+    body = src[src.index("static int casadi_f0("):]
+    body = body[: body.index("\n}\n")]
+    assert "arg[0][0]" in body and "? arg[" not in body and "!=0)" not in body
+    plain = native.build(KernelSpec("plain_f", (f,)), build_dir=tmp_path).function("f")
+    strict = native.build(KernelSpec("strict_f", (f,), strict=("f",)), build_dir=tmp_path).function("f")
+    args = ([0.1, -0.2, 0.3], [2.0, 3.0])
+    for a, b in zip(plain(*args), strict(*args)):
+        np.testing.assert_array_equal(a, b)
+    tc = Toolchain()
+    assert codegen.content_hash(KernelSpec("h", (f,), strict=("f",)), tc) != codegen.content_hash(KernelSpec("h", (f,)), tc)
+    with pytest.raises(ValueError, match="strict"):
+        KernelSpec("h", (f,), strict=("g",))
+
+
 def test_unchanged_description_is_not_rebuilt(tmp_path, counting_compiler):
     """A cache hit runs no compiler at all (counted), and reports 'reused'."""
     spec = KernelSpec("cache_hit", (_small_function(),))

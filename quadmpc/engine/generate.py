@@ -21,6 +21,10 @@ from quadmpc.engine.description import OcpDescription
 #: Name of the C template of the loops.
 TEMPLATE = "engine.c"
 
+#: The functions the loops of ``engine.c`` always call with every argument and result (the sweeps'
+#: qe_step, qe_grad, qe_phix and the update's qe_lyap): generated without null-pointer tests.
+STRICT = ("qe_step", "qe_grad", "qe_phix", "qe_lyap")
+
 
 def _c_float(v: float) -> str:
     if math.isinf(v):
@@ -82,7 +86,7 @@ def engine_spec(desc: OcpDescription, with_clock: bool = True) -> KernelSpec:
     spec = KernelSpec(name=f"engine_{desc.name}", functions=desc.engine_functions(), templates=(TEMPLATE,))
     # The work sizes are those of the densified functions the spec holds.
     return KernelSpec(name=spec.name, functions=spec.functions, templates=spec.templates,
-                      defines=engine_defines(desc, spec.functions, with_clock))
+                      defines=engine_defines(desc, spec.functions, with_clock), strict=STRICT)
 
 
 def engine_source(desc: OcpDescription, with_clock: bool = False) -> str:
