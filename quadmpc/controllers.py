@@ -33,6 +33,7 @@ from quadmpc.references import Lissajous, Reference
 from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.solvers.smc import SmcController, SmcControllerSettings
+from quadmpc.validation import Real, Vector
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
@@ -101,6 +102,14 @@ class ControllerConfig:
         Offset-free prediction through the Kalman filter on [p, v, d] of
         :mod:`quadmpc.estimation` (C/GMRES controllers only; not with
         ``offset_free``). Default None (off).
+    model_drag : tuple of 3 float
+        Linear drag D (world x, y, z), N·s/m, in the C/GMRES prediction
+        model ``v̇ = u/m − g e3 + d − D∘v/m``, its Lyapunov check and ζ_aux
+        (a runtime parameter of the engine: nothing recompiles; beyond the
+        paper). Default (0, 0, 0) = the paper's model, bit for bit; each in
+        [0, 100]; C/GMRES controllers only. With ``estimator``, the filter's
+        own drag that the prediction does not carry is held over the horizon
+        as a bias (:meth:`DisturbanceObserver.prediction_bias`).
     """
 
     name: str = "improved"
@@ -121,6 +130,7 @@ class ControllerConfig:
     Q: tuple | None = None
     rho: float | None = None
     estimator: EstimatorSettings | None = None
+    model_drag: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if self.name not in CONTROLLER_NAMES:
@@ -143,6 +153,10 @@ class ControllerConfig:
                 raise ValueError("estimator and offset_free are two estimators of the same bias: choose one")
             # The bandwidth's range depends on the update period: check it now.
             DisturbanceObserver(self.estimator, self.params, self.update_period)
+        drag = Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3).check("model_drag", self.model_drag)
+        object.__setattr__(self, "model_drag", tuple(float(v) for v in drag))
+        if any(self.model_drag) and self.name in ("ipopt", "smc"):
+            raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -255,6 +269,7 @@ def make_controller(config: ControllerConfig, build_dir=None) -> Controller:
     if config.name == "smc":
         return SmcController(settings, build_dir=build_dir)
     controller = CgmresController(settings, build_dir=build_dir)
+    controller.set_drag(config.model_drag)
     if config.estimator is not None:
         return OffsetFreeController(controller, config.estimator, config.params)
     return controller

@@ -288,12 +288,24 @@ class DisturbanceObserver:
             self._xi = xi
         return self._xi[:, self._i_d].copy()
 
-    def prediction_bias(self, x: Any) -> np.ndarray:
-        """The bias the prediction model should carry, (3,) m/s²: d̂ − D v/m at the measured v."""
+    def prediction_bias(self, x: Any, model_drag: Any = None) -> np.ndarray:
+        """The bias the prediction model should carry, (3,) m/s²: d̂ − (D − D_model)∘v/m at the measured v.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Measured [p; v], m and m/s.
+        model_drag : (3,) array, optional
+            Linear drag D_model (N·s/m) that the prediction model carries
+            itself (:meth:`quadmpc.solvers.cgmres.CgmresController.set_drag`);
+            only the rest of the filter's drag is held over the horizon as
+            a bias. Default 0 (all of D in the bias).
+        """
         v = np.asarray(x, dtype=float)[3:6]
         if not np.all(np.isfinite(v)):
             v = self._xi[:, 1]
-        return self._xi[:, self._i_d] - self._c * v
+        c = self._c if model_drag is None else self._c - np.asarray(model_drag, dtype=float) / self._m
+        return self._xi[:, self._i_d] - c * v
 
 
 class OffsetFreeController(Controller):
@@ -341,7 +353,7 @@ class OffsetFreeController(Controller):
         """Observer update, then the controller's update with the new bias; returns the (3,) force, N."""
         if self._history:  # the first update of a run measures the state the observer was reset at
             self.observer.update(x, self._u_prev)
-        bias = self.observer.prediction_bias(x)
+        bias = self.observer.prediction_bias(x, getattr(self.controller, "drag", None))
         self.controller.set_disturbance(bias)
         u = self.controller.step(t, x)
         self._u_prev = np.asarray(u, dtype=float).copy()

@@ -6,18 +6,30 @@ parameters, so that a new trajectory, CSV, weights or mass compile nothing:
 * per stage (9): the reference sample ``[p_r; v_r; a_r]`` at ``t + iδ``
   (m, m/s, m/s²), computed in Python by :func:`stage_parameters` from
   :meth:`quadmpc.references.Reference.evaluate`;
-* global (19), layout :data:`GLOBAL_LAYOUT`: mass m (kg), the diagonal
-  weights Q (6), R (3), P (6), and an acceleration bias d (3, m/s²) entering
-  the prediction model ``v̇ = u/m − g e3 + d`` (the offset-free estimate, or
-  an external disturbance estimate; zero by default).
+* global (23), layout :data:`GLOBAL_LAYOUT`: mass m (kg), the diagonal
+  weights Q (6), R (3), P (6), an acceleration bias d (3, m/s²), a linear
+  drag D (3, N·s/m, world axes) entering the prediction model
+  ``v̇ = u/m − g e3 + d − D∘v/m`` (d: the offset-free estimate, or an
+  external disturbance estimate; D: e.g. rotorpy's rotor drag,
+  :func:`quadmpc.estimation.rotor_drag_coefficients`; both zero by default,
+  which is the paper's model, evaluated to the same bits), and the weight
+  w ∈ [0, 1] of d in ζ_aux and its V̇ (``aux_bias``, below; default 0).
 
 The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r = m(a_r + g e3
-− d)`` (control cost ``deviation``) or ``u_r = 0`` (``absolute``); the
+− d) + D∘v_r`` (the force that follows the reference under the model; control
+cost ``deviation``) or ``u_r = 0`` (``absolute``); the
 smoothing ρ, the log barrier of the force box and the terminal cost
 ``½‖x_N − x_r,N‖²_P`` are those of :class:`quadmpc.ocp.Ocp`. The auxiliary law
 of the Lyapunov check is ζ_aux (:mod:`quadmpc.solvers.smc`) with its
 integrator state ``c`` as the law's own state ``z``; its V̇ is written in the
 summation order of the former kernel, so that the contraction check decides alike.
+ζ_aux and V̇ use the prediction's drag and, with weight w, its bias: the law is
+``m(a_r + g e3 − w d) + D∘v + u_nom − m(γ₁ sig(s) + γ₂ sig(s))`` and
+``V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m)`` (with w d = D = 0, ζ_aux of
+:mod:`quadmpc.solvers.smc`, bit for bit). w = 1 for an external estimate (the
+Kalman filter of :mod:`quadmpc.estimation`: the auxiliary law then answers the
+same disturbance as the prediction); w = 0 for the one-step estimate of
+``CgmresSettings.disturbance_gain`` (its behaviour before the drag was added).
 """
 
 from __future__ import annotations
@@ -34,8 +46,8 @@ from quadmpc.solvers.smc import SmcSettings
 
 #: Slices of the global parameter vector.
 GLOBAL_LAYOUT = MappingProxyType({"mass": slice(0, 1), "Q": slice(1, 7), "R": slice(7, 10), "P": slice(10, 16),
-                                  "bias": slice(16, 19)})
-N_GLOBAL = 19
+                                  "bias": slice(16, 19), "drag": slice(19, 22), "aux_bias": slice(22, 23)})
+N_GLOBAL = 23
 N_STAGE = 9
 
 
@@ -67,12 +79,16 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     m = pg[0]
     Q, R, P = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]]
     d = pg[GLOBAL_LAYOUT["bias"]]
+    D = pg[GLOBAL_LAYOUT["drag"]]
+    wd = pg[GLOBAL_LAYOUT["aux_bias"]][0] * d
     p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
     gravity = ca.DM([0.0, 0.0, g])
-    f = ca.vertcat(x[3:6], u / m - gravity + d)
+    # With D = 0 the drag terms are exact zeros: the same bits as the drag-free model.
+    f = ca.vertcat(x[3:6], u / m - gravity + d - D * x[3:6] / m)
     xr = ca.vertcat(p_r, v_r)
+    feedforward = m * (a_r + gravity) - m * d + D * v_r
     if ocp.control_cost == "deviation":
-        ur = m * (a_r + gravity) - m * d
+        ur = feedforward
     else:
         ur = ca.SX.zeros(3, 1)
     ex = x - xr
@@ -86,11 +102,13 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     e2 = x[3:6] - v_r
     u_nom = -k.k1 * _sig(e1, k.p1) - k.k1 * _sig(e1, k.q1) - k.k2 * _sig(e2, k.p2) - k.k2 * _sig(e2, k.q2)
     s = e2 - c
-    zeta = m * (a_r + gravity) + u_nom - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m))
-    # V̇ = sᵀ(u/m − g e3 − a_r − u_nom/m), affine in u, summed as the former kernel did.
+    zeta = (m * (a_r + gravity) - m * wd + D * x[3:6] + u_nom
+            - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m)))
+    # V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m), affine in u, summed as the former kernel did
+    # (w d and D last, exact zeros when unset).
     vdot = 0
     for j in range(3):
-        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0)
+        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0) + wd[j] - D[j] * x[3 + j] / m
         vdot = vdot + s[j] * (u[j] / m + base)
     lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom / m, z_init=x[3:6] - v_r, V_dot=vdot)
     return OcpDescription(
@@ -99,12 +117,13 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
         max_horizon=max_horizon, step=ocp.step, rho=ocp.rho, barrier=ocp.barrier, lyapunov=lyap,
         tracking_error=ca.sqrt(ca.dot(e1, e1)), safe_input=ca.vertcat(0.0, 0.0, m * g),
         first_step=None if ocp.uniform else ocp.first_step,
-        initial_input=m * (a_r + gravity) - m * d,
+        initial_input=feedforward,
     )
 
 
-def global_parameters(ocp: Ocp, bias=None) -> np.ndarray:
-    """The global parameter vector (19,) of ``ocp``: mass, Q, R, P, acceleration bias (default 0, m/s²)."""
+def global_parameters(ocp: Ocp, bias=None, drag=None, aux_bias: float = 0.0) -> np.ndarray:
+    """The global parameter vector (23,) of ``ocp``: mass, Q, R, P, acceleration bias d (3, m/s², default 0),
+    linear drag D (3, N·s/m, default 0) and the weight w of d in ζ_aux and V̇ (default 0)."""
     pg = np.zeros(N_GLOBAL)
     pg[0] = ocp.params.mass
     pg[GLOBAL_LAYOUT["Q"]] = ocp.Q
@@ -112,6 +131,9 @@ def global_parameters(ocp: Ocp, bias=None) -> np.ndarray:
     pg[GLOBAL_LAYOUT["P"]] = ocp.P
     if bias is not None:
         pg[GLOBAL_LAYOUT["bias"]] = bias
+    if drag is not None:
+        pg[GLOBAL_LAYOUT["drag"]] = drag
+    pg[GLOBAL_LAYOUT["aux_bias"]] = aux_bias
     return pg
 
 

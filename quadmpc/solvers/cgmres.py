@@ -343,11 +343,15 @@ class CgmresController(Controller):
         self._mass = ocp.params.mass
         self._g = np.array([0.0, 0.0, ocp.params.gravity])
         self._bias = self._engine.p_global[GLOBAL_LAYOUT["bias"]]
+        self._drag = self._engine.p_global[GLOBAL_LAYOUT["drag"]]
         # Offset-free estimate (disturbance_gain > 0): previous measurement and whether it is usable.
         self._xprev = np.zeros(6)
         self._have_prev = False
         self._external_bias = np.zeros(3)
-        self._engine.p_global[:] = global_parameters(ocp)
+        # An external bias estimate (set_disturbance) enters ζ_aux and V̇ too (w = 1); the built-in
+        # one-step estimate does not (w = 0, its behaviour before, engine/quadrotor.py).
+        self._engine.p_global[:] = global_parameters(ocp, aux_bias=0.0 if s.disturbance_gain > 0.0 else 1.0)
+        self._drag_m = np.zeros(3)  # D/m, for the one-step estimate
         # The reference runs inside the engine as a program of its CasADi expression (no compile);
         # one the interpreter cannot run is sampled in Python at every update instead.
         try:
@@ -387,7 +391,9 @@ class CgmresController(Controller):
         """Acceleration bias d (3,) m/s² (world frame) for the next updates' prediction.
 
         The prediction model becomes ``v̇ = u/m − g e3 + d`` (and u_r moves by
-        −m d): d enters the engine as a global parameter (no compile) and
+        −m d; ζ_aux by −m d and the Lyapunov check's V̇ by sᵀd, so that the
+        auxiliary law answers the same disturbance): d enters the engine as a
+        global parameter (no compile) and
         stays until changed (reset keeps it). Meant for an external estimator
         (:class:`quadmpc.estimation.OffsetFreeController`); not with the
         built-in one-step estimate (``disturbance_gain > 0``).
@@ -409,6 +415,34 @@ class CgmresController(Controller):
         self._external_bias[:] = arr
         self._bias[:] = arr
 
+    @property
+    def drag(self) -> np.ndarray:
+        """The linear drag D (3,) in N·s/m (world axes) of the prediction model ``v̇ = u/m − g e3 + d − D∘v/m``
+        (a copy; zero unless set)."""
+        return self._drag.copy()
+
+    def set_drag(self, D) -> None:
+        """Linear drag D (3,) N·s/m (world axes) in the prediction model, the Lyapunov check and ζ_aux.
+
+        The prediction becomes ``v̇ = u/m − g e3 + d − D∘v/m`` (u_r and the
+        initial guess move by +D∘v_r, ζ_aux by +D∘v): D enters the engine as a
+        global parameter, nothing recompiles, and it stays until changed
+        (reset keeps it). D = 0 (the default) is the paper's model, bit for bit.
+
+        Raises
+        ------
+        ValueError
+            ``D`` not 3 finite numbers in [0, 100] N·s/m.
+        """
+        try:
+            arr = np.asarray(D, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0) or np.any(arr > 100.0):
+            raise ValueError(f"D (model drag) must be 3 finite numbers in [0, 100] N·s/m, got {D!r}")
+        self._drag[:] = arr
+        self._drag_m[:] = arr / self._mass
+
     def describe(self) -> dict:
         """The configuration as a JSON-serialisable dict (for result files)."""
         s = self.settings
@@ -425,6 +459,7 @@ class CgmresController(Controller):
             "barrier": s.ocp.barrier,
             "adaptive": None if s.adaptive is None else dataclasses.asdict(s.adaptive),
             "disturbance_gain": s.disturbance_gain,
+            "model_drag": [float(v) for v in self._drag],
             "dt": s.dt,
             "engine": self._engine.lib.path.name,
         }
@@ -497,7 +532,8 @@ class CgmresController(Controller):
             return
         if self._have_prev:
             with np.errstate(all="ignore"):
-                ainn = (x[3:6] - self._xprev[3:6]) / self.dt - (self._engine.u_prev / self._mass - self._g)
+                ainn = ((x[3:6] - self._xprev[3:6]) / self.dt - (self._engine.u_prev / self._mass - self._g)
+                        + self._drag_m * self._xprev[3:6])
             self._bias += np.where(np.isfinite(ainn), gain * (ainn - self._bias), 0.0)
         self._xprev[:] = x
         self._have_prev = True
