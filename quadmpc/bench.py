@@ -29,7 +29,14 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from quadmpc.config import CGMRES_CONTROLLERS, PLANT_NAMES, make_plant
+from quadmpc.config import (
+    CGMRES_CONTROLLERS,
+    PLANT_NAMES,
+    describe_rotorpy,
+    make_plant,
+    rotorpy_fields,
+    rotorpy_plant_kwargs,
+)
 from quadmpc.plants.factory import require_plant
 from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.engine.description import HORIZON_RANGE
@@ -127,6 +134,13 @@ class BenchSettings:
     deadline_us : float or None
         Deadline per update, µs: rows report the share of updates over it;
         default None; > 0.
+    rotorpy : mapping or sequence of (key, value) pairs
+        Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
+        valid values of the ``rotorpy_*`` fields of
+        :class:`quadmpc.config.TrackSettings`
+        (:func:`quadmpc.config.rotorpy_fields`), default none given (no
+        wind, issue 10's vehicle); a non-default value needs ``plant =
+        "rotorpy"``. Stored as (key, value) pairs of every option.
     """
 
     horizons: tuple = (5, 10, 15)
@@ -138,6 +152,7 @@ class BenchSettings:
     dt: float = 0.1
     updates: int | None = None
     deadline_us: float | None = None
+    rotorpy: Any = ()
 
     def __post_init__(self) -> None:
         check_fields(
@@ -154,6 +169,7 @@ class BenchSettings:
         check_fields(self, duration=Real(lo=self.dt, hi=1e7, unit="s"))
         if any(c in CGMRES_CONTROLLERS for c in self.controllers):
             check_kmax("BenchSettings.kmax", self.kmax, n_unknowns=3 * min(self.horizons))
+        object.__setattr__(self, "rotorpy", rotorpy_fields("BenchSettings", self.plant, self.rotorpy))
         try:
             require_plant(self.plant)
         except ImportError as exc:  # rotorpy missing: one line saying how to install it
@@ -169,6 +185,7 @@ class BenchSettings:
         out = dataclasses.asdict(self)
         out["horizons"] = list(self.horizons)
         out["controllers"] = list(self.controllers)
+        out["rotorpy"] = dict(self.rotorpy)
         out["flight_time_s"] = self.flight_time
         return out
 
@@ -342,7 +359,7 @@ def run_bench(
     """
     machine = machine_info()
     # One compiled plant for every run (its buffers are reused run after run).
-    plant = make_plant(settings.plant, VehicleParams(), settings.dt).compile()
+    plant = make_plant(settings.plant, VehicleParams(), settings.dt, **rotorpy_plant_kwargs(settings.rotorpy)).compile()
     rows: list[dict[str, Any]] = []
     for horizon in settings.horizons:
         for name in settings.controllers:
@@ -404,7 +421,9 @@ def render_markdown(report: BenchReport) -> str:
         f"Python {m.get('python')}, CasADi {m.get('casadi')}, numpy {m.get('numpy')}; "
         f"compiler {m.get('compiler')}; {m.get('date')}.",
         "",
-        f"Closed-loop lissajous on the {s.plant} plant, {s.flight_time:g} s per run (Δt = {s.dt:g} s), "
+        f"Closed-loop lissajous on the {s.plant} plant"
+        + (f" ({describe_rotorpy(s.rotorpy)})" if s.plant == "rotorpy" else "")
+        + f", {s.flight_time:g} s per run (Δt = {s.dt:g} s), "
         f"{s.repeat} run(s) per row, update times pooled; k_max = {s.kmax} for the C/GMRES controllers.",
         "",
     ]

@@ -34,7 +34,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
-from quadmpc.config import PLANT_NAMES, TrackSettings
+from quadmpc.config import PLANT_NAMES, TrackSettings, describe_rotorpy, rotorpy_fields
 from quadmpc.plants.factory import require_plant
 from quadmpc.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.io import atomic_write_text, staged_directory, strict_json
@@ -181,6 +181,13 @@ class CompareSettings:
         How the gusts act, default ``"acceleration"`` (SPEC §7).
     experiments : tuple of str
         Keys of :data:`EXPERIMENTS` to fly, default all.
+    rotorpy : mapping or sequence of (key, value) pairs
+        Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
+        valid values of the ``rotorpy_*`` fields of :class:`TrackSettings`
+        (:func:`quadmpc.config.rotorpy_fields`), default none given (no wind,
+        issue 10's vehicle); a non-default value needs ``plant = "rotorpy"``.
+        Every run flies the same rotorpy wind (the paper's gusts act on top of
+        it). Stored as (key, value) pairs of every option.
     """
 
     duration: float = 30.0
@@ -188,6 +195,7 @@ class CompareSettings:
     quick: bool = False
     wind_model: str = "acceleration"
     experiments: tuple = EXPERIMENT_KEYS
+    rotorpy: Any = ()
 
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
         "duration": Real(lo=1.0, hi=1e5, unit="s"),
@@ -199,6 +207,7 @@ class CompareSettings:
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
+        object.__setattr__(self, "rotorpy", rotorpy_fields("CompareSettings", self.plant, self.rotorpy))
         try:
             require_plant(self.plant)
         except ImportError as exc:  # rotorpy missing: one line saying how to install it
@@ -220,6 +229,7 @@ class CompareSettings:
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["experiments"] = list(self.experiments)
+        out["rotorpy"] = dict(self.rotorpy)
         out["flight_time_s"] = self.flight_time
         out["gust_times_s"] = list(self.gust_times)
         return out
@@ -290,6 +300,7 @@ def run_compare(
             scenario = TrackSettings(
                 controller=run.controller, plant=settings.plant, horizon=run.horizon, kmax=run.kmax,
                 duration=settings.flight_time, wind=exp.wind, wind_model=settings.wind_model,
+                **dict(settings.rotorpy),
             )
             result = fly(scenario, run.controller, disturbance=disturbance, progress=progress)
             if result.status is ExitStatus.INTERRUPTED:
@@ -356,7 +367,8 @@ def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]
     lines = [
         "# quadmpc compare — the experiments of Ma et al. (Drones 2024)",
         "",
-        f"Plant: {s.plant}; flight time {s.flight_time:g} s; gusts ({s.wind_model} model) at "
+        f"Plant: {s.plant}" + (f" ({describe_rotorpy(s.rotorpy)})" if s.plant == "rotorpy" else "")
+        + f"; flight time {s.flight_time:g} s; gusts ({s.wind_model} model) at "
         f"{', '.join(f'{t:g}' for t in s.gust_times)} s, {GUST_DURATION:g} s each"
         + (" (quick mode)" if s.quick else "") + ".",
         "",

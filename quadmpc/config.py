@@ -71,7 +71,10 @@ __all__ = [
     "SettingError",
     "TrackSettings",
     "load_config",
+    "describe_rotorpy",
     "make_plant",
+    "rotorpy_fields",
+    "rotorpy_plant_kwargs",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -164,6 +167,106 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
     "rotorpy_inner": OneOf(INNER_LOOPS),
 })
+
+
+#: ROTORPY_DEFAULTS keys that make up the rotorpy wind (:class:`~quadmpc.rotorpy.wind.WindSpec` field of
+#: each); every other key is passed to :func:`~quadmpc.plants.make_plant` as a keyword argument.
+_ROTORPY_WIND_FIELDS: Mapping[str, str] = MappingProxyType({
+    "rotorpy_wind": "kind", "rotorpy_wind_mean": "mean", "rotorpy_gust_sigma": "sigma", "rotorpy_seed": "seed",
+})
+
+
+def rotorpy_fields(owner: str, plant: str, values: Any = None, *, fixed: Sequence[str] = ()) -> tuple:
+    """The rotorpy plant's options of a settings class (bench, compare, sweep), validated like TrackSettings'.
+
+    One definition of these options for every command: the keys and
+    defaults are :data:`ROTORPY_DEFAULTS`, the valid values
+    :data:`TRACK_SPECS` (the ``rotorpy_*`` fields of :class:`TrackSettings`).
+
+    Parameters
+    ----------
+    owner : str
+        Class name used in messages (``"SweepSpec"``).
+    plant : str
+        The settings' plant: a value other than the default needs ``"rotorpy"``.
+    values : mapping or sequence of (key, value) pairs, optional
+        Options given; missing keys take their defaults.
+    fixed : sequence of str
+        Keys the owner sets itself (e.g. the sweep seeds each run's gust):
+        they must keep their defaults.
+
+    Returns
+    -------
+    tuple of (str, value) pairs
+        Every key of :data:`ROTORPY_DEFAULTS`, in its order, with its
+        normalised value (hashable and picklable).
+
+    Raises
+    ------
+    ValueError
+        Naming ``owner.<key>``: an unknown key, an invalid value, a fixed key
+        set, or a non-default value with another plant.
+    """
+    given = dict(values.items() if isinstance(values, Mapping) else (values or ()))
+    unknown = sorted(set(given) - set(ROTORPY_DEFAULTS), key=str)
+    if unknown:
+        raise FieldError(f"{owner}.rotorpy", f"{owner}.rotorpy: unknown option {unknown[0]!r}; valid: "
+                         + ", ".join(ROTORPY_DEFAULTS))
+    out = []
+    for key, default in ROTORPY_DEFAULTS.items():
+        value = TRACK_SPECS[key].check(f"{owner}.{key}", given.get(key, default))
+        if key in fixed and value != default:
+            raise FieldError(f"{owner}.{key}", f"{owner}.{key} is set by {owner} itself (default {default!r}), "
+                             f"got {value!r}")
+        if value != default and plant != "rotorpy":
+            raise FieldError(f"{owner}.{key}", f"{owner}.{key} applies to plant rotorpy only, not {plant!r}")
+        out.append((key, value))
+    return tuple(out)
+
+
+def rotorpy_plant_kwargs(fields: Any, seed: int | None = None) -> dict[str, Any]:
+    """Keyword arguments of :func:`~quadmpc.plants.make_plant` for rotorpy options.
+
+    Parameters
+    ----------
+    fields : mapping or sequence of (key, value) pairs
+        Validated options (:func:`rotorpy_fields`, or a settings object's
+        ``rotorpy_*`` values).
+    seed : int, optional
+        Seed of the Dryden gust instead of ``rotorpy_seed`` (a sweep's run seed).
+
+    Returns
+    -------
+    dict
+        ``rotorpy_wind`` (a :class:`~quadmpc.rotorpy.wind.WindSpec`) and the
+        other options (``rotorpy_vehicle``, ...) as given.
+    """
+    values = dict(ROTORPY_DEFAULTS)
+    values.update(fields.items() if isinstance(fields, Mapping) else fields)
+    wind = {name: values.pop(key) for key, name in _ROTORPY_WIND_FIELDS.items()}
+    if seed is not None:
+        wind["seed"] = int(seed)
+    return {"rotorpy_wind": WindSpec(**wind), **values}
+
+
+def describe_rotorpy(fields: Any, seed: str | None = None) -> str:
+    """The rotorpy options in words for reports (``"rotorpy wind dryden (mean 2, 0, 0 m/s, ...), vehicle ..."``).
+
+    ``seed`` replaces the gust seed's value in the text (e.g. ``"per run"``).
+    """
+    values = dict(ROTORPY_DEFAULTS)
+    values.update(fields.items() if isinstance(fields, Mapping) else fields)
+    vec = lambda v: ", ".join(f"{x:g}" for x in v)  # noqa: E731
+    wind = values["rotorpy_wind"]
+    text = f"rotorpy wind {wind}"
+    if wind == "constant":
+        text += f" ({vec(values['rotorpy_wind_mean'])} m/s)"
+    elif wind == "dryden":
+        text += (f" (mean {vec(values['rotorpy_wind_mean'])} m/s, gust σ {vec(values['rotorpy_gust_sigma'])} m/s "
+                 f"stationary, seed {values['rotorpy_seed'] if seed is None else seed})")
+    others = [f"{key.removeprefix('rotorpy_')} {value}" for key, value in values.items()
+              if key not in _ROTORPY_WIND_FIELDS]
+    return ", ".join([text, *others])
 
 
 def _check(key: str, value: Any, label: str | None = None) -> Any:
@@ -423,8 +526,11 @@ class TrackSettings:
 
     def rotorpy_wind_spec(self) -> WindSpec:
         """The rotorpy plant's wind (:class:`~quadmpc.rotorpy.wind.WindSpec`)."""
-        return WindSpec(kind=self.rotorpy_wind, mean=self.rotorpy_wind_mean, sigma=self.rotorpy_gust_sigma,
-                        seed=self.rotorpy_seed)
+        return self.rotorpy_plant_kwargs()["rotorpy_wind"]
+
+    def rotorpy_plant_kwargs(self) -> dict[str, Any]:
+        """:func:`rotorpy_plant_kwargs` of this scenario's ``rotorpy_*`` settings."""
+        return rotorpy_plant_kwargs({key: getattr(self, key) for key in ROTORPY_DEFAULTS})
 
     def make_plant(self, controller: str | None = None) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
         """The plant settings (not compiled) that ``controller`` flies on.
@@ -435,9 +541,7 @@ class TrackSettings:
         ``cmd_ctatt`` loop; for every other controller (and None) the plant of
         the update period.
         """
-        plant = make_plant(self.plant, self.plant_params(), self.update_period,
-                           rotorpy_wind=self.rotorpy_wind_spec(), rotorpy_vehicle=self.rotorpy_vehicle,
-                           rotorpy_inner=self.rotorpy_inner)
+        plant = make_plant(self.plant, self.plant_params(), self.update_period, **self.rotorpy_plant_kwargs())
         if controller in PLANT_CONTROLLERS:
             plant = dataclasses.replace(plant, outer_dt=plant.inner_dt, thrust="projected")
         return plant

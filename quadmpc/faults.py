@@ -599,7 +599,7 @@ def _mass_mismatch(make: Callable[..., FaultScenario], seed: int) -> FaultScenar
 
 # --------------------------------------------------------------------------- run
 def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid", build_dir=None,
-                 progress: Any = None, rotorpy_wind: Any = None) -> SimResult:
+                 progress: Any = None, rotorpy_wind: Any = None, plant_kwargs: Any = None) -> SimResult:
     """Run ``scenario`` with the controller of ``controller_config``.
 
     The controller is built by :func:`quadmpc.controllers.make_controller`
@@ -618,6 +618,11 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         Passed to :func:`quadmpc.sim.simulate`.
     rotorpy_wind : quadmpc.rotorpy.wind.WindSpec, optional
         Wind of the rotorpy plant (default none).
+    plant_kwargs : mapping, optional
+        Further keyword arguments of :func:`quadmpc.plants.make_plant`
+        (``rotorpy_wind``, ``rotorpy_vehicle``, ...;
+        :func:`quadmpc.config.rotorpy_plant_kwargs`); not together with
+        ``rotorpy_wind``.
 
     Returns
     -------
@@ -642,8 +647,13 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         raise ValueError(f"controller_config must be a ControllerConfig, got {type(controller_config).__name__}")
     OneOf(PLANT_NAMES).check("plant", plant)
     model = controller_config.params
+    kwargs = dict(plant_kwargs or {})
+    if rotorpy_wind is not None:
+        if "rotorpy_wind" in kwargs:
+            raise ValueError("give the rotorpy wind once: rotorpy_wind or plant_kwargs['rotorpy_wind']")
+        kwargs["rotorpy_wind"] = rotorpy_wind
     plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale),
-                           controller_config.update_period, rotorpy_wind=rotorpy_wind)
+                           controller_config.update_period, **kwargs)
     controller = scenario.wrap(make_controller(controller_config, build_dir=build_dir), model.hover_force)
     x0 = scenario.initial_state(controller_config.reference)
     result = simulate(

@@ -25,6 +25,7 @@ record exists are not run again. A run that raises is recorded with status
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -39,11 +40,15 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.config import CGMRES_CONTROLLERS, describe_rotorpy, rotorpy_fields, rotorpy_plant_kwargs
+from quadmpc.controllers import CONTROLLER_NAMES, FIRST_INTERVALS, ControllerConfig, check_rate, update_period
 from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.estimation import estimator_for_plant
 from quadmpc.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.io import atomic_write_text, strict_json
-from quadmpc.plants import PLANT_NAMES, make_plant
+from quadmpc.params import VehicleParams
+from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
+from quadmpc.rotorpy.plant import RotorpyPlant
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, Seq, Spec, check_fields, check_kmax
 
 __all__ = [
@@ -65,11 +70,13 @@ RECORD_KEYS: tuple[str, ...] = (
     "controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
     "bound_violations", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
+    "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth", "rotorpy", "mass_scale",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
 _IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
-                  "rotorpy_wind")
+                  "rotorpy_wind", "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth",
+                  "rotorpy")
 
 # Largest runs per controller: far above any campaign; keeps file names and
 # memory sane if a typo asks for 10**9.
@@ -82,20 +89,46 @@ _CONTROLLERS = Seq(OneOf(CONTROLLER_NAMES), min_len=1, unique=True)
 _SCENARIO = OneOf(FAULT_NAMES)
 _SEED = Int(lo=0, hi=2**63 - 1)
 _PLANT = OneOf(PLANT_NAMES)
-_ROTORPY_WIND = OneOf(("none", "constant", "dryden"))  # quadmpc.rotorpy.wind.WIND_KINDS
+_RATE = OrNone(Real(lo=0.0, lo_open=True, unit="Hz"))
+_DISCRETIZATION = OneOf(("euler", "rk4"))
+_FIRST_INTERVAL = OneOf(FIRST_INTERVALS)
+_BANDWIDTH = Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s")
+# Inner-loop step (s) of each plant: the update rate must divide its rate.
+_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt, "rotorpy": RotorpyPlant.inner_dt}
+#: rotorpy options a sweep sets itself: each run's Dryden gust is seeded by the run's seed.
+_ROTORPY_PER_RUN = ("rotorpy_seed",)
 
 
-def _check_rotorpy(owner: str, plant: str, wind: str, installed: bool) -> None:
-    """ValueError naming ``owner.rotorpy_wind`` for wind on another plant, or ``owner.plant`` if rotorpy is missing."""
-    if wind != "none" and plant != "rotorpy":
-        raise ValueError(f"{owner}.rotorpy_wind applies to plant rotorpy only, not {plant!r}")
-    if installed and plant == "rotorpy":
+def _require_rotorpy(owner: str, plant: str) -> None:
+    """ValueError naming ``owner.plant`` if the rotorpy plant is asked for and rotorpy is missing."""
+    if plant == "rotorpy":
         from quadmpc.plants.factory import require_plant
 
         try:
             require_plant(plant)
         except ImportError as exc:  # quadmpc.rotorpy.RotorpyMissing
             raise ValueError(f"{owner}.plant: {exc}") from None
+
+
+def _controller_config(name: str, horizon: int, kmax: int, plant: str, offset_free: bool, rate: Optional[float],
+                       discretization: str, first_interval: str, estimator: bool, estimator_bandwidth: float,
+                       rotorpy: tuple) -> ControllerConfig:
+    """The ControllerConfig of a sweep's controller (nominal model; the estimator, if on, from the nominal plant).
+
+    The offset-free options apply to the C/GMRES controllers only (ipopt and
+    smc fly without them). The estimator knows the plant's inner-loop lag,
+    drag and thrust limit (:func:`quadmpc.estimation.estimator_for_plant`)
+    of the *nominal* vehicle: the controller is not told a run's mass.
+    """
+    cgmres = name in CGMRES_CONTROLLERS
+    kf = None
+    if estimator and cgmres:
+        period = ControllerConfig.dt if rate is None else update_period(rate, ControllerConfig.dt)
+        nominal = make_plant(plant, VehicleParams(), period, **(rotorpy_plant_kwargs(rotorpy) if plant == "rotorpy"
+                                                               else {}))
+        kf = estimator_for_plant(nominal, estimator_bandwidth)
+    return ControllerConfig(name=name, horizon=horizon, kmax=kmax, rate=rate, discretization=discretization,
+                            first_interval=first_interval, offset_free=offset_free and cgmres, estimator=kf)
 
 
 def _num(value: Any) -> float:
@@ -128,14 +161,44 @@ class SweepSpec:
         GMRES iterations per update, in [1, 3N].
     plant : {"rigid", "pointmass", "rotorpy"}, default "rigid"
     offset_free : bool, default False
+        The one-step offset-free estimate (C/GMRES controllers; not with ``estimator``).
     rotorpy_wind : {"none", "constant", "dryden"}, default "none"
-        Wind of the rotorpy plant (mean 2 m/s along x; Dryden σ (1, 1, 0.5)
-        m/s, its gust seeded by the run's seed); "none" for the other plants.
+        Wind of the rotorpy plant: none, constant ``rotorpy_wind_mean``, or
+        rotorpy's Dryden turbulence about it calibrated to
+        ``rotorpy_gust_sigma`` (each run's gust seeded by the run's seed);
+        "none" for the other plants.
+    rate : float or None, default None
+        Update rate 1/Δt, Hz, apart from the shooting interval δ = 0.1 s
+        (:attr:`quadmpc.controllers.ControllerConfig.rate`); None = 1/δ.
+        Valid: not slower than δ (≥ 10 Hz) and dividing the plant's 1 kHz
+        inner loop into whole steps. Every controller flies at it.
+    discretization : {"euler", "rk4"}, default "euler"
+        Prediction model of the NMPC controllers.
+    first_interval : {"step", "update"}, default "step"
+        First prediction interval δ or the update period
+        (:attr:`~quadmpc.controllers.ControllerConfig.first_interval`).
+    estimator : bool, default False
+        Offset-free prediction through the [p, v, d] Kalman filter of
+        :mod:`quadmpc.estimation` that knows the plant's inner-loop lag, drag
+        and thrust limit (:func:`~quadmpc.estimation.estimator_for_plant` of
+        the nominal plant), for the C/GMRES controllers (ipopt and smc fly
+        without it); not with ``offset_free``.
+    estimator_bandwidth : float, default 1.5
+        ω_d of the filter's disturbance estimate, rad/s, in (0, 0.2/Δt]
+        (2 rad/s at 10 Hz, 20 rad/s at 100 Hz).
+    rotorpy : mapping or sequence of (key, value) pairs, default none given
+        Further options of the rotorpy plant: ``rotorpy_wind_mean`` (m/s,
+        default (2, 0, 0)), ``rotorpy_gust_sigma`` (m/s, default (1, 1,
+        0.5)), ``rotorpy_vehicle`` and the other ``rotorpy_*`` fields of
+        :class:`quadmpc.config.TrackSettings` with their ranges
+        (:func:`quadmpc.config.rotorpy_fields`), except ``rotorpy_seed`` (per
+        run) and ``rotorpy_wind`` (its own field). Stored as (key, value)
+        pairs of every option, ``rotorpy_wind`` included.
 
     Raises
     ------
     ValueError
-        Naming the invalid field.
+        Naming the invalid field (``SweepSpec.<field>``), before any work.
     """
 
     controllers: tuple = ("improved", "smc")
@@ -148,6 +211,12 @@ class SweepSpec:
     plant: str = "rigid"
     offset_free: bool = False
     rotorpy_wind: str = "none"
+    rate: Optional[float] = None
+    discretization: str = "euler"
+    first_interval: str = "step"
+    estimator: bool = False
+    estimator_bandwidth: float = 1.5
+    rotorpy: Any = ()
 
     #: Valid values of each field (see :mod:`quadmpc.validation`); kmax is also bounded by 3N.
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -160,19 +229,69 @@ class SweepSpec:
         "kmax": Int(lo=1),
         "plant": _PLANT,
         "offset_free": Flag(),
-        "rotorpy_wind": _ROTORPY_WIND,
+        "rate": _RATE,
+        "discretization": _DISCRETIZATION,
+        "first_interval": _FIRST_INTERVAL,
+        "estimator": Flag(),
+        "estimator_bandwidth": _BANDWIDTH,
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
         check_kmax("SweepSpec.kmax", self.kmax, 3 * self.horizon)
-        _check_rotorpy("SweepSpec", self.plant, self.rotorpy_wind, installed=True)
+        _check_run_options("SweepSpec", self)
+        for flag in ("estimator", "offset_free"):
+            if getattr(self, flag) and not any(c in CGMRES_CONTROLLERS for c in self.controllers):
+                raise ValueError(f"SweepSpec.{flag} applies to the C/GMRES controllers "
+                                 f"({', '.join(CGMRES_CONTROLLERS)}); none of {list(self.controllers)} is one")
+        _require_rotorpy("SweepSpec", self.plant)
+        # Every controller's configuration now (rate against δ, the filter's
+        # bandwidth against the update period, ...), before any run.
+        for name in self.controllers:
+            try:
+                _controller_config(name, self.horizon, self.kmax, self.plant, self.offset_free, self.rate,
+                                   self.discretization, self.first_interval, self.estimator,
+                                   self.estimator_bandwidth, self.rotorpy)
+            except ValueError as exc:
+                text = str(exc)
+                field = ("estimator_bandwidth" if "bandwidth" in text else "rate" if text.startswith("rate")
+                         else "controllers")
+                raise ValueError(f"SweepSpec.{field}: controller {name}: {text.splitlines()[0]}") from None
+
+    @property
+    def update_period(self) -> float:
+        """The update period Δt of every run, s: 1/rate, or δ = 0.1 s."""
+        return ControllerConfig.dt if self.rate is None else 1.0 / self.rate
 
     def to_dict(self) -> dict:
         """JSON-serialisable copy of the fields."""
         d = asdict(self)
         d["controllers"] = list(self.controllers)
+        d["rotorpy"] = dict(self.rotorpy)
         return d
+
+
+def _check_run_options(owner: str, spec: Any) -> None:
+    """The cross-field rules shared by SweepSpec and RunSpec (ValueError naming ``owner.<field>``).
+
+    Normalises ``spec.rotorpy`` to the full tuple of (key, value) pairs, with
+    ``rotorpy_wind`` taken from its own field.
+    """
+    given = dict(spec.rotorpy.items() if isinstance(spec.rotorpy, Mapping) else (spec.rotorpy or ()))
+    if given.get("rotorpy_wind", spec.rotorpy_wind) != spec.rotorpy_wind:
+        raise ValueError(f"{owner}.rotorpy: rotorpy_wind {given['rotorpy_wind']!r} differs from "
+                         f"{owner}.rotorpy_wind {spec.rotorpy_wind!r}")
+    given["rotorpy_wind"] = spec.rotorpy_wind
+    object.__setattr__(spec, "rotorpy", rotorpy_fields(owner, spec.plant, given, fixed=_ROTORPY_PER_RUN))
+    if spec.rate is not None:
+        try:
+            update_period(spec.rate, ControllerConfig.dt)
+            check_rate(spec.rate, _INNER_DT.get(spec.plant, RigidBodyPlant.inner_dt))
+        except ValueError as exc:
+            raise ValueError(f"{owner}.rate: {str(exc).splitlines()[0]}") from None
+    if spec.estimator and spec.offset_free:
+        raise ValueError(f"{owner}.estimator: estimator and offset_free are two estimators of the same bias: "
+                         "choose one")
 
 
 @dataclass(frozen=True)
@@ -188,7 +307,7 @@ class RunSpec:
     scenario : str
         Fault scenario name.
     seed : int
-        Seed of the scenario's random parts, ``>= 0``.
+        Seed of the scenario's random parts (and of the rotorpy Dryden gust), ``>= 0``.
     horizon, kmax : int
         N and GMRES iterations.
     duration : float or None
@@ -198,6 +317,8 @@ class RunSpec:
         Offset-free prediction for the C/GMRES controllers (ipopt and smc ignore it).
     rotorpy_wind : {"none", "constant", "dryden"}
         Wind of the rotorpy plant (see :class:`SweepSpec`).
+    rate, discretization, first_interval, estimator, estimator_bandwidth, rotorpy
+        As in :class:`SweepSpec` (same defaults and ranges).
     """
 
     controller: str
@@ -210,6 +331,12 @@ class RunSpec:
     plant: str
     offset_free: bool = False
     rotorpy_wind: str = "none"
+    rate: Optional[float] = None
+    discretization: str = "euler"
+    first_interval: str = "step"
+    estimator: bool = False
+    estimator_bandwidth: float = 1.5
+    rotorpy: Any = ()
 
     #: Valid values of the checked fields (see :mod:`quadmpc.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -218,12 +345,16 @@ class RunSpec:
         "plant": _PLANT,
         "index": Int(lo=0, hi=_MAX_RUNS),
         "seed": _SEED,
-        "rotorpy_wind": _ROTORPY_WIND,
+        "rate": _RATE,
+        "discretization": _DISCRETIZATION,
+        "first_interval": _FIRST_INTERVAL,
+        "estimator": Flag(),
+        "estimator_bandwidth": _BANDWIDTH,
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
-        _check_rotorpy("RunSpec", self.plant, self.rotorpy_wind, installed=False)
+        _check_run_options("RunSpec", self)
 
     @property
     def file_name(self) -> str:
@@ -231,23 +362,30 @@ class RunSpec:
         return f"{self.controller}-{self.index}.json"
 
     def controller_config(self) -> ControllerConfig:
-        """The :class:`ControllerConfig` of this run (default reference and vehicle)."""
-        return ControllerConfig(name=self.controller, horizon=self.horizon, kmax=self.kmax,
-                                offset_free=self.offset_free and self.controller not in ("ipopt", "smc"))
+        """The :class:`ControllerConfig` of this run (default reference, nominal vehicle)."""
+        return _controller_config(self.controller, self.horizon, self.kmax, self.plant, self.offset_free, self.rate,
+                                  self.discretization, self.first_interval, self.estimator,
+                                  self.estimator_bandwidth, self.rotorpy)
 
     def identity(self) -> dict:
         """The fields that identify the run, as stored in its record."""
         return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
                 "horizon": self.horizon, "kmax": self.kmax, "duration": self.duration, "plant": self.plant,
-                "offset_free": self.offset_free, "rotorpy_wind": self.rotorpy_wind}
+                "offset_free": self.offset_free, "rotorpy_wind": self.rotorpy_wind, "rate": self.rate,
+                "discretization": self.discretization, "first_interval": self.first_interval,
+                "estimator": self.estimator, "estimator_bandwidth": self.estimator_bandwidth,
+                "rotorpy": {k: list(v) if isinstance(v, tuple) else v for k, v in self.rotorpy}}
+
+    def plant_kwargs(self) -> dict:
+        """The rotorpy keyword arguments of :func:`~quadmpc.plants.make_plant` for this run (gust seeded by
+        :attr:`seed`); empty for the other plants."""
+        if self.plant != "rotorpy":
+            return {}
+        return rotorpy_plant_kwargs(self.rotorpy, seed=self.seed)
 
     def wind_spec(self) -> Any:
         """The rotorpy plant's :class:`~quadmpc.rotorpy.wind.WindSpec` of this run (None for other plants)."""
-        if self.plant != "rotorpy":
-            return None
-        from quadmpc.rotorpy.wind import WindSpec
-
-        return WindSpec(kind=self.rotorpy_wind, mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=self.seed)
+        return self.plant_kwargs().get("rotorpy_wind")
 
 
 def run_seed(master_seed: int, index: int) -> int:
@@ -272,7 +410,9 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
     return [
         RunSpec(controller=c, index=i, scenario=spec.scenario, seed=seeds[i], horizon=spec.horizon,
                 kmax=spec.kmax, duration=spec.duration, plant=spec.plant, offset_free=spec.offset_free,
-                rotorpy_wind=spec.rotorpy_wind)
+                rotorpy_wind=spec.rotorpy_wind, rate=spec.rate, discretization=spec.discretization,
+                first_interval=spec.first_interval, estimator=spec.estimator,
+                estimator_bandwidth=spec.estimator_bandwidth, rotorpy=spec.rotorpy)
         for c in spec.controllers
         for i in range(spec.runs)
     ]
@@ -283,7 +423,7 @@ def _error_record(run: RunSpec, message: str, wall_s: float) -> dict:
     record = dict(run.identity())
     record.update(status="error", message=message, rmse_m=None, rmse_after_5s_m=None, max_error_m=None,
                   fallbacks=None, fallback_rate=None, bound_violations=None,
-                  degraded=None, rotor_saturation_share=None, wall_s=wall_s)
+                  degraded=None, rotor_saturation_share=None, wall_s=wall_s, mass_scale=None)
     return strict_json({k: record[k] for k in RECORD_KEYS})
 
 
@@ -319,7 +459,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
 
         scenario = fault_scenario(run.scenario, seed=run.seed, duration=run.duration)
         result = run_scenario(scenario, run.controller_config(), plant=run.plant, build_dir=build_dir,
-                              rotorpy_wind=run.wind_spec())
+                              plant_kwargs=run.plant_kwargs())
         if result.status is ExitStatus.INTERRUPTED:
             # The simulator turns Ctrl-C into a status; for a sweep it must
             # stop the campaign and leave no record, so a resume reruns it.
@@ -338,6 +478,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
             degraded=metrics["degraded"],
             rotor_saturation_share=metrics["rotor_saturation_share"],
             wall_s=time.perf_counter() - t0,
+            mass_scale=scenario.mass_scale,
         )
         return strict_json({k: record[k] for k in RECORD_KEYS})
     except Exception as exc:  # noqa: BLE001 - a failed run is data, never dropped
@@ -354,15 +495,15 @@ def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
     the workers.
     """
     from quadmpc.controllers import make_controller
-    from quadmpc.params import VehicleParams
 
     scenario = fault_scenario(spec.scenario, seed=0, duration=spec.duration)
-    for name in spec.controllers:
-        config = ControllerConfig(name=name, horizon=spec.horizon, kmax=spec.kmax)
-        make_controller(config, build_dir=build_dir)
+    firsts = {run.controller: run for run in expand(dataclasses.replace(spec, runs=1))}
+    for run in firsts.values():
+        make_controller(run.controller_config(), build_dir=build_dir)
     if spec.scenario != "mass-mismatch":
         params = VehicleParams().scaled(scenario.mass_scale, scenario.inertia_scale)
-        make_plant(spec.plant, params, ControllerConfig().dt).compile(build_dir=build_dir)
+        run = next(iter(firsts.values()))
+        make_plant(spec.plant, params, spec.update_period, **run.plant_kwargs()).compile(build_dir=build_dir)
 
 
 # ---------------------------------------------------------------- aggregation
@@ -545,10 +686,18 @@ class SweepResult:
         from quadmpc.results.metrics import DEFAULT_DEGRADED_THRESHOLD_M
 
         s = self.spec
+        plant = f"Plant `{s.plant}`" + (f" ({describe_rotorpy(s.rotorpy, seed='per run')})"
+                                        if s.plant == "rotorpy" else "")
+        timing = ", ".join(
+            [f"updates at {1.0 / s.update_period:g} Hz", f"{s.discretization} prediction"]
+            + (["first interval = update period"] if s.first_interval == "update" else [])
+            + (["offset-free"] if s.offset_free else [])
+            + ([f"Kalman estimator at {s.estimator_bandwidth:g} rad/s (C/GMRES controllers)"] if s.estimator else [])
+        )
         lines = [
             f"# Sweep: {s.scenario}, {s.runs} runs per controller",
             "",
-            f"Plant `{s.plant}`, N = {s.horizon}, kmax = {s.kmax}{', offset-free' if s.offset_free else ''}, duration "
+            f"{plant}, N = {s.horizon}, kmax = {s.kmax}, {timing}, duration "
             f"{'default' if s.duration is None else f'{s.duration:g} s'}, master seed {s.seed}; "
             f"wall time {self.wall_s:.1f} s ({self.resumed} runs resumed from files).",
             "",

@@ -63,3 +63,126 @@ def test_sweep_rejects_bad_options(tmp_path):
     res = runner.invoke(cli, ["sweep", "--N", "5", "--kmax", "16", "--out", str(tmp_path / "z")])
     assert res.exit_code != 0 and "kmax" in res.output
     assert not any(tmp_path.iterdir()), "nothing written for bad options"
+
+
+# ------------------------------------------------------------ issue 10: estimator, rate and rotorpy winds
+def test_sweep_rejects_bad_rate_estimator_and_rotorpy_options_before_any_work(tmp_path):
+    """Each bad option is a usage error (exit 2) naming the option and its valid range; nothing is written."""
+    cases = [
+        (["--rate", "33"], "--rate", "whole number of inner steps"),           # 1000/33 inner steps
+        (["--rate", "5"], "--rate", ">= 1/δ = 10 Hz"),                          # slower than δ = 0.1 s
+        (["--rate", "2000"], "--rate", "at most that rate"),                    # faster than the 1 kHz inner loop
+        (["--estimator", "--estimator-bandwidth", "3"], "--estimator-bandwidth", "(0, 2] rad/s"),  # 10 Hz: 0.2/Δt
+        (["--estimator", "--rate", "100", "--estimator-bandwidth", "25"], "--estimator-bandwidth", "(0, 20] rad/s"),
+        (["--estimator", "--estimator-bandwidth", "-1"], "--estimator-bandwidth", "(0, 10000]"),
+        (["--estimator", "--offset-free"], "--estimator", "choose one"),
+        (["--estimator", "--controllers", "smc", "ipopt"], "--estimator", "C/GMRES controllers"),
+        (["--rotorpy-wind", "dryden"], "--rotorpy-wind", "plant rotorpy only"),
+        (["--rotorpy-vehicle", "paper-hummingbird-noaero"], "--rotorpy-vehicle", "plant rotorpy only"),
+        (["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind", "'gale' is not one of"),
+        (["--plant", "rotorpy", "--rotorpy-wind-mean", "1", "2"], "--rotorpy-wind-mean", "expected 3 values"),
+        (["--plant", "rotorpy", "--rotorpy-gust-sigma", "1", "1", "-1"], "--rotorpy-gust-sigma", "[0, 100] m/s"),
+        (["--plant", "rotorpy", "--rotorpy-seed", "3"], "--rotorpy-seed", "No such option"),  # seeded per run
+    ]
+    runner = CliRunner()
+    for args, option, needle in cases:
+        out = tmp_path / "never"
+        res = runner.invoke(cli, ["sweep", "--serial", "--controllers", "cgmres", *args, "--out", str(out)]
+                            if "--controllers" not in args else ["sweep", "--serial", *args, "--out", str(out)])
+        assert res.exit_code == 2, (args, res.output)
+        assert option in res.output and needle in res.output, (args, res.output)
+        assert not out.exists(), args
+
+
+def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch):
+    """bench and compare: the same rotorpy options as track (one definition), checked before any work, and
+    handed to the plant. Reference: quadmpc.config.rotorpy_plant_kwargs (the WindSpec of the options)."""
+    import quadmpc.bench
+    import quadmpc.compare
+    from quadmpc.bench import BenchSettings
+    from quadmpc.compare import CompareSettings
+    from quadmpc.rotorpy.wind import WindSpec
+
+    runner = CliRunner()
+    for command, target in ((["bench"], ["--json", str(tmp_path / "b.json")]),
+                            (["compare"], ["--out", str(tmp_path / "c")])):
+        for args, option, needle in ((["--rotorpy-wind", "constant"], "--rotorpy-wind", "plant rotorpy only"),
+                                     (["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind", "gale"),
+                                     (["--plant", "rotorpy", "--rotorpy-wind-mean", "1"], "--rotorpy-wind-mean", "3 values"),
+                                     (["--plant", "rotorpy", "--rotorpy-gust-sigma", "1", "1", "-2"],
+                                      "--rotorpy-gust-sigma", "[0, 100] m/s")):
+            res = runner.invoke(cli, [*command, *args, *target])
+            assert res.exit_code == 2 and option in res.output and needle in res.output, (command, args, res.output)
+        assert not (tmp_path / "b.json").exists() and not (tmp_path / "c").exists()
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture_plant(name, params, outer_dt, **kwargs):
+        seen["bench"] = (name, kwargs)
+        raise Stop
+
+    def capture_fly(settings, *args, **kwargs):
+        seen["compare"] = settings
+        raise Stop
+
+    monkeypatch.setattr(quadmpc.bench, "make_plant", capture_plant)
+    monkeypatch.setattr(quadmpc.compare, "fly", capture_fly)
+    wind = ["--plant", "rotorpy", "--rotorpy-wind", "dryden", "--rotorpy-wind-mean", "1", "0", "0",
+            "--rotorpy-gust-sigma", "0.5", "0.5", "0.2", "--rotorpy-seed", "7"]
+    expected = WindSpec(kind="dryden", mean=(1.0, 0.0, 0.0), sigma=(0.5, 0.5, 0.2), seed=7)
+    res = runner.invoke(cli, ["bench", *wind, "--controllers", "smc", "--N", "5", "--no-progress"])
+    assert isinstance(res.exception, Stop), res.output
+    assert seen["bench"][0] == "rotorpy" and seen["bench"][1]["rotorpy_wind"] == expected
+    assert seen["bench"][1]["rotorpy_vehicle"] == "paper-hummingbird"
+    res = runner.invoke(cli, ["compare", *wind, "--quick", "--only", "nominal", "--out", str(tmp_path / "c2"),
+                              "--no-progress"])
+    assert isinstance(res.exception, Stop), res.output
+    assert seen["compare"].plant == "rotorpy" and seen["compare"].rotorpy_wind_spec() == expected
+    # The library settings hold every option, the defaults included.
+    settings = BenchSettings(plant="rotorpy", rotorpy={"rotorpy_wind": "constant"})
+    assert dict(settings.rotorpy)["rotorpy_wind_mean"] == (2.0, 0.0, 0.0)
+    assert settings.to_dict()["rotorpy"]["rotorpy_wind"] == "constant"
+    assert dict(CompareSettings().rotorpy)["rotorpy_wind"] == "none"
+
+
+def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):
+    """2 mass-mismatch runs on rotorpy in a constant 2 m/s wind, cgmres with the Kalman estimator at 100 Hz
+    (RK4) against smc at the same rate: every run ok and counted a success, the records carry the options,
+    the run's mass draw (quadmpc.faults.fault_scenario of its seed) and the estimator's effect.
+
+    Reference for the tracking bounds: these two 8 s flights measured 4.9-5.0 mm RMSE after 5 s for cgmres
+    with the estimator and 48-73 mm for smc (mass mismatch and wind); the pure cgmres keeps a ~155 mm offset
+    in this wind alone (README), so < 10 mm (tolerance 2x) means the estimator acts.
+    """
+    from quadmpc.faults import fault_scenario
+
+    out = tmp_path / "sw"
+    js = tmp_path / "agg.json"
+    res = CliRunner().invoke(cli, ["sweep", "--serial", "--runs", "2", "--controllers", "cgmres", "smc",
+                                   "--scenario", "mass-mismatch", "--duration", "8", "--plant", "rotorpy",
+                                   "--rotorpy-wind", "constant", "--rate", "100", "--discretization", "rk4",
+                                   "--estimator", "--estimator-bandwidth", "4", "--out", str(out),
+                                   "--json", str(js), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(js.read_text())
+    assert data["spec"]["estimator"] is True and data["spec"]["rate"] == 100.0
+    assert data["spec"]["rotorpy"]["rotorpy_wind"] == "constant"
+    for name in ("cgmres", "smc"):
+        agg = data["controllers"][name]
+        assert (agg["runs"], agg["successes"], agg["degraded"], agg["failures"]) == (2, 2, 0, [])
+    records = {p.stem: json.loads(p.read_text()) for p in (out / "runs").glob("*.json")}
+    assert sorted(records) == ["cgmres-0", "cgmres-1", "smc-0", "smc-1"]
+    for key, r in records.items():
+        assert r["status"] == "ok" and r["degraded"] is False and r["rotorpy_wind"] == "constant"
+        assert r["rate"] == 100.0 and r["discretization"] == "rk4" and r["estimator"] is True
+        assert r["rotorpy"]["rotorpy_wind_mean"] == [2.0, 0.0, 0.0]
+        assert r["mass_scale"] == fault_scenario("mass-mismatch", seed=r["seed"]).mass_scale
+        assert 0.7 <= r["mass_scale"] <= 1.3 and r["rotor_saturation_share"] == 0.0
+    for i in (0, 1):
+        kf, smc = records[f"cgmres-{i}"]["rmse_after_5s_m"], records[f"smc-{i}"]["rmse_after_5s_m"]
+        assert kf < 0.010 and kf < smc, (kf, smc)
+    md = (out / "sweep.md").read_text()
+    assert "updates at 100 Hz" in md and "Kalman estimator at 4 rad/s" in md and "rotorpy wind constant" in md

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Mapping
+from typing import Any, Mapping
 
 import click
 
 from quadmpc.cli.options import (
     MAX_HORIZON,
     STDOUT,
+    check_rotorpy_options,
+    rotorpy_options,
+    rotorpy_settings,
     MultiValueCommand,
     MultiValueOption,
     ProgressBar,
@@ -55,12 +58,13 @@ def _fmt(value: float | None) -> str:
               help="Write machine info and rows as JSON ('-': standard output, the table then goes to stderr).")
 @click.option("--markdown", "markdown_path", type=click.Path(dir_okay=False), default=None,
               help="Write the table as Markdown.")
+@rotorpy_options
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar per run [default: on when stderr is a terminal].")
 @click.pass_context
 def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, duration: float, repeat: int,
           plant: str, dt: float, updates: int | None, deadline_us: float | None, json_path: str | None,
-          markdown_path: str | None, progress: bool | None) -> None:
+          markdown_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Time per control update for each controller and N (the paper's Table 1).
 
     Flies the paper's lissajous in closed loop --repeat times per controller
@@ -71,11 +75,13 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     """
     from quadmpc.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
 
+    check_rotorpy_options(rotorpy)
     json_file = out_file(json_path, "--json", stdout_ok=True)
     md_file = out_file(markdown_path, "--markdown")
     try:
         settings = BenchSettings(horizons=horizons, kmax=kmax, controllers=controllers, duration=duration,
-                                 repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us)
+                                 repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us,
+                                 rotorpy=rotorpy_settings(rotorpy))
     except ValueError as exc:
         # FieldError names the field ("BenchSettings.horizons[1]"); other messages start with it.
         field = getattr(exc, "field", str(exc).split(" ", 1)[0])

@@ -8,6 +8,10 @@ import click
 
 from quadmpc.cli.options import (
     STDOUT,
+    check_rotorpy_options,
+    rotorpy_options,
+    rotorpy_param_hint,
+    rotorpy_settings,
     MultiValueCommand,
     MultiValueOption,
     ProgressBar,
@@ -38,11 +42,12 @@ __all__ = ["compare"]
               show_default=True, metavar="EXPERIMENT...", help="Fly only these experiments.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
               help="Also write compare.json to this file ('-': standard output, the tables then go to stderr).")
+@rotorpy_options
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar per run [default: on when stderr is a terminal].")
 @click.pass_context
 def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wind_model: str, quick: bool,
-            only: tuple, json_path: str | None, progress: bool | None) -> None:
+            only: tuple, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Every experiment of the paper (SPEC §8), figures and a Markdown report.
 
     \b
@@ -58,13 +63,15 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     """
     from quadmpc.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
 
+    check_rotorpy_options(rotorpy)
     out_path = out_dir(out, "compare")
     json_file = out_file(json_path, "--json", stdout_ok=True)
     try:
         settings = CompareSettings(duration=duration, plant=plant, quick=quick, wind_model=wind_model,
-                                   experiments=only)
+                                   experiments=only, rotorpy=rotorpy_settings(rotorpy))
     except ValueError as exc:
-        raise click.BadParameter(one_line(exc), param_hint="'--duration'") from None
+        hint = rotorpy_param_hint(str(exc)) or ("'--plant'" if str(exc).startswith("plant") else "'--duration'")
+        raise click.BadParameter(one_line(exc), param_hint=hint) from None
     to_stdout = json_file == STDOUT
 
     bar = ProgressBar(default_progress(progress))

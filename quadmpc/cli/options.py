@@ -37,7 +37,9 @@ __all__ = [
     "out_dir",
     "out_file",
     "check_rotorpy_options",
+    "estimator_options",
     "rotorpy_options",
+    "rotorpy_param_hint",
     "rotorpy_settings",
     "timestamped",
 ]
@@ -280,43 +282,100 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
 
 
 # ------------------------------------------------------------------ rotorpy plant options
-def rotorpy_options(command: Any) -> Any:
-    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed, inner loop) to a command."""
+#: Options of the sweep that it sets itself per run (the gust seed is the run's seed).
+ROTORPY_PER_RUN = ("rotorpy_seed",)
+
+
+def rotorpy_options(command: Any = None, *, seed: bool = True) -> Any:
+    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed, inner loop) to a command.
+
+    The one definition of these options for track, bench, compare and sweep:
+    ``@rotorpy_options``, or ``@rotorpy_options(seed=False)`` for a command
+    that seeds the gust itself (sweep: each run from its own seed).
+    """
+    if command is None:
+        return lambda cmd: rotorpy_options(cmd, seed=seed)
     opts = [
-        click.option("--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
-                     help="Wind of --plant rotorpy: none, constant (--rotorpy-wind-mean) or rotorpy's Dryden "
-                          "turbulence about that mean, calibrated to --rotorpy-gust-sigma."),
-        click.option("--rotorpy-wind-mean", cls=MultiValueOption, type=float, default=(2.0, 0.0, 0.0),
-                     show_default=True, metavar="X Y Z", help="Constant / mean wind of --plant rotorpy, m/s."),
-        click.option("--rotorpy-gust-sigma", cls=MultiValueOption, type=float, default=(1.0, 1.0, 0.5),
-                     show_default=True, metavar="X Y Z",
-                     help="Standard deviation of the Dryden gust per axis, m/s (--rotorpy-wind dryden)."),
-        click.option("--rotorpy-vehicle", type=click.Choice(ROTORPY_VEHICLES), default="paper-hummingbird",
-                     show_default=True, help="Vehicle of --plant rotorpy (issue 10's; -noaero: rotorpy's "
-                                             "aerodynamics off)."),
-        click.option("--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
-                     help="Seed of the Dryden gust of --plant rotorpy."),
-        click.option("--rotorpy-inner", type=click.Choice(ROTORPY_INNER_LOOPS), default="rotorpy", show_default=True,
-                     help="Attitude loop of --plant rotorpy: rotorpy's cmd_ctatt controller, or quadmpc's inner "
-                          "loop (attitude PID) whose thrust and torque go through rotorpy's mixer to its motor-speed "
-                          "commands."),
+        ("rotorpy_wind", click.option(
+            "--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
+            help="Wind of --plant rotorpy: none, constant (--rotorpy-wind-mean) or rotorpy's Dryden "
+                 "turbulence about that mean, calibrated to --rotorpy-gust-sigma (stationary from t = 0).")),
+        ("rotorpy_wind_mean", click.option(
+            "--rotorpy-wind-mean", cls=MultiValueOption, type=float, default=(2.0, 0.0, 0.0),
+            show_default=True, metavar="X Y Z", help="Constant / mean wind of --plant rotorpy, m/s.")),
+        ("rotorpy_gust_sigma", click.option(
+            "--rotorpy-gust-sigma", cls=MultiValueOption, type=float, default=(1.0, 1.0, 0.5),
+            show_default=True, metavar="X Y Z",
+            help="Standard deviation of the Dryden gust per axis, m/s (--rotorpy-wind dryden).")),
+        ("rotorpy_vehicle", click.option(
+            "--rotorpy-vehicle", type=click.Choice(ROTORPY_VEHICLES), default="paper-hummingbird",
+            show_default=True, help="Vehicle of --plant rotorpy (issue 10's; -noaero: rotorpy's "
+                                    "aerodynamics off).")),
+        ("rotorpy_seed", click.option(
+            "--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
+            help="Seed of the Dryden gust of --plant rotorpy.")),
+        ("rotorpy_inner", click.option(
+            "--rotorpy-inner", type=click.Choice(ROTORPY_INNER_LOOPS), default="rotorpy", show_default=True,
+            help="Attitude loop of --plant rotorpy: rotorpy's cmd_ctatt controller, or quadmpc's inner "
+                 "loop (attitude PID) whose thrust and torque go through rotorpy's mixer to its motor-speed "
+                 "commands.")),
     ]
-    for opt in reversed(opts):
-        command = opt(command)
+    for name, opt in reversed(opts):
+        if seed or name not in ROTORPY_PER_RUN:
+            command = opt(command)
     return command
 
 
 def check_rotorpy_options(options: dict[str, Any]) -> None:
     """click.BadParameter for a rotorpy vector option without exactly 3 values (before any work)."""
     for name in ("rotorpy_wind_mean", "rotorpy_gust_sigma"):
-        if len(options[name]) != 3:
+        if name in options and len(options[name]) != 3:
             flag = "--" + name.replace("_", "-")
             raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options[name])}", param_hint=f"'{flag}'")
 
 
 def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
-    """The rotorpy fields of :class:`quadmpc.config.TrackSettings` from the parsed options."""
-    return {"rotorpy_wind": options["rotorpy_wind"], "rotorpy_wind_mean": tuple(options["rotorpy_wind_mean"]),
-            "rotorpy_gust_sigma": tuple(options["rotorpy_gust_sigma"]),
-            "rotorpy_vehicle": options["rotorpy_vehicle"], "rotorpy_seed": options["rotorpy_seed"],
-            "rotorpy_inner": options["rotorpy_inner"]}
+    """The rotorpy options among the parsed ``options`` (every ``rotorpy_*`` key; lists as tuples).
+
+    The keys are those of :data:`quadmpc.config.ROTORPY_DEFAULTS`, the
+    ``rotorpy_*`` fields of :class:`quadmpc.config.TrackSettings` (and the
+    ``rotorpy`` mapping of the bench, compare and sweep settings).
+    """
+    return {key: tuple(value) if isinstance(value, (list, tuple)) else value
+            for key, value in options.items() if key.startswith("rotorpy_")}
+
+
+def rotorpy_param_hint(message: str) -> str | None:
+    """The option named by a settings error on a rotorpy field (``"SweepSpec.rotorpy_wind ..."``), else None."""
+    match = re.search(r"\.(rotorpy_[a-z_]+)", message)
+    return None if match is None else "'--" + match.group(1).replace("_", "-") + "'"
+
+
+# ---------------------------------------------------- update rate and estimator options
+def estimator_options(command: Any) -> Any:
+    """Decorator adding the update-rate, prediction and offset-free estimator options (track and sweep).
+
+    ``--rate``, ``--discretization``, ``--offset-free``, ``--estimator``,
+    ``--estimator-bandwidth`` and ``--first-interval``, defined once; their
+    ranges are checked by the settings (TrackSettings, SweepSpec) before any work.
+    """
+    opts = [
+        click.option("--rate", type=float, default=None,
+                     help="Update rate in Hz, apart from δ (e.g. 100): at least 1/δ and dividing the 1 kHz inner "
+                          "loop into whole steps [default: 1/δ]."),
+        click.option("--discretization", type=click.Choice(("euler", "rk4")), default="euler", show_default=True,
+                     help="Prediction model of the NMPC."),
+        click.option("--offset-free/--no-offset-free", default=False, show_default=True,
+                     help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
+                          "removes the offset of a wrong mass or steady wind)."),
+        click.option("--estimator/--no-estimator", default=False, show_default=True,
+                     help="Offset-free prediction through a Kalman filter on [p, v, d] that knows the plant's "
+                          "inner-loop lag, drag and thrust limit (C/GMRES controllers; not with --offset-free)."),
+        click.option("--estimator-bandwidth", type=float, default=1.5, show_default=True,
+                     help="Bandwidth of the disturbance estimate, rad/s, at most 0.2 x the update rate."),
+        click.option("--first-interval", type=click.Choice(("step", "update")), default="step", show_default=True,
+                     help="First prediction interval: the shooting interval δ, or the update period 1/rate."),
+    ]
+    for opt in reversed(opts):
+        command = opt(command)
+    return command

@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import click
 
 from quadmpc.cli.options import (
     MAX_HORIZON,
-    ROTORPY_WIND_KINDS,
     STDOUT,
+    check_rotorpy_options,
+    estimator_options,
+    rotorpy_options,
+    rotorpy_param_hint,
+    rotorpy_settings,
     MultiValueCommand,
     MultiValueOption,
     ProgressBar,
@@ -43,11 +48,8 @@ __all__ = ["sweep"]
               help="GMRES iterations per update (d_max).")
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Simulation plant.")
-@click.option("--rotorpy-wind", type=click.Choice(ROTORPY_WIND_KINDS), default="none", show_default=True,
-              help="Wind of --plant rotorpy: none, constant 2 m/s along x, or rotorpy's Dryden turbulence about "
-                   "it (σ = 1, 1, 0.5 m/s, each run's gust from its seed).")
-@click.option("--offset-free/--no-offset-free", default=False, show_default=True,
-              help="Offset-free prediction for the C/GMRES controllers (ipopt and smc fly without it).")
+@estimator_options
+@rotorpy_options(seed=False)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Master seed: run i gets a seed derived from it (reproducible).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -65,13 +67,17 @@ __all__ = ["sweep"]
               help="Progress bar [default: on when stderr is a terminal].")
 @click.pass_context
 def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
-          kmax: int, plant: str, rotorpy_wind: str, offset_free: bool, seed: int, workers: int | None, scheduler: str | None, serial: bool,
-          out: str | None, json_path: str | None, progress: bool | None) -> None:
+          kmax: int, plant: str, rate: float | None, discretization: str, offset_free: bool, estimator: bool,
+          estimator_bandwidth: float, first_interval: str, seed: int, workers: int | None, scheduler: str | None,
+          serial: bool, out: str | None, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
 
     Each finished run is written to OUT/runs/ at once, so an interrupted
     sweep keeps its results and a rerun with the same --out resumes it. A
-    failed run is reported with its status, never dropped.
+    failed run is reported with its status, never dropped. The offset-free
+    options (--offset-free, --estimator) apply to the C/GMRES controllers;
+    ipopt and smc fly without them, at the same --rate. With --plant rotorpy
+    and --rotorpy-wind dryden, each run's gust is seeded from the run's seed.
     """
     from quadmpc.sweep import SweepSpec, run_sweep
     from quadmpc.track import summary_json
@@ -85,14 +91,20 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     if scheduler is not None and not re.match(r"^(tcp|tls|inproc|ws|wss)://", scheduler):
         raise click.BadParameter(f"{scheduler!r} is not a scheduler address like tcp://HOST:PORT",
                                  param_hint="'--scheduler'")
+    check_rotorpy_options(rotorpy)
     out_path = out_dir(out, "sweep")
     json_file = out_file(json_path, "--json", stdout_ok=True)
+    options = rotorpy_settings(rotorpy)
     try:
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, duration=duration,
-                         horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free, rotorpy_wind=rotorpy_wind)
+                         horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free,
+                         rotorpy_wind=options.pop("rotorpy_wind"), rate=rate, discretization=discretization,
+                         first_interval=first_interval, estimator=estimator, estimator_bandwidth=estimator_bandwidth,
+                         rotorpy=options)
     except ValueError as exc:
-        field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":")
-        raise click.BadParameter(one_line(exc), param_hint=f"'--{field.replace('_', '-')}'") from None
+        field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":").split("[", 1)[0]
+        hint = rotorpy_param_hint(str(exc)) or f"'--{field.replace('_', '-')}'"
+        raise click.BadParameter(one_line(exc), param_hint=hint) from None
     if runs > 1 and scenario not in RANDOM_FAULT_NAMES:
         click.echo(f"Warning: scenario {scenario} is deterministic: its {runs} runs per controller are identical "
                    f"(randomised scenarios: {', '.join(RANDOM_FAULT_NAMES)})", err=True)

@@ -18,6 +18,7 @@ from quadmpc.cli.options import (
     MAX_HORIZON,
     STDOUT,
     check_rotorpy_options,
+    estimator_options,
     rotorpy_options,
     rotorpy_settings,
     MultiValueCommand,
@@ -64,27 +65,13 @@ def _option_of(key: str) -> str:
               show_default=True, help="Flight time, s.")
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
               help="Shooting interval δ of the prediction (and the update period without --rate), s.")
-@click.option("--rate", type=float, default=None,
-              help="Update rate in Hz, apart from δ (e.g. 100): at least 1/δ and dividing the 1 kHz inner "
-                   "loop into whole steps [default: 1/δ].")
-@click.option("--discretization", type=click.Choice(("euler", "rk4")), default="euler", show_default=True,
-              help="Prediction model of the NMPC.")
+@estimator_options
 @click.option("--jvp", type=click.Choice(("fd", "ad")), default=None,
               help="F_U·v products: forward difference or exact AD [default: the controller's own, fd].")
 @click.option("--lyapunov", type=click.Choice(("strict", "ball", "off")), default=None,
               help="Lyapunov contraction check [default: the controller's own].")
 @click.option("--adaptive/--no-adaptive", default=False, show_default=True,
               help="Adaptive horizon N in {5, 10, 15} (improved, improved-python, cgmres).")
-@click.option("--offset-free/--no-offset-free", default=False, show_default=True,
-              help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
-                   "removes the offset of a wrong mass or steady wind).")
-@click.option("--estimator/--no-estimator", default=False, show_default=True,
-              help="Offset-free prediction through a Kalman filter on [p, v, d] that knows the plant's inner-loop "
-                   "lag, drag and thrust limit (C/GMRES controllers; not with --offset-free).")
-@click.option("--estimator-bandwidth", type=float, default=1.5, show_default=True,
-              help="Bandwidth of the disturbance estimate, rad/s, at most 0.2 x the update rate.")
-@click.option("--first-interval", type=click.Choice(("step", "update")), default="step", show_default=True,
-              help="First prediction interval: the shooting interval δ, or the update period 1/rate.")
 @click.option("--wind", type=click.Choice(GUST_PRESET_NAMES), default="none", show_default=True,
               help="Gusts at 10, 15 and 20 s for 0.2 s (paper §4.4).")
 @click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
