@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from quadmpc.examples.common import run_example
 
 #: Closed-loop cost of the C/GMRES engine relative to IPOPT on the same OCP and run (issue 11).
 COST_TOLERANCE = 0.01
+DATA = Path(__file__).parent / "data"
 
 
 def _engine_vs_ipopt(module, settings):
@@ -122,6 +124,8 @@ def test_bad_settings_name_the_field():
         unicycle.UnicycleSettings(x0=(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="QuadrotorSettings.thrust_max must be"):
         quadrotor.QuadrotorSettings(thrust_max=2.0)  # below m g / 4: cannot hover
+    with pytest.raises(ValueError, match=r"QuadrotorSettings.horizon_growth must be .*\(0, 1000\]"):
+        quadrotor.QuadrotorSettings(horizon_growth=0.0)
     with pytest.raises(ValueError, match="solver must be one of"):
         run_example("unicycle", solvers=("acados",))
 
@@ -141,3 +145,22 @@ def test_example_command_writes_figure_and_json(tmp_path):
     assert len(full["runs_full"]["ipopt"]["u"]) == 10
     res = CliRunner().invoke(cli, ["example", "unicycle", "--duration", "-1"])
     assert res.exit_code == 2 and "--duration" in res.output
+
+
+def test_quadrotor_n50_kmax6_with_the_growing_horizon_within_1pct_of_ipopt():
+    """Issue 11's target case: 12 states, rotor thrusts in [0, f_max], N = 50, k_max = 6, the growing horizon
+    T(t) = 0.5 s (1 − e^{−20 t}) (δ = T(t)/N), Δt = 1 ms, 1.5 s from the paper's X0 (the climb saturates the
+    rotors). C/GMRES (fused, predictor) flown here; reference: IPOPT's closed-loop cost on the same OCP and run,
+    recorded in tests/data/quadrotor12_ipopt.json by tests/data/record_quadrotor12_ipopt.py (IPOPT takes
+    ~50 ms per update, 1500 updates: too long for the suite). Tolerance COST_TOLERANCE = 1 %; no fallback,
+    every thrust inside the box."""
+    from quadmpc.examples.common import settings_dict
+
+    rec = json.loads((DATA / "quadrotor12_ipopt.json").read_text())
+    s = quadrotor.QuadrotorSettings(**rec["case"])
+    # The recorded run is this one: same example settings (weights, vehicle, reference, x0, ...).
+    assert json.loads(json.dumps(settings_dict(s))) == rec["settings"]
+    eng = quadrotor.simulate(s, solver="cgmres", engine=quadrotor.engine_settings(s).replace(kmax=6))
+    assert eng.ok and eng.fallback_count == 0 and len(eng.records) == rec["updates"]
+    assert np.all(eng.u >= 0.0) and np.all(eng.u <= s.thrust_max)
+    assert abs(eng.cost / rec["closed_loop_cost"] - 1.0) <= COST_TOLERANCE

@@ -41,7 +41,7 @@ from quadmpc.examples.common import ClosedLoopProblem
 from quadmpc.model import rotation_matrix
 from quadmpc.params import VehicleParams
 from quadmpc.references import Lissajous, Reference
-from quadmpc.validation import Int, OneOf, Real, Vector, check_fields
+from quadmpc.validation import Int, OneOf, OrNone, Real, Vector, check_fields
 
 __all__ = [
     "NAME", "QuadrotorSettings", "description", "problem", "stage_parameters", "rotor_map", "figure",
@@ -78,7 +78,12 @@ class QuadrotorSettings:
     horizon : int
         N, default 50, range [1, 500].
     step : float
-        Shooting interval δ in s, default 0.01 (horizon T = N δ = 0.5 s), range (0, 1].
+        Shooting interval δ in s, default 0.01 (horizon T = N δ = 0.5 s), range (0, 1]; with
+        ``horizon_growth`` the δ of the full horizon (T_f = N δ).
+    horizon_growth : float or None
+        α of the growing horizon ``T(t) = N δ (1 − e^{−αt})`` of the C/GMRES literature, in 1/s
+        (δ(t) = T(t)/N; the OCP starts from a horizon of ~0 and the continuation follows its solution as
+        it grows); default None = the fixed δ = ``step``; range (0, 1e3].
     dt : float
         Control period Δt in s, default 0.005, range (0, step].
     duration : float
@@ -101,6 +106,7 @@ class QuadrotorSettings:
     step: float = 0.01
     dt: float = 0.005
     duration: float = 3.0
+    horizon_growth: float | None = None
     discretization: str = "rk4"
     x0: tuple = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -123,6 +129,7 @@ class QuadrotorSettings:
             step=Real(hi=1.0, unit="s", **pos),
             dt=Real(hi=1.0, unit="s", **pos),
             duration=Real(hi=1e4, unit="s", **pos),
+            horizon_growth=OrNone(Real(hi=1e3, unit="1/s", **pos)),
             discretization=OneOf(("euler", "rk4")),
             x0=Vector(Real(lo=-1e3, hi=1e3), 12),
         )
@@ -184,10 +191,14 @@ def description(settings: QuadrotorSettings | None = None) -> OcpDescription:
     eu = u - ur
     L = 0.5 * ca.dot(ex, ca.DM(s.Q) * ex) + 0.5 * ca.dot(eu, ca.DM(s.R) * eu)
     phi = 0.5 * ca.dot(ex, ca.DM(s.P) * ex)
+    if s.horizon_growth is None:
+        grid = dict(step=s.step)
+    else:
+        grid = dict(step=None, horizon_length=s.horizon * s.step, alpha=s.horizon_growth)
     return OcpDescription(
         name=NAME, x=x, u=u, p_stage=ref, p_global=pg, f=dynamics(x, u, m, s), stage_cost=L, terminal_cost=phi,
         u_min=(0.0,) * 4, u_max=(s.thrust_max,) * 4, discretization=s.discretization, horizon=s.horizon,
-        step=s.step, tracking_error=ca.norm_2(ex[0:3]), safe_input=ca.repmat(m * g / 4.0, 4, 1),
+        tracking_error=ca.norm_2(ex[0:3]), safe_input=ca.repmat(m * g / 4.0, 4, 1), **grid,
     )
 
 
@@ -246,7 +257,8 @@ def figure(results, settings: QuadrotorSettings | None = None):
     ax[2].set_xlabel("t [s]")
     for a in ax:
         a.legend(loc="upper right", fontsize="x-small", ncol=4)
-    ax[0].set_title(f"12-state quadrotor, rotor thrusts in [0, {s.thrust_max:g}] N, N = {s.horizon}, δ = {s.step:g} s")
+    grid = f"δ = {s.step:g} s" if s.horizon_growth is None else f"T(t) = {s.horizon * s.step:g} s (1 − e^(−{s.horizon_growth:g} t))"
+    ax[0].set_title(f"12-state quadrotor, rotor thrusts in [0, {s.thrust_max:g}] N, N = {s.horizon}, {grid}")
     return fig
 
 
@@ -272,8 +284,10 @@ def simulate(settings: QuadrotorSettings | None = None, solver: str = "cgmres", 
 def engine_settings(settings: QuadrotorSettings | None = None):
     """The C/GMRES settings of the example: predictor on, k_max = 15, ζ = 1/Δt.
 
-    Measured (``benchmarks/bench_scaling.py``): N = 50, δ = 0.01 s, Δt = 5 ms, 1.5 s from X0: k_max = 15 is
-    within 0.3 % of IPOPT's closed-loop cost; k_max = 6 loses the solution in the saturated climb (fallbacks).
+    Measured (``benchmarks/bench_scaling.py``, README): N = 50, δ = 0.01 s fixed, Δt = 5 ms, 1.5 s from X0:
+    k_max = 15 is within 0.3 % of IPOPT's closed-loop cost; k_max = 6 loses the solution in the saturated
+    climb (fallbacks; with exact GMRES too: the step of ζ = 1/Δt is too long there). With the growing horizon
+    (``horizon_growth = 20`` 1/s) and Δt = 1 ms, k_max = 6 holds (tests/test_examples.py: within 0.11 %).
     """
     from quadmpc.engine.solver import EngineSettings
 
