@@ -7,16 +7,29 @@ For each N and each problem:
   code does not depend on N, so the time should not either);
 * **engine**: a closed-loop run with the fused native update (µs per update
   as seen from Python and inside the kernel, medians), its closed-loop cost;
-* **ipopt**: the same OCP (hard bounds, ``IpoptOcpSettings`` defaults,
-  tol 1e-10) solved to convergence at every update of the same run, µs per
-  update (median) and closed-loop cost.
+* **ipopt**: the same OCP with hard bounds solved to convergence at every
+  update of the same run, µs per update (median) and closed-loop cost.
 
-Problems: the paper's point-mass quadrotor (``quadmpc.engine.quadrotor``,
-lissajous, δ = Δt = 0.1 s, bounds on, Lyapunov check off, k_max = 5) and the
-12-state quadrotor with rotor-thrust inputs (``quadmpc.examples.quadrotor``,
-a fixed horizon length T = 0.5 s, δ = T/N, Δt = min(5 ms, δ), k_max = 6 and 15;
-IPOPT is solved once per N). Both plants are the
-prediction model itself integrated by RK4 (``quadmpc.examples.common``).
+Problems:
+
+* **point mass**: the paper's OCP flown the way ``quadmpc track`` flies it:
+  the registry's ``cgmres`` (``quadmpc.controllers``; ``CgmresController.step``,
+  the reference evaluated inside the fused native call) and the registry's
+  ``ipopt`` on the same ``Ocp``, each in ``quadmpc.sim.simulate`` on the native
+  point-mass plant; lissajous from X0, bounds on, Lyapunov check off,
+  k_max = 5. The horizon *length* is fixed, T = 1 s (the paper's
+  N δ = 10 × 0.1 s), δ = T/N, and the update period is Δt = min(10 ms, δ)
+  (``--rate``). ``--step-pm δ`` keeps δ fixed instead (T = N δ, Δt = δ: the
+  former benchmark). Closed-loop cost: ``compute_metrics``' ``closed_loop_cost``.
+* **12-state**: the quadrotor with rotor-thrust inputs
+  (``quadmpc.examples.quadrotor``) with the growing horizon of the C/GMRES
+  literature, T(t) = T_f (1 − e^{−αt}), T_f = 0.5 s, α = 20 1/s, δ = T(t)/N,
+  Δt = 1 ms, the example's engine settings (predictor on) at k_max = 6 and 15,
+  flown by the examples' ``EngineController`` (parameters copied from Python
+  at every update) on an RK4 plant of the model (``quadmpc.examples.common``);
+  ``quadmpc.engine.ipopt`` solves the same growing-horizon OCP (once per N).
+  ``--alpha-12 0`` keeps δ = T_f/N fixed from t = 0 (the former benchmark
+  used that with ``--dt-12 0.005``).
 
     python benchmarks/bench_scaling.py --N 5 10 20 50 100 --json build/reports/scaling.json \\
         --figure docs/img/scaling.png
@@ -27,13 +40,16 @@ Timings on a shared machine are noisy: compare the ratios within one run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
+import sys
 import tempfile
 import time
 
 import numpy as np
 
+from quadmpc.controllers import ControllerConfig
 from quadmpc.engine.ipopt import IpoptOcpSettings
 from quadmpc.engine.solver import EngineSettings, build_engine
 from quadmpc.examples import quadrotor as q12
@@ -41,34 +57,69 @@ from quadmpc.examples.common import ClosedLoopProblem, make_controller, run_clos
 from quadmpc.io import atomic_path, atomic_write_text, strict_json
 
 
-def point_mass_problem(N: int, duration: float) -> ClosedLoopProblem:
-    """The paper's point-mass OCP at horizon N on the lissajous from X0 (the engine's quadrotor instance)."""
-    from quadmpc.engine.quadrotor import global_parameters, quadrotor_description
-    from quadmpc.ocp import Ocp
+def point_mass_config(name: str, N: int, T: float, dt: float, kmax: int, step: float | None) -> ControllerConfig:
+    """Registry controller ``name`` at horizon N: δ = T/N (or ``step``), update period min(dt, δ) (or δ)."""
+    delta = T / N if step is None else step
+    period = min(dt, delta) if step is None else step
+    return ControllerConfig(name=name, horizon=N, dt=delta, rate=1.0 / period, kmax=kmax)
+
+
+def _sim_row(result, prefix: str) -> dict:
+    from quadmpc.results import compute_metrics
+
+    m = compute_metrics(result)
+    return {f"{prefix}_status": result.status.value, f"{prefix}_median_us": m["median_update_us"],
+            f"{prefix}_solver_median_us": m["median_solver_us"], f"{prefix}_p99_us": m["p99_update_us"],
+            f"{prefix}_cost": m["closed_loop_cost"], f"{prefix}_fallbacks": m["fallbacks"],
+            f"{prefix}_updates": len(result.records), f"{prefix}_max_residual": m["max_residual_norm"]}
+
+
+def measure_point_mass(N: int, args) -> dict:
+    """The registry's ``cgmres`` and ``ipopt`` on the same OCP, flown by ``quadmpc.sim.simulate`` on the
+    native point-mass plant (as ``quadmpc track``/``bench`` do), and the engine's compile time."""
+    from quadmpc.controllers import make_controller as make_registry_controller
     from quadmpc.params import DEFAULT_X0
+    from quadmpc.plants.factory import make_plant
+    from quadmpc.sim import simulate
+    from quadmpc.solvers.cgmres import build_kernels
 
-    ocp = Ocp(horizon=N)
-    desc = quadrotor_description(ocp, name="pointmass")
-    ref = ocp.reference
+    cfg = point_mass_config("cgmres", N, args.T_pm, args.dt_pm, args.kmax_pm, args.step_pm)
+    plant = make_plant("pointmass", cfg.params, cfg.update_period)
+    with tempfile.TemporaryDirectory(prefix="quadmpc-scaling-") as tmp:
+        t0 = time.perf_counter()
+        lib = build_kernels(cfg.settings(), build_dir=tmp)["engine"]
+        compile_s = time.perf_counter() - t0
+        action = lib.report.action
+        r_eng = simulate(make_registry_controller(cfg, build_dir=tmp), cfg.reference, plant, args.duration_pm, x0=DEFAULT_X0)
+    ip_cfg = point_mass_config("ipopt", N, args.T_pm, args.dt_pm, args.kmax_pm, args.step_pm)
+    r_ip = simulate(make_registry_controller(ip_cfg), ip_cfg.reference, plant, args.duration_pm, x0=DEFAULT_X0)
+    row = {"compile_s": compile_s, "compile_action": action, **_sim_row(r_eng, "engine"), **_sim_row(r_ip, "ipopt")}
+    row["engine_kernel_median_us"] = row.pop("engine_solver_median_us")
+    row.update({"problem": "point mass", "N": N, "kmax": cfg.kmax, "dt": cfg.update_period, "step": cfg.dt,
+                "horizon_length": N * cfg.dt, "alpha": None, "path": "registry cgmres step(), quadmpc.sim, native plant"})
+    return _ratios(row)
 
-    def stage(times):
-        smp = ref.evaluate(np.asarray(times, dtype=float))
-        return np.hstack([np.atleast_2d(smp.p), np.atleast_2d(smp.v), np.atleast_2d(smp.a)])
 
-    return ClosedLoopProblem(description=desc, x0=tuple(DEFAULT_X0), duration=duration, dt=ocp.step,
-                             stage_parameters=stage, p_global=tuple(global_parameters(ocp)), substeps=10,
-                             u_prev=(0.0, 0.0, ocp.params.hover_force))
+def quadrotor12_settings(N: int, duration: float, dt: float, T: float, alpha: float) -> q12.QuadrotorSettings:
+    """The 12-state example at horizon N over the horizon length T (growing with rate α, or fixed if α = 0)."""
+    return q12.QuadrotorSettings(horizon=N, step=T / N, duration=duration, dt=min(dt, T / N),
+                                 horizon_growth=alpha if alpha > 0 else None)
 
 
-def quadrotor12_problem(N: int, duration: float, dt: float, T: float) -> ClosedLoopProblem:
-    """The 12-state quadrotor example at horizon N over a fixed horizon length T (δ = T/N), control period dt."""
-    s = q12.QuadrotorSettings(horizon=N, step=T / N, duration=duration, dt=min(dt, T / N))
-    return q12.problem(s)
+def _engine_row(r_eng, compile_s: float, action: str) -> dict:
+    return {"compile_s": compile_s, "compile_action": action, "engine_status": r_eng.status.value,
+            "engine_median_us": float(np.median(r_eng.records.update_us)),
+            "engine_kernel_median_us": float(np.median(r_eng.records.solver_us)),
+            "engine_p99_us": float(np.percentile(r_eng.records.update_us, 99)),
+            "engine_cost": r_eng.cost, "engine_fallbacks": r_eng.fallback_count,
+            "engine_max_residual": float(np.nanmax(r_eng.records.residual_norm)),
+            "engine_median_residual": float(np.nanmedian(r_eng.records.residual_norm)),
+            "updates": len(r_eng.records)}
 
 
 def measure(problem: ClosedLoopProblem, engine: EngineSettings, ipopt_updates: int | None, ipopt_row=None) -> dict:
-    """Compile time, engine and IPOPT closed-loop runs of one problem (IPOPT's numbers copied from
-    ``ipopt_row`` when given: the same problem solved already)."""
+    """Compile time, engine (the examples' EngineController) and IPOPT closed-loop runs of one example problem
+    (IPOPT's numbers copied from ``ipopt_row`` when given: the same problem solved already)."""
     with tempfile.TemporaryDirectory(prefix="quadmpc-scaling-") as tmp:
         t0 = time.perf_counter()
         lib = build_engine(problem.description, build_dir=tmp)
@@ -76,21 +127,14 @@ def measure(problem: ClosedLoopProblem, engine: EngineSettings, ipopt_updates: i
         action = lib.report.action
         ctl = make_controller(problem, "cgmres", engine=engine, library=lib)
         r_eng = run_closed_loop(problem, ctl, problem.description.name, "cgmres")
-    row = {"compile_s": compile_s, "compile_action": action, "engine_status": r_eng.status.value,
-           "engine_median_us": float(np.median(r_eng.records.update_us)),
-           "engine_kernel_median_us": float(np.median(r_eng.records.solver_us)),
-           "engine_p99_us": float(np.percentile(r_eng.records.update_us, 99)),
-           "engine_cost": r_eng.cost, "engine_fallbacks": r_eng.fallback_count,
-           "engine_max_residual": float(np.nanmax(r_eng.records.residual_norm)), "updates": len(r_eng.records)}
+    row = _engine_row(r_eng, compile_s, action)
     if ipopt_row is not None:
         row.update({k: v for k, v in ipopt_row.items() if k.startswith("ipopt_")})
         return _ratios(row)
     ip_problem = problem
     if ipopt_updates is not None and ipopt_updates < problem.steps:
         # A shorter run for IPOPT (its time per update, not its cost, is what a shorter run measures).
-        ip_problem = ClosedLoopProblem(**{**{f: getattr(problem, f) for f in
-                                             ("description", "x0", "dt", "stage_parameters", "p_global", "substeps",
-                                              "u_prev")}, "duration": ipopt_updates * problem.dt})
+        ip_problem = dataclasses.replace(problem, duration=ipopt_updates * problem.dt)
     ipc = make_controller(ip_problem, "ipopt", ipopt=IpoptOcpSettings())
     r_ip = run_closed_loop(ip_problem, ipc, problem.description.name, "ipopt")
     row.update({"ipopt_status": r_ip.status.value, "ipopt_median_us": float(np.median(r_ip.records.update_us)),
@@ -118,15 +162,16 @@ def figure(rows: list):
         for k in sorted({r["kmax"] for r in prs}):
             rs = [r for r in prs if r["kmax"] == k]
             Ns = [r["N"] for r in rs]
-            ax[0].loglog(Ns, [r["engine_kernel_median_us"] for r in rs], marker + "-",
-                         label=f"C/GMRES kernel, {problem}, k_max = {k}")
+            label = "step()" if problem == "point mass" else "engine"
+            ax[0].loglog(Ns, [r["engine_median_us"] for r in rs], marker + "-",
+                         label=f"C/GMRES {label}, {problem}, k_max = {k}")
             ax[1].plot(Ns, [r["compile_s"] for r in rs], marker + "-", label=f"{problem}, k_max = {k}")
         if prs:
             first = [r for r in prs if r["kmax"] == prs[0]["kmax"]]
             ax[0].loglog([r["N"] for r in first], [r["ipopt_median_us"] for r in first], marker + "--",
                          label=f"IPOPT, {problem}")
     ax[0].set_xlabel("horizon N")
-    ax[0].set_ylabel("median µs per update")
+    ax[0].set_ylabel("median µs per update (seen from Python)")
     ax[0].legend(fontsize="small")
     ax[0].grid(True, which="both", alpha=0.3)
     ax[1].axhline(5.0, color="r", ls=":", label="target 5 s")
@@ -141,13 +186,21 @@ def figure(rows: list):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, nargs="+", default=[5, 10, 20, 50, 100])
+    ap.add_argument("--N-12", type=int, nargs="+", default=None,
+                    help="horizons of the 12-state quadrotor (default: those of --N)")
     ap.add_argument("--problems", nargs="+", choices=["pointmass", "quadrotor12"], default=["pointmass", "quadrotor12"])
     ap.add_argument("--kmax-pm", type=int, default=5, help="k_max of the point mass")
-    ap.add_argument("--kmax-12", type=int, nargs="+", default=[6, 15], help="k_max values of the 12-state quadrotor")
-    ap.add_argument("--T-12", type=float, default=0.5, help="horizon length of the 12-state quadrotor (δ = T/N), s")
+    ap.add_argument("--T-pm", type=float, default=1.0, help="horizon length of the point mass (δ = T/N), s")
+    ap.add_argument("--dt-pm", type=float, default=0.01, help="update period of the point mass (at most δ), s")
+    ap.add_argument("--step-pm", type=float, default=None,
+                    help="fixed shooting interval δ of the point mass instead (T = N δ, Δt = δ), s")
     ap.add_argument("--duration-pm", type=float, default=30.0, help="run length of the point mass, s")
-    ap.add_argument("--duration-12", type=float, default=3.0, help="run length of the 12-state quadrotor, s")
-    ap.add_argument("--dt-12", type=float, default=0.005, help="control period of the 12-state quadrotor, s")
+    ap.add_argument("--kmax-12", type=int, nargs="+", default=[6, 15], help="k_max values of the 12-state quadrotor")
+    ap.add_argument("--T-12", type=float, default=0.5, help="(final) horizon length of the 12-state quadrotor, s")
+    ap.add_argument("--alpha-12", type=float, default=20.0,
+                    help="rate α of its growing horizon T(t) = T (1 - exp(-α t)), 1/s; 0: δ = T/N fixed")
+    ap.add_argument("--duration-12", type=float, default=1.5, help="run length of the 12-state quadrotor, s")
+    ap.add_argument("--dt-12", type=float, default=0.001, help="control period of the 12-state quadrotor, s")
     ap.add_argument("--ipopt-updates-12", type=int, default=None,
                     help="IPOPT updates of the 12-state runs (default: the whole run, which also gives its cost)")
     ap.add_argument("--json", help="write machine info and rows to this file")
@@ -157,32 +210,42 @@ def main(argv=None):
     head = (f"{'problem':<11} {'N':>4} {'kmax':>4} {'compile s':>9} {'engine µs':>9} {'kernel µs':>9} {'ipopt µs':>9} "
             f"{'× ipopt':>8} {'×, kernel':>8} {'cost ratio':>10} {'fb':>3}")
     print(head)
+
+    def emit():
+        info = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
+                "command": "python benchmarks/bench_scaling.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+                "settings": vars(args)}
+        if args.json:
+            atomic_write_text(args.json, json.dumps(strict_json({"info": info, "rows": rows}), indent=2,
+                                                    allow_nan=False) + "\n")
+
+    def show(row):
+        cr = "-" if row["cost_ratio"] is None else f"{row['cost_ratio']:.4f}"
+        print(f"{row['problem']:<11} {row['N']:>4} {row['kmax']:>4} {row['compile_s']:>9.2f} {row['engine_median_us']:>9.1f} "
+              f"{row['engine_kernel_median_us']:>9.1f} {row['ipopt_median_us']:>9.0f} {row['speedup']:>8.0f} "
+              f"{row['kernel_speedup']:>8.0f} {cr:>10} {row['engine_fallbacks']:>3}", flush=True)
+        rows.append(row)
+        emit()
+
     for problem in args.problems:
-        for N in args.N:
-            if problem == "pointmass":
-                pr = point_mass_problem(N, args.duration_pm)
-                eng = EngineSettings(kmax=args.kmax_pm)  # the registry's cgmres: correction at the measured state
-                todo = [(pr, eng, None, "point mass")]
-            else:
-                pr = quadrotor12_problem(N, args.duration_12, args.dt_12, args.T_12)
-                base = q12.engine_settings(q12.QuadrotorSettings(horizon=N, step=args.T_12 / N))
-                todo = [(pr, base.replace(kmax=k), args.ipopt_updates_12, "12-state") for k in args.kmax_12]
+        if problem == "pointmass":
+            for N in args.N:
+                show(measure_point_mass(N, args))
+            continue
+        for N in args.N if args.N_12 is None else args.N_12:
+            s = quadrotor12_settings(N, args.duration_12, args.dt_12, args.T_12, args.alpha_12)
+            pr = q12.problem(s)
             ip_row = None
-            for pr, eng, ip_updates, name in todo:
-                row = measure(pr, eng, ip_updates, ipopt_row=ip_row)
-                ip_row = row  # IPOPT does not depend on k_max: solved once per problem and N
-                row.update({"problem": name, "N": N, "kmax": eng.kmax, "dt": pr.dt, "step": pr.description.step})
-                rows.append(row)
-                cr = "-" if row["cost_ratio"] is None else f"{row['cost_ratio']:.4f}"
-                print(f"{name:<11} {N:>4} {eng.kmax:>4} {row['compile_s']:>9.2f} {row['engine_median_us']:>9.1f} "
-                      f"{row['engine_kernel_median_us']:>9.1f} {row['ipopt_median_us']:>9.0f} {row['speedup']:>8.0f} "
-                      f"{row['kernel_speedup']:>8.0f} {cr:>10} {row['engine_fallbacks']:>3}", flush=True)
-    info = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
-            "command": "python benchmarks/bench_scaling.py " + " ".join(argv if argv is not None else
-                                                                         __import__("sys").argv[1:])}
-    if args.json:
-        atomic_write_text(args.json, json.dumps(strict_json({"info": info, "rows": rows}), indent=2,
-                                                allow_nan=False) + "\n")
+            for k in args.kmax_12:
+                eng = q12.engine_settings(s).replace(kmax=k)
+                row = measure(pr, eng, args.ipopt_updates_12, ipopt_row=ip_row)
+                ip_row = row  # IPOPT does not depend on k_max: solved once per N
+                d = pr.description
+                row.update({"problem": "12-state", "N": N, "kmax": k, "dt": pr.dt, "step": s.step,
+                            "horizon_length": N * s.step, "alpha": s.horizon_growth,
+                            "path": "examples EngineController (parameters copied from Python)"})
+                show(row)
+    emit()
     if args.figure:
         with atomic_path(args.figure) as tmp:
             figure(rows).savefig(tmp, dpi=110, format="png")
