@@ -126,3 +126,70 @@ def test_environment_result_rejects_what_it_cannot_convert():
 
     with pytest.raises(ValueError, match="RotorpyController"):
         environment_result(NotAnEnvironment())
+
+
+def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment():
+    """RotorpyController(inner="quadmpc") drives a Multirotor in the cmd_motor_speeds abstraction in rotorpy's
+    own Environment (solve_ivp) for 0.3 s (cgmres, saturating at the start). Reference: the same controller on
+    RotorpyPlant(inner="quadmpc") through quadmpc.sim.simulate. Tolerances: final position 1e-6 m (measured
+    1.1e-7 m), rows of the converted result 1e-5 (m, m/s, rad, rad/s; measured 8e-7), force 1e-4 N, the
+    same rotor saturation share (1e-12)."""
+    from rotorpy.environments import Environment
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    from quadmpc.controllers import ControllerConfig, make_controller
+    from quadmpc.results import compute_metrics
+    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.rotorpy.environment import environment_result
+    from quadmpc.rotorpy.vehicle import quad_params
+    from quadmpc.sim import simulate
+
+    config = ControllerConfig(name="cgmres")
+    plant = RotorpyPlant(inner="quadmpc")
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
+    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
+    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial,
+                         control_abstraction="cmd_motor_speeds")
+    adapter = RotorpyController(make_controller(config), inner="quadmpc")
+    env = Environment(vehicle=vehicle, controller=adapter, trajectory=ReferenceTrajectory(config.reference),
+                      sim_rate=1000)
+    out = env.run(t_final=0.3, terminate=False)
+    expected = simulate(make_controller(config), config.reference, plant, 0.3, x0=x0)
+    np.testing.assert_allclose(out["state"]["x"][-1], expected.info["final_state"][0:3], atol=1e-6)
+    result = environment_result(env)
+    assert adapter.fallbacks == 0 and result.status.value == "ok" and len(result) == 3
+    np.testing.assert_allclose(result.x, expected.x, atol=1e-5)
+    np.testing.assert_allclose(result.u, expected.u, atol=1e-4)
+    share = compute_metrics(result)["rotor_saturation_share"]
+    assert share > 0.1 and share == pytest.approx(compute_metrics(expected)["rotor_saturation_share"], abs=1e-12)
+    assert np.all(np.isfinite(out["control"]["cmd_motor_speeds"]))
+
+
+def test_adapter_with_quadmpc_inner_loop_never_sends_nan_to_the_motors():
+    from quadmpc.params import VehicleParams
+    from quadmpc.rotorpy.adapter import RotorpyController
+    from quadmpc.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed
+
+    class Broken:
+        dt = 0.1
+
+        def reset(self, x0, t0=0.0):
+            pass
+
+        def step(self, t, x):
+            return np.array([np.nan, 0.0, 11.0])
+
+    hover = hover_rotor_speed(VehicleParams(), RotorpyVehicle())
+    adapter = RotorpyController(Broken(), inner="quadmpc")
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3)}
+    out = adapter.update(0.0, state, {"yaw": 0.0})
+    assert adapter.fallbacks == 1 and all(np.all(np.isfinite(np.asarray(v))) for v in out.values())
+    np.testing.assert_allclose(out["cmd_motor_speeds"], hover, rtol=1e-12)  # hover force, level: hover speeds
+    out = adapter.update(0.001, dict(state, q=np.array([np.nan, 0, 0, 1.0])), {"yaw": 0.0})
+    assert adapter.fallbacks == 2 and all(np.all(np.isfinite(np.asarray(v))) for v in out.values())
+    np.testing.assert_allclose(out["cmd_motor_speeds"], hover, rtol=1e-12)
+    with pytest.raises(ValueError, match="inner must be one of rotorpy, quadmpc"):
+        RotorpyController(Broken(), inner="px4")
+    with pytest.raises(ValueError, match="inner_dt"):
+        RotorpyController(Broken(), inner="quadmpc", inner_dt=0.5)

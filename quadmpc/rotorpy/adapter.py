@@ -20,10 +20,18 @@
     :class:`RotorpyPlant` with ``thrust="projected"`` and
     ``outer_dt = inner_dt`` to reproduce rotorpy's SE3 + ``cmd_ctatt`` loop.
 
+With ``inner="quadmpc"`` the adapter is a ``cmd_motor_speeds`` controller
+instead: quadmpc's inner loop (the decoupling of ``u`` into ``‖u‖`` and
+``Θ_d``, the attitude PID at every simulator step, ``M = W(Θ)^{-T} τ``) and
+rotorpy's allocation give the rotor speeds, exactly what
+``RotorpyPlant(inner="quadmpc")`` applies; rotorpy's ``Multirotor`` clips
+them to its speed limits.
+
 NaN never reaches the motors: when the wrapped controller raises or returns
 a non-finite force, or the measured state is not finite, the adapter sends
-the hover thrust ``m g`` with a level attitude and counts it
-(:attr:`RotorpyController.fallbacks`, :attr:`RotorpyController.last_error`).
+the hover thrust ``m g`` with a level attitude (with ``inner="quadmpc"``: the
+hover rotor speed) and counts it (:attr:`RotorpyController.fallbacks`,
+:attr:`RotorpyController.last_error`).
 """
 
 from __future__ import annotations
@@ -35,12 +43,13 @@ from typing import Any, Optional
 import numpy as np
 
 from quadmpc.controller import FALLBACK_NONFINITE, Controller
+from quadmpc.inner import PidGains, decouple, wrap_angle
 from quadmpc.params import VehicleParams
 from quadmpc.recording import RecordBuffer
 from quadmpc.references import Reference
 from quadmpc.results import UpdateRecords
 from quadmpc.rotorpy import require_rotorpy
-from quadmpc.rotorpy.vehicle import RotorpyVehicle, quad_params
+from quadmpc.rotorpy.vehicle import RotorpyVehicle, allocation_matrix, hover_rotor_speed, quad_params
 
 __all__ = ["ReferenceTrajectory", "RotorpyController", "RotorpySE3", "attitude_command"]
 
@@ -103,7 +112,7 @@ class ReferenceTrajectory:
 
 
 class RotorpyController:
-    """Any quadmpc controller as a rotorpy controller (``cmd_ctatt`` abstraction).
+    """Any quadmpc controller as a rotorpy controller (``cmd_ctatt``, or ``cmd_motor_speeds`` with quadmpc's inner loop).
 
     Parameters
     ----------
@@ -113,6 +122,21 @@ class RotorpyController:
     params : VehicleParams
         Vehicle of the safe fallback (hover thrust ``m g``). Default the
         paper's.
+    inner : {"rotorpy", "quadmpc"}
+        ``"rotorpy"`` (default): thrust and attitude for a ``Multirotor`` in
+        the ``cmd_ctatt`` abstraction (rotorpy's attitude controller).
+        ``"quadmpc"``: rotor speeds for a ``Multirotor`` in the
+        ``cmd_motor_speeds`` abstraction from quadmpc's inner loop (module
+        docstring); the yaw of the flat output is held from each update.
+    vehicle : RotorpyVehicle
+        Arm geometry, ``k_eta``/``k_m`` of the allocation (``inner="quadmpc"``).
+        Default the issue-10 vehicle.
+    gains : PidGains
+        Attitude PID of ``inner="quadmpc"``. Default :class:`~quadmpc.inner.PidGains` ().
+    inner_dt : float
+        The simulator step (``1/sim_rate``), s, the PID's integration step; the
+        adapter must be called once per step (as rotorpy's simulator does).
+        Default 1e-3. Valid: finite, in (0, controller.dt].
 
     Attributes
     ----------
@@ -130,7 +154,9 @@ class RotorpyController:
     trajectory=ReferenceTrajectory(ref), sim_rate=1000).run(t_final=30)``.
     """
 
-    def __init__(self, controller: Controller, params: Optional[VehicleParams] = None) -> None:
+    def __init__(self, controller: Controller, params: Optional[VehicleParams] = None, *, inner: str = "rotorpy",
+                 vehicle: Optional[RotorpyVehicle] = None, gains: Optional[PidGains] = None,
+                 inner_dt: float = 1e-3) -> None:
         for attr in ("reset", "step", "dt"):
             if not hasattr(controller, attr):
                 raise ValueError(f"controller must be a quadmpc Controller (missing {attr}), got {type(controller).__name__}")
@@ -138,7 +164,24 @@ class RotorpyController:
         self.params = params if params is not None else VehicleParams()
         if not isinstance(self.params, VehicleParams):
             raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
+        if inner not in ("rotorpy", "quadmpc"):
+            raise ValueError(f"inner must be one of rotorpy, quadmpc; got {inner!r}")
+        self.inner = inner
+        self.vehicle = vehicle if vehicle is not None else RotorpyVehicle()
+        if not isinstance(self.vehicle, RotorpyVehicle):
+            raise ValueError(f"vehicle must be a RotorpyVehicle, got {type(self.vehicle).__name__}")
+        self.gains = gains if gains is not None else PidGains()
+        if not isinstance(self.gains, PidGains):
+            raise ValueError(f"gains must be a PidGains, got {type(self.gains).__name__}")
         self._dt = float(controller.dt)
+        if (isinstance(inner_dt, bool) or not isinstance(inner_dt, (int, float)) or not math.isfinite(inner_dt)
+                or not 0.0 < inner_dt <= self._dt):
+            raise ValueError(f"inner_dt must be a finite number in (0, controller.dt = {self._dt:g}] s, got {inner_dt!r}")
+        self.inner_dt = float(inner_dt)
+        self._alloc = allocation_matrix(self.vehicle)
+        self._hover_speed = hover_rotor_speed(self.params, self.vehicle)
+        self._integral = np.zeros(3)
+        self._att = self._att_prev = None
         self.reset_pending = True
         self.fallbacks = 0
         self.updates = 0
@@ -155,6 +198,8 @@ class RotorpyController:
         self.fallbacks = 0
         self.updates = 0
         self.last_error = ""
+        self._integral = np.zeros(3)
+        self._att = self._att_prev = None
 
     def _fallback(self, why: str) -> None:
         self._u = self._hover.copy()
@@ -179,7 +224,8 @@ class RotorpyController:
                 self.reset(xv, float(t))
             else:
                 self._fallback("non-finite initial state")
-        if float(t) >= self._next_t - 1e-9 * max(1.0, self._dt):
+        updated = float(t) >= self._next_t - 1e-9 * max(1.0, self._dt)
+        if updated:
             self._next_t += self._dt
             self.updates += 1
             if not np.all(np.isfinite(xv)):
@@ -193,13 +239,67 @@ class RotorpyController:
                 except Exception as exc:  # the motors get the safe command, the reason is kept
                     self._fallback(f"controller.step raised {type(exc).__name__} at t = {t:.6g} s: {exc}")
         yaw = float(flat_output.get("yaw", 0.0)) if isinstance(flat_output, dict) else 0.0
-        thrust, q = attitude_command(self._u, yaw if math.isfinite(yaw) else 0.0)
+        yaw = yaw if math.isfinite(yaw) else 0.0
+        if self.inner == "quadmpc":
+            return self._motor_command(state, yaw, updated)
+        thrust, q = attitude_command(self._u, yaw)
         per_rotor = thrust / 4.0
         return {
             "cmd_thrust": thrust, "cmd_q": q, "cmd_moment": np.zeros(3), "cmd_w": np.zeros(3),
             "cmd_v": np.asarray(state["v"], dtype=float).copy() if np.all(np.isfinite(xv)) else np.zeros(3),
             "cmd_acc": self._u / self.params.mass, "cmd_motor_thrusts": np.full(4, per_rotor),
             "cmd_motor_speeds": np.full(4, math.sqrt(per_rotor / RotorpyVehicle().k_eta)),
+        }
+
+    def _motor_command(self, state: dict, yaw: float, updated: bool) -> dict[str, Any]:
+        """quadmpc's inner loop at one simulator step: the ``cmd_motor_speeds`` control dict (all finite)."""
+        from quadmpc.rotorpy.plant import euler_rates, euler_to_quat, quat_to_euler
+
+        g, h = self.gains, self.inner_dt
+        q = np.asarray(state["q"], dtype=float)
+        w = np.asarray(state["w"], dtype=float)
+        finite = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(w)) and np.linalg.norm(q) > 0)
+        euler = quat_to_euler(q) if finite else np.zeros(3)
+        thrust = float(np.linalg.norm(self._u))
+        rate = np.zeros(3)
+        if updated or self._att is None:
+            # The decoupling once per update, as RotorpyPlant(inner="quadmpc"): Θ_d held, its jump over the
+            # first step is the PID's "error" derivative.
+            _, phi_d, theta_d = decouple(self._u, yaw, self.params)
+            att = np.array([float(phi_d), float(theta_d), yaw])
+            prev = euler if self._att_prev is None else self._att_prev
+            rate = wrap_angle(att - prev) / h
+            self._att = self._att_prev = att
+        moment = np.zeros(3)
+        speeds = np.full(4, self._hover_speed)
+        if finite:
+            rates = euler_rates(euler, w)
+            err = wrap_angle(self._att - euler)
+            de = -rates if g.derivative == "measurement" else rate - rates
+            tau = np.asarray(g.kp) * err + np.asarray(g.ki) * self._integral + np.asarray(g.kd) * de
+            if g.torque_limit is not None:
+                tau = np.clip(tau, -np.asarray(g.torque_limit), np.asarray(g.torque_limit))
+            self._integral = np.clip(self._integral + err * h, -np.asarray(g.integral_limit),
+                                     np.asarray(g.integral_limit))
+            cf, sf, st, ct = math.cos(euler[0]), math.sin(euler[0]), math.sin(euler[1]), math.cos(euler[1])
+            ct = math.copysign(max(abs(ct), 1e-6), ct)
+            b = (tau[2] + st * tau[0]) / ct  # M = W^{-T} τ, as RotorpyPlant._pid_moment
+            moment = np.array([tau[0], cf * tau[1] + sf * b, -sf * tau[1] + cf * b])
+            forces = self._alloc @ np.concatenate([[thrust], moment]) / self.vehicle.k_eta
+            speeds = np.sign(forces) * np.sqrt(np.abs(forces))
+        if not np.all(np.isfinite(speeds)):
+            self.fallbacks += 1
+            self.last_error = f"non-finite rotor speeds at the state {q!r}, {w!r}"
+            speeds, moment = np.full(4, self._hover_speed), np.zeros(3)
+        elif not finite:
+            self.fallbacks += 1
+            self.last_error = "non-finite attitude or body rates: hover rotor speeds sent"
+        xv_ok = np.all(np.isfinite(np.asarray(state["v"], dtype=float)))
+        return {
+            "cmd_motor_speeds": speeds, "cmd_motor_thrusts": self.vehicle.k_eta * np.sign(speeds) * speeds**2,
+            "cmd_thrust": thrust, "cmd_moment": moment, "cmd_q": euler_to_quat(self._att), "cmd_w": np.zeros(3),
+            "cmd_v": np.asarray(state["v"], dtype=float).copy() if xv_ok else np.zeros(3),
+            "cmd_acc": self._u / self.params.mass,
         }
 
     def records(self) -> UpdateRecords:

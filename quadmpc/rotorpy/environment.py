@@ -19,7 +19,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from quadmpc.results import ExitStatus, SimResult, UpdateRecords
-from quadmpc.rotorpy.plant import quat_to_euler
+from quadmpc.rotorpy.plant import euler_rates, quat_to_euler
 
 __all__ = ["ROTORPY_EXIT_STATUS", "environment_result"]
 
@@ -30,14 +30,6 @@ ROTORPY_EXIT_STATUS: Mapping[str, ExitStatus] = {
     "OVER_SPEED": ExitStatus.DIVERGED, "OVER_SPIN": ExitStatus.DIVERGED, "FLY_AWAY": ExitStatus.DIVERGED,
     "COLLISION": ExitStatus.DIVERGED,
 }
-
-
-def _euler_rates(euler: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """ZYX Euler rates (rad/s) from body rates ``w`` (rad/s) at angles ``euler`` (rad): ``W(Θ)^{-1} ω``."""
-    phi, theta = euler[0], euler[1]
-    sf, cf, ct, tt = math.sin(phi), math.cos(phi), math.cos(theta), math.tan(theta)
-    yz = w[1] * sf + w[2] * cf
-    return np.array([w[0] + yz * tt, w[1] * cf - w[2] * sf, yz / ct])
 
 
 def environment_result(env: Any, output: Optional[Mapping[str, Any]] = None, *,
@@ -166,7 +158,7 @@ def environment_result(env: Any, output: Optional[Mapping[str, Any]] = None, *,
         a, b = idx[j], idx[j + 1]
         t_out[r] = time[a]
         euler = quat_to_euler(quat[a])
-        x_out[r] = np.concatenate([pos[a], vel[a], euler, _euler_rates(euler, omega[a])])
+        x_out[r] = np.concatenate([pos[a], vel[a], euler, euler_rates(euler, omega[a])])
         u_out[r] = mass * acc[a]
         thrust[r] = float(np.mean(rotor_thrust[a:b]))
         torque[r] = np.mean(commanded_tm[a:b, 1:4], axis=0)

@@ -82,10 +82,11 @@ from quadmpc.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_ang
 from quadmpc.params import VehicleParams
 from quadmpc.plants.base import MAX_INNER_STEPS
 from quadmpc.plants.forcing import DisturbanceInputs, disturbance_inputs
-from quadmpc.rotorpy.vehicle import ROTOR_DIRECTIONS, RotorpyVehicle, hover_rotor_speed
+from quadmpc.rotorpy.vehicle import ROTOR_DIRECTIONS, RotorpyVehicle, allocation_matrix, hover_rotor_speed
 from quadmpc.rotorpy.wind import WindSpec
 
-__all__ = ["INNER_LOOPS", "THRUST_MODES", "RotorpyPlant", "RotorpyStepper", "euler_to_quat", "quat_to_euler"]
+__all__ = ["INNER_LOOPS", "THRUST_MODES", "RotorpyPlant", "RotorpyStepper", "euler_rates", "euler_to_quat",
+           "quat_to_euler"]
 
 #: Valid :attr:`RotorpyPlant.thrust` values.
 THRUST_MODES: tuple[str, ...] = ("norm", "projected")
@@ -127,6 +128,15 @@ def quat_to_euler(q: Any) -> np.ndarray:
     theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return np.array([phi, theta, psi])
+
+
+def euler_rates(euler: Any, w: Any) -> np.ndarray:
+    """ZYX Euler-angle rates (rad/s) of body rates ``w`` (3,) rad/s at angles ``euler`` (φ, θ, ψ) rad: ``W(Θ)^{-1} ω``."""
+    phi, theta = float(euler[0]), float(euler[1])
+    sf, cf, tt, ct = math.sin(phi), math.cos(phi), math.tan(theta), math.cos(theta)
+    w = np.asarray(w, dtype=float).reshape(3)
+    yz = w[1] * sf + w[2] * cf
+    return np.array([w[0] + yz * tt, w[1] * cf - w[2] * sf, yz / ct])
 
 
 # ---------------------------------------------------------------- casadi helpers
@@ -374,14 +384,7 @@ class RotorpyPlant:
 
     def _allocation(self) -> np.ndarray:
         """rotorpy's ``TM_to_f``: (thrust, moment) -> rotor thrusts, shape (4, 4)."""
-        veh = self.vehicle
-        pos = veh.rotor_positions()
-        f_to_tm = np.vstack([
-            np.ones((1, 4)),
-            np.hstack([np.cross(pos[i], np.array([0, 0, 1])).reshape(-1, 1)[0:2] for i in range(4)]),
-            (veh.k_m / veh.k_eta * np.asarray(ROTOR_DIRECTIONS, dtype=float)).reshape(1, -1),
-        ])
-        return np.linalg.inv(f_to_tm)
+        return allocation_matrix(self.vehicle)
 
     def _ctatt_moment(self, x: ca.SX, R_d: ca.SX) -> ca.SX:
         """rotorpy's ``cmd_ctatt`` attitude law: body moment (3,1) N·m at rotorpy state ``x`` (17,1)."""

@@ -27,7 +27,7 @@ import numpy as np
 
 from quadmpc.params import VehicleParams
 
-__all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "hover_rotor_speed", "quad_params", "vehicle_preset"]
+__all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "allocation_matrix", "hover_rotor_speed", "quad_params", "vehicle_preset"]
 
 #: Names accepted by :func:`vehicle_preset` (``--vehicle`` on the command line).
 VEHICLE_NAMES: tuple[str, ...] = ("paper-hummingbird", "paper-hummingbird-noaero")
@@ -184,6 +184,22 @@ def vehicle_preset(name: str) -> RotorpyVehicle:
     if name == "paper-hummingbird-noaero":
         return RotorpyVehicle(aero=False)
     raise ValueError(f"rotorpy vehicle must be one of {', '.join(VEHICLE_NAMES)}; got {name!r}")
+
+
+def allocation_matrix(vehicle: RotorpyVehicle) -> np.ndarray:
+    """rotorpy's ``Multirotor.TM_to_f``: ``[thrust (N), body moment (3, N·m)]`` -> rotor thrusts (N), shape (4, 4).
+
+    The inverse of ``f_to_TM = [1 1 1 1; (r_i × e3)_xy; (k_m/k_eta) dir_i]``
+    with the rotor positions :meth:`RotorpyVehicle.rotor_positions` and spin
+    directions :data:`ROTOR_DIRECTIONS`.
+    """
+    pos = vehicle.rotor_positions()
+    f_to_tm = np.vstack([
+        np.ones((1, 4)),
+        np.hstack([np.cross(pos[i], np.array([0, 0, 1])).reshape(-1, 1)[0:2] for i in range(4)]),
+        (vehicle.k_m / vehicle.k_eta * np.asarray(ROTOR_DIRECTIONS, dtype=float)).reshape(1, -1),
+    ])
+    return np.linalg.inv(f_to_tm)
 
 
 def hover_rotor_speed(params: VehicleParams, vehicle: RotorpyVehicle) -> float:
