@@ -210,6 +210,37 @@ static casadi_real qe_dot(const casadi_real* a, const casadi_real* b, casadi_int
   return (s0 + s1) + (s2 + s3);
 }
 
+/* y <- y - a x (y and x do not overlap; restrict spares the compiler's run-time overlap checks). */
+static void qe_axmy(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) y[i] -= a * x[i];
+}
+
+/* y <- y + a x (non-overlapping). */
+static void qe_axpy(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) y[i] += a * x[i];
+}
+
+/* y <- a .* b (y overlaps neither). */
+static void qe_mul(casadi_real* restrict y, const casadi_real* restrict a, const casadi_real* restrict b, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) y[i] = a[i] * b[i];
+}
+
+/* y <- a + h x, element by element (non-overlapping). */
+static void qe_shift_along(casadi_real* restrict y, const casadi_real* restrict a, casadi_real h,
+                           const casadi_real* restrict x, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) y[i] = a[i] + h * x[i];
+}
+
+/* y <- (y - b) / h, element by element (non-overlapping). */
+static void qe_difference(casadi_real* restrict y, const casadi_real* restrict b, casadi_real h, casadi_int n) {
+  casadi_int i;
+  for (i = 0; i < n; ++i) y[i] = (y[i] - b[i]) / h;
+}
+
 static int qe_finite(const casadi_real* a, casadi_int n) {
   casadi_int i;
   for (i = 0; i < n; ++i) if (!isfinite(a[i])) return 0;
@@ -271,12 +302,14 @@ static void qe_delta(const casadi_real* set, casadi_real t, casadi_int N, casadi
  * interpreter of CasADi's SX instructions; each operation as CasADi's own virtual machine computes it).
  * One pass over the instructions serves every stage: the work holds value v of stage i at
  * w[v stride + i] (stride >= nst), so each instruction is decoded once and applied in a loop over the
- * stages. t_i = t + i delta, or t, t + delta0, t + delta0 + delta, ... when delta0 != delta. */
+ * stages. t_i = t + i delta, or t, t + delta0, t + delta0 + delta, ... when delta0 != delta. Every value
+ * has its own slot (quadmpc.engine.program writes single-assignment code), so the destination row of an
+ * instruction never overlaps its operands' rows (restrict). */
 #define QE_PLOOP(expr)                                                                             \
   do {                                                                                             \
-    casadi_real* wd_ = w + d * stride;                                                             \
-    const casadi_real* wa_ = w + a * stride;                                                       \
-    const casadi_real* wb_ = w + b * stride;                                                       \
+    casadi_real* restrict wd_ = w + d * stride;                                                    \
+    const casadi_real* restrict wa_ = w + a * stride;                                              \
+    const casadi_real* restrict wb_ = w + b * stride;                                              \
     for (i = 0; i < nst; ++i) {                                                                    \
       const casadi_real va = wa_[i], vb = wb_[i];                                                  \
       (void)vb;                                                                                    \
@@ -851,9 +884,9 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     if (use_ad) {                                                                                   \
       qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, (vin), 0, 0, 0, 0, (vout));    \
     } else {                                                                                        \
-      for (i = 0; i < n; ++i) s.Ut[i] = U[i] + h * (vin)[i];                                        \
+      qe_shift_along(s.Ut, U, h, (vin), n);                                                         \
       qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt);  \
-      for (i = 0; i < n; ++i) (vout)[i] = ((vout)[i] - s.Fs[i]) / h;                                \
+      qe_difference((vout), s.Fs, h, n);                                                            \
     }                                                                                               \
   } while (0)
 
@@ -895,11 +928,11 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           casadi_real* vk1 = s.V + (k + 1) * n;
           casadi_real* Hk = s.H + k * ld;
           casadi_real hnext, den;
-          for (i = 0; i < n; ++i) s.zv[i] = s.minv[i] * s.V[k * n + i];
+          qe_mul(s.zv, s.minv, s.V + k * n, n);
           QE_MATVEC(s.zv, vk1);
           for (j = 0; j <= k; ++j) {
             Hk[j] = qe_dot(vk1, s.V + j * n, n);
-            for (i = 0; i < n; ++i) vk1[i] -= Hk[j] * s.V[j * n + i];
+            qe_axmy(vk1, Hk[j], s.V + j * n, n);
           }
           hnext = sqrt(qe_dot(vk1, vk1, n));
           for (j = 0; j < k; ++j) { /* previous rotations */
@@ -929,7 +962,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
         }
         for (i = 0; i < n; ++i) s.zv[i] = 0.0;
         for (j = 0; j < iters; ++j)
-          for (i = 0; i < n; ++i) s.zv[i] += s.y[j] * s.V[j * n + i];
+          qe_axpy(s.zv, s.y[j], s.V + j * n, n);
         for (i = 0; i < n; ++i) W[i] += s.minv[i] * s.zv[i];
       }
     }
