@@ -431,9 +431,10 @@ static void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_re
     arg[3] = lam + (i + 1) * QE_NX; arg[4] = ps + i * QE_NPS; arg[5] = pg; arg[6] = &eps; arg[7] = i ? &delta : &delta0;
     res[0] = lam + i * QE_NX; res[1] = F + i * QE_NU; res[2] = s->hup + i * QE_NU;
     qe_grad(arg, res, s->ciw, s->cw, 0);
-    if (i + 1 < N)
-      for (j = 0; j < QE_NU; ++j) F[i * QE_NU + j] = F[i * QE_NU + j] + s->hup[(i + 1) * QE_NU + j];
   }
+  /* The smoothing's coupling: stage i's H_u gains stage i+1's H_up. */
+  for (i = 0; i + 1 < N; ++i)
+    for (j = 0; j < QE_NU; ++j) F[i * QE_NU + j] = F[i * QE_NU + j] + s->hup[(i + 1) * QE_NU + j];
   if (scale != 1.0)
     for (i = 0; i < N * QE_NU; ++i) F[i] *= scale;
 }
@@ -893,17 +894,21 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     /* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
     if (set[QE_S_PRECOND] != 0.0) {
       const casadi_real de1 = delta * eps * scale, de0 = delta0 * eps * scale;
-      for (i = 0; i < n; ++i) {
-        const casadi_int jj = i % QE_NU;
-        const casadi_real de = i < QE_NU ? de0 : de1;
-        casadi_real mm = D0[i];
-        if (barrier) {
-          const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i];
-          if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
-          else if (isfinite(qe_umin[jj])) mm += de * (1.0 / (a * a));
-          else if (isfinite(qe_umax[jj])) mm += de * (1.0 / (bb * bb));
+      casadi_int st_;
+      /* Stage by stage, the input index jj innermost: the bounds of each jj are compile-time constants. */
+      for (st_ = 0, i = 0; st_ < N; ++st_) {
+        const casadi_real de = st_ ? de1 : de0;
+        casadi_int jj;
+        for (jj = 0; jj < QE_NU; ++jj, ++i) {
+          casadi_real mm = D0[i];
+          if (barrier) {
+            const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i];
+            if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
+            else if (isfinite(qe_umin[jj])) mm += de * (1.0 / (a * a));
+            else if (isfinite(qe_umax[jj])) mm += de * (1.0 / (bb * bb));
+          }
+          s.minv[i] = mm > 0.0 ? 1.0 / mm : 1.0;
         }
-        s.minv[i] = mm > 0.0 ? 1.0 / mm : 1.0;
       }
     } else {
       for (i = 0; i < n; ++i) s.minv[i] = 1.0;
@@ -986,16 +991,19 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     const casadi_real tau = set[QE_S_TAU];
     casadi_real vdot_s = 0.0, vdot_z = 0.0;
     int use_aux = 0;
-    for (i = 0; i < n; ++i) {
-      const casadi_int jj = i % QE_NU;
-      if (barrier) {
-        const casadi_real lo = qe_umin[jj] + qe_margin[jj], hi = qe_umax[jj] - qe_margin[jj];
-        if (s.Ut[i] > hi) s.Ut[i] = U[i] + tau * (hi - U[i]);
-        else if (s.Ut[i] < lo) s.Ut[i] = U[i] + tau * (lo - U[i]);
-        U[i] = qe_clip(s.Ut[i], lo, hi);
-      } else {
-        U[i] = s.Ut[i];
+    if (barrier) {
+      for (i = 0; i < n; i += QE_NU) {
+        casadi_int jj;
+        for (jj = 0; jj < QE_NU; ++jj) {
+          const casadi_real lo = qe_umin[jj] + qe_margin[jj], hi = qe_umax[jj] - qe_margin[jj];
+          casadi_real* ut = s.Ut + i + jj;
+          if (*ut > hi) *ut = U[i + jj] + tau * (hi - U[i + jj]);
+          else if (*ut < lo) *ut = U[i + jj] + tau * (lo - U[i + jj]);
+          U[i + jj] = qe_clip(*ut, lo, hi);
+        }
       }
+    } else {
+      qe_copy(U, s.Ut, n);
     }
     for (j = 0; j < QE_NU; ++j) s.us[j] = qe_clip(U[j], qe_umin[j], qe_umax[j]);
     /* The auxiliary law at the measured state (clipped: zc) and V-dot at u* and at zc in one call. */
