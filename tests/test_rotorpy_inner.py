@@ -200,3 +200,38 @@ def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
     settings = estimator_for_plant(RotorpyPlant(inner="quadmpc"), 2.0)
     assert settings.lag == pytest.approx(gains.kd[0] / gains.kp[0] + 0.005, rel=1e-12)
     assert settings.drag == estimator_for_plant(RotorpyPlant(), 2.0).drag
+
+
+def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
+    """`--rotorpy-inner quadmpc` reaches the plant flown by sweep (one definition: cli.options.rotorpy_options,
+    config.rotorpy_plant_kwargs): a 1 s smc run from the paper's 0.4 m offset saturates quadmpc's PID at the start
+    and never rotorpy's cmd_ctatt loop (reference: the 3 s flight above and the README's campaigns, share 0);
+    bench and compare record the option in their settings."""
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+    from quadmpc.config import rotorpy_plant_kwargs
+    from quadmpc.params import VehicleParams
+    from quadmpc.plants import make_plant
+
+    plant = make_plant("rotorpy", VehicleParams(), 0.1, **rotorpy_plant_kwargs({"rotorpy_inner": "quadmpc"}))
+    assert plant.inner == "quadmpc"
+    runner = CliRunner()
+    shares = {}
+    for inner in INNER_LOOPS:
+        res = runner.invoke(cli, ["sweep", "--serial", "--runs", "1", "--controllers", "smc", "--scenario",
+                                  "mass-mismatch", "--duration", "1", "--plant", "rotorpy", "--rotorpy-inner", inner,
+                                  "--out", str(tmp_path / f"s-{inner}"), "--no-progress"])
+        assert res.exit_code == 0, res.output
+        record = json.loads(next((tmp_path / f"s-{inner}" / "runs").glob("*.json")).read_text())
+        assert record["rotorpy"]["rotorpy_inner"] == inner and record["status"] == "ok"
+        shares[inner] = record["rotor_saturation_share"]
+    assert shares["rotorpy"] == 0.0 and shares["quadmpc"] > 0.0
+    res = runner.invoke(cli, ["bench", "--plant", "rotorpy", "--rotorpy-inner", "quadmpc", "--controllers", "smc",
+                              "--N", "5", "--repeat", "1", "--duration", "0.5", "--json", str(tmp_path / "b.json"),
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "b.json").read_text())["settings"]["rotorpy"]["rotorpy_inner"] == "quadmpc"
+    res = runner.invoke(cli, ["compare", "--plant", "rigid", "--rotorpy-inner", "quadmpc", "--quick", "--out",
+                              str(tmp_path / "c")])
+    assert res.exit_code == 2 and "rotorpy" in res.output and not (tmp_path / "c" / "report.md").exists()
