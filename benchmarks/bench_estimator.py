@@ -4,89 +4,101 @@ Flies the paper's lissajous (30 s, N = 10, k_max = 5) on
 
 * rotorpy (``quadmpc.rotorpy.RotorpyPlant``: the issue-10 vehicle, rotorpy's
   default attitude gains, aerodynamics on) without wind, in a constant 2 m/s
-  x wind and in Dryden turbulence (mean 2 m/s x, σ = (1, 1, 0.5) m/s as
-  measured at the vehicle, seed 0);
+  x wind and in Dryden turbulence (mean 2 m/s x, σ = (1, 1, 0.5) m/s
+  stationary, seed 0; ``--dryden-seeds`` adds further seeds for the preset
+  and ``smc``);
 * the own rigid plant (attitude PID at 120 rad/s, no drag), nominal;
 
 with these controllers:
 
-=====================  =====================================================
-label                  configuration
-=====================  =====================================================
-cgmres (paper)         Δt = δ = 0.1 s, Euler (today's defaults)
-cgmres 100 Hz          update rate 100 Hz, δ = 0.1 s, RK4 prediction
-cgmres+KF              the same + the [p, v, d] Kalman filter of
-                       quadmpc.estimation (bandwidth 4 rad/s, the plant's
-                       force lag (LAG below), rotorpy's linear rotor drag D
-                       on rotorpy, D = 0 on the own plant)
-cgmres+KF, no drag     the same without D in the filter
-improved+KF            the same with the strict Lyapunov check
-cgmres (paper)+KF      10 Hz Euler with the filter at its default bandwidth
-                       (1.5 rad/s; 2 rad/s is its limit at 10 Hz)
-cgmres fast            100 Hz, RK4, "fast" tuning (not the paper's):
-                       position weights × 10 (Q = 1000, 1000, 3200, 300,
-                       340, 160), first interval = Δt (ρ = 1 as the paper)
-cgmres fast+KF         the same + the filter at bandwidth 2 rad/s
-improved fast+KF       the same with the strict Lyapunov check
-smc                    ζ_aux alone at 10 Hz and at 100 Hz
-=====================  =====================================================
+==========================  =====================================================
+label                       configuration
+==========================  =====================================================
+cgmres (paper)              Δt = δ = 0.1 s, Euler (the paper's controller)
+cgmres (paper)+KF           the same + the [p, v, d] Kalman filter of
+                            quadmpc.estimation at its default bandwidth
+                            (1.5 rad/s; 2 rad/s is its limit at 10 Hz)
+cgmres 100 Hz               update rate 100 Hz, δ = 0.1 s, RK4, paper weights
+cgmres 100 Hz+KF            the same + the filter (4 rad/s, the plant's force
+                            lag, rotorpy's linear rotor drag D in the filter
+                            only, its thrust limit)
+cgmres 100 Hz+KF+D          the same with D in the prediction model too
+improved 100 Hz+KF+D        the same with the strict Lyapunov check
+cgmres preset, no KF        the ``offset-free`` preset (quadmpc.presets) without
+                            its filter (D in the prediction kept)
+cgmres preset, D in KF only the preset with model_drag = 0
+**cgmres preset**           ``preset_config("offset-free", plant)``: 100 Hz, RK4,
+                            first interval Δt, Q position × 4, filter 4 rad/s,
+                            D in the prediction, ζ_aux gains k1 = 6, k2 = 7
+**improved preset**         the same with the strict Lyapunov check
+improved preset, paper ζ    the same with the paper's ζ_aux gains (4, 4)
+smc                         ζ_aux alone at 10 Hz and at 100 Hz (paper gains)
+smc 100 Hz, preset gains    ζ_aux alone, k1 = 6, k2 = 7
+==========================  =====================================================
 
 and prints, per scenario, RMSE after 5 s (max error after 5 s) in mm and the
-fallback rate. ``--out`` writes the table (Markdown) and ``--json`` the numbers.
+fallback rate (share of updates flown by ζ_aux). ``--out`` writes the table
+(Markdown) and ``--json`` the numbers.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_estimator.py [--duration 30] [--out FILE.md] [--json FILE.json]
+    .venv/bin/python benchmarks/bench_estimator.py [--duration 30] [--dryden-seeds 0 1 2 3 4]
+                                                   [--out FILE.md] [--json FILE.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 
 import numpy as np
 
 from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
+from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, estimator_for_plant
 from quadmpc.inner import PidGains
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import PAPER_Q, VehicleParams
 from quadmpc.plants import RigidBodyPlant
+from quadmpc.presets import OFFSET_FREE_BANDWIDTH, preset_config
 from quadmpc.sim import simulate
+from quadmpc.solvers.smc import SmcSettings
 
-
-#: The "fast" tuning (beyond the paper): 100 Hz, RK4, position weights × 10, first interval = Δt.
+#: The former "fast" tuning (position weights × 10, filter 2 rad/s; README: improved falls short with it).
 FAST_Q = tuple(10.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q))
 FAST = dict(rate=100.0, discretization="rk4", first_interval="update", Q=FAST_Q)
-
 
 #: First-order force lag of each plant's inner loop in the filter's model, s: rotorpy's
 #: 23 rad/s attitude loop (ROTORPY_LAG) and the own plant's 120 rad/s PID (K_D/K_P).
 LAG = {"rotorpy": ROTORPY_LAG, "own": PidGains().kd[0] / PidGains().kp[0]}
 
+#: Labels flown on the extra Dryden seeds.
+SEED_LABELS = ("cgmres preset", "improved preset", "smc 100 Hz")
 
-def controllers(drag: tuple, lag: float, max_thrust=None) -> dict:
-    """The configurations flown, for a plant with linear drag ``drag`` (N·s/m), force lag ``lag`` (s)
-    and largest thrust ``max_thrust`` (N, None: unlimited)."""
-    kf = EstimatorSettings(bandwidth=4.0, lag=lag, drag=drag, max_thrust=max_thrust)
-    kf_fast = EstimatorSettings(bandwidth=2.0, lag=lag, drag=drag, max_thrust=max_thrust)
-    fast = dict(rate=100.0, discretization="rk4")
+
+def controllers(plant) -> dict:
+    """The configurations flown, for the nominal ``plant`` (its lag, drag and thrust limit)."""
+    kf_paper = estimator_for_plant(plant)  # 1.5 rad/s
+    kf = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
+    drag = tuple(kf.drag)
+    hz100 = dict(rate=100.0, discretization="rk4")
+    preset = preset_config("offset-free", plant)
     return {
         "cgmres (paper)": ControllerConfig(name="cgmres"),
-        "cgmres (paper)+KF": ControllerConfig(name="cgmres", estimator=EstimatorSettings(drag=drag, lag=lag,
-                                                                                      max_thrust=max_thrust)),
-        "cgmres 100 Hz": ControllerConfig(name="cgmres", **fast),
-        "cgmres+KF": ControllerConfig(name="cgmres", estimator=kf, **fast),
-        "cgmres+KF, no drag": ControllerConfig(name="cgmres", estimator=EstimatorSettings(
-            bandwidth=4.0, lag=lag, max_thrust=max_thrust), **fast),
-        "improved 100 Hz": ControllerConfig(name="improved", **fast),
-        "improved+KF": ControllerConfig(name="improved", estimator=kf, **fast),
-        "cgmres fast": ControllerConfig(name="cgmres", **FAST),
-        "cgmres fast+KF": ControllerConfig(name="cgmres", estimator=kf_fast, **FAST),
-        "improved fast+KF": ControllerConfig(name="improved", estimator=kf_fast, **FAST),
+        "cgmres (paper)+KF": ControllerConfig(name="cgmres", estimator=kf_paper),
+        "cgmres 100 Hz": ControllerConfig(name="cgmres", **hz100),
+        "cgmres 100 Hz+KF": ControllerConfig(name="cgmres", estimator=kf, **hz100),
+        "cgmres 100 Hz+KF+D": ControllerConfig(name="cgmres", estimator=kf, model_drag=drag, **hz100),
+        "improved 100 Hz+KF+D": ControllerConfig(name="improved", estimator=kf, model_drag=drag, **hz100),
+        "cgmres preset, no KF": dataclasses.replace(preset, estimator=None),
+        "cgmres preset, D in KF only": dataclasses.replace(preset, model_drag=(0.0, 0.0, 0.0)),
+        "cgmres preset": preset,
+        "improved preset": preset_config("offset-free", plant, name="improved"),
+        "improved preset, paper ζ": preset_config("offset-free", plant, name="improved", smc_gains=None),
         "smc": ControllerConfig(name="smc"),
         "smc 100 Hz": ControllerConfig(name="smc", rate=100.0),
+        "smc 100 Hz, preset gains": ControllerConfig(name="smc", rate=100.0, smc_gains=SmcSettings(k1=6.0, k2=7.0)),
     }
 
 
@@ -110,6 +122,8 @@ def fly(config: ControllerConfig, stepper, duration: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--dryden-seeds", type=int, nargs="*", default=[0, 1, 2, 3, 4],
+                        help="Dryden seeds for the preset and smc (seed 0 is flown by every configuration)")
     parser.add_argument("--out", default=None, help="write the Markdown table here")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
@@ -120,12 +134,15 @@ def main() -> None:
 
     params = VehicleParams()
     vehicle = RotorpyVehicle()
-    drag = rotor_drag_coefficients(params, vehicle)
-    winds = {
-        "rotorpy, no wind": WindSpec(),
-        "rotorpy, constant 2 m/s": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
-        "rotorpy, Dryden": WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=0),
-    }
+    nominal = {"rotorpy": RotorpyPlant(params=params, vehicle=vehicle), "own": RigidBodyPlant()}
+    drag = estimator_for_plant(nominal["rotorpy"]).drag
+
+    def dryden(seed):
+        return WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=seed)
+
+    winds = {"rotorpy, no wind": WindSpec(), "rotorpy, constant 2 m/s": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
+             "rotorpy, Dryden": dryden(0)}
+    winds.update({f"rotorpy, Dryden seed {s}": dryden(s) for s in args.dryden_seeds if s != 0})
     steppers: dict = {}
 
     def stepper(scenario: str, dt: float):
@@ -137,28 +154,40 @@ def main() -> None:
                 steppers[key] = RotorpyPlant(params=params, vehicle=vehicle, wind=winds[scenario], outer_dt=dt).compile()
         return steppers[key]
 
-    scenarios = list(winds) + ["own rigid, nominal"]
+    scenarios = ["rotorpy, no wind", "rotorpy, constant 2 m/s", "rotorpy, Dryden", "own rigid, nominal"]
+    seed_scenarios = [s for s in winds if s.startswith("rotorpy, Dryden seed")]
     results: dict = {}
     t0 = time.perf_counter()
-    for scenario in scenarios:
-        own = scenario.startswith("own")
-        d = (0.0, 0.0, 0.0) if own else drag
+    for scenario in scenarios + seed_scenarios:
+        configs = controllers(nominal["own" if scenario.startswith("own") else "rotorpy"])
+        if scenario in seed_scenarios:
+            configs = {k: v for k, v in configs.items() if k in SEED_LABELS}
         results[scenario] = {}
-        for label, config in controllers(d, LAG["own" if own else "rotorpy"],
-                                         None if own else rotor_thrust_limit(vehicle)).items():
+        for label, config in configs.items():
             row = fly(config, stepper(scenario, config.update_period), args.duration)
             results[scenario][label] = row
-            print(f"{scenario:26s} {label:18s} {row['status']:>4s} {row['rmse_after_5s_mm']:8.2f} "
+            print(f"{scenario:30s} {label:28s} {row['status']:>4s} {row['rmse_after_5s_mm']:8.2f} "
                   f"({row['max_after_5s_mm']:.2f}) mm  fallback {100 * row['fallback_rate']:5.1f} %", flush=True)
-    labels = list(controllers(drag, LAG["rotorpy"]))
+    labels = list(controllers(nominal["rotorpy"]))
     lines = ["| controller | " + " | ".join(scenarios) + " |", "|---" * (len(scenarios) + 1) + "|"]
     for label in labels:
         cells = []
         for scenario in scenarios:
             r = results[scenario][label]
-            fb = f", fallback {100 * r['fallback_rate']:.0f} %" if r["fallback_rate"] > 0 else ""
+            fb = f", ζ_aux {100 * r['fallback_rate']:.0f} %" if r["fallback_rate"] > 0 else ""
             cells.append(f"{r['rmse_after_5s_mm']:.2f} ({r['max_after_5s_mm']:.1f}){fb}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if seed_scenarios:
+        seeds = ["rotorpy, Dryden"] + seed_scenarios
+        lines += ["", "| controller | " + " | ".join(f"Dryden seed {s}" for s in [0] + [int(x.split()[-1]) for x in
+                                                                                    seed_scenarios]) + " | mean |",
+                  "|---" * (len(seeds) + 2) + "|"]
+        for label in SEED_LABELS:
+            vals = [results[s][label]["rmse_after_5s_mm"] for s in seeds]
+            lines.append(f"| {label} | " + " | ".join(f"{v:.2f}" for v in vals) + f" | {np.mean(vals):.2f} |")
+        ratio = [results[s]["improved preset"]["rmse_after_5s_mm"] / results[s]["cgmres preset"]["rmse_after_5s_mm"]
+                 for s in seeds]
+        lines.append(f"\nimproved preset / cgmres preset over the Dryden seeds: worst {max(ratio):.3f}")
     table = "\n".join(lines)
     print()
     print(f"RMSE after 5 s (max error after 5 s) in mm, lissajous {args.duration:g} s; rotorpy linear drag "

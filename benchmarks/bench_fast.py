@@ -8,15 +8,19 @@ and on rotorpy (no wind), and reports the RMSE after 5 s against the speed:
 =====================  =====================================================
 label                  configuration
 =====================  =====================================================
-cgmres (paper)         Δt = δ = 0.1 s, Euler, paper weights (today)
+cgmres (paper)         Δt = δ = 0.1 s, Euler, paper weights (the paper's)
 improved (paper)       the same with the strict Lyapunov check
 smc                    ζ_aux alone at 10 Hz
 cgmres 100 Hz          100 Hz updates, RK4, first interval = Δt, paper weights
-cgmres fast            100 Hz, RK4, first interval = Δt, position weights × 10
-cgmres fast+KF         100 Hz, RK4, first interval = Δt, position weights × 10,
-                       + the [p, v, d] Kalman filter (bandwidth 2 rad/s, the
-                       plant's lag, drag and thrust limit; see
-                       bench_estimator.py)
+cgmres ×10+KF          100 Hz, RK4, first interval = Δt, position weights × 10,
+                       + the [p, v, d] Kalman filter (2 rad/s, the plant's
+                       lag, drag in the filter, thrust limit): the former
+                       "fast" configuration
+cgmres preset, no KF   the ``offset-free`` preset (quadmpc.presets) without
+                       its filter
+cgmres preset          ``preset_config("offset-free", plant)``: 100 Hz, RK4,
+                       first interval Δt, position weights × 4, filter
+                       4 rad/s, rotor drag in the filter and the prediction
 =====================  =====================================================
 
 Writes the figure of error against speed (``--figure``, default
@@ -31,6 +35,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 
@@ -40,27 +45,32 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bench_estimator import FAST, LAG, fly  # noqa: E402  (same folder)
+from bench_estimator import FAST, fly  # noqa: E402  (same folder)
 from quadmpc.controllers import ControllerConfig  # noqa: E402
-from quadmpc.estimation import EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit  # noqa: E402
+from quadmpc.estimation import estimator_for_plant  # noqa: E402
 from quadmpc.io import atomic_path, atomic_write_text, strict_json  # noqa: E402
 from quadmpc.params import VehicleParams  # noqa: E402
 from quadmpc.plants import RigidBodyPlant  # noqa: E402
+from quadmpc.presets import preset_config  # noqa: E402
 from quadmpc.references import Circle  # noqa: E402
 
-LABELS = ("cgmres (paper)", "improved (paper)", "smc", "cgmres 100 Hz", "cgmres fast", "cgmres fast+KF")
+LABELS = ("cgmres (paper)", "improved (paper)", "smc", "cgmres 100 Hz", "cgmres ×10+KF", "cgmres preset, no KF",
+          "cgmres preset")
 
 
-def configs(ref: Circle, drag: tuple, lag: float, max_thrust) -> dict:
-    kf = EstimatorSettings(bandwidth=2.0, lag=lag, drag=drag, max_thrust=max_thrust)
+def configs(ref: Circle, plant) -> dict:
+    """The configurations flown on the circle ``ref`` for the nominal ``plant``."""
+    preset = preset_config("offset-free", plant, reference=ref)
     return {
         "cgmres (paper)": ControllerConfig(name="cgmres", reference=ref),
         "improved (paper)": ControllerConfig(name="improved", reference=ref),
         "smc": ControllerConfig(name="smc", reference=ref),
         "cgmres 100 Hz": ControllerConfig(name="cgmres", reference=ref, rate=100.0, discretization="rk4",
                                           first_interval="update"),
-        "cgmres fast": ControllerConfig(name="cgmres", reference=ref, **FAST),
-        "cgmres fast+KF": ControllerConfig(name="cgmres", reference=ref, estimator=kf, **FAST),
+        "cgmres ×10+KF": ControllerConfig(name="cgmres", reference=ref, estimator=estimator_for_plant(plant, 2.0),
+                                          **FAST),
+        "cgmres preset, no KF": dataclasses.replace(preset, estimator=None),
+        "cgmres preset": preset,
     }
 
 
@@ -78,8 +88,7 @@ def main() -> None:
 
     params = VehicleParams()
     vehicle = RotorpyVehicle()
-    plants = {"own rigid": ((0.0, 0.0, 0.0), LAG["own"], None),
-              "rotorpy": (rotor_drag_coefficients(params, vehicle), LAG["rotorpy"], rotor_thrust_limit(vehicle))}
+    plants = {"own rigid": RigidBodyPlant(), "rotorpy": RotorpyPlant(params=params, vehicle=vehicle)}
     steppers: dict = {}
 
     def stepper(plant: str, dt: float):
@@ -93,8 +102,8 @@ def main() -> None:
     t0 = time.perf_counter()
     for v in args.speeds:
         ref = Circle(radius=1.5, omega=v / 1.5)
-        for plant, (drag, lag, max_thrust) in plants.items():
-            for label, config in configs(ref, drag, lag, max_thrust).items():
+        for plant, nominal in plants.items():
+            for label, config in configs(ref, nominal).items():
                 row = fly(config, stepper(plant, config.update_period), args.duration)
                 results[plant][label][v] = row
                 print(f"{v:4.1f} m/s {plant:9s} {label:17s} {row['status']:>4s} {row['rmse_after_5s_mm']:9.2f} mm "

@@ -4,8 +4,10 @@ Each run flies the paper's lissajous (30 s) on rotorpy (issue-10 vehicle, no
 wind) whose mass is the model's × U(0.7, 1.3) (inertia unchanged; numpy
 ``default_rng(seed)``); the controller keeps the nominal model. Reported per
 configuration: runs ending ``ok`` and not ``degraded``, and the RMSE after 5 s
-median / p90 / worst. Configurations as in bench_estimator.py: ``cgmres+KF``
-(100 Hz, RK4, paper weights, filter at 4 rad/s) and ``cgmres fast+KF``.
+median / p90 / worst. Configurations: the ``offset-free`` preset
+(``quadmpc.presets``; ``cgmres preset`` and ``improved preset``, built for the
+*nominal* plant) and, as before, ``cgmres 100 Hz+KF`` (100 Hz, RK4, paper
+weights, filter at 4 rad/s, drag in the filter only).
 
 Usage::
 
@@ -20,11 +22,12 @@ import time
 
 import numpy as np
 
-from bench_estimator import FAST, fly  # noqa: E402  (same folder)
+from bench_estimator import fly  # noqa: E402  (same folder)
 from quadmpc.controllers import ControllerConfig  # noqa: E402
 from quadmpc.estimation import estimator_for_plant  # noqa: E402
 from quadmpc.io import atomic_write_text, strict_json  # noqa: E402
 from quadmpc.params import VehicleParams  # noqa: E402
+from quadmpc.presets import preset_config  # noqa: E402
 
 
 def main() -> None:
@@ -41,9 +44,10 @@ def main() -> None:
     model = VehicleParams()
     nominal = RotorpyPlant(outer_dt=0.01)
     configs = {
-        "cgmres+KF": ControllerConfig(name="cgmres", rate=100.0, discretization="rk4",
-                                      estimator=estimator_for_plant(nominal, 4.0)),
-        "cgmres fast+KF": ControllerConfig(name="cgmres", estimator=estimator_for_plant(nominal, 2.0), **FAST),
+        "cgmres preset": preset_config("offset-free", nominal),
+        "improved preset": preset_config("offset-free", nominal, name="improved"),
+        "cgmres 100 Hz+KF": ControllerConfig(name="cgmres", rate=100.0, discretization="rk4",
+                                             estimator=estimator_for_plant(nominal, 4.0)),
     }
     rows: dict = {label: [] for label in configs}
     t0 = time.perf_counter()

@@ -32,7 +32,7 @@ from quadmpc.params import VehicleParams
 from quadmpc.references import Lissajous, Reference
 from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
-from quadmpc.solvers.smc import SmcController, SmcControllerSettings
+from quadmpc.solvers.smc import SmcController, SmcControllerSettings, SmcSettings
 from quadmpc.validation import Real, Vector
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
@@ -110,6 +110,11 @@ class ControllerConfig:
         [0, 100]; C/GMRES controllers only. With ``estimator``, the filter's
         own drag that the prediction does not carry is held over the horizon
         as a bias (:meth:`DisturbanceObserver.prediction_bias`).
+    smc_gains : SmcSettings or None
+        Gains of ζ_aux: the auxiliary law of the C/GMRES controllers'
+        Lyapunov check (``CgmresSettings.smc``) and the law of ``smc``
+        (``SmcControllerSettings.gains``); not for ``ipopt``. Default None =
+        the paper's :class:`SmcSettings` (k1 = k2 = 4, ...).
     """
 
     name: str = "improved"
@@ -131,6 +136,7 @@ class ControllerConfig:
     rho: float | None = None
     estimator: EstimatorSettings | None = None
     model_drag: tuple = (0.0, 0.0, 0.0)
+    smc_gains: SmcSettings | None = None
 
     def __post_init__(self):
         if self.name not in CONTROLLER_NAMES:
@@ -157,6 +163,11 @@ class ControllerConfig:
         object.__setattr__(self, "model_drag", tuple(float(v) for v in drag))
         if any(self.model_drag) and self.name in ("ipopt", "smc"):
             raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
+        if self.smc_gains is not None:
+            if not isinstance(self.smc_gains, SmcSettings):
+                raise ValueError(f"smc_gains must be an SmcSettings or None, got {type(self.smc_gains).__name__}")
+            if self.name == "ipopt":
+                raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -190,9 +201,11 @@ class ControllerConfig:
             return IpoptSettings(ocp=ocp, dt=self.update_period, name=self.name)
         if self.name == "smc":
             return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.update_period,
-                                         u_min=self.u_min, u_max=self.u_max, name=self.name)
+                                         u_min=self.u_min, u_max=self.u_max, name=self.name,
+                                         **({} if self.smc_gains is None else {"gains": self.smc_gains}))
         common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
-                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0)
+                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
+                      **({} if self.smc_gains is None else {"smc": self.smc_gains}))
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates

@@ -83,8 +83,9 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     wd = pg[GLOBAL_LAYOUT["aux_bias"]][0] * d
     p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
     gravity = ca.DM([0.0, 0.0, g])
-    # With D = 0 the drag terms are exact zeros: the same bits as the drag-free model.
-    f = ca.vertcat(x[3:6], u / m - gravity + d - D * x[3:6] / m)
+    # (u − D∘v)/m: with D = 0 the same bits as the drag-free u/m, and 3 multiplications and
+    # subtractions per stage evaluation instead of extra divisions.
+    f = ca.vertcat(x[3:6], (u - D * x[3:6]) / m - gravity + d)
     xr = ca.vertcat(p_r, v_r)
     feedforward = m * (a_r + gravity) - m * d + D * v_r
     if ocp.control_cost == "deviation":
@@ -108,8 +109,8 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     # (w d and D last, exact zeros when unset).
     vdot = 0
     for j in range(3):
-        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0) + wd[j] - D[j] * x[3 + j] / m
-        vdot = vdot + s[j] * (u[j] / m + base)
+        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0) + wd[j]
+        vdot = vdot + s[j] * ((u[j] - D[j] * x[3 + j]) / m + base)
     lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom / m, z_init=x[3:6] - v_r, V_dot=vdot)
     return OcpDescription(
         name=name, x=x, u=u, p_stage=ps, p_global=pg, f=f, stage_cost=L, terminal_cost=phi,

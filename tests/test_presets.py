@@ -1,0 +1,73 @@
+"""Named configurations (quadmpc.presets) and the ζ_aux gains of a ControllerConfig."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadmpc.controllers import ControllerConfig, make_controller
+from quadmpc.estimation import OffsetFreeController, estimator_for_plant
+from quadmpc.params import PAPER_Q
+from quadmpc.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.presets import OFFSET_FREE, PRESET_NAMES, preset_config, preset_fields
+from quadmpc.references import Circle
+from quadmpc.sim import simulate
+from quadmpc.solvers.smc import SmcSettings
+
+
+def test_offset_free_preset_fields_on_the_rigid_plant():
+    plant = RigidBodyPlant()
+    c = preset_config("offset-free", plant)
+    assert (c.name, c.rate, c.discretization, c.first_interval, c.rho) == ("cgmres", 100.0, "rk4", "update", 1.0)
+    assert c.Q == (400.0, 400.0, 1280.0) + tuple(PAPER_Q[3:])
+    assert c.smc_gains == SmcSettings(k1=6.0, k2=7.0)
+    assert c.estimator == estimator_for_plant(plant, 4.0)
+    assert c.model_drag == (0.0, 0.0, 0.0)  # the own plant has no drag
+    assert preset_config("offset-free", plant, name="improved").name == "improved"
+    assert preset_config("offset-free", plant, reference=Circle(radius=1.5)).reference == Circle(radius=1.5)
+    assert preset_fields("offset-free")["estimator_bandwidth"] == 4.0
+    assert set(OFFSET_FREE) <= {f.name for f in dataclasses.fields(ControllerConfig)}
+
+
+def test_offset_free_preset_on_rotorpy_carries_the_rotor_drag():
+    pytest.importorskip("rotorpy")
+    from quadmpc.rotorpy.plant import RotorpyPlant
+
+    c = preset_config("offset-free", RotorpyPlant())
+    # rotorpy's H-force at hover, 4 ω_hover (k_d, k_d, k_z) (quadmpc.estimation.rotor_drag_coefficients); 1e-4 N·s/m
+    np.testing.assert_allclose(c.model_drag, (0.2495, 0.2495, 0.4864), rtol=0, atol=1e-4)
+    assert c.model_drag == tuple(c.estimator.drag)
+
+
+def test_unknown_preset_is_rejected():
+    for call in (lambda: preset_config("fast", RigidBodyPlant()), lambda: preset_fields("fast")):
+        with pytest.raises(ValueError, match="preset must be one of offset-free"):
+            call()
+    assert PRESET_NAMES == ("offset-free",)
+
+
+def test_smc_gains_reach_the_aux_law_and_smc():
+    gains = SmcSettings(k1=6.0, k2=7.0)
+    assert ControllerConfig(name="improved", smc_gains=gains).settings().smc == gains
+    assert ControllerConfig(name="smc", smc_gains=gains).settings().gains == gains
+    assert ControllerConfig(name="improved").settings().smc == SmcSettings()
+    with pytest.raises(ValueError, match="smc_gains must be an SmcSettings"):
+        ControllerConfig(name="improved", smc_gains={"k1": 6.0})
+    with pytest.raises(ValueError, match="not 'ipopt'"):
+        ControllerConfig(name="ipopt", smc_gains=gains)
+
+
+def test_preset_flies_offset_free_on_the_exact_point_mass():
+    """The preset on the exact point mass (no lag, no drag): the filter's estimate stays at rounding level
+    (reference: 0, tolerance 1e-9 m/s²) and it tracks the lissajous (RMSE after 5 s over a 10 s flight < 1 mm;
+    measured 0.54 mm, the tail of the approach from the paper's start; estimate measured 1.7e-14 m/s²)."""
+    plant = PointMassPlant()
+    c = preset_config("offset-free", plant)
+    ctrl = make_controller(c)
+    assert isinstance(ctrl, OffsetFreeController)
+    res = simulate(ctrl, c.reference, PointMassPlant(outer_dt=c.update_period).compile(), duration=10.0)
+    assert res.status.value == "ok"
+    assert np.max(np.abs(ctrl.estimates())) < 1e-9
+    assert res.metrics()["rmse_after_5s_m"] < 1e-3
