@@ -39,7 +39,12 @@ multiply-adds per update) whose error dynamics ``(I − L C) A`` are checked
 to be stable at construction.
 
 The estimate reaches the controller through ``set_disturbance(d)`` (m/s²):
-the C/GMRES prediction becomes ``v̇ = u/m − g e3 + d`` over the horizon.
+the C/GMRES prediction becomes ``v̇ = (u − D_model∘v)/m − g e3 + d`` over the
+horizon, where ``D_model`` is the drag the prediction carries itself
+(``ControllerConfig.model_drag``, default 0) and ``d = d̂ − (D − D_model)∘v/m``
+at the measured v; ζ_aux and the Lyapunov check of ``improved`` use the same
+model. The configuration that holds issue 10's targets with it is the preset
+``offset-free`` of :mod:`quadmpc.presets`.
 """
 
 from __future__ import annotations
@@ -313,7 +318,8 @@ class OffsetFreeController(Controller):
 
     Every update: the observer predicts over the last period with the input
     applied then and corrects with the measured state; the bias
-    ``d̂ − D v/m`` goes to ``controller.set_disturbance`` (m/s²); then the
+    ``d̂ − (D − D_model)∘v/m`` (D_model = ``controller.drag``, the drag its
+    prediction carries) goes to ``controller.set_disturbance`` (m/s²); then the
     controller's own update runs. Records, bounds and the update period are
     the controller's; :meth:`estimates` gives d̂ per update.
 

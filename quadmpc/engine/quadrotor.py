@@ -24,7 +24,7 @@ of the Lyapunov check is ζ_aux (:mod:`quadmpc.solvers.smc`) with its
 integrator state ``c`` as the law's own state ``z``; its V̇ is written in the
 summation order of the former kernel, so that the contraction check decides alike.
 ζ_aux and V̇ use the prediction's drag and, with weight w, its bias: the law is
-``m(a_r + g e3 − w d) + D∘v + u_nom − m(γ₁ sig(s) + γ₂ sig(s))`` and
+``m(a_r + g e3 − w d) + D∘v + u_nom − m(γ₁ sig^{b/c}(s) + γ₂ sig^{n/m}(s))`` and
 ``V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m)`` (with w d = D = 0, ζ_aux of
 :mod:`quadmpc.solvers.smc`, bit for bit). w = 1 for an external estimate (the
 Kalman filter of :mod:`quadmpc.estimation`: the auxiliary law then answers the
