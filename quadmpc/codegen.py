@@ -8,6 +8,7 @@ reuses a cached one only when :func:`content_hash` matches.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import hashlib
@@ -91,6 +92,12 @@ class KernelSpec:
         callers always give (never null): their generated C reads and writes
         them without CasADi's null-pointer tests (the same operations, fewer
         branches). Default none.
+    split : tuple of str
+        Names of functions that the native build generates into a second
+        translation unit, compiled at the same time as the first (on a
+        second core) and linked with it: the templates call them without
+        inlining them. Default none (one translation unit). :func:`generate_source`
+        always writes the whole kernel as one translation unit.
     """
 
     name: str
@@ -98,6 +105,7 @@ class KernelSpec:
     templates: tuple = ()
     defines: tuple = ()
     strict: tuple = ()
+    split: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -126,6 +134,13 @@ class KernelSpec:
         if unknown:
             raise ValueError(f"KernelSpec.strict names functions the spec does not hold: {unknown}")
         object.__setattr__(self, "strict", strict)
+        split = tuple(str(n) for n in self.split)
+        unknown = sorted(set(split) - names)
+        if unknown:
+            raise ValueError(f"KernelSpec.split names functions the spec does not hold: {unknown}")
+        if len(split) == len(funcs):
+            raise ValueError("KernelSpec.split must leave at least one function in the first translation unit")
+        object.__setattr__(self, "split", split)
         for t in self.templates:
             template_text(t)  # fail at description time on a missing template
 
@@ -255,14 +270,39 @@ def content_hash(spec: KernelSpec, toolchain: Toolchain) -> str:
         put("define", f"{key}={value}")
     for name in spec.strict:
         put("strict", name)
+    for name in spec.split:
+        put("split", name)
     for t in spec.templates:
         put("template-name", t)
         put("template", template_text(t))
     return h.hexdigest()
 
 
+def _casadi_text(spec: KernelSpec, functions: tuple, file_name: str, directory: Path) -> str:
+    """CasADi's C for ``functions`` (generated as ``file_name``, whose stem is its symbol prefix), strict bodies."""
+    with tempfile.TemporaryDirectory(dir=directory, prefix=f".{spec.name}-") as tmpdir:
+        gen = ca.CodeGenerator(file_name, {"with_header": False})
+        for f in functions:
+            gen.add(f)
+        gen.generate(tmpdir + os.sep)
+        text = (Path(tmpdir) / file_name).read_text()
+    return _strict_bodies(text, tuple(n for n in spec.strict if n in {f.name() for f in functions}))
+
+
+def _templates_text(spec: KernelSpec) -> str:
+    parts = []
+    if spec.templates or spec.defines:
+        parts.append("\n/* ---- quadmpc templates ---- */\n")
+        for key, value in spec.defines:
+            parts.append(f"#define {key} {value}\n")
+        for t in spec.templates:
+            parts.append(f"\n/* template: {t} */\n")
+            parts.append(template_text(t))
+    return "".join(parts)
+
+
 def generate_source(spec: KernelSpec, path: Path) -> Path:
-    """Write the C source of ``spec`` to ``path`` (atomically).
+    """Write the C source of ``spec`` to ``path`` (atomically), one translation unit (also with ``split``).
 
     Parameters
     ----------
@@ -281,22 +321,40 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
     # CasADi derives its internal symbol prefix from the file name, so the
     # source is generated under the plain kernel name inside a private
     # directory, then written atomically into place.
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=f".{spec.name}-") as tmpdir:
-        gen = ca.CodeGenerator(f"{spec.name}.c", {"with_header": False})
-        for f in spec.functions:
-            gen.add(f)
-        gen.generate(tmpdir + os.sep)
-        tmp = Path(tmpdir) / f"{spec.name}.c"
-        parts = [_strict_bodies(tmp.read_text(), spec.strict), _context_wrappers(spec)]
-        if spec.templates or spec.defines:
-            parts.append("\n/* ---- quadmpc templates ---- */\n")
-            for key, value in spec.defines:
-                parts.append(f"#define {key} {value}\n")
-            for t in spec.templates:
-                parts.append(f"\n/* template: {t} */\n")
-                parts.append(template_text(t))
-        atomic_write_text(path, "".join(parts), fsync=False)
+    text = _casadi_text(spec, spec.functions, f"{spec.name}.c", path.parent)
+    parts = [text, _context_wrappers(spec.functions), _templates_text(spec)]
+    atomic_write_text(path, "".join(parts), fsync=False)
     return path
+
+
+def generate_sources(spec: KernelSpec, path: Path) -> tuple:
+    """Write the translation units the native build compiles: ``path``, and with ``spec.split`` a second one.
+
+    The first holds the functions not in ``split``, declarations of those in
+    ``split`` and the templates; the second (``<stem>-2.c`` beside ``path``)
+    the functions in ``split``, generated with their own symbol prefix
+    (``<name>_2``) so that the two link into one library.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The sources, first translation unit first.
+    """
+    if not spec.split:
+        return (generate_source(spec, path),)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    first = tuple(f for f in spec.functions if f.name() not in spec.split)
+    second = tuple(f for f in spec.functions if f.name() in spec.split)
+    signature = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
+    declarations = "".join(f"CASADI_SYMBOL_EXPORT int {f.name()}{signature};\n" for f in second)
+    text = _casadi_text(spec, first, f"{spec.name}.c", path.parent)
+    atomic_write_text(path, "".join([text, "\n/* ---- in the second translation unit ---- */\n", declarations,
+                                      _context_wrappers(first), _templates_text(spec)]), fsync=False)
+    other = path.with_name(f"{path.stem}-2.c")
+    text2 = _casadi_text(spec, second, f"{spec.name}_2.c", path.parent)
+    atomic_write_text(other, text2 + _context_wrappers(second), fsync=False)
+    return path, other
 
 
 _NULL_TESTED_ARG = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
@@ -331,7 +389,7 @@ def _strict_bodies(text: str, names: tuple) -> str:
     return text
 
 
-def _context_wrappers(spec: KernelSpec) -> str:
+def _context_wrappers(functions: tuple) -> str:
     """One-argument entry points ``<name>_qm(ctx)`` for every function.
 
     A ctypes call costs roughly 0.1 µs per argument; passing one pointer to a
@@ -342,7 +400,7 @@ def _context_wrappers(spec: KernelSpec) -> str:
         "\n/* ---- quadmpc one-argument entry points ---- */\n",
         "typedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; } qm_ctx;\n",
     ]
-    for f in spec.functions:
+    for f in functions:
         n = f.name()
         lines.append(
             f"CASADI_SYMBOL_EXPORT int {n}_qm(const qm_ctx* c) {{ return {n}(c->arg, c->res, c->iw, c->w, 0); }}\n"
@@ -350,16 +408,7 @@ def _context_wrappers(spec: KernelSpec) -> str:
     return "".join(lines)
 
 
-def compile_library(source: Path, output: Path, toolchain: Toolchain) -> None:
-    """Compile ``source`` into the shared library ``output``.
-
-    Raises
-    ------
-    CompilerError
-        Naming the compiler and showing its own error message.
-    """
-    cc = toolchain.resolve()
-    cmd = [cc, *toolchain.flags, "-o", str(output), str(source), "-lm"]
+def _run_compiler(cmd: list, toolchain: Toolchain, what) -> None:
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
     except FileNotFoundError as exc:
@@ -367,5 +416,36 @@ def compile_library(source: Path, output: Path, toolchain: Toolchain) -> None:
     except subprocess.CalledProcessError as exc:
         msg = (exc.stderr or exc.stdout or "").strip()
         raise CompilerError(
-            f"C compiler {toolchain.compiler!r} failed (exit {exc.returncode}) on {source}:\n{msg}"
+            f"C compiler {toolchain.compiler!r} failed (exit {exc.returncode}) on {what}:\n{msg}"
         ) from exc
+
+
+def compile_library(source, output: Path, toolchain: Toolchain) -> None:
+    """Compile ``source`` (one path, or a sequence of translation units) into the shared library ``output``.
+
+    Several sources are compiled to objects at the same time (one compiler
+    process each, same flags) and then linked.
+
+    Raises
+    ------
+    CompilerError
+        Naming the compiler and showing its own error message.
+    """
+    cc = toolchain.resolve()
+    sources = [Path(source)] if isinstance(source, (str, os.PathLike)) else [Path(p) for p in source]
+    output = Path(output)
+    if len(sources) == 1:
+        _run_compiler([cc, *toolchain.flags, "-o", str(output), str(sources[0]), "-lm"], toolchain, sources[0])
+        return
+    objects = [output.with_name(f"{output.name}.{k}.o") for k in range(len(sources))]
+    try:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=len(sources)) as pool:
+            jobs = [pool.submit(_run_compiler, [cc, *toolchain.flags, "-c", "-o", str(o), str(src)], toolchain, src)
+                    for o, src in zip(objects, sources)]
+            for job in jobs:
+                job.result()
+        _run_compiler([cc, *toolchain.flags, "-o", str(output), *map(str, objects), "-lm"], toolchain,
+                      ", ".join(map(str, sources)))
+    finally:
+        for o in objects:
+            o.unlink(missing_ok=True)

@@ -33,6 +33,7 @@ from quadmpc.codegen import (
     compile_library,
     content_hash,
     generate_source,
+    generate_sources,
 )
 from quadmpc.io import atomic_path, atomic_write_text
 
@@ -314,11 +315,12 @@ def _build_locked(spec: KernelSpec, toolchain: Toolchain, digest: str, manifest_
     """Generate, compile and record ``spec`` (the caller holds the build lock)."""
     log.info("building native kernel %s (%s)", spec.name, reason)
     src_dir = Path(source_dir) if source_dir is not None else default_source_dir(build_dir)
-    source = generate_source(spec, src_dir / f"{spec.name}-{digest[:16]}.c")
+    sources = generate_sources(spec, src_dir / f"{spec.name}-{digest[:16]}.c")
+    source = sources[0]
     # The library and then its manifest (the commit point of the cache
     # entry) are each written under a temporary name and renamed into place.
     with atomic_path(lib_path, fsync=False) as tmp_lib:
-        compile_library(source, tmp_lib, toolchain)
+        compile_library(source if len(sources) == 1 else sources, tmp_lib, toolchain)
         lib_sha = _sha256_file(tmp_lib)
     manifest = {
         "format": CODEGEN_FORMAT,
@@ -327,6 +329,7 @@ def _build_locked(spec: KernelSpec, toolchain: Toolchain, digest: str, manifest_
         "library": lib_path.name,
         "library_sha256": lib_sha,
         "source": str(source),
+        "sources": [str(p) for p in sources],
         "casadi_version": ca.__version__,
         "compiler": toolchain.identity,
         "flags": list(toolchain.flags),

@@ -89,6 +89,29 @@ def test_strict_function_without_null_tests_same_values(tmp_path):
         KernelSpec("h", (f,), strict=("g",))
 
 
+def test_split_build_same_values_two_translation_units(tmp_path, counting_compiler):
+    """``KernelSpec.split`` builds two translation units into one library (one compiler step counted):
+    both functions give the values of the one-unit build, bit for bit; the hash differs; bad names
+    are refused."""
+    f = _small_function()
+    x = ca.SX.sym("x", 2)
+    g = ca.Function("g", [x], [ca.exp(x) * x[1]])
+    one = native.build(KernelSpec("one_tu", (f, g)), build_dir=tmp_path / "a")
+    two = native.build(KernelSpec("two_tu", (f, g), split=("g",)), build_dir=tmp_path / "b")
+    assert len(two.manifest["sources"]) == 2 and len(one.manifest["sources"]) == 1
+    assert len(counting_compiler) == 2
+    for name, args in (("f", ([0.1, -0.2, 0.3], [2.0, 3.0])), ("g", ([0.3, -1.5],))):
+        for a, b in zip(one.function(name)(*args), two.function(name)(*args)):
+            np.testing.assert_array_equal(a, b)
+    tc = Toolchain()
+    assert codegen.content_hash(KernelSpec("h", (f, g), split=("g",)), tc) != codegen.content_hash(
+        KernelSpec("h", (f, g)), tc)
+    with pytest.raises(ValueError, match="split"):
+        KernelSpec("h", (f, g), split=("nope",))
+    with pytest.raises(ValueError, match="split"):
+        KernelSpec("h", (f, g), split=("f", "g"))
+
+
 def test_unchanged_description_is_not_rebuilt(tmp_path, counting_compiler):
     """A cache hit runs no compiler at all (counted), and reports 'reused'."""
     spec = KernelSpec("cache_hit", (_small_function(),))

@@ -24,6 +24,11 @@ TEMPLATE = "engine.c"
 #: The functions the loops of ``engine.c`` always call with every argument and result (the sweeps'
 #: qe_step, qe_grad, qe_phix and the update's qe_lyap): generated without null-pointer tests.
 STRICT = ("qe_step", "qe_grad", "qe_phix", "qe_lyap")
+#: Generated into a second translation unit that the native build compiles at the same time as the
+#: loops and the other functions (KernelSpec.split): the directional derivatives (the largest functions;
+#: called through a pointer-checked interface, never inlined) and the functions of the fallback paths
+#: and the reset. qe_misc and qe_xdot (every update) stay with the loops.
+SPLIT = ("qe_step_jvp", "qe_grad_jvp", "qe_phix_jvp", "qe_h", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit")
 
 
 def _c_float(v: float) -> str:
@@ -86,7 +91,8 @@ def engine_spec(desc: OcpDescription, with_clock: bool = True) -> KernelSpec:
     spec = KernelSpec(name=f"engine_{desc.name}", functions=desc.engine_functions(), templates=(TEMPLATE,))
     # The work sizes are those of the densified functions the spec holds.
     return KernelSpec(name=spec.name, functions=spec.functions, templates=spec.templates,
-                      defines=engine_defines(desc, spec.functions, with_clock), strict=STRICT)
+                      defines=engine_defines(desc, spec.functions, with_clock), strict=STRICT,
+                      split=SPLIT)
 
 
 def engine_source(desc: OcpDescription, with_clock: bool = False) -> str:
