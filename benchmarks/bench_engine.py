@@ -11,8 +11,10 @@ both alike; a worker flies the ``improved`` controller (N, k_max = 5, bounds
 on, Lyapunov check strict) on the exact zero-order-hold point mass along the
 paper's lissajous and reports the median of the native kernel's own time
 (``solver_ns``) and of the whole ``step()`` (``update_ns``). The engine is
-additionally timed at ``--engine-only`` horizons (e.g. 100), and its compile
-time is measured from a fresh cache. Prints a Markdown table; ``--json``
+additionally timed at ``--engine-only`` horizons (e.g. 100), and the compile
+time of the point-mass and the 12-state engine is measured from a fresh cache
+(wall time and the compilers' CPU time; the wall time depends on the load of
+the machine, which is printed). Prints a Markdown table; ``--json``
 writes the numbers.
 """
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import sysconfig
@@ -71,17 +74,29 @@ def _worker(checkout: Path | None, build_dir: Path, N: int, updates: int) -> dic
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _engine_compile_seconds() -> float:
-    """Wall time of generating and compiling the quadrotor engine into an empty cache (s)."""
+def _engine_compile_seconds() -> dict:
+    """Generating and compiling each engine into an empty cache: wall time and the compilers' CPU time (s).
+
+    The point-mass quadrotor (``quadmpc.engine.quadrotor``, N_max = 200) and the 12-state quadrotor
+    example (``quadmpc.examples.quadrotor``); the C does not depend on N, so one build serves every N ≤ N_max.
+    """
     from quadmpc import native
     from quadmpc.engine.generate import engine_spec
     from quadmpc.engine.quadrotor import quadrotor_description
+    from quadmpc.examples import quadrotor as twelve
     from quadmpc.ocp import Ocp
 
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        native.build(engine_spec(quadrotor_description(Ocp(horizon=200))), build_dir=tmp)
-        return time.perf_counter() - t0
+    out = {}
+    for name, make in (("point mass", lambda: quadrotor_description(Ocp(horizon=200))),
+                       ("12-state", lambda: twelve.description())):
+        with tempfile.TemporaryDirectory() as tmp:
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            native.build(engine_spec(make()), build_dir=tmp)
+            wall = time.perf_counter() - t0
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out[name] = {"wall_s": wall, "compiler_cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)}
+    return out
 
 
 def main(argv=None) -> int:
@@ -129,7 +144,10 @@ def main(argv=None) -> int:
         ke, se = med("engine", N, "kernel_us"), med("engine", N, "step_us")
         print(f"| {N} | – | {ke:.2f} | – | – | {se:.2f} |")
         result["rows"].append({"N": N, "engine_kernel_us": ke, "engine_step_us": se})
-    print(f"\nengine compile time (fresh cache, any N): {compile_s:.2f} s")
+    print("\nengine compile time, fresh cache (one library for every N <= N_max):")
+    for name, c in compile_s.items():
+        print(f"  {name}: {c['wall_s']:.2f} s wall, {c['compiler_cpu_s']:.2f} s compiler CPU")
+    print(f"  (load average at the end: {' / '.join(f'{v:.2f}' for v in os.getloadavg())})")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
     return 0
