@@ -15,11 +15,14 @@ Problems:
 * **point mass**: the paper's OCP flown the way ``quadmpc track`` flies it:
   the registry's ``cgmres`` (``quadmpc.controllers``; ``CgmresController.step``,
   the reference evaluated inside the fused native call) and the registry's
-  ``ipopt`` on the same ``Ocp``, each in ``quadmpc.sim.simulate`` on the native
+  ``ipopt`` on the same ``Ocp`` (condensed: U is the only variable, the
+  paper's Table 1 baseline), each in ``quadmpc.sim.simulate`` on the native
   point-mass plant; lissajous from X0, bounds on, Lyapunov check off,
-  k_max = 5. The horizon *length* is fixed, T = 1 s (the paper's
-  N δ = 10 × 0.1 s), δ = T/N, and the update period is Δt = min(10 ms, δ)
-  (``--rate``). ``--step-pm δ`` keeps δ fixed instead (T = N δ, Δt = δ: the
+  k_max = 5. Besides, the multiple-shooting IPOPT of ``quadmpc.engine.ipopt``
+  (the 12-state rows' IPOPT) on the same OCP and flight is timed (RK4 plant of
+  ``quadmpc.examples.common``; its cost is recorded as ``ipopt_ms_cost``).
+  The horizon *length* is fixed, T = 1 s (the paper's N δ = 10 × 0.1 s),
+  δ = T/N, and the update period is Δt = min(10 ms, δ) (``--rate``). ``--step-pm δ`` keeps δ fixed instead (T = N δ, Δt = δ: the
   former benchmark). Closed-loop cost: ``compute_metrics``' ``closed_loop_cost``.
 * **12-state**: the quadrotor with rotor-thrust inputs
   (``quadmpc.examples.quadrotor``) with the growing horizon of the C/GMRES
@@ -64,6 +67,25 @@ def point_mass_config(name: str, N: int, T: float, dt: float, kmax: int, step: f
     return ControllerConfig(name=name, horizon=N, dt=delta, rate=1.0 / period, kmax=kmax)
 
 
+def point_mass_problem(config: ControllerConfig, duration: float) -> ClosedLoopProblem:
+    """The registry controller's own OCP (its engine description) as an example-style closed-loop run from X0."""
+    from quadmpc.engine.quadrotor import global_parameters
+    from quadmpc.params import DEFAULT_X0
+    from quadmpc.solvers.cgmres import controller_description
+
+    settings = config.settings()
+    ocp = settings.ocp
+    ref = ocp.reference
+
+    def stage(times):
+        smp = ref.evaluate(np.asarray(times, dtype=float))
+        return np.hstack([np.atleast_2d(smp.p), np.atleast_2d(smp.v), np.atleast_2d(smp.a)])
+
+    return ClosedLoopProblem(description=controller_description(settings), x0=tuple(DEFAULT_X0), duration=duration,
+                             dt=config.update_period, stage_parameters=stage, p_global=tuple(global_parameters(ocp)),
+                             substeps=10, u_prev=(0.0, 0.0, ocp.params.hover_force))
+
+
 def _sim_row(result, prefix: str) -> dict:
     from quadmpc.results import compute_metrics
 
@@ -95,6 +117,16 @@ def measure_point_mass(N: int, args) -> dict:
     r_ip = simulate(make_registry_controller(ip_cfg), ip_cfg.reference, plant, args.duration_pm, x0=DEFAULT_X0)
     row = {"compile_s": compile_s, "compile_action": action, **_sim_row(r_eng, "engine"), **_sim_row(r_ip, "ipopt")}
     row["engine_kernel_median_us"] = row.pop("engine_solver_median_us")
+    if args.ipopt_ms_updates_pm != 0:
+        # The engine's generic IPOPT (quadmpc.engine.ipopt: multiple shooting, the one of the 12-state rows and
+        # of the former table) on the same OCP and flight (or its first updates), timed.
+        n_ms = args.ipopt_ms_updates_pm
+        pr = point_mass_problem(cfg, args.duration_pm if n_ms is None else n_ms * cfg.update_period)
+        r_ms = run_closed_loop(pr, make_controller(pr, "ipopt", ipopt=IpoptOcpSettings()), "pointmass", "ipopt")
+        row["ipopt_ms_median_us"] = float(np.median(r_ms.records.update_us))
+        row["ipopt_ms_updates"] = len(r_ms.records)
+        row["ipopt_ms_cost"] = r_ms.cost
+        row["speedup_ms"] = row["ipopt_ms_median_us"] / row["engine_median_us"]
     row.update({"problem": "point mass", "N": N, "kmax": cfg.kmax, "dt": cfg.update_period, "step": cfg.dt,
                 "horizon_length": N * cfg.dt, "alpha": None, "path": "registry cgmres step(), quadmpc.sim, native plant"})
     return _ratios(row)
@@ -168,8 +200,13 @@ def figure(rows: list):
             ax[1].plot(Ns, [r["compile_s"] for r in rs], marker + "-", label=f"{problem}, k_max = {k}")
         if prs:
             first = [r for r in prs if r["kmax"] == prs[0]["kmax"]]
+            ip_name = "condensed IPOPT" if problem == "point mass" else "multiple-shooting IPOPT"
             ax[0].loglog([r["N"] for r in first], [r["ipopt_median_us"] for r in first], marker + "--",
-                         label=f"IPOPT, {problem}")
+                         label=f"{ip_name}, {problem}")
+            ms = [r for r in first if "ipopt_ms_median_us" in r]
+            if ms:
+                ax[0].loglog([r["N"] for r in ms], [r["ipopt_ms_median_us"] for r in ms], marker + ":",
+                             label=f"multiple-shooting IPOPT, {problem}")
     ax[0].set_xlabel("horizon N")
     ax[0].set_ylabel("median µs per update (seen from Python)")
     ax[0].legend(fontsize="small")
@@ -195,6 +232,9 @@ def main(argv=None):
     ap.add_argument("--step-pm", type=float, default=None,
                     help="fixed shooting interval δ of the point mass instead (T = N δ, Δt = δ), s")
     ap.add_argument("--duration-pm", type=float, default=30.0, help="run length of the point mass, s")
+    ap.add_argument("--ipopt-ms-updates-pm", type=int, default=None,
+                    help="updates over which the multiple-shooting IPOPT of quadmpc.engine.ipopt is also timed on "
+                         "the point mass (default: the whole run; 0: not)")
     ap.add_argument("--kmax-12", type=int, nargs="+", default=[6, 15], help="k_max values of the 12-state quadrotor")
     ap.add_argument("--T-12", type=float, default=0.5, help="(final) horizon length of the 12-state quadrotor, s")
     ap.add_argument("--alpha-12", type=float, default=20.0,
@@ -221,9 +261,11 @@ def main(argv=None):
 
     def show(row):
         cr = "-" if row["cost_ratio"] is None else f"{row['cost_ratio']:.4f}"
+        ms = f"  multiple-shooting IPOPT {row['ipopt_ms_median_us']:.0f} µs ({row['speedup_ms']:.0f}×)" \
+            if "ipopt_ms_median_us" in row else ""
         print(f"{row['problem']:<11} {row['N']:>4} {row['kmax']:>4} {row['compile_s']:>9.2f} {row['engine_median_us']:>9.1f} "
               f"{row['engine_kernel_median_us']:>9.1f} {row['ipopt_median_us']:>9.0f} {row['speedup']:>8.0f} "
-              f"{row['kernel_speedup']:>8.0f} {cr:>10} {row['engine_fallbacks']:>3}", flush=True)
+              f"{row['kernel_speedup']:>8.0f} {cr:>10} {row['engine_fallbacks']:>3}{ms}", flush=True)
         rows.append(row)
         emit()
 
