@@ -47,6 +47,7 @@ from quadmpc.estimation import estimator_for_plant
 from quadmpc.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import VehicleParams
+from quadmpc.presets import PRESET_NAMES
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
 from quadmpc.rotorpy.plant import RotorpyPlant
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, Seq, Spec, check_fields, check_kmax
@@ -71,12 +72,13 @@ RECORD_KEYS: tuple[str, ...] = (
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
     "bound_violations", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
     "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth", "rotorpy", "mass_scale",
+    "preset",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
 _IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
                   "rotorpy_wind", "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth",
-                  "rotorpy")
+                  "rotorpy", "preset")
 
 # Largest runs per controller: far above any campaign; keeps file names and
 # memory sane if a typo asks for 10**9.
@@ -93,6 +95,7 @@ _RATE = OrNone(Real(lo=0.0, lo_open=True, unit="Hz"))
 _DISCRETIZATION = OneOf(("euler", "rk4"))
 _FIRST_INTERVAL = OneOf(FIRST_INTERVALS)
 _BANDWIDTH = Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s")
+_PRESET = OrNone(OneOf(PRESET_NAMES))
 # Inner-loop step (s) of each plant: the update rate must divide its rate.
 _INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt, "rotorpy": RotorpyPlant.inner_dt}
 #: rotorpy options a sweep sets itself: each run's Dryden gust is seeded by the run's seed.
@@ -110,25 +113,43 @@ def _require_rotorpy(owner: str, plant: str) -> None:
             raise ValueError(f"{owner}.plant: {exc}") from None
 
 
-def _controller_config(name: str, horizon: int, kmax: int, plant: str, offset_free: bool, rate: Optional[float],
-                       discretization: str, first_interval: str, estimator: bool, estimator_bandwidth: float,
-                       rotorpy: tuple) -> ControllerConfig:
-    """The ControllerConfig of a sweep's controller (nominal model; the estimator, if on, from the nominal plant).
+#: SweepSpec fields a preset sets itself (they must keep their defaults with ``preset``).
+_PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step", "estimator": False,
+                "estimator_bandwidth": 1.5, "offset_free": False}
 
-    The offset-free options apply to the C/GMRES controllers only (ipopt and
-    smc fly without them). The estimator knows the plant's inner-loop lag,
-    drag and thrust limit (:func:`quadmpc.estimation.estimator_for_plant`)
-    of the *nominal* vehicle: the controller is not told a run's mass.
+
+def _controller_config(name: str, spec: Any) -> ControllerConfig:
+    """The ControllerConfig of controller ``name`` in a sweep (``spec``: a SweepSpec or RunSpec).
+
+    The model is the nominal vehicle. The offset-free options apply to the
+    C/GMRES controllers only (ipopt and smc fly without them, at the same
+    update rate). The estimator, and a preset's filter and model drag, come
+    from the *nominal* plant (:func:`quadmpc.estimation.estimator_for_plant`,
+    :func:`quadmpc.presets.preset_config`): the controller is not told a
+    run's mass.
     """
     cgmres = name in CGMRES_CONTROLLERS
-    kf = None
-    if estimator and cgmres:
-        period = ControllerConfig.dt if rate is None else update_period(rate, ControllerConfig.dt)
-        nominal = make_plant(plant, VehicleParams(), period, **(rotorpy_plant_kwargs(rotorpy) if plant == "rotorpy"
-                                                               else {}))
-        kf = estimator_for_plant(nominal, estimator_bandwidth)
-    return ControllerConfig(name=name, horizon=horizon, kmax=kmax, rate=rate, discretization=discretization,
-                            first_interval=first_interval, offset_free=offset_free and cgmres, estimator=kf)
+    rate = spec.rate
+    if spec.preset is not None:
+        from quadmpc.presets import preset_fields
+
+        rate = preset_fields(spec.preset)["rate"]
+    period = ControllerConfig.dt if rate is None else update_period(rate, ControllerConfig.dt)
+
+    def nominal() -> Any:
+        kwargs = rotorpy_plant_kwargs(spec.rotorpy) if spec.plant == "rotorpy" else {}
+        return make_plant(spec.plant, VehicleParams(), period, **kwargs)
+
+    if spec.preset is not None and cgmres:
+        from quadmpc.presets import preset_config
+
+        return preset_config(spec.preset, nominal(), name=name, horizon=spec.horizon, kmax=spec.kmax)
+    if spec.preset is not None:
+        return ControllerConfig(name=name, horizon=spec.horizon, kmax=spec.kmax, rate=rate)
+    kf = estimator_for_plant(nominal(), spec.estimator_bandwidth) if spec.estimator and cgmres else None
+    return ControllerConfig(name=name, horizon=spec.horizon, kmax=spec.kmax, rate=rate,
+                            discretization=spec.discretization, first_interval=spec.first_interval,
+                            offset_free=spec.offset_free and cgmres, estimator=kf)
 
 
 def _num(value: Any) -> float:
@@ -194,6 +215,14 @@ class SweepSpec:
         (:func:`quadmpc.config.rotorpy_fields`), except ``rotorpy_seed`` (per
         run) and ``rotorpy_wind`` (its own field). Stored as (key, value)
         pairs of every option, ``rotorpy_wind`` included.
+    preset : str or None, default None
+        A named configuration of :mod:`quadmpc.presets` (``"offset-free"``:
+        100 Hz, RK4, first interval Δt, retuned Q, the Kalman filter at
+        4 rad/s and the plant's linear drag in the model) for the C/GMRES
+        controllers, built by :func:`~quadmpc.presets.preset_config` from the
+        nominal plant; ipopt and smc fly at the preset's rate without it. It
+        sets ``rate``, ``discretization``, ``first_interval`` and the
+        estimator itself: those (and ``offset_free``) must keep their defaults.
 
     Raises
     ------
@@ -217,6 +246,7 @@ class SweepSpec:
     estimator: bool = False
     estimator_bandwidth: float = 1.5
     rotorpy: Any = ()
+    preset: Optional[str] = None
 
     #: Valid values of each field (see :mod:`quadmpc.validation`); kmax is also bounded by 3N.
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -234,14 +264,15 @@ class SweepSpec:
         "first_interval": _FIRST_INTERVAL,
         "estimator": Flag(),
         "estimator_bandwidth": _BANDWIDTH,
+        "preset": _PRESET,
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
         check_kmax("SweepSpec.kmax", self.kmax, 3 * self.horizon)
         _check_run_options("SweepSpec", self)
-        for flag in ("estimator", "offset_free"):
-            if getattr(self, flag) and not any(c in CGMRES_CONTROLLERS for c in self.controllers):
+        for flag in ("estimator", "offset_free", "preset"):
+            if getattr(self, flag) not in (False, None) and not any(c in CGMRES_CONTROLLERS for c in self.controllers):
                 raise ValueError(f"SweepSpec.{flag} applies to the C/GMRES controllers "
                                  f"({', '.join(CGMRES_CONTROLLERS)}); none of {list(self.controllers)} is one")
         _require_rotorpy("SweepSpec", self.plant)
@@ -249,9 +280,7 @@ class SweepSpec:
         # bandwidth against the update period, ...), before any run.
         for name in self.controllers:
             try:
-                _controller_config(name, self.horizon, self.kmax, self.plant, self.offset_free, self.rate,
-                                   self.discretization, self.first_interval, self.estimator,
-                                   self.estimator_bandwidth, self.rotorpy)
+                _controller_config(name, self)
             except ValueError as exc:
                 text = str(exc)
                 field = ("estimator_bandwidth" if "bandwidth" in text else "rate" if text.startswith("rate")
@@ -261,6 +290,10 @@ class SweepSpec:
     @property
     def update_period(self) -> float:
         """The update period Δt of every run, s: 1/rate, or δ = 0.1 s."""
+        if self.preset is not None:
+            from quadmpc.presets import preset_fields
+
+            return 1.0 / preset_fields(self.preset)["rate"]
         return ControllerConfig.dt if self.rate is None else 1.0 / self.rate
 
     def to_dict(self) -> dict:
@@ -289,6 +322,11 @@ def _check_run_options(owner: str, spec: Any) -> None:
             check_rate(spec.rate, _INNER_DT.get(spec.plant, RigidBodyPlant.inner_dt))
         except ValueError as exc:
             raise ValueError(f"{owner}.rate: {str(exc).splitlines()[0]}") from None
+    if spec.preset is not None:
+        for key, default in _PRESET_SETS.items():
+            if getattr(spec, key) != default:
+                raise ValueError(f"{owner}.{key}: the preset {spec.preset!r} sets it itself (leave it at "
+                                 f"{default!r}), got {getattr(spec, key)!r}")
     if spec.estimator and spec.offset_free:
         raise ValueError(f"{owner}.estimator: estimator and offset_free are two estimators of the same bias: "
                          "choose one")
@@ -317,7 +355,7 @@ class RunSpec:
         Offset-free prediction for the C/GMRES controllers (ipopt and smc ignore it).
     rotorpy_wind : {"none", "constant", "dryden"}
         Wind of the rotorpy plant (see :class:`SweepSpec`).
-    rate, discretization, first_interval, estimator, estimator_bandwidth, rotorpy
+    rate, discretization, first_interval, estimator, estimator_bandwidth, rotorpy, preset
         As in :class:`SweepSpec` (same defaults and ranges).
     """
 
@@ -337,6 +375,7 @@ class RunSpec:
     estimator: bool = False
     estimator_bandwidth: float = 1.5
     rotorpy: Any = ()
+    preset: Optional[str] = None
 
     #: Valid values of the checked fields (see :mod:`quadmpc.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -350,6 +389,7 @@ class RunSpec:
         "first_interval": _FIRST_INTERVAL,
         "estimator": Flag(),
         "estimator_bandwidth": _BANDWIDTH,
+        "preset": _PRESET,
     })
 
     def __post_init__(self) -> None:
@@ -363,9 +403,7 @@ class RunSpec:
 
     def controller_config(self) -> ControllerConfig:
         """The :class:`ControllerConfig` of this run (default reference, nominal vehicle)."""
-        return _controller_config(self.controller, self.horizon, self.kmax, self.plant, self.offset_free, self.rate,
-                                  self.discretization, self.first_interval, self.estimator,
-                                  self.estimator_bandwidth, self.rotorpy)
+        return _controller_config(self.controller, self)
 
     def identity(self) -> dict:
         """The fields that identify the run, as stored in its record."""
@@ -374,7 +412,8 @@ class RunSpec:
                 "offset_free": self.offset_free, "rotorpy_wind": self.rotorpy_wind, "rate": self.rate,
                 "discretization": self.discretization, "first_interval": self.first_interval,
                 "estimator": self.estimator, "estimator_bandwidth": self.estimator_bandwidth,
-                "rotorpy": {k: list(v) if isinstance(v, tuple) else v for k, v in self.rotorpy}}
+                "rotorpy": {k: list(v) if isinstance(v, tuple) else v for k, v in self.rotorpy},
+                "preset": self.preset}
 
     def plant_kwargs(self) -> dict:
         """The rotorpy keyword arguments of :func:`~quadmpc.plants.make_plant` for this run (gust seeded by
@@ -412,7 +451,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                 kmax=spec.kmax, duration=spec.duration, plant=spec.plant, offset_free=spec.offset_free,
                 rotorpy_wind=spec.rotorpy_wind, rate=spec.rate, discretization=spec.discretization,
                 first_interval=spec.first_interval, estimator=spec.estimator,
-                estimator_bandwidth=spec.estimator_bandwidth, rotorpy=spec.rotorpy)
+                estimator_bandwidth=spec.estimator_bandwidth, rotorpy=spec.rotorpy, preset=spec.preset)
         for c in spec.controllers
         for i in range(spec.runs)
     ]
@@ -689,7 +728,9 @@ class SweepResult:
         plant = f"Plant `{s.plant}`" + (f" ({describe_rotorpy(s.rotorpy, seed='per run')})"
                                         if s.plant == "rotorpy" else "")
         timing = ", ".join(
-            [f"updates at {1.0 / s.update_period:g} Hz", f"{s.discretization} prediction"]
+            [f"updates at {1.0 / s.update_period:g} Hz"]
+            + ([f"preset {s.preset} for the C/GMRES controllers"] if s.preset is not None
+               else [f"{s.discretization} prediction"])
             + (["first interval = update period"] if s.first_interval == "update" else [])
             + (["offset-free"] if s.offset_free else [])
             + ([f"Kalman estimator at {s.estimator_bandwidth:g} rad/s (C/GMRES controllers)"] if s.estimator else [])

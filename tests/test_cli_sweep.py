@@ -186,3 +186,33 @@ def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):
         assert kf < 0.010 and kf < smc, (kf, smc)
     md = (out / "sweep.md").read_text()
     assert "updates at 100 Hz" in md and "Kalman estimator at 4 rad/s" in md and "rotorpy wind constant" in md
+
+
+def test_sweep_preset_is_the_presets_configuration_and_excludes_its_own_options(tmp_path):
+    """--preset offset-free: the C/GMRES controllers get quadmpc.presets.preset_config of the *nominal* plant
+    (reference: that function, field for field), smc and ipopt its rate; the options the preset sets are
+    rejected beside it, before any work."""
+    from quadmpc.params import VehicleParams
+    from quadmpc.plants import make_plant
+    from quadmpc.presets import preset_config
+    from quadmpc.sweep import SweepSpec, expand
+
+    spec = SweepSpec(controllers=("cgmres", "smc"), scenario="mass-mismatch", runs=2, plant="rotorpy",
+                     rotorpy_wind="constant", preset="offset-free")
+    runs = expand(spec)
+    nominal = make_plant("rotorpy", VehicleParams(), 0.01)
+    assert runs[0].controller_config() == preset_config("offset-free", nominal, name="cgmres")
+    smc = runs[2].controller_config()
+    assert smc.name == "smc" and smc.rate == 100.0 and smc.estimator is None
+    assert spec.update_period == 0.01 and runs[0].identity()["preset"] == "offset-free"
+    runner = CliRunner()
+    for args, option in ((["--rate", "100"], "--rate"), (["--estimator"], "--estimator"),
+                         (["--discretization", "rk4"], "--discretization"), (["--offset-free"], "--offset-free"),
+                         (["--controllers", "smc"], "--preset"), (["--preset", "slow"], "--preset")):
+        out = tmp_path / "never"
+        cmd = ["sweep", "--serial", "--out", str(out)] + (["--preset", "offset-free"] if "--preset" not in args else [])
+        if "--controllers" not in args:
+            cmd += ["--controllers", "cgmres"]
+        res = runner.invoke(cli, cmd + args)
+        assert res.exit_code == 2 and option in res.output, (args, res.output)
+        assert not out.exists()

@@ -27,6 +27,7 @@ from quadmpc.codegen import CompilerError
 from quadmpc.config import PLANT_NAMES
 from quadmpc.controllers import CONTROLLER_NAMES
 from quadmpc.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
+from quadmpc.presets import PRESET_NAMES
 
 __all__ = ["sweep"]
 
@@ -49,6 +50,11 @@ __all__ = ["sweep"]
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Simulation plant.")
 @estimator_options
+@click.option("--preset", type=click.Choice(PRESET_NAMES), default=None,
+              help="A named configuration of the C/GMRES controllers (quadmpc.presets; offset-free: 100 Hz, RK4, "
+                   "first interval Δt, retuned Q, Kalman filter at 4 rad/s, the plant's linear drag in the model), "
+                   "built from the nominal plant; ipopt and smc fly at its rate. Not with --rate, --discretization, "
+                   "--first-interval, --estimator, --estimator-bandwidth, --offset-free.")
 @rotorpy_options(seed=False)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Master seed: run i gets a seed derived from it (reproducible).")
@@ -68,7 +74,7 @@ __all__ = ["sweep"]
 @click.pass_context
 def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
           kmax: int, plant: str, rate: float | None, discretization: str, offset_free: bool, estimator: bool,
-          estimator_bandwidth: float, first_interval: str, seed: int, workers: int | None, scheduler: str | None,
+          estimator_bandwidth: float, first_interval: str, preset: str | None, seed: int, workers: int | None, scheduler: str | None,
           serial: bool, out: str | None, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
 
@@ -100,7 +106,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
                          horizon=horizon, kmax=kmax, plant=plant, offset_free=offset_free,
                          rotorpy_wind=options.pop("rotorpy_wind"), rate=rate, discretization=discretization,
                          first_interval=first_interval, estimator=estimator, estimator_bandwidth=estimator_bandwidth,
-                         rotorpy=options)
+                         rotorpy=options, preset=preset)
     except ValueError as exc:
         field = str(exc).split(" ", 1)[0].removeprefix("SweepSpec.").rstrip(":").split("[", 1)[0]
         hint = rotorpy_param_hint(str(exc)) or f"'--{field.replace('_', '-')}'"
