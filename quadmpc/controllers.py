@@ -106,8 +106,9 @@ class ControllerConfig:
         Linear drag D (world x, y, z), N·s/m, in the C/GMRES prediction
         model ``v̇ = u/m − g e3 + d − D∘v/m``, its Lyapunov check and ζ_aux
         (a runtime parameter of the engine: nothing recompiles; beyond the
-        paper). Default (0, 0, 0) = the paper's model, bit for bit; each in
-        [0, 100]; C/GMRES controllers only. With ``estimator``, the filter's
+        paper). Default (0, 0, 0) = the paper's model (its kernel is described
+        without the term, ``CgmresSettings.model_drag``); each in [0, 100];
+        C/GMRES controllers only. With ``estimator``, the filter's
         own drag that the prediction does not carry is held over the horizon
         as a bias (:meth:`DisturbanceObserver.prediction_bias`).
     smc_gains : SmcSettings or None
@@ -205,6 +206,7 @@ class ControllerConfig:
                                          **({} if self.smc_gains is None else {"gains": self.smc_gains}))
         common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
                       disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
+                      model_drag=any(v != 0.0 for v in self.model_drag),
                       **({} if self.smc_gains is None else {"smc": self.smc_gains}))
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):

@@ -18,11 +18,28 @@ from quadmpc.estimation import DisturbanceObserver, EstimatorSettings, OffsetFre
 from quadmpc.model import discretize, point_mass_rhs
 from quadmpc.ocp import Ocp
 from quadmpc.params import VehicleParams
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+from quadmpc.solvers.cgmres import CgmresController, CgmresSettings, build_kernels, controller_description
 from quadmpc.solvers.smc import SmcSettings, smc_function
 
 D_VAL = np.array([0.2495, 0.2495, 0.4864])  # rotorpy's rotor drag, N·s/m
 BIAS = np.array([0.3, -0.2, 0.9])  # m/s²
+
+
+@pytest.fixture(scope="module")
+def drag_kernels():
+    """Kernels of the default OCP (N = 10) described with the drag term."""
+    return build_kernels(CgmresSettings(ocp=Ocp(horizon=10), model_drag=True))
+
+
+def test_drag_term_is_described_only_on_request():
+    """Without ``model_drag`` the description does not depend on the drag slots (the paper's kernel, and its
+    speed); with it, f, the stage cost, ζ_aux and V̇ do."""
+    drag_slots = GLOBAL_LAYOUT["drag"]
+    for flag in (False, True):
+        d = controller_description(CgmresSettings(ocp=Ocp(horizon=10), model_drag=flag))
+        D = d.p_global[drag_slots]
+        for expr in (d.f, d.stage_cost, d.lyapunov.u_aux, d.lyapunov.V_dot):
+            assert ca.depends_on(expr, D) == flag
 
 
 def test_global_layout_has_the_drag():
@@ -34,7 +51,7 @@ def test_global_layout_has_the_drag():
 
 
 @pytest.mark.parametrize("disc", ["euler", "rk4"])
-def test_compiled_residual_with_drag_equals_the_symbolic_gradient(disc, kernels_n10):
+def test_compiled_residual_with_drag_equals_the_symbolic_gradient(disc):
     """The compiled engine's F with D and d as global parameters == ∇_U J of the OCP written here
     symbolically (model v̇ = u/m − g e3 + d − D∘v/m, u_r = m(a_r + g e3 − d) + D∘v_r); tolerance 1e-10."""
     ocp = Ocp(horizon=6, discretization=disc)
@@ -53,7 +70,7 @@ def test_compiled_residual_with_drag_equals_the_symbolic_gradient(disc, kernels_
         prev = u
     J += ocp.terminal_cost(x, xr[ocp.horizon])
     grad = ca.Function("g", [U, x0, t0, up, eps, d, D], [ca.gradient(J, U)])
-    c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10 if disc == "euler" else None)
+    c = CgmresController(CgmresSettings(ocp=ocp, model_drag=True))
     e = c.engine
     e.p_global[:] = global_parameters(ocp, bias=BIAS, drag=D_VAL)
     rng = np.random.default_rng(7)
@@ -83,12 +100,17 @@ def _aux_reference(ctrl, t, x, z, u_star, d, D):
     return zc, vdot(u_star), vdot(zc)
 
 
-@pytest.mark.parametrize("with_drag", [False, True])
-def test_lyapunov_check_and_aux_law_use_the_prediction_model(with_drag, kernels_n10):
+@pytest.mark.parametrize("kernel, with_bias, with_drag", [
+    ("paper", False, False), ("paper", True, False), ("drag", False, False), ("drag", True, True)])
+def test_lyapunov_check_and_aux_law_use_the_prediction_model(kernel, with_bias, with_drag, kernels_n10,
+                                                             drag_kernels):
     """The compiled update's ζ_aux, V̇(u*) and V̇(ζ_aux) == those of the model with d and D (written
-    here from the standalone ζ_aux; 1e-12 relative); with d = D = 0, ζ_aux is the standalone law exactly."""
-    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), dt=0.01), libraries=kernels_n10)
-    d, D = (BIAS, D_VAL) if with_drag else (np.zeros(3), np.zeros(3))
+    here from the standalone ζ_aux; 1e-12 relative); with d = D = 0, ζ_aux is the standalone law exactly,
+    with either kernel."""
+    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), dt=0.01, model_drag=kernel == "drag"),
+                            libraries=drag_kernels if kernel == "drag" else kernels_n10)
+    d = BIAS if with_bias else np.zeros(3)
+    D = D_VAL if with_drag else np.zeros(3)
     ctrl.set_drag(D)
     ctrl.set_disturbance(d)
     x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
@@ -100,7 +122,7 @@ def test_lyapunov_check_and_aux_law_use_the_prediction_model(with_drag, kernels_
         ctrl.step(t, x)
         out = ctrl.last_output()
         zc, vs, vz = _aux_reference(ctrl, t, x, z, out["u_star"], d, D)
-        if with_drag:
+        if with_bias or with_drag:
             np.testing.assert_allclose(out["zeta"], zc, rtol=1e-12, atol=1e-12)
         else:
             np.testing.assert_array_equal(out["zeta"], zc)
@@ -109,8 +131,12 @@ def test_lyapunov_check_and_aux_law_use_the_prediction_model(with_drag, kernels_
         x = x + 0.01 * np.array([0.3, -0.4, 0.1, 0.0, 0.0, 0.0])
 
 
-def test_set_drag_checks_and_keeps_the_library(kernels_n10):
-    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
+def test_set_drag_checks_and_keeps_the_library(kernels_n10, drag_kernels):
+    paper = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
+    paper.set_drag(np.zeros(3))
+    with pytest.raises(ValueError, match="needs CgmresSettings.model_drag = True"):
+        paper.set_drag(D_VAL)
+    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), model_drag=True), libraries=drag_kernels)
     lib = ctrl.engine.lib
     for bad in ([0.1, 0.2], [np.nan, 0.0, 0.0], [-0.1, 0.0, 0.0], [0.0, 0.0, 101.0], "x"):
         with pytest.raises(ValueError, match="model drag"):
@@ -141,7 +167,9 @@ def test_registry_sets_the_model_drag_and_the_filter_holds_only_the_rest():
     est = EstimatorSettings(drag=tuple(D_VAL), bandwidth=2.0)
     c = make_controller(ControllerConfig(name="cgmres", rate=100.0, estimator=est, model_drag=tuple(0.5 * D_VAL)))
     assert isinstance(c, OffsetFreeController)
+    assert c.controller.settings.model_drag
     np.testing.assert_array_equal(c.controller.drag, 0.5 * D_VAL)
+    assert not ControllerConfig(name="cgmres").settings().model_drag
     obs = DisturbanceObserver(est, VehicleParams(), 0.01)
     obs.reset(np.zeros(6))
     x = np.array([0, 0, 0, 1.0, -2.0, 0.5])

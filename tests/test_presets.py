@@ -39,6 +39,8 @@ def test_offset_free_preset_on_rotorpy_carries_the_rotor_drag():
     # rotorpy's H-force at hover, 4 ω_hover (k_d, k_d, k_z) (quadmpc.estimation.rotor_drag_coefficients); 1e-4 N·s/m
     np.testing.assert_allclose(c.model_drag, (0.2495, 0.2495, 0.4864), rtol=0, atol=1e-4)
     assert c.model_drag == tuple(c.estimator.drag)
+    assert c.settings().model_drag  # the kernel is described with the drag term
+    assert not preset_config("offset-free", RigidBodyPlant()).settings().model_drag
 
 
 def test_unknown_preset_is_rejected():

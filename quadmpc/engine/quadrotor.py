@@ -12,7 +12,9 @@ parameters, so that a new trajectory, CSV, weights or mass compile nothing:
   ``v̇ = u/m − g e3 + d − D∘v/m`` (d: the offset-free estimate, or an
   external disturbance estimate; D: e.g. rotorpy's rotor drag,
   :func:`quadmpc.estimation.rotor_drag_coefficients`; both zero by default,
-  which is the paper's model, evaluated to the same bits), and the weight
+  which is the paper's model; the drag term is described only with
+  ``quadrotor_description(..., drag=True)``, since a runtime parameter costs
+  work even at zero), and the weight
   w ∈ [0, 1] of d in ζ_aux and its V̇ (``aux_bias``, below; default 0).
 
 The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r = m(a_r + g e3
@@ -56,7 +58,7 @@ def _sig(z, a):
 
 
 def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon: int | None = None,
-                          name: str = "quadrotor") -> OcpDescription:
+                          name: str = "quadrotor", drag: bool = False) -> OcpDescription:
     """The engine description of ``ocp`` (its reference, weights and mass are runtime parameters).
 
     Parameters
@@ -69,6 +71,12 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
         N_max of the buffers (default ``ocp.horizon``).
     name : str
         Kernel name.
+    drag : bool
+        Describe the linear drag term (``D`` of the global parameters, a
+        runtime value) in the model, ζ_aux and V̇. Default False: the paper's
+        model without the term (the same expressions as before the drag was
+        added, hence the same kernel and speed); the ``drag`` slots of the
+        global parameters are then unused.
     """
     smc = smc if smc is not None else SmcSettings()
     g = ocp.params.gravity
@@ -79,15 +87,18 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     m = pg[0]
     Q, R, P = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]]
     d = pg[GLOBAL_LAYOUT["bias"]]
-    D = pg[GLOBAL_LAYOUT["drag"]]
+    D = pg[GLOBAL_LAYOUT["drag"]] if drag else None
     wd = pg[GLOBAL_LAYOUT["aux_bias"]][0] * d
     p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
     gravity = ca.DM([0.0, 0.0, g])
-    # (u − D∘v)/m: with D = 0 the same bits as the drag-free u/m, and 3 multiplications and
-    # subtractions per stage evaluation instead of extra divisions.
-    f = ca.vertcat(x[3:6], (u - D * x[3:6]) / m - gravity + d)
+    # (u − D∘v)/m: with D = 0 the same bits as the drag-free u/m (3 multiplications and subtractions
+    # per stage evaluation; a runtime parameter CasADi cannot drop, hence described only on request).
+    force = u if D is None else u - D * x[3:6]
+    f = ca.vertcat(x[3:6], force / m - gravity + d)
     xr = ca.vertcat(p_r, v_r)
-    feedforward = m * (a_r + gravity) - m * d + D * v_r
+    feedforward = m * (a_r + gravity) - m * d
+    if D is not None:
+        feedforward = feedforward + D * v_r
     if ocp.control_cost == "deviation":
         ur = feedforward
     else:
@@ -103,14 +114,16 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     e2 = x[3:6] - v_r
     u_nom = -k.k1 * _sig(e1, k.p1) - k.k1 * _sig(e1, k.q1) - k.k2 * _sig(e2, k.p2) - k.k2 * _sig(e2, k.q2)
     s = e2 - c
-    zeta = (m * (a_r + gravity) - m * wd + D * x[3:6] + u_nom
-            - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m)))
+    equivalent = m * (a_r + gravity) - m * wd
+    if D is not None:
+        equivalent = equivalent + D * x[3:6]
+    zeta = equivalent + u_nom - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m))
     # V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m), affine in u, summed as the former kernel did
     # (w d and D last, exact zeros when unset).
     vdot = 0
     for j in range(3):
         base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0) + wd[j]
-        vdot = vdot + s[j] * ((u[j] - D[j] * x[3 + j]) / m + base)
+        vdot = vdot + s[j] * (force[j] / m + base)
     lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom / m, z_init=x[3:6] - v_r, V_dot=vdot)
     return OcpDescription(
         name=name, x=x, u=u, p_stage=ps, p_global=pg, f=f, stage_cost=L, terminal_cost=phi,

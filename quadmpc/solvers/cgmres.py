@@ -183,6 +183,13 @@ class CgmresSettings:
         default 0.5, range (0, 1).
     smc : SmcSettings
         Gains of ζ_aux.
+    model_drag : bool
+        Describe the linear drag term ``−D∘v/m`` in the prediction model,
+        ζ_aux and V̇ (beyond the paper), with D a runtime global parameter
+        (:meth:`CgmresController.set_drag`; D changes compile nothing).
+        Default False: the kernel is the paper's model without the term (a
+        runtime parameter costs work even when zero); ``set_drag`` then
+        accepts only D = 0.
     path : {"fused", "python"}
         One native call per update (default) or the numpy driver.
     adaptive : AdaptiveHorizon or None
@@ -211,6 +218,7 @@ class CgmresSettings:
     preconditioner: str = "jacobi"
     disturbance_gain: float = 0.0
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
+    model_drag: bool = False
     path: str = "fused"
     adaptive: AdaptiveHorizon | None = None
     name: str = "cgmres"
@@ -263,6 +271,7 @@ class CgmresSettings:
                     f"ocp.horizon={self.ocp.horizon} must be one of the adaptive horizons {self.adaptive.horizons()}"
                 )
         object.__setattr__(self, "predictor", Flag().check("CgmresSettings.predictor", self.predictor))
+        object.__setattr__(self, "model_drag", Flag().check("CgmresSettings.model_drag", self.model_drag))
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("CgmresSettings.name must be a non-empty string")
 
@@ -287,7 +296,8 @@ def quadrotor_engine_settings(settings: CgmresSettings) -> EngineSettings:
 
 def controller_description(settings: CgmresSettings):
     """The engine description of a controller configuration (N_max = its largest horizon)."""
-    return quadrotor_description(settings.ocp, settings.smc, max_horizon=max(settings.horizons()))
+    return quadrotor_description(settings.ocp, settings.smc, max_horizon=max(settings.horizons()),
+                                 drag=settings.model_drag)
 
 
 def kernel_spec(ocp: Ocp, smc: SmcSettings | None = None):
@@ -427,12 +437,15 @@ class CgmresController(Controller):
         The prediction becomes ``v̇ = u/m − g e3 + d − D∘v/m`` (u_r and the
         initial guess move by +D∘v_r, ζ_aux by +D∘v): D enters the engine as a
         global parameter, nothing recompiles, and it stays until changed
-        (reset keeps it). D = 0 (the default) is the paper's model, bit for bit.
+        (reset keeps it). Needs a kernel described with the term
+        (``CgmresSettings.model_drag``; ``ControllerConfig.model_drag`` sets
+        it); without, only D = 0 is accepted.
 
         Raises
         ------
         ValueError
-            ``D`` not 3 finite numbers in [0, 100] N·s/m.
+            ``D`` not 3 finite numbers in [0, 100] N·s/m, or D ≠ 0 with
+            ``CgmresSettings.model_drag`` False.
         """
         try:
             arr = np.asarray(D, dtype=float)
@@ -440,6 +453,9 @@ class CgmresController(Controller):
             arr = np.full(1, np.nan)
         if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0) or np.any(arr > 100.0):
             raise ValueError(f"D (model drag) must be 3 finite numbers in [0, 100] N·s/m, got {D!r}")
+        if not self.settings.model_drag and np.any(arr != 0.0):
+            raise ValueError("D (model drag) ≠ 0 needs CgmresSettings.model_drag = True: this kernel is described "
+                             "without the drag term (ControllerConfig.model_drag sets it)")
         self._drag[:] = arr
         self._drag_m[:] = arr / self._mass
 
