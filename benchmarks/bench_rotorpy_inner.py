@@ -23,15 +23,23 @@ cgmres+KF      cgmres at 100 Hz, RK4 prediction, the [p, v, d] Kalman filter
                ROTORPY_LAG (0.05 s), quadmpc's K_D/K_P + τ_m (0.0198 s)
 cgmres+KF,     quadmpc's inner loop only: the same filter with ROTORPY_LAG
 rotorpy lag    (what the filter's lag is worth)
-smc            ζ_aux alone, 10 Hz
+cgmres preset  ``quadmpc.presets.preset_config("offset-free", plant)``: 100 Hz,
+improved       RK4, first interval Δt, position weights × 4, the filter at
+preset         4 rad/s with the plant's lag (per attitude loop, as above),
+               rotor drag in the filter and the prediction, ζ_aux k1 = 6,
+               k2 = 7 (strict Lyapunov check for improved)
+smc            ζ_aux alone, 10 Hz, and at 100 Hz (the preset's baseline)
 =============  ===============================================================
 
 and prints RMSE after 5 s (max error after 5 s) in mm, the status and the
-rotor saturation share. ``--json`` writes the numbers.
+rotor saturation share. ``--pid-bandwidth W`` flies quadmpc's inner loop
+with ``PidGains.from_bandwidth(VehicleParams(), W)`` (ζ = 0.9, integral pole
+1 rad/s) instead of the default gains (W = 120 rad/s). ``--json`` writes the
+numbers.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_rotorpy_inner.py [--duration 30] [--seeds 0] [--json FILE.json]
+    .venv/bin/python benchmarks/bench_rotorpy_inner.py [--duration 30] [--seeds 0] [--pid-bandwidth W] [--json FILE.json]
 """
 
 from __future__ import annotations
@@ -47,27 +55,29 @@ from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coeffi
 from quadmpc.inner import PidGains
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import VehicleParams
+from quadmpc.presets import preset_config
 from quadmpc.rotorpy.plant import RotorpyPlant
 from quadmpc.rotorpy.vehicle import RotorpyVehicle
 from quadmpc.rotorpy.wind import WindSpec
 from quadmpc.sim import simulate
 
-#: Force lag of quadmpc's inner loop on rotorpy, s: the PID's K_D/K_P plus the motor time constant.
-QUADMPC_LAG = PidGains().kd[0] / PidGains().kp[0] + RotorpyVehicle().tau_m
-
-
-def configs(inner: str) -> dict:
-    """The controllers flown with attitude loop ``inner``."""
+def configs(inner: str, gains: PidGains) -> dict:
+    """The controllers flown with attitude loop ``inner`` (quadmpc's with PID ``gains``)."""
     params, vehicle = VehicleParams(), RotorpyVehicle()
     drag, limit = rotor_drag_coefficients(params, vehicle), rotor_thrust_limit(vehicle)
     fast = dict(rate=100.0, discretization="rk4")
-    lag = ROTORPY_LAG if inner == "rotorpy" else QUADMPC_LAG
+    # Force lag of quadmpc's inner loop on rotorpy: the PID's K_D/K_P plus the motor time constant.
+    lag = ROTORPY_LAG if inner == "rotorpy" else gains.kd[0] / gains.kp[0] + vehicle.tau_m
     out = {"cgmres+KF": ControllerConfig(name="cgmres", estimator=EstimatorSettings(
         bandwidth=4.0, lag=lag, drag=drag, max_thrust=limit), **fast)}
     if inner == "quadmpc":
         out["cgmres+KF, rotorpy lag"] = ControllerConfig(name="cgmres", estimator=EstimatorSettings(
             bandwidth=4.0, lag=ROTORPY_LAG, drag=drag, max_thrust=limit), **fast)
+    nominal = RotorpyPlant(inner=inner, gains=gains)
+    out["cgmres preset"] = preset_config("offset-free", nominal, name="cgmres")
+    out["improved preset"] = preset_config("offset-free", nominal, name="improved")
     out["smc"] = ControllerConfig(name="smc")
+    out["smc 100 Hz"] = ControllerConfig(name="smc", rate=100.0)
     return out
 
 
@@ -90,8 +100,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="Dryden seeds (mean over them)")
+    parser.add_argument("--pid-bandwidth", type=float, default=None,
+                        help="bandwidth of quadmpc's attitude PID, rad/s (default: PidGains(), 120 rad/s)")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
+    gains = PidGains() if args.pid_bandwidth is None else PidGains.from_bandwidth(VehicleParams(), args.pid_bandwidth)
 
     winds = {"no wind": [WindSpec()], "constant 2 m/s": [WindSpec(kind="constant", mean=(2.0, 0.0, 0.0))],
              "Dryden": [WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=s)
@@ -99,13 +112,13 @@ def main() -> None:
     results: dict = {}
     t0 = time.perf_counter()
     for inner in ("rotorpy", "quadmpc"):
-        for label, config in configs(inner).items():
+        for label, config in configs(inner, gains).items():
             key = f"{label} [{inner} inner]"
             results[key] = {}
             for scenario, specs in winds.items():
                 rows = []
                 for spec in specs:
-                    plant = RotorpyPlant(wind=spec, inner=inner, outer_dt=config.update_period)
+                    plant = RotorpyPlant(wind=spec, inner=inner, gains=gains, outer_dt=config.update_period)
                     rows.append(fly(config, plant.compile(), args.duration))
                 row = {"runs": rows, "status": ",".join(sorted({r["status"] for r in rows})),
                        "rmse_after_5s_mm": float(np.mean([r["rmse_after_5s_mm"] for r in rows])),
@@ -126,7 +139,7 @@ def main() -> None:
           f"Dryden seeds {args.seeds}; {time.perf_counter() - t0:.0f} s wall")
     print("\n".join(lines))
     if args.json:
-        atomic_write_text(args.json, json.dumps(strict_json({"seeds": args.seeds, "quadmpc_lag_s": QUADMPC_LAG,
+        atomic_write_text(args.json, json.dumps(strict_json({"seeds": args.seeds, "pid_gains": gains.to_dict(),
                                                              "results": results}), indent=2) + "\n")
 
 
