@@ -10,11 +10,12 @@ What matches, and to what tolerance (measured on this machine, gcc -O3):
 * every configuration: the fallback code (0 none, 1 Lyapunov → ζ_aux) and the
   GMRES iteration count at every one of the 300 updates, exactly;
 * exact products (``jvp="ad"``, improved and cgmres): the applied inputs to
-  1e-9 relative (measured ≤ 1.1e-13);
+  1e-9 relative (measured ≤ 5.7e-13 since the cost is written ½ Σ Q_j e_j²,
+  ≤ 1.1e-13 before);
 * forward-difference products (the paper's FDGMRES: improved, cgmres,
-  mcgmres, RK4): the inputs to 5e-7 relative (measured ≤ 6.8e-8), and the
+  mcgmres, RK4): the inputs to 5e-7 relative (measured ≤ 9.9e-8), and the
   offset-free configuration to 5e-7 on the point mass (measured 1.9e-8) and
-  5e-5 on the rigid body (measured 6.5e-6).
+  5e-5 on the rigid body (measured 1.1e-5).
 
 Why the FD configurations cannot match to 1e-9: the former kernel evaluated
 F as one CasADi expression of the whole horizon, in which CasADi simplified
@@ -26,7 +27,7 @@ forward difference divides such differences by h = 1e-6, so each update of
 an FD configuration carries ~1e-10 relative noise that no reordering
 removes; over 300 updates the two runs separate to the measured 1e-8..1e-7
 (1e-6 where the offset-free estimate differentiates the measured velocity).
-Exact products do not amplify the last bit, hence 1e-13.
+Exact products do not amplify the last bit: they stay at rounding level.
 
 The relative error of an update is ``max_j |u_j − u_rec,j| / max_j |u_rec,j|``.
 """
