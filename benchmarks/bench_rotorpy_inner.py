@@ -34,7 +34,7 @@ smc            ζ_aux alone, 10 Hz, and at 100 Hz (the preset's baseline)
 and prints RMSE after 5 s (max error after 5 s) in mm, the status and the
 rotor saturation share. ``--pid-bandwidth W`` flies quadmpc's inner loop
 with ``PidGains.from_bandwidth(VehicleParams(), W)`` (ζ = 0.9, integral pole
-1 rad/s) instead of the default gains (W = 120 rad/s). ``--json`` writes the
+1 rad/s) instead of the rotorpy plant's default (W = ROTORPY_PID_BANDWIDTH = 60 rad/s). ``--json`` writes the
 numbers.
 
 Usage::
@@ -56,7 +56,7 @@ from quadmpc.inner import PidGains
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import VehicleParams
 from quadmpc.presets import preset_config
-from quadmpc.rotorpy.plant import RotorpyPlant
+from quadmpc.rotorpy.plant import ROTORPY_PID_BANDWIDTH, RotorpyPlant
 from quadmpc.rotorpy.vehicle import RotorpyVehicle
 from quadmpc.rotorpy.wind import WindSpec
 from quadmpc.sim import simulate
@@ -101,10 +101,11 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="Dryden seeds (mean over them)")
     parser.add_argument("--pid-bandwidth", type=float, default=None,
-                        help="bandwidth of quadmpc's attitude PID, rad/s (default: PidGains(), 120 rad/s)")
+                        help="bandwidth of quadmpc's attitude PID, rad/s (default: the rotorpy plant's, ROTORPY_PID_BANDWIDTH = 60 rad/s)")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
-    gains = PidGains() if args.pid_bandwidth is None else PidGains.from_bandwidth(VehicleParams(), args.pid_bandwidth)
+    bandwidth = ROTORPY_PID_BANDWIDTH if args.pid_bandwidth is None else args.pid_bandwidth
+    gains = PidGains.from_bandwidth(VehicleParams(), bandwidth)
 
     winds = {"no wind": [WindSpec()], "constant 2 m/s": [WindSpec(kind="constant", mean=(2.0, 0.0, 0.0))],
              "Dryden": [WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=s)

@@ -196,7 +196,7 @@ def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
     from quadmpc.estimation import ROTORPY_LAG, estimator_for_plant
 
     assert estimator_for_plant(RotorpyPlant(), 2.0).lag == ROTORPY_LAG
-    gains = PidGains()
+    gains = RotorpyPlant(inner="quadmpc").gains
     settings = estimator_for_plant(RotorpyPlant(inner="quadmpc"), 2.0)
     assert settings.lag == pytest.approx(gains.kd[0] / gains.kp[0] + 0.005, rel=1e-12)
     assert settings.drag == estimator_for_plant(RotorpyPlant(), 2.0).drag

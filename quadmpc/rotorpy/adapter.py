@@ -49,6 +49,7 @@ from quadmpc.recording import RecordBuffer
 from quadmpc.references import Reference
 from quadmpc.results import UpdateRecords
 from quadmpc.rotorpy import require_rotorpy
+from quadmpc.rotorpy.plant import rotorpy_pid_gains
 from quadmpc.rotorpy.vehicle import RotorpyVehicle, allocation_matrix, hover_rotor_speed, quad_params
 
 __all__ = ["ReferenceTrajectory", "RotorpyController", "RotorpySE3", "attitude_command"]
@@ -132,7 +133,9 @@ class RotorpyController:
         Arm geometry, ``k_eta``/``k_m`` of the allocation (``inner="quadmpc"``).
         Default the issue-10 vehicle.
     gains : PidGains
-        Attitude PID of ``inner="quadmpc"``. Default :class:`~quadmpc.inner.PidGains` ().
+        Attitude PID of ``inner="quadmpc"``. Default
+        :func:`quadmpc.rotorpy.plant.rotorpy_pid_gains` of ``params`` (as
+        :class:`~quadmpc.rotorpy.plant.RotorpyPlant`).
     inner_dt : float
         The simulator step (``1/sim_rate``), s, the PID's integration step; the
         adapter must be called once per step (as rotorpy's simulator does).
@@ -170,7 +173,7 @@ class RotorpyController:
         self.vehicle = vehicle if vehicle is not None else RotorpyVehicle()
         if not isinstance(self.vehicle, RotorpyVehicle):
             raise ValueError(f"vehicle must be a RotorpyVehicle, got {type(self.vehicle).__name__}")
-        self.gains = gains if gains is not None else PidGains()
+        self.gains = gains if gains is not None else rotorpy_pid_gains(self.params)
         if not isinstance(self.gains, PidGains):
             raise ValueError(f"gains must be a PidGains, got {type(self.gains).__name__}")
         self._dt = float(controller.dt)

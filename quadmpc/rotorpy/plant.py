@@ -96,6 +96,22 @@ THRUST_MODES: tuple[str, ...] = ("norm", "projected")
 INNER_LOOPS: tuple[str, ...] = ("rotorpy", "quadmpc")
 #: Size of quadmpc's inner-loop state ``[∫e, Θ_d,prev]`` appended to rotorpy's state.
 PID_STATE_SIZE = 6
+#: Bandwidth (rad/s) of quadmpc's attitude PID behind rotorpy's motors. The rigid plant's 120 rad/s
+#: assumes unlimited torque: behind rotorpy's 0–707 rad/s rotors it clipped them 87–94 % of the time
+#: and `improved` with the offset-free preset diverged in the 2 m/s wind; 60 rad/s held in every
+#: scenario with < 0.4 % clipped (benchmarks/bench_rotorpy_inner.py, README "rotorpy").
+ROTORPY_PID_BANDWIDTH = 60.0
+
+
+def rotorpy_pid_gains(params: VehicleParams) -> PidGains:
+    """The default attitude PID of ``inner="quadmpc"``: :meth:`PidGains.from_bandwidth` at :data:`ROTORPY_PID_BANDWIDTH`.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The vehicle flown (its principal inertia, kg·m², places the poles).
+    """
+    return PidGains.from_bandwidth(params, ROTORPY_PID_BANDWIDTH)
 
 #: Size of rotorpy's state vector ``[p, v, q, ω, rotor speeds]``.
 ROTORPY_STATE_SIZE = 17
@@ -214,10 +230,11 @@ class RotorpyPlant:
         ``vehicle.kp_att``/``kd_att``) or quadmpc's inner loop (decoupling and
         attitude PID with :attr:`gains`) whose torque and thrust are mapped
         to rotorpy's motor-speed commands (module docstring).
-    gains : PidGains
+    gains : PidGains or None
         Attitude PID gains of ``inner="quadmpc"`` (unused otherwise). Default
-        :class:`~quadmpc.inner.PidGains` () (the rigid plant's: ω = 120
-        rad/s, ζ = 0.9).
+        None: :func:`rotorpy_pid_gains` of :attr:`params` (ω = 60 rad/s,
+        ζ = 0.9, integral pole 1 rad/s; the rigid plant's 120 rad/s saturates
+        rotorpy's rotors).
 
     Raises
     ------
@@ -233,7 +250,7 @@ class RotorpyPlant:
     substeps: int = 2
     thrust: str = "norm"
     inner: str = "rotorpy"
-    gains: PidGains = field(default_factory=PidGains)
+    gains: Optional[PidGains] = None
 
     #: Plant name used in results.
     name = "rotorpy"
@@ -273,8 +290,10 @@ class RotorpyPlant:
             raise ValueError(f"RotorpyPlant.thrust must be one of {', '.join(THRUST_MODES)}; got {self.thrust!r}")
         if self.inner not in INNER_LOOPS:
             raise ValueError(f"RotorpyPlant.inner must be one of {', '.join(INNER_LOOPS)}; got {self.inner!r}")
+        if self.gains is None:
+            object.__setattr__(self, "gains", rotorpy_pid_gains(self.params))
         if not isinstance(self.gains, PidGains):
-            raise ValueError(f"RotorpyPlant.gains must be a PidGains, got {type(self.gains).__name__}")
+            raise ValueError(f"RotorpyPlant.gains must be a PidGains or None, got {type(self.gains).__name__}")
 
     @property
     def n_inner(self) -> int:
