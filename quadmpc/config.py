@@ -49,6 +49,7 @@ from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturban
 from quadmpc.params import DEFAULT_X0, VehicleParams
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
 from quadmpc.plants.factory import require_plant
+from quadmpc.presets import PRESET_NAMES, PRESET_SETS, preset_config, preset_fields
 from quadmpc.rotorpy.plant import INNER_LOOPS, RotorpyPlant
 from quadmpc.rotorpy.vehicle import VEHICLE_NAMES
 from quadmpc.rotorpy.wind import WIND_KINDS, WindSpec
@@ -106,7 +107,7 @@ TRACK_KEYS: tuple[str, ...] = (
     "estimator", "estimator_bandwidth", "first_interval", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
     "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "rotorpy_vehicle", "rotorpy_seed",
-    "rotorpy_inner",
+    "rotorpy_inner", "preset",
 )  # fmt: skip
 
 # Alternative spellings accepted in files, mapped to the canonical key.
@@ -150,6 +151,7 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
     "offset_free": Flag(),
     "estimator": Flag(),
     "estimator_bandwidth": Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s"),
+    "preset": OrNone(OneOf(PRESET_NAMES)),
     "first_interval": OneOf(FIRST_INTERVALS),
     "wind": OneOf(GUST_PRESET_NAMES),
     "wind_model": OneOf(DISTURBANCE_MODES),
@@ -340,6 +342,15 @@ class TrackSettings:
     first_interval : {"step", "update"}
         First prediction interval δ (default) or the update period Δt
         (:attr:`~quadmpc.controllers.ControllerConfig.first_interval`).
+    preset : str or None
+        A named configuration of :mod:`quadmpc.presets` (``"offset-free"``:
+        issue 10's), default None. The C/GMRES controllers get
+        :func:`~quadmpc.presets.preset_config` of the *nominal* plant
+        (``mass_scale``/``inertia_scale`` not told to the controller); a
+        compared ipopt/smc flies at the preset's rate. The settings it sets
+        itself (:data:`~quadmpc.presets.PRESET_SETS`: rate, discretization,
+        first_interval, estimator, estimator_bandwidth, offset_free) must keep
+        their defaults beside it.
     wind : {"none", "small", "strong"}
         Gust preset (SPEC §7: at 10, 15, 20 s for 0.2 s), default ``"none"``.
     wind_model : {"acceleration", "drag"}
@@ -395,6 +406,7 @@ class TrackSettings:
     estimator: bool = False
     estimator_bandwidth: float = 1.5
     first_interval: str = "step"
+    preset: str | None = None
     wind: str = "none"
     wind_model: str = "acceleration"
     mass_scale: float = 1.0
@@ -439,6 +451,12 @@ class TrackSettings:
             except FieldError as exc:
                 raise SettingError("kmax", str(exc)) from None
         object.__setattr__(self, "dt", _check("dt", self.dt))
+        _check("preset", self.preset)
+        if self.preset is not None:
+            for key, default in PRESET_SETS.items():
+                if getattr(self, key) != default:
+                    raise SettingError(key, f"{key}: the preset {self.preset!r} sets it itself (leave it at "
+                                            f"{default!r}), got {getattr(self, key)!r}")
         object.__setattr__(self, "duration", _check("duration", self.duration))
         if self.rate is not None:
             object.__setattr__(self, "rate", _check("rate", self.rate))
@@ -489,8 +507,14 @@ class TrackSettings:
     # ------------------------------------------------------------------ factories
     @property
     def update_period(self) -> float:
-        """The update period Δt in s (the plant's outer period): 1/rate, or δ = dt."""
-        return self.dt if self.rate is None else 1.0 / self.rate
+        """The update period Δt in s (the plant's outer period): 1/rate (the preset's rate with ``preset``), or δ = dt."""
+        rate = self.update_rate
+        return self.dt if rate is None else 1.0 / rate
+
+    @property
+    def update_rate(self) -> float | None:
+        """The update rate in Hz: ``rate``, the preset's with ``preset``, or None (1/dt)."""
+        return preset_fields(self.preset)["rate"] if self.preset is not None else self.rate
 
     @property
     def controllers(self) -> tuple[str, ...]:
@@ -591,13 +615,22 @@ class TrackSettings:
         if name in PLANT_CONTROLLERS:
             raise SettingError("controller", f"controller {name} is not a registry controller (no ControllerConfig); "
                                              "use TrackSettings.make_controller")
+        if self.preset is not None and name in CGMRES_CONTROLLERS:
+            nominal = make_plant(self.plant, self.model_params(), self.update_period, **self.rotorpy_plant_kwargs())
+            try:
+                return preset_config(self.preset, nominal, name=name, horizon=self.horizon, kmax=self.kmax,
+                                     dt=self.dt, reference=reference if reference is not None else self.reference(),
+                                     params=self.model_params(), jvp=self.jvp, lyapunov=self.lyapunov,
+                                     adaptive=self.adaptive and name in ADAPTIVE_CONTROLLERS)
+            except ValueError as exc:
+                raise SettingError("controller", f"controller {name}: {_one_line(exc)}") from None
         try:
             config = ControllerConfig(
                 name=name,
                 horizon=self.horizon,
                 kmax=self.kmax,
                 dt=self.dt,
-                rate=self.rate,
+                rate=self.update_rate,
                 reference=reference if reference is not None else self.reference(),
                 params=self.model_params(),
                 discretization=self.discretization,

@@ -33,7 +33,7 @@ from quadmpc.estimation import estimator_for_plant
 from quadmpc.params import PAPER_Q
 from quadmpc.solvers.smc import SmcSettings
 
-__all__ = ["OFFSET_FREE", "PRESET_NAMES", "preset_config"]
+__all__ = ["OFFSET_FREE", "PRESET_NAMES", "PRESET_SETS", "preset_config"]
 
 #: The ``offset-free`` preset's fields (``estimator`` and ``model_drag`` come from the plant).
 OFFSET_FREE = {
@@ -48,6 +48,10 @@ OFFSET_FREE = {
 OFFSET_FREE_BANDWIDTH = 4.0
 #: Names accepted by :func:`preset_config`.
 PRESET_NAMES = ("offset-free",)
+#: Scenario settings (of ``quadmpc track`` and ``sweep``) a preset sets itself, with the defaults they
+#: must keep beside it: a user's value there would be silently overridden otherwise.
+PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step", "estimator": False,
+               "estimator_bandwidth": 1.5, "offset_free": False}
 
 
 def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any) -> ControllerConfig:

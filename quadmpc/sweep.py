@@ -47,7 +47,7 @@ from quadmpc.estimation import estimator_for_plant
 from quadmpc.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.io import atomic_write_text, strict_json
 from quadmpc.params import VehicleParams
-from quadmpc.presets import PRESET_NAMES
+from quadmpc.presets import PRESET_NAMES, PRESET_SETS
 from quadmpc.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
 from quadmpc.rotorpy.plant import RotorpyPlant
 from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, Seq, Spec, check_fields, check_kmax
@@ -113,9 +113,6 @@ def _require_rotorpy(owner: str, plant: str) -> None:
             raise ValueError(f"{owner}.plant: {exc}") from None
 
 
-#: SweepSpec fields a preset sets itself (they must keep their defaults with ``preset``).
-_PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step", "estimator": False,
-                "estimator_bandwidth": 1.5, "offset_free": False}
 
 
 def _controller_config(name: str, spec: Any) -> ControllerConfig:
@@ -323,7 +320,7 @@ def _check_run_options(owner: str, spec: Any) -> None:
         except ValueError as exc:
             raise ValueError(f"{owner}.rate: {str(exc).splitlines()[0]}") from None
     if spec.preset is not None:
-        for key, default in _PRESET_SETS.items():
+        for key, default in PRESET_SETS.items():
             if getattr(spec, key) != default:
                 raise ValueError(f"{owner}.{key}: the preset {spec.preset!r} sets it itself (leave it at "
                                  f"{default!r}), got {getattr(spec, key)!r}")

@@ -73,3 +73,60 @@ def test_preset_flies_offset_free_on_the_exact_point_mass():
     assert res.status.value == "ok"
     assert np.max(np.abs(ctrl.estimates())) < 1e-9
     assert res.metrics()["rmse_after_5s_m"] < 1e-3
+
+
+def test_track_preset_builds_the_preset_config_of_the_nominal_plant():
+    """TrackSettings(preset=...) (``quadmpc track --preset``): the C/GMRES controllers get exactly
+    preset_config of the nominal plant (reference: preset_config called directly; the mass error of
+    mass_scale is not told to the controller), a compared smc flies at the preset's rate, and the
+    settings the preset sets itself are rejected beside it, naming them."""
+    from quadmpc.config import SettingError, TrackSettings
+
+    settings = TrackSettings(controller="cgmres", compare=("smc",), preset="offset-free", mass_scale=1.2)
+    reference = settings.reference()
+    got = settings.controller_config("cgmres", reference)
+    want = preset_config("offset-free", RigidBodyPlant(outer_dt=0.01), name="cgmres", reference=reference)
+    assert got == want
+    assert settings.update_period == pytest.approx(0.01, rel=1e-15)
+    assert settings.make_plant().outer_dt == pytest.approx(0.01, rel=1e-15)
+    smc = settings.controller_config("smc", reference)
+    assert smc.rate == OFFSET_FREE["rate"] and smc.estimator is None
+    for key, value in (("rate", 50.0), ("estimator", True), ("discretization", "rk4"), ("offset_free", True),
+                       ("first_interval", "update"), ("estimator_bandwidth", 2.0)):
+        with pytest.raises(SettingError, match=f"^{key}: the preset 'offset-free' sets it itself") as info:
+            TrackSettings(controller="cgmres", preset="offset-free", **{key: value})
+        assert info.value.key == key
+    with pytest.raises(SettingError, match="preset"):
+        TrackSettings(preset="fast")
+
+
+def test_track_preset_from_the_command_line(tmp_path):
+    """`quadmpc track --preset offset-free` flies the preset (reference: the settings echoed in the JSON
+    summary, status ok and the preset's 100 Hz: 300 updates in 3 s, where the paper's 10 Hz gives 30) and
+    `--preset` beside `--rate` is a usage error naming --rate."""
+    import json
+
+    from click.testing import CliRunner
+
+    from quadmpc.cli import cli
+
+    runner = CliRunner()
+    res = runner.invoke(cli, ["track", "--plant", "pointmass", "--controller", "cgmres", "--preset", "offset-free",
+                              "--duration", "3", "--out", str(tmp_path / "t"), "--json", str(tmp_path / "s.json"),
+                              "--no-progress"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["settings"]["preset"] == "offset-free" and summary["status"] == "ok"
+    assert summary["n_updates"] == 300
+    res = runner.invoke(cli, ["track", "--preset", "offset-free", "--rate", "50", "--out", str(tmp_path / "u")])
+    assert res.exit_code == 2 and "--rate" in res.output
+
+
+def test_every_track_key_has_its_option():
+    """A configuration-file key of track without a click option would crash merge_config (KeyError, as
+    `preset` did); reference: the two key lists, equal but for trajectory_params (a table of the file,
+    merged apart, no option)."""
+    from quadmpc.cli.configfile import TRACK_PARAMS
+    from quadmpc.config import TRACK_KEYS
+
+    assert set(TRACK_PARAMS) == set(TRACK_KEYS) - {"trajectory_params"}

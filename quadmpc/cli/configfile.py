@@ -31,7 +31,7 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "json": "json_path", "animate": "animate", "progress": "progress",
     "rotorpy_wind": "rotorpy_wind", "rotorpy_wind_mean": "rotorpy_wind_mean",
     "rotorpy_gust_sigma": "rotorpy_gust_sigma", "rotorpy_vehicle": "rotorpy_vehicle", "rotorpy_seed": "rotorpy_seed",
-    "rotorpy_inner": "rotorpy_inner",
+    "rotorpy_inner": "rotorpy_inner", "preset": "preset",
 })  # fmt: skip
 
 #: Keys holding a path to read, resolved against the configuration file's folder when relative.

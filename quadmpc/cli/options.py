@@ -352,6 +352,18 @@ def rotorpy_param_hint(message: str) -> str | None:
 
 
 # ---------------------------------------------------- update rate and estimator options
+def preset_option(command: Any) -> Any:
+    """Decorator adding ``--preset`` (track and sweep): a named configuration of :mod:`quadmpc.presets`."""
+    from quadmpc.presets import PRESET_NAMES
+
+    return click.option(
+        "--preset", type=click.Choice(PRESET_NAMES), default=None,
+        help="A named configuration of the C/GMRES controllers (quadmpc.presets; offset-free: 100 Hz, RK4, "
+             "first interval Δt, retuned Q, Kalman filter at 4 rad/s, the plant's linear drag in the model), "
+             "built from the nominal plant; ipopt and smc fly at its rate. Not with --rate, --discretization, "
+             "--first-interval, --estimator, --estimator-bandwidth, --offset-free.")(command)
+
+
 def estimator_options(command: Any) -> Any:
     """Decorator adding the update-rate, prediction and offset-free estimator options (track and sweep).
 

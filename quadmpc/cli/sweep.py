@@ -12,6 +12,7 @@ from quadmpc.cli.options import (
     STDOUT,
     check_rotorpy_options,
     estimator_options,
+    preset_option,
     rotorpy_options,
     rotorpy_param_hint,
     rotorpy_settings,
@@ -27,7 +28,6 @@ from quadmpc.codegen import CompilerError
 from quadmpc.config import PLANT_NAMES
 from quadmpc.controllers import CONTROLLER_NAMES
 from quadmpc.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
-from quadmpc.presets import PRESET_NAMES
 
 __all__ = ["sweep"]
 
@@ -50,11 +50,7 @@ __all__ = ["sweep"]
 @click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
               help="Simulation plant.")
 @estimator_options
-@click.option("--preset", type=click.Choice(PRESET_NAMES), default=None,
-              help="A named configuration of the C/GMRES controllers (quadmpc.presets; offset-free: 100 Hz, RK4, "
-                   "first interval Δt, retuned Q, Kalman filter at 4 rad/s, the plant's linear drag in the model), "
-                   "built from the nominal plant; ipopt and smc fly at its rate. Not with --rate, --discretization, "
-                   "--first-interval, --estimator, --estimator-bandwidth, --offset-free.")
+@preset_option
 @rotorpy_options(seed=False)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Master seed: run i gets a seed derived from it (reproducible).")

@@ -19,6 +19,7 @@ from quadmpc.cli.options import (
     STDOUT,
     check_rotorpy_options,
     estimator_options,
+    preset_option,
     rotorpy_options,
     rotorpy_settings,
     MultiValueCommand,
@@ -66,6 +67,7 @@ def _option_of(key: str) -> str:
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
               help="Shooting interval δ of the prediction (and the update period without --rate), s.")
 @estimator_options
+@preset_option
 @click.option("--jvp", type=click.Choice(("fd", "ad")), default=None,
               help="F_U·v products: forward difference or exact AD [default: the controller's own, fd].")
 @click.option("--lyapunov", type=click.Choice(("strict", "ball", "off")), default=None,
@@ -131,7 +133,7 @@ def track(ctx: click.Context, **options: Any) -> None:
             discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
             adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
             estimator=options["estimator"], estimator_bandwidth=options["estimator_bandwidth"],
-            first_interval=options["first_interval"],
+            first_interval=options["first_interval"], preset=options["preset"],
             wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
             **rotorpy_settings(options),
