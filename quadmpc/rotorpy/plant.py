@@ -37,7 +37,7 @@ inner loop of quadmpc's own rigid plant (:mod:`quadmpc.inner`): per period
 ``u`` is decoupled into ``f = ‖u‖`` and ``Θ_d = (φ_d, θ_d, ψ_d)``
 (:func:`~quadmpc.inner.decouple_casadi`); at every inner step the attitude
 PID (:func:`~quadmpc.inner.pid_torque_casadi`, gains
-:attr:`RotorpyPlant.gains`, by default the rigid plant's) acts on the ZYX
+:attr:`RotorpyPlant.gains`, by default :func:`rotorpy_pid_gains`: 60 rad/s) acts on the ZYX
 Euler angles and rates of rotorpy's state and gives the generalised torque
 ``τ`` conjugate to ``Θ``; the body moment is ``M = W(Θ)^{-T} τ`` (the
 kinetic energy ``½ ωᵀIω`` with ``ω = W Θ̇`` makes ``J = WᵀIW`` and
