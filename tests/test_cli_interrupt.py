@@ -20,11 +20,30 @@ import pytest
 from quadmpc.interrupt import sigint_guard
 
 
+@pytest.fixture(autouse=True)
+def _python_sigint_handler():
+    """Python's own SIGINT handler for each test, whatever the runner inherited.
+
+    A process started in the background without job control (``make test &``
+    from a script, some CI runners) inherits SIGINT *ignored*, and Python then
+    keeps it ignored: these tests would measure that instead of the code.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default, so that Python installs its handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt_when_flying(args, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "quadmpc", "track", *args, "--out", str(out), "--json", str(tmp_path / "s.json"),
            "--progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path,
+                            preexec_fn=_default_sigint)
     seen = threading.Event()
     chunks = []
 
