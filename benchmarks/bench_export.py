@@ -32,7 +32,7 @@ import numpy as np
 
 from quadmpc import crossbuild
 from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.export import ExportSettings, export_controller
+from quadmpc.export import LISSAJOUS_SAMPLES_C, ExportSettings, export_controller
 from quadmpc.io import atomic_write_text
 from quadmpc.plants import PointMassPlant
 from quadmpc.references import Lissajous
@@ -46,16 +46,7 @@ DRIVER = r"""
 #include <time.h>
 #include <math.h>
 #include "qmpc.h"
-static void samples(double t, qmpc_real* ps) {
-  int i;
-  for (i = 0; i <= QMPC_N; ++i) {
-    double ti = t + i * QMPC_DELTA;
-    ps[i * 9 + 0] = 0.5 * sin(0.3 * ti); ps[i * 9 + 1] = 0.3 * sin(0.6 * ti); ps[i * 9 + 2] = 0.4;
-    ps[i * 9 + 3] = 0.15 * cos(0.3 * ti); ps[i * 9 + 4] = 0.18 * cos(0.6 * ti); ps[i * 9 + 5] = 0;
-    ps[i * 9 + 6] = -0.045 * sin(0.3 * ti); ps[i * 9 + 7] = -0.108 * sin(0.6 * ti); ps[i * 9 + 8] = 0;
-  }
-}
-int main(int argc, char** argv) {
+""" + LISSAJOUS_SAMPLES_C + r"""int main(int argc, char** argv) {
   static qmpc_t ctrl;
   static qmpc_real ps[QMPC_NREF];
   long steps = strtol(argv[1], 0, 10), k;

@@ -237,6 +237,22 @@ def _casadi_c(functions, name: str) -> str:
 _REAL_FMT = {"double": ("double", "%.17g"), "float32": ("float", "%.9g")}
 
 
+#: The paper's lissajous (SPEC §7) written by hand in C as ``samples(t, ps)``: the (N + 1, 9)
+#: reference rows [p_r, v_r, a_r] of an exported quadrotor controller (prefix ``qmpc``) at the stage
+#: times t + i δ. For drivers that check or time an export against a reference that does not come
+#: from quadmpc's own generated code (tests/test_export.py, benchmarks/bench_export.py); needs <math.h>.
+LISSAJOUS_SAMPLES_C = r"""static void samples(double t, qmpc_real* ps) {
+  int i;
+  for (i = 0; i <= QMPC_N; ++i) {
+    double ti = t + i * QMPC_DELTA;
+    ps[i * 9 + 0] = 0.5 * sin(0.3 * ti); ps[i * 9 + 1] = 0.3 * sin(0.6 * ti); ps[i * 9 + 2] = 0.4;
+    ps[i * 9 + 3] = 0.15 * cos(0.3 * ti); ps[i * 9 + 4] = 0.18 * cos(0.6 * ti); ps[i * 9 + 5] = 0;
+    ps[i * 9 + 6] = -0.045 * sin(0.3 * ti); ps[i * 9 + 7] = -0.108 * sin(0.6 * ti); ps[i * 9 + 8] = 0;
+  }
+}
+"""
+
+
 def _example_main(prefix: str, precision: str, stage_function, plant: dict, example: dict) -> str:
     """``main.c``: the closed loop of the export against a C copy of the point-mass plant.
 

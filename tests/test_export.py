@@ -24,7 +24,7 @@ import pytest
 from quadmpc import crossbuild
 from quadmpc.controllers import ControllerConfig, make_controller
 from quadmpc.estimation import EstimatorSettings
-from quadmpc.export import MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
+from quadmpc.export import LISSAJOUS_SAMPLES_C, MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
 from quadmpc.plants import PointMassPlant
 from quadmpc.references import Lissajous
 from quadmpc.sim import simulate
@@ -137,16 +137,7 @@ DRIVER = r"""
 #include <math.h>
 #include <stdio.h>
 #include "qmpc.h"
-static void samples(double t, qmpc_real* ps) {
-  int i;
-  for (i = 0; i <= QMPC_N; ++i) {
-    double ti = t + i * QMPC_DELTA;
-    ps[i * 9 + 0] = 0.5 * sin(0.3 * ti); ps[i * 9 + 1] = 0.3 * sin(0.6 * ti); ps[i * 9 + 2] = 0.4;
-    ps[i * 9 + 3] = 0.15 * cos(0.3 * ti); ps[i * 9 + 4] = 0.18 * cos(0.6 * ti); ps[i * 9 + 5] = 0;
-    ps[i * 9 + 6] = -0.045 * sin(0.3 * ti); ps[i * 9 + 7] = -0.108 * sin(0.6 * ti); ps[i * 9 + 8] = 0;
-  }
-}
-int main(void) {
+""" + LISSAJOUS_SAMPLES_C + r"""int main(void) {
   static qmpc_t a, b, c;
   static qmpc_real ps[QMPC_NREF];
   qmpc_real x[6] = {0.1, 0.01, 0.01, 0, 0, 0}, ua[10][3], u[3], ub[3];
