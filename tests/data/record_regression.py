@@ -22,8 +22,7 @@ import numpy as np
 from quadmpc.controllers import ControllerConfig, make_controller
 from quadmpc.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.references import Lissajous
-from quadmpc.params import DEFAULT_X0
-from quadmpc.sim import simulate
+from quadmpc.sim import DEFAULT_X0, simulate
 
 #: (case name, controller name, extra ControllerConfig fields)
 CASES = (
