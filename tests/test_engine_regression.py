@@ -10,8 +10,9 @@ What matches, and to what tolerance (measured on this machine, gcc -O3):
 * every configuration: the fallback code (0 none, 1 Lyapunov → ζ_aux) and the
   GMRES iteration count at every one of the 300 updates, exactly;
 * exact products (``jvp="ad"``, improved and cgmres): the applied inputs to
-  1e-9 relative (measured ≤ 5.7e-13 since the cost is written ½ Σ Q_j e_j²,
-  ≤ 1.1e-13 before);
+  1e-9 relative (measured ≤ 2.8e-13; 5.7e-13 before the preconditioner and
+  the forward difference were rewritten with one division, ≤ 1.1e-13 before
+  the cost was written ½ Σ Q_j e_j²);
 * forward-difference products (the paper's FDGMRES: improved, cgmres,
   mcgmres, RK4, offset-free): the inputs to ``FLOOR_FACTOR`` times the former
   kernel's own floor (at least 1e-9). The floor
@@ -19,8 +20,10 @@ What matches, and to what tolerance (measured on this machine, gcc -O3):
   ``tests/data/record_fd_floor.py`` on f1246d4) is how far the former kernel's
   inputs move when its initial state moves by one ulp: 1.9e-9..7.9e-7, and
   9.1e-6 for the offset-free rigid body (with exact products 4e-14..4e-13).
-  The engine's deviation is 0.13..2.4 times the floor (9.9e-8 at most, 1.1e-5
-  offset-free rigid).
+  The engine's deviation is 0.01..1.45 times the floor (1.5e-8 at most,
+  1.1e-6 offset-free rigid); before the last-bit changes of the
+  preconditioner and the difference quotient it was 0.13..2.4 times (9.9e-8,
+  1.1e-5): which last bits differ moves it within the floor, not beyond.
 
 Why the FD configurations cannot match to 1e-9: a forward difference divides
 last-bit differences of F by h = 1e-6, so every update of an FD configuration
@@ -64,7 +67,7 @@ CASES = {
 #: Relative tolerance of the exact-product configurations (the issue's).
 EXACT_TOL = 1e-9
 #: A forward-difference configuration may deviate from the recording by this many times the former kernel's
-#: own one-ulp floor (the engine measured at most 2.4 times).
+#: own one-ulp floor (the engine measured at most 1.45 times, 2.4 times with other last bits).
 FLOOR_FACTOR = 5.0
 
 

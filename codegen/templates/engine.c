@@ -235,10 +235,11 @@ static void qe_shift_along(casadi_real* restrict y, const casadi_real* restrict 
   for (i = 0; i < n; ++i) y[i] = a[i] + h * x[i];
 }
 
-/* y <- (y - b) / h, element by element (non-overlapping). */
-static void qe_difference(casadi_real* restrict y, const casadi_real* restrict b, casadi_real h, casadi_int n) {
+/* y <- (y - b) inv_h, element by element (non-overlapping): the forward difference's quotient as a
+ * product with the reciprocal of h (a division per entry was a sixth of the update's vector work). */
+static void qe_difference(casadi_real* restrict y, const casadi_real* restrict b, casadi_real inv_h, casadi_int n) {
   casadi_int i;
-  for (i = 0; i < n; ++i) y[i] = (y[i] - b[i]) / h;
+  for (i = 0; i < n; ++i) y[i] = (y[i] - b[i]) * inv_h;
 }
 
 static int qe_finite(const casadi_real* a, casadi_int n) {
@@ -788,7 +789,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   const casadi_real* set = c->set;
   const casadi_int nm = c->nmax;
   const casadi_int N = (casadi_int)set[QE_S_N], n = N * QE_NU;
-  const casadi_real dt = set[QE_S_DT], zeta = set[QE_S_ZETA], h = set[QE_S_FD_STEP];
+  const casadi_real dt = set[QE_S_DT], zeta = set[QE_S_ZETA], h = set[QE_S_FD_STEP], inv_h = 1.0 / h;
   casadi_int kmax = (casadi_int)set[QE_S_KMAX];
   const int use_ad = set[QE_S_JVP_AD] != 0.0, predictor = set[QE_S_PREDICTOR] != 0.0;
   const int lyap = (int)set[QE_S_LYAPUNOV], barrier = set[QE_S_BARRIER] != 0.0;
@@ -887,7 +888,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
     } else {                                                                                        \
       qe_shift_along(s.Ut, U, h, (vin), n);                                                         \
       qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt);  \
-      qe_difference((vout), s.Fs, h, n);                                                            \
+      qe_difference((vout), s.Fs, inv_h, n);                                                        \
     }                                                                                               \
   } while (0)
 
@@ -896,18 +897,20 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       const casadi_real de1 = delta * eps * scale, de0 = delta0 * eps * scale;
       casadi_int st_;
       /* Stage by stage, the input index jj innermost: the bounds of each jj are compile-time constants. */
+      /* 1 / (D0 + de (1/a^2 + 1/b^2)) written as a^2 b^2 / (D0 a^2 b^2 + de (a^2 + b^2)): one division per
+       * entry instead of three (a, b > 0 inside the box, so the sign test on the denominator is mm > 0). */
       for (st_ = 0, i = 0; st_ < N; ++st_) {
         const casadi_real de = st_ ? de1 : de0;
         casadi_int jj;
         for (jj = 0; jj < QE_NU; ++jj, ++i) {
-          casadi_real mm = D0[i];
+          casadi_real num = 1.0, den = D0[i];
           if (barrier) {
-            const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i];
-            if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) mm += de * (1.0 / (a * a) + 1.0 / (bb * bb));
-            else if (isfinite(qe_umin[jj])) mm += de * (1.0 / (a * a));
-            else if (isfinite(qe_umax[jj])) mm += de * (1.0 / (bb * bb));
+            const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i], a2 = a * a, b2 = bb * bb;
+            if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
+            else if (isfinite(qe_umin[jj])) { num = a2; den = D0[i] * a2 + de; }
+            else if (isfinite(qe_umax[jj])) { num = b2; den = D0[i] * b2 + de; }
           }
-          s.minv[i] = mm > 0.0 ? 1.0 / mm : 1.0;
+          s.minv[i] = den > 0.0 ? num / den : 1.0;
         }
       }
     } else {

@@ -592,8 +592,10 @@ class Engine:
                     b = -zeta * F0
                 Uc = U.copy()
 
+                inv_h = 1.0 / h
+
                 def matvec(v):
-                    return (self.residual(t, Uc + h * v, xs, pss, ups, eps) - Fs) / h
+                    return (self.residual(t, Uc + h * v, xs, pss, ups, eps) - Fs) * inv_h
             minv = None
             if s.preconditioner == "jacobi":
                 mm = self.D0.copy()
@@ -603,13 +605,17 @@ class Engine:
                     de = np.full(n, delta * eps * scale)
                     de[:nu] = d0 * eps * scale
                     lo, hi = np.tile(self._lo, N), np.tile(self._hi, N)
-                    a, bb = U - lo, hi - U
-                    both = np.isfinite(lo) & np.isfinite(hi)
-                    add = np.where(both, de * (1.0 / (a * a) + 1.0 / (bb * bb)),
-                                   np.where(np.isfinite(lo), de * (1.0 / (a * a)),
-                                            np.where(np.isfinite(hi), de * (1.0 / (bb * bb)), 0.0)))
-                    mm = mm + add
-                minv = np.where(mm > 0.0, 1.0 / np.where(mm > 0.0, mm, 1.0), 1.0)
+                    # 1 / (D0 + de (1/a² + 1/b²)) as a²b² / (D0 a²b² + de (a² + b²)), like the kernel
+                    # (the infinite entries of the branches np.where discards may overflow or be NaN).
+                    lo_f, hi_f = np.isfinite(lo), np.isfinite(hi)
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        a2, b2 = (U - lo) ** 2, (hi - U) ** 2
+                        num = np.where(lo_f & hi_f, a2 * b2, np.where(lo_f, a2, np.where(hi_f, b2, 1.0)))
+                        den = np.where(lo_f & hi_f, mm * num + de * (a2 + b2),
+                                       np.where(lo_f, mm * a2 + de, np.where(hi_f, mm * b2 + de, mm)))
+                else:
+                    num, den = np.ones(n), mm
+                minv = np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 1.0)
             Wn, info = gmres(matvec, b, W, min(s.kmax, self.kcap, n), s.gmres_tol, minv=minv)
             iters, gres = info.iterations, info.residual
             W[:] = Wn
