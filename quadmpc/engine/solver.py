@@ -232,6 +232,10 @@ class Engine:
         self.iwork = np.zeros(lay(5), dtype=np.int64)
         self._off = dict(W=lay(6), uprev=lay(7), z=lay(8), eps=lay(9), count=lay(10), D0=lay(11))
         self.oi = output_index(d.nu)
+        # The update's input written through memoryviews: half the cost of numpy's item and slice
+        # assignment, a sizeable part of an update at small N (numpy is the fallback for other inputs).
+        self._inp_mv = memoryview(self.inp)
+        self._inp_x = self._inp_mv[1:]
         self._ctx = _Ctx(*(a.ctypes.data for a in (self.set, self.inp, self.p_stage, self.p_stage_rate, self.p_global,
                                                    self.state, self.out, self.work, self.iwork)), nm, kc,
                          None, None, None)
@@ -478,9 +482,13 @@ class Engine:
         """
         if p_stage is not None or p_global is not None:
             self.set_parameters(p_stage, p_global)
-        inp = self.inp
-        inp[0] = t
-        inp[1:] = x
+        try:
+            self._inp_mv[0] = t
+            self._inp_x[:] = x
+        except (TypeError, ValueError):
+            # Not a float and an (nx,) float64 array: numpy converts, or raises its own error.
+            self.inp[0] = t
+            self.inp[1:] = x
         self._update(self._ctxp)
         return self.out
 

@@ -349,6 +349,12 @@ class CgmresController(Controller):
         self._configure(s.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
         self._calm = 0
         self._fused = s.path == "fused"
+        # Read at every step: settings are frozen, and out is the engine's one output buffer.
+        self._adaptive = s.adaptive
+        self._gain = s.disturbance_gain
+        oi = self._engine.oi
+        self._out_u = self._engine.out[oi["u"]]
+        self._out_slots = (oi["residual_norm"], oi["iterations"], oi["fallback"], oi["kernel_ns"])
         self._ready = False
         self._mass = ocp.params.mass
         self._g = np.array([0.0, 0.0, ocp.params.gravity])
@@ -521,12 +527,12 @@ class CgmresController(Controller):
         """
         if not self._ready:
             raise RuntimeError("call reset(x0, t0) before step()")
-        if self.settings.adaptive is not None:
+        if self._adaptive is not None:
             self._adapt(t, x)
         e = self._engine
         t_start = time.perf_counter_ns()
         x = np.asarray(x, dtype=float)
-        gain = self.settings.disturbance_gain
+        gain = self._gain
         if gain > 0.0 or self._sample_in_python:
             finite = math.isfinite(t) and bool(np.isfinite(x).all())
             if gain > 0.0:
@@ -534,11 +540,11 @@ class CgmresController(Controller):
             if finite and self._sample_in_python:
                 self._stage_parameters(t)
         out = e.update(t, x) if self._fused else e.update_python(t, x)
-        oi = e.oi
-        u = out[oi["u"]].copy()
+        u = self._out_u.copy()
         t_end = time.perf_counter_ns()
-        self._records.append(t, out[oi["residual_norm"]], int(out[oi["iterations"]]), int(out[oi["fallback"]]), e.N,
-                             t_end - t_start, int(out[oi["kernel_ns"]]) if self._fused else t_end - t_start)
+        i_res, i_it, i_fb, i_ns = self._out_slots
+        self._records.append(t, out[i_res], int(out[i_it]), int(out[i_fb]), e.N,
+                             t_end - t_start, int(out[i_ns]) if self._fused else t_end - t_start)
         return u
 
     def _estimate_bias(self, x, finite: bool, gain: float) -> None:
