@@ -216,3 +216,21 @@ def test_stage_program_rejects_what_it_cannot_run():
         stage_program(ca.Function("f", [t], [ca.erf(t)]))
     with pytest.raises(ValueError, match="one scalar"):
         stage_program(ca.Function("f", [ca.SX.sym("a", 2)], [t * 0]))
+
+
+def test_update_input_types_and_size(pendulum_lib):
+    """The fused update reads the same input from a float64 array (the memoryview path, also strided), a
+    list, a float32 array, a (1, nx) array or an integer time (numpy's path): outputs bitwise equal (reference: the float64 run); a state of
+    the wrong size is rejected naming x."""
+    x0 = [0.25, 0.125, 0.0, 0.0]  # exact in float32 too
+    outs = []
+    for t, x in ((0.0, np.array(x0)), (0, x0), (0.0, np.array(x0, dtype=np.float32)),
+                 (np.float32(0.0), np.array(x0).reshape(1, 4)), (0.0, np.repeat(np.array(x0), 2)[::2])):
+        e = Engine(_pendulum(), EngineSettings(kmax=3, dt=0.05), library=pendulum_lib)
+        e.reset(0.0, np.array([0.2, 0.1, 0.0, 0.0]), np.full((9, 1), 0.5), np.array([9.81, 5.0]))
+        outs.append(e.update(t, x).copy())
+        np.testing.assert_array_equal(e.inp, [0.0] + x0)
+    for o in outs[1:]:
+        np.testing.assert_array_equal(np.delete(o, e.oi["kernel_ns"]), np.delete(outs[0], e.oi["kernel_ns"]))
+    with pytest.raises(ValueError, match="x must have nx = 4 entries, got 3"):
+        e.update(0.1, np.zeros(3))

@@ -486,9 +486,12 @@ class Engine:
             self._inp_mv[0] = t
             self._inp_x[:] = x
         except (TypeError, ValueError):
-            # Not a float and an (nx,) float64 array: numpy converts, or raises its own error.
-            self.inp[0] = t
-            self.inp[1:] = x
+            # Not a float and an (nx,) float64 array: converted by numpy, or rejected here.
+            xa = np.asarray(x, dtype=float).reshape(-1)
+            if xa.shape != (self.nx,):
+                raise ValueError(f"x must have nx = {self.nx} entries, got {xa.size}") from None
+            self.inp[0] = float(t)
+            self.inp[1:] = xa
         self._update(self._ctxp)
         return self.out
 
