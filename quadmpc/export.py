@@ -799,9 +799,10 @@ def _quadrotor_layout(prefix: str) -> str:
     return f"""Quadrotor instance (the paper's point mass): x = [p (m); v (m/s)] in the
 world frame (z up), u = the world-frame force (N). Row i of p_stage is the
 reference sample [p_r (3, m); v_r (3, m/s); a_r (3, m/s²)] at t + i·{P}_DELTA.
-p_global = {parts}: mass (kg), the diagonal weights Q, R, P of the cost and an
+p_global = {parts}: mass (kg), the diagonal weights Q, R, P of the cost, an
 acceleration bias d (m/s², in the prediction model v̇ = u/m − g e3 + d; 0 by
-default)."""
+default), linear drag, the bias weight of the auxiliary law and 1/mass
+(derived: every call recomputes it from the mass, so set the mass only)."""
 
 
 def _manifest(view: _EngineView, settings: ExportSettings, files: dict) -> dict:

@@ -234,3 +234,35 @@ def test_update_input_types_and_size(pendulum_lib):
         np.testing.assert_array_equal(np.delete(o, e.oi["kernel_ns"]), np.delete(outs[0], e.oi["kernel_ns"]))
     with pytest.raises(ValueError, match="x must have nx = 4 entries, got 3"):
         e.update(0.1, np.zeros(3))
+
+
+def test_derived_globals_are_recomputed_by_every_call(kernels_n10):
+    """The quadrotor's 1/m is a derived global: whatever a caller writes there (a wrong value, NaN), the fused
+    update, the numpy twin and the residual recompute it from the mass first. Reference: the same calls with
+    p_global from global_parameters; outputs bitwise equal."""
+    from quadmpc.engine.quadrotor import GLOBAL_LAYOUT
+    from quadmpc.params import VehicleParams
+    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+
+    ocp = Ocp(params=VehicleParams(mass=1.4))
+    inv = GLOBAL_LAYOUT["inv_mass"]
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    runs = {}
+    for junk in (None, 123.0, math.nan):
+        c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10)
+        e = c.engine
+        c.reset(x0, 0.0)
+        outs = []
+        for k, upd in enumerate((e.update, e.update, e.update_python)):
+            if junk is not None:
+                e.p_global[inv] = junk
+            o = upd(0.1 * (k + 1), x0).copy()
+            outs.append(np.delete(o, e.oi["kernel_ns"]))
+            assert e.p_global[inv][0] == 1.0 / 1.4
+        if junk is not None:
+            e.p_global[inv] = junk
+        outs.append(e.residual(0.5, c.U, x0, e.p_stage[:11], np.array([0.0, 0.0, 13.0]), 1e-3))
+        runs[junk] = outs
+    for junk in (123.0, math.nan):
+        for a, b in zip(runs[junk], runs[None]):
+            np.testing.assert_array_equal(a, b)

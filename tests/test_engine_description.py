@@ -110,6 +110,9 @@ def test_quadrotor_instance_residual_equals_former_ocp():
     (dict(x=ca.SX.sym("x", 4) * 2), "pure symbols"),
     (dict(h=ca.SX.sym("q", 2)), "h depends on the symbol"),
     (dict(h_relaxation=0.0), "h_relaxation"),
+    (dict(derived_globals=ca.vertcat(_X[0])), "derived_globals depends on the symbol x_0"),
+    (dict(derived_globals=ca.vertcat(2.0 * _PG[0])), "derived_globals depends on the symbol pg"),
+    (dict(derived_globals=ca.vertcat(1.0, 2.0)), "derived_globals has 2 entries, more than p_global's n_pg = 1"),
 ])
 def test_bad_descriptions_name_the_field(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -166,3 +169,25 @@ def test_growing_horizon_delta():
     assert d.delta(1.0) == pytest.approx(2.0 * (1 - math.exp(-1.0)) / 10, rel=1e-15)
     # N and δ are runtime: they are not part of the key.
     assert d.key() == d.replace(horizon=20).key()
+
+
+def test_derived_globals_follow_the_other_entries():
+    """A derived global (here 1/m, the last entry of p_global) is recomputed from the others by
+    complete_globals (reference: 1/m in numpy, exactly), and the per-stage functions see the value they
+    are given (reference: the same description with m/… written out, to 1e-15 relative)."""
+    q = ca.SX.sym("q", 2)  # mass, its reciprocal (derived)
+    f_inv = ca.vertcat(_X[2], _X[3], _U[0] * q[1] - ca.sin(_X[1]), ca.cos(_X[1]) * _U[0])
+    f_div = ca.vertcat(_X[2], _X[3], _U[0] / q[0] - ca.sin(_X[1]), ca.cos(_X[1]) * _U[0])
+    d_inv = _cartpole(p_global=q, f=f_inv, derived_globals=1.0 / q[0])
+    d_div = _cartpole(p_global=q, f=f_div)
+    assert d_inv.n_derived == 1 and d_div.n_derived == 0
+    pg = d_inv.complete_globals([1.7, -99.0])
+    assert pg.tolist() == [1.7, 1.0 / 1.7]
+    np.testing.assert_array_equal(d_div.complete_globals([1.7, -99.0]), [1.7, -99.0])
+    with pytest.raises(ValueError, match="p_global must have n_pg = 2 entries, got 3"):
+        d_inv.complete_globals([1.0, 2.0, 3.0])
+    x, u = np.array([0.1, 0.2, -0.3, 0.4]), np.array([0.7])
+    a = np.array(d_inv.functions()["qe_step"](x, u, np.zeros(0), pg, 0.05)).ravel()
+    b = np.array(d_div.functions()["qe_step"](x, u, np.zeros(0), pg, 0.05)).ravel()
+    np.testing.assert_allclose(a, b, rtol=1e-15, atol=0.0)
+    assert np.array(d_inv.functions()["qe_derive"](pg)).ravel().tolist() == [1.0 / 1.7]

@@ -45,7 +45,7 @@ def test_drag_term_is_described_only_on_request():
 def test_global_layout_has_the_drag():
     ocp = Ocp(horizon=6)
     pg = global_parameters(ocp, bias=BIAS, drag=D_VAL)
-    assert pg.shape == (N_GLOBAL,) == (23,)
+    assert pg.shape == (N_GLOBAL,) == (24,)
     np.testing.assert_array_equal(pg[GLOBAL_LAYOUT["drag"]], D_VAL)
     np.testing.assert_array_equal(global_parameters(ocp)[GLOBAL_LAYOUT["drag"]], np.zeros(3))
 

@@ -26,7 +26,7 @@
  * 1e-9 relative (tests/test_engine.py).
  *
  * Required macros (emitted by quadmpc/engine/generate.py): QE_NX, QE_NU,
- * QE_NPS, QE_NPG, QE_NZ, QE_HAS_AUX, QE_ARG, QE_RES, QE_IW, QE_W and the
+ * QE_NPS, QE_NPG, QE_NPD (derived globals, the last entries of pg), QE_NZ, QE_HAS_AUX, QE_ARG, QE_RES, QE_IW, QE_W and the
  * constant arrays QE_UMIN_INIT, QE_UMAX_INIT, QE_MARGIN_INIT (brace lists).
  */
 #include <math.h>
@@ -116,7 +116,7 @@ static const casadi_real qe_umax[QE_NU] = QE_UMAX_INIT;
 static const casadi_real qe_margin[QE_NU] = QE_MARGIN_INIT;
 
 /* Every buffer of one controller. Sizes: set QE_S_SIZE, in QE_I_SIZE, ps and psd (nmax+1) x QE_NPS
- * (row i = stage i), pg QE_NPG, st QE_ST_SIZE(nmax), out QE_O_SIZE, w QE_WORK_SIZE(nmax, kmax),
+ * (row i = stage i), pg QE_NPG (its last QE_NPD entries are overwritten with the derived globals), st QE_ST_SIZE(nmax), out QE_O_SIZE, w QE_WORK_SIZE(nmax, kmax),
  * iw QE_IWORK_SIZE(nmax). psd (the time rates of ps, predictor only) may be 0 (zero rates).
  * With a stage-parameter program (prog != 0) the update and the reset fill the rows 0..N of ps
  * (which must then be writable) from the program at the stage times; pwork then holds
@@ -126,7 +126,7 @@ typedef struct {
   const casadi_real* in;
   const casadi_real* ps;
   const casadi_real* psd;
-  const casadi_real* pg;
+  casadi_real* pg; /* the last QE_NPD entries (derived globals) are written by the engine */
   casadi_real* st;
   casadi_real* out;
   casadi_real* w;
@@ -193,6 +193,24 @@ static void qe_carve(const qe_ctx* c, qe_ws* s) {
   s->zd = p; p += QE_NZ;
   s->ciw = c->iw;
   s->piv = c->iw + QE_IW;
+}
+
+/* The derived global parameters (the description's derived_globals, e.g. 1/m, so that the stage
+ * functions multiply instead of dividing) from the other entries of pg, once per call of an entry
+ * point: whatever the caller wrote into the last QE_NPD entries is replaced. */
+static void qe_derive_globals(const qe_ctx* c, qe_ws* s) {
+#if QE_NPD > 0
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_real d[QE_NPD];
+  casadi_int j;
+  arg[0] = c->pg; res[0] = d;
+  qe_derive(arg, res, s->ciw, s->cw, 0);
+  for (j = 0; j < QE_NPD; ++j) c->pg[QE_NPG - QE_NPD + j] = d[j];
+#else
+  (void)c; (void)s;
+  (void)qe_derive; /* generated (empty) for every description: used, for compilers that warn */
+#endif
 }
 
 /* ---------------------------------------------------------------- helpers */
@@ -667,6 +685,7 @@ CASADI_SYMBOL_EXPORT int qe_precondition(const qe_ctx* c) {
   casadi_real delta, scale, ddelta, delta0;
   const casadi_int N = (casadi_int)c->set[QE_S_N];
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   qe_delta(c->set, c->in[0], N, &delta, &scale, &ddelta, &delta0);
   qe_diag(c, &s, N, c->in + 1, delta, delta0, scale);
   c->st[QE_ST_COUNT(c->nmax)] = 0.0;
@@ -677,6 +696,7 @@ CASADI_SYMBOL_EXPORT int qe_precondition(const qe_ctx* c) {
 CASADI_SYMBOL_EXPORT int qe_refine(const qe_ctx* c, casadi_int max_iter) {
   qe_ws s;
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   qe_newton_run(c, &s, 0, max_iter);
   return 0;
 }
@@ -701,6 +721,7 @@ CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
   int status = 0;
   casadi_int i;
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
   qe_fill_stages(c, t, N, delta, delta0);
   if (set[QE_S_INIT] != 0.0) {
@@ -758,6 +779,7 @@ CASADI_SYMBOL_EXPORT int qe_eval_residual(const qe_ctx* c, casadi_real t, const 
   casadi_real delta, scale, ddelta, delta0;
   const casadi_int N = (casadi_int)c->set[QE_S_N];
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
   qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, F, s.xs, s.lam);
   return 0;
@@ -773,6 +795,7 @@ CASADI_SYMBOL_EXPORT int qe_eval_jvp(const qe_ctx* c, casadi_real t, const casad
   casadi_real delta, scale, ddelta, delta0;
   const casadi_int N = (casadi_int)c->set[QE_S_N];
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
   qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, s.tmp, s.xs, s.lam);
   qe_jvp(c, &s, N, U, ps, up, eps, delta, delta0, scale, s.xs, s.lam, dU, dx0, dps, dup, 0, out);
@@ -814,6 +837,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   if (kmax > n) kmax = n;
   if (kmax < 1) kmax = 1;
   qe_carve(c, &s);
+  qe_derive_globals(c, &s);
   for (i = 0; i < QE_O_SIZE; ++i) out[i] = 0.0;
   qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
   out[QE_O_DELTA] = delta;

@@ -212,6 +212,14 @@ class OcpDescription:
         Initial guess u_init(p_stage, p_global) of every stage for the Newton
         initialisation (evaluated by the C reset at each stage's parameters,
         pulled inside the box); default None = the safe input.
+    derived_globals : SX (n_d, 1) or None
+        The last n_d entries of ``p_global`` as expressions of the first
+        n_pg − n_d (1 ≤ n_d ≤ n_pg), e.g. ``1/m`` so that the per-stage
+        functions multiply by it instead of dividing by m (CasADi turns
+        ``u * (1/m)`` back into ``u/m``, a division in every stage evaluation).
+        The engine recomputes them from the other entries once per call,
+        overwriting what the caller wrote there; :meth:`complete_globals` does
+        the same in numpy. Default None.
     """
 
     name: str
@@ -239,6 +247,7 @@ class OcpDescription:
     safe_input: ca.SX | None = None
     first_step: float | None = None
     initial_input: ca.SX | None = None
+    derived_globals: ca.SX | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -326,9 +335,40 @@ class OcpDescription:
         if self.initial_input is not None:
             object.__setattr__(self, "initial_input", _expr(self.initial_input, "initial_input", (nu, 1),
                                                             ca.vertcat(ps, pg), "p_stage, p_global"))
+        if self.derived_globals is not None:
+            self._check_derived_globals()
         if self.lyapunov is not None:
             self._check_lyapunov()
         self.functions()  # derive everything now: a non-differentiable model fails here, naming its field
+
+    def _check_derived_globals(self) -> None:
+        dg = self.derived_globals
+        if isinstance(dg, (ca.DM, float, int)) or _is_real(dg):
+            dg = ca.SX(dg)
+        if not isinstance(dg, ca.SX):
+            raise ValueError(f"OcpDescription.derived_globals must be a casadi.SX column or None, got {type(dg).__name__}")
+        nd, npg = dg.numel(), self.n_pg
+        if nd == 0:
+            object.__setattr__(self, "derived_globals", None)
+            return
+        if dg.size2() != 1 and dg.size1() != 1:
+            raise ValueError(f"OcpDescription.derived_globals must be a column (n_d, 1), got shape {dg.shape}")
+        if nd > npg:
+            raise ValueError(f"OcpDescription.derived_globals has {nd} entries, more than p_global's n_pg = {npg}: "
+                             "they are the last n_d entries of p_global")
+        lead = self.p_global[: npg - nd] if npg > nd else ca.SX(0, 1)
+        object.__setattr__(self, "derived_globals", _expr(
+            dg, "derived_globals", (nd, 1), lead, f"the first n_pg − n_d = {npg - nd} entries of p_global"))
+
+    def complete_globals(self, p_global) -> np.ndarray:
+        """``p_global`` (n_pg,) with its derived entries recomputed from the others (a new array)."""
+        pg = np.array(p_global, dtype=float).reshape(-1)
+        if pg.shape != (self.n_pg,):
+            raise ValueError(f"p_global must have n_pg = {self.n_pg} entries, got {pg.size}")
+        nd = self.n_derived
+        if nd:
+            pg[self.n_pg - nd:] = np.asarray(self._functions["qe_derive"](pg), dtype=float).reshape(-1)
+        return pg
 
     def _check_lyapunov(self) -> None:
         ly = self.lyapunov
@@ -372,6 +412,11 @@ class OcpDescription:
     def n_pg(self) -> int:
         """Global parameter size."""
         return self.p_global.numel()
+
+    @property
+    def n_derived(self) -> int:
+        """Number of derived global parameters (the last entries of p_global)."""
+        return 0 if self.derived_globals is None else self.derived_globals.numel()
 
     @property
     def nh(self) -> int:
@@ -553,6 +598,9 @@ class OcpDescription:
         out["qe_vdot"] = ca.Function("qe_vdot", [x, z, u, ps, pg], [vd], ["x", "z", "u", "p_stage", "p_global"],
                                      ["V_dot"])
         out["qe_zinit"] = ca.Function("qe_zinit", [x, ps, pg], [zi], ["x", "p_stage", "p_global"], ["z"])
+        derived = (ca.Function("dg", [self.p_global], [self.derived_globals])(pg) if self.derived_globals is not None
+                   else ca.SX(0, 1))
+        out["qe_derive"] = ca.Function("qe_derive", [pg], [derived], ["p_global"], ["derived"])
         # The auxiliary law and both V̇ of the contraction check in one function, so that the work they share
         # (e.g. the pow calls of ζ_aux's u_nom) is done once per update: V̇ at u and at the auxiliary law
         # clipped to the box (fmin/fmax equal the engine's clip for every non-NaN u_aux; the engine falls
@@ -587,7 +635,8 @@ class OcpDescription:
             ``qe_xdot(x, u, ps, pg)``; ``qe_h``; ``qe_misc -> (error,
             u_safe)``; ``qe_aux(x, z, ps, pg) -> (u_aux, ż, V)``; ``qe_vdot``;
             ``qe_zinit``; ``qe_uinit(ps, pg)``; ``qe_lyap(x, z, u, ps, pg) -> (u_aux, ż, V, V̇(u),
-            V̇(clip(u_aux)))`` (qe_aux and both V̇ of the check in one function); ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
+            V̇(clip(u_aux)))`` (qe_aux and both V̇ of the check in one function); ``qe_derive(pg) -> derived``
+            (the derived global parameters, empty without); ``qe_stage_cost`` and ``qe_terminal_cost`` (not used
             by the C engine).
         """
         return dict(self._functions)
@@ -595,7 +644,7 @@ class OcpDescription:
     def engine_functions(self) -> tuple:
         """The Functions the C engine calls, in a fixed order."""
         names = ("qe_step", "qe_step_jvp", "qe_grad", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
-                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit", "qe_lyap")
+                 "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit", "qe_lyap", "qe_derive")
         fs = self._functions
         return tuple(fs[n] for n in names)
 
@@ -604,6 +653,6 @@ class OcpDescription:
         h = hashlib.sha256()
         for f in self.engine_functions():
             h.update(f.serialize().encode())
-        h.update(repr((self.name, self.nx, self.nu, self.n_ps, self.n_pg, self.nh, self.nz, self.u_min, self.u_max,
+        h.update(repr((self.name, self.nx, self.nu, self.n_ps, self.n_pg, self.n_derived, self.nh, self.nz, self.u_min, self.u_max,
                        self.discretization, self.rho, self.barrier, self.h_relaxation, self.growing)).encode())
         return f"OcpDescription({self.name}, {h.hexdigest()[:32]})"

@@ -28,7 +28,7 @@ STRICT = ("qe_step", "qe_grad", "qe_phix", "qe_lyap")
 #: loops and the other functions (KernelSpec.split): the directional derivatives (the largest functions;
 #: called through a pointer-checked interface, never inlined) and the functions of the fallback paths
 #: and the reset. qe_misc and qe_xdot (every update) stay with the loops.
-SPLIT = ("qe_step_jvp", "qe_grad_jvp", "qe_phix_jvp", "qe_h", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit")
+SPLIT = ("qe_step_jvp", "qe_grad_jvp", "qe_phix_jvp", "qe_h", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit", "qe_derive")
 
 
 def _c_float(v: float) -> str:
@@ -66,7 +66,7 @@ def engine_defines(desc: OcpDescription, functions, with_clock: bool = True) -> 
         sz["QE_W"] = max(sz["QE_W"], int(f.sz_w()))
     defines = [
         ("QE_NX", str(desc.nx)), ("QE_NU", str(desc.nu)), ("QE_NPS", str(desc.n_ps)), ("QE_NPG", str(desc.n_pg)),
-        ("QE_NZ", str(desc.nz)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
+        ("QE_NPD", str(desc.n_derived)), ("QE_NZ", str(desc.nz)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
         *((k, str(v)) for k, v in sz.items()),
         ("QE_UMIN_INIT", _c_array(desc.u_min)), ("QE_UMAX_INIT", _c_array(desc.u_max)),
         ("QE_MARGIN_INIT", _c_array(interior_margins(desc))),

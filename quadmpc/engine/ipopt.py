@@ -417,7 +417,8 @@ class IpoptOcpSolver:
             raise ValueError(f"p_global must have n_pg = {self.n_pg} entries, got shape {np.shape(p_global)}")
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(q))):
             raise ValueError("p_stage and p_global must be finite")
-        return P, q
+        # The description's derived entries (e.g. 1/m) follow the others, as in the engine.
+        return P, self.description.complete_globals(q)
 
     def _vector(self, value, n: int, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float).reshape(-1)

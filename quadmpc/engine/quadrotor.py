@@ -6,7 +6,7 @@ parameters, so that a new trajectory, CSV, weights or mass compile nothing:
 * per stage (9): the reference sample ``[p_r; v_r; a_r]`` at ``t + iδ``
   (m, m/s, m/s²), computed in Python by :func:`stage_parameters` from
   :meth:`quadmpc.references.Reference.evaluate`;
-* global (23), layout :data:`GLOBAL_LAYOUT`: mass m (kg), the diagonal
+* global (24), layout :data:`GLOBAL_LAYOUT`: mass m (kg), the diagonal
   weights Q (6), R (3), P (6), an acceleration bias d (3, m/s²), a linear
   drag D (3, N·s/m, world axes) entering the prediction model
   ``v̇ = u/m − g e3 + d − D∘v/m`` (d: the offset-free estimate, or an
@@ -14,8 +14,10 @@ parameters, so that a new trajectory, CSV, weights or mass compile nothing:
   :func:`quadmpc.estimation.rotor_drag_coefficients`; both zero by default,
   which is the paper's model; the drag term is described only with
   ``quadrotor_description(..., drag=True)``, since a runtime parameter costs
-  work even at zero), and the weight
-  w ∈ [0, 1] of d in ζ_aux and its V̇ (``aux_bias``, below; default 0).
+  work even at zero), the weight
+  w ∈ [0, 1] of d in ζ_aux and its V̇ (``aux_bias``, below; default 0), and
+  1/m (``inv_mass``, a derived global: the engine recomputes it from m at
+  every call, so changing the mass means writing m only).
 
 The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r = m(a_r + g e3
 − d) + D∘v_r`` (the force that follows the reference under the model; control
@@ -48,8 +50,9 @@ from quadmpc.solvers.smc import SmcSettings
 
 #: Slices of the global parameter vector.
 GLOBAL_LAYOUT = MappingProxyType({"mass": slice(0, 1), "Q": slice(1, 7), "R": slice(7, 10), "P": slice(10, 16),
-                                  "bias": slice(16, 19), "drag": slice(19, 22), "aux_bias": slice(22, 23)})
-N_GLOBAL = 23
+                                  "bias": slice(16, 19), "drag": slice(19, 22), "aux_bias": slice(22, 23),
+                                  "inv_mass": slice(23, 24)})
+N_GLOBAL = 24
 N_STAGE = 9
 
 
@@ -85,6 +88,9 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     ps = ca.SX.sym("ref", N_STAGE)
     pg = ca.SX.sym("pg", N_GLOBAL)
     m = pg[0]
+    # 1/m, a derived global (the engine computes it from m at every call): the stage functions multiply by
+    # it instead of dividing by m (~10 % of an update at N = 50-100).
+    inv_m = pg[GLOBAL_LAYOUT["inv_mass"]][0]
     Q, R, P = pg[GLOBAL_LAYOUT["Q"]], pg[GLOBAL_LAYOUT["R"]], pg[GLOBAL_LAYOUT["P"]]
     d = pg[GLOBAL_LAYOUT["bias"]]
     D = pg[GLOBAL_LAYOUT["drag"]] if drag else None
@@ -94,7 +100,7 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     # (u − D∘v)/m: with D = 0 the same bits as the drag-free u/m (3 multiplications and subtractions
     # per stage evaluation; a runtime parameter CasADi cannot drop, hence described only on request).
     force = u if D is None else u - D * x[3:6]
-    f = ca.vertcat(x[3:6], force / m - gravity + d)
+    f = ca.vertcat(x[3:6], force * inv_m - gravity + d)
     xr = ca.vertcat(p_r, v_r)
     feedforward = m * (a_r + gravity) - m * d
     if D is not None:
@@ -124,24 +130,27 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     # (w d and D last, exact zeros when unset).
     vdot = 0
     for j in range(3):
-        base = -a_r[j] - u_nom[j] / m - (g if j == 2 else 0.0) + wd[j]
-        vdot = vdot + s[j] * (force[j] / m + base)
-    lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom / m, z_init=x[3:6] - v_r, V_dot=vdot)
+        base = -a_r[j] - u_nom[j] * inv_m - (g if j == 2 else 0.0) + wd[j]
+        vdot = vdot + s[j] * (force[j] * inv_m + base)
+    lyap = LyapunovCheck(V=0.5 * ca.dot(s, s), u_aux=zeta, z=c, z_dot=u_nom * inv_m, z_init=x[3:6] - v_r,
+                         V_dot=vdot)
     return OcpDescription(
         name=name, x=x, u=u, p_stage=ps, p_global=pg, f=f, stage_cost=L, terminal_cost=phi,
         u_min=ocp.u_min, u_max=ocp.u_max, discretization=ocp.discretization, horizon=ocp.horizon,
         max_horizon=max_horizon, step=ocp.step, rho=ocp.rho, barrier=ocp.barrier, lyapunov=lyap,
         tracking_error=ca.sqrt(ca.dot(e1, e1)), safe_input=ca.vertcat(0.0, 0.0, m * g),
         first_step=None if ocp.uniform else ocp.first_step,
-        initial_input=feedforward,
+        initial_input=feedforward, derived_globals=ca.vertcat(1.0 / m),
     )
 
 
 def global_parameters(ocp: Ocp, bias=None, drag=None, aux_bias: float = 0.0) -> np.ndarray:
-    """The global parameter vector (23,) of ``ocp``: mass, Q, R, P, acceleration bias d (3, m/s², default 0),
-    linear drag D (3, N·s/m, default 0) and the weight w of d in ζ_aux and V̇ (default 0)."""
+    """The global parameter vector (24,) of ``ocp``: mass, Q, R, P, acceleration bias d (3, m/s², default 0),
+    linear drag D (3, N·s/m, default 0), the weight w of d in ζ_aux and V̇ (default 0) and 1/mass (1/kg,
+    derived: the engine recomputes it from the mass)."""
     pg = np.zeros(N_GLOBAL)
     pg[0] = ocp.params.mass
+    pg[GLOBAL_LAYOUT["inv_mass"]] = 1.0 / ocp.params.mass
     pg[GLOBAL_LAYOUT["Q"]] = ocp.Q
     pg[GLOBAL_LAYOUT["R"]] = ocp.R
     pg[GLOBAL_LAYOUT["P"]] = ocp.P

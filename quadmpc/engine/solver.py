@@ -193,7 +193,8 @@ class Engine:
     p_stage_rate : (N_max+1, n_ps) array
         Their time rates (predictor only), default zeros.
     p_global : (n_pg,) array
-        Global parameters read by the next reset/update.
+        Global parameters read by the next reset/update (the description's
+        derived entries, the last ``n_derived``, are recomputed by each call).
     out : array
         Outputs of the last update (see :func:`output_index`).
     """
@@ -357,6 +358,12 @@ class Engine:
         return np.minimum(np.maximum(U, lo), hi)
 
     # ------------------------------------------------------------------ parameters
+    def _complete_globals(self) -> None:
+        """The derived entries of p_global recomputed from the others, as the native calls do."""
+        nd = self.description.n_derived
+        if nd:
+            self.p_global[self.p_global.size - nd:] = self.description.complete_globals(self.p_global)[-nd:]
+
     def set_parameters(self, p_stage=None, p_global=None, p_stage_rate=None) -> None:
         """Copy runtime parameters into the engine's buffers (validated).
 
@@ -458,6 +465,7 @@ class Engine:
 
     def safe_input(self) -> np.ndarray:
         """u_safe(p_global) clipped into the box (nu,)."""
+        self._complete_globals()
         f = self.description.functions()["qe_misc"]
         return np.array(f(np.zeros(self.nx), np.zeros(self.description.n_ps), self.p_global)[1]).reshape(-1)
 
@@ -538,6 +546,7 @@ class Engine:
         if self._program is not None and math.isfinite(t):
             self.sample_stages(t)
         ps = self.p_stage[: N + 1]
+        self._complete_globals()
         pg = self.p_global
         err, usafe = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_misc"](x, ps[0], pg))
         if not (math.isfinite(t) and np.all(np.isfinite(x))):

@@ -89,7 +89,8 @@ class ClosedLoopProblem:
         pg = np.asarray(self.p_global, dtype=float).reshape(-1)
         if pg.shape != (d.n_pg,) or not np.all(np.isfinite(pg)):
             raise ValueError(f"ClosedLoopProblem.p_global must be n_pg = {d.n_pg} finite numbers, got {self.p_global!r}")
-        object.__setattr__(self, "p_global", tuple(float(v) for v in pg))
+        # The description's derived entries (e.g. 1/m) follow the others, as in the engine.
+        object.__setattr__(self, "p_global", tuple(float(v) for v in d.complete_globals(pg)))
         for name in ("duration", "dt"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
