@@ -191,21 +191,41 @@ def test_generated_code_does_not_grow_with_N():
 
 def test_stage_program_equals_reference_evaluate(tmp_path, kernels_n10):
     """The engine's interpreter of a reference's CasADi instructions gives the samples of
-    Reference.evaluate (CasADi's VM) bit for bit, for every reference kind and a CSV."""
+    Reference.evaluate (CasADi's VM), for every reference kind and a CSV, at N = 10, 200 (with a first
+    interval δ_0 ≠ δ) and 500: bit for bit where the program has no sine or cosine of an affine argument
+    (hover, step, CSV) and at N = 10 (up to 16 stages they are evaluated directly); otherwise (the periodic
+    references: a sincos every 16 stages, rotations in between) to 1e-14 relative up to t = 30 s, and to 1e-10 at t ≈ 1e5 s (where the direct evaluation's
+    own argument ω t carries ~1e-11 of rounding) — no drift along the horizon or in time."""
+    from quadmpc.engine.program import OP_SINCOS_AFFINE, stage_program
     from quadmpc.references import REFERENCE_NAMES, make_reference
     from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
 
     csv = tmp_path / "wp.csv"
     csv.write_text("t,x,y,z\n0,0,0,0.4\n2,0.5,0.2,0.5\n4,0.2,-0.3,0.6\n6,0,0,0.4\n")
     refs = [make_reference(n) for n in REFERENCE_NAMES] + [CsvReference.from_file(csv)]
+    n_affine = 0
     for ref in refs:
-        c = CgmresController(CgmresSettings(ocp=Ocp(reference=ref)), libraries=kernels_n10)
-        assert not c._sample_in_python, type(ref).__name__
-        e = c.engine
-        for t in (0.0, 0.35, 1.9, 5.0, 7.3):
-            e.sample_stages(t)
-            want = stage_parameters(ref, t, 10, 0.1)
-            np.testing.assert_array_equal(e.p_stage[:11], want, err_msg=f"{type(ref).__name__} t={t}")
+        code = stage_program(ref.function(), columns=(0, 3, 6, None)).code[4:].reshape(-1, 4)
+        affine = bool(np.any(code[:, 0] == OP_SINCOS_AFFINE))
+        n_affine += affine
+        for N, step, first in ((10, 0.1, None), (200, 0.05, 0.01), (500, 0.02, None)):
+            # One library serves every horizon: the buffers are sized at run time.
+            ocp = Ocp(horizon=N, step=step, first_step=first, reference=ref)
+            c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10)
+            assert not c._sample_in_python, type(ref).__name__
+            e = c.engine
+            for t, tol in ((0.0, 1e-14), (0.35, 1e-14), (1.9, 1e-14), (7.3, 1e-14), (30.0, 1e-14),
+                           (98765.4321, 1e-10)):
+                e.sample_stages(t)
+                want = stage_parameters(ref, t, N, step, first_step=first)
+                got = e.p_stage[: N + 1]
+                msg = f"{type(ref).__name__} N={N} t={t}"
+                if affine and N + 1 > 16:
+                    err = np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want)))
+                    assert err <= tol, (msg, float(err))
+                else:
+                    np.testing.assert_array_equal(got, want, err_msg=msg)
+    assert n_affine == 4  # lissajous, circle, figure8, helix
 
 
 def test_stage_program_rejects_what_it_cannot_run():

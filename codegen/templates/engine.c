@@ -410,7 +410,30 @@ static void qe_program(const casadi_int* prog, const casadi_real* cst, casadi_re
         }
         break;
       }
-      default: break;
+      case 101: {                                           /* sin and cos of a value affine in time */
+        /* w[a] = omega t_i + phi with the slope omega = cst[k] of the data row (102, k, 0, 0) that follows:
+         * a sincos at stages 0, 1 and every 16th, in between the previous pair rotated by
+         * omega (t_{i+1} - t_i) = omega delta (a few ulp from the direct evaluation, a sixth of the cost).
+         * Up to 16 stages every pair is evaluated directly (CasADi's bits; the rotation would save little). */
+        casadi_real* ws = w + d * stride;
+        casadi_real* wc = w + b * stride;
+        const casadi_real* wa = w + a * stride;
+        const int rotate = nst > 16;
+        const casadi_real inc = rotate ? cst[in[5]] * delta : 0.0, si = rotate ? sin(inc) : 0.0, ci = rotate ? cos(inc) : 1.0;
+        for (i = 0; i < nst; ++i) {
+          if (!rotate || i < 2 || (i & 15) == 0) {
+            const casadi_real v = wa[i], sv = sin(v), cv = cos(v);
+            ws[i] = sv; wc[i] = cv;
+          } else {
+            const casadi_real s0 = ws[i - 1], c0 = wc[i - 1];
+            ws[i] = s0 * ci + c0 * si;
+            wc[i] = c0 * ci - s0 * si;
+          }
+        }
+        ++k; in += 4; /* the data row */
+        break;
+      }
+      default: break; /* including a lone data row (102) */
     }
   }
 }

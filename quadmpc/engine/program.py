@@ -6,8 +6,14 @@ instruction list of an SX ``casadi.Function`` of one scalar input (time, s)
 into integer and constant arrays; the engine's C (``qe_program`` in
 ``engine.c``) evaluates them at every stage time t + iδ within the one fused
 update. Each operation is evaluated exactly as CasADi's own virtual machine
-evaluates it (the same C library calls), so the samples equal those of
-:meth:`quadmpc.references.Reference.evaluate` bit for bit.
+evaluates it (the same C library calls), with one exception: the sine and
+cosine of a value affine in the time, ω t + φ with ω a constant of the
+program (every periodic reference has them), are computed once per 16
+stages and rotated by ω(t_{i+1} − t_i) in between when the horizon has more
+than 16 stages (:data:`OP_SINCOS_AFFINE`; they were ~15 % of an update at
+N = 50–100). Up to 16 stages, and for outputs that use no such value, the
+samples equal those of :meth:`quadmpc.references.Reference.evaluate` bit for
+bit; the others agree to a few ulp (≤ 1e-14 relative, tested).
 """
 
 from __future__ import annotations
@@ -29,6 +35,14 @@ SUPPORTED_OPS = frozenset(getattr(ca, n) for n in (
 #: The interpreter's own operation: ``(OP_SINCOS, d_sin, a, d_cos)`` sets w[d_sin] = sin(w[a]) and
 #: w[d_cos] = cos(w[a]) next to each other (so that the compiler makes them one sincos call).
 OP_SINCOS = 100
+
+#: ``(OP_SINCOS_AFFINE, d_sin, a, d_cos)`` then the data row ``(OP_SLOPE, k, 0, 0)``: w[d_sin], w[d_cos] =
+#: sin, cos of w[a], where w[a] = ω t_i + φ is affine in the stage time with the slope ω = consts[k]: by a
+#: sincos at stages 0, 1 and every 16th, by rotating the previous stage's pair by ω (t_{i+1} − t_i) in between
+#: (with more than 16 stages; otherwise every pair by a sincos, as OP_SINCOS).
+OP_SINCOS_AFFINE = 101
+#: The data row of :data:`OP_SINCOS_AFFINE` (consumed by it, never executed alone).
+OP_SLOPE = 102
 
 _BINARY = frozenset(getattr(ca, n) for n in (
     "OP_ADD", "OP_SUB", "OP_MUL", "OP_DIV", "OP_POW", "OP_CONSTPOW", "OP_LT", "OP_LE", "OP_EQ", "OP_NE", "OP_AND",
@@ -88,17 +102,67 @@ def _optimise(rows, consts):
                 live[b] = True
     cos_of = {a: v for v, (op, a, _) in enumerate(values) if live[v] and op == ca.OP_COS}
     sin_of = {a: v for v, (op, a, _) in enumerate(values) if live[v] and op == ca.OP_SIN}
+    slope = _slopes(values, consts)
     out_rows, done = [], set()
+    n_work = len(values)
     for v, (op, a, b) in enumerate(values):
         if not live[v] or v in done:
             continue
-        if op in (ca.OP_SIN, ca.OP_COS) and a in sin_of and a in cos_of:
+        if op in (ca.OP_SIN, ca.OP_COS) and slope[a] not in (None, 0.0):
+            # The pair of an affine argument by rotation; a lone sin or cos gets a scratch slot for the other.
+            d_sin, d_cos = sin_of.get(a), cos_of.get(a)
+            if d_sin is None:
+                d_sin, n_work = n_work, n_work + 1
+            if d_cos is None:
+                d_cos, n_work = n_work, n_work + 1
+            consts.append(slope[a])
+            out_rows.append((OP_SINCOS_AFFINE, d_sin, a, d_cos))
+            out_rows.append((OP_SLOPE, len(consts) - 1, 0, 0))
+            done.update(k for k in (sin_of.get(a), cos_of.get(a)) if k is not None)
+        elif op in (ca.OP_SIN, ca.OP_COS) and a in sin_of and a in cos_of:
             out_rows.append((OP_SINCOS, sin_of[a], a, cos_of[a]))
             done.update((sin_of[a], cos_of[a]))
         else:
             out_rows.append((op, v, a, b))
     out_rows.extend((ca.OP_OUTPUT, col, v, 0) for col, v in outputs)
-    return out_rows, len(values)
+    return out_rows, n_work
+
+
+def _slopes(values, consts) -> list:
+    """For every value of :func:`_optimise`'s list, its slope dv/dt when the value is affine in the time
+    with a slope known here (a float), else None. Constant values have slope 0; only the exact IEEE
+    operations (+, −, ×, ÷, negation, doubling) are folded, on constants whose value is known."""
+    slope, cval = [], []  # slope (float or None); value of a constant (float or None)
+    for op, a, b in values:
+        s = c = None
+        if op == ca.OP_CONST:
+            s, c = 0.0, float(consts[a])
+        elif op == ca.OP_INPUT:
+            s = 1.0
+        elif op in (ca.OP_ADD, ca.OP_SUB):
+            sign = 1.0 if op == ca.OP_ADD else -1.0
+            if slope[a] is not None and slope[b] is not None:
+                s = slope[a] + sign * slope[b]
+            if cval[a] is not None and cval[b] is not None:
+                c = cval[a] + sign * cval[b]
+        elif op == ca.OP_MUL:
+            if cval[a] is not None and cval[b] is not None:
+                s, c = 0.0, cval[a] * cval[b]
+            elif cval[a] is not None and slope[b] is not None:
+                s = cval[a] * slope[b]
+            elif cval[b] is not None and slope[a] is not None:
+                s = cval[b] * slope[a]
+        elif op == ca.OP_DIV:
+            if cval[b] is not None and cval[b] != 0.0 and slope[a] is not None:
+                s = slope[a] / cval[b]
+                c = None if cval[a] is None else cval[a] / cval[b]
+        elif op in (ca.OP_NEG, ca.OP_TWICE):
+            k = -1.0 if op == ca.OP_NEG else 2.0
+            s = None if slope[a] is None else k * slope[a]
+            c = None if cval[a] is None else k * cval[a]
+        slope.append(s if s is None or np.isfinite(s) else None)
+        cval.append(c)
+    return slope
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -109,7 +173,8 @@ class StageProgram:
     ----------
     code : (4 + 4 n_ins,) int64 array
         ``[n_ins, n_work, n_out, 0]`` then per instruction ``(op, dst, a, b)``
-        (CasADi's op codes and :data:`OP_SINCOS`, after :func:`_optimise`; work indices; for an output ``dst`` is the column of the stage row or −1 to drop;
+        (CasADi's op codes, :data:`OP_SINCOS` and :data:`OP_SINCOS_AFFINE` with its
+        :data:`OP_SLOPE` row, after :func:`_optimise`; work indices; for an output ``dst`` is the column of the stage row or −1 to drop;
         structural zeros of the outputs are written as zeros by the engine).
     consts : (n_const,) float64 array
         Constants referenced by ``OP_CONST`` instructions (``a`` = index).
