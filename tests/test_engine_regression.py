@@ -10,9 +10,9 @@ What matches, and to what tolerance (measured on this machine, gcc -O3):
 * every configuration: the fallback code (0 none, 1 Lyapunov → ζ_aux) and the
   GMRES iteration count at every one of the 300 updates, exactly;
 * exact products (``jvp="ad"``, improved and cgmres): the applied inputs to
-  1e-9 relative (measured ≤ 2.8e-13; 5.7e-13 before the preconditioner and
-  the forward difference were rewritten with one division, ≤ 1.1e-13 before
-  the cost was written ½ Σ Q_j e_j²);
+  1e-9 relative (measured ≤ 1.5e-13; ≤ 5.7e-13 before this session's
+  rounding-level engine changes, ≤ 1.1e-13 before the cost was written
+  ½ Σ Q_j e_j²);
 * forward-difference products (the paper's FDGMRES: improved, cgmres,
   mcgmres, RK4, offset-free): the inputs to ``FLOOR_FACTOR`` times the former
   kernel's own floor (at least 1e-9). The floor
@@ -20,10 +20,12 @@ What matches, and to what tolerance (measured on this machine, gcc -O3):
   ``tests/data/record_fd_floor.py`` on f1246d4) is how far the former kernel's
   inputs move when its initial state moves by one ulp: 1.9e-9..7.9e-7, and
   9.1e-6 for the offset-free rigid body (with exact products 4e-14..4e-13).
-  The engine's deviation is 0.01..1.45 times the floor (1.5e-8 at most,
-  1.1e-6 offset-free rigid); before the last-bit changes of the
-  preconditioner and the difference quotient it was 0.13..2.4 times (9.9e-8,
-  1.1e-5): which last bits differ moves it within the floor, not beyond.
+  The engine's deviation is 0.17..1.34 times the floor (1.3e-7 at most,
+  5.2e-6 offset-free rigid); before the rounding-level changes of the
+  preconditioner, the difference quotient, 1/m, the reference's rotations and
+  the eight-sum dot product it was 0.13..2.4 times (9.9e-8, 1.1e-5), in
+  between 0.01..1.45: which last bits differ moves it within the floor, not
+  beyond.
 
 Why the FD configurations cannot match to 1e-9: a forward difference divides
 last-bit differences of F by h = 1e-6, so every update of an FD configuration
@@ -67,7 +69,7 @@ CASES = {
 #: Relative tolerance of the exact-product configurations (the issue's).
 EXACT_TOL = 1e-9
 #: A forward-difference configuration may deviate from the recording by this many times the former kernel's
-#: own one-ulp floor (the engine measured at most 1.45 times, 2.4 times with other last bits).
+#: own one-ulp floor (the engine measured at most 1.34 times, up to 2.4 times with other last bits).
 FLOOR_FACTOR = 5.0
 
 

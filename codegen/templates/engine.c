@@ -214,18 +214,23 @@ static void qe_derive_globals(const qe_ctx* c, qe_ws* s) {
 }
 
 /* ---------------------------------------------------------------- helpers */
-/* Four interleaved partial sums (quadmpc.solvers.gmres.seq_dot sums in exactly this order). */
+/* Eight interleaved partial sums (quadmpc.solvers.gmres.seq_dot sums in exactly this order): four
+ * independent two-wide chains, so the additions' latency does not bound the dot products of GMRES. */
 static casadi_real qe_dot(const casadi_real* a, const casadi_real* b, casadi_int n) {
-  casadi_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  casadi_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0;
   casadi_int i = 0;
-  for (; i + 4 <= n; i += 4) {
+  for (; i + 8 <= n; i += 8) {
     s0 += a[i] * b[i];
     s1 += a[i + 1] * b[i + 1];
     s2 += a[i + 2] * b[i + 2];
     s3 += a[i + 3] * b[i + 3];
+    s4 += a[i + 4] * b[i + 4];
+    s5 += a[i + 5] * b[i + 5];
+    s6 += a[i + 6] * b[i + 6];
+    s7 += a[i + 7] * b[i + 7];
   }
   for (; i < n; ++i) s0 += a[i] * b[i];
-  return (s0 + s1) + (s2 + s3);
+  return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7));
 }
 
 /* y <- y - a x (y and x do not overlap; restrict spares the compiler's run-time overlap checks). */

@@ -37,7 +37,7 @@ class GmresInfo:
 
 
 def seq_dot(a: np.ndarray, b: np.ndarray) -> float:
-    """Inner product in the C kernel's summation order (four interleaved partial sums).
+    """Inner product in the C kernel's summation order (eight interleaved partial sums).
 
     numpy's BLAS sums in another order; with forward-difference products a
     rounding difference in the Krylov vectors is amplified by 1/h, so the
@@ -48,16 +48,14 @@ def seq_dot(a: np.ndarray, b: np.ndarray) -> float:
     # the summation order matters.
     p = (a * b).tolist()
     n = len(p)
-    n4 = n - n % 4
-    s0 = s1 = s2 = s3 = 0.0
-    for i in range(0, n4, 4):
-        s0 += p[i]
-        s1 += p[i + 1]
-        s2 += p[i + 2]
-        s3 += p[i + 3]
-    for i in range(n4, n):
-        s0 += p[i]
-    return (s0 + s1) + (s2 + s3)
+    n8 = n - n % 8
+    s = [0.0] * 8
+    for i in range(0, n8, 8):
+        for j in range(8):
+            s[j] += p[i + j]
+    for i in range(n8, n):
+        s[0] += p[i]
+    return ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
 
 
 def gmres(
