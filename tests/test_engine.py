@@ -286,3 +286,44 @@ def test_derived_globals_are_recomputed_by_every_call(kernels_n10):
     for junk in (123.0, math.nan):
         for a, b in zip(runs[junk], runs[None]):
             np.testing.assert_array_equal(a, b)
+
+
+def test_jacobi_fraction_equals_the_direct_formula():
+    """The preconditioner's one-division form a²b² / (D0 a²b² + de (a² + b²)) equals
+    1 / (D0 + de (1/a² + 1/b²)) to 1e-15 relative (reference: the direct formula in numpy) for two-sided,
+    one-sided and unbounded entries, and stays finite where a²b² overflows (bounds of ±1e200)."""
+    from quadmpc.engine.solver import jacobi_fraction
+
+    inf = math.inf
+    lo = np.array([-8.0, 2.0, -inf, -inf, -1e200, -1e200])
+    hi = np.array([8.0, 22.0, 5.0, inf, 1e200, 3.0])
+    U = np.array([0.3, 21.5, -2.0, 7.0, 1.0, 2.9])
+    D0 = np.array([1.1, 0.9, 1.3, 0.7, 1.2, 1.0])
+    de = np.full(6, 1e-3)
+    num, den = jacobi_fraction(D0, U, lo, hi, de)
+    with np.errstate(divide="ignore", over="ignore"):
+        a, b = U - lo, hi - U
+        want = 1.0 / (D0 + de * (np.where(np.isfinite(lo), 1.0 / a**2, 0.0) + np.where(np.isfinite(hi), 1.0 / b**2, 0.0)))
+    got = num / den
+    assert np.all(np.isfinite(num)) and np.all(np.isfinite(den))
+    np.testing.assert_allclose(got, want, rtol=1e-15, atol=0.0)
+
+
+def test_far_bounds_fused_equals_twin(tmp_path):
+    """Bounds of ±1e200 (a²b² overflows in the preconditioner's one-division form): the fused update stays
+    finite and equals its numpy twin to 1e-9 relative over 30 updates (reference: the twin)."""
+    desc = _pendulum(u_min=(-1e200,), u_max=(1e200,), name="pendulum_far")
+    lib = native.build(engine_spec(desc), build_dir=tmp_path)
+    st = EngineSettings(kmax=4, dt=0.05, eps0=0.1, eps_min=1e-2)
+    a, b = Engine(desc, st, library=lib), Engine(desc, st, library=lib)
+    x = np.array([0.2, 0.1, 0.0, 0.0])
+    pg = np.array([9.81, 5.0])
+    for e in (a, b):
+        e.reset(0.0, x, np.full((9, 1), 0.5), pg)
+    for k in range(30):
+        oa = a.update(0.05 * k, x).copy()
+        ob = b.update_python(0.05 * k, x).copy()
+        oi = a.oi
+        assert np.all(np.isfinite(oa[oi["u"]])) and oa[oi["fallback"]] == 0, k
+        assert np.linalg.norm(oa[oi["u"]] - ob[oi["u"]]) <= 1e-9 * max(np.linalg.norm(oa[oi["u"]]), 1e-12), k
+        x = _plant(x, oa[oi["u"]], 0.05)

@@ -958,9 +958,15 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           casadi_real num = 1.0, den = D0[i];
           if (barrier) {
             const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i], a2 = a * a, b2 = bb * bb;
-            if (isfinite(qe_umin[jj]) && isfinite(qe_umax[jj])) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
-            else if (isfinite(qe_umin[jj])) { num = a2; den = D0[i] * a2 + de; }
-            else if (isfinite(qe_umax[jj])) { num = b2; den = D0[i] * b2 + de; }
+            const int lo_f = isfinite(qe_umin[jj]), hi_f = isfinite(qe_umax[jj]);
+            if (lo_f && hi_f) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
+            else if (lo_f) { num = a2; den = D0[i] * a2 + de; }
+            else if (hi_f) { num = b2; den = D0[i] * b2 + de; }
+            if (!(isfinite(num) && isfinite(den))) {
+              /* A bound so far away (|u| > ~1e77) that a^2 b^2 overflows: the three divisions. */
+              num = 1.0;
+              den = D0[i] + (lo_f && hi_f ? de * (1.0 / a2 + 1.0 / b2) : lo_f ? de / a2 : hi_f ? de / b2 : 0.0);
+            }
           }
           s.minv[i] = den > 0.0 ? num / den : 1.0;
         }

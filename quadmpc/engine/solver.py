@@ -172,6 +172,29 @@ def build_engine(desc: OcpDescription, build_dir=None) -> native.NativeLibrary:
     return native.build(engine_spec(desc), build_dir=build_dir)
 
 
+def jacobi_fraction(D0, U, lo, hi, de) -> tuple:
+    """The right Jacobi preconditioner's 1 / (D0 + de (1/a² + 1/b²)) as num / den, like the kernel.
+
+    a = U − lo, b = hi − U (either term absent for an infinite bound); num/den = a²b² / (D0 a²b² +
+    de (a² + b²)), one division per entry, or (1, D0 + de (1/a² + 1/b²)) where a²b² overflows (a bound
+    beyond ~1e77). All arguments are (n,) arrays; returns two (n,) arrays.
+    """
+    lo_f, hi_f = np.isfinite(lo), np.isfinite(hi)
+    # The entries of the branches np.where discards may overflow or be NaN.
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        a2, b2 = (U - lo) ** 2, (hi - U) ** 2
+        num = np.where(lo_f & hi_f, a2 * b2, np.where(lo_f, a2, np.where(hi_f, b2, 1.0)))
+        den = np.where(lo_f & hi_f, D0 * num + de * (a2 + b2),
+                       np.where(lo_f, D0 * a2 + de, np.where(hi_f, D0 * b2 + de, D0)))
+        bad = ~(np.isfinite(num) & np.isfinite(den))
+        if np.any(bad):
+            far = D0 + np.where(lo_f & hi_f, de * (1.0 / a2 + 1.0 / b2),
+                                np.where(lo_f, de / a2, np.where(hi_f, de / b2, 0.0)))
+            num = np.where(bad, 1.0, num)
+            den = np.where(bad, far, den)
+    return num, den
+
+
 class Engine:
     """One C/GMRES controller instance of a description: buffers, reset, update.
 
@@ -625,14 +648,7 @@ class Engine:
                     de = np.full(n, delta * eps * scale)
                     de[:nu] = d0 * eps * scale
                     lo, hi = np.tile(self._lo, N), np.tile(self._hi, N)
-                    # 1 / (D0 + de (1/a² + 1/b²)) as a²b² / (D0 a²b² + de (a² + b²)), like the kernel
-                    # (the infinite entries of the branches np.where discards may overflow or be NaN).
-                    lo_f, hi_f = np.isfinite(lo), np.isfinite(hi)
-                    with np.errstate(invalid="ignore", over="ignore"):
-                        a2, b2 = (U - lo) ** 2, (hi - U) ** 2
-                        num = np.where(lo_f & hi_f, a2 * b2, np.where(lo_f, a2, np.where(hi_f, b2, 1.0)))
-                        den = np.where(lo_f & hi_f, mm * num + de * (a2 + b2),
-                                       np.where(lo_f, mm * a2 + de, np.where(hi_f, mm * b2 + de, mm)))
+                    num, den = jacobi_fraction(mm, U, lo, hi, de)
                 else:
                     num, den = np.ones(n), mm
                 minv = np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 1.0)
