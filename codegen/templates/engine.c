@@ -962,8 +962,9 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
             if (lo_f && hi_f) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
             else if (lo_f) { num = a2; den = D0[i] * a2 + de; }
             else if (hi_f) { num = b2; den = D0[i] * b2 + de; }
-            if (!(isfinite(num) && isfinite(den))) {
-              /* A bound so far away (|u| > ~1e77) that a^2 b^2 overflows: the three divisions. */
+            /* A box so wide (or one-sided) that a^2 b^2 may overflow (|u| beyond ~1e77): then the three
+             * divisions. For a box narrower than 1e75 (a, b < the width) the test folds away at compile time. */
+            if ((!(lo_f && hi_f) || qe_umax[jj] - qe_umin[jj] > 1e75) && !(isfinite(num) && isfinite(den))) {
               num = 1.0;
               den = D0[i] + (lo_f && hi_f ? de * (1.0 / a2 + 1.0 / b2) : lo_f ? de / a2 : hi_f ? de / b2 : 0.0);
             }
