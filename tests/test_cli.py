@@ -318,6 +318,21 @@ def test_bench_command_json_and_markdown(runner, tmp_path):
     assert "| improved | 5 |" in md.read_text()
 
 
+def test_bench_out_folder(runner, tmp_path):
+    """--out writes bench.json and bench.md into the (created) folder; --json still wins for the JSON."""
+    out = tmp_path / "b" / "c"
+    result = runner.invoke(cli, ["bench", "--N", "5", "--controllers", "smc", "--duration", "0.5", "--repeat", "1",
+                                 "--out", str(out), "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert [r["controller"] for r in json.loads((out / "bench.json").read_text())["rows"]] == ["smc"]
+    assert "| smc | 5 |" in (out / "bench.md").read_text()
+    js = tmp_path / "other.json"
+    result = runner.invoke(cli, ["bench", "--N", "5", "--controllers", "smc", "--duration", "0.5", "--repeat", "1",
+                                 "--out", str(tmp_path / "d"), "--json", str(js), "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert js.exists() and (tmp_path / "d" / "bench.md").exists() and not (tmp_path / "d" / "bench.json").exists()
+
+
 @pytest.mark.parametrize(
     "args, option",
     [

@@ -49,6 +49,7 @@ def _one_line_error(result) -> str:
         (["track", *FAST, "--json", "afile/sub.json"], "--json"),
         (["bench", "--controllers", "smc", "--N", "5", "--markdown", "/proc/quadmpc-x.md"], "--markdown"),
         (["bench", "--controllers", "smc", "--N", "5", "--json", "/proc/quadmpc-x.json"], "--json"),
+        (["bench", "--controllers", "smc", "--N", "5", "--out", "/proc/quadmpc-x"], "--out"),
         (["compare", "--quick", "--out", "afile/sub"], "--out"),
         (["compare", "--quick", "--json", "/proc/quadmpc-x.json"], "--json"),
         (["sweep", "--serial", "--runs", "1", "--out", "/proc/quadmpc-x"], "--out"),

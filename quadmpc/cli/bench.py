@@ -18,6 +18,7 @@ from quadmpc.cli.options import (
     ProgressBar,
     default_progress,
     one_line,
+    out_dir,
     out_file,
 )
 from quadmpc.codegen import CompilerError
@@ -58,13 +59,16 @@ def _fmt(value: float | None) -> str:
               help="Write machine info and rows as JSON ('-': standard output, the table then goes to stderr).")
 @click.option("--markdown", "markdown_path", type=click.Path(dir_okay=False), default=None,
               help="Write the table as Markdown.")
+@click.option("--out", "out_path", type=click.Path(file_okay=False), default=None,
+              help="Folder (created) for bench.json and bench.md, unless --json / --markdown name other files "
+                   "[default: none, the table is only printed].")
 @rotorpy_options
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar per run [default: on when stderr is a terminal].")
 @click.pass_context
 def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, duration: float, repeat: int,
           plant: str, dt: float, updates: int | None, deadline_us: float | None, json_path: str | None,
-          markdown_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
+          markdown_path: str | None, out_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Time per control update for each controller and N (the paper's Table 1).
 
     Flies the paper's lissajous in closed loop --repeat times per controller
@@ -76,6 +80,10 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     from quadmpc.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
 
     check_rotorpy_options(rotorpy)
+    if out_path is not None:
+        folder = out_dir(out_path, "bench")
+        json_path = json_path if json_path is not None else str(folder / "bench.json")
+        markdown_path = markdown_path if markdown_path is not None else str(folder / "bench.md")
     json_file = out_file(json_path, "--json", stdout_ok=True)
     md_file = out_file(markdown_path, "--markdown")
     try:
