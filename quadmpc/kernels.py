@@ -14,13 +14,15 @@ from quadmpc.native import NativeLibrary
 __all__ = ["default_kernels"]
 
 
-def default_kernels(horizons: Sequence[int]) -> list[tuple[str, Callable[[], NativeLibrary]]]:
+def default_kernels(horizons: Sequence[int], build_dir=None) -> list[tuple[str, Callable[[], NativeLibrary]]]:
     """(label, build) of every kernel the default commands use, for the horizons ``horizons``.
 
     Parameters
     ----------
     horizons : sequence of int
         Prediction horizons N of the C/GMRES kernels (duplicates are built once).
+    build_dir : path, optional
+        Kernel cache folder (default :func:`quadmpc.native.default_build_dir`).
 
     Returns
     -------
@@ -38,7 +40,8 @@ def default_kernels(horizons: Sequence[int]) -> list[tuple[str, Callable[[], Nat
     def cgmres_family(name: str, n: int) -> Callable[[], NativeLibrary]:
         # One engine library per configuration serves every N and k_max;
         # only keep the default k_max = 5 valid for N < 2.
-        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings())["engine"]
+        return lambda: build_kernels(ControllerConfig(name=name, horizon=n, kmax=min(5, 3 * n)).settings(),
+                                     build_dir=build_dir)["engine"]
 
     unique = tuple(dict.fromkeys(int(n) for n in horizons))
     jobs: list[tuple[str, Callable[[], NativeLibrary]]] = []
@@ -46,7 +49,10 @@ def default_kernels(horizons: Sequence[int]) -> list[tuple[str, Callable[[], Nat
         jobs.append((f"improved/cgmres N={n}", cgmres_family("improved", n)))
     for n in unique:
         jobs.append((f"mcgmres N={n}", cgmres_family("mcgmres", n)))
-    jobs.append(("smc", lambda: native.build(smc_kernel_spec(ControllerConfig(name="smc").settings()))))
-    jobs.append(("plant rigid body", lambda: native.build(RigidBodyPlant(params=VehicleParams()).kernel_spec())))
-    jobs.append(("plant point mass", lambda: native.build(PointMassPlant(params=VehicleParams()).kernel_spec())))
+    jobs.append(("smc", lambda: native.build(smc_kernel_spec(ControllerConfig(name="smc").settings()),
+                                             build_dir=build_dir)))
+    jobs.append(("plant rigid body", lambda: native.build(RigidBodyPlant(params=VehicleParams()).kernel_spec(),
+                                                          build_dir=build_dir)))
+    jobs.append(("plant point mass", lambda: native.build(PointMassPlant(params=VehicleParams()).kernel_spec(),
+                                                          build_dir=build_dir)))
     return jobs

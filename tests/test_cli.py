@@ -388,6 +388,24 @@ def test_codegen_reports_every_kernel(runner, tmp_path):
     assert len([line for line in result.stdout.splitlines() if line.startswith(("built", "reused"))]) == 5
 
 
+def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
+    """--out is the kernel cache codegen builds into: pointed at the session's populated cache while
+    QUADMPC_BUILD_DIR names an empty folder, every kernel is reused from --out and nothing lands in the other."""
+    from quadmpc.native import default_build_dir
+
+    cache = default_build_dir()
+    runner.invoke(cli, ["codegen", "--N", "10"])  # make sure the session's cache holds every default kernel
+    empty = tmp_path / "elsewhere"
+    monkeypatch.setenv("QUADMPC_BUILD_DIR", str(empty))
+    js = tmp_path / "kernels.json"
+    result = runner.invoke(cli, ["codegen", "--N", "10", "--out", str(cache), "--json", str(js)])
+    assert result.exit_code == 0, result.output
+    kernels = json.loads(js.read_text())["kernels"]
+    assert len(kernels) == 5 and all(k["action"] == "reused" for k in kernels), kernels
+    assert all(Path(k["library"]).parent == Path(cache) for k in kernels)
+    assert not empty.exists() or not any(empty.rglob("*.so"))
+
+
 # --------------------------------------------------------------- the horizon range of every command
 _HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
 

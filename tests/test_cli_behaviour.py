@@ -54,6 +54,7 @@ def _one_line_error(result) -> str:
         (["compare", "--quick", "--json", "/proc/quadmpc-x.json"], "--json"),
         (["sweep", "--serial", "--runs", "1", "--out", "/proc/quadmpc-x"], "--out"),
         (["codegen", "--N", "5", "--json", "/proc/quadmpc-x.json"], "--json"),
+        (["codegen", "--N", "5", "--out", "/proc/quadmpc-x"], "--out"),
     ],
 )
 def test_unwritable_output_fails_in_one_line_before_any_work(runner, tmp_path, monkeypatch, args, option):

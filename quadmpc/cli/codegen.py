@@ -6,7 +6,7 @@ import time
 
 import click
 
-from quadmpc.cli.options import MAX_HORIZON, STDOUT, MultiValueCommand, MultiValueOption, one_line, out_file
+from quadmpc.cli.options import MAX_HORIZON, STDOUT, MultiValueCommand, MultiValueOption, one_line, out_dir, out_file
 
 __all__ = ["codegen"]
 
@@ -16,7 +16,11 @@ __all__ = ["codegen"]
               default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons of the C/GMRES kernels.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
               help="Write one record per kernel (label, action, seconds, library) as JSON ('-': standard output).")
-def codegen(horizons: tuple, json_path: str | None) -> None:
+@click.option("--out", "out_path", type=click.Path(file_okay=False), default=None,
+              help="Kernel cache folder to build into (created; the other commands read it through "
+                   "QUADMPC_BUILD_DIR) [default: $QUADMPC_BUILD_DIR, else build/ of a source checkout, else "
+                   "~/.cache/quadmpc/build].")
+def codegen(horizons: tuple, json_path: str | None, out_path: str | None) -> None:
     """Generate and compile every native kernel of the default commands ahead of time.
 
     Kernels are cached by content hash: an unchanged kernel is reused. One
@@ -28,10 +32,11 @@ def codegen(horizons: tuple, json_path: str | None) -> None:
     from quadmpc.track import summary_json
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
+    build_dir = None if out_path is None else out_dir(out_path, "build")
     to_stdout = json_file == STDOUT
     records = []
     t0 = time.perf_counter()
-    for label, build in default_kernels(horizons):
+    for label, build in default_kernels(horizons, build_dir=build_dir):
         try:
             lib = build()
         except CompilerError as exc:
