@@ -134,20 +134,17 @@ def measure_point_mass(N: int, args) -> dict:
         flights = [fly_engine() for _ in range(n_before)]
         r_ip = simulate(make_registry_controller(ip_cfg), ip_cfg.reference, plant, args.duration_pm, x0=DEFAULT_X0)
         flights += [fly_engine() for _ in range(args.engine_flights - n_before)]
-    r_eng = flights[0]
-    costs = {_sim_row(r, "e")["e_cost"] for r in flights}
+    flight_rows = [_sim_row(r, "engine") for r in flights]
+    costs = {r["engine_cost"] for r in flight_rows}
     if len(costs) != 1:
         raise RuntimeError(f"the engine's flights differ (closed-loop costs {sorted(costs)}): not deterministic")
-    row = {"compile_s": compile_s, "compile_action": action, **_sim_row(r_eng, "engine"), **_sim_row(r_ip, "ipopt")}
-    row.pop("engine_solver_median_us")
-    medians = [float(np.median(np.asarray(r.records.update_ns, dtype=float))) / 1e3 for r in flights]
-    best = flights[int(np.argmin(medians))]
-    row.update({k: v for k, v in _sim_row(best, "engine").items() if k.endswith("_us")})
+    medians = [r["engine_median_us"] for r in flight_rows]
+    row = {"compile_s": compile_s, "compile_action": action, **flight_rows[int(np.argmin(medians))],
+           **_sim_row(r_ip, "ipopt")}
     row["engine_kernel_median_us"] = row.pop("engine_solver_median_us")
     row["engine_flights"] = len(flights)
     row["engine_flight_medians_us"] = medians
-    row["engine_flight_kernel_medians_us"] = [float(np.median(np.asarray(r.records.solver_ns, dtype=float))) / 1e3
-                                              for r in flights]
+    row["engine_flight_kernel_medians_us"] = [r["engine_solver_median_us"] for r in flight_rows]
     if args.ipopt_ms_updates_pm != 0:
         # The engine's generic IPOPT (quadmpc.engine.ipopt: multiple shooting, the one of the 12-state rows and
         # of the former table) on the same OCP and flight (or its first updates), timed.

@@ -153,3 +153,26 @@ def test_bad_input_names_the_parameter(uni):
         IpoptOcpSettings(tol=1e-8, acceptable_tol=1e-9)
     with pytest.raises(ValueError, match="description must be"):
         IpoptOcpSolver("not a description")
+
+
+def test_derived_globals_are_computed_inside_the_nlp():
+    """The quadrotor's 1/m is a derived global: IPOPT's NLP computes it from the mass, so a wrong value in
+    that entry gives the same solution (reference: the solve with p_global from global_parameters, 1e-12),
+    as does the safe input of a NaN state (reference: m g e3 exactly)."""
+    from quadmpc.engine.quadrotor import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
+    from quadmpc.ocp import Ocp
+    from quadmpc.params import VehicleParams
+
+    ocp = Ocp(horizon=N, params=VehicleParams(mass=1.4))
+    desc = quadrotor_description(ocp)
+    solver = IpoptOcpSolver(desc)
+    pg = global_parameters(ocp)
+    junk = pg.copy()
+    junk[GLOBAL_LAYOUT["inv_mass"]] = 123.0
+    P = stage_parameters(ocp.reference, 0.0, N, ocp.step)
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    up = np.array([0.0, 0.0, 1.4 * 9.81])
+    ref, _ = solver.solve(x0, P, pg, up, ocp.step)
+    got, _ = solver.solve(x0, P, junk, up, ocp.step)
+    np.testing.assert_allclose(got.U, ref.U, rtol=0, atol=1e-12 * np.max(np.abs(ref.U)))
+    np.testing.assert_array_equal(solver.safe_input(P[0], junk), [0.0, 0.0, 1.4 * 9.81])

@@ -343,7 +343,7 @@ class OcpDescription:
 
     def _check_derived_globals(self) -> None:
         dg = self.derived_globals
-        if isinstance(dg, (ca.DM, float, int)) or _is_real(dg):
+        if isinstance(dg, ca.DM) or _is_real(dg):
             dg = ca.SX(dg)
         if not isinstance(dg, ca.SX):
             raise ValueError(f"OcpDescription.derived_globals must be a casadi.SX column or None, got {type(dg).__name__}")

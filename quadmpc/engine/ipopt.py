@@ -326,6 +326,10 @@ class IpoptOcpSolver:
         x0 = ca.SX.sym("x0", nx)
         P = ca.SX.sym("P", self.n_ps, N + 1)
         q = ca.SX.sym("q", self.n_pg)
+        # The description's derived globals (e.g. 1/m) computed inside the NLP from the other entries,
+        # as the engine does: nothing to complete in Python at every solve.
+        nd = desc.n_derived
+        qf = ca.vertcat(q[: self.n_pg - nd], fns["qe_derive"](q)) if nd else q
         u_prev = ca.SX.sym("u_prev", nu)
         delta = ca.SX.sym("delta")
         eps = 0.0 if hard else s.eps
@@ -335,14 +339,14 @@ class IpoptOcpSolver:
         xi, up = x0, u_prev
         for i in range(N):
             ui = Uv[:, i]
-            J = J + stage_fn(xi, ui, up, P[:, i], q, eps, delta)
-            g.append(Xv[:, i] - step_fn(xi, ui, P[:, i], q, delta))
+            J = J + stage_fn(xi, ui, up, P[:, i], qf, eps, delta)
+            g.append(Xv[:, i] - step_fn(xi, ui, P[:, i], qf, delta))
             cont = np.arange(len(lbg), len(lbg) + nx)
             lbg += [0.0] * nx
             ubg += [0.0] * nx
             hrows = np.zeros(0, dtype=int)
             if hard and nh:
-                hv = h_fn(xi, ui, P[:, i], q)
+                hv = h_fn(xi, ui, P[:, i], qf)
                 if i == 0:  # x_0 is given: rows of h that do not depend on u_0 are constants, left out
                     hv = ca.vertcat(*[hv[r] for r in self._h_rows0]) if self._h_rows0 else ca.SX(0, 1)
                     hrows = np.full(nh, -1)
@@ -354,7 +358,7 @@ class IpoptOcpSolver:
                 ubg += [0.0] * int(hv.numel())
             self._g_index.append((cont, hrows))
             xi, up = Xv[:, i], ui
-        J = J + term_fn(xi, P[:, N], q)
+        J = J + term_fn(xi, P[:, N], qf)
         w = ca.vertcat(ca.vec(Uv), ca.vec(Xv))
         pvec = ca.vertcat(x0, ca.vec(P), q, u_prev, delta)
         gvec = ca.densify(ca.vertcat(*g))
@@ -389,6 +393,7 @@ class IpoptOcpSolver:
     def rollout(self, x0, U, p_stage, p_global, delta: float) -> np.ndarray:
         """States x_0 … x_N (N + 1, nx) of the discretised model under U (N, nu)."""
         x = np.asarray(x0, dtype=float).reshape(self.nx)
+        p_global = self.description.complete_globals(p_global)
         out = [x]
         for i in range(self.N):
             x = np.array(self._step_fn(x, U[i], p_stage[i], p_global, delta)).reshape(-1)
@@ -403,6 +408,7 @@ class IpoptOcpSolver:
 
     def safe_input(self, p_stage0, p_global) -> np.ndarray:
         """The description's safe input (nu,), clipped into the box."""
+        p_global = self.description.complete_globals(p_global)
         return np.array(self._misc(np.zeros(self.nx), p_stage0, p_global)[1]).reshape(-1)
 
     def check_parameters(self, p_stage, p_global):
@@ -417,8 +423,7 @@ class IpoptOcpSolver:
             raise ValueError(f"p_global must have n_pg = {self.n_pg} entries, got shape {np.shape(p_global)}")
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(q))):
             raise ValueError("p_stage and p_global must be finite")
-        # The description's derived entries (e.g. 1/m) follow the others, as in the engine.
-        return P, self.description.complete_globals(q)
+        return P, q
 
     def _vector(self, value, n: int, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float).reshape(-1)
