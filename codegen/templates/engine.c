@@ -108,7 +108,7 @@
 #define QE_WK_SHARED(nm, km) (QE_WK_GMRES(nm, km) > QE_WK_NEWTON(nm) ? QE_WK_GMRES(nm, km) : QE_WK_NEWTON(nm))
 #define QE_WORK_SIZE(nm, km)                                                                        \
   (QE_W + 4 * ((nm) + 1) * QE_NX + 2 * QE_NX + 10 * QE_WK_NV(nm) + QE_WK_SHARED(nm, km) +           \
-   ((nm) + 1) * QE_NPS + 4 * QE_NU + QE_NX + QE_NZ + 8)
+   ((nm) + 1) * QE_NPS + 4 * QE_NU + QE_NX + QE_NZ + 2 * (nm) * QE_NC + 8)
 #define QE_IWORK_SIZE(nm) (QE_IW + QE_WK_NV(nm) + 1)
 
 static const casadi_real qe_umin[QE_NU] = QE_UMIN_INIT;
@@ -141,7 +141,7 @@ typedef struct {
 /* Scratch pointers carved out of c->w. */
 typedef struct {
   casadi_real *cw, *xs, *lam, *xt, *lt, *dx, *dl, *F0, *Fs, *b, *r, *Ut, *minv, *zv, *tmp, *hup, *dhup, *Fn, *Un,
-      *dU, *e, *V, *H, *cs, *sn, *g, *y, *J, *pss, *xsft, *ups, *upd, *ua, *zd, *us;
+      *dU, *e, *V, *H, *cs, *sn, *g, *y, *J, *pss, *xsft, *ups, *upd, *ua, *zd, *us, *pc, *pcs;
   casadi_int* piv;
   casadi_int* ciw;
 } qe_ws;
@@ -191,6 +191,8 @@ static void qe_carve(const qe_ctx* c, qe_ws* s) {
   s->us = p; p += QE_NU;
   s->xsft = p; p += QE_NX;
   s->zd = p; p += QE_NZ;
+  s->pc = p; p += nm * QE_NC;
+  s->pcs = p; p += nm * QE_NC;
   s->ciw = c->iw;
   s->piv = c->iw + QE_IW;
 }
@@ -455,11 +457,39 @@ static void qe_fill_stages(const qe_ctx* c, casadi_real t, casadi_int N, casadi_
 }
 
 /* ---------------------------------------------------------------- sweeps */
+/* The values of qe_grad that depend on the stage parameters, eps and delta alone (qe_grad_pre) at the
+ * stages 0..N-1, into pc (N QE_NC): once for all the sweeps that share ps, eps and delta (the k_max + 2
+ * of an update), which qe_grad_c then spare the work. */
+static void qe_grad_constants(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* ps, casadi_real eps,
+                              casadi_real delta, casadi_real delta0, casadi_real* pc) {
+#if QE_NC > 0
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_int i;
+  for (i = 0; i < N; ++i) {
+    arg[0] = ps + i * QE_NPS; arg[1] = c->pg; arg[2] = &eps; arg[3] = i ? &delta : &delta0;
+    res[0] = pc + i * QE_NC;
+    qe_grad_pre(arg, res, s->ciw, s->cw, 0);
+  }
+#else
+  (void)c; (void)s; (void)N; (void)ps; (void)eps; (void)delta; (void)delta0; (void)pc;
+#endif
+}
+
+/* Inlining every per-stage call into the sweeps spares their argument arrays (GCC and clang). */
+#if defined(__GNUC__) || defined(__clang__)
+#define QE_FLATTEN __attribute__((flatten))
+#else
+#define QE_FLATTEN
+#endif
+
 /* F(U; x0, ps, up, eps, delta) (N NU, times scale) by the forward and backward sweeps; the states
- * and costates stay in xs, lam ((N+1) NX each) for the directional derivatives. */
-static void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x0,
-                        const casadi_real* ps, const casadi_real* up, casadi_real eps, casadi_real delta,
-                        casadi_real delta0, casadi_real scale, casadi_real* F, casadi_real* xs, casadi_real* lam) {
+ * and costates stay in xs, lam ((N+1) NX each) for the directional derivatives. pc holds
+ * qe_grad_constants(ps, eps, delta, delta0). */
+static QE_FLATTEN void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x0,
+                                   const casadi_real* ps, const casadi_real* up, casadi_real eps, casadi_real delta,
+                                   casadi_real delta0, casadi_real scale, casadi_real* F, casadi_real* xs, casadi_real* lam,
+                                   const casadi_real* pc) {
   const casadi_real* arg[QE_ARG];
   casadi_real* res[QE_RES];
   const casadi_real* pg = c->pg;
@@ -476,8 +506,9 @@ static void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_re
   for (i = N - 1; i >= 0; --i) {
     arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = i ? U + (i - 1) * QE_NU : up;
     arg[3] = lam + (i + 1) * QE_NX; arg[4] = ps + i * QE_NPS; arg[5] = pg; arg[6] = &eps; arg[7] = i ? &delta : &delta0;
+    arg[8] = pc + i * QE_NC;
     res[0] = lam + i * QE_NX; res[1] = F + i * QE_NU; res[2] = s->hup + i * QE_NU;
-    qe_grad(arg, res, s->ciw, s->cw, 0);
+    qe_grad_c(arg, res, s->ciw, s->cw, 0);
   }
   /* The smoothing's coupling: stage i's H_u gains stage i+1's H_up. */
   for (i = 0; i + 1 < N; ++i)
@@ -556,10 +587,10 @@ static void qe_lu_solve(const casadi_real* A, casadi_int n, const casadi_int* pi
 /* The dense Jacobian F_U at U (column j = the exact product with e_j) into s->J. */
 static void qe_jacobian(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* U, const casadi_real* x0,
                         const casadi_real* ps, const casadi_real* up, casadi_real eps, casadi_real delta, casadi_real delta0,
-                        casadi_real scale) {
+                        casadi_real scale, const casadi_real* pc) {
   const casadi_int n = N * QE_NU;
   casadi_int j;
-  qe_residual(c, s, N, U, x0, ps, up, eps, delta, delta0, scale, s->tmp, s->xs, s->lam);
+  qe_residual(c, s, N, U, x0, ps, up, eps, delta, delta0, scale, s->tmp, s->xs, s->lam, pc);
   qe_zero(s->e, n);
   for (j = 0; j < n; ++j) {
     s->e[j] = 1.0;
@@ -581,12 +612,13 @@ static int qe_newton_eps(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_r
   const casadi_real* up = c->st + QE_ST_UPREV(c->nmax);
   casadi_int it, i, ls, total = 0;
   casadi_real fnorm, fn = 0.0, alpha;
-  qe_residual(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale, s->Fn, s->xs, s->lam);
+  qe_grad_constants(c, s, N, c->ps, eps, delta, delta0, s->pc);
+  qe_residual(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale, s->Fn, s->xs, s->lam, s->pc);
   fnorm = sqrt(qe_dot(s->Fn, s->Fn, n));
   *converged = fnorm < tol;
   for (it = 0; it < max_iter; ++it) {
     if (*converged || !isfinite(fnorm)) break;
-    qe_jacobian(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale);
+    qe_jacobian(c, s, N, U, x0, c->ps, up, eps, delta, delta0, scale, s->pc);
     for (i = 0; i < n; ++i) s->dU[i] = -s->Fn[i];
     if (!qe_lu(s->J, n, s->piv)) break; /* singular Jacobian: stop at this eps */
     qe_lu_solve(s->J, n, s->piv, s->dU);
@@ -606,7 +638,7 @@ static int qe_newton_eps(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_r
     }
     for (ls = 0; ls < 30; ++ls) {
       for (i = 0; i < n; ++i) s->Un[i] = U[i] + alpha * s->dU[i];
-      qe_residual(c, s, N, s->Un, x0, c->ps, up, eps, delta, delta0, scale, s->Fs, s->xs, s->lam);
+      qe_residual(c, s, N, s->Un, x0, c->ps, up, eps, delta, delta0, scale, s->Fs, s->xs, s->lam, s->pc);
       fn = sqrt(qe_dot(s->Fs, s->Fs, n));
       if ((isfinite(fn) && fn < fnorm * (1.0 - 1e-4 * alpha)) || fn < tol) break;
       alpha *= 0.5;
@@ -629,7 +661,8 @@ static void qe_diag(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* 
   const casadi_real* up = c->st + QE_ST_UPREV(c->nmax);
   casadi_real* D0 = c->st + QE_ST_D0(c->nmax);
   casadi_int j;
-  qe_residual(c, s, N, U, x0, c->ps, up, 0.0, delta, delta0, scale, s->tmp, s->xs, s->lam);
+  qe_grad_constants(c, s, N, c->ps, 0.0, delta, delta0, s->pc);
+  qe_residual(c, s, N, U, x0, c->ps, up, 0.0, delta, delta0, scale, s->tmp, s->xs, s->lam, s->pc);
   qe_zero(s->e, n);
   for (j = 0; j < n; ++j) {
     s->e[j] = 1.0;
@@ -771,7 +804,8 @@ CASADI_SYMBOL_EXPORT int qe_reset(const qe_ctx* c) {
   if (set[QE_S_PRECOND] != 0.0) qe_diag(c, &s, N, x0, delta, delta0, scale);
   else qe_zero(st + QE_ST_D0(nm), n);
   st[QE_ST_COUNT(nm)] = 0.0;
-  qe_jacobian(c, &s, N, U, x0, c->ps, up, eps, delta, delta0, scale); /* leaves F in s.tmp and the sweeps in s.xs, s.lam */
+  qe_grad_constants(c, &s, N, c->ps, eps, delta, delta0, s.pc);
+  qe_jacobian(c, &s, N, U, x0, c->ps, up, eps, delta, delta0, scale, s.pc); /* leaves F in s.tmp and the sweeps in s.xs, s.lam */
   qe_rhs_exact(c, &s, N, U, x0, up, eps, delta, delta0, scale, ddelta, s.tmp, s.b);
   if (qe_lu(s.J, n, s.piv)) {
     qe_copy(W, s.b, n);
@@ -809,7 +843,8 @@ CASADI_SYMBOL_EXPORT int qe_eval_residual(const qe_ctx* c, casadi_real t, const 
   qe_carve(c, &s);
   qe_derive_globals(c, &s);
   qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
-  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, F, s.xs, s.lam);
+  qe_grad_constants(c, &s, N, ps, eps, delta, delta0, s.pc);
+  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, F, s.xs, s.lam, s.pc);
   return 0;
 }
 
@@ -825,7 +860,8 @@ CASADI_SYMBOL_EXPORT int qe_eval_jvp(const qe_ctx* c, casadi_real t, const casad
   qe_carve(c, &s);
   qe_derive_globals(c, &s);
   qe_delta(c->set, t, N, &delta, &scale, &ddelta, &delta0);
-  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, s.tmp, s.xs, s.lam);
+  qe_grad_constants(c, &s, N, ps, eps, delta, delta0, s.pc);
+  qe_residual(c, &s, N, U, x0, ps, up, eps, delta, delta0, scale, s.tmp, s.xs, s.lam, s.pc);
   qe_jvp(c, &s, N, U, ps, up, eps, delta, delta0, scale, s.xs, s.lam, dU, dx0, dps, dup, 0, out);
   return 0;
 }
@@ -898,13 +934,15 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   }
 
   if (set[QE_S_SHIFT] > 0.0) qe_shift(U, W, N, (casadi_int)set[QE_S_SHIFT]);
-  qe_residual(c, &s, N, U, x, ps, uprev, eps, delta, delta0, scale, s.F0, s.xs, s.lam);
+  qe_grad_constants(c, &s, N, ps, eps, delta, delta0, s.pc);
+  qe_residual(c, &s, N, U, x, ps, uprev, eps, delta, delta0, scale, s.F0, s.xs, s.lam, s.pc);
   fnorm = sqrt(qe_dot(s.F0, s.F0, n));
   out[QE_O_RES] = fnorm;
   diverged = !isfinite(fnorm) || fnorm > set[QE_S_DIVERGE];
   if (!diverged) {
     const casadi_real* psd = c->psd;
     const casadi_real* psS = ps;
+    const casadi_real* pcS = s.pc; /* qe_grad_constants at (psS, delta_s): those of F0 unless they move */
     casadi_real xd[QE_NX], delta_s = delta, delta0_s = delta0, scale_s = scale;
     for (j = 0; j < QE_NX; ++j) xd[j] = 0.0;
     for (j = 0; j < QE_NU; ++j) s.upd[j] = 0.0;
@@ -925,7 +963,11 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           psS = s.pss;
         }
         if (ddelta != 0.0) { delta_s = delta + h * ddelta; delta0_s = delta_s; scale_s = 1.0 / delta_s; }
-        qe_residual(c, &s, N, U, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.Fs, s.xt, s.lt);
+        if (psS != ps || delta_s != delta || delta0_s != delta0) {
+          qe_grad_constants(c, &s, N, psS, eps, delta_s, delta0_s, s.pcs);
+          pcS = s.pcs;
+        }
+        qe_residual(c, &s, N, U, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.Fs, s.xt, s.lt, pcS);
         for (i = 0; i < n; ++i) s.b[i] = -zeta * s.F0[i] - (s.Fs[i] - s.F0[i]) / h;
       } else {
         qe_copy(s.Fs, s.F0, n);
@@ -939,7 +981,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, (vin), 0, 0, 0, 0, (vout));    \
     } else {                                                                                        \
       qe_shift_along(s.Ut, U, h, (vin), n);                                                         \
-      qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt);  \
+      qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt, pcS); \
       qe_difference((vout), s.Fs, inv_h, n);                                                        \
     }                                                                                               \
   } while (0)

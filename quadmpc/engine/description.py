@@ -37,6 +37,8 @@ import re
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.hoist import split_invariant
+
 DISCRETIZATIONS = ("euler", "rk4")
 #: Valid range of the horizon N and of its buffer size N_max.
 HORIZON_RANGE = (1, 500)
@@ -419,6 +421,12 @@ class OcpDescription:
         return 0 if self.derived_globals is None else self.derived_globals.numel()
 
     @property
+    def n_grad_invariant(self) -> int:
+        """Number of values of qe_grad that depend on (p_stage, p_global, ε, δ) alone, computed once per
+        stage and update by the C engine (``qe_grad_pre``)."""
+        return int(self._functions["qe_grad_pre"].nnz_out(0))
+
+    @property
     def nh(self) -> int:
         """Number of inequalities h."""
         return 0 if self.h is None else self.h.numel()
@@ -620,7 +628,13 @@ class OcpDescription:
             ["x", "u", "u_prev", "p_stage", "p_global", "eps", "delta"], ["cost"])
         out["qe_terminal_cost"] = ca.Function("qe_terminal_cost", [x, ps, pg], [phi], ["x", "p_stage", "p_global"],
                                               ["cost"])
-        return {k: _cse(f) for k, f in out.items()}
+        out = {k: _cse(f) for k, f in out.items()}
+        # qe_grad cut where its values stop depending on the stage's parameters, ε and δ alone (the same
+        # in all k_max + 2 sweeps of an update): the engine computes qe_grad_pre once per stage and update
+        # and hands its values to qe_grad_c in every sweep (the same operations, hence the same bits).
+        sp = split_invariant(out["qe_grad"], ("p_stage", "p_global", "eps", "delta"), "qe_grad_pre", "qe_grad_c")
+        out["qe_grad_pre"], out["qe_grad_c"] = sp.pre, sp.main
+        return out
 
     def functions(self) -> dict:
         """The per-stage CasADi Functions of the engine, by C name.
@@ -631,7 +645,9 @@ class OcpDescription:
             ``qe_step(x, u, ps, pg, δ) -> x_next``; ``qe_step_jvp`` its
             directional derivative in (x, u, ps, δ); ``qe_grad(x, u, u_prev, λ,
             ps, pg, ε, δ) -> (H_x, H_u, H_up)`` and ``qe_grad_jvp`` in (x, u,
-            u_prev, λ, ps, δ); ``qe_phix(x, ps, pg)``, ``qe_phix_jvp``;
+            u_prev, λ, ps, δ); ``qe_grad_pre(ps, pg, ε, δ) -> c`` and ``qe_grad_c(x, u, u_prev, λ,
+            ps, pg, ε, δ, c)``, qe_grad cut at its values that depend on (ps, pg, ε, δ) alone
+            (:func:`quadmpc.engine.hoist.split_invariant`; the C engine calls these two); ``qe_phix(x, ps, pg)``, ``qe_phix_jvp``;
             ``qe_xdot(x, u, ps, pg)``; ``qe_h``; ``qe_misc -> (error,
             u_safe)``; ``qe_aux(x, z, ps, pg) -> (u_aux, ż, V)``; ``qe_vdot``;
             ``qe_zinit``; ``qe_uinit(ps, pg)``; ``qe_lyap(x, z, u, ps, pg) -> (u_aux, ż, V, V̇(u),
@@ -643,7 +659,7 @@ class OcpDescription:
 
     def engine_functions(self) -> tuple:
         """The Functions the C engine calls, in a fixed order."""
-        names = ("qe_step", "qe_step_jvp", "qe_grad", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
+        names = ("qe_step", "qe_step_jvp", "qe_grad_pre", "qe_grad_c", "qe_grad_jvp", "qe_phix", "qe_phix_jvp", "qe_xdot", "qe_h",
                  "qe_misc", "qe_aux", "qe_vdot", "qe_zinit", "qe_uinit", "qe_lyap", "qe_derive")
         fs = self._functions
         return tuple(fs[n] for n in names)

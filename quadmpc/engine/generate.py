@@ -22,8 +22,8 @@ from quadmpc.engine.description import OcpDescription
 TEMPLATE = "engine.c"
 
 #: The functions the loops of ``engine.c`` always call with every argument and result (the sweeps'
-#: qe_step, qe_grad, qe_phix and the update's qe_lyap): generated without null-pointer tests.
-STRICT = ("qe_step", "qe_grad", "qe_phix", "qe_lyap")
+#: qe_step, qe_grad_pre, qe_grad_c, qe_phix and the update's qe_lyap): generated without null-pointer tests.
+STRICT = ("qe_step", "qe_grad_pre", "qe_grad_c", "qe_phix", "qe_lyap")
 #: Generated into a second translation unit that the native build compiles at the same time as the
 #: loops and the other functions (KernelSpec.split): the directional derivatives (the largest functions;
 #: called through a pointer-checked interface, never inlined) and the functions of the fallback paths
@@ -66,7 +66,7 @@ def engine_defines(desc: OcpDescription, functions, with_clock: bool = True) -> 
         sz["QE_W"] = max(sz["QE_W"], int(f.sz_w()))
     defines = [
         ("QE_NX", str(desc.nx)), ("QE_NU", str(desc.nu)), ("QE_NPS", str(desc.n_ps)), ("QE_NPG", str(desc.n_pg)),
-        ("QE_NPD", str(desc.n_derived)), ("QE_NZ", str(desc.nz)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
+        ("QE_NPD", str(desc.n_derived)), ("QE_NZ", str(desc.nz)), ("QE_NC", str(desc.n_grad_invariant)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
         *((k, str(v)) for k, v in sz.items()),
         ("QE_UMIN_INIT", _c_array(desc.u_min)), ("QE_UMAX_INIT", _c_array(desc.u_max)),
         ("QE_MARGIN_INIT", _c_array(interior_margins(desc))),
