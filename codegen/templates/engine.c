@@ -235,16 +235,94 @@ static casadi_real qe_dot(const casadi_real* a, const casadi_real* b, casadi_int
   return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7));
 }
 
-/* y <- y - a x (y and x do not overlap; restrict spares the compiler's run-time overlap checks). */
-static void qe_axmy(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x, casadi_int n) {
-  casadi_int i;
-  for (i = 0; i < n; ++i) y[i] -= a * x[i];
+/* The fused passes of GMRES below: each updates a vector entry by entry and returns a dot product of
+ * the updated entries summed in qe_dot's order, i.e. the same bits as the update followed by qe_dot,
+ * in one pass over the vectors instead of two. */
+#define QE_SUM8_LOOP(n, UPDATE, TERM)                                                               \
+  casadi_real s_[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};                                      \
+  casadi_int i = 0, l_;                                                                              \
+  for (; i + 8 <= (n); i += 8)                                                                       \
+    for (l_ = 0; l_ < 8; ++l_) { const casadi_int k_ = i + l_; UPDATE(k_); s_[l_] += TERM(k_); }     \
+  for (; i < (n); ++i) { UPDATE(i); s_[0] += TERM(i); }                                              \
+  return ((s_[0] + s_[1]) + (s_[2] + s_[3])) + ((s_[4] + s_[5]) + (s_[6] + s_[7]))
+
+/* y <- y - a x; returns y . z (z is neither y nor x). */
+static casadi_real qe_axmy_dot(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x,
+                               const casadi_real* restrict z, casadi_int n) {
+#define QE_U_(k) y[k] -= a * x[k]
+#define QE_T_(k) y[k] * z[k]
+  QE_SUM8_LOOP(n, QE_U_, QE_T_);
+#undef QE_U_
+#undef QE_T_
 }
 
-/* y <- y + a x (non-overlapping). */
-static void qe_axpy(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x, casadi_int n) {
+/* y <- y - a x; returns y . y. */
+static casadi_real qe_axmy_nrm2(casadi_real* restrict y, casadi_real a, const casadi_real* restrict x, casadi_int n) {
+#define QE_U_(k) y[k] -= a * x[k]
+#define QE_T_(k) y[k] * y[k]
+  QE_SUM8_LOOP(n, QE_U_, QE_T_);
+#undef QE_U_
+#undef QE_T_
+}
+
+/* y <- (y - b) inv_h (the forward difference's quotient, as a product with 1/h); returns y . z. */
+static casadi_real qe_difference_dot(casadi_real* restrict y, const casadi_real* restrict b, casadi_real inv_h,
+                                     const casadi_real* restrict z, casadi_int n) {
+#define QE_U_(k) y[k] = (y[k] - b[k]) * inv_h
+#define QE_T_(k) y[k] * z[k]
+  QE_SUM8_LOOP(n, QE_U_, QE_T_);
+#undef QE_U_
+#undef QE_T_
+}
+
+/* r <- b - (r - fs) inv_h (the residual of the forward difference's product); returns r . r. */
+static casadi_real qe_fd_rsub_nrm2(casadi_real* restrict r, const casadi_real* restrict fs, casadi_real inv_h,
+                                   const casadi_real* restrict b, casadi_int n) {
+#define QE_U_(k) r[k] = b[k] - (r[k] - fs[k]) * inv_h
+#define QE_T_(k) r[k] * r[k]
+  QE_SUM8_LOOP(n, QE_U_, QE_T_);
+#undef QE_U_
+#undef QE_T_
+}
+
+/* r <- b - r; returns r . r. */
+static casadi_real qe_rsub_nrm2(casadi_real* restrict r, const casadi_real* restrict b, casadi_int n) {
+#define QE_U_(k) r[k] = b[k] - r[k]
+#define QE_T_(k) r[k] * r[k]
+  QE_SUM8_LOOP(n, QE_U_, QE_T_);
+#undef QE_U_
+#undef QE_T_
+}
+#undef QE_SUM8_LOOP
+
+/* v <- src a (src may be v) and, with ut, ut <- u + h (minv .* v): the Krylov vector's normalisation
+ * and the point of the next forward difference in one pass (the bits of qe_mul and qe_shift_along). */
+static void qe_scale_shift(casadi_real* v, const casadi_real* src, casadi_real a, casadi_real* restrict ut,
+                           const casadi_real* restrict u, casadi_real h, const casadi_real* restrict minv, casadi_int n) {
   casadi_int i;
-  for (i = 0; i < n; ++i) y[i] += a * x[i];
+  if (ut) {
+    for (i = 0; i < n; ++i) { const casadi_real vi = src[i] * a; v[i] = vi; ut[i] = u[i] + h * (minv[i] * vi); }
+  } else {
+    for (i = 0; i < n; ++i) v[i] = src[i] * a;
+  }
+}
+
+/* w <- w + m .* (V y), V's m columns of length n: V y summed from 0 in the order j = 0, 1, ... for
+ * each entry (as axpy loops over the columns would), eight entries at a time in one pass. */
+static void qe_add_combination(casadi_real* restrict w, const casadi_real* restrict m, const casadi_real* restrict V,
+                               const casadi_real* restrict y, casadi_int ncol, casadi_int n) {
+  casadi_int i = 0, j, l;
+  for (; i + 8 <= n; i += 8) {
+    casadi_real acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (j = 0; j < ncol; ++j)
+      for (l = 0; l < 8; ++l) acc[l] += y[j] * V[j * n + i + l];
+    for (l = 0; l < 8; ++l) w[i + l] += m[i + l] * acc[l];
+  }
+  for (; i < n; ++i) {
+    casadi_real acc = 0.0;
+    for (j = 0; j < ncol; ++j) acc += y[j] * V[j * n + i];
+    w[i] += m[i] * acc;
+  }
 }
 
 /* y <- a .* b (y overlaps neither). */
@@ -258,13 +336,6 @@ static void qe_shift_along(casadi_real* restrict y, const casadi_real* restrict 
                            const casadi_real* restrict x, casadi_int n) {
   casadi_int i;
   for (i = 0; i < n; ++i) y[i] = a[i] + h * x[i];
-}
-
-/* y <- (y - b) inv_h, element by element (non-overlapping): the forward difference's quotient as a
- * product with the reciprocal of h (a division per entry was a sixth of the update's vector work). */
-static void qe_difference(casadi_real* restrict y, const casadi_real* restrict b, casadi_real inv_h, casadi_int n) {
-  casadi_int i;
-  for (i = 0; i < n; ++i) y[i] = (y[i] - b[i]) * inv_h;
 }
 
 static int qe_finite(const casadi_real* a, casadi_int n) {
@@ -975,16 +1046,6 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       }
     }
 
-#define QE_MATVEC(vin, vout)                                                                        \
-  do {                                                                                              \
-    if (use_ad) {                                                                                   \
-      qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, (vin), 0, 0, 0, 0, (vout));    \
-    } else {                                                                                        \
-      qe_shift_along(s.Ut, U, h, (vin), n);                                                         \
-      qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, (vout), s.xt, s.lt, pcS); \
-      qe_difference((vout), s.Fs, inv_h, n);                                                        \
-    }                                                                                               \
-  } while (0)
 
     /* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
     if (set[QE_S_PRECOND] != 0.0) {
@@ -1018,32 +1079,49 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       for (i = 0; i < n; ++i) s.minv[i] = 1.0;
     }
 
-    /* GMRES(kmax) warm-started from the previous Udot, on A M^-1. */
-    QE_MATVEC(W, s.r);
-    for (i = 0; i < n; ++i) s.r[i] = s.b[i] - s.r[i];
+    /* GMRES(kmax) warm-started from the previous Udot, on A M^-1 (modified Gram-Schmidt). Passes over
+     * the vectors are fused where one's result feeds the next (qe_axmy_dot and its kin): the bits are
+     * those of the separate loops of quadmpc.solvers.gmres. */
     {
-      const casadi_real beta = sqrt(qe_dot(s.r, s.r, n));
-      const casadi_real bnorm = sqrt(qe_dot(s.b, s.b, n));
+      casadi_real beta2, bnorm;
+      if (use_ad) {
+        qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, W, 0, 0, 0, 0, s.r);
+        beta2 = qe_rsub_nrm2(s.r, s.b, n);
+      } else {
+        qe_shift_along(s.Ut, U, h, W, n);
+        qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.r, s.xt, s.lt, pcS);
+        beta2 = qe_fd_rsub_nrm2(s.r, s.Fs, inv_h, s.b, n);
+      }
+      bnorm = sqrt(qe_dot(s.b, s.b, n));
+      {
+      const casadi_real beta = sqrt(beta2);
       const casadi_real tol = set[QE_S_GMRES_TOL] * (bnorm > 0.0 ? bnorm : 1.0);
       const casadi_int ld = c->kmax + 1;
       gres = beta;
       if (isfinite(beta) && beta > 0.0) {
         const casadi_real binv = 1.0 / beta;
         casadi_int k;
-        for (i = 0; i < n; ++i) s.V[i] = s.r[i] * binv;
+        /* V_0 = r / beta and, for the forward difference, the point U + h M^-1 V_0 of the first product. */
+        qe_scale_shift(s.V, s.r, binv, use_ad ? 0 : s.Ut, U, h, s.minv, n);
         for (k = 0; k <= kmax; ++k) s.g[k] = 0.0;
         s.g[0] = beta;
         for (k = 0; k < kmax; ++k) {
           casadi_real* vk1 = s.V + (k + 1) * n;
           casadi_real* Hk = s.H + k * ld;
           casadi_real hnext, den;
-          qe_mul(s.zv, s.minv, s.V + k * n, n);
-          QE_MATVEC(s.zv, vk1);
-          for (j = 0; j <= k; ++j) {
-            Hk[j] = qe_dot(vk1, s.V + j * n, n);
-            qe_axmy(vk1, Hk[j], s.V + j * n, n);
+          /* vk1 = A M^-1 V_k, and its projection on V_0. */
+          if (use_ad) {
+            qe_mul(s.zv, s.minv, s.V + k * n, n);
+            qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, s.zv, 0, 0, 0, 0, vk1);
+            Hk[0] = qe_dot(vk1, s.V, n);
+          } else {
+            /* s.Ut = U + h M^-1 V_k was left by the pass that normalised V_k. */
+            qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, vk1, s.xt, s.lt, pcS);
+            Hk[0] = qe_difference_dot(vk1, s.Fs, inv_h, s.V, n);
           }
-          hnext = sqrt(qe_dot(vk1, vk1, n));
+          /* vk1 -= H_jk V_j, each subtraction fused with the next projection (the last with the norm). */
+          for (j = 0; j < k; ++j) Hk[j + 1] = qe_axmy_dot(vk1, Hk[j], s.V + j * n, s.V + (j + 1) * n, n);
+          hnext = sqrt(qe_axmy_nrm2(vk1, Hk[k], s.V + k * n, n));
           for (j = 0; j < k; ++j) { /* previous rotations */
             const casadi_real a = Hk[j], bb = Hk[j + 1];
             Hk[j] = s.cs[j] * a + s.sn[j] * bb;
@@ -1057,10 +1135,8 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           iters = k + 1;
           gres = fabs(s.g[k + 1]);
           if (!(hnext > 1e-14 * beta) || gres <= tol) break; /* lucky breakdown or converged */
-          {
-            const casadi_real inv = 1.0 / hnext;
-            for (i = 0; i < n; ++i) vk1[i] *= inv;
-          }
+          /* V_{k+1} = vk1 / hnext, with the point of the next product when there is one. */
+          qe_scale_shift(vk1, vk1, 1.0 / hnext, (use_ad || k + 1 == kmax) ? 0 : s.Ut, U, h, s.minv, n);
         }
         /* Back substitution R y = g. */
         for (i = iters - 1; i >= 0; --i) {
@@ -1069,13 +1145,10 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           d = s.H[i * ld + i];
           s.y[i] = d != 0.0 ? acc / d : 0.0;
         }
-        for (i = 0; i < n; ++i) s.zv[i] = 0.0;
-        for (j = 0; j < iters; ++j)
-          qe_axpy(s.zv, s.y[j], s.V + j * n, n);
-        for (i = 0; i < n; ++i) W[i] += s.minv[i] * s.zv[i];
+        qe_add_combination(W, s.minv, s.V, s.y, iters, n);
+      }
       }
     }
-#undef QE_MATVEC
     for (i = 0; i < n; ++i) s.Ut[i] = U[i] + dt * W[i];
     if (!qe_finite(s.Ut, n)) diverged = 1;
   }
