@@ -307,22 +307,18 @@ static void qe_scale_shift(casadi_real* v, const casadi_real* src, casadi_real a
   }
 }
 
-/* w <- w + m .* (V y), V's m columns of length n: V y summed from 0 in the order j = 0, 1, ... for
- * each entry (as axpy loops over the columns would), eight entries at a time in one pass. */
+/* w <- w + m .* (V y), V's ncol columns of length n: V y summed from 0 in the order j = 0, 1, ...
+ * for each entry (axpy passes over the columns, each vectorised). z: n values of scratch. */
 static void qe_add_combination(casadi_real* restrict w, const casadi_real* restrict m, const casadi_real* restrict V,
-                               const casadi_real* restrict y, casadi_int ncol, casadi_int n) {
-  casadi_int i = 0, j, l;
-  for (; i + 8 <= n; i += 8) {
-    casadi_real acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-    for (j = 0; j < ncol; ++j)
-      for (l = 0; l < 8; ++l) acc[l] += y[j] * V[j * n + i + l];
-    for (l = 0; l < 8; ++l) w[i + l] += m[i + l] * acc[l];
+                               const casadi_real* restrict y, casadi_int ncol, casadi_int n, casadi_real* restrict z) {
+  casadi_int i, j;
+  for (i = 0; i < n; ++i) z[i] = 0.0;
+  for (j = 0; j < ncol; ++j) {
+    const casadi_real a = y[j];
+    const casadi_real* restrict v = V + j * n;
+    for (i = 0; i < n; ++i) z[i] += a * v[i];
   }
-  for (; i < n; ++i) {
-    casadi_real acc = 0.0;
-    for (j = 0; j < ncol; ++j) acc += y[j] * V[j * n + i];
-    w[i] += m[i] * acc;
-  }
+  for (i = 0; i < n; ++i) w[i] += m[i] * z[i];
 }
 
 /* y <- a .* b (y overlaps neither). */
@@ -1145,7 +1141,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
           d = s.H[i * ld + i];
           s.y[i] = d != 0.0 ? acc / d : 0.0;
         }
-        qe_add_combination(W, s.minv, s.V, s.y, iters, n);
+        qe_add_combination(W, s.minv, s.V, s.y, iters, n, s.zv);
       }
       }
     }
