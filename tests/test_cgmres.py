@@ -255,6 +255,27 @@ def test_tracking_rmse_with_the_check_off(kernels_n10):
     assert rmse_after(ts, xs, c.settings.ocp.reference) <= 2.5e-3
 
 
+def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
+    """The plain fused path hands x to the engine unconverted: a list and a float32 array give the
+    input of the float64 array of the same values (reference: that call; exact), and a state of the
+    wrong size is rejected naming x."""
+    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
+    x32 = X0.astype(np.float32)
+
+    def first_input(x):
+        c = CgmresController(st, libraries=kernels_n10)
+        c.reset(X0, 0.0)
+        return c.step(0.01, x), c
+
+    ref, _ = first_input(X0)
+    assert np.array_equal(first_input(X0.tolist())[0], ref)
+    ref32, c = first_input(x32.astype(float))
+    assert np.array_equal(first_input(x32)[0], ref32)
+    assert not np.array_equal(ref32, ref)  # the float32 state is another state: the comparison can fail
+    with pytest.raises(ValueError, match="x must have nx = 6 entries, got 5"):
+        c.step(0.02, X0[:5])
+
+
 # ----------------------------------------------------------------------------- ζ_aux and the check
 
 

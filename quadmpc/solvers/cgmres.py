@@ -376,6 +376,9 @@ class CgmresController(Controller):
         except ValueError as exc:
             log.info("reference sampled in Python: %s", exc)
             self._sample_in_python = True
+        # Nothing for Python to do before the fused call: the state goes to the engine as given (it
+        # converts or rejects it), the update's only Python work.
+        self._plain = self._fused and self._gain == 0.0 and not self._sample_in_python
 
     # ------------------------------------------------------------ interface
     @property
@@ -531,15 +534,18 @@ class CgmresController(Controller):
             self._adapt(t, x)
         e = self._engine
         t_start = time.perf_counter_ns()
-        x = np.asarray(x, dtype=float)
-        gain = self._gain
-        if gain > 0.0 or self._sample_in_python:
-            finite = math.isfinite(t) and bool(np.isfinite(x).all())
-            if gain > 0.0:
-                self._estimate_bias(x, finite, gain)
-            if finite and self._sample_in_python:
-                self._stage_parameters(t)
-        out = e.update(t, x) if self._fused else e.update_python(t, x)
+        if self._plain:
+            out = e.update(t, x)
+        else:
+            x = np.asarray(x, dtype=float)
+            gain = self._gain
+            if gain > 0.0 or self._sample_in_python:
+                finite = math.isfinite(t) and bool(np.isfinite(x).all())
+                if gain > 0.0:
+                    self._estimate_bias(x, finite, gain)
+                if finite and self._sample_in_python:
+                    self._stage_parameters(t)
+            out = e.update(t, x) if self._fused else e.update_python(t, x)
         u = self._out_u.copy()
         t_end = time.perf_counter_ns()
         i_res, i_it, i_fb, i_ns = self._out_slots
