@@ -1,7 +1,7 @@
 #!/usr/bin/env sh
 # Cross toolchains for the export tests (tests/test_export.py, issue 13):
 # clang, arm-none-eabi-gcc + newlib (Cortex-M7 build), aarch64-linux-gnu-gcc +
-# qemu-aarch64 (run the aarch64 build). Installed with apt-get on Debian when
+# qemu-aarch64 (run the aarch64 build); and Python's C headers. Installed with apt-get on Debian when
 # run as root; anywhere else (no apt-get, not root) this prints what is missing
 # and exits 0: the tests that need a missing tool skip and say why.
 # QUADMPC_REQUIRE_TOOLCHAINS=1 (set by .ci/run) turns a failed install on a
@@ -14,6 +14,13 @@ missing=""
 for tool in $TOOLS; do
     command -v "$tool" >/dev/null 2>&1 || missing="$missing $tool"
 done
+# Python's C headers, for the compiled step entry (quadmpc/pystep.py; tests/test_pystep.py):
+# python3-dev when python3 is Debian's.
+pyinc=$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])' 2>/dev/null)
+if [ ! -f "$pyinc/Python.h" ]; then
+    missing="$missing Python.h"
+    PKGS="$PKGS python3-dev"
+fi
 # newlib: the Cortex-M7 link needs its nosys specs.
 if command -v arm-none-eabi-gcc >/dev/null 2>&1; then
     specs=$(arm-none-eabi-gcc -print-file-name=nosys.specs 2>/dev/null)

@@ -22,7 +22,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from quadmpc import native
+from quadmpc import native, pystep
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.generate import engine_spec, interior_margins
 from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
@@ -208,6 +208,10 @@ class Engine:
         Kernel cache directory.
     kmax_capacity : int, optional
         GMRES buffer capacity (default ``settings.kmax``).
+    compiled_step : bool
+        Let :meth:`update_input` call the update through the compiled step
+        entry (:mod:`quadmpc.pystep`, built beside the library) instead of
+        ctypes, when it can be built; default True. The same update either way.
 
     Attributes
     ----------
@@ -220,10 +224,12 @@ class Engine:
         derived entries, the last ``n_derived``, are recomputed by each call).
     out : array
         Outputs of the last update (see :func:`output_index`).
+    step_entry : str
+        How :meth:`update_input` calls the update: "compiled" or "ctypes (<why>)".
     """
 
     def __init__(self, description: OcpDescription, settings: EngineSettings | None = None, library=None,
-                 build_dir=None, kmax_capacity: int | None = None):
+                 build_dir=None, kmax_capacity: int | None = None, compiled_step: bool = True):
         if not isinstance(description, OcpDescription):
             raise ValueError("Engine needs an OcpDescription")
         self.description = d = description
@@ -280,6 +286,20 @@ class Engine:
         self._sample.restype, self._sample.argtypes = ctypes.c_int, [vp, ctypes.c_double]
         self._jvp = raw.qe_eval_jvp
         self._jvp.restype, self._jvp.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double] + [vp] * 5
+        self._u_slice = self.oi["u"]
+        self._binding = None
+        self.step_entry = "ctypes (compiled_step=False)"
+        if compiled_step:
+            entry = pystep.load(self.lib.path.parent)
+            if entry.module is not None:
+                # The capsule holds addresses of this engine's buffers and library (both live as long as it).
+                self._step = entry.module.step
+                self._binding = entry.module.bind(
+                    ctypes.cast(raw.qe_update, ctypes.c_void_p).value, self._ctxp, self.inp.ctypes.data, d.nx,
+                    self.out.ctypes.data + self.out.itemsize * self._u_slice.start, d.nu)
+                self.step_entry = "compiled"
+            else:
+                self.step_entry = f"ctypes ({entry.reason})"
         self.dt = float(s.dt if s.dt is not None else d.step)
         self.zeta = float(s.zeta if s.zeta is not None else 1.0 / self.dt)
         self._margin = np.asarray(interior_margins(d))
@@ -525,6 +545,26 @@ class Engine:
             self.inp[1:] = xa
         self._update(self._ctxp)
         return self.out
+
+    def update_input(self, t: float, x) -> np.ndarray:
+        """One fused native update (as :meth:`update`, with the buffers' parameters); returns the applied input.
+
+        Through the compiled step entry when there is one (:attr:`step_entry`)
+        and x is a C-contiguous float64 (nx,) array; otherwise (any other x is
+        converted or rejected, naming x) through :meth:`update`.
+
+        Returns
+        -------
+        u : (nu,) array
+            A copy of ``out[oi["u"]]``.
+        """
+        if self._binding is not None:
+            try:
+                return self._step(self._binding, t, x)
+            except TypeError:
+                pass  # not a float64 array (or t not a number): the general path converts or rejects it
+        self.update(t, x)
+        return self.out[self._u_slice].copy()
 
     # ------------------------------------------------------------------ residual and products
     def residual(self, t: float, U, x0, p_stage, u_prev, eps: float) -> np.ndarray:

@@ -535,7 +535,7 @@ class CgmresController(Controller):
         e = self._engine
         t_start = time.perf_counter_ns()
         if self._plain:
-            out = e.update(t, x)
+            u = e.update_input(t, x)
         else:
             x = np.asarray(x, dtype=float)
             gain = self._gain
@@ -545,9 +545,13 @@ class CgmresController(Controller):
                     self._estimate_bias(x, finite, gain)
                 if finite and self._sample_in_python:
                     self._stage_parameters(t)
-            out = e.update(t, x) if self._fused else e.update_python(t, x)
-        u = self._out_u.copy()
+            if self._fused:
+                e.update(t, x)
+            else:
+                e.update_python(t, x)
+            u = self._out_u.copy()
         t_end = time.perf_counter_ns()
+        out = e.out
         i_res, i_it, i_fb, i_ns = self._out_slots
         self._records.append(t, out[i_res], int(out[i_it]), int(out[i_fb]), e.N,
                              t_end - t_start, int(out[i_ns]) if self._fused else t_end - t_start)
