@@ -659,9 +659,12 @@ def _view_from_engine(engine, describe: dict) -> _EngineView:
     from quadmpc.engine.generate import engine_source
 
     d = engine.description
-    n_real = sum(int(a.size) for a in (engine.set, engine.inp, engine.p_global, engine.state, engine.out, engine.work))
+    # The export evaluates qe_grad_pre at each stage call (QE_HOIST 0): its work lacks the fused kernel's
+    # 2 N_max n_c doubles of per-stage values (QE_WORK_SIZE; the header checks the sum at compile time).
+    work = int(engine.work.size) - 2 * int(engine.nmax) * d.n_grad_invariant
+    n_real = sum(int(a.size) for a in (engine.set, engine.inp, engine.p_global, engine.state, engine.out)) + work
     return _EngineView(
-        source=engine_source(d, with_clock=False),
+        source=engine_source(d, with_clock=False, hoist=False),
         nx=d.nx,
         nu=d.nu,
         n_ps=d.n_ps,

@@ -2,9 +2,10 @@
  * quadmpc general C/GMRES engine: hand-written loops around per-stage CasADi functions.
  *
  * Appended after the CasADi-generated per-stage functions of an engine
- * description (quadmpc/engine/description.py): qe_step, qe_step_jvp, qe_grad,
- * qe_grad_jvp, qe_phix, qe_phix_jvp, qe_xdot, qe_h, qe_misc, qe_aux, qe_vdot,
- * qe_zinit, qe_uinit, qe_lyap. The horizon N (<= the capacity nmax), the stage parameters of
+ * description (quadmpc/engine/description.py): qe_step, qe_step_jvp, qe_grad_pre and
+ * qe_grad_c (the stage gradient cut at its values that depend on the parameters, eps and delta
+ * alone), qe_grad_jvp, qe_phix, qe_phix_jvp, qe_xdot, qe_h, qe_misc, qe_aux, qe_vdot,
+ * qe_zinit, qe_uinit, qe_lyap, qe_derive. The horizon N (<= the capacity nmax), the stage parameters of
  * every stage, the global parameters and every setting are runtime inputs:
  * code size and compile time do not depend on N.
  *
@@ -26,8 +27,9 @@
  * 1e-9 relative (tests/test_engine.py).
  *
  * Required macros (emitted by quadmpc/engine/generate.py): QE_NX, QE_NU,
- * QE_NPS, QE_NPG, QE_NPD (derived globals, the last entries of pg), QE_NZ, QE_HAS_AUX, QE_ARG, QE_RES, QE_IW, QE_W and the
- * constant arrays QE_UMIN_INIT, QE_UMAX_INIT, QE_MARGIN_INIT (brace lists).
+ * QE_NPS, QE_NPG, QE_NPD (derived globals, the last entries of pg), QE_NZ, QE_NC (qe_grad_pre's
+ * values), QE_HAS_AUX, QE_ARG, QE_RES, QE_IW, QE_W and the constant arrays QE_UMIN_INIT, QE_UMAX_INIT,
+ * QE_MARGIN_INIT (brace lists). Optional: QE_HOIST (default 1; 0 for a smaller work, below).
  */
 #include <math.h>
 #ifdef QM_WITH_CLOCK
@@ -100,6 +102,18 @@
 #define QE_O_DELTA (3 * QE_NU + 12)       /* shooting interval used, s */
 #define QE_O_SIZE (3 * QE_NU + 13)
 
+/* qe_grad's invariant values (qe_grad_pre): kept per stage in the work for all the sweeps of an update
+ * (QE_HOIST 1, the default), or evaluated at each stage call (QE_HOIST 0: QE_NC doubles of stack instead
+ * of 2 nmax QE_NC of work, for a small RAM; the same operations, hence the same bits). */
+#ifndef QE_HOIST
+#define QE_HOIST 1
+#endif
+#if QE_HOIST && QE_NC > 0
+#define QE_NC_BUF QE_NC
+#else
+#define QE_NC_BUF 0
+#endif
+
 /* Work (casadi_real) for a capacity nmax and kmax. */
 #define QE_WK_NV(nm) ((nm) * QE_NU)
 /* The GMRES block (update only) and the Newton block (reset/refine only) share one region. */
@@ -108,7 +122,7 @@
 #define QE_WK_SHARED(nm, km) (QE_WK_GMRES(nm, km) > QE_WK_NEWTON(nm) ? QE_WK_GMRES(nm, km) : QE_WK_NEWTON(nm))
 #define QE_WORK_SIZE(nm, km)                                                                        \
   (QE_W + 4 * ((nm) + 1) * QE_NX + 2 * QE_NX + 10 * QE_WK_NV(nm) + QE_WK_SHARED(nm, km) +           \
-   ((nm) + 1) * QE_NPS + 4 * QE_NU + QE_NX + QE_NZ + 2 * (nm) * QE_NC + 8)
+   ((nm) + 1) * QE_NPS + 4 * QE_NU + QE_NX + QE_NZ + 2 * (nm) * QE_NC_BUF + 8)
 #define QE_IWORK_SIZE(nm) (QE_IW + QE_WK_NV(nm) + 1)
 
 static const casadi_real qe_umin[QE_NU] = QE_UMIN_INIT;
@@ -191,8 +205,8 @@ static void qe_carve(const qe_ctx* c, qe_ws* s) {
   s->us = p; p += QE_NU;
   s->xsft = p; p += QE_NX;
   s->zd = p; p += QE_NZ;
-  s->pc = p; p += nm * QE_NC;
-  s->pcs = p; p += nm * QE_NC;
+  s->pc = p; p += nm * QE_NC_BUF;
+  s->pcs = p; p += nm * QE_NC_BUF;
   s->ciw = c->iw;
   s->piv = c->iw + QE_IW;
 }
@@ -529,7 +543,7 @@ static void qe_fill_stages(const qe_ctx* c, casadi_real t, casadi_int N, casadi_
  * of an update), which qe_grad_c then spare the work. */
 static void qe_grad_constants(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* ps, casadi_real eps,
                               casadi_real delta, casadi_real delta0, casadi_real* pc) {
-#if QE_NC > 0
+#if QE_NC_BUF > 0
   const casadi_real* arg[QE_ARG];
   casadi_real* res[QE_RES];
   casadi_int i;
@@ -573,7 +587,21 @@ static QE_FLATTEN void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, cons
   for (i = N - 1; i >= 0; --i) {
     arg[0] = xs + i * QE_NX; arg[1] = U + i * QE_NU; arg[2] = i ? U + (i - 1) * QE_NU : up;
     arg[3] = lam + (i + 1) * QE_NX; arg[4] = ps + i * QE_NPS; arg[5] = pg; arg[6] = &eps; arg[7] = i ? &delta : &delta0;
+#if QE_NC_BUF > 0
     arg[8] = pc + i * QE_NC;
+#elif QE_NC > 0
+    casadi_real cst[QE_NC];
+    {
+      const casadi_real* pa[QE_ARG];
+      casadi_real* pr[QE_RES];
+      pa[0] = arg[4]; pa[1] = pg; pa[2] = &eps; pa[3] = arg[7]; pr[0] = cst;
+      qe_grad_pre(pa, pr, s->ciw, s->cw, 0);
+    }
+    arg[8] = cst;
+    (void)pc;
+#else
+    arg[8] = pc;
+#endif
     res[0] = lam + i * QE_NX; res[1] = F + i * QE_NU; res[2] = s->hup + i * QE_NU;
     qe_grad_c(arg, res, s->ciw, s->cw, 0);
   }

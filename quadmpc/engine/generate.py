@@ -56,7 +56,7 @@ def interior_margins(desc: OcpDescription) -> tuple:
     return tuple(out)
 
 
-def engine_defines(desc: OcpDescription, functions, with_clock: bool = True) -> tuple:
+def engine_defines(desc: OcpDescription, functions, with_clock: bool = True, hoist: bool = True) -> tuple:
     """The macros of the template: sizes, work sizes of the (densified) functions, bounds."""
     sz = {"QE_ARG": 1, "QE_RES": 1, "QE_IW": 1, "QE_W": 1}
     for f in functions:
@@ -73,10 +73,12 @@ def engine_defines(desc: OcpDescription, functions, with_clock: bool = True) -> 
     ]
     if with_clock:
         defines.append(("QM_WITH_CLOCK", "1"))
+    if not hoist:
+        defines.append(("QE_HOIST", "0"))
     return tuple(defines)
 
 
-def engine_spec(desc: OcpDescription, with_clock: bool = True) -> KernelSpec:
+def engine_spec(desc: OcpDescription, with_clock: bool = True, hoist: bool = True) -> KernelSpec:
     """The kernel description of ``desc`` (compiles nothing).
 
     Parameters
@@ -85,19 +87,25 @@ def engine_spec(desc: OcpDescription, with_clock: bool = True) -> KernelSpec:
     with_clock : bool
         Define ``QM_WITH_CLOCK`` (the update measures its own time with
         ``clock_gettime``), default True; the export leaves it out.
+    hoist : bool
+        Keep qe_grad_pre's values of every stage in the work for all the
+        sweeps of an update (default True); False evaluates them at each stage
+        call instead (``QE_HOIST 0``: the same bits, 2 N_max n_c doubles less
+        work, slower; the export, for a flight computer's RAM).
     """
     if not isinstance(desc, OcpDescription):
         raise ValueError(f"engine_spec needs an OcpDescription, got {type(desc).__name__}")
     spec = KernelSpec(name=f"engine_{desc.name}", functions=desc.engine_functions(), templates=(TEMPLATE,))
     # The work sizes are those of the densified functions the spec holds.
     return KernelSpec(name=spec.name, functions=spec.functions, templates=spec.templates,
-                      defines=engine_defines(desc, spec.functions, with_clock), strict=STRICT,
+                      defines=engine_defines(desc, spec.functions, with_clock, hoist), strict=STRICT,
                       split=SPLIT)
 
 
-def engine_source(desc: OcpDescription, with_clock: bool = False) -> str:
-    """The complete C source of the engine of ``desc`` (CasADi part, macros, loops), without compiling."""
-    spec = engine_spec(desc, with_clock=with_clock)
+def engine_source(desc: OcpDescription, with_clock: bool = False, hoist: bool = True) -> str:
+    """The complete C source of the engine of ``desc`` (CasADi part, macros, loops), without compiling
+    (``with_clock``, ``hoist``: as :func:`engine_spec`)."""
+    spec = engine_spec(desc, with_clock=with_clock, hoist=hoist)
     with tempfile.TemporaryDirectory(prefix="quadmpc-engine-") as tmp:
         path = generate_source(spec, Path(tmp) / f"{spec.name}.c")
         return path.read_text()
