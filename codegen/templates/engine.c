@@ -1070,7 +1070,6 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
       }
     }
 
-
     /* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
     if (set[QE_S_PRECOND] != 0.0) {
       const casadi_real de1 = delta * eps * scale, de0 = delta0 * eps * scale;
