@@ -77,7 +77,8 @@ def default_source_dir(build_dir: Path) -> Path:
     return Path(build_dir) / "generated"
 
 
-def _sha256_file(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -245,8 +246,9 @@ def _paths(spec: KernelSpec, digest: str, build_dir: Path):
     return build_dir / f"{stem}.json", build_dir / f"lib{stem}.so"
 
 
-def _manifest_ok(manifest_path: Path, lib_path: Path, digest: str) -> tuple:
-    """Whether the cache entry is valid, and why not."""
+def manifest_ok(manifest_path: Path, lib_path: Path, digest: str) -> tuple:
+    """(manifest, reason): the manifest when the cache entry holds ``digest`` and the library's checksum
+    matches, else (None, why not)."""
     if not manifest_path.is_file():
         return None, "no manifest"
     try:
@@ -257,7 +259,7 @@ def _manifest_ok(manifest_path: Path, lib_path: Path, digest: str) -> tuple:
         return None, "manifest hash differs"
     if not lib_path.is_file():
         return None, "library file missing"
-    if _sha256_file(lib_path) != manifest.get("library_sha256"):
+    if sha256_file(lib_path) != manifest.get("library_sha256"):
         return None, "library file corrupted (checksum mismatch)"
     return manifest, "cache hit"
 
@@ -296,13 +298,13 @@ def build(
     build_dir.mkdir(parents=True, exist_ok=True)
     digest = content_hash(spec, toolchain)
     manifest_path, lib_path = _paths(spec, digest, build_dir)
-    manifest, reason = _manifest_ok(manifest_path, lib_path, digest)
+    manifest, reason = manifest_ok(manifest_path, lib_path, digest)
     if manifest is not None:
         return NativeLibrary(lib_path, manifest, BuildReport("reused", time.perf_counter() - t_start, reason))
     # One builder per content hash: a second process waits here, then finds
     # the first one's library in the cache.
     with FileLock(str(manifest_path.with_suffix(".lock"))):
-        manifest, reason = _manifest_ok(manifest_path, lib_path, digest)
+        manifest, reason = manifest_ok(manifest_path, lib_path, digest)
         if manifest is not None:
             report = BuildReport("reused", time.perf_counter() - t_start, "built by another process meanwhile")
             return NativeLibrary(lib_path, manifest, report)
@@ -321,7 +323,7 @@ def _build_locked(spec: KernelSpec, toolchain: Toolchain, digest: str, manifest_
     # entry) are each written under a temporary name and renamed into place.
     with atomic_path(lib_path, fsync=False) as tmp_lib:
         compile_library(source if len(sources) == 1 else sources, tmp_lib, toolchain)
-        lib_sha = _sha256_file(tmp_lib)
+        lib_sha = sha256_file(tmp_lib)
     manifest = {
         "format": CODEGEN_FORMAT,
         "name": spec.name,

@@ -30,8 +30,9 @@ from pathlib import Path
 import numpy as np
 from filelock import FileLock
 
-from quadmpc.codegen import CompilerError, Toolchain, compile_library, template_text
+from quadmpc.codegen import CODEGEN_FORMAT, CompilerError, Toolchain, compile_library, template_text
 from quadmpc.io import atomic_path, atomic_write_text
+from quadmpc.native import manifest_ok, sha256_file
 
 log = logging.getLogger("quadmpc.pystep")
 
@@ -76,10 +77,6 @@ def _digest(source: str, toolchain: Toolchain) -> str:
     return h.hexdigest()
 
 
-def _sha256_file(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _import(path: Path):
     loader = importlib.machinery.ExtensionFileLoader(MODULE, str(path))
     spec = importlib.util.spec_from_file_location(MODULE, str(path), loader=loader)
@@ -120,12 +117,8 @@ def load(build_dir: Path | str, toolchain: Toolchain | None = None) -> StepEntry
     lib = build_dir / f"{stem}{sysconfig.get_config_var('EXT_SUFFIX') or '.so'}"
     manifest_path = build_dir / f"{stem}.json"
 
-    def cached():
-        try:
-            m = json.loads(manifest_path.read_text())
-        except (OSError, ValueError):
-            return False
-        return m.get("hash") == digest and lib.is_file() and _sha256_file(lib) == m.get("library_sha256")
+    def cached() -> bool:
+        return manifest_ok(manifest_path, lib, digest)[0] is not None
 
     try:
         build_dir.mkdir(parents=True, exist_ok=True)
@@ -137,9 +130,9 @@ def load(build_dir: Path | str, toolchain: Toolchain | None = None) -> StepEntry
                     atomic_write_text(src, source, fsync=False)
                     with atomic_path(lib, fsync=False) as tmp:
                         compile_library(src, tmp, tc)
-                        sha = _sha256_file(tmp)
+                        sha = sha256_file(tmp)
                     atomic_write_text(manifest_path, json.dumps({
-                        "name": MODULE, "hash": digest, "library": lib.name, "library_sha256": sha,
+                        "format": CODEGEN_FORMAT, "name": MODULE, "hash": digest, "library": lib.name, "library_sha256": sha,
                         "python": sys.version, "numpy": np.__version__, "compiler": tc.identity,
                         "flags": list(tc.flags), "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                     }, indent=1), fsync=False)

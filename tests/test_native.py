@@ -188,7 +188,7 @@ def test_corrupted_library_is_detected_and_rebuilt(tmp_path):
     assert again.report.action == "built"
     assert "corrupted" in again.report.reason
     manifest = json.loads(next(tmp_path.glob("corrupt-*.json")).read_text())
-    assert manifest["library_sha256"] == native._sha256_file(path)
+    assert manifest["library_sha256"] == native.sha256_file(path)
 
 
 def test_unreadable_manifest_is_rebuilt(tmp_path):

@@ -541,17 +541,22 @@ static void qe_fill_stages(const qe_ctx* c, casadi_real t, casadi_int N, casadi_
 /* The values of qe_grad that depend on the stage parameters, eps and delta alone (qe_grad_pre) at the
  * stages 0..N-1, into pc (N QE_NC): once for all the sweeps that share ps, eps and delta (the k_max + 2
  * of an update), which qe_grad_c then spare the work. */
+#if QE_NC > 0
+/* qe_grad_pre of one stage (its parameters ps_i and interval *delta_i) into c_i (QE_NC). */
+static void qe_grad_pre_stage(const qe_ctx* c, qe_ws* s, const casadi_real* ps_i, const casadi_real* eps,
+                              const casadi_real* delta_i, casadi_real* c_i) {
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  arg[0] = ps_i; arg[1] = c->pg; arg[2] = eps; arg[3] = delta_i; res[0] = c_i;
+  qe_grad_pre(arg, res, s->ciw, s->cw, 0);
+}
+#endif
+
 static void qe_grad_constants(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* ps, casadi_real eps,
                               casadi_real delta, casadi_real delta0, casadi_real* pc) {
 #if QE_NC_BUF > 0
-  const casadi_real* arg[QE_ARG];
-  casadi_real* res[QE_RES];
   casadi_int i;
-  for (i = 0; i < N; ++i) {
-    arg[0] = ps + i * QE_NPS; arg[1] = c->pg; arg[2] = &eps; arg[3] = i ? &delta : &delta0;
-    res[0] = pc + i * QE_NC;
-    qe_grad_pre(arg, res, s->ciw, s->cw, 0);
-  }
+  for (i = 0; i < N; ++i) qe_grad_pre_stage(c, s, ps + i * QE_NPS, &eps, i ? &delta : &delta0, pc + i * QE_NC);
 #else
   (void)c; (void)s; (void)N; (void)ps; (void)eps; (void)delta; (void)delta0; (void)pc;
 #endif
@@ -591,12 +596,7 @@ static QE_FLATTEN void qe_residual(const qe_ctx* c, qe_ws* s, casadi_int N, cons
     arg[8] = pc + i * QE_NC;
 #elif QE_NC > 0
     casadi_real cst[QE_NC];
-    {
-      const casadi_real* pa[QE_ARG];
-      casadi_real* pr[QE_RES];
-      pa[0] = arg[4]; pa[1] = pg; pa[2] = &eps; pa[3] = arg[7]; pr[0] = cst;
-      qe_grad_pre(pa, pr, s->ciw, s->cw, 0);
-    }
+    qe_grad_pre_stage(c, s, arg[4], &eps, arg[7], cst);
     arg[8] = cst;
     (void)pc;
 #else
