@@ -14,7 +14,7 @@ missing=""
 for tool in $TOOLS; do
     command -v "$tool" >/dev/null 2>&1 || missing="$missing $tool"
 done
-# Python's C headers, for the compiled step entry (quadmpc/pystep.py; tests/test_pystep.py):
+# Python's C headers, for the compiled step entry (quadmpc/engine/pystep.py; tests/test_pystep.py):
 # python3-dev when python3 is Debian's.
 pyinc=$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])' 2>/dev/null)
 if [ ! -f "$pyinc/Python.h" ]; then

@@ -16,9 +16,9 @@ import json
 
 import numpy as np
 
-from quadmpc.io import atomic_write_text
-from quadmpc.ocp import Ocp
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings, build_kernels
+from quadmpc.engine.io import atomic_write_text
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, build_kernels
 
 
 def point_mass_run(controller, duration=30.0, x0=(0.1, 0.01, 0.01, 0.0, 0.0, 0.0)):

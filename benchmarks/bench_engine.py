@@ -34,8 +34,8 @@ from pathlib import Path
 WORKER = r"""
 import json, sys, time
 import numpy as np
-from quadmpc.ocp import Ocp
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 N, updates = int(sys.argv[1]), int(sys.argv[2])
 t0 = time.perf_counter()
 c = CgmresController(CgmresSettings(ocp=Ocp(horizon=N), kmax=5, lyapunov="strict"))
@@ -77,14 +77,14 @@ def _worker(checkout: Path | None, build_dir: Path, N: int, updates: int) -> dic
 def _engine_compile_seconds() -> dict:
     """Generating and compiling each engine into an empty cache: wall time and the compilers' CPU time (s).
 
-    The point-mass quadrotor (``quadmpc.engine.quadrotor``, N_max = 200) and the 12-state quadrotor
+    The point-mass quadrotor (``quadmpc.quadrotor.description``, N_max = 200) and the 12-state quadrotor
     example (``quadmpc.examples.quadrotor``); the C does not depend on N, so one build serves every N ≤ N_max.
     """
-    from quadmpc import native
+    from quadmpc.engine import native
     from quadmpc.engine.generate import engine_spec
-    from quadmpc.engine.quadrotor import quadrotor_description
+    from quadmpc.quadrotor.description import quadrotor_description
     from quadmpc.examples import quadrotor as twelve
-    from quadmpc.ocp import Ocp
+    from quadmpc.quadrotor.ocp import Ocp
 
     out = {}
     for name, make in (("point mass", lambda: quadrotor_description(Ocp(horizon=200))),

@@ -2,7 +2,7 @@
 
 Flies the paper's lissajous (30 s, N = 10, k_max = 5) on
 
-* rotorpy (``quadmpc.rotorpy.RotorpyPlant``: the issue-10 vehicle, rotorpy's
+* rotorpy (``quadmpc.quadrotor.rotorpy.RotorpyPlant``: the issue-10 vehicle, rotorpy's
   default attitude gains, aerodynamics on) without wind, in a constant 2 m/s
   x wind and in Dryden turbulence (mean 2 m/s x, σ = (1, 1, 0.5) m/s
   stationary, seed 0; ``--dryden-seeds`` adds further seeds for the preset
@@ -16,7 +16,7 @@ label                       configuration
 ==========================  =====================================================
 cgmres (paper)              Δt = δ = 0.1 s, Euler (the paper's controller)
 cgmres (paper)+KF           the same + the [p, v, d] Kalman filter of
-                            quadmpc.estimation at its default bandwidth
+                            quadmpc.quadrotor.estimation at its default bandwidth
                             (1.5 rad/s; 2 rad/s is its limit at 10 Hz)
 cgmres 100 Hz               update rate 100 Hz, δ = 0.1 s, RK4, paper weights
 cgmres 100 Hz+KF            the same + the filter (4 rad/s, the plant's force
@@ -24,7 +24,7 @@ cgmres 100 Hz+KF            the same + the filter (4 rad/s, the plant's force
                             only, its thrust limit)
 cgmres 100 Hz+KF+D          the same with D in the prediction model too
 improved 100 Hz+KF+D        the same with the strict Lyapunov check
-cgmres preset, no KF        the ``offset-free`` preset (quadmpc.presets) without
+cgmres preset, no KF        the ``offset-free`` preset (quadmpc.quadrotor.presets) without
                             its filter (D in the prediction kept)
 cgmres preset, D in KF only the preset with model_drag = 0
 **cgmres preset**           ``preset_config("offset-free", plant)``: 100 Hz, RK4,
@@ -55,15 +55,15 @@ import time
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, estimator_for_plant
-from quadmpc.inner import PidGains
-from quadmpc.io import atomic_write_text, strict_json
-from quadmpc.params import PAPER_Q, VehicleParams
-from quadmpc.plants import RigidBodyPlant
-from quadmpc.presets import OFFSET_FREE_BANDWIDTH, preset_config
-from quadmpc.sim import simulate
-from quadmpc.solvers.smc import SmcSettings
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.estimation import ROTORPY_LAG, EstimatorSettings, estimator_for_plant
+from quadmpc.quadrotor.inner import PidGains
+from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.quadrotor.params import PAPER_Q, VehicleParams
+from quadmpc.quadrotor.plants import RigidBodyPlant
+from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
+from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.solvers.smc import SmcSettings
 
 #: The former "fast" tuning (position weights × 10, filter 2 rad/s; README: improved falls short with it).
 FAST_Q = tuple(10.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q))
@@ -128,9 +128,9 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
 
-    from quadmpc.rotorpy.plant import RotorpyPlant
-    from quadmpc.rotorpy.vehicle import RotorpyVehicle
-    from quadmpc.rotorpy.wind import WindSpec
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+    from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
     params = VehicleParams()
     vehicle = RotorpyVehicle()

@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from quadmpc import crossbuild
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.export import LISSAJOUS_SAMPLES_C, ExportSettings, export_controller
-from quadmpc.io import atomic_write_text
-from quadmpc.plants import PointMassPlant
-from quadmpc.references import Lissajous
-from quadmpc.sim import simulate
+from quadmpc.engine import crossbuild
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, ExportSettings, export_controller
+from quadmpc.engine.io import atomic_write_text
+from quadmpc.quadrotor.plants import PointMassPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import simulate
 
 # Timing driver: the example's closed loop without printing, clock read around each update.
 DRIVER = r"""

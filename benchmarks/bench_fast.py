@@ -16,7 +16,7 @@ cgmres ×10+KF          100 Hz, RK4, first interval = Δt, position weights × 1
                        + the [p, v, d] Kalman filter (2 rad/s, the plant's
                        lag, drag in the filter, thrust limit): the former
                        "fast" configuration
-cgmres preset, no KF   the ``offset-free`` preset (quadmpc.presets) without
+cgmres preset, no KF   the ``offset-free`` preset (quadmpc.quadrotor.presets) without
                        its filter
 cgmres preset          ``preset_config("offset-free", plant)``: 100 Hz, RK4,
                        first interval Δt, position weights × 4, filter
@@ -46,13 +46,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from bench_estimator import FAST, fly  # noqa: E402  (same folder)
-from quadmpc.controllers import ControllerConfig  # noqa: E402
-from quadmpc.estimation import estimator_for_plant  # noqa: E402
-from quadmpc.io import atomic_path, atomic_write_text, strict_json  # noqa: E402
-from quadmpc.params import VehicleParams  # noqa: E402
-from quadmpc.plants import RigidBodyPlant  # noqa: E402
-from quadmpc.presets import preset_config  # noqa: E402
-from quadmpc.references import Circle  # noqa: E402
+from quadmpc.quadrotor.controllers import ControllerConfig  # noqa: E402
+from quadmpc.quadrotor.estimation import estimator_for_plant  # noqa: E402
+from quadmpc.engine.io import atomic_path, atomic_write_text, strict_json  # noqa: E402
+from quadmpc.quadrotor.params import VehicleParams  # noqa: E402
+from quadmpc.quadrotor.plants import RigidBodyPlant  # noqa: E402
+from quadmpc.quadrotor.presets import preset_config  # noqa: E402
+from quadmpc.quadrotor.references import Circle  # noqa: E402
 
 LABELS = ("cgmres (paper)", "improved (paper)", "smc", "cgmres 100 Hz", "cgmres ×10+KF", "cgmres preset, no KF",
           "cgmres preset")
@@ -83,8 +83,8 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
 
-    from quadmpc.rotorpy.plant import RotorpyPlant
-    from quadmpc.rotorpy.vehicle import RotorpyVehicle
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
 
     params = VehicleParams()
     vehicle = RotorpyVehicle()

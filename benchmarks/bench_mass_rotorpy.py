@@ -5,7 +5,7 @@ wind) whose mass is the model's × U(0.7, 1.3) (inertia unchanged; numpy
 ``default_rng(seed)``); the controller keeps the nominal model. Reported per
 configuration: runs ending ``ok`` and not ``degraded``, and the RMSE after 5 s
 median / p90 / worst. Configurations: the ``offset-free`` preset
-(``quadmpc.presets``; ``cgmres preset`` and ``improved preset``, built for the
+(``quadmpc.quadrotor.presets``; ``cgmres preset`` and ``improved preset``, built for the
 *nominal* plant) and, as before, ``cgmres 100 Hz+KF`` (100 Hz, RK4, paper
 weights, filter at 4 rad/s, drag in the filter only).
 
@@ -23,11 +23,11 @@ import time
 import numpy as np
 
 from bench_estimator import fly  # noqa: E402  (same folder)
-from quadmpc.controllers import ControllerConfig  # noqa: E402
-from quadmpc.estimation import estimator_for_plant  # noqa: E402
-from quadmpc.io import atomic_write_text, strict_json  # noqa: E402
-from quadmpc.params import VehicleParams  # noqa: E402
-from quadmpc.presets import preset_config  # noqa: E402
+from quadmpc.quadrotor.controllers import ControllerConfig  # noqa: E402
+from quadmpc.quadrotor.estimation import estimator_for_plant  # noqa: E402
+from quadmpc.engine.io import atomic_write_text, strict_json  # noqa: E402
+from quadmpc.quadrotor.params import VehicleParams  # noqa: E402
+from quadmpc.quadrotor.presets import preset_config  # noqa: E402
 
 
 def main() -> None:
@@ -38,7 +38,7 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
 
-    from quadmpc.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
     scales = np.random.default_rng(args.seed).uniform(0.7, 1.3, args.runs)
     model = VehicleParams()

@@ -17,13 +17,13 @@ import time
 
 import numpy as np
 
-from quadmpc import native
-from quadmpc.codegen import KernelSpec
-from quadmpc.model import point_mass_function
-from quadmpc.ocp import Ocp
-from quadmpc.params import VehicleParams
-from quadmpc.solvers.cgmres import kernel_spec
-from quadmpc.solvers.smc import SmcSettings
+from quadmpc.engine import native
+from quadmpc.engine.codegen import KernelSpec
+from quadmpc.quadrotor.model import point_mass_function
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.solvers.cgmres import kernel_spec
+from quadmpc.quadrotor.solvers.smc import SmcSettings
 
 
 def _median_call_us(fn, args, n):

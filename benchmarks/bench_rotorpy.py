@@ -2,10 +2,10 @@
 
 Flies the paper's lissajous for 30 s (RMSE and max error after 5 s) with
 each controller on quadmpc's compiled copy of rotorpy's Multirotor
-(:class:`quadmpc.rotorpy.plant.RotorpyPlant`: issue 10's vehicle,
+(:class:`quadmpc.quadrotor.rotorpy.plant.RotorpyPlant`: issue 10's vehicle,
 ``cmd_ctatt`` at 1 kHz, 5 ms motors, rotorpy's aerodynamics), in three winds
 — none, a constant 2 m/s along x, rotorpy's Dryden turbulence about that mean
-with σ = (1, 1, 0.5) m/s (calibrated, see quadmpc/rotorpy/wind.py; one
+with σ = (1, 1, 0.5) m/s (calibrated, see quadmpc/quadrotor/rotorpy/wind.py; one
 flight per ``--seeds`` value) — and on quadmpc's own rigid plant without
 wind. ``rotorpy-se3`` is rotorpy's own SE3Control at 1 kHz (on
 ``RotorpyPlant(thrust="projected")``, i.e. exactly rotorpy's SE3 +
@@ -34,16 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.io import atomic_write_text, strict_json
-from quadmpc.params import VehicleParams
-from quadmpc.plants import RigidBodyPlant
-from quadmpc.references import Lissajous
-from quadmpc.rotorpy.adapter import RotorpySE3
-from quadmpc.rotorpy.plant import RotorpyPlant
-from quadmpc.rotorpy.vehicle import VEHICLE_NAMES, quad_params, vehicle_preset
-from quadmpc.rotorpy.wind import WindSpec
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import RigidBodyPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES, quad_params, vehicle_preset
+from quadmpc.quadrotor.rotorpy.wind import WindSpec
+from quadmpc.quadrotor.sim import simulate
 
 CONTROLLERS = ("cgmres", "mcgmres", "ipopt", "improved", "smc", "rotorpy-se3")
 

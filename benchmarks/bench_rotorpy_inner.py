@@ -1,7 +1,7 @@
 """rotorpy's attitude controller against quadmpc's inner loop on the rotorpy plant (issue 10; a script, not a test).
 
 Flies the paper's lissajous (30 s, N = 10, k_max = 5) on the rotorpy plant
-(``quadmpc.rotorpy.RotorpyPlant``: the issue-10 vehicle, aerodynamics on,
+(``quadmpc.quadrotor.rotorpy.RotorpyPlant``: the issue-10 vehicle, aerodynamics on,
 5 ms motors) with each attitude loop:
 
 * ``rotorpy``: rotorpy's ``cmd_ctatt`` controller (kp_att 544, kd_att 46.64,
@@ -17,13 +17,13 @@ without wind, in a constant 2 m/s x wind and in Dryden turbulence (mean
 label          configuration
 =============  ===============================================================
 cgmres+KF      cgmres at 100 Hz, RK4 prediction, the [p, v, d] Kalman filter
-               of quadmpc.estimation (bandwidth 4 rad/s, rotorpy's linear
+               of quadmpc.quadrotor.estimation (bandwidth 4 rad/s, rotorpy's linear
                rotor drag and thrust limit; as benchmarks/bench_estimator.py)
                with the force lag of the attitude loop flown: rotorpy's
                ROTORPY_LAG (0.05 s), quadmpc's K_D/K_P + τ_m (0.0198 s)
 cgmres+KF,     quadmpc's inner loop only: the same filter with ROTORPY_LAG
 rotorpy lag    (what the filter's lag is worth)
-cgmres preset  ``quadmpc.presets.preset_config("offset-free", plant)``: 100 Hz,
+cgmres preset  ``quadmpc.quadrotor.presets.preset_config("offset-free", plant)``: 100 Hz,
 improved       RK4, first interval Δt, position weights × 4, the filter at
 preset         4 rad/s with the plant's lag (per attitude loop, as above),
                rotor drag in the filter and the prediction, ζ_aux k1 = 6,
@@ -50,16 +50,16 @@ import time
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
-from quadmpc.inner import PidGains
-from quadmpc.io import atomic_write_text, strict_json
-from quadmpc.params import VehicleParams
-from quadmpc.presets import preset_config
-from quadmpc.rotorpy.plant import ROTORPY_PID_BANDWIDTH, RotorpyPlant
-from quadmpc.rotorpy.vehicle import RotorpyVehicle
-from quadmpc.rotorpy.wind import WindSpec
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
+from quadmpc.quadrotor.inner import PidGains
+from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.presets import preset_config
+from quadmpc.quadrotor.rotorpy.plant import ROTORPY_PID_BANDWIDTH, RotorpyPlant
+from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+from quadmpc.quadrotor.rotorpy.wind import WindSpec
+from quadmpc.quadrotor.sim import simulate
 
 def configs(inner: str, gains: PidGains) -> dict:
     """The controllers flown with attitude loop ``inner`` (quadmpc's with PID ``gains``)."""

@@ -3,12 +3,12 @@
 Issue 10 flew rotorpy's ``DrydenGust`` from rest (its filter starts at zero)
 with the σ handed to it scaled by ~150 (until one flight's measured gust had
 σ ≈ (1, 1, 0.5) m/s). This script builds that wind — rotorpy's recursion
-(:func:`quadmpc.rotorpy.wind.dryden_filter`), U(−1, 1) noise per seed, σ × 150,
+(:func:`quadmpc.quadrotor.rotorpy.wind.dryden_filter`), U(−1, 1) noise per seed, σ × 150,
 no burn-in, mean 2 m/s along x — plays it on the rotorpy plant
 (``RotorpyStepper.play_wind``) and prints RMSE / max error after 5 s, the
 measured gust standard deviation per flight, and writes JSON. Compare with
 ``bench_rotorpy.py``, whose turbulence has stationary σ = (1, 1, 0.5) exactly
-(scale ≈ 97 at 1 ms, burn-in; see quadmpc/rotorpy/wind.py).
+(scale ≈ 97 at 1 ms, burn-in; see quadmpc/quadrotor/rotorpy/wind.py).
 
 Usage::
 
@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import lfilter
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.io import atomic_write_text, strict_json
-from quadmpc.rotorpy.plant import RotorpyPlant
-from quadmpc.rotorpy.wind import dryden_filter, dryden_scale_lengths
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.rotorpy.wind import dryden_filter, dryden_scale_lengths
+from quadmpc.quadrotor.sim import simulate
 
 SCALE = 150.0
 DT = 1e-3

@@ -13,14 +13,14 @@ For each N and each problem:
 Problems:
 
 * **point mass**: the paper's OCP flown the way ``quadmpc track`` flies it:
-  the registry's ``cgmres`` (``quadmpc.controllers``; ``CgmresController.step``,
+  the registry's ``cgmres`` (``quadmpc.quadrotor.controllers``; ``CgmresController.step``,
   the reference evaluated inside the fused native call) and the registry's
   ``ipopt`` on the same ``Ocp`` (condensed: U is the only variable, the
-  paper's Table 1 baseline), each in ``quadmpc.sim.simulate`` on the native
+  paper's Table 1 baseline), each in ``quadmpc.quadrotor.sim.simulate`` on the native
   point-mass plant; lissajous from X0, bounds on, Lyapunov check off,
   k_max = 5. Besides, the multiple-shooting IPOPT of ``quadmpc.engine.ipopt``
   (the 12-state rows' IPOPT) on the same OCP and flight is timed (RK4 plant of
-  ``quadmpc.examples.common``; its cost is recorded as ``ipopt_ms_cost``).
+  ``quadmpc.engine.closed_loop``; its cost is recorded as ``ipopt_ms_cost``).
   The horizon *length* is fixed, T = 1 s (the paper's N δ = 10 × 0.1 s),
   δ = T/N, and the update period is Δt = min(10 ms, δ) (``--rate``). ``--step-pm δ`` keeps δ fixed instead (T = N δ, Δt = δ: the
   former benchmark). Closed-loop cost: ``compute_metrics``' ``closed_loop_cost``.
@@ -37,7 +37,7 @@ Problems:
   literature, T(t) = T_f (1 − e^{−αt}), T_f = 0.5 s, α = 20 1/s, δ = T(t)/N,
   Δt = 1 ms, the example's engine settings (predictor on) at k_max = 6 and 15,
   flown by the examples' ``EngineController`` (parameters copied from Python
-  at every update) on an RK4 plant of the model (``quadmpc.examples.common``);
+  at every update) on an RK4 plant of the model (``quadmpc.engine.closed_loop``);
   ``quadmpc.engine.ipopt`` solves the same growing-horizon OCP (once per N).
   ``--alpha-12 0`` keeps δ = T_f/N fixed from t = 0 (the former benchmark
   used that with ``--dt-12 0.005``).
@@ -60,12 +60,12 @@ import time
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig
+from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.engine.ipopt import IpoptOcpSettings
 from quadmpc.engine.solver import EngineSettings, build_engine
 from quadmpc.examples import quadrotor as q12
-from quadmpc.examples.common import ClosedLoopProblem, make_controller, run_closed_loop
-from quadmpc.io import atomic_path, atomic_write_text, strict_json
+from quadmpc.engine.closed_loop import ClosedLoopProblem, make_controller, run_closed_loop
+from quadmpc.engine.io import atomic_path, atomic_write_text, strict_json
 
 
 def point_mass_config(name: str, N: int, T: float, dt: float, kmax: int, step: float | None) -> ControllerConfig:
@@ -77,9 +77,9 @@ def point_mass_config(name: str, N: int, T: float, dt: float, kmax: int, step: f
 
 def point_mass_problem(config: ControllerConfig, duration: float) -> ClosedLoopProblem:
     """The registry controller's own OCP (its engine description) as an example-style closed-loop run from X0."""
-    from quadmpc.engine.quadrotor import global_parameters
-    from quadmpc.params import DEFAULT_X0
-    from quadmpc.solvers.cgmres import controller_description
+    from quadmpc.quadrotor.description import global_parameters
+    from quadmpc.quadrotor.params import DEFAULT_X0
+    from quadmpc.quadrotor.solvers.cgmres import controller_description
 
     settings = config.settings()
     ocp = settings.ocp
@@ -95,7 +95,7 @@ def point_mass_problem(config: ControllerConfig, duration: float) -> ClosedLoopP
 
 
 def _sim_row(result, prefix: str) -> dict:
-    from quadmpc.results import compute_metrics
+    from quadmpc.quadrotor.results import compute_metrics
 
     m = compute_metrics(result)
     return {f"{prefix}_status": result.status.value, f"{prefix}_median_us": m["median_update_us"],
@@ -105,13 +105,13 @@ def _sim_row(result, prefix: str) -> dict:
 
 
 def measure_point_mass(N: int, args) -> dict:
-    """The registry's ``cgmres`` and ``ipopt`` on the same OCP, flown by ``quadmpc.sim.simulate`` on the
+    """The registry's ``cgmres`` and ``ipopt`` on the same OCP, flown by ``quadmpc.quadrotor.sim.simulate`` on the
     native point-mass plant (as ``quadmpc track``/``bench`` do), and the engine's compile time."""
-    from quadmpc.controllers import make_controller as make_registry_controller
-    from quadmpc.params import DEFAULT_X0
-    from quadmpc.plants.factory import make_plant
-    from quadmpc.sim import simulate
-    from quadmpc.solvers.cgmres import build_kernels
+    from quadmpc.quadrotor.controllers import make_controller as make_registry_controller
+    from quadmpc.quadrotor.params import DEFAULT_X0
+    from quadmpc.quadrotor.plants.factory import make_plant
+    from quadmpc.quadrotor.sim import simulate
+    from quadmpc.quadrotor.solvers.cgmres import build_kernels
 
     cfg = point_mass_config("cgmres", N, args.T_pm, args.dt_pm, args.kmax_pm, args.step_pm)
     plant = make_plant("pointmass", cfg.params, cfg.update_period)
@@ -156,7 +156,7 @@ def measure_point_mass(N: int, args) -> dict:
         row["ipopt_ms_cost"] = r_ms.cost
         row["speedup_ms"] = row["ipopt_ms_median_us"] / row["engine_median_us"]
     row.update({"problem": "point mass", "N": N, "kmax": cfg.kmax, "dt": cfg.update_period, "step": cfg.dt,
-                "horizon_length": N * cfg.dt, "alpha": None, "path": "registry cgmres step(), quadmpc.sim, native plant"})
+                "horizon_length": N * cfg.dt, "alpha": None, "path": "registry cgmres step(), quadmpc.quadrotor.sim, native plant"})
     return _ratios(row)
 
 

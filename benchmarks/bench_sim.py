@@ -23,11 +23,11 @@ import time
 
 import numpy as np
 
-from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
-from quadmpc.params import VehicleParams
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Lissajous
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import simulate
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -9,9 +9,9 @@ matplotlib.use("Agg")
 
 import pytest  # noqa: E402
 
-from quadmpc.ocp import Ocp  # noqa: E402
-from quadmpc.solvers.cgmres import CgmresSettings, build_kernels  # noqa: E402
-from quadmpc.solvers.smc import SmcControllerSettings, smc_kernel_spec  # noqa: E402
+from quadmpc.quadrotor.ocp import Ocp  # noqa: E402
+from quadmpc.quadrotor.solvers.cgmres import CgmresSettings, build_kernels  # noqa: E402
+from quadmpc.quadrotor.solvers.smc import SmcControllerSettings, smc_kernel_spec  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -31,6 +31,6 @@ def adaptive_kernels():
 
 @pytest.fixture(scope="session")
 def smc_library():
-    from quadmpc import native
+    from quadmpc.engine import native
 
     return native.build(smc_kernel_spec(SmcControllerSettings()))

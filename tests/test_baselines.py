@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
-from quadmpc.disturbances import gust_preset
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Lissajous
-from quadmpc.results import ExitStatus
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.quadrotor.disturbances import gust_preset
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.results import ExitStatus
+from quadmpc.quadrotor.sim import simulate
 
 
 @pytest.fixture(scope="module")

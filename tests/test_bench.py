@@ -1,4 +1,4 @@
-"""The Table 1 benchmark library (quadmpc.bench): rows, ratios, deadlines, files."""
+"""The Table 1 benchmark library (quadmpc.experiments.bench): rows, ratios, deadlines, files."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from quadmpc.bench import (
+from quadmpc.experiments.bench import (
     PAPER_TABLE1_US,
     PEERS_US,
     BenchSettings,
@@ -100,7 +100,7 @@ def test_machine_info_identifies_this_machine_and_software():
     import casadi
     import numpy as np
 
-    from quadmpc.codegen import Toolchain
+    from quadmpc.engine.codegen import Toolchain
 
     before = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0)
     info = machine_info()

@@ -38,8 +38,8 @@ def test_checkout_on_pythonpath_builds_a_templated_kernel(tmp_path):
     code = textwrap.dedent("""
         import json, sys
         import quadmpc
-        from quadmpc.ocp import Ocp
-        from quadmpc.solvers.cgmres import CgmresSettings, build_kernels
+        from quadmpc.quadrotor.ocp import Ocp
+        from quadmpc.quadrotor.solvers.cgmres import CgmresSettings, build_kernels
         lib = build_kernels(CgmresSettings(ocp=Ocp(horizon=2), kmax=2))["engine"]
         print(json.dumps({"package": quadmpc.__file__, "action": lib.report.action,
                           "editable_hook": any("editable" in type(f).__name__.lower() or
@@ -65,8 +65,8 @@ def test_two_processes_building_the_same_kernel_compile_it_once(tmp_path):
         import os, sys, time
         from pathlib import Path
         import casadi as ca
-        from quadmpc import native
-        from quadmpc.codegen import KernelSpec, Toolchain
+        from quadmpc.engine import native
+        from quadmpc.engine.codegen import KernelSpec, Toolchain
         x = ca.SX.sym("x", 3)
         spec = KernelSpec("locked", (ca.Function("h", [x], [ca.sin(x) * 2]),))
         toolchain = Toolchain(compiler={str(wrapper)!r})

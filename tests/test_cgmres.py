@@ -8,14 +8,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.model import discretize, point_mass_rhs
-from quadmpc.ocp import Ocp
-from quadmpc.engine.quadrotor import global_parameters, quadrotor_description, stage_parameters
-from quadmpc.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
-from quadmpc.solvers.gmres import gmres
-from quadmpc.solvers.initializer import epsilon_sequence
-from quadmpc.solvers.smc import SmcController, SmcSettings
+from quadmpc.quadrotor.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.quadrotor.model import discretize, point_mass_rhs
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
+from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.engine.gmres import gmres
+from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
+from quadmpc.quadrotor.solvers.smc import SmcController, SmcSettings
 
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 

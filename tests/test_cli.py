@@ -19,7 +19,7 @@ from click.testing import CliRunner
 matplotlib.use("Agg")
 
 from quadmpc.cli import MultiValueCommand, MultiValueOption, _expand_multi_values, cli  # noqa: E402
-from quadmpc.config import SettingError, TrackSettings, load_config  # noqa: E402
+from quadmpc.experiments.config import SettingError, TrackSettings, load_config  # noqa: E402
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SUMMARY_FIELDS = (
@@ -391,7 +391,7 @@ def test_codegen_reports_every_kernel(runner, tmp_path):
 def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
     """--out is the kernel cache codegen builds into: pointed at the session's populated cache while
     QUADMPC_BUILD_DIR names an empty folder, every kernel is reused from --out and nothing lands in the other."""
-    from quadmpc.native import default_build_dir
+    from quadmpc.engine.native import default_build_dir
 
     cache = default_build_dir()
     runner.invoke(cli, ["codegen", "--N", "10"])  # make sure the session's cache holds every default kernel
@@ -414,11 +414,11 @@ _HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
 def test_every_horizon_option_has_the_engine_range(command):
     # Reference: the engine's own range (quadmpc.engine.description.HORIZON_RANGE), which Ocp.horizon,
     # BenchSettings.horizons and SweepSpec.horizon use too.
-    from quadmpc.bench import BenchSettings
+    from quadmpc.experiments.bench import BenchSettings
     from quadmpc.cli.options import MAX_HORIZON
     from quadmpc.engine.description import HORIZON_RANGE
-    from quadmpc.ocp import Ocp
-    from quadmpc.sweep import SweepSpec
+    from quadmpc.quadrotor.ocp import Ocp
+    from quadmpc.experiments.sweep import SweepSpec
 
     assert (1, MAX_HORIZON) == HORIZON_RANGE == (1, 500)
     (opt,) = [p for p in cli.get_command(click.Context(cli), command).params if "--N" in p.opts]

@@ -21,7 +21,7 @@ from click.testing import CliRunner
 matplotlib.use("Agg")
 
 from quadmpc.cli import cli  # noqa: E402
-from quadmpc.results import ExitStatus, SimResult, UpdateRecords  # noqa: E402
+from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords  # noqa: E402
 
 FAST = ["--plant", "pointmass", "--no-progress"]
 CHECKOUT = Path(__file__).resolve().parent.parent
@@ -69,17 +69,17 @@ def test_unwritable_output_fails_in_one_line_before_any_work(runner, tmp_path, m
 
 
 def test_failing_json_leaves_out_as_it_was(runner, tmp_path, monkeypatch):
-    import quadmpc.track
+    import quadmpc.experiments.track
 
     out, js = tmp_path / "out", tmp_path / "summary.json"
-    real = quadmpc.track.atomic_write_text
+    real = quadmpc.experiments.track.atomic_write_text
 
     def failing(path, text, **kw):
         if Path(path) == js:
             raise OSError(28, "No space left on device")
         return real(path, text, **kw)
 
-    monkeypatch.setattr(quadmpc.track, "atomic_write_text", failing)
+    monkeypatch.setattr(quadmpc.experiments.track, "atomic_write_text", failing)
     result = runner.invoke(cli, ["track", *FAST, "--duration", "0.5", "--out", str(out), "--json", str(js)])
     assert result.exit_code == 1, result.output
     assert "No space left" in result.stderr.strip().splitlines()[-1]
@@ -195,7 +195,7 @@ def test_multi_value_options_may_still_repeat(runner, tmp_path):
 
 def test_sweep_default_scenario_is_random_and_a_deterministic_one_warns(runner, tmp_path):
     from quadmpc.cli.sweep import sweep
-    from quadmpc.faults import RANDOM_FAULT_NAMES
+    from quadmpc.experiments.faults import RANDOM_FAULT_NAMES
 
     default = next(p.default for p in sweep.params if p.name == "scenario")
     assert default in RANDOM_FAULT_NAMES
@@ -234,13 +234,13 @@ def _fake_result(name: str, status: ExitStatus = ExitStatus.OK, K: int = 40, spi
 
 @pytest.mark.parametrize("diverging, code", [({("mcgmres", 1)}, 0), ({("mcgmres", 1), ("improved", 5)}, 1)])
 def test_compare_exits_0_when_only_expected_runs_diverge(runner, tmp_path, monkeypatch, diverging, code):
-    import quadmpc.compare
+    import quadmpc.experiments.compare
 
     def fake_fly(scenario, name, **kw):
         bad = (name, scenario.kmax) in diverging
         return _fake_result(name, ExitStatus.DIVERGED if bad else ExitStatus.OK, scale=100.0 if bad else 1.0)
 
-    monkeypatch.setattr(quadmpc.compare, "fly", fake_fly)
+    monkeypatch.setattr(quadmpc.experiments.compare, "fly", fake_fly)
     out = tmp_path / "c"
     result = runner.invoke(cli, ["compare", "--quick", "--only", "grid", "--no-progress", "--out", str(out)])
     assert result.exit_code == code, result.output
@@ -252,9 +252,9 @@ def test_compare_exits_0_when_only_expected_runs_diverge(runner, tmp_path, monke
 
 
 def test_compare_reused_out_drops_figures_of_experiments_not_flown(runner, tmp_path, monkeypatch):
-    import quadmpc.compare
+    import quadmpc.experiments.compare
 
-    monkeypatch.setattr(quadmpc.compare, "fly", lambda scenario, name, **kw: _fake_result(name))
+    monkeypatch.setattr(quadmpc.experiments.compare, "fly", lambda scenario, name, **kw: _fake_result(name))
     out = tmp_path / "c"
     assert runner.invoke(cli, ["compare", "--quick", "--only", "grid", "--no-progress", "--out", str(out)]).exit_code == 0
     assert (out / "grid_inputs.png").is_file()
@@ -265,7 +265,7 @@ def test_compare_reused_out_drops_figures_of_experiments_not_flown(runner, tmp_p
 
 # ----------------------------------------------------------------------------- figures
 def test_track_figures_have_titles_distinct_styles_and_settled_input_range():
-    from quadmpc.plotting import FIGURE_TITLES, FIGURES
+    from quadmpc.experiments.plotting import FIGURE_TITLES, FIGURES
 
     runs = {"improved": _fake_result("improved", spike=30.0), "mcgmres": _fake_result("mcgmres")}
     for name, make in FIGURES.items():
@@ -282,7 +282,7 @@ def test_track_figures_have_titles_distinct_styles_and_settled_input_range():
 
 
 def test_a_diverged_run_does_not_set_the_scale():
-    from quadmpc.plotting import plot_position_errors
+    from quadmpc.experiments.plotting import plot_position_errors
 
     runs = {"ok": _fake_result("ok"), "gone": _fake_result("gone", ExitStatus.DIVERGED, scale=1000.0)}
     fig = plot_position_errors(runs)
@@ -291,7 +291,7 @@ def test_a_diverged_run_does_not_set_the_scale():
 
 
 def test_csv_waypoints_are_marked(runner, tmp_path):
-    from quadmpc.plotting import plot_trajectory_3d
+    from quadmpc.experiments.plotting import plot_trajectory_3d
 
     fig = plot_trajectory_3d({"a": _fake_result("a")}, waypoints=[[0, 0, 0.4], [0.5, 0.3, 0.4]])
     labels = [c.get_label() for c in fig.axes[0].collections]
@@ -301,7 +301,7 @@ def test_csv_waypoints_are_marked(runner, tmp_path):
 def test_animation_reports_progress_and_writes_every_frame(tmp_path):
     from PIL import Image
 
-    from quadmpc.plotting import animate_trajectory
+    from quadmpc.experiments.plotting import animate_trajectory
 
     calls = []
     path = animate_trajectory(_fake_result("a"), tmp_path / "a.gif", max_frames=12,
@@ -313,7 +313,7 @@ def test_animation_reports_progress_and_writes_every_frame(tmp_path):
 
 # ----------------------------------------------------------------------- reports and CI
 def test_bench_report_keeps_quoted_figures_apart_with_their_source():
-    from quadmpc.bench import PEERS_SOURCE, BenchReport, BenchSettings, render_markdown
+    from quadmpc.experiments.bench import PEERS_SOURCE, BenchReport, BenchSettings, render_markdown
 
     report = BenchReport(settings=BenchSettings(horizons=(5,), controllers=("smc",)),
                          machine={"cpu": "Some CPU", "cores": 2}, rows=())

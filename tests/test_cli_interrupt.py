@@ -1,7 +1,7 @@
 """Ctrl-C stops a command with exit status 130 and writes nothing, IPOPT runs included.
 
 CasADi catches a SIGINT that arrives while IPOPT solves and returns normally
-(status ``NonIpopt_Exception_Thrown``); :func:`quadmpc.interrupt.sigint_guard`
+(status ``NonIpopt_Exception_Thrown``); :func:`quadmpc.engine.interrupt.sigint_guard`
 re-raises it. The flight is long (3000 updates of ~1-2 ms, almost all inside
 IPOPT), the signal is sent once the progress bar shows the flight running.
 """
@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from quadmpc.interrupt import sigint_guard
+from quadmpc.engine.interrupt import sigint_guard
 
 
 @pytest.fixture(autouse=True)
@@ -121,8 +121,8 @@ class _SwallowingSolver:
 def test_ipopt_controller_raises_the_interrupt_its_solver_swallowed():
     import numpy as np
 
-    from quadmpc.ocp import Ocp
-    from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
+    from quadmpc.quadrotor.ocp import Ocp
+    from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 
     ctrl = IpoptController(IpoptSettings(ocp=Ocp(horizon=2)))
     ctrl.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)

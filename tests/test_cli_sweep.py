@@ -96,12 +96,12 @@ def test_sweep_rejects_bad_rate_estimator_and_rotorpy_options_before_any_work(tm
 
 def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch):
     """bench and compare: the same rotorpy options as track (one definition), checked before any work, and
-    handed to the plant. Reference: quadmpc.config.rotorpy_plant_kwargs (the WindSpec of the options)."""
-    import quadmpc.bench
-    import quadmpc.compare
-    from quadmpc.bench import BenchSettings
-    from quadmpc.compare import CompareSettings
-    from quadmpc.rotorpy.wind import WindSpec
+    handed to the plant. Reference: quadmpc.experiments.config.rotorpy_plant_kwargs (the WindSpec of the options)."""
+    import quadmpc.experiments.bench
+    import quadmpc.experiments.compare
+    from quadmpc.experiments.bench import BenchSettings
+    from quadmpc.experiments.compare import CompareSettings
+    from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
     runner = CliRunner()
     for command, target in ((["bench"], ["--json", str(tmp_path / "b.json")]),
@@ -128,8 +128,8 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
         seen["compare"] = settings
         raise Stop
 
-    monkeypatch.setattr(quadmpc.bench, "make_plant", capture_plant)
-    monkeypatch.setattr(quadmpc.compare, "fly", capture_fly)
+    monkeypatch.setattr(quadmpc.experiments.bench, "make_plant", capture_plant)
+    monkeypatch.setattr(quadmpc.experiments.compare, "fly", capture_fly)
     wind = ["--plant", "rotorpy", "--rotorpy-wind", "dryden", "--rotorpy-wind-mean", "1", "0", "0",
             "--rotorpy-gust-sigma", "0.5", "0.5", "0.2", "--rotorpy-seed", "7"]
     expected = WindSpec(kind="dryden", mean=(1.0, 0.0, 0.0), sigma=(0.5, 0.5, 0.2), seed=7)
@@ -151,13 +151,13 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
 def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):
     """2 mass-mismatch runs on rotorpy in a constant 2 m/s wind, cgmres with the Kalman estimator at 100 Hz
     (RK4) against smc at the same rate: every run ok and counted a success, the records carry the options,
-    the run's mass draw (quadmpc.faults.fault_scenario of its seed) and the estimator's effect.
+    the run's mass draw (quadmpc.experiments.faults.fault_scenario of its seed) and the estimator's effect.
 
     Reference for the tracking bounds: these two 8 s flights measured 4.9-5.0 mm RMSE after 5 s for cgmres
     with the estimator and 48-73 mm for smc (mass mismatch and wind); the pure cgmres keeps a ~155 mm offset
     in this wind alone (README), so < 10 mm (tolerance 2x) means the estimator acts.
     """
-    from quadmpc.faults import fault_scenario
+    from quadmpc.experiments.faults import fault_scenario
 
     out = tmp_path / "sw"
     js = tmp_path / "agg.json"
@@ -189,13 +189,13 @@ def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):
 
 
 def test_sweep_preset_is_the_presets_configuration_and_excludes_its_own_options(tmp_path):
-    """--preset offset-free: the C/GMRES controllers get quadmpc.presets.preset_config of the *nominal* plant
+    """--preset offset-free: the C/GMRES controllers get quadmpc.quadrotor.presets.preset_config of the *nominal* plant
     (reference: that function, field for field), smc and ipopt its rate; the options the preset sets are
     rejected beside it, before any work."""
-    from quadmpc.params import VehicleParams
-    from quadmpc.plants import make_plant
-    from quadmpc.presets import preset_config
-    from quadmpc.sweep import SweepSpec, expand
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.plants import make_plant
+    from quadmpc.quadrotor.presets import preset_config
+    from quadmpc.experiments.sweep import SweepSpec, expand
 
     spec = SweepSpec(controllers=("cgmres", "smc"), scenario="mass-mismatch", runs=2, plant="rotorpy",
                      rotorpy_wind="constant", preset="offset-free")

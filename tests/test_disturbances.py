@@ -1,7 +1,7 @@
-"""Tests of quadmpc.disturbances (gust events, schedules, presets, storms).
+"""Tests of quadmpc.quadrotor.disturbances (gust events, schedules, presets, storms).
 
 The schedule queries are tested through the plant forcing that uses them
-(:func:`quadmpc.plants.forcing.disturbance_inputs`), the simulator's only path to a gust.
+(:func:`quadmpc.quadrotor.plants.forcing.disturbance_inputs`), the simulator's only path to a gust.
 """
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.disturbances import (
+from quadmpc.quadrotor.disturbances import (
     GUST_PRESET_NAMES,
     Disturbance,
     GustEvent,
     gust_preset,
     random_gust_storm,
 )
-from quadmpc.plants import disturbance_inputs
+from quadmpc.quadrotor.plants import disturbance_inputs
 
 STRONG = np.array([2.0, 0.1, 1.0])
 SMALL = np.array([0.2, 0.1, 0.3])
@@ -65,7 +65,7 @@ def test_rk4_on_aligned_grid_integrates_gust_exactly():
 def test_forcing_modes_and_half_open_interval():
     """Reference: F_ext = m d (acceleration) and k_d (d − v) with wind d and drag k_d (drag) on [start, end), 0 outside.
 
-    Checked on the plant forcing itself (quadmpc.plants.forcing.disturbance_inputs),
+    Checked on the plant forcing itself (quadmpc.quadrotor.plants.forcing.disturbance_inputs),
     1 ms inner steps; exact comparisons (no arithmetic beyond m·d and sums of one vector).
     """
     g = GustEvent(start=10.0, duration=0.2, vector=SMALL)

@@ -1,4 +1,4 @@
-"""The CasADi → embeddable-C pass (quadmpc.embed) and the cross toolchains (quadmpc.crossbuild).
+"""The CasADi → embeddable-C pass (quadmpc.engine.embed) and the cross toolchains (quadmpc.engine.crossbuild).
 
 References: CasADi's own numeric evaluation of the same function; tolerance
 1e-14 relative (the pass changes linkage only, so the arithmetic is the same
@@ -13,8 +13,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc import crossbuild
-from quadmpc.embed import EmbedError, embeddable
+from quadmpc.engine import crossbuild
+from quadmpc.engine.embed import EmbedError, embeddable
 
 ROOT = """
 int demo_eval(const casadi_real* x, const casadi_real* u, casadi_real* out) {
@@ -115,7 +115,7 @@ def test_missing_target_is_named():
 
 
 def test_resolve_conditional_keeps_the_selected_branch():
-    from quadmpc.embed import resolve_conditional
+    from quadmpc.engine.embed import resolve_conditional
 
     text = "a\n#if FLAG\nyes\n#else\nno\n#endif\n#ifdef CLOCK\n#include <time.h>\n#endif\nb\n"
     assert resolve_conditional(resolve_conditional(text, "FLAG", 1), "CLOCK", None) == "a\nyes\nb\n"

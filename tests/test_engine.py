@@ -11,13 +11,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc import native
+from quadmpc.engine import native
 from quadmpc.engine import LyapunovCheck, OcpDescription
 from quadmpc.engine.generate import engine_source, engine_spec
-from quadmpc.engine.quadrotor import global_parameters, quadrotor_description, stage_parameters
+from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
 from quadmpc.engine.solver import Engine, EngineSettings
-from quadmpc.ocp import Ocp
-from quadmpc.references import Circle, CsvReference, Lissajous
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.references import Circle, CsvReference, Lissajous
 
 
 def _pendulum(**kw):
@@ -144,8 +144,8 @@ def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
         return real(source, output, toolchain)
 
     monkeypatch.setattr(native, "compile_library", counting)
-    from quadmpc.params import VehicleParams
-    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
     csv = tmp_path / "wp.csv"
     csv.write_text("t,x,y,z\n0,0,0,0.4\n2,0.5,0.2,0.5\n4,0.2,-0.3,0.6\n6,0,0,0.4\n")
@@ -162,8 +162,8 @@ def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
 def test_quadrotor_parameters_enter_at_runtime(kernels_n10):
     """Weights and mass are runtime: the engine's F with the mass/weight vector of an Ocp equals that
     Ocp's own CasADi residual (1e-12 relative), with the library built for the default Ocp."""
-    from quadmpc.params import VehicleParams
-    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
     ocp = Ocp(Q=(50.0, 60.0, 70.0, 80.0, 90.0, 10.0), P=(1.0,) * 6, params=VehicleParams(mass=1.4))
     c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10)
@@ -197,8 +197,8 @@ def test_stage_program_equals_reference_evaluate(tmp_path, kernels_n10):
     references: a sincos every 16 stages, rotations in between) to 1e-14 relative up to t = 30 s, and to 1e-10 at t ≈ 1e5 s (where the direct evaluation's
     own argument ω t carries ~1e-11 of rounding) — no drift along the horizon or in time."""
     from quadmpc.engine.program import OP_SINCOS_AFFINE, stage_program
-    from quadmpc.references import REFERENCE_NAMES, make_reference
-    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+    from quadmpc.quadrotor.references import REFERENCE_NAMES, make_reference
+    from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
     csv = tmp_path / "wp.csv"
     csv.write_text("t,x,y,z\n0,0,0,0.4\n2,0.5,0.2,0.5\n4,0.2,-0.3,0.6\n6,0,0,0.4\n")
@@ -260,9 +260,9 @@ def test_derived_globals_are_recomputed_by_every_call(kernels_n10):
     """The quadrotor's 1/m is a derived global: whatever a caller writes there (a wrong value, NaN), the fused
     update, the numpy twin and the residual recompute it from the mass first. Reference: the same calls with
     p_global from global_parameters; outputs bitwise equal."""
-    from quadmpc.engine.quadrotor import GLOBAL_LAYOUT
-    from quadmpc.params import VehicleParams
-    from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
+    from quadmpc.quadrotor.description import GLOBAL_LAYOUT
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
     ocp = Ocp(params=VehicleParams(mass=1.4))
     inv = GLOBAL_LAYOUT["inv_mass"]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from quadmpc.engine import LyapunovCheck, OcpDescription
-from quadmpc.engine.quadrotor import global_parameters, quadrotor_description, stage_parameters
-from quadmpc.ocp import Ocp
+from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
+from quadmpc.quadrotor.ocp import Ocp
 
 
 _X, _U, _PG = ca.SX.sym("x", 4), ca.SX.sym("u", 1), ca.SX.sym("pg", 1)

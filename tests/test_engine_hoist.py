@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from quadmpc.engine.hoist import split_invariant
-from quadmpc.engine.quadrotor import quadrotor_description
+from quadmpc.quadrotor.description import quadrotor_description
 from quadmpc.examples import cartpole, quadrotor, unicycle
-from quadmpc.ocp import Ocp
+from quadmpc.quadrotor.ocp import Ocp
 
 INVARIANT = ("p_stage", "p_global", "eps", "delta")
 

@@ -159,9 +159,9 @@ def test_derived_globals_are_computed_inside_the_nlp():
     """The quadrotor's 1/m is a derived global: IPOPT's NLP computes it from the mass, so a wrong value in
     that entry gives the same solution (reference: the solve with p_global from global_parameters, 1e-12),
     as does the safe input of a NaN state (reference: m g e3 exactly)."""
-    from quadmpc.engine.quadrotor import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
-    from quadmpc.ocp import Ocp
-    from quadmpc.params import VehicleParams
+    from quadmpc.quadrotor.description import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
+    from quadmpc.quadrotor.ocp import Ocp
+    from quadmpc.quadrotor.params import VehicleParams
 
     ocp = Ocp(horizon=N, params=VehicleParams(mass=1.4))
     desc = quadrotor_description(ocp)

@@ -48,10 +48,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Lissajous
-from quadmpc.sim import simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import simulate
 
 DATA = Path(__file__).parent / "data" / "regression_lissajous.npz"
 FLOOR = Path(__file__).parent / "data" / "regression_fd_floor.json"

@@ -1,4 +1,4 @@
-"""The [p, v, d] Kalman filter and the offset-free C/GMRES built on it (quadmpc.estimation)."""
+"""The [p, v, d] Kalman filter and the offset-free C/GMRES built on it (quadmpc.quadrotor.estimation)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
-from quadmpc.params import VehicleParams
-from quadmpc.plants import PointMassPlant
-from quadmpc.sim import simulate
-from quadmpc.solvers.cgmres import CgmresController
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PointMassPlant
+from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.solvers.cgmres import CgmresController
 
 P = VehicleParams()
 
@@ -184,7 +184,7 @@ def test_thrust_limit_keeps_an_undeliverable_command_out_of_the_estimate():
 
 
 def test_weights_and_smoothing_of_a_configuration():
-    from quadmpc.params import PAPER_Q
+    from quadmpc.quadrotor.params import PAPER_Q
 
     q = tuple(10 * v for v in PAPER_Q)
     ocp = ControllerConfig(name="cgmres", Q=q, rho=0.0).ocp()
@@ -197,8 +197,8 @@ def test_weights_and_smoothing_of_a_configuration():
 
 
 def test_track_settings_estimator():
-    from quadmpc.config import SettingError, TrackSettings
-    from quadmpc.inner import PidGains
+    from quadmpc.experiments.config import SettingError, TrackSettings
+    from quadmpc.quadrotor.inner import PidGains
 
     s = TrackSettings(controller="cgmres", compare=("smc",), estimator=True, rate=100.0, estimator_bandwidth=4.0,
                       first_interval="update")
@@ -216,11 +216,11 @@ def test_track_settings_estimator():
 
 
 def test_estimator_for_rotorpy_knows_its_drag_and_thrust():
-    from quadmpc.estimation import ROTORPY_LAG, estimator_for_plant, rotor_drag_coefficients, rotor_thrust_limit
+    from quadmpc.quadrotor.estimation import ROTORPY_LAG, estimator_for_plant, rotor_drag_coefficients, rotor_thrust_limit
 
     pytest.importorskip("rotorpy")
-    from quadmpc.rotorpy.plant import RotorpyPlant
-    from quadmpc.rotorpy.vehicle import RotorpyVehicle
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
 
     v = RotorpyVehicle()
     # issue 10's vehicle: hover at sqrt(m g / 4 k_eta) = 524.1 rad/s; ω_max = 707 rad/s

@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from quadmpc.cli import cli
 from quadmpc.examples import EXAMPLE_NAMES, cartpole, load, quadrotor, unicycle
-from quadmpc.examples.common import run_example
+from quadmpc.examples.report import run_example
 
 
 #: Closed-loop cost of the C/GMRES engine relative to IPOPT on the same OCP and run (issue 11).
@@ -154,7 +154,7 @@ def test_quadrotor_n50_kmax6_with_the_growing_horizon_within_1pct_of_ipopt():
     recorded in tests/data/quadrotor12_ipopt.json by tests/data/record_quadrotor12_ipopt.py (IPOPT takes
     ~50 ms per update, 1500 updates: too long for the suite). Tolerance COST_TOLERANCE = 1 %; no fallback,
     every thrust inside the box."""
-    from quadmpc.examples.common import settings_dict
+    from quadmpc.engine.closed_loop import settings_dict
 
     rec = json.loads((DATA / "quadrotor12_ipopt.json").read_text())
     s = quadrotor.QuadrotorSettings(**rec["case"])

@@ -3,7 +3,7 @@
 Every test compiles the export in a temporary folder. References and
 tolerances:
 
-- double export vs the Python fused controller (quadmpc.sim.simulate on the
+- double export vs the Python fused controller (quadmpc.quadrotor.sim.simulate on the
   point-mass plant, the paper's lissajous, N = 10, k_max = 5, 3 s): applied
   inputs to 1e-12 N (measured: identical bits);
 - aarch64 (qemu) vs x86-64 runs of the same export: inputs to 1e-12 N;
@@ -21,13 +21,13 @@ import os
 import numpy as np
 import pytest
 
-from quadmpc import crossbuild
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import EstimatorSettings
-from quadmpc.export import LISSAJOUS_SAMPLES_C, MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
-from quadmpc.plants import PointMassPlant
-from quadmpc.references import Lissajous
-from quadmpc.sim import simulate
+from quadmpc.engine import crossbuild
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.estimation import EstimatorSettings
+from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
+from quadmpc.quadrotor.plants import PointMassPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import simulate
 
 CONFIG = ControllerConfig(name="improved", horizon=10, kmax=5)
 SHORT = 30  # updates (3 s) for the exact comparisons
@@ -221,7 +221,7 @@ def test_unwritable_location_is_refused(tmp_path, monkeypatch):
     blocker.write_text("")
     with pytest.raises(ExportError, match="not a directory"):
         export_controller(CONFIG, blocker / "out")
-    monkeypatch.setattr("quadmpc.export.os.access", lambda path, mode: False)  # root ignores chmod
+    monkeypatch.setattr("quadmpc.quadrotor.export.os.access", lambda path, mode: False)  # root ignores chmod
     with pytest.raises(ExportError, match="not writable"):
         export_controller(CONFIG, tmp_path / "out")
     assert sorted(os.listdir(tmp_path)) == ["file"]
@@ -282,7 +282,7 @@ def test_general_ocp_export_equals_engine(tmp_path):
     _need("host")
     from quadmpc.engine.solver import Engine, EngineSettings
     from quadmpc.examples import cartpole
-    from quadmpc.export import export_problem
+    from quadmpc.quadrotor.export import export_problem
 
     s = cartpole.CartPoleSettings(horizon=10)
     problem = cartpole.problem(s)

@@ -1,4 +1,4 @@
-"""Tests of quadmpc.faults: fault wrappers, scenario presets and scenario runs.
+"""Tests of quadmpc.experiments.faults: fault wrappers, scenario presets and scenario runs.
 
 The closed-loop tests run every preset with ``improved`` at N = 5 for 12–13 s
 (so the t = 10 s faults and the first gust happen), on the point mass where
@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller
-from quadmpc.controllers import ControllerConfig
-from quadmpc.disturbances import Disturbance
-from quadmpc.faults import (
+from quadmpc.quadrotor.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller
+from quadmpc.quadrotor.controllers import ControllerConfig
+from quadmpc.quadrotor.disturbances import Disturbance
+from quadmpc.experiments.faults import (
     FAULT_NAMES,
     ActuatorSaturation,
     FaultScenario,
@@ -26,9 +26,9 @@ from quadmpc.faults import (
     fault_scenario,
     run_scenario,
 )
-from quadmpc.params import DEFAULT_X0
-from quadmpc.references import Lissajous
-from quadmpc.results import ExitStatus
+from quadmpc.quadrotor.params import DEFAULT_X0
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.results import ExitStatus
 
 DT = 0.1
 

@@ -1,18 +1,18 @@
-"""Tests for quadmpc.inner: force decoupling and attitude PID gains (SPEC §6)."""
+"""Tests for quadmpc.quadrotor.inner: force decoupling and attitude PID gains (SPEC §6)."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.inner import (
+from quadmpc.quadrotor.inner import (
     PidGains,
     decouple,
     decouple_casadi,
     recompose,
     wrap_angle,
 )
-from quadmpc.model import rotation_matrix
-from quadmpc.params import VehicleParams
+from quadmpc.quadrotor.model import rotation_matrix
+from quadmpc.quadrotor.params import VehicleParams
 
 PARAMS = VehicleParams()
 

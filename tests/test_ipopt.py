@@ -1,4 +1,4 @@
-"""Tests of the IPOPT baseline (quadmpc.solvers.ipopt), the paper's "Hamiltonian-based NMPC".
+"""Tests of the IPOPT baseline (quadmpc.quadrotor.solvers.ipopt), the paper's "Hamiltonian-based NMPC".
 
 Fast: N = 5 or 10 and at most 30 updates. Each numerical assertion states
 its reference and tolerance.
@@ -13,9 +13,9 @@ import warnings
 import numpy as np
 import pytest
 
-from quadmpc.controller import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.ocp import Ocp
-from quadmpc.solvers.ipopt import IpoptController, IpoptSettings
+from quadmpc.quadrotor.controller import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 
 # SPEC §1 initial state: p = [0.1, 0.01, 0.01] m, v = 0.
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])

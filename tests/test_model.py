@@ -1,10 +1,10 @@
-"""Tests for quadmpc.model (SPEC §2)."""
+"""Tests for quadmpc.quadrotor.model (SPEC §2)."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.model import (
+from quadmpc.quadrotor.model import (
     coriolis_matrix,
     discretize,
     euler_rate_matrix,
@@ -16,7 +16,7 @@ from quadmpc.model import (
     rk4_step,
     rotation_matrix,
 )
-from quadmpc.params import VehicleParams
+from quadmpc.quadrotor.params import VehicleParams
 
 PARAMS = VehicleParams()
 

@@ -12,14 +12,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.engine.quadrotor import GLOBAL_LAYOUT, N_GLOBAL, global_parameters, stage_parameters
-from quadmpc.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
-from quadmpc.model import discretize, point_mass_rhs
-from quadmpc.ocp import Ocp
-from quadmpc.params import VehicleParams
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings, build_kernels, controller_description
-from quadmpc.solvers.smc import SmcSettings, smc_function
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.description import GLOBAL_LAYOUT, N_GLOBAL, global_parameters, stage_parameters
+from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
+from quadmpc.quadrotor.model import discretize, point_mass_rhs
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, build_kernels, controller_description
+from quadmpc.quadrotor.solvers.smc import SmcSettings, smc_function
 
 D_VAL = np.array([0.2495, 0.2495, 0.4864])  # rotorpy's rotor drag, N·s/m
 BIAS = np.array([0.3, -0.2, 0.9])  # m/s²

@@ -14,11 +14,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc import codegen, native
-from quadmpc.codegen import CompilerError, KernelSpec, Toolchain
-from quadmpc.model import rigid_body_function
-from quadmpc.ocp import Ocp
-from quadmpc.params import VehicleParams
+from quadmpc.engine import codegen, native
+from quadmpc.engine.codegen import CompilerError, KernelSpec, Toolchain
+from quadmpc.quadrotor.model import rigid_body_function
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.params import VehicleParams
 
 
 def _small_function(scale=2.0):
@@ -227,8 +227,8 @@ def test_two_processes_building_at_once(tmp_path):
     """
     code = textwrap.dedent(f"""
         import casadi as ca, numpy as np
-        from quadmpc import native
-        from quadmpc.codegen import KernelSpec
+        from quadmpc.engine import native
+        from quadmpc.engine.codegen import KernelSpec
         x = ca.SX.sym("x", 4)
         f = ca.Function("g", [x], [ca.cumsum(ca.sin(x) ** 2)])
         lib = native.build(KernelSpec("race", (f,)), build_dir={str(tmp_path)!r})

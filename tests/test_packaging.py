@@ -31,7 +31,7 @@ def test_every_package_is_listed_in_pyproject():
 
 
 def test_templates_are_the_checkout_folder():
-    from quadmpc import codegen
+    from quadmpc.engine import codegen
 
     text = codegen.template_text("engine.c")
     assert text == (ROOT / "codegen" / "templates" / "engine.c").read_text()

@@ -1,11 +1,11 @@
-"""Tests for quadmpc.params (SPEC §1)."""
+"""Tests for quadmpc.quadrotor.params (SPEC §1)."""
 
 import dataclasses
 import math
 
 import pytest
 
-from quadmpc.params import VehicleParams
+from quadmpc.quadrotor.params import VehicleParams
 
 
 def test_defaults_match_paper():

@@ -1,4 +1,4 @@
-"""Tests for quadmpc.plants: compiled inner loop + plant over one outer period.
+"""Tests for quadmpc.quadrotor.plants: compiled inner loop + plant over one outer period.
 
 Each plant kernel is compiled once per module (module-scoped fixtures); the
 on-disk kernel cache makes later sessions a load.
@@ -7,11 +7,11 @@ on-disk kernel cache makes later sessions a load.
 import numpy as np
 import pytest
 
-from quadmpc.disturbances import Disturbance, GustEvent, gust_preset
-from quadmpc.inner import PidGains, decouple, recompose
-from quadmpc.model import rigid_body_function
-from quadmpc.params import VehicleParams
-from quadmpc.plants import (
+from quadmpc.quadrotor.disturbances import Disturbance, GustEvent, gust_preset
+from quadmpc.quadrotor.inner import PidGains, decouple, recompose
+from quadmpc.quadrotor.model import rigid_body_function
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import (
     DisturbanceInputs,
     PlantStepper,
     PointMassPlant,

@@ -1,4 +1,4 @@
-"""Tests of quadmpc.plotting: every figure builds headless, saves, and shows the result's data.
+"""Tests of quadmpc.experiments.plotting: every figure builds headless, saves, and shows the result's data.
 
 The content tests compare the drawn lines with the result's arrays exactly
 (the figures plot the arrays themselves, scaled by a constant at most) and
@@ -15,8 +15,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from quadmpc.disturbances import gust_preset  # noqa: E402
-from quadmpc.plotting import (  # noqa: E402
+from quadmpc.quadrotor.disturbances import gust_preset  # noqa: E402
+from quadmpc.experiments.plotting import (  # noqa: E402
     animate_trajectory,
     plot_attitude,
     plot_inputs,
@@ -26,7 +26,7 @@ from quadmpc.plotting import (  # noqa: E402
     plot_velocities,
     save_figure,
 )
-from quadmpc.results import ExitStatus, SimResult, UpdateRecords  # noqa: E402
+from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords  # noqa: E402
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

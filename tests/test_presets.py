@@ -1,4 +1,4 @@
-"""Named configurations (quadmpc.presets) and the ζ_aux gains of a ControllerConfig."""
+"""Named configurations (quadmpc.quadrotor.presets) and the ζ_aux gains of a ControllerConfig."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.estimation import OffsetFreeController, estimator_for_plant
-from quadmpc.params import PAPER_Q
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.presets import OFFSET_FREE, PRESET_NAMES, preset_config, preset_fields
-from quadmpc.references import Circle
-from quadmpc.sim import simulate
-from quadmpc.solvers.smc import SmcSettings
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.estimation import OffsetFreeController, estimator_for_plant
+from quadmpc.quadrotor.params import PAPER_Q
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.presets import OFFSET_FREE, PRESET_NAMES, preset_config, preset_fields
+from quadmpc.quadrotor.references import Circle
+from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.solvers.smc import SmcSettings
 
 
 def test_offset_free_preset_fields_on_the_rigid_plant():
@@ -33,10 +33,10 @@ def test_offset_free_preset_fields_on_the_rigid_plant():
 
 def test_offset_free_preset_on_rotorpy_carries_the_rotor_drag():
     pytest.importorskip("rotorpy")
-    from quadmpc.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
     c = preset_config("offset-free", RotorpyPlant())
-    # rotorpy's H-force at hover, 4 ω_hover (k_d, k_d, k_z) (quadmpc.estimation.rotor_drag_coefficients); 1e-4 N·s/m
+    # rotorpy's H-force at hover, 4 ω_hover (k_d, k_d, k_z) (quadmpc.quadrotor.estimation.rotor_drag_coefficients); 1e-4 N·s/m
     np.testing.assert_allclose(c.model_drag, (0.2495, 0.2495, 0.4864), rtol=0, atol=1e-4)
     assert c.model_drag == tuple(c.estimator.drag)
     assert c.settings().model_drag  # the kernel is described with the drag term
@@ -80,7 +80,7 @@ def test_track_preset_builds_the_preset_config_of_the_nominal_plant():
     preset_config of the nominal plant (reference: preset_config called directly; the mass error of
     mass_scale is not told to the controller), a compared smc flies at the preset's rate, and the
     settings the preset sets itself are rejected beside it, naming them."""
-    from quadmpc.config import SettingError, TrackSettings
+    from quadmpc.experiments.config import SettingError, TrackSettings
 
     settings = TrackSettings(controller="cgmres", compare=("smc",), preset="offset-free", mass_scale=1.2)
     reference = settings.reference()
@@ -127,6 +127,6 @@ def test_every_track_key_has_its_option():
     `preset` did); reference: the two key lists, equal but for trajectory_params (a table of the file,
     merged apart, no option)."""
     from quadmpc.cli.configfile import TRACK_PARAMS
-    from quadmpc.config import TRACK_KEYS
+    from quadmpc.experiments.config import TRACK_KEYS
 
     assert set(TRACK_PARAMS) == set(TRACK_KEYS) - {"trajectory_params"}

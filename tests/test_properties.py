@@ -5,7 +5,7 @@ object must build and store exactly the drawn value, and (b) from just outside
 it (the bound itself when open, the next float beyond a closed bound, far
 beyond, NaN, bools and strings), where the error must be a ValueError whose
 message names the field and states its range. The ranges come from each
-class's ``FIELD_SPECS`` (:mod:`quadmpc.validation`), so the tests follow the
+class's ``FIELD_SPECS`` (:mod:`quadmpc.engine.validation`), so the tests follow the
 declaration; ``Ocp`` and ``CgmresSettings`` are also drawn
 from their documented ranges.
 
@@ -23,24 +23,24 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from quadmpc.compare import CompareSettings
-from quadmpc.config import PLANT_CONTROLLERS, TRACK_SPECS, SettingError, TrackSettings, load_config
-from quadmpc.controller import FALLBACK_NONFINITE
-from quadmpc.disturbances import Disturbance, GustEvent
-from quadmpc.faults import FaultScenario, SaturationSpec, SensorFaultSpec
-from quadmpc.inner import PidGains
-from quadmpc.ocp import Ocp
-from quadmpc.params import VehicleParams
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Circle, CsvReference, Figure8, Helix, Hover, Lissajous, Step
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings
-from quadmpc.solvers.smc import SmcController
-from quadmpc.sweep import SweepSpec
-from quadmpc.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Seq, Text, Vector
+from quadmpc.experiments.compare import CompareSettings
+from quadmpc.experiments.config import PLANT_CONTROLLERS, TRACK_SPECS, SettingError, TrackSettings, load_config
+from quadmpc.quadrotor.controller import FALLBACK_NONFINITE
+from quadmpc.quadrotor.disturbances import Disturbance, GustEvent
+from quadmpc.experiments.faults import FaultScenario, SaturationSpec, SensorFaultSpec
+from quadmpc.quadrotor.inner import PidGains
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Circle, CsvReference, Figure8, Helix, Hover, Lissajous, Step
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
+from quadmpc.quadrotor.solvers.smc import SmcController
+from quadmpc.experiments.sweep import SweepSpec
+from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Seq, Text, Vector
 
 fast = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
-# Values that are never numbers, flags or names (the one behaviour of quadmpc.validation).
+# Values that are never numbers, flags or names (the one behaviour of quadmpc.engine.validation).
 NOT_A_NUMBER = (True, False, "1", "0.5", None, [1.0])
 
 
@@ -247,7 +247,7 @@ def test_saturation_box_valid_or_named_error(lo, width):
 @fast
 @given(horizon=st.integers(1, 100), kmax=st.integers(1, 400))
 def test_kmax_at_most_3n_in_every_settings_class(horizon, kmax):
-    """The k_max <= 3N rule (quadmpc.validation.check_kmax) reads the same everywhere."""
+    """The k_max <= 3N rule (quadmpc.engine.validation.check_kmax) reads the same everywhere."""
     rng = rf"\[1, 3N\] = \[1, {3 * horizon}\]"
     builders = [
         ("kmax", lambda: TrackSettings(horizon=horizon, kmax=kmax)),

@@ -1,4 +1,4 @@
-"""The compiled step entry (quadmpc.pystep): the same update as the ctypes path, and its fallbacks.
+"""The compiled step entry (quadmpc.engine.pystep): the same update as the ctypes path, and its fallbacks.
 
 Reference: the engine's ctypes path (Engine.update + a copy of the applied input) on the same
 description, library and inputs; tolerance: none (the same native update, compared with array_equal).
@@ -9,10 +9,10 @@ import os
 import numpy as np
 import pytest
 
-from quadmpc import pystep
+from quadmpc.engine import pystep
 from quadmpc.engine.solver import Engine
-from quadmpc.solvers.cgmres import CgmresController, CgmresSettings, controller_description
-from quadmpc.ocp import Ocp
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, controller_description
+from quadmpc.quadrotor.ocp import Ocp
 
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 

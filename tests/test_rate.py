@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.config import SettingError, TrackSettings
-from quadmpc.controllers import ControllerConfig, check_rate, update_period
-from quadmpc.engine.quadrotor import stage_parameters
-from quadmpc.plants import PointMassPlant
-from quadmpc.sim import simulate
-from quadmpc.solvers.cgmres import CgmresController
-from quadmpc.solvers.ipopt import IpoptSettings
-from quadmpc.solvers.smc import SmcControllerSettings
+from quadmpc.experiments.config import SettingError, TrackSettings
+from quadmpc.quadrotor.controllers import ControllerConfig, check_rate, update_period
+from quadmpc.quadrotor.description import stage_parameters
+from quadmpc.quadrotor.plants import PointMassPlant
+from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.solvers.cgmres import CgmresController
+from quadmpc.quadrotor.solvers.ipopt import IpoptSettings
+from quadmpc.quadrotor.solvers.smc import SmcControllerSettings
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +146,7 @@ def test_describe_reports_the_update_period(kernels_n10):
 
 # ----------------------------------------------------------------- first interval = update period
 def test_first_interval_validation():
-    from quadmpc.ocp import Ocp
+    from quadmpc.quadrotor.ocp import Ocp
 
     for bad in (0.0, -0.01, 0.2, math.nan, True, "0.01"):
         with pytest.raises(ValueError, match="first_step"):
@@ -184,8 +184,8 @@ def test_non_uniform_grid_engine_residual_is_the_ocps(disc, kernels_n10):
     of the biased condensed cost, tolerance 1e-10)."""
     import casadi as ca
 
-    from quadmpc.engine.quadrotor import global_parameters
-    from quadmpc.model import discretize, point_mass_rhs
+    from quadmpc.quadrotor.description import global_parameters
+    from quadmpc.quadrotor.model import discretize, point_mass_rhs
 
     ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).ocp()
     d_val = np.array([0.3, -0.2, 0.9])
@@ -217,8 +217,8 @@ def test_non_uniform_grid_engine_residual_is_the_ocps(disc, kernels_n10):
 def test_non_uniform_grid_fused_and_python_agree():
     """Fused kernel and numpy driver on the grid (Δt, δ, …) with an external bias
     (reference: the 1e-9 agreement of the two paths)."""
-    from quadmpc.estimation import EstimatorSettings, OffsetFreeController
-    from quadmpc.solvers.cgmres import build_kernels
+    from quadmpc.quadrotor.estimation import EstimatorSettings, OffsetFreeController
+    from quadmpc.quadrotor.solvers.cgmres import build_kernels
 
     plant = PointMassPlant(params=ControllerConfig().params.scaled(1.2, 1.0), outer_dt=0.01).compile()
     base = ControllerConfig(name="improved", rate=100.0, first_interval="update", discretization="rk4")
@@ -236,7 +236,7 @@ def test_non_uniform_grid_fused_and_python_agree():
 def test_ipopt_runs_at_the_same_rate(kernels_n10, point_mass_100hz):
     """IPOPT re-solves every Δt = 0.01 s like C/GMRES; the closed-loop costs of the
     two over 1 s agree (reference: IPOPT, the converged OCP; tolerance 1 %, as at Δt = δ)."""
-    from quadmpc.solvers.ipopt import IpoptController
+    from quadmpc.quadrotor.solvers.ipopt import IpoptController
 
     costs = {}
     for name in ("ipopt", "cgmres"):

@@ -1,4 +1,4 @@
-"""Tests for quadmpc.references (SPEC §3)."""
+"""Tests for quadmpc.quadrotor.references (SPEC §3)."""
 
 import dataclasses
 import pickle
@@ -7,8 +7,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.params import VehicleParams
-from quadmpc.references import (
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.references import (
     REFERENCE_NAMES,
     Circle,
     CsvReference,

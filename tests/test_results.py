@@ -1,4 +1,4 @@
-"""Tests of quadmpc.results and quadmpc.io (data containers, metrics, files)."""
+"""Tests of quadmpc.quadrotor.results and quadmpc.engine.io (data containers, metrics, files)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import os
 import numpy as np
 import pytest
 
-from quadmpc.disturbances import gust_preset
-from quadmpc.io import atomic_path, atomic_write_bytes, atomic_write_text
-from quadmpc.recording import RecordBuffer
-from quadmpc.results import (
+from quadmpc.quadrotor.disturbances import gust_preset
+from quadmpc.engine.io import atomic_path, atomic_write_bytes, atomic_write_text
+from quadmpc.engine.recording import RecordBuffer
+from quadmpc.quadrotor.results import (
     CSV_COLUMNS,
     ExitStatus,
     SimResult,

@@ -1,4 +1,4 @@
-"""The rotorpy plant (quadmpc.rotorpy): agreement with rotorpy's own Multirotor, wind calibration, bad input.
+"""The rotorpy plant (quadmpc.quadrotor.rotorpy): agreement with rotorpy's own Multirotor, wind calibration, bad input.
 
 rotorpy is installed by ``make test`` (the ``rotorpy`` extra); these tests use
 the real package as the reference.
@@ -15,11 +15,11 @@ from scipy.spatial.transform import Rotation
 import rotorpy.vehicles.hummingbird_params as hummingbird
 from rotorpy.vehicles.multirotor import Multirotor
 
-from quadmpc.params import VehicleParams
-from quadmpc.rotorpy import INSTALL_HINT, RotorpyMissing, require_rotorpy
-from quadmpc.rotorpy.plant import RotorpyPlant, euler_to_quat, quat_to_euler
-from quadmpc.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed, quad_params, vehicle_preset
-from quadmpc.rotorpy.wind import WindSpec, dryden_filter, dryden_scale_lengths, stationary_std
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.rotorpy import INSTALL_HINT, RotorpyMissing, require_rotorpy
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant, euler_to_quat, quat_to_euler
+from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed, quad_params, vehicle_preset
+from quadmpc.quadrotor.rotorpy.wind import WindSpec, dryden_filter, dryden_scale_lengths, stationary_std
 
 
 @pytest.fixture(scope="module")
@@ -163,10 +163,10 @@ def test_missing_rotorpy_gives_one_line_install_hint(monkeypatch):
 
 
 def test_short_flight_on_the_rotorpy_plant_reports_saturation_and_wind():
-    """A 2 s smc flight on the rotorpy plant through quadmpc.sim.simulate (reference: the SimResult contract;
+    """A 2 s smc flight on the rotorpy plant through quadmpc.quadrotor.sim.simulate (reference: the SimResult contract;
     the final-error bound 0.05 m is loose — accuracy is measured by benchmarks/bench_rotorpy.py)."""
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="smc")
     plant = RotorpyPlant(wind=WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), seed=4))
@@ -182,13 +182,13 @@ def test_short_flight_on_the_rotorpy_plant_reports_saturation_and_wind():
 
 def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment():
     """A quadmpc controller (smc) through RotorpyController in rotorpy's own Environment (real Multirotor,
-    cmd_ctatt, 1 kHz) for 0.5 s. Reference: the same controller on RotorpyPlant through quadmpc.sim.simulate;
+    cmd_ctatt, 1 kHz) for 0.5 s. Reference: the same controller on RotorpyPlant through quadmpc.quadrotor.sim.simulate;
     tolerance 1e-6 m on the final position (measured 5e-10 m)."""
     from rotorpy.environments import Environment
 
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="smc")
     plant = RotorpyPlant()
@@ -206,8 +206,8 @@ def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment():
 
 
 def test_adapter_never_sends_nan_to_the_motors():
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.rotorpy.adapter import RotorpyController
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.rotorpy.adapter import RotorpyController
 
     class Broken:
         dt = 0.1
@@ -237,9 +237,9 @@ def test_rotorpy_se3_on_the_plant_is_rotorpys_se3_loop():
     rotorpy's SE3Control driving rotorpy's Multirotor (cmd_ctatt) step by step; tolerance 1e-6 m."""
     from rotorpy.controllers.quadrotor_control import SE3Control
 
-    from quadmpc.references import Lissajous
-    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpySE3
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.references import Lissajous
+    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpySE3
+    from quadmpc.quadrotor.sim import simulate
 
     reference = Lissajous()
     plant = RotorpyPlant(outer_dt=1e-3, thrust="projected")
@@ -255,7 +255,7 @@ def test_rotorpy_se3_on_the_plant_is_rotorpys_se3_loop():
 
 
 def _result_with_error(error_m: float, status: str = "ok", plant_run=None):
-    from quadmpc.results import SimResult
+    from quadmpc.quadrotor.results import SimResult
 
     t = np.arange(0.0, 10.0, 0.1)
     ref = np.zeros((t.size, 3))
@@ -269,8 +269,8 @@ def _result_with_error(error_m: float, status: str = "ok", plant_run=None):
 def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
     """Reference: the definitions in compute_metrics (median error after 5 s > 0.3 m, status ok) and the
     sweep's success rule (a degraded run is not a success)."""
-    from quadmpc.results import compute_metrics
-    from quadmpc.sweep import aggregate
+    from quadmpc.quadrotor.results import compute_metrics
+    from quadmpc.experiments.sweep import aggregate
 
     far = compute_metrics(_result_with_error(0.5, plant_run={"rotor_saturation_share": 0.25}))
     assert far["degraded"] is True and far["degraded_threshold_m"] == 0.3 and far["rotor_saturation_share"] == 0.25
@@ -323,8 +323,8 @@ def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, monkeypatch):
 
     from quadmpc.cli import cli
     from quadmpc.cli.options import ROTORPY_VEHICLES, ROTORPY_WIND_KINDS
-    from quadmpc.rotorpy.vehicle import VEHICLE_NAMES
-    from quadmpc.rotorpy.wind import WIND_KINDS
+    from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES
+    from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS
 
     assert ROTORPY_WIND_KINDS == WIND_KINDS and ROTORPY_VEHICLES == VEHICLE_NAMES
     runner = CliRunner()
@@ -374,9 +374,9 @@ def test_play_wind_record_is_flown_like_the_equivalent_spec(wind_plant_stepper):
 def test_a_diverging_rotorpy_run_ends_with_the_usual_status_and_no_nan():
     """A controller that tips the vehicle over (a 20 N sideways force) on the rotorpy plant: the run stops
     with ATTITUDE_SINGULAR or DIVERGED, its message says why, and no stored value is non-finite."""
-    from quadmpc.controller import Controller
-    from quadmpc.references import Lissajous
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.controller import Controller
+    from quadmpc.quadrotor.references import Lissajous
+    from quadmpc.quadrotor.sim import simulate
 
     class TipOver(Controller):
         name = "tip-over"

@@ -3,7 +3,7 @@
 References: rotorpy 3.0.0 itself (its allocation ``Multirotor.TM_to_f`` through
 ``get_cmd_motor_speeds`` in the ``cmd_ctbm`` abstraction, and ``Multirotor.step``
 in the ``cmd_motor_speeds`` abstraction), driven by an independent numpy copy of
-quadmpc's attitude PID (``quadmpc.inner.PidGains`` formulas, SPEC §6).
+quadmpc's attitude PID (``quadmpc.quadrotor.inner.PidGains`` formulas, SPEC §6).
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from scipy.spatial.transform import Rotation
 
 from rotorpy.vehicles.multirotor import Multirotor
 
-from quadmpc.inner import PidGains, decouple
-from quadmpc.rotorpy.plant import INNER_LOOPS, RotorpyPlant
-from quadmpc.rotorpy.vehicle import quad_params
-from quadmpc.rotorpy.wind import WindSpec
+from quadmpc.quadrotor.inner import PidGains, decouple
+from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, RotorpyPlant
+from quadmpc.quadrotor.rotorpy.vehicle import quad_params
+from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
 
 @pytest.fixture(scope="module")
@@ -135,11 +135,11 @@ def test_quadmpc_inner_loop_plant_agrees_with_rotorpy_multirotor_step(quadmpc_in
 
 def test_short_flight_with_quadmpc_inner_loop_tracks():
     """A 3 s cgmres flight (paper lissajous, 10 Hz) on the rotorpy plant with quadmpc's inner loop through
-    quadmpc.sim.simulate. Reference: the SimResult contract; the error bound 0.05 m at the end is loose (it
+    quadmpc.quadrotor.sim.simulate. Reference: the SimResult contract; the error bound 0.05 m at the end is loose (it
     starts 0.4 m off; accuracy is measured by benchmarks/bench_rotorpy_inner.py)."""
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.results import compute_metrics
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.results import compute_metrics
+    from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="cgmres")
     result = simulate(make_controller(config), config.reference, RotorpyPlant(inner="quadmpc"), 3.0)
@@ -191,9 +191,9 @@ def test_cli_track_with_rotorpy_inner_quadmpc(tmp_path):
 
 
 def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
-    """Reference: the force lag stated in quadmpc.estimation.estimator_for_plant (rotorpy's attitude loop:
+    """Reference: the force lag stated in quadmpc.quadrotor.estimation.estimator_for_plant (rotorpy's attitude loop:
     ROTORPY_LAG; quadmpc's PID: K_D/K_P + τ_m). Tolerance 1e-12 relative."""
-    from quadmpc.estimation import ROTORPY_LAG, estimator_for_plant
+    from quadmpc.quadrotor.estimation import ROTORPY_LAG, estimator_for_plant
 
     assert estimator_for_plant(RotorpyPlant(), 2.0).lag == ROTORPY_LAG
     gains = RotorpyPlant(inner="quadmpc").gains
@@ -210,9 +210,9 @@ def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
     from click.testing import CliRunner
 
     from quadmpc.cli import cli
-    from quadmpc.config import rotorpy_plant_kwargs
-    from quadmpc.params import VehicleParams
-    from quadmpc.plants import make_plant
+    from quadmpc.experiments.config import rotorpy_plant_kwargs
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.plants import make_plant
 
     plant = make_plant("rotorpy", VehicleParams(), 0.1, **rotorpy_plant_kwargs({"rotorpy_inner": "quadmpc"}))
     assert plant.inner == "quadmpc"

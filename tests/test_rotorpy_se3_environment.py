@@ -7,17 +7,17 @@ import json
 import numpy as np
 import pytest
 
-from quadmpc.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
 
 def test_track_se3_is_rotorpys_se3_loop_on_the_rotorpy_plant():
     """`track`'s se3 (TrackSettings.make_controller / make_plant) against RotorpySE3 on
     RotorpyPlant(thrust="projected", outer_dt=1 ms), the loop tests/test_rotorpy.py checks against rotorpy's
     SE3Control + Multirotor.step (1e-6 m). Reference: that run; tolerance 0 (the same computation)."""
-    from quadmpc.config import TrackSettings
-    from quadmpc.rotorpy.adapter import RotorpySE3
-    from quadmpc.sim import simulate
-    from quadmpc.track import fly
+    from quadmpc.experiments.config import TrackSettings
+    from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
+    from quadmpc.quadrotor.sim import simulate
+    from quadmpc.experiments.track import fly
 
     settings = TrackSettings(plant="rotorpy", controller="se3", duration=0.2, rotorpy_wind="constant")
     plant = settings.make_plant("se3")
@@ -59,9 +59,9 @@ def _environment_flight(duration: float):
     from rotorpy.environments import Environment
     from rotorpy.vehicles.multirotor import Multirotor
 
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
-    from quadmpc.rotorpy.vehicle import quad_params
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.quadrotor.rotorpy.vehicle import quad_params
 
     config = ControllerConfig(name="smc")
     plant = RotorpyPlant()
@@ -76,19 +76,19 @@ def _environment_flight(duration: float):
 
 
 def test_environment_flight_as_a_quadmpc_result(tmp_path):
-    """Reference: the same controller on RotorpyPlant through quadmpc.sim.simulate (which agrees with
+    """Reference: the same controller on RotorpyPlant through quadmpc.quadrotor.sim.simulate (which agrees with
     rotorpy's Multirotor.step to 1e-6 m, tests/test_rotorpy.py). Tolerances: state 1e-6 (m, m/s, rad, rad/s),
     force 1e-6 N, mean thrust 1e-5 N, commanded moment 1e-6 N·m, desired attitude 1e-8 rad, aerodynamic
     force 5e-3 N (a momentum balance over 1 ms samples against the plant's RK4 quadrature; measured 5.5e-4 N),
     metrics 1e-8 relative."""
-    from quadmpc.plotting import write_figures
-    from quadmpc.results import compute_metrics, load_npz, save_npz
-    from quadmpc.rotorpy.environment import environment_result
-    from quadmpc.sim import simulate
+    from quadmpc.experiments.plotting import write_figures
+    from quadmpc.quadrotor.results import compute_metrics, load_npz, save_npz
+    from quadmpc.quadrotor.rotorpy.environment import environment_result
+    from quadmpc.quadrotor.sim import simulate
 
     env, config, plant, x0 = _environment_flight(0.3)
     result = environment_result(env)
-    from quadmpc.controllers import make_controller
+    from quadmpc.quadrotor.controllers import make_controller
 
     expected = simulate(make_controller(config), config.reference, plant, 0.3, x0=x0)
     assert result.status.value == "ok" and len(result) == len(expected) == 3
@@ -114,7 +114,7 @@ def test_environment_flight_as_a_quadmpc_result(tmp_path):
 
 
 def test_environment_result_rejects_what_it_cannot_convert():
-    from quadmpc.rotorpy.environment import ROTORPY_EXIT_STATUS, environment_result
+    from quadmpc.quadrotor.rotorpy.environment import ROTORPY_EXIT_STATUS, environment_result
 
     from rotorpy.simulate import ExitStatus as RotorpyExit
 
@@ -131,18 +131,18 @@ def test_environment_result_rejects_what_it_cannot_convert():
 def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment():
     """RotorpyController(inner="quadmpc") drives a Multirotor in the cmd_motor_speeds abstraction in rotorpy's
     own Environment (solve_ivp) for 0.3 s (cgmres, saturating at the start). Reference: the same controller on
-    RotorpyPlant(inner="quadmpc") through quadmpc.sim.simulate. Tolerances: final position 1e-6 m (measured
+    RotorpyPlant(inner="quadmpc") through quadmpc.quadrotor.sim.simulate. Tolerances: final position 1e-6 m (measured
     1.1e-7 m), rows of the converted result 1e-5 (m, m/s, rad, rad/s; measured 8e-7), force 1e-4 N, the
     same rotor saturation share (1e-12)."""
     from rotorpy.environments import Environment
     from rotorpy.vehicles.multirotor import Multirotor
 
-    from quadmpc.controllers import ControllerConfig, make_controller
-    from quadmpc.results import compute_metrics
-    from quadmpc.rotorpy.adapter import ReferenceTrajectory, RotorpyController
-    from quadmpc.rotorpy.environment import environment_result
-    from quadmpc.rotorpy.vehicle import quad_params
-    from quadmpc.sim import simulate
+    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+    from quadmpc.quadrotor.results import compute_metrics
+    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.quadrotor.rotorpy.environment import environment_result
+    from quadmpc.quadrotor.rotorpy.vehicle import quad_params
+    from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="cgmres")
     plant = RotorpyPlant(inner="quadmpc")
@@ -167,9 +167,9 @@ def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment():
 
 
 def test_adapter_with_quadmpc_inner_loop_never_sends_nan_to_the_motors():
-    from quadmpc.params import VehicleParams
-    from quadmpc.rotorpy.adapter import RotorpyController
-    from quadmpc.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed
+    from quadmpc.quadrotor.params import VehicleParams
+    from quadmpc.quadrotor.rotorpy.adapter import RotorpyController
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed
 
     class Broken:
         dt = 0.1

@@ -1,17 +1,17 @@
-"""Tests for quadmpc.sim: the closed loop, stop statuses and result contents."""
+"""Tests for quadmpc.quadrotor.sim: the closed loop, stop statuses and result contents."""
 
 import time
 
 import numpy as np
 import pytest
 
-from quadmpc.controller import Controller
-from quadmpc.disturbances import gust_preset
-from quadmpc.params import VehicleParams
-from quadmpc.plants import PlantStepper, PointMassPlant, RigidBodyPlant
-from quadmpc.references import Hover, Lissajous
-from quadmpc.results import ExitStatus, SimResult
-from quadmpc.sim import ATTITUDE_LIMIT, simulate
+from quadmpc.quadrotor.controller import Controller
+from quadmpc.quadrotor.disturbances import gust_preset
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PlantStepper, PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Hover, Lissajous
+from quadmpc.quadrotor.results import ExitStatus, SimResult
+from quadmpc.quadrotor.sim import ATTITUDE_LIMIT, simulate
 
 PARAMS = VehicleParams()
 U_MIN = np.array([-8.0, -8.0, 2.0])

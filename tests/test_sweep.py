@@ -1,4 +1,4 @@
-"""Tests of quadmpc.sweep: specs, seeds, records, resume, and a real Dask cluster.
+"""Tests of quadmpc.experiments.sweep: specs, seeds, records, resume, and a real Dask cluster.
 
 The Dask test starts a ``distributed.LocalCluster`` of 2 worker processes,
 runs 2 controllers × 2 runs of the gust storm for 6 s on the point mass
@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc import native
-from quadmpc.sweep import (
+from quadmpc.engine import native
+from quadmpc.experiments.sweep import (
     RECORD_KEYS,
     RunSpec,
     SweepResult,

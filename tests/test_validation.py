@@ -1,4 +1,4 @@
-"""Tests of quadmpc.validation: one behaviour for every settings field.
+"""Tests of quadmpc.engine.validation: one behaviour for every settings field.
 
 Reference: the rules stated in the module docstring (bools and strings are not
 numbers, 5.0 is not an integer, NaN never valid, messages name the field and
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.validation import (
+from quadmpc.engine.validation import (
     FieldError,
     Flag,
     Int,

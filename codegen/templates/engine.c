@@ -230,7 +230,7 @@ static void qe_derive_globals(const qe_ctx* c, qe_ws* s) {
 }
 
 /* ---------------------------------------------------------------- helpers */
-/* Eight interleaved partial sums (quadmpc.solvers.gmres.seq_dot sums in exactly this order): four
+/* Eight interleaved partial sums (quadmpc.engine.gmres.seq_dot sums in exactly this order): four
  * independent two-wide chains, so the additions' latency does not bound the dot products of GMRES. */
 static casadi_real qe_dot(const casadi_real* a, const casadi_real* b, casadi_int n) {
   casadi_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0;
@@ -695,7 +695,7 @@ static void qe_jacobian(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_re
 }
 
 /* Newton's method on F(U, eps) = 0 at one eps, from st U: the line search and the
- * fraction-to-boundary rule of quadmpc.solvers.initializer.newton_continuation. */
+ * fraction-to-boundary rule of quadmpc.quadrotor.solvers.initializer.newton_continuation. */
 static int qe_newton_eps(const qe_ctx* c, qe_ws* s, casadi_int N, const casadi_real* x0, casadi_real eps,
                          casadi_real delta, casadi_real delta0, casadi_real scale, casadi_int max_iter, casadi_real* fnorm_out,
                          int* converged) {
@@ -1104,7 +1104,7 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
 
     /* GMRES(kmax) warm-started from the previous Udot, on A M^-1 (modified Gram-Schmidt). Passes over
      * the vectors are fused where one's result feeds the next (qe_axmy_dot and its kin): the bits are
-     * those of the separate loops of quadmpc.solvers.gmres. */
+     * those of the separate loops of quadmpc.engine.gmres. */
     {
       casadi_real beta2, bnorm;
       if (use_ad) {

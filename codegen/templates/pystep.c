@@ -1,5 +1,5 @@
 /*
- * quadmpc_step: Python's call into a fused engine update without ctypes (quadmpc/pystep.py).
+ * quadmpc_step: Python's call into a fused engine update without ctypes (quadmpc/engine/pystep.py).
  *
  * bind(update, ctx, inp, nx, u, nu) -> capsule holds the addresses of an engine's qe_update, its
  * context, its input buffer [t, x] (1 + nx doubles) and the applied input inside its output buffer

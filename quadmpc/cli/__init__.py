@@ -1,9 +1,9 @@
 """The ``quadmpc`` command line: ``track``, ``bench``, ``compare``, ``sweep``, ``codegen``, ``example``, ``export``.
 
 The command line is thin: each command (one module of this package) parses
-and checks its options, calls the library (:mod:`quadmpc.track`,
-:mod:`quadmpc.bench`, :mod:`quadmpc.compare`, :mod:`quadmpc.sweep`,
-:mod:`quadmpc.kernels`) and prints a short summary. A command's module is
+and checks its options, calls the library (:mod:`quadmpc.experiments.track`,
+:mod:`quadmpc.experiments.bench`, :mod:`quadmpc.experiments.compare`, :mod:`quadmpc.experiments.sweep`,
+:mod:`quadmpc.quadrotor.kernels`) and prints a short summary. A command's module is
 imported only when that command runs (or shows its help), so ``quadmpc
 --help`` imports neither CasADi nor numpy nor matplotlib.
 

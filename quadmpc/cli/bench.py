@@ -21,9 +21,9 @@ from quadmpc.cli.options import (
     out_dir,
     out_file,
 )
-from quadmpc.codegen import CompilerError
-from quadmpc.config import PLANT_NAMES
-from quadmpc.controllers import CONTROLLER_NAMES
+from quadmpc.engine.codegen import CompilerError
+from quadmpc.experiments.config import PLANT_NAMES
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
 
 __all__ = ["bench"]
 
@@ -77,7 +77,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     same N, with the paper's Table 1 beside them and, apart from what this
     run measured, the peer timings quoted by SPEC §8 (not measured here).
     """
-    from quadmpc.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
+    from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
 
     check_rotorpy_options(rotorpy)
     if out_path is not None:

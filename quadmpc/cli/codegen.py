@@ -26,10 +26,10 @@ def codegen(horizons: tuple, json_path: str | None, out_path: str | None) -> Non
     Kernels are cached by content hash: an unchanged kernel is reused. One
     line per kernel: built or reused, and the seconds it took.
     """
-    from quadmpc.codegen import CompilerError
-    from quadmpc.io import atomic_write_text
-    from quadmpc.kernels import default_kernels
-    from quadmpc.track import summary_json
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.engine.io import atomic_write_text
+    from quadmpc.quadrotor.kernels import default_kernels
+    from quadmpc.experiments.track import summary_json
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
     build_dir = None if out_path is None else out_dir(out_path, "build")

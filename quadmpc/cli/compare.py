@@ -20,10 +20,10 @@ from quadmpc.cli.options import (
     out_dir,
     out_file,
 )
-from quadmpc.codegen import CompilerError
-from quadmpc.compare import EXPERIMENT_KEYS
-from quadmpc.config import PLANT_NAMES
-from quadmpc.disturbances import DISTURBANCE_MODES
+from quadmpc.engine.codegen import CompilerError
+from quadmpc.experiments.compare import EXPERIMENT_KEYS
+from quadmpc.experiments.config import PLANT_NAMES
+from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES
 
 __all__ = ["compare"]
 
@@ -61,7 +61,7 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     experiment expects (mcgmres with d_max = 1: reported as a result), 1 when
     another run failed, 130 on Ctrl-C (nothing written).
     """
-    from quadmpc.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
+    from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
 
     check_rotorpy_options(rotorpy)
     out_path = out_dir(out, "compare")

@@ -87,7 +87,7 @@ def merge_config(ctx: click.Context, options: dict[str, Any], config_path: str |
     click.BadParameter
         Naming ``--config`` or the key in the file.
     """
-    from quadmpc.config import SettingError, load_config
+    from quadmpc.experiments.config import SettingError, load_config
 
     extras: dict[str, Any] = {}
     explicit: set = set()

@@ -34,10 +34,10 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     quadrotor  12-state quadrotor, the four rotor thrusts as bounded inputs (paper's vehicle)
     unicycle   path tracking past a circular obstacle (state constraint h <= 0)
     """
-    from quadmpc.codegen import CompilerError
-    from quadmpc.examples.common import run_example, write_example
-    from quadmpc.io import atomic_write_text
-    from quadmpc.track import summary_json
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.examples.report import run_example, write_example
+    from quadmpc.engine.io import atomic_write_text
+    from quadmpc.experiments.track import summary_json
 
     out_path = out_dir(out, f"example-{name}")
     json_file = out_file(json_path, "--json", stdout_ok=True)

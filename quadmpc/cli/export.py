@@ -1,4 +1,4 @@
-"""``quadmpc export``: write a controller as dependency-free C (quadmpc.export)."""
+"""``quadmpc export``: write a controller as dependency-free C (quadmpc.quadrotor.export)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from quadmpc.cli.options import MAX_HORIZON, STDOUT, one_line, out_file
 
 __all__ = ["export"]
 
-_EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.export.EXPORTABLE (not imported for --help)
+_EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.quadrotor.export.EXPORTABLE (not imported for --help)
 
 
 @click.command()
@@ -34,9 +34,9 @@ def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str,
     """
     import json
 
-    from quadmpc.controllers import ControllerConfig
-    from quadmpc.export import ExportError, ExportSettings, check_target_folder, export_controller
-    from quadmpc.io import atomic_write_text
+    from quadmpc.quadrotor.controllers import ControllerConfig
+    from quadmpc.quadrotor.export import ExportError, ExportSettings, check_target_folder, export_controller
+    from quadmpc.engine.io import atomic_write_text
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
     try:

@@ -45,11 +45,11 @@ __all__ = [
 ]
 
 #: Valid ``--rotorpy-wind`` / ``--rotorpy-vehicle`` values (kept equal to
-#: quadmpc.rotorpy.wind.WIND_KINDS and quadmpc.rotorpy.vehicle.VEHICLE_NAMES by
+#: quadmpc.quadrotor.rotorpy.wind.WIND_KINDS and quadmpc.quadrotor.rotorpy.vehicle.VEHICLE_NAMES by
 #: tests/test_rotorpy.py; spelled out so ``--help`` imports no numerical code).
 ROTORPY_WIND_KINDS = ("none", "constant", "dryden")
 ROTORPY_VEHICLES = ("paper-hummingbird", "paper-hummingbird-noaero")
-#: Valid ``--rotorpy-inner`` values (quadmpc.rotorpy.plant.INNER_LOOPS).
+#: Valid ``--rotorpy-inner`` values (quadmpc.quadrotor.rotorpy.plant.INNER_LOOPS).
 ROTORPY_INNER_LOOPS = ("rotorpy", "quadmpc")
 
 #: The ``--json`` value that means standard output.
@@ -252,7 +252,7 @@ def out_dir(value: str | None, prefix: str, option: str = "--out") -> Path:
     click.BadParameter
         Naming the option, in one line, before any work.
     """
-    from quadmpc.io import OutputPathError, check_output_dir
+    from quadmpc.engine.io import OutputPathError, check_output_dir
 
     path = Path(value) if value is not None else timestamped(prefix)
     try:
@@ -269,7 +269,7 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
     click.BadParameter
         Naming the option, in one line, before any work.
     """
-    from quadmpc.io import OutputPathError, check_output_file
+    from quadmpc.engine.io import OutputPathError, check_output_file
 
     if value is None:
         return None
@@ -337,8 +337,8 @@ def check_rotorpy_options(options: dict[str, Any]) -> None:
 def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
     """The rotorpy options among the parsed ``options`` (every ``rotorpy_*`` key; lists as tuples).
 
-    The keys are those of :data:`quadmpc.config.ROTORPY_DEFAULTS`, the
-    ``rotorpy_*`` fields of :class:`quadmpc.config.TrackSettings` (and the
+    The keys are those of :data:`quadmpc.experiments.config.ROTORPY_DEFAULTS`, the
+    ``rotorpy_*`` fields of :class:`quadmpc.experiments.config.TrackSettings` (and the
     ``rotorpy`` mapping of the bench, compare and sweep settings).
     """
     return {key: tuple(value) if isinstance(value, (list, tuple)) else value
@@ -353,12 +353,12 @@ def rotorpy_param_hint(message: str) -> str | None:
 
 # ---------------------------------------------------- update rate and estimator options
 def preset_option(command: Any) -> Any:
-    """Decorator adding ``--preset`` (track and sweep): a named configuration of :mod:`quadmpc.presets`."""
-    from quadmpc.presets import PRESET_NAMES
+    """Decorator adding ``--preset`` (track and sweep): a named configuration of :mod:`quadmpc.quadrotor.presets`."""
+    from quadmpc.quadrotor.presets import PRESET_NAMES
 
     return click.option(
         "--preset", type=click.Choice(PRESET_NAMES), default=None,
-        help="A named configuration of the C/GMRES controllers (quadmpc.presets; offset-free: 100 Hz, RK4, "
+        help="A named configuration of the C/GMRES controllers (quadmpc.quadrotor.presets; offset-free: 100 Hz, RK4, "
              "first interval Δt, retuned Q, Kalman filter at 4 rad/s, the plant's linear drag in the model), "
              "built from the nominal plant; ipopt and smc fly at its rate. Not with --rate, --discretization, "
              "--first-interval, --estimator, --estimator-bandwidth, --offset-free.")(command)

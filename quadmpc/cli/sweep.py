@@ -24,10 +24,10 @@ from quadmpc.cli.options import (
     out_dir,
     out_file,
 )
-from quadmpc.codegen import CompilerError
-from quadmpc.config import PLANT_NAMES
-from quadmpc.controllers import CONTROLLER_NAMES
-from quadmpc.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
+from quadmpc.engine.codegen import CompilerError
+from quadmpc.experiments.config import PLANT_NAMES
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
+from quadmpc.experiments.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
 
 __all__ = ["sweep"]
 
@@ -81,8 +81,8 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     ipopt and smc fly without them, at the same --rate. With --plant rotorpy
     and --rotorpy-wind dryden, each run's gust is seeded from the run's seed.
     """
-    from quadmpc.sweep import SweepSpec, run_sweep
-    from quadmpc.track import summary_json
+    from quadmpc.experiments.sweep import SweepSpec, run_sweep
+    from quadmpc.experiments.track import summary_json
 
     if serial and workers is not None:
         raise click.UsageError("--serial and --workers are mutually exclusive (--serial runs in this process)")
@@ -131,7 +131,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     if to_stdout:
         click.echo(summary_json(doc), nl=False)
     elif json_file is not None:
-        from quadmpc.io import atomic_write_text
+        from quadmpc.engine.io import atomic_write_text
 
         atomic_write_text(json_file, summary_json(doc))
     click.echo(result.markdown(), err=to_stdout)

@@ -1,6 +1,6 @@
 """``quadmpc track``: fly one closed-loop scenario and write its results and figures.
 
-The work is done by :mod:`quadmpc.track`; this module parses the options,
+The work is done by :mod:`quadmpc.experiments.track`; this module parses the options,
 merges a ``--config`` file (:mod:`quadmpc.cli.configfile`), checks the output
 paths and every setting before anything is built, and prints the table.
 """
@@ -30,10 +30,10 @@ from quadmpc.cli.options import (
     out_dir,
     out_file,
 )
-from quadmpc.codegen import CompilerError
-from quadmpc.config import PLANT_NAMES, TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
-from quadmpc.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
-from quadmpc.references import REFERENCE_NAMES
+from quadmpc.engine.codegen import CompilerError
+from quadmpc.experiments.config import PLANT_NAMES, TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
+from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
+from quadmpc.quadrotor.references import REFERENCE_NAMES
 
 __all__ = ["track"]
 
@@ -112,7 +112,7 @@ def track(ctx: click.Context, **options: Any) -> None:
     files are kept. The exit status is 1 if a run did not reach its end,
     130 on Ctrl-C (nothing written).
     """
-    from quadmpc.track import preflight, run_label, run_track, track_summary, track_table, write_track
+    from quadmpc.experiments.track import preflight, run_label, run_track, track_summary, track_table, write_track
 
     extras, explicit = merge_config(ctx, options, options.pop("config_path"))
     explicit |= {name for name in ("trajectory", "reference_csv")
@@ -176,7 +176,7 @@ def track(ctx: click.Context, **options: Any) -> None:
         raise click.ClickException(f"cannot write the results: {one_line(exc)}; nothing written") from None
     anim_bar.close()
     if to_stdout:
-        from quadmpc.track import summary_json
+        from quadmpc.experiments.track import summary_json
 
         click.echo(summary_json(summary), nl=False)
     click.echo(track_table(summary), err=to_stdout)

@@ -1,7 +1,7 @@
 """Generate the engine's C from a description: per-stage CasADi functions + the hand-written loops.
 
 :func:`engine_spec` turns an :class:`~quadmpc.engine.description.OcpDescription`
-into a :class:`~quadmpc.codegen.KernelSpec`: the per-stage functions of
+into a :class:`~quadmpc.engine.codegen.KernelSpec`: the per-stage functions of
 :meth:`OcpDescription.engine_functions`, the template ``engine.c`` and the
 macros of the description's sizes and bounds. Nothing depends on the horizon
 N, the step δ or any runtime parameter, so the compiled library serves every
@@ -15,7 +15,7 @@ import math
 import tempfile
 from pathlib import Path
 
-from quadmpc.codegen import KernelSpec, generate_source
+from quadmpc.engine.codegen import KernelSpec, generate_source
 from quadmpc.engine.description import OcpDescription
 
 #: Name of the C template of the loops.

@@ -56,11 +56,11 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
-from quadmpc.interrupt import sigint_guard
-from quadmpc.recording import RecordBuffer
-from quadmpc.results import UpdateRecords
-from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
+from quadmpc.engine.interrupt import sigint_guard
+from quadmpc.engine.recording import RecordBuffer
+from quadmpc.engine.records import UpdateRecords
+from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
 
 __all__ = [
     "BOUND_MODES",

@@ -12,7 +12,7 @@ program (every periodic reference has them), are computed once per 16
 stages and rotated by ω(t_{i+1} − t_i) in between when the horizon has more
 than 16 stages (:data:`OP_SINCOS_AFFINE`; they were ~15 % of an update at
 N = 50–100). Up to 16 stages, and for outputs that use no such value, the
-samples equal those of :meth:`quadmpc.references.Reference.evaluate` bit for
+samples equal those of :meth:`quadmpc.quadrotor.references.Reference.evaluate` bit for
 bit; the others agree to a few ulp (≤ 1e-14 relative, tested).
 """
 

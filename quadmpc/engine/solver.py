@@ -22,12 +22,12 @@ from types import MappingProxyType
 
 import numpy as np
 
-from quadmpc import native, pystep
+from quadmpc.engine import native, pystep
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.generate import engine_spec, interior_margins
-from quadmpc.results.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.solvers.gmres import gmres, seq_dot
-from quadmpc.validation import Flag, Int, OneOf, OrNone, Real, check_fields
+from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
+from quadmpc.engine.gmres import gmres, seq_dot
+from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
 
 LYAPUNOV_RULES = ("strict", "ball", "off")
 JVP_MODES = ("fd", "ad")
@@ -210,7 +210,7 @@ class Engine:
         GMRES buffer capacity (default ``settings.kmax``).
     compiled_step : bool
         Let :meth:`update_input` call the update through the compiled step
-        entry (:mod:`quadmpc.pystep`, built beside the library) instead of
+        entry (:mod:`quadmpc.engine.pystep`, built beside the library) instead of
         ctypes, when it can be built; default True. The same update either way.
 
     Attributes

@@ -27,8 +27,8 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
-from quadmpc.examples.common import ClosedLoopProblem
-from quadmpc.validation import Int, OneOf, Real, Vector, check_fields
+from quadmpc.engine.closed_loop import ClosedLoopProblem
+from quadmpc.engine.validation import Int, OneOf, Real, Vector, check_fields
 
 __all__ = [
     "NAME", "CartPoleSettings", "description", "problem", "figure", "default_settings", "engine_settings", "metrics",
@@ -203,10 +203,10 @@ def metrics(result, settings: CartPoleSettings | None = None) -> dict:
 
 
 def simulate(settings: CartPoleSettings | None = None, solver: str = "cgmres", ipopt=None, engine=None, library=None):
-    """Fly the example (:func:`quadmpc.examples.common.simulate`); an ExampleResult."""
-    from quadmpc.examples import common
+    """Fly the example (:func:`quadmpc.engine.closed_loop.simulate`); an ExampleResult."""
+    from quadmpc.engine import closed_loop
 
-    return common.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt, engine=engine, library=library)
+    return closed_loop.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt, engine=engine, library=library)
 
 
 def engine_settings(settings: CartPoleSettings | None = None):

@@ -1,6 +1,6 @@
 """Example: the full-dynamics quadrotor with the four rotor thrusts as bounded inputs (12 states).
 
-The paper's vehicle (:class:`quadmpc.params.VehicleParams`: m = 1.12 kg,
+The paper's vehicle (:class:`quadmpc.quadrotor.params.VehicleParams`: m = 1.12 kg,
 I = diag(0.01, 0.0082, 0.0148) kg·m², g = 9.81 m/s²) as a rigid body in
 Newton–Euler form with body rates (the same physics as the paper's eqs. 1–2,
 whose ``J(Θ) Θ̈ + C Θ̇ = τ`` is this body in Euler-rate coordinates; the
@@ -37,11 +37,11 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
-from quadmpc.examples.common import ClosedLoopProblem
-from quadmpc.model import rotation_matrix
-from quadmpc.params import VehicleParams
-from quadmpc.references import Lissajous, Reference
-from quadmpc.validation import Int, OneOf, OrNone, Real, Vector, check_fields
+from quadmpc.engine.closed_loop import ClosedLoopProblem
+from quadmpc.quadrotor.model import rotation_matrix
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.references import Lissajous, Reference
+from quadmpc.engine.validation import Int, OneOf, OrNone, Real, Vector, check_fields
 
 __all__ = [
     "NAME", "QuadrotorSettings", "description", "problem", "stage_parameters", "rotor_map", "figure",
@@ -115,7 +115,7 @@ class QuadrotorSettings:
         if not isinstance(self.params, VehicleParams):
             raise ValueError("QuadrotorSettings.params must be a VehicleParams")
         if not isinstance(self.reference, Reference):
-            raise ValueError("QuadrotorSettings.reference must be a quadmpc.references.Reference")
+            raise ValueError("QuadrotorSettings.reference must be a quadmpc.quadrotor.references.Reference")
         hover = self.params.hover_force / 4.0
         check_fields(
             self,
@@ -275,10 +275,10 @@ def metrics(result, settings: QuadrotorSettings | None = None) -> dict:
 
 
 def simulate(settings: QuadrotorSettings | None = None, solver: str = "cgmres", ipopt=None, engine=None, library=None):
-    """Fly the example (:func:`quadmpc.examples.common.simulate`); an ExampleResult."""
-    from quadmpc.examples import common
+    """Fly the example (:func:`quadmpc.engine.closed_loop.simulate`); an ExampleResult."""
+    from quadmpc.engine import closed_loop
 
-    return common.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt, engine=engine, library=library)
+    return closed_loop.simulate(sys.modules[__name__], settings, solver, ipopt=ipopt, engine=engine, library=library)
 
 
 def engine_settings(settings: QuadrotorSettings | None = None):

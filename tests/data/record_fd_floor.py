@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.references import Lissajous
-from quadmpc.sim import DEFAULT_X0, simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import DEFAULT_X0, simulate
 
 from record_regression import CASES, DURATION, PLANTS
 

@@ -18,8 +18,8 @@ import subprocess
 import sys
 
 from quadmpc.examples import quadrotor
-from quadmpc.examples.common import settings_dict
-from quadmpc.io import atomic_write_text, strict_json
+from quadmpc.engine.closed_loop import settings_dict
+from quadmpc.engine.io import atomic_write_text, strict_json
 
 #: The recorded case (the test builds the same settings and checks they match the file).
 SETTINGS = dict(horizon=50, step=0.01, horizon_growth=20.0, dt=0.001, duration=1.5)

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quadmpc.controllers import ControllerConfig, make_controller
-from quadmpc.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.references import Lissajous
-from quadmpc.sim import DEFAULT_X0, simulate
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import DEFAULT_X0, simulate
 
 #: (case name, controller name, extra ControllerConfig fields)
 CASES = (

@@ -1,0 +1,479 @@
+"""Time per control update, the paper's Table 1 (SPEC §8–9).
+
+For each controller and horizon N, the paper's lissajous is flown in closed
+loop through :func:`quadmpc.quadrotor.sim.simulate` (``repeat`` times) and the wall
+time of every update (``records().update_ns``, ``perf_counter_ns`` around
+the controller's update alone) is pooled: median, p95, p99, p99.9 and max in
+µs, the native kernel's own median (``solver_ns``), the number of updates,
+the position RMSE after 5 s, and the ratio of the median to the median of
+``ipopt`` (the paper's "Hamiltonian-based NMPC") at the same N measured in
+the same run of the benchmark. Apart from the measurements, and labelled as
+quoted figures with their source, a report repeats the paper's own Table 1
+and the peer timings that SPEC §8 quotes (measured elsewhere; nothing here
+reproduces them).
+
+The numbers describe *this* machine: :func:`machine_info` records the CPU,
+core count, Python, CasADi, numpy and compiler with every report.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import math
+import os
+import platform
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Sequence, Union
+
+import numpy as np
+
+from quadmpc.experiments.config import (
+    CGMRES_CONTROLLERS,
+    PLANT_NAMES,
+    describe_rotorpy,
+    make_plant,
+    rotorpy_fields,
+    rotorpy_plant_kwargs,
+)
+from quadmpc.quadrotor.plants.factory import require_plant
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.engine.io import atomic_write_text
+from quadmpc.engine.validation import Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
+from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
+from quadmpc.quadrotor.sim import simulate
+
+__all__ = [
+    "BENCH_CONTROLLERS",
+    "PAPER_TABLE1_US",
+    "PAPER_SOURCE",
+    "PEERS_SOURCE",
+    "PEERS_US",
+    "BenchReport",
+    "BenchSettings",
+    "machine_info",
+    "render_markdown",
+    "report_json",
+    "run_bench",
+    "write_json",
+    "write_markdown",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Controllers benchmarked by default.
+BENCH_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "mcgmres", "ipopt")
+
+#: The paper's Table 1 (Ma et al. 2024), µs per update at N = 5, 10, 15.
+PAPER_TABLE1_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
+    "improved C/GMRES (paper)": MappingProxyType({5: 1.2e3, 10: 4.1e3, 15: 6.5e3}),
+    "Hamiltonian NMPC (paper)": MappingProxyType({5: 0.15e6, 10: 0.19e6, 15: 1.28e6}),
+})
+#: Where :data:`PAPER_TABLE1_US` comes from (quoted, not measured here).
+PAPER_SOURCE: Mapping[str, str] = MappingProxyType({
+    "source": "Ma et al., Drones 2024, Table 1",
+    "machine": "the authors' machine (not this one)",
+    "date": "published 2024",
+})
+#: Peer timings QUOTED from SPEC §8, median µs per update on the point-mass problem. Not measured by
+#: quadmpc, on another machine than the one a report describes; see :data:`PEERS_SOURCE`.
+PEERS_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
+    "C++ C/GMRES, kmax 5, no bounds": MappingProxyType({5: 3.2, 10: 5.6, 15: 7.8}),
+    "C++ C/GMRES, box, kmax 10": MappingProxyType({5: 8.7, 10: 16.3, 15: 24.6}),
+    "acados SQP-RTI (solver)": MappingProxyType({5: 22.0, 10: 37.0, 15: 54.0}),
+    "IPOPT via CasADi": MappingProxyType({5: 1.8e3, 10: 2.2e3, 15: 2.7e3}),
+})
+#: Where :data:`PEERS_US` comes from: figures quoted from the technical reference, reproduced by nothing here.
+PEERS_SOURCE: Mapping[str, str] = MappingProxyType({
+    "source": "SPEC §8 (quadmpc's technical reference), quoted as written there",
+    "machine": "a 2-core Zen 4 VM, as SPEC §8 states (not this machine)",
+    "date": "measurement date not stated in SPEC §8; quoted into quadmpc on 2026-12-14",
+    "problem": "the SPEC §2 point-mass problem, N = 5/10/15, shooting interval 0.1 s; acados: solver time only",
+    "reproduced": "no: nothing in this repository runs these peers",
+})
+# Which paper column a controller corresponds to (the others have none).
+_PAPER_COLUMN: Mapping[str, str] = MappingProxyType({
+    "improved": "improved C/GMRES (paper)",
+    "improved-python": "improved C/GMRES (paper)",
+    "cgmres": "improved C/GMRES (paper)",
+    "ipopt": "Hamiltonian NMPC (paper)",
+})
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchSettings:
+    """What to benchmark.
+
+    Parameters
+    ----------
+    horizons : tuple of int
+        Horizons N, default (5, 10, 15); each in [1, 500] (the engine's range), no duplicates.
+    kmax : int
+        GMRES iterations per update of the C/GMRES controllers, default 5,
+        in [1, 3 min(N)].
+    controllers : tuple of str
+        Controller names, default :data:`BENCH_CONTROLLERS`; no duplicates.
+    duration : float
+        Flight time of one run, s, default 30, in [dt, 1e7]. Ignored when
+        ``updates`` is given.
+    repeat : int
+        Runs per (controller, N), default 3, in [1, 1000]; the update times
+        of all runs are pooled.
+    plant : {"pointmass", "rigid"}
+        Simulation plant, default ``"pointmass"`` (SPEC §8: the peers were
+        timed on the point-mass problem).
+    dt : float
+        Control period = shooting interval, s, default 0.1, in (0, 10].
+    updates : int or None
+        Updates per run (sets the flight time to ``updates × dt``), for long
+        deadline statistics; default None (from ``duration``); >= 1.
+    deadline_us : float or None
+        Deadline per update, µs: rows report the share of updates over it;
+        default None; > 0.
+    rotorpy : mapping or sequence of (key, value) pairs
+        Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
+        valid values of the ``rotorpy_*`` fields of
+        :class:`quadmpc.experiments.config.TrackSettings`
+        (:func:`quadmpc.experiments.config.rotorpy_fields`), default none given (no
+        wind, issue 10's vehicle); a non-default value needs ``plant =
+        "rotorpy"``. Stored as (key, value) pairs of every option.
+    """
+
+    horizons: tuple = (5, 10, 15)
+    kmax: int = 5
+    controllers: tuple = BENCH_CONTROLLERS
+    duration: float = 30.0
+    repeat: int = 3
+    plant: str = "pointmass"
+    dt: float = 0.1
+    updates: int | None = None
+    deadline_us: float | None = None
+    rotorpy: Any = ()
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            horizons=Seq(Int(lo=HORIZON_RANGE[0], hi=HORIZON_RANGE[1]), unique=True),
+            controllers=Seq(OneOf(CONTROLLER_NAMES), unique=True),
+            kmax=Int(lo=1),
+            dt=Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
+            repeat=Int(lo=1, hi=1000),
+            plant=OneOf(PLANT_NAMES),
+            updates=OrNone(Int(lo=1, hi=10**8)),
+            deadline_us=OrNone(Real(lo=0.0, lo_open=True, unit="µs")),
+        )
+        check_fields(self, duration=Real(lo=self.dt, hi=1e7, unit="s"))
+        if any(c in CGMRES_CONTROLLERS for c in self.controllers):
+            check_kmax("BenchSettings.kmax", self.kmax, n_unknowns=3 * min(self.horizons))
+        object.__setattr__(self, "rotorpy", rotorpy_fields("BenchSettings", self.plant, self.rotorpy))
+        try:
+            require_plant(self.plant)
+        except ImportError as exc:  # rotorpy missing: one line saying how to install it
+            raise ValueError(f"plant {exc}") from None
+
+    @property
+    def flight_time(self) -> float:
+        """Duration of one run, s."""
+        return self.updates * self.dt if self.updates is not None else float(self.duration)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable settings."""
+        out = dataclasses.asdict(self)
+        out["horizons"] = list(self.horizons)
+        out["controllers"] = list(self.controllers)
+        out["rotorpy"] = dict(self.rotorpy)
+        out["flight_time_s"] = self.flight_time
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchReport:
+    """The outcome of :func:`run_bench`.
+
+    Attributes
+    ----------
+    settings : BenchSettings
+    machine : dict
+        :func:`machine_info`.
+    rows : tuple of dict
+        One per (controller, N), in the order run; keys: ``controller``,
+        ``N``, ``kmax``, ``median_us``, ``p95_us``, ``p99_us``, ``p999_us``,
+        ``max_us``, ``kernel_median_us``, ``n_updates``, ``rmse_after_5s_m``,
+        ``ratio_to_ipopt`` (None without an ipopt row at that N),
+        ``over_deadline`` (share of updates over the deadline, None without
+        one), ``fallback_rate``, ``status`` (``"ok"`` or the first bad
+        status among the runs), ``paper_us`` (the paper's Table 1 figure for
+        this controller and N, or None).
+    """
+
+    settings: BenchSettings
+    machine: dict
+    rows: tuple
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document: ``machine``, ``settings``, ``rows`` (measured by this run), and apart
+        from them the quoted ``paper_us``, ``peers_us`` with their ``quoted_sources``."""
+        return {
+            "machine": self.machine,
+            "settings": self.settings.to_dict(),
+            "rows": [dict(r) for r in self.rows],
+            "paper_us": {k: {str(n): v for n, v in d.items()} for k, d in PAPER_TABLE1_US.items()},
+            "peers_us": {k: {str(n): v for n, v in d.items()} for k, d in PEERS_US.items()},
+            "quoted_sources": {"paper_us": dict(PAPER_SOURCE), "peers_us": dict(PEERS_SOURCE)},
+        }
+
+
+# --------------------------------------------------------------------------- machine
+def _cpu_model() -> str | None:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
+def machine_info() -> dict[str, Any]:
+    """Identity of the machine and software the timings were taken on.
+
+    Returns
+    -------
+    dict
+        ``cpu`` (model name from /proc/cpuinfo), ``cores`` (logical CPUs),
+        ``cores_available`` (CPU affinity of this process), ``platform``,
+        ``python``, ``casadi``, ``numpy``, ``compiler`` (the native-kernel
+        toolchain identity, None if no compiler), ``date`` (ISO 8601, UTC).
+    """
+    import casadi
+
+    from quadmpc.engine.codegen import CompilerError, Toolchain
+
+    try:
+        compiler = Toolchain().identity
+    except CompilerError:
+        compiler = None
+    try:
+        available = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        available = os.cpu_count()
+    return {
+        "cpu": _cpu_model(),
+        "cores": os.cpu_count(),
+        "cores_available": available,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+        "compiler": compiler,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+# ----------------------------------------------------------------------------- runs
+def _percentile(values: np.ndarray, q: float) -> float | None:
+    return float(np.percentile(values, q)) if values.size else None
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progress: Any) -> SimResult:
+    """One closed-loop lissajous flight with a freshly built controller."""
+    reference = Lissajous()
+    config = ControllerConfig(name=name, horizon=horizon, kmax=settings.kmax, dt=settings.dt,
+                              reference=reference, params=VehicleParams())
+    controller = make_controller(config)
+    result = simulate(controller, reference, plant, settings.flight_time,
+                      x0=DEFAULT_X0, progress=progress)
+    if result.status is ExitStatus.INTERRUPTED:
+        raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole benchmark, write nothing
+    return result
+
+
+def _row(settings: BenchSettings, name: str, horizon: int, runs: Sequence[SimResult]) -> dict[str, Any]:
+    """Statistics of the pooled update times of ``runs``."""
+    update_us = np.concatenate([r.records.update_ns for r in runs]).astype(np.float64) / 1e3
+    kernel_us = np.concatenate([r.records.solver_ns for r in runs]).astype(np.float64) / 1e3
+    metrics = [compute_metrics(r) for r in runs]
+    rmse = [m["rmse_after_5s_m"] for m in metrics if math.isfinite(m["rmse_after_5s_m"])]
+    fallbacks = sum(m["fallbacks"] for m in metrics)
+    bad = [r for r in runs if r.status.value != "ok"]
+    paper = _PAPER_COLUMN.get(name)
+    return {
+        "controller": name,
+        "N": horizon,
+        "kmax": settings.kmax if name in CGMRES_CONTROLLERS else None,
+        "median_us": _percentile(update_us, 50),
+        "p95_us": _percentile(update_us, 95),
+        "p99_us": _percentile(update_us, 99),
+        "p999_us": _percentile(update_us, 99.9),
+        "max_us": float(update_us.max()) if update_us.size else None,
+        "kernel_median_us": _percentile(kernel_us, 50),
+        "n_updates": int(update_us.size),
+        "rmse_after_5s_m": float(np.median(rmse)) if rmse else None,
+        "ratio_to_ipopt": None,
+        "over_deadline": (
+            float(np.mean(update_us > settings.deadline_us)) if settings.deadline_us is not None and update_us.size
+            else None
+        ),
+        "fallback_rate": fallbacks / update_us.size if update_us.size else None,
+        "status": bad[0].status.value if bad else "ok",
+        "message": bad[0].message if bad else "",
+        "paper_us": PAPER_TABLE1_US[paper].get(horizon) if paper else None,
+    }
+
+
+def run_bench(
+    settings: BenchSettings,
+    *,
+    on_row: Callable[[dict], None] | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> BenchReport:
+    """Fly every (N, controller) ``repeat`` times and tabulate the update times.
+
+    Parameters
+    ----------
+    settings : BenchSettings
+    on_row : callable, optional
+        Called with each row as soon as it is measured (before the ratios to
+        ipopt, which need the whole N, are filled in).
+    progress : callable, optional
+        ``progress(k, K)`` after every update of every run, passed to
+        :func:`quadmpc.quadrotor.sim.simulate` (it runs outside the timed update).
+
+    Returns
+    -------
+    BenchReport
+
+    Raises
+    ------
+    quadmpc.engine.codegen.CompilerError
+        If a native kernel cannot be built.
+    """
+    machine = machine_info()
+    # One compiled plant for every run (its buffers are reused run after run).
+    plant = make_plant(settings.plant, VehicleParams(), settings.dt, **rotorpy_plant_kwargs(settings.rotorpy)).compile()
+    rows: list[dict[str, Any]] = []
+    for horizon in settings.horizons:
+        for name in settings.controllers:
+            runs = [_one_run(settings, name, horizon, plant, progress) for _ in range(settings.repeat)]
+            row = _row(settings, name, horizon, runs)
+            rows.append(row)
+            if on_row is not None:
+                on_row(dict(row))
+    # Ratios only against ipopt measured in this same benchmark run, so that
+    # both numbers come from the same machine state.
+    ipopt = {r["N"]: r["median_us"] for r in rows if r["controller"] == "ipopt"}
+    for r in rows:
+        base = ipopt.get(r["N"])
+        if base and r["median_us"] is not None:
+            r["ratio_to_ipopt"] = r["median_us"] / base
+    for r in rows:
+        for key, value in r.items():
+            if isinstance(value, float):
+                r[key] = _finite_or_none(value)
+    return BenchReport(settings=settings, machine=machine, rows=tuple(rows))
+
+
+# ---------------------------------------------------------------------------- output
+def _fmt(value: Any, digits: int = 1, scale: float = 1.0) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        v = value * scale
+        return f"{v:.{digits}f}" if abs(v) < 1e5 else f"{v:.3g}"
+    return str(value)
+
+
+def _fmt_us(value: float | None) -> str:
+    """µs with a sensible number of digits (1.2 / 12.3 / 1234)."""
+    if value is None:
+        return "–"
+    if value < 10:
+        return f"{value:.2f}"
+    if value < 1000:
+        return f"{value:.1f}"
+    return f"{value:.0f}"
+
+
+def render_markdown(report: BenchReport) -> str:
+    """The report as Markdown: the measurements, then the paper and the peers.
+
+    Returns
+    -------
+    str
+    """
+    s = report.settings
+    m = report.machine
+    lines = [
+        "# quadmpc bench — time per control update (paper Table 1)",
+        "",
+        "## Measured by this run",
+        "",
+        f"Machine: {m.get('cpu')}, {m.get('cores')} cores ({m.get('cores_available')} available); "
+        f"Python {m.get('python')}, CasADi {m.get('casadi')}, numpy {m.get('numpy')}; "
+        f"compiler {m.get('compiler')}; {m.get('date')}.",
+        "",
+        f"Closed-loop lissajous on the {s.plant} plant"
+        + (f" ({describe_rotorpy(s.rotorpy)})" if s.plant == "rotorpy" else "")
+        + f", {s.flight_time:g} s per run (Δt = {s.dt:g} s), "
+        f"{s.repeat} run(s) per row, update times pooled; k_max = {s.kmax} for the C/GMRES controllers.",
+        "",
+    ]
+    deadline = s.deadline_us is not None
+    head = ["controller", "N", "kmax", "median µs", "p95 µs", "p99 µs", "p99.9 µs", "max µs",
+            "kernel median µs", "updates", "RMSE > 5 s [mm]", "× ipopt", "paper µs (quoted)"]
+    if deadline:
+        head.append(f"over {s.deadline_us:g} µs")
+    head.append("status")
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in report.rows:
+        cells = [
+            r["controller"], str(r["N"]), _fmt(r["kmax"]), _fmt_us(r["median_us"]), _fmt_us(r["p95_us"]),
+            _fmt_us(r["p99_us"]), _fmt_us(r["p999_us"]), _fmt_us(r["max_us"]), _fmt_us(r["kernel_median_us"]),
+            str(r["n_updates"]), _fmt(r["rmse_after_5s_m"], 3, 1e3),
+            "–" if r["ratio_to_ipopt"] is None else f"{r['ratio_to_ipopt']:.3g}", _fmt_us(r["paper_us"]),
+        ]
+        if deadline:
+            cells.append("–" if r["over_deadline"] is None else f"{100 * r['over_deadline']:.3g} %")
+        cells.append(r["status"])
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "`median µs` is the wall time of the controller's update alone (Python call included); "
+        "`kernel median µs` the time inside the native kernel (IPOPT: its own wall time).",
+        "",
+        "## Quoted figures — not measured by this run, not on this machine",
+        "",
+    ]
+    for title, values, source in (("Paper (µs per update)", PAPER_TABLE1_US, PAPER_SOURCE),
+                                  ("Peers (median µs per update)", PEERS_US, PEERS_SOURCE)):
+        columns = list(values)
+        lines.append(f"{title}: " + "; ".join(f"{k} {v}" for k, v in source.items()) + ".")
+        lines += ["", "| N | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 1)]
+        for n in s.horizons:
+            lines.append(f"| {n} | " + " | ".join(_fmt_us(values[c].get(n)) for c in columns) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def report_json(report: BenchReport) -> str:
+    """:meth:`BenchReport.to_dict` as strict JSON text, newline-terminated."""
+    return json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n"
+
+
+def write_json(report: BenchReport, path: PathLike) -> None:
+    """Write :func:`report_json`, atomically."""
+    atomic_write_text(path, report_json(report))
+
+
+def write_markdown(report: BenchReport, path: PathLike) -> None:
+    """Write :func:`render_markdown`, atomically."""
+    atomic_write_text(path, render_markdown(report))

@@ -1,0 +1,392 @@
+"""One closed-loop scenario flown by one or several controllers: what ``quadmpc track`` does.
+
+:func:`fly` flies one controller on the scenario of a
+:class:`~quadmpc.experiments.config.TrackSettings`; :func:`run_track` flies the main
+controller and every ``compare`` one and returns a :class:`TrackRun`;
+:func:`write_track` writes its result files, figures (and animation) into a
+staged folder that replaces ``out`` only when complete. The command line
+(:mod:`quadmpc.cli.track`) only parses options and prints.
+
+Files in ``out``: ``<controller>.npz``, ``<controller>.csv`` and
+``<controller>.summary.json`` per controller, ``summary.json`` (the
+:func:`track_summary` document), the figures :data:`TRACK_FIGURES` as PNG
+and ``trajectory.gif`` when animated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence, Union
+
+from quadmpc.experiments.config import CGMRES_CONTROLLERS, PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES, TrackSettings
+from quadmpc.quadrotor.disturbances import Disturbance
+from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
+from quadmpc.quadrotor.references import Reference
+from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
+from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT, simulate
+
+__all__ = [
+    "TRACK_FIGURES",
+    "TRACK_OUTPUTS",
+    "TrackRun",
+    "fly",
+    "preflight",
+    "run_label",
+    "run_track",
+    "scenario_title",
+    "summary_json",
+    "track_summary",
+    "track_table",
+    "write_track",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Figures written by ``track`` (keys of :data:`quadmpc.experiments.plotting.FIGURES`; paper figure numbers in the docs).
+TRACK_FIGURES: tuple[str, ...] = (
+    "trajectory_3d", "position_errors", "inputs", "velocities", "attitude", "update_times",
+)  # fmt: skip
+
+
+def fly(
+    settings: TrackSettings,
+    name: str,
+    *,
+    reference: Reference | None = None,
+    disturbance: Disturbance | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> SimResult:
+    """Fly the scenario of ``settings`` with controller ``name``.
+
+    Parameters
+    ----------
+    settings : TrackSettings
+        The scenario (N, k_max and the other controller settings apply to
+        ``name``).
+    name : str
+        Controller name.
+    reference : Reference, optional
+        Already built reference (default ``settings.reference()``).
+    disturbance : Disturbance, optional
+        Gusts (default ``settings.disturbance()``).
+    progress : callable, optional
+        ``progress(k, K)`` after every update, passed to :func:`quadmpc.quadrotor.sim.simulate`.
+
+    Returns
+    -------
+    SimResult
+        Whatever its status; ``info`` carries the controller's description.
+
+    Raises
+    ------
+    quadmpc.experiments.config.SettingError
+        For an invalid combination of settings.
+    quadmpc.engine.codegen.CompilerError
+        If a native kernel cannot be built.
+    """
+    reference = reference if reference is not None else settings.reference()
+    controller = settings.make_controller(name, reference)
+    return simulate(
+        controller,
+        reference,
+        settings.make_plant(name),
+        settings.duration,
+        x0=settings.initial_state(),
+        disturbance=disturbance if disturbance is not None else settings.disturbance(),
+        progress=progress,
+    )
+
+
+def _vector(values: Any) -> str:
+    return "(" + ", ".join(f"{float(v):.4g}" for v in values) + ")"
+
+
+def preflight(settings: TrackSettings, reference: Reference) -> None:
+    """Reject a scenario that cannot be flown, before anything is compiled.
+
+    Checks, at every controller instant ``k·Δt`` of the flight (Δt the update period): the
+    reference is finite; the feed-forward force ``m (a_r + g e3)`` that the
+    reference needs (true mass, SPEC §1) lies inside every controller's
+    input box; and the start ``x0`` is within
+    :data:`quadmpc.quadrotor.sim.DIVERGENCE_LIMIT` of the reference's start (farther,
+    the simulator stops the run as diverged at once).
+
+    Parameters
+    ----------
+    settings : TrackSettings
+    reference : Reference
+        ``settings.reference()``.
+
+    Raises
+    ------
+    quadmpc.experiments.config.SettingError
+        Key ``x0``, ``reference_csv`` or ``trajectory``, saying what would be
+        needed.
+    """
+    import numpy as np
+
+    from quadmpc.experiments.config import SettingError
+
+    key = "reference_csv" if settings.reference_csv is not None else "trajectory"
+    source = f"the reference {settings.reference_csv}" if settings.reference_csv is not None else (
+        f"the {settings.trajectory} reference")
+    period = settings.update_period
+    K = max(int(math.ceil(settings.duration / period - 1e-9)), 1)
+    times = period * np.arange(K + 1)
+    with np.errstate(all="ignore"):
+        try:
+            sample = reference.evaluate(times)
+        except (ValueError, OverflowError, FloatingPointError) as exc:
+            raise SettingError(key, f"{source} is not finite: {str(exc).strip().splitlines()[0]} (are the "
+                                    "waypoints within a sane range?)") from None
+        bad = ~(np.all(np.isfinite(sample.p), axis=1) & np.all(np.isfinite(sample.v), axis=1)
+                & np.all(np.isfinite(sample.a), axis=1) & np.isfinite(sample.yaw))
+    if bad.any():
+        t_bad = float(times[int(np.argmax(bad))])
+        raise SettingError(key, f"{source} is not finite at t = {t_bad:g} s (position, velocity or "
+                                "acceleration overflows: are the waypoints within a sane range?)")
+    params = settings.plant_params()
+    force = params.mass * (sample.a + np.array([0.0, 0.0, params.gravity]))
+    for name in settings.controllers:
+        if name in PLANT_CONTROLLERS:
+            continue  # rotorpy's SE3 has no input box
+        config = settings.controller_config(name, reference)
+        lo, hi = np.asarray(config.u_min, dtype=float), np.asarray(config.u_max, dtype=float)
+        excess = np.maximum(lo - force, force - hi)  # > 0 outside the box, N
+        if np.any(excess > 0.0):
+            k, axis = np.unravel_index(int(np.argmax(excess)), excess.shape)
+            raise SettingError(key, (
+                f"{source} needs a force m(a_r + g e3) of {force[k, axis]:.4g} N on axis {'xyz'[axis]} at "
+                f"t = {times[k]:g} s, outside the input box [{lo[axis]:g}, {hi[axis]:g}] N of {name}: "
+                "slow it down or enlarge the box"))
+    start = np.asarray(settings.x0, dtype=float)
+    diff = start - sample.p[0]
+    scale = float(np.max(np.abs(diff)))
+    distance = scale * float(np.linalg.norm(diff / scale)) if scale > 0.0 else 0.0
+    if not math.isfinite(distance) or distance > DIVERGENCE_LIMIT:
+        raise SettingError("x0", (
+            f"x0 = {_vector(start)} m is {distance:.4g} m from the reference start {_vector(sample.p[0])} m; "
+            f"a run whose position error exceeds {DIVERGENCE_LIMIT:g} m is stopped as diverged, "
+            f"so start within {DIVERGENCE_LIMIT:g} m of it"))
+
+
+def run_label(settings: TrackSettings, name: str) -> str:
+    """``improved (N=10, kmax=5)``: the controller with only the settings that apply to it."""
+    if name in CGMRES_CONTROLLERS:
+        horizon = "adaptive N from " if settings.adaptive and name != "mcgmres" else "N="
+        return f"{name} ({horizon}{settings.horizon}, kmax={settings.kmax})"
+    if name == "se3":
+        return "se3 (rotorpy's SE3Control, 1 kHz)"
+    return name if name == "smc" else f"{name} (N={settings.horizon})"
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackRun:
+    """The flights of one ``track`` scenario.
+
+    Attributes
+    ----------
+    settings : TrackSettings
+    results : mapping controller name -> SimResult
+        In flight order, the main controller first. After an interrupted
+        flight the later controllers are not flown.
+    """
+
+    settings: TrackSettings
+    results: Mapping[str, SimResult]
+    reference: Reference | None = None
+
+    @property
+    def waypoints(self) -> Any:
+        """Waypoint positions (n, 3), m, of a CSV reference; None for an analytic one."""
+        positions = getattr(self.reference, "positions", None)
+        return None if positions is None else [list(p) for p in positions]
+
+    @property
+    def interrupted(self) -> str | None:
+        """Name of the controller whose flight was interrupted (Ctrl-C), else None."""
+        for name, result in self.results.items():
+            if result.status is ExitStatus.INTERRUPTED:
+                return name
+        return None
+
+    @property
+    def failed(self) -> dict[str, SimResult]:
+        """The runs that did not reach their end (status other than ``ok``)."""
+        return {name: r for name, r in self.results.items() if r.status is not ExitStatus.OK}
+
+
+def run_track(
+    settings: TrackSettings,
+    *,
+    reference: Reference | None = None,
+    on_start: Callable[[str], Any] | None = None,
+    on_done: Callable[[str, SimResult], Any] | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> TrackRun:
+    """Fly every controller of ``settings`` on its scenario.
+
+    Parameters
+    ----------
+    settings : TrackSettings
+    reference : Reference, optional
+        Already built (and validated) reference, default ``settings.reference()``.
+    on_start, on_done : callable, optional
+        ``on_start(name)`` before and ``on_done(name, result)`` after each flight.
+    progress : callable, optional
+        ``progress(k, K)`` after every update (see :func:`fly`).
+
+    Returns
+    -------
+    TrackRun
+        Flying stops at the first interrupted run.
+    """
+    reference = reference if reference is not None else settings.reference()
+    results: dict[str, SimResult] = {}
+    for name in settings.controllers:
+        if on_start is not None:
+            on_start(name)
+        result = fly(settings, name, reference=reference, progress=progress)
+        results[name] = result
+        if on_done is not None:
+            on_done(name, result)
+        if result.status is ExitStatus.INTERRUPTED:
+            break
+    return TrackRun(settings=settings, results=results, reference=reference)
+
+
+def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
+    """The ``summary.json`` (and ``--json``) document.
+
+    The main controller's SPEC §9 metrics sit at the top level, every run's
+    (with its status and message) under ``runs``; ``status`` is the first
+    failed run's status, else ``ok``; ``main_status`` the main controller's.
+    """
+    runs = {}
+    for name, r in run.results.items():
+        runs[name] = {"controller": name, "status": r.status.value, "message": r.message, **{
+            k: v for k, v in compute_metrics(r).items() if k != "status"}}
+    main = runs[run.settings.controller]
+    bad = [r for r in runs.values() if r["status"] != "ok"]
+    return {
+        **main,
+        "status": bad[0]["status"] if bad else "ok",
+        "main_status": main["status"],
+        "settings": run.settings.to_dict(),
+        "out": None if out is None else str(out),
+        "runs": runs,
+    }
+
+
+def scenario_title(settings: TrackSettings) -> str:
+    """A short description of the scenario for figure titles: ``lissajous, rigid plant, 30 s``."""
+    reference = (Path(settings.reference_csv).name if settings.reference_csv is not None else settings.trajectory)
+    parts = [reference, f"{settings.plant} plant", f"{settings.duration:g} s"]
+    if settings.wind != "none":
+        parts.append(f"{settings.wind} gusts")
+    if settings.mass_scale != 1.0 or settings.inertia_scale != 1.0:
+        parts.append(f"mass ×{settings.mass_scale:g}, inertia ×{settings.inertia_scale:g}")
+    return ", ".join(parts)
+
+
+def summary_json(summary: Mapping[str, Any]) -> str:
+    """``summary`` as strict JSON text (non-finite numbers become null), newline-terminated."""
+    return json.dumps(strict_json(summary), indent=2, allow_nan=False) + "\n"
+
+
+def _fmt(value: Any, scale: float = 1.0, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value * scale:.{digits}f}"
+
+
+def _table(rows: Sequence[Sequence[str]], header: Sequence[str]) -> str:
+    """A plain aligned text table."""
+    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows)]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    return "\n".join(lines)
+
+
+def track_table(summary: Mapping[str, Any]) -> str:
+    """A plain text table of the runs of a :func:`track_summary`, one row per controller."""
+    rows = []
+    for name, m in summary["runs"].items():
+        rows.append([
+            name, m["status"], _fmt(m["rmse_m"], 1e3), _fmt(m["rmse_after_5s_m"], 1e3),
+            _fmt(m["closed_loop_cost"], 1.0, 3), _fmt(m["fallback_rate"], 100.0, 1),
+            _fmt(m["median_update_us"], 1.0, 1), _fmt(m["p99_update_us"], 1.0, 1),
+            _fmt(m["max_update_us"], 1.0, 1), str(m["bound_violations"]),
+        ])
+    header = ["controller", "status", "RMSE[mm]", "RMSE>5s[mm]", "cost", "fallback[%]",
+              "median[us]", "p99[us]", "max[us]", "violations"]
+    return _table(rows, header)
+
+
+#: Files an earlier ``track`` may have written into the folder: a new one replaces or removes them.
+TRACK_OUTPUTS: tuple[str, ...] = tuple(
+    f"{name}{suffix}" for name in TRACK_CONTROLLER_NAMES for suffix in (".npz", ".csv", ".summary.json")
+) + tuple(f"{name}.png" for name in TRACK_FIGURES) + ("summary.json", "trajectory.gif")
+
+
+def write_track(
+    run: TrackRun,
+    out: PathLike,
+    summary: Mapping[str, Any],
+    *,
+    animate: bool = False,
+    json_path: PathLike | None = None,
+    animate_progress: Callable[[int, int], Any] | None = None,
+) -> Path:
+    """Write the results, figures and summary of ``run`` into the folder ``out``.
+
+    Everything goes into a staged sibling folder that replaces ``out`` only
+    when complete (:func:`quadmpc.engine.io.staged_directory`). In an existing
+    ``out`` the files of an earlier ``track`` (:data:`TRACK_OUTPUTS`: e.g.
+    the results of a ``--compare`` controller not flown this time) are
+    removed, other files are kept. ``json_path`` (the summary once more,
+    written atomically) is written last inside the staging, so a failure there
+    leaves ``out`` as it was.
+
+    Parameters
+    ----------
+    run : TrackRun
+    out : str or os.PathLike
+    summary : mapping
+        The :func:`track_summary` document.
+    animate : bool
+        Also write ``trajectory.gif`` of the main controller.
+    json_path : str or os.PathLike, optional
+        Another file receiving the summary.
+    animate_progress : callable, optional
+        ``progress(k, K)`` after every animation frame.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+    """
+    from quadmpc.experiments.plotting import animate_trajectory, write_figures
+    from quadmpc.quadrotor.results import save_csv, save_npz, save_summary_json
+
+    out = Path(out)
+    text = summary_json(summary)
+    main = run.settings.controller
+    with staged_directory(out, clean=TRACK_OUTPUTS) as stage:
+        for name, result in run.results.items():
+            save_npz(result, stage / f"{name}.npz")
+            save_csv(result, stage / f"{name}.csv")
+            save_summary_json(result, stage / f"{name}.summary.json")
+        write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
+                      waypoints=run.waypoints)
+        if animate:
+            animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
+        atomic_write_text(stage / "summary.json", text)
+        if json_path is not None:
+            atomic_write_text(json_path, text)
+    return out

@@ -1,0 +1,110 @@
+"""The one controller interface every controller of quadmpc implements.
+
+Controllers are built from frozen settings, ``reset(x0, t0)`` before a run,
+then ``step(t, x)`` once per control period returns the world force to apply.
+Every update leaves a record (‖F‖, iterations, fallback code, horizon,
+update time) that the simulator collects through ``records()``. A controller
+never returns a non-finite input or one outside its box; when it cannot
+compute one it falls back to a safe law and says so in the record's
+``fallback`` code (see :mod:`quadmpc.quadrotor.results`).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from quadmpc.engine.recording import RecordBuffer
+from quadmpc.quadrotor.results import UpdateRecords
+from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
+
+
+def validate_state(x0, name: str = "x0") -> np.ndarray:
+    """Check a (6,) state [p; v] (m, m/s) and return it as a float array.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape or non-finite entries.
+    """
+    arr = np.asarray(x0, dtype=float)
+    if arr.shape != (6,):
+        raise ValueError(f"{name} must be the (6,) state [p; v] in m and m/s, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+class Controller(abc.ABC):
+    """Abstract controller.
+
+    Attributes
+    ----------
+    name : str
+        Registry name (e.g. ``"improved"``).
+    dt : float
+        Control period in s.
+    u_min, u_max : (3,) arrays
+        Box of the applied world force in N.
+    """
+
+    name: str = "controller"
+
+    def __init__(self) -> None:
+        self._records = RecordBuffer()
+
+    def _configure(self, dt: float, u_min, u_max, hover_force: float) -> None:
+        """Record the control period (s), the force box (N) and the safe hover input.
+
+        Every controller calls this once at construction; the box arrays are
+        read-only so that no caller can widen a controller's bounds.
+        """
+        self._dt = float(dt)
+        self._u_min = np.array(u_min, dtype=float)
+        self._u_max = np.array(u_max, dtype=float)
+        self._hover = np.clip(np.array([0.0, 0.0, hover_force]), self._u_min, self._u_max)
+        for a in (self._u_min, self._u_max, self._hover):
+            a.setflags(write=False)
+
+    @property
+    def dt(self) -> float:
+        """Control period in s."""
+        return self._dt
+
+    @property
+    def u_min(self) -> np.ndarray:
+        """(3,) lower bound of the applied force, N."""
+        return self._u_min
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """(3,) upper bound of the applied force, N."""
+        return self._u_max
+
+    @property
+    def hover_input(self) -> np.ndarray:
+        """(3,) the bounded hover force m g e3 (N): the safe law without a usable state."""
+        return self._hover
+
+    @abc.abstractmethod
+    def reset(self, x0, t0: float = 0.0) -> None:
+        """Prepare a run from state ``x0`` (6,) at time ``t0`` (s); clears the records."""
+
+    @abc.abstractmethod
+    def step(self, t: float, x) -> np.ndarray:
+        """One control update at time ``t`` (s) and measured state ``x`` (6,).
+
+        Returns
+        -------
+        u : (3,) array
+            World force to apply over the next period, N; finite and inside the box.
+        """
+
+    def records(self) -> UpdateRecords:
+        """Per-update records since the last ``reset``."""
+        return self._records.freeze()
+
+    def describe(self) -> dict:
+        """JSON-serialisable description (name, settings) for result files."""
+        return {"controller": self.name}

@@ -1,0 +1,290 @@
+"""Registry of named controllers, so the CLI and the benchmarks pick them by name.
+
+=================  ==================================================================
+name               configuration
+=================  ==================================================================
+improved           the paper's scheme: smoothing ρ = 1, log barrier with ε
+                   continuation, C/GMRES (fused native update), Lyapunov check
+                   ``strict`` (Algorithm 2, lines 9–10); adaptive N on request
+improved-python    the same through the readable numpy driver
+cgmres             ``improved`` with the Lyapunov check off: the pure NMPC
+mcgmres            Shen et al. 2017 (the paper's ref. [28]) as a configuration of
+                   the same code: ρ = 0, fixed ε (no continuation), plain FDGMRES
+                   (no preconditioner), fixed N, no fallback, first input
+                   clipped to the box
+ipopt              the same OCP, bounds hard, solved to convergence by IPOPT
+                   (the paper's Table 1 "Hamiltonian-based NMPC")
+smc                ζ_aux (fixed-time integral sliding mode) alone
+=================  ==================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from quadmpc.quadrotor.controller import Controller
+from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.references import Lissajous, Reference
+from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
+from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings, SmcSettings
+from quadmpc.engine.validation import Real, Vector
+
+CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
+#: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
+#: the last period's prediction error each update (settles in a few periods
+#: without passing the measurement noise straight into the model).
+OFFSET_FREE_GAIN = 0.5
+#: Values of :attr:`ControllerConfig.first_interval`.
+FIRST_INTERVALS = ("step", "update")
+# Relative tolerance of the rate checks (1/rate against δ and the inner step).
+_RATE_RTOL = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    """What every named controller is built from.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLER_NAMES`.
+    horizon : int
+        N, default 10, in [1, 500] (``Ocp.horizon``, the engine's range).
+    kmax : int
+        GMRES iterations per update (the paper's d_max), default 5, in [1, 3N].
+    dt : float
+        Shooting interval δ of the prediction in s, default 0.1, in (0, 10];
+        also the update period when ``rate`` is None (the paper: Δt = δ).
+    rate : float or None
+        Update rate 1/Δt in Hz, set apart from δ (e.g. 100): the controller
+        is called every Δt = 1/rate s while it predicts over N intervals of δ.
+        Default None = 1/δ (today's timing, results unchanged). Valid: finite,
+        > 0 and not slower than the shooting interval (1/rate ≤ δ, relative
+        tolerance 1e-9); that it divides the inner-loop rate into a whole
+        number of inner steps is checked with the plant
+        (:func:`check_rate`).
+    first_interval : {"step", "update"}
+        Length of the prediction's first interval: ``step`` (default) = δ, the
+        uniform grid; ``update`` = the update period Δt (``Ocp.first_step``),
+        so that u_0 is the input of exactly the time it is applied (beyond
+        the paper; identical to ``step`` when Δt = δ).
+    reference : Reference
+        Trajectory, default the paper's lissajous.
+    params : VehicleParams
+        Vehicle of the prediction model.
+    u_min, u_max : tuple of 3 float
+        Force box in N, default (−8, −8, 2) and (8, 8, 22).
+    discretization : {"euler", "rk4"}
+        Prediction model, default ``euler``.
+    jvp : {"fd", "ad"} or None
+        Products F_U v; None = the configuration's own (``fd``).
+    lyapunov : {"strict", "ball", "off"} or None
+        Override of the contraction-check rule (None = the configuration's own).
+    adaptive : bool
+        Adaptive horizon N ∈ {5, 10, 15} (improved/cgmres only), default False.
+    offset_free : bool
+        Offset-free prediction with an estimated acceleration bias (beyond
+        the paper; C/GMRES controllers only), default False: the one-step
+        estimate of ``CgmresSettings.disturbance_gain``.
+    Q : tuple of 6 float or None
+        Stage weights on the [p; v] error (``Ocp.Q``); None = the paper's
+        ``diag(100, 100, 320, 300, 340, 160)``.
+    rho : float or None
+        Smoothing weight ρ (``Ocp.rho``); None = the configuration's own (1,
+        0 for ``mcgmres``).
+    estimator : EstimatorSettings or None
+        Offset-free prediction through the Kalman filter on [p, v, d] of
+        :mod:`quadmpc.quadrotor.estimation` (C/GMRES controllers only; not with
+        ``offset_free``). Default None (off).
+    model_drag : tuple of 3 float
+        Linear drag D (world x, y, z), N·s/m, in the C/GMRES prediction
+        model ``v̇ = u/m − g e3 + d − D∘v/m``, its Lyapunov check and ζ_aux
+        (a runtime parameter of the engine: nothing recompiles; beyond the
+        paper). Default (0, 0, 0) = the paper's model (its kernel is described
+        without the term, ``CgmresSettings.model_drag``); each in [0, 100];
+        C/GMRES controllers only. With ``estimator``, the filter's
+        own drag that the prediction does not carry is held over the horizon
+        as a bias (:meth:`DisturbanceObserver.prediction_bias`).
+    smc_gains : SmcSettings or None
+        Gains of ζ_aux: the auxiliary law of the C/GMRES controllers'
+        Lyapunov check (``CgmresSettings.smc``) and the law of ``smc``
+        (``SmcControllerSettings.gains``); not for ``ipopt``. Default None =
+        the paper's :class:`SmcSettings` (k1 = k2 = 4, ...).
+    """
+
+    name: str = "improved"
+    horizon: int = 10
+    kmax: int = 5
+    dt: float = 0.1
+    rate: float | None = None
+    first_interval: str = "step"
+    reference: Reference = dataclasses.field(default_factory=Lissajous)
+    params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
+    u_min: tuple = (-8.0, -8.0, 2.0)
+    u_max: tuple = (8.0, 8.0, 22.0)
+    discretization: str = "euler"
+    jvp: str | None = None
+    lyapunov: str | None = None
+    adaptive: bool = False
+    offset_free: bool = False
+    Q: tuple | None = None
+    rho: float | None = None
+    estimator: EstimatorSettings | None = None
+    model_drag: tuple = (0.0, 0.0, 0.0)
+    smc_gains: SmcSettings | None = None
+
+    def __post_init__(self):
+        if self.name not in CONTROLLER_NAMES:
+            raise ValueError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.name!r}")
+        if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
+            raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
+        if self.offset_free and self.name in ("ipopt", "smc"):
+            raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
+        if self.first_interval not in FIRST_INTERVALS:
+            raise ValueError(f"first_interval must be one of {FIRST_INTERVALS}, got {self.first_interval!r}")
+        if self.rate is not None:
+            update_period(self.rate, self.dt)  # ValueError naming `rate`
+            object.__setattr__(self, "rate", float(self.rate))
+        if self.estimator is not None:
+            if not isinstance(self.estimator, EstimatorSettings):
+                raise ValueError(f"estimator must be an EstimatorSettings or None, got {type(self.estimator).__name__}")
+            if self.name in ("ipopt", "smc"):
+                raise ValueError(f"estimator is available for the C/GMRES controllers, not {self.name!r}")
+            if self.offset_free:
+                raise ValueError("estimator and offset_free are two estimators of the same bias: choose one")
+            # The bandwidth's range depends on the update period: check it now.
+            DisturbanceObserver(self.estimator, self.params, self.update_period)
+        drag = Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3).check("model_drag", self.model_drag)
+        object.__setattr__(self, "model_drag", tuple(float(v) for v in drag))
+        if any(self.model_drag) and self.name in ("ipopt", "smc"):
+            raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
+        if self.smc_gains is not None:
+            if not isinstance(self.smc_gains, SmcSettings):
+                raise ValueError(f"smc_gains must be an SmcSettings or None, got {type(self.smc_gains).__name__}")
+            if self.name == "ipopt":
+                raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
+        if self.adaptive and self.horizon not in (5, 10, 15):
+            raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
+        # Validate everything now (the OCP, then the controller's own settings such
+        # as kmax in [1, 3N]), with their own messages, rather than at make_controller.
+        self.settings()
+
+    @property
+    def update_period(self) -> float:
+        """The update period Δt in s: 1/rate, or δ when ``rate`` is None."""
+        return self.dt if self.rate is None else update_period(self.rate, self.dt)
+
+    def ocp(self) -> Ocp:
+        """The OCP description of this configuration."""
+        return Ocp(
+            horizon=self.horizon,
+            step=self.dt,
+            first_step=self.update_period if self.first_interval == "update" else None,
+            rho=(0.0 if self.name == "mcgmres" else 1.0) if self.rho is None else self.rho,
+            **({} if self.Q is None else {"Q": self.Q}),
+            u_min=self.u_min,
+            u_max=self.u_max,
+            discretization=self.discretization,
+            params=self.params,
+            reference=self.reference,
+        )
+
+    def settings(self):
+        """The frozen settings object of the underlying controller class."""
+        ocp = self.ocp()
+        if self.name == "ipopt":
+            return IpoptSettings(ocp=ocp, dt=self.update_period, name=self.name)
+        if self.name == "smc":
+            return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.update_period,
+                                         u_min=self.u_min, u_max=self.u_max, name=self.name,
+                                         **({} if self.smc_gains is None else {"gains": self.smc_gains}))
+        common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
+                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
+                      model_drag=any(v != 0.0 for v in self.model_drag),
+                      **({} if self.smc_gains is None else {"smc": self.smc_gains}))
+        if self.name == "mcgmres":
+            # Same update timing as `improved` (correction at the measured state):
+            # with the literal predictor and ρ = 0 the continuation oscillates
+            # and diverges at Δt = 0.1 s (README, "Interpretations").
+            return CgmresSettings(**common, lyapunov=self.lyapunov or "off", predictor=False,
+                                  preconditioner="none", eps0=1e-3, eps_min=1e-3)
+        lyap = self.lyapunov or ("off" if self.name == "cgmres" else "strict")
+        return CgmresSettings(**common, lyapunov=lyap, path="python" if self.name == "improved-python" else "fused",
+                              adaptive=AdaptiveHorizon() if self.adaptive else None)
+
+
+def update_period(rate, shooting_interval: float) -> float:
+    """Update period Δt = 1/rate (s) of an update rate in Hz, validated against δ.
+
+    Parameters
+    ----------
+    rate : float
+        Update rate, Hz; finite, > 0, with 1/rate ≤ ``shooting_interval``
+        (relative tolerance 1e-9).
+    shooting_interval : float
+        δ, s.
+
+    Raises
+    ------
+    ValueError
+        Naming ``rate`` and its valid range.
+    """
+    valid = f"a finite number of Hz >= 1/δ = {1.0 / shooting_interval:g} Hz (not slower than the shooting interval δ = {shooting_interval:g} s)"
+    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
+        raise ValueError(f"rate must be {valid}, got {rate!r}")
+    r = float(rate)
+    if not (math.isfinite(r) and r > 0.0) or 1.0 / r > shooting_interval * (1.0 + _RATE_RTOL):
+        raise ValueError(f"rate must be {valid}, got {rate!r}")
+    return 1.0 / r
+
+
+def check_rate(rate, inner_dt: float) -> int:
+    """Inner steps per update, ``1/(rate·inner_dt)``: ValueError unless a whole number ≥ 1.
+
+    Parameters
+    ----------
+    rate : float
+        Update rate, Hz (> 0).
+    inner_dt : float
+        Inner-loop step of the plant, s (> 0).
+
+    Returns
+    -------
+    int
+        Inner steps per update (the controller is called every that many inner steps).
+
+    Raises
+    ------
+    ValueError
+        Naming ``rate`` when it does not divide the inner-loop rate 1/inner_dt
+        into a whole number of steps (or is faster than it).
+    """
+    inner_rate = 1.0 / float(inner_dt)
+    ratio = inner_rate / float(rate)
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > _RATE_RTOL * max(1.0, ratio):
+        raise ValueError(
+            f"rate ({float(rate):g} Hz) must divide the inner-loop rate ({inner_rate:g} Hz) into a whole number "
+            f"of inner steps and be at most that rate; got inner rate / rate = {ratio:g}"
+        )
+    return n
+
+
+def make_controller(config: ControllerConfig, build_dir=None) -> Controller:
+    """Build the controller of ``config`` (compiling or reusing its native kernels)."""
+    settings = config.settings()
+    if config.name == "ipopt":
+        return IpoptController(settings)
+    if config.name == "smc":
+        return SmcController(settings, build_dir=build_dir)
+    controller = CgmresController(settings, build_dir=build_dir)
+    controller.set_drag(config.model_drag)
+    if config.estimator is not None:
+        return OffsetFreeController(controller, config.estimator, config.params)
+    return controller

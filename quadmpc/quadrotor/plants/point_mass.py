@@ -1,0 +1,142 @@
+"""The point-mass plant: the prediction model itself (SPEC §2), no inner loop.
+
+RK4 of ``ṗ = v, v̇ = (u + F_ext)/m − g e3``. For a constant input and no drag
+the solution is a quadratic polynomial in time, which RK4 integrates exactly;
+with the drag model it is RK4-accurate at the inner rate. State ``[p, v]``
+(6,), no inner state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping
+
+import casadi as ca
+import numpy as np
+
+from quadmpc.quadrotor.model import point_mass_rhs
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _rk4_pair
+from quadmpc.engine.validation import InstanceOf, Spec
+
+__all__ = ["PointMassPlant"]
+
+
+@dataclass(frozen=True)
+class PointMassPlant(_CompiledPlant):
+    """The prediction model itself as the plant (SPEC §2): no inner loop.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The true vehicle (mass in kg, gravity in m/s²). Default the SPEC
+        vehicle.
+    inner_dt : float
+        RK4 step, s. Default 1e-3. Valid: finite, in (0, outer_dt],
+        dividing ``outer_dt`` into an integer number of steps. Without drag
+        the integration is exact for any step; the fine step resolves gust
+        switches and the drag model.
+    outer_dt : float
+        Outer (controller) period Δt, s. Default 0.1. Valid: finite, in
+        (0, 10].
+
+    Raises
+    ------
+    ValueError
+        If a field is outside its valid range; the message names the field.
+    """
+
+    params: VehicleParams = field(default_factory=VehicleParams)
+    inner_dt: float = 1e-3
+    outer_dt: float = 0.1
+
+    #: Plant name used in results.
+    name = "point_mass"
+    #: Size of the plant state ``[p, v]``.
+    state_size = 6
+    #: Size of the inner state (none).
+    inner_size = 0
+
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
+        {"params": InstanceOf(VehicleParams), "outer_dt": OUTER_DT, "inner_dt": INNER_DT}
+    )
+
+    def initial_state(self, x0: Any) -> np.ndarray:
+        """Plant state ``[p, v]`` (6,) from ``x0``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (6,) or (12,)
+            ``[p, v]``, or a rigid-body state whose attitude part (entries
+            6–11) must be zero: the point mass has no attitude.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+        """
+        x = np.asarray(x0, dtype=float)
+        if x.shape not in ((6,), (12,)) or not np.all(np.isfinite(x)):
+            raise ValueError(f"x0 must be a finite array of shape (6,) or (12,), got shape {x.shape}")
+        if x.shape == (12,) and np.any(x[6:] != 0.0):
+            raise ValueError("x0[6:12] (attitude and rates) must be zero for the point-mass plant, which has no attitude")
+        return x[:6].copy()
+
+    def initial_inner_state(self, x: Any) -> np.ndarray:
+        """The point mass has no inner state: an empty array."""
+        return np.zeros(0)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
+        return {
+            "name": self.name,
+            "inner_dt": self.inner_dt,
+            "outer_dt": self.outer_dt,
+            "n_inner": self.n_inner,
+            "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
+        }
+
+    def advance_function(self) -> ca.Function:
+        """The CasADi function compiled by :meth:`compile`.
+
+        ``advance(x, u, f_const, wind, drag) -> (x_next, f_ext)`` with ``x``
+        (6,1) ``[p, v]``, ``u`` (3,1) N and the per-step external-force inputs
+        as in :meth:`RigidBodyPlant.advance_function`; ``f_ext`` (3,1) is the
+        mean external force over the period, N.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        p = self.params
+        h = self.inner_dt
+        n = self.n_inner
+        x = ca.SX.sym("x", 6)
+        u = ca.SX.sym("u", 3)
+        fc = ca.SX.sym("f_const", 3)
+        wind = ca.SX.sym("wind", 3)
+        kd = ca.SX.sym("drag")
+
+        def force(xx: ca.SX) -> ca.SX:
+            return fc + kd * (wind - xx[3:6])
+
+        def rhs(xx: ca.SX) -> ca.SX:
+            return point_mass_rhs(xx, u + force(xx), p)
+
+        x_next, f_mean = _rk4_pair(rhs, force, x, h)
+        step = ca.Function("point_mass_inner_step", [x, u, fc, wind, kd], [x_next, f_mean])
+        loop = step.mapaccum("point_mass_inner_loop", n)
+        X = ca.MX.sym("x", 6)
+        U = ca.MX.sym("u", 3)
+        FC = ca.MX.sym("f_const", 3, n)
+        W = ca.MX.sym("wind", 3, n)
+        KD = ca.MX.sym("drag", 1, n)
+        x_all, f_all = loop(X, ca.repmat(U, 1, n), FC, W, KD)
+        return ca.Function(
+            f"{self._kernel_name()}_advance",
+            [X, U, FC, W, KD],
+            [x_all[:, n - 1], ca.sum2(f_all) / n],
+            ["x", "u", "f_const", "wind", "drag"],
+            ["x_next", "f_ext"],
+        )

@@ -1,0 +1,95 @@
+"""Named controller configurations beyond the paper.
+
+``offset-free`` (issue 10): the one configuration with which C/GMRES holds
+issue 10's rotorpy targets (README, "Offset-free NMPC that holds on rotorpy").
+Relative to the paper's controller it changes:
+
+================  ===========================================================
+update rate       100 Hz (Δt = 10 ms; the shooting interval δ stays 0.1 s, N = 10)
+prediction        RK4, first interval = Δt (``first_interval="update"``)
+weights           Q = diag(400, 400, 1280, 300, 340, 160): the paper's position
+                  weights × 4, velocity weights, R, P and ρ = 1 as the paper
+estimator         the [p, v, d] Kalman filter of :mod:`quadmpc.quadrotor.estimation` at
+                  ω_d = 4 rad/s with the plant's force lag, linear rotor drag
+                  and thrust limit (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`)
+model drag        the same linear rotor drag D in the prediction model
+                  (``model_drag``; rotorpy's issue-10 vehicle: (0.2495, 0.2495,
+                  0.4864) N·s/m; 0 on the own plants)
+ζ_aux gains       k1 = 6, k2 = 7 (paper: 4, 4; the other SMC settings as the
+                  paper): the auxiliary law of the Lyapunov check as stiff as
+                  the retuned NMPC, so that ``improved`` is not worse than
+                  ``cgmres`` (issue 10's 10 % rule); only the C/GMRES
+                  controllers' ζ_aux, the standalone ``smc`` keeps the paper's
+================  ===========================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from quadmpc.quadrotor.controllers import ControllerConfig
+from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.params import PAPER_Q
+from quadmpc.quadrotor.solvers.smc import SmcSettings
+
+__all__ = ["OFFSET_FREE", "PRESET_NAMES", "PRESET_SETS", "preset_config"]
+
+#: The ``offset-free`` preset's fields (``estimator`` and ``model_drag`` come from the plant).
+OFFSET_FREE = {
+    "rate": 100.0,
+    "discretization": "rk4",
+    "first_interval": "update",
+    "Q": tuple(4.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q)),
+    "rho": 1.0,
+    "smc_gains": SmcSettings(k1=6.0, k2=7.0),
+}
+#: Filter bandwidth ω_d of the ``offset-free`` preset, rad/s.
+OFFSET_FREE_BANDWIDTH = 4.0
+#: Names accepted by :func:`preset_config`.
+PRESET_NAMES = ("offset-free",)
+#: Scenario settings (of ``quadmpc track`` and ``sweep``) a preset sets itself, with the defaults they
+#: must keep beside it: a user's value there would be silently overridden otherwise.
+PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step", "estimator": False,
+               "estimator_bandwidth": 1.5, "offset_free": False}
+
+
+def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any) -> ControllerConfig:
+    """The :class:`ControllerConfig` of a named preset for a plant.
+
+    Parameters
+    ----------
+    preset : str
+        One of :data:`PRESET_NAMES`.
+    plant : RigidBodyPlant, PointMassPlant or quadmpc.quadrotor.rotorpy.plant.RotorpyPlant
+        The *nominal* plant the model describes (its force lag, linear rotor
+        drag and thrust limit go into the filter, its drag into the
+        prediction; for a mass-mismatch run pass the nominal plant, not the
+        perturbed one).
+    name : str
+        Controller name, a C/GMRES controller (``cgmres``, ``improved``, ...).
+    **changes
+        Further :class:`ControllerConfig` fields (e.g. ``reference``,
+        ``horizon``), applied last.
+
+    Raises
+    ------
+    ValueError
+        Unknown ``preset`` (naming the valid names), or invalid fields.
+    """
+    if preset not in PRESET_NAMES:
+        raise ValueError(f"preset must be one of {', '.join(PRESET_NAMES)}; got {preset!r}")
+    estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
+    fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag))
+    fields.update(changes)
+    return ControllerConfig(**fields)
+
+
+def preset_fields(preset: str) -> dict:
+    """The preset's plant-independent fields (a copy), for describing it."""
+    if preset not in PRESET_NAMES:
+        raise ValueError(f"preset must be one of {', '.join(PRESET_NAMES)}; got {preset!r}")
+    out = dict(OFFSET_FREE)
+    out["smc_gains"] = dataclasses.asdict(out["smc_gains"])
+    out["estimator_bandwidth"] = OFFSET_FREE_BANDWIDTH
+    return out

@@ -1,0 +1,623 @@
+"""The improved C/GMRES controller (paper §3.2, Algorithms 1–2; SPEC §5).
+
+One update at time t with measured state x:
+
+1. ``F0 = F(U, x, t, u_prev, ε)``.
+2. Continuation right-hand side ``b = −ζ F0 − F_x ẋ − F_t − F_{u_prev} u̇_prev``
+   with ``ẋ = f(x, u_0)`` and ``u̇_prev = (u_0 − u_prev)/Δt`` (``predictor``;
+   without it ``b = −ζ F0``, a real-time Newton step for ζΔt = 1).
+3. GMRES(k_max) on ``F_U U̇ = b``, warm-started from the previous U̇;
+   products ``F_U v`` by forward differences at the shifted point (the
+   paper's FDGMRES) or by exact forward-mode AD.
+4. ``U ← U + U̇ Δt``, pulled strictly inside the box; ``u* = u_0``.
+5. Lyapunov contraction check (Algorithm 2, lines 9–10): apply ``u*`` if
+   ``V̇(u*) ≤ V̇(ζ_aux)``, otherwise ζ_aux (rule ``strict``); ``ball`` skips the
+   check while ``V ≤ V_min``; ``off`` always applies ``u*``.
+6. Safety: a non-finite state gives the bounded hover force; a non-finite or
+   diverging residual restarts the iterate and applies ζ_aux. Both are flagged.
+
+The controller is the paper's quadrotor as one instance of the general engine
+(:mod:`quadmpc.engine`): :func:`quadmpc.quadrotor.description.quadrotor_description`
+describes the OCP with the reference samples, the weights, the mass and the
+acceleration bias as runtime parameters, so a new trajectory, CSV, weights or
+mass compile nothing. Two paths run the update: ``fused`` (one call into the
+engine's C loops, ``engine.c``) and ``python`` (the engine's numpy twin over the
+compiled residual and products). They agree to 1e-9 relative.
+
+Adaptive horizon (Algorithm 2's N_min, N_max, ΔN): N grows by ΔN when the
+position error exceeds ``grow_error`` or ‖F‖ exceeds ``grow_residual``, and
+shrinks by ΔN after ``calm_updates`` consecutive updates with the error below
+``shrink_error``. The iterate is resampled onto the new horizon (new stages
+take the reference feed-forward) and refined by dense Newton. One engine
+library serves every N ≤ N_max (the largest horizon of the rule).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+
+import numpy as np
+
+from quadmpc.quadrotor.controller import Controller, validate_state
+from quadmpc.engine.generate import engine_spec
+from quadmpc.engine.program import stage_program
+from quadmpc.quadrotor.description import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
+from quadmpc.engine.solver import Engine, EngineSettings
+from quadmpc.engine import native
+from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
+from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.engine.validation import Flag, check_kmax
+
+def _real(value) -> float:
+    """``value`` as a float, or NaN when it is not a real number (bools included),
+    so that every range check below fails with its own ValueError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return math.nan
+    return float(value)
+
+
+log = logging.getLogger("quadmpc.cgmres")
+
+LYAPUNOV_RULES = ("strict", "ball", "off")
+JVP_MODES = ("fd", "ad")
+PATHS = ("fused", "python")
+
+@dataclasses.dataclass(frozen=True)
+class AdaptiveHorizon:
+    """Rule moving N within [n_min, n_max] by ``delta`` (SPEC §5).
+
+    Parameters
+    ----------
+    n_min, n_max : int
+        Horizon range, default 5 and 15; 1 ≤ n_min ≤ n_max ≤ 100.
+    delta : int
+        Step ΔN, default 5, ≥ 1; (n_max − n_min) must be a multiple of it.
+    grow_error : float
+        Position error ‖p − p_r‖ (m) above which N grows, default 0.05, > 0.
+    grow_residual : float
+        ‖F‖ above which N grows, default 1.0, > 0.
+    shrink_error : float
+        Error (m) below which an update counts as calm, default 0.005, in (0, grow_error].
+    calm_updates : int
+        Consecutive calm updates before N shrinks, default 20, ≥ 1.
+    newton_iterations : int
+        Dense Newton refinements after a change of N, default 3, in [0, 50].
+    """
+
+    n_min: int = 5
+    n_max: int = 15
+    delta: int = 5
+    grow_error: float = 0.05
+    grow_residual: float = 1.0
+    shrink_error: float = 0.005
+    calm_updates: int = 20
+    newton_iterations: int = 3
+
+    def __post_init__(self):
+        for name in ("n_min", "n_max", "delta", "calm_updates", "newton_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise ValueError(f"AdaptiveHorizon.{name} must be an integer, got {v!r}")
+        if not 1 <= self.n_min <= self.n_max <= 100:
+            raise ValueError(f"AdaptiveHorizon needs 1 <= n_min <= n_max <= 100, got {self.n_min}, {self.n_max}")
+        if self.delta < 1 or (self.n_max - self.n_min) % self.delta:
+            raise ValueError(f"AdaptiveHorizon.delta must be >= 1 and divide n_max - n_min, got {self.delta}")
+        if not (math.isfinite(_real(self.grow_error)) and self.grow_error > 0):
+            raise ValueError(f"AdaptiveHorizon.grow_error must be > 0 m, got {self.grow_error!r}")
+        if not (math.isfinite(_real(self.grow_residual)) and self.grow_residual > 0):
+            raise ValueError(f"AdaptiveHorizon.grow_residual must be > 0, got {self.grow_residual!r}")
+        if not (0 < _real(self.shrink_error) <= self.grow_error):
+            raise ValueError(f"AdaptiveHorizon.shrink_error must be in (0, grow_error], got {self.shrink_error!r}")
+        if self.calm_updates < 1:
+            raise ValueError(f"AdaptiveHorizon.calm_updates must be >= 1, got {self.calm_updates}")
+        if not 0 <= self.newton_iterations <= 50:
+            raise ValueError(f"AdaptiveHorizon.newton_iterations must be in [0, 50], got {self.newton_iterations}")
+
+    def horizons(self) -> tuple:
+        return tuple(range(self.n_min, self.n_max + 1, self.delta))
+
+
+@dataclasses.dataclass(frozen=True)
+class CgmresSettings:
+    """Settings of the C/GMRES controller (defaults: SPEC §4–5).
+
+    Parameters
+    ----------
+    ocp : Ocp
+        The OCP; its ``horizon`` is the (initial) N.
+    dt : float or None
+        Control period Δt in s; default None = ``ocp.step`` (paper: δ = Δt = 0.1 s); range (0, 10].
+    zeta : float or None
+        Continuation gain ζ in 1/s; default None = 1/Δt; range (0, 1e6].
+    kmax : int
+        GMRES iterations per update (the paper's d_max), default 5, in [1, 3N].
+    jvp : {"fd", "ad"}
+        ``F_U v`` by forward difference (the paper's FDGMRES, default) or exact AD.
+    fd_step : float
+        Forward-difference step h, default 1e-6, in (0, 1e-2].
+    predictor : bool
+        Include the parameter-rate terms ``F_x ẋ + F_t + F_{u_prev} u̇_prev``
+        in the right-hand side (the paper's literal Algorithm 2). Default
+        False: the update then corrects U to the *current* parameters and the
+        applied input is the solution at t. With the predictor, ``U + U̇Δt``
+        solves the problem of ``t + Δt`` but is applied at t; with
+        Δt = δ = 0.1 s this one-period lead raised the closed-loop cost by
+        9 % over the converged NMPC (25.4 vs 23.3 on the point-mass
+        lissajous, N = 10), while the correction alone is within 0.1 %.
+    lyapunov : {"strict", "ball", "off"}
+        Contraction-check rule, default ``strict`` (the paper's Algorithm 2).
+    v_min : float
+        Ball radius of the ``ball`` rule: the check is skipped while V = ½sᵀs ≤ v_min
+        ((m/s)²), default 1e-4, ≥ 0.
+    eps0, eps_min, omega : float
+        Barrier continuation ε_{n+1} = ω ε_n from eps0 (default 1) to eps_min
+        (default 1e-3) during initialisation; ω default 0.4 in (0, 1). The run uses eps_min.
+    newton_tol : float
+        Initialisation tolerance on ‖F‖, default 1e-8, > 0.
+    newton_max_iter : int
+        Newton iterations per ε, default 50, ≥ 1.
+    gmres_tol : float
+        Relative GMRES tolerance, default 1e-12, ≥ 0 (0: always k_max iterations).
+    diverge_norm : float
+        ‖F‖ above which the iterate is restarted and ζ_aux flies, default 1e6, > 0.
+    preconditioner : {"jacobi", "none"}
+        Right diagonal preconditioner of GMRES: ``diag(F_U)`` (the exact
+        barrier diagonal plus the barrier-free diagonal taken at reset),
+        default ``jacobi``; ``none`` is the paper's plain FDGMRES. Near an
+        active bound the barrier makes F_U stiff and k_max ≤ 3 unpreconditioned
+        iterations diverged with |F_x|, |F_y| ≤ 1 N; preconditioned they track.
+    disturbance_gain : float
+        Offset-free prediction (beyond the paper): gain α of the estimate
+        ``d̂ ← d̂ + α (a_meas − d̂)`` of a constant acceleration bias from the
+        velocity prediction error of the last period; the prediction model
+        becomes ``v̇ = u/m − g e3 + d̂`` (and u_r shifts by −m d̂), which removes
+        the steady offset of a wrong mass or a steady wind. Default 0 (off,
+        the paper's scheme), range [0, 1].
+    boundary_fraction : float
+        τ of the fraction-to-boundary rule: an input whose step would leave
+        the box moves τ of its remaining distance to the bound instead,
+        default 0.5, range (0, 1).
+    smc : SmcSettings
+        Gains of ζ_aux.
+    model_drag : bool
+        Describe the linear drag term ``−D∘v/m`` in the prediction model,
+        ζ_aux and V̇ (beyond the paper), with D a runtime global parameter
+        (:meth:`CgmresController.set_drag`; D changes compile nothing).
+        Default False: the kernel is the paper's model without the term (a
+        runtime parameter costs work even when zero); ``set_drag`` then
+        accepts only D = 0.
+    path : {"fused", "python"}
+        One native call per update (default) or the numpy driver.
+    adaptive : AdaptiveHorizon or None
+        Adaptive horizon rule; None (default) keeps N fixed.
+    name : str
+        Registry name reported in results, default ``"cgmres"``.
+    """
+
+    ocp: Ocp = dataclasses.field(default_factory=Ocp)
+    dt: float | None = None
+    zeta: float | None = None
+    kmax: int = 5
+    jvp: str = "fd"
+    fd_step: float = 1e-6
+    predictor: bool = False
+    lyapunov: str = "strict"
+    v_min: float = 1e-4
+    eps0: float = 1.0
+    eps_min: float = 1e-3
+    omega: float = 0.4
+    newton_tol: float = 1e-8
+    newton_max_iter: int = 50
+    gmres_tol: float = 1e-12
+    diverge_norm: float = 1e6
+    boundary_fraction: float = 0.5
+    preconditioner: str = "jacobi"
+    disturbance_gain: float = 0.0
+    smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
+    model_drag: bool = False
+    path: str = "fused"
+    adaptive: AdaptiveHorizon | None = None
+    name: str = "cgmres"
+
+    def __post_init__(self):
+        if not isinstance(self.ocp, Ocp):
+            raise ValueError("CgmresSettings.ocp must be an Ocp")
+        dt = self.ocp.step if self.dt is None else self.dt
+        if not (math.isfinite(_real(dt)) and 0 < dt <= 10):
+            raise ValueError(f"CgmresSettings.dt must be in (0, 10] s, got {self.dt!r}")
+        object.__setattr__(self, "dt", float(dt))
+        zeta = 1.0 / self.dt if self.zeta is None else self.zeta
+        if not (math.isfinite(_real(zeta)) and 0 < zeta <= 1e6):
+            raise ValueError(f"CgmresSettings.zeta must be in (0, 1e6] 1/s, got {self.zeta!r}")
+        object.__setattr__(self, "zeta", float(zeta))
+        n_min = self.ocp.nu if self.adaptive is None else 3 * self.adaptive.n_min
+        object.__setattr__(self, "kmax", check_kmax("CgmresSettings.kmax", self.kmax, n_min))
+        if self.jvp not in JVP_MODES:
+            raise ValueError(f"CgmresSettings.jvp must be one of {JVP_MODES}, got {self.jvp!r}")
+        if not (math.isfinite(_real(self.fd_step)) and 0 < self.fd_step <= 1e-2):
+            raise ValueError(f"CgmresSettings.fd_step must be in (0, 1e-2], got {self.fd_step!r}")
+        if self.lyapunov not in LYAPUNOV_RULES:
+            raise ValueError(f"CgmresSettings.lyapunov must be one of {LYAPUNOV_RULES}, got {self.lyapunov!r}")
+        if not (math.isfinite(_real(self.v_min)) and self.v_min >= 0):
+            raise ValueError(f"CgmresSettings.v_min must be >= 0, got {self.v_min!r}")
+        epsilon_sequence(self.eps0, self.eps_min, self.omega)  # validates the three
+        if not (math.isfinite(_real(self.newton_tol)) and self.newton_tol > 0):
+            raise ValueError(f"CgmresSettings.newton_tol must be > 0, got {self.newton_tol!r}")
+        if isinstance(self.newton_max_iter, bool) or not isinstance(self.newton_max_iter, int) or self.newton_max_iter < 1:
+            raise ValueError(f"CgmresSettings.newton_max_iter must be an integer >= 1, got {self.newton_max_iter!r}")
+        if not (math.isfinite(_real(self.gmres_tol)) and self.gmres_tol >= 0):
+            raise ValueError(f"CgmresSettings.gmres_tol must be >= 0, got {self.gmres_tol!r}")
+        if not (0.0 <= _real(self.disturbance_gain) <= 1.0):
+            raise ValueError(f"CgmresSettings.disturbance_gain must be in [0, 1], got {self.disturbance_gain!r}")
+        if self.preconditioner not in ("jacobi", "none"):
+            raise ValueError(f"CgmresSettings.preconditioner must be 'jacobi' or 'none', got {self.preconditioner!r}")
+        if not (0.0 < _real(self.boundary_fraction) < 1.0):
+            raise ValueError(f"CgmresSettings.boundary_fraction must be in (0, 1), got {self.boundary_fraction!r}")
+        if not (_real(self.diverge_norm) > 0):
+            raise ValueError(f"CgmresSettings.diverge_norm must be > 0, got {self.diverge_norm!r}")
+        if not isinstance(self.smc, SmcSettings):
+            raise ValueError("CgmresSettings.smc must be an SmcSettings")
+        if self.path not in PATHS:
+            raise ValueError(f"CgmresSettings.path must be one of {PATHS}, got {self.path!r}")
+        if self.adaptive is not None:
+            if not isinstance(self.adaptive, AdaptiveHorizon):
+                raise ValueError("CgmresSettings.adaptive must be an AdaptiveHorizon or None")
+            if self.ocp.horizon not in self.adaptive.horizons():
+                raise ValueError(
+                    f"ocp.horizon={self.ocp.horizon} must be one of the adaptive horizons {self.adaptive.horizons()}"
+                )
+        object.__setattr__(self, "predictor", Flag().check("CgmresSettings.predictor", self.predictor))
+        object.__setattr__(self, "model_drag", Flag().check("CgmresSettings.model_drag", self.model_drag))
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError("CgmresSettings.name must be a non-empty string")
+
+    def horizons(self) -> tuple:
+        """Every N this controller may use."""
+        return (self.ocp.horizon,) if self.adaptive is None else self.adaptive.horizons()
+
+    def replace(self, **changes) -> "CgmresSettings":
+        return dataclasses.replace(self, **changes)
+
+
+def quadrotor_engine_settings(settings: CgmresSettings) -> EngineSettings:
+    """The engine's runtime settings of a controller configuration."""
+    s = settings
+    return EngineSettings(
+        dt=s.dt, zeta=s.zeta, kmax=s.kmax, jvp=s.jvp, fd_step=s.fd_step, predictor=s.predictor, lyapunov=s.lyapunov,
+        v_min=s.v_min, eps0=s.eps0, eps_min=s.eps_min, omega=s.omega, newton_tol=s.newton_tol,
+        newton_max_iter=s.newton_max_iter, gmres_tol=s.gmres_tol, diverge_norm=s.diverge_norm,
+        boundary_fraction=s.boundary_fraction, preconditioner=s.preconditioner,
+    )
+
+
+def controller_description(settings: CgmresSettings):
+    """The engine description of a controller configuration (N_max = its largest horizon)."""
+    return quadrotor_description(settings.ocp, settings.smc, max_horizon=max(settings.horizons()),
+                                 drag=settings.model_drag)
+
+
+def kernel_spec(ocp: Ocp, smc: SmcSettings | None = None):
+    """The native kernel description of the quadrotor engine for ``ocp`` (any N, reference, weights, mass)."""
+    return engine_spec(quadrotor_description(ocp, smc))
+
+
+def build_kernels(settings: CgmresSettings, build_dir=None) -> dict:
+    """Compile (or reuse) the engine library of the settings: one library serves every horizon.
+
+    Returns
+    -------
+    dict
+        ``{"engine": quadmpc.engine.native.NativeLibrary}`` (a dict, so that callers may merge
+        the libraries of several configurations).
+    """
+    return {"engine": native.build(engine_spec(controller_description(settings)), build_dir=build_dir)}
+
+
+class CgmresController(Controller):
+    """Improved C/GMRES NMPC through the controller interface (the quadrotor instance of the engine).
+
+    Parameters
+    ----------
+    settings : CgmresSettings
+        Everything; validated at construction.
+    build_dir : path, optional
+        Kernel cache directory (default :func:`quadmpc.engine.native.default_build_dir`).
+    libraries : dict, optional
+        Already built libraries (from :func:`build_kernels`, e.g. shared by a test session).
+    """
+
+    def __init__(self, settings: CgmresSettings | None = None, build_dir=None, libraries: dict | None = None):
+        super().__init__()
+        self.settings = settings if settings is not None else CgmresSettings()
+        if not isinstance(self.settings, CgmresSettings):
+            raise ValueError("settings must be a CgmresSettings")
+        self.name = self.settings.name
+        s = self.settings
+        desc = controller_description(s)
+        if libraries is not None:
+            if "engine" not in libraries:
+                raise ValueError("libraries must hold the engine library under 'engine' (see build_kernels)")
+            lib = libraries["engine"]
+        else:
+            lib = native.build(engine_spec(desc), build_dir=build_dir)
+        self._engine = Engine(desc, quadrotor_engine_settings(s), library=lib)
+        ocp = s.ocp
+        self._configure(s.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
+        self._calm = 0
+        self._fused = s.path == "fused"
+        # Read at every step: settings are frozen, and out is the engine's one output buffer.
+        self._adaptive = s.adaptive
+        self._gain = s.disturbance_gain
+        oi = self._engine.oi
+        self._out_u = self._engine.out[oi["u"]]
+        self._out_slots = (oi["residual_norm"], oi["iterations"], oi["fallback"], oi["kernel_ns"])
+        self._ready = False
+        self._mass = ocp.params.mass
+        self._g = np.array([0.0, 0.0, ocp.params.gravity])
+        self._bias = self._engine.p_global[GLOBAL_LAYOUT["bias"]]
+        self._drag = self._engine.p_global[GLOBAL_LAYOUT["drag"]]
+        # Offset-free estimate (disturbance_gain > 0): previous measurement and whether it is usable.
+        self._xprev = np.zeros(6)
+        self._have_prev = False
+        self._external_bias = np.zeros(3)
+        # An external bias estimate (set_disturbance) enters ζ_aux and V̇ too (w = 1); the built-in
+        # one-step estimate does not (w = 0, its behaviour before, engine/quadrotor.py).
+        self._engine.p_global[:] = global_parameters(ocp, aux_bias=0.0 if s.disturbance_gain > 0.0 else 1.0)
+        self._drag_m = np.zeros(3)  # D/m, for the one-step estimate
+        # The reference runs inside the engine as a program of its CasADi expression (no compile);
+        # one the interpreter cannot run is sampled in Python at every update instead.
+        try:
+            self._engine.set_stage_program(stage_program(ocp.reference.function(), columns=(0, 3, 6, None)))
+            self._sample_in_python = False
+        except ValueError as exc:
+            log.info("reference sampled in Python: %s", exc)
+            self._sample_in_python = True
+        # Nothing for Python to do before the fused call: the state goes to the engine as given (it
+        # converts or rejects it), the update's only Python work.
+        self._plain = self._fused and self._gain == 0.0 and not self._sample_in_python
+
+    # ------------------------------------------------------------ interface
+    @property
+    def engine(self) -> Engine:
+        """The engine instance (buffers, settings, description)."""
+        return self._engine
+
+    @property
+    def horizon(self) -> int:
+        """Current N."""
+        return self._engine.N
+
+    @property
+    def U(self) -> np.ndarray:
+        """Current iterate U (3N,), N (a copy)."""
+        return self._engine.U.copy()
+
+    @property
+    def Udot(self) -> np.ndarray:
+        """Current U̇ (3N,), N/s (a copy)."""
+        return self._engine.W.copy()
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """The acceleration bias d̂ (3,) in m/s² in the prediction model ``v̇ = u/m − g e3 + d̂`` (a copy)."""
+        return self._bias.copy()
+
+    def set_disturbance(self, d) -> None:
+        """Acceleration bias d (3,) m/s² (world frame) for the next updates' prediction.
+
+        The prediction model becomes ``v̇ = u/m − g e3 + d`` (and u_r moves by
+        −m d; ζ_aux by −m d and the Lyapunov check's V̇ by sᵀd, so that the
+        auxiliary law answers the same disturbance): d enters the engine as a
+        global parameter (no compile) and
+        stays until changed (reset keeps it). Meant for an external estimator
+        (:class:`quadmpc.quadrotor.estimation.OffsetFreeController`); not with the
+        built-in one-step estimate (``disturbance_gain > 0``).
+
+        Raises
+        ------
+        ValueError
+            ``d`` not 3 finite numbers, or ``disturbance_gain > 0``.
+        """
+        if self.settings.disturbance_gain > 0.0:
+            raise ValueError("set_disturbance needs CgmresSettings.disturbance_gain = 0 "
+                             "(the built-in one-step estimate would overwrite d)")
+        try:
+            arr = np.asarray(d, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"d must be 3 finite numbers (m/s²), got {d!r}")
+        self._external_bias[:] = arr
+        self._bias[:] = arr
+
+    @property
+    def drag(self) -> np.ndarray:
+        """The linear drag D (3,) in N·s/m (world axes) of the prediction model ``v̇ = u/m − g e3 + d − D∘v/m``
+        (a copy; zero unless set)."""
+        return self._drag.copy()
+
+    def set_drag(self, D) -> None:
+        """Linear drag D (3,) N·s/m (world axes) in the prediction model, the Lyapunov check and ζ_aux.
+
+        The prediction becomes ``v̇ = u/m − g e3 + d − D∘v/m`` (u_r and the
+        initial guess move by +D∘v_r, ζ_aux by +D∘v): D enters the engine as a
+        global parameter, nothing recompiles, and it stays until changed
+        (reset keeps it). Needs a kernel described with the term
+        (``CgmresSettings.model_drag``; ``ControllerConfig.model_drag`` sets
+        it); without, only D = 0 is accepted.
+
+        Raises
+        ------
+        ValueError
+            ``D`` not 3 finite numbers in [0, 100] N·s/m, or D ≠ 0 with
+            ``CgmresSettings.model_drag`` False.
+        """
+        try:
+            arr = np.asarray(D, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0) or np.any(arr > 100.0):
+            raise ValueError(f"D (model drag) must be 3 finite numbers in [0, 100] N·s/m, got {D!r}")
+        if not self.settings.model_drag and np.any(arr != 0.0):
+            raise ValueError("D (model drag) ≠ 0 needs CgmresSettings.model_drag = True: this kernel is described "
+                             "without the drag term (ControllerConfig.model_drag sets it)")
+        self._drag[:] = arr
+        self._drag_m[:] = arr / self._mass
+
+    def describe(self) -> dict:
+        """The configuration as a JSON-serialisable dict (for result files)."""
+        s = self.settings
+        return {
+            "controller": self.name,
+            "N": s.ocp.horizon,
+            "kmax": s.kmax,
+            "jvp": s.jvp,
+            "lyapunov": s.lyapunov,
+            "rho": s.ocp.rho,
+            "path": s.path,
+            "discretization": s.ocp.discretization,
+            "control_cost": s.ocp.control_cost,
+            "barrier": s.ocp.barrier,
+            "adaptive": None if s.adaptive is None else dataclasses.asdict(s.adaptive),
+            "disturbance_gain": s.disturbance_gain,
+            "model_drag": [float(v) for v in self._drag],
+            "dt": s.dt,
+            "engine": self._engine.lib.path.name,
+        }
+
+    def _stage_parameters(self, t: float) -> None:
+        e = self._engine
+        ocp = self.settings.ocp
+        stage_parameters(ocp.reference, t, e.N, ocp.step, out=e.p_stage,
+                         first_step=None if ocp.uniform else ocp.first_step)
+
+    def reset(self, x0, t0: float = 0.0) -> None:
+        """Solve ``F(U, x0, t0) = 0`` along the ε sequence and prepare U̇ (Algorithm 2, lines 1–4)."""
+        x0 = validate_state(x0)
+        if not math.isfinite(t0):
+            raise ValueError(f"t0 must be finite, got {t0!r}")
+        s = self.settings
+        e = self._engine
+        self._records.clear()
+        self._calm = 0
+        e.set_horizon(s.ocp.horizon)
+        self._have_prev = False
+        self._bias[:] = 0.0 if s.disturbance_gain > 0.0 else self._external_bias
+        self._stage_parameters(t0)
+        # Initial guess: the feed-forward m(a_r + g e3 − d) at every stage (the description's
+        # initial input, evaluated by the engine; = Ocp.feedforward), strictly inside the box.
+        info = e.reset(t0, x0, u_prev=self._hover)
+        if not info.converged:
+            log.warning("initial Newton did not converge: ‖F‖ = %.3g after %d iterations",
+                        info.residual_norm, info.iterations)
+        if info.singular:
+            log.warning("F_U singular at reset: the first GMRES starts from U̇ = 0")
+        self.init_info = info
+        self._ready = True
+
+    def step(self, t: float, x) -> np.ndarray:
+        """One C/GMRES update at time ``t`` (s) with the measured state ``x`` (6,) [p; v].
+
+        Returns
+        -------
+        u : (3,) array
+            The applied world force in N (u*, or ζ_aux / the hover force on a
+            fallback, flagged in :meth:`records`), always finite and in the box.
+        """
+        if not self._ready:
+            raise RuntimeError("call reset(x0, t0) before step()")
+        if self._adaptive is not None:
+            self._adapt(t, x)
+        e = self._engine
+        t_start = time.perf_counter_ns()
+        if self._plain:
+            u = e.update_input(t, x)
+        else:
+            x = np.asarray(x, dtype=float)
+            gain = self._gain
+            if gain > 0.0 or self._sample_in_python:
+                finite = math.isfinite(t) and bool(np.isfinite(x).all())
+                if gain > 0.0:
+                    self._estimate_bias(x, finite, gain)
+                if finite and self._sample_in_python:
+                    self._stage_parameters(t)
+            if self._fused:
+                e.update(t, x)
+            else:
+                e.update_python(t, x)
+            u = self._out_u.copy()
+        t_end = time.perf_counter_ns()
+        out = e.out
+        i_res, i_it, i_fb, i_ns = self._out_slots
+        self._records.append(t, out[i_res], int(out[i_it]), int(out[i_fb]), e.N,
+                             t_end - t_start, int(out[i_ns]) if self._fused else t_end - t_start)
+        return u
+
+    def _estimate_bias(self, x, finite: bool, gain: float) -> None:
+        """d̂ ← d̂ + α (a_meas − d̂) from the last period's velocity prediction error (offset-free prediction)."""
+        if not finite:
+            self._have_prev = False  # the next estimate needs two good measurements
+            return
+        if self._have_prev:
+            with np.errstate(all="ignore"):
+                ainn = ((x[3:6] - self._xprev[3:6]) / self.dt - (self._engine.u_prev / self._mass - self._g)
+                        + self._drag_m * self._xprev[3:6])
+            self._bias += np.where(np.isfinite(ainn), gain * (ainn - self._bias), 0.0)
+        self._xprev[:] = x
+        self._have_prev = True
+
+    def last_output(self) -> dict:
+        """Details of the last update: u*, ζ_aux, V, V̇(u*), V̇(ζ), GMRES residual, error (copies)."""
+        e = self._engine
+        out, oi = e.out, e.oi
+        return {
+            "u": out[oi["u"]].copy(), "u_star": out[oi["u_star"]].copy(), "zeta": out[oi["u_aux"]].copy(),
+            "residual_norm": float(out[oi["residual_norm"]]), "iterations": int(out[oi["iterations"]]),
+            "gmres_residual": float(out[oi["gmres_residual"]]), "fallback": int(out[oi["fallback"]]),
+            "V": float(out[oi["V"]]), "Vdot_star": float(out[oi["Vdot_star"]]),
+            "Vdot_zeta": float(out[oi["Vdot_aux"]]), "error_m": float(out[oi["error"]]),
+        }
+
+    # ------------------------------------------------------------ adaptive horizon
+    def _adapt(self, t, x) -> None:
+        """Apply the adaptive-horizon rule before the update (see the module docstring)."""
+        rule = self.settings.adaptive
+        e = self._engine
+        if not len(self._records):
+            return
+        oi = e.oi
+        err = e.out[oi["error"]]
+        res = e.out[oi["residual_norm"]]
+        N = e.N
+        target = N
+        if (math.isfinite(err) and err > rule.grow_error) or (math.isfinite(res) and res > rule.grow_residual):
+            target = min(N + rule.delta, rule.n_max)
+            self._calm = 0
+        elif math.isfinite(err) and err < rule.shrink_error:
+            self._calm += 1
+            if self._calm >= rule.calm_updates:
+                target = max(N - rule.delta, rule.n_min)
+                self._calm = 0
+        else:
+            self._calm = 0
+        if target == N or not (math.isfinite(t) and np.all(np.isfinite(x))):
+            return
+        n_keep = min(N, target)
+        U_old, W_old = e.U.copy(), e.W.copy()
+        e.set_horizon(target)
+        ocp = self.settings.ocp.replace(horizon=target)
+        U = np.empty(3 * target)
+        U[: 3 * n_keep] = U_old[: 3 * n_keep]
+        if target > N:
+            # New stages start from the reference feed-forward at their times.
+            U[3 * n_keep:] = ocp.feedforward(t)[3 * n_keep:]
+        W = np.zeros(3 * target)
+        W[: 3 * n_keep] = W_old[: 3 * n_keep]
+        e.U[:] = e.project_inside(U)
+        e.W[:] = W
+        self._stage_parameters(t)
+        e.refine(t, np.asarray(x, dtype=float), self.settings.adaptive.newton_iterations)

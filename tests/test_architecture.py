@@ -1,0 +1,42 @@
+"""The layer rules of the package (pyproject.toml's import-linter contracts), checked on every test run.
+
+Reference: import-linter's own analysis of the import graph (``lint-imports``),
+and, independently of it, the modules Python actually loads when every engine
+module is imported in a fresh interpreter.
+"""
+
+from __future__ import annotations
+
+import json
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import quadmpc.engine
+
+PYPROJECT = Path(__file__).resolve().parent.parent / "pyproject.toml"
+
+
+def test_import_linter_contracts_are_kept():
+    """Every contract of pyproject.toml holds (cli > experiments > examples > quadrotor > engine)."""
+    code = ("import sys; from importlinter.cli import lint_imports; "
+            f"sys.exit(lint_imports(config_filename={str(PYPROJECT)!r}, no_cache=True, no_logo=True))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=PYPROJECT.parent)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "0 broken" in proc.stdout
+
+
+def test_engine_loads_no_application_module():
+    """Importing every engine module loads nothing of quadmpc.quadrotor, examples, experiments or cli."""
+    names = sorted(m.name for m in pkgutil.walk_packages(quadmpc.engine.__path__, "quadmpc.engine."))
+    assert "quadmpc.engine.solver" in names and "quadmpc.engine.native" in names
+    code = (
+        "import importlib, json, sys\n"
+        f"for n in {names!r}: importlib.import_module(n)\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith('quadmpc.'))))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = json.loads(proc.stdout)
+    outside = [m for m in loaded if not (m.startswith("quadmpc.engine") or m == "quadmpc.templates")]
+    assert outside == []
