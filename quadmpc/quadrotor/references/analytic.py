@@ -10,7 +10,7 @@ import casadi as ca
 
 from quadmpc.quadrotor.references.base import Reference, Symbolic
 from quadmpc.quadrotor.references.checks import FINITE, NONNEGATIVE, POINT, POSITIVE
-from quadmpc.engine.validation import Spec, Vector, check_fields
+from quadmpc.engine.validation import Spec, Vector
 
 __all__ = ["Circle", "Figure8", "Helix", "Hover", "Lissajous", "Step"]
 
@@ -52,9 +52,6 @@ class Lissajous(Reference):
         "altitude": FINITE,
     })
 
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
-
     def position_casadi(self, t: Symbolic) -> Symbolic:
         (a1, a2), (w1, w2) = self.amplitude, self.frequency
         return ca.vertcat(a1 * ca.sin(w1 * t), a2 * ca.sin(w2 * t), self.altitude + 0 * t)
@@ -74,9 +71,6 @@ class Hover(Reference):
 
     #: Valid values of each field (see :mod:`quadmpc.quadrotor.references.checks`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({"position": POINT})
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         # 0*t keeps the expression's type (SX/MX) and its dependence on t.
@@ -116,9 +110,6 @@ class Step(Reference):
         "rise_time": POSITIVE,
     })
 
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
-
     def position_casadi(self, t: Symbolic) -> Symbolic:
         s = (t - self.t_step) / self.rise_time
         blend = ca.if_else(s <= 0, 0 * s, ca.if_else(s >= 1, 1 + 0 * s, _smoothstep5(s)))
@@ -151,9 +142,6 @@ class Circle(Reference):
         "omega": FINITE,
         "center": POINT,
     })
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         cx, cy, cz = self.center
@@ -188,9 +176,6 @@ class Figure8(Reference):
         "omega": FINITE,
         "altitude": FINITE,
     })
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         a, b = self.amplitude
@@ -227,9 +212,6 @@ class Helix(Reference):
         "climb_rate": FINITE,
         "center": POINT,
     })
-
-    def __post_init__(self) -> None:
-        check_fields(self, **self.FIELD_SPECS)
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
         cx, cy, cz = self.center

@@ -12,11 +12,13 @@ import abc
 import dataclasses
 import functools
 from dataclasses import dataclass
-from typing import Any, Union
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Union
 
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.validation import Spec, check_fields
 from quadmpc.quadrotor.params import VehicleParams
 
 __all__ = ["Reference", "ReferenceSample", "Symbolic"]
@@ -85,6 +87,13 @@ class Reference(abc.ABC):
     SX and MX. Everything else (derivatives, numeric evaluation, content key,
     feed-forward force) is provided here.
     """
+
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`); each
+    #: subclass states its own, checked at construction by :meth:`__post_init__`.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({})
+
+    def __post_init__(self) -> None:
+        check_fields(self, **self.FIELD_SPECS)
 
     # ------------------------------------------------------------------ API
     @abc.abstractmethod
