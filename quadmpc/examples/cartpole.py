@@ -28,7 +28,8 @@ import numpy as np
 
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.closed_loop import ClosedLoopProblem
-from quadmpc.engine.validation import Int, OneOf, Real, Vector, check_fields
+from quadmpc.examples.settings import POSITIVE, ExampleSettings
+from quadmpc.engine.validation import Real, Vector
 
 __all__ = [
     "NAME", "CartPoleSettings", "description", "problem", "figure", "default_settings", "engine_settings", "metrics",
@@ -40,7 +41,7 @@ STATE_NAMES = ("s [m]", "θ [rad]", "ṡ [m/s]", "θ̇ [rad/s]")
 
 
 @dataclasses.dataclass(frozen=True)
-class CartPoleSettings:
+class CartPoleSettings(ExampleSettings):
     """The cart-pole example (physics, OCP and run).
 
     Parameters
@@ -94,9 +95,9 @@ class CartPoleSettings:
     x0: tuple = (0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        pos = dict(lo=0.0, lo_open=True)
-        check_fields(
-            self,
+        pos = POSITIVE
+        self.check(
+            4,
             cart_mass=Real(hi=100.0, unit="kg", **pos),
             pole_mass=Real(hi=100.0, unit="kg", **pos),
             pole_length=Real(hi=10.0, unit="m", **pos),
@@ -106,19 +107,7 @@ class CartPoleSettings:
             R=Real(hi=1e6, **pos),
             P=Vector(Real(lo=0.0, hi=1e6), 4),
             s_goal=Real(lo=-100.0, hi=100.0, unit="m"),
-            horizon=Int(lo=1, hi=500),
-            step=Real(hi=1.0, unit="s", **pos),
-            dt=Real(hi=1.0, unit="s", **pos),
-            duration=Real(hi=1e4, unit="s", **pos),
-            discretization=OneOf(("euler", "rk4")),
-            x0=Vector(Real(lo=-1e3, hi=1e3), 4),
         )
-        if self.dt > self.step * (1 + 1e-9):
-            raise ValueError(f"CartPoleSettings.dt must be in (0, step] = (0, {self.step:g}] s, got {self.dt!r}")
-
-    def replace(self, **changes) -> "CartPoleSettings":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
 
 def dynamics(x, u, s: CartPoleSettings):

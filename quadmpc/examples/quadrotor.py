@@ -41,7 +41,8 @@ from quadmpc.engine.closed_loop import ClosedLoopProblem
 from quadmpc.quadrotor.model import rotation_matrix
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
-from quadmpc.engine.validation import Int, OneOf, OrNone, Real, Vector, check_fields
+from quadmpc.examples.settings import POSITIVE, ExampleSettings
+from quadmpc.engine.validation import OrNone, Real, Vector
 
 __all__ = [
     "NAME", "QuadrotorSettings", "description", "problem", "stage_parameters", "rotor_map", "figure",
@@ -56,7 +57,7 @@ DEFAULT_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0, 2.0, 2.0, 2.0, 0.1, 0.1, 0.
 
 
 @dataclasses.dataclass(frozen=True)
-class QuadrotorSettings:
+class QuadrotorSettings(ExampleSettings):
     """The 12-state quadrotor example (vehicle, rotors, OCP and run).
 
     Parameters
@@ -111,34 +112,22 @@ class QuadrotorSettings:
     x0: tuple = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        pos = dict(lo=0.0, lo_open=True)
+        pos = POSITIVE
         if not isinstance(self.params, VehicleParams):
             raise ValueError("QuadrotorSettings.params must be a VehicleParams")
         if not isinstance(self.reference, Reference):
             raise ValueError("QuadrotorSettings.reference must be a quadmpc.quadrotor.references.Reference")
         hover = self.params.hover_force / 4.0
-        check_fields(
-            self,
+        self.check(
+            12,
             arm_length=Real(hi=10.0, unit="m", **pos),
             yaw_coefficient=Real(hi=1.0, unit="m", **pos),
             thrust_max=Real(lo=hover, hi=1e4, lo_open=True, unit="N"),
             Q=Vector(Real(lo=0.0, hi=1e6), 12),
             R=Vector(Real(hi=1e6, **pos), 4),
             P=Vector(Real(lo=0.0, hi=1e6), 12),
-            horizon=Int(lo=1, hi=500),
-            step=Real(hi=1.0, unit="s", **pos),
-            dt=Real(hi=1.0, unit="s", **pos),
-            duration=Real(hi=1e4, unit="s", **pos),
             horizon_growth=OrNone(Real(hi=1e3, unit="1/s", **pos)),
-            discretization=OneOf(("euler", "rk4")),
-            x0=Vector(Real(lo=-1e3, hi=1e3), 12),
         )
-        if self.dt > self.step * (1 + 1e-9):
-            raise ValueError(f"QuadrotorSettings.dt must be in (0, step] = (0, {self.step:g}] s, got {self.dt!r}")
-
-    def replace(self, **changes) -> "QuadrotorSettings":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
 
 def rotor_map(settings: QuadrotorSettings) -> np.ndarray:

@@ -6,7 +6,7 @@ import dataclasses
 import math
 from typing import Any
 
-from quadmpc.engine.closed_loop import DEFAULT_SOLVERS, SOLVERS, ExampleResult, settings_dict
+from quadmpc.engine.closed_loop import DEFAULT_SOLVERS, SOLVERS, settings_dict
 
 __all__ = ["EXAMPLE_OUTPUTS", "ExampleReport", "run_example", "write_example"]
 

@@ -29,7 +29,8 @@ import numpy as np
 
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.closed_loop import ClosedLoopProblem
-from quadmpc.engine.validation import Int, OneOf, Real, Vector, check_fields
+from quadmpc.examples.settings import POSITIVE, ExampleSettings
+from quadmpc.engine.validation import Real, Vector
 
 __all__ = [
     "NAME", "UnicycleSettings", "description", "problem", "reference", "clearance", "figure",
@@ -40,7 +41,7 @@ NAME = "unicycle"
 
 
 @dataclasses.dataclass(frozen=True)
-class UnicycleSettings:
+class UnicycleSettings(ExampleSettings):
     """The unicycle example (path, obstacle, OCP and run).
 
     Parameters
@@ -99,10 +100,10 @@ class UnicycleSettings:
     x0: tuple = (-2.0, 0.0, 0.0)
 
     def __post_init__(self):
-        pos = dict(lo=0.0, lo_open=True)
+        pos = POSITIVE
         coord = Real(lo=-1e3, hi=1e3, unit="m")
-        check_fields(
-            self,
+        self.check(
+            3,
             speed=Real(hi=10.0, unit="m/s", **pos),
             start_x=coord, obstacle_x=coord, obstacle_y=coord,
             radius=Real(hi=100.0, unit="m", **pos),
@@ -113,28 +114,17 @@ class UnicycleSettings:
             Q=Vector(Real(lo=0.0, hi=1e6), 3),
             R=Vector(Real(hi=1e6, **pos), 2),
             P=Vector(Real(lo=0.0, hi=1e6), 3),
-            horizon=Int(lo=1, hi=500),
-            step=Real(hi=1.0, unit="s", **pos),
-            dt=Real(hi=1.0, unit="s", **pos),
-            duration=Real(hi=1e4, unit="s", **pos),
-            discretization=OneOf(("euler", "rk4")),
-            x0=Vector(Real(lo=-1e3, hi=1e3), 3),
         )
         if not self.v_min < self.v_max:
             raise ValueError(f"UnicycleSettings.v_min must be < v_max, got v_min={self.v_min}, v_max={self.v_max}")
         if not self.v_min < self.speed < self.v_max:
             raise ValueError(f"UnicycleSettings.speed must lie in (v_min, v_max) = ({self.v_min}, {self.v_max}) m/s, "
                              f"got {self.speed}")
-        if self.dt > self.step * (1 + 1e-9):
-            raise ValueError(f"UnicycleSettings.dt must be in (0, step] = (0, {self.step:g}] s, got {self.dt!r}")
         d0 = np.hypot(self.x0[0] - self.obstacle_x, self.x0[1] - self.obstacle_y)
         if d0 <= self.radius + self.margin:
             raise ValueError(f"UnicycleSettings.x0 must lie outside the obstacle plus margin "
                              f"(distance {d0:.3g} m ≤ r + margin = {self.radius + self.margin:.3g} m)")
 
-    def replace(self, **changes) -> "UnicycleSettings":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     @property
     def obstacle(self) -> tuple:
