@@ -32,76 +32,14 @@ import dataclasses
 import functools
 import hashlib
 import math
-import re
 
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.description_checks import DISCRETIZATIONS, HORIZON_RANGE, check_description, check_lyapunov
 from quadmpc.engine.hoist import split_invariant
 
-DISCRETIZATIONS = ("euler", "rk4")
-#: Valid range of the horizon N and of its buffer size N_max.
-HORIZON_RANGE = (1, 500)
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def _is_real(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
-
-
-def _symbol(value, field: str, allow_empty: bool) -> ca.SX:
-    """A pure SX column of symbols (or an empty one)."""
-    if not isinstance(value, ca.SX):
-        raise ValueError(f"OcpDescription.{field} must be a casadi.SX column of symbols, got {type(value).__name__}")
-    if value.numel() == 0:
-        if not allow_empty:
-            raise ValueError(f"OcpDescription.{field} must have at least one entry")
-        return ca.SX(0, 1)
-    if value.size2() != 1:
-        raise ValueError(f"OcpDescription.{field} must be a column (n, 1), got shape {value.shape}")
-    if not value.is_valid_input():
-        raise ValueError(f"OcpDescription.{field} must consist of pure symbols (ca.SX.sym), not expressions")
-    return value
-
-
-def _expr(value, field: str, shape, allowed: ca.SX, allowed_text: str) -> ca.SX:
-    """An SX expression of ``shape`` depending only on the symbols of ``allowed``."""
-    if _is_real(value):
-        value = ca.SX(float(value))
-    if isinstance(value, ca.DM):
-        value = ca.SX(value)
-    if isinstance(value, ca.MX):
-        raise ValueError(f"OcpDescription.{field} must be an SX expression (MX is not supported)")
-    if not isinstance(value, ca.SX):
-        raise ValueError(f"OcpDescription.{field} must be a casadi.SX expression, got {type(value).__name__}")
-    if value.numel() == 0 and shape[0] == 0:
-        return ca.SX(0, 1)
-    if value.shape != shape:
-        if value.size2() == 1 or value.size1() == 1:
-            if value.numel() == shape[0] * shape[1]:
-                value = ca.reshape(value, shape[0], shape[1])
-        if value.shape != shape:
-            raise ValueError(f"OcpDescription.{field} must have shape {shape}, got {value.shape}")
-    free = ca.symvar(value)
-    names = {str(s) for s in ca.symvar(allowed)} if allowed.numel() else set()
-    allowed_list = ca.symvar(allowed) if allowed.numel() else []
-    for s in free:
-        if not any(ca.is_equal(s, a) for a in allowed_list):
-            raise ValueError(f"OcpDescription.{field} depends on the symbol {s} which is not one of {allowed_text}"
-                             f" (known symbols: {sorted(names)})")
-    return ca.densify(value)
-
-
-def _bounds(value, nu: int, field: str) -> tuple:
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"OcpDescription.{field} must be {nu} numbers (±inf for an unbounded entry), got {value!r}") from None
-    if arr.shape != (nu,):
-        raise ValueError(f"OcpDescription.{field} must have nu = {nu} entries, got {arr.size}")
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"OcpDescription.{field} must not contain NaN, got {arr.tolist()}")
-    return tuple(float(a) for a in arr)
+__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE", "LyapunovCheck", "OcpDescription", "relaxed_log"]
 
 
 def relaxed_log(z, r: float):
@@ -252,115 +190,12 @@ class OcpDescription:
     derived_globals: ca.SX | None = None
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not _IDENT.match(self.name):
-            raise ValueError(f"OcpDescription.name must be a C identifier, got {self.name!r}")
-        x = _symbol(self.x, "x", False)
-        u = _symbol(self.u, "u", False)
-        ps = _symbol(self.p_stage, "p_stage", True)
-        pg = _symbol(self.p_global, "p_global", True)
-        allsym = ca.vertcat(x, u, ps, pg)
-        if len(ca.symvar(allsym)) != allsym.numel():
-            raise ValueError("OcpDescription.x, u, p_stage and p_global must be distinct symbols")
-        for k, v in (("x", x), ("u", u), ("p_stage", ps), ("p_global", pg)):
-            object.__setattr__(self, k, v)
-        nx, nu = x.numel(), u.numel()
-        xups = "x, u, p_stage, p_global"
-        object.__setattr__(self, "f", _expr(self.f, "f", (nx, 1), allsym, xups))
-        object.__setattr__(self, "stage_cost", _expr(self.stage_cost, "stage_cost", (1, 1), allsym, xups))
-        object.__setattr__(self, "terminal_cost",
-                           _expr(self.terminal_cost, "terminal_cost", (1, 1), ca.vertcat(x, ps, pg), "x, p_stage, p_global"))
-        lo = _bounds(self.u_min, nu, "u_min")
-        hi = _bounds(self.u_max, nu, "u_max")
-        for j, (a, b) in enumerate(zip(lo, hi)):
-            if not a < b or a == math.inf or b == -math.inf:
-                raise ValueError(f"OcpDescription.u_min must be < u_max entry-wise; entry {j}: u_min={a}, u_max={b}")
-        object.__setattr__(self, "u_min", lo)
-        object.__setattr__(self, "u_max", hi)
-        if self.h is not None:
-            h = self.h if isinstance(self.h, ca.SX) else ca.SX(self.h)
-            if h.numel() == 0:
-                object.__setattr__(self, "h", None)
-            else:
-                if h.size2() != 1:
-                    raise ValueError(f"OcpDescription.h must be a column (nh, 1), got shape {h.shape}")
-                object.__setattr__(self, "h", _expr(h, "h", (h.size1(), 1), allsym, xups))
-        if self.discretization not in DISCRETIZATIONS:
-            raise ValueError(f"OcpDescription.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
-        lo_n, hi_n = HORIZON_RANGE
-        if not (_is_real(self.horizon) and float(self.horizon).is_integer() and lo_n <= self.horizon <= hi_n):
-            raise ValueError(f"OcpDescription.horizon (N) must be an integer in [{lo_n}, {hi_n}], got {self.horizon!r}")
-        object.__setattr__(self, "horizon", int(self.horizon))
-        nmax = self.horizon if self.max_horizon is None else self.max_horizon
-        if not (_is_real(nmax) and float(nmax).is_integer() and self.horizon <= nmax <= hi_n):
-            raise ValueError(f"OcpDescription.max_horizon must be an integer in [horizon, {hi_n}] = "
-                             f"[{self.horizon}, {hi_n}], got {self.max_horizon!r}")
-        object.__setattr__(self, "max_horizon", None if self.max_horizon is None else int(nmax))
-        if self.horizon_length is None:
-            if self.alpha is not None:
-                raise ValueError("OcpDescription.alpha is only used with horizon_length (growing horizon); got alpha "
-                                 f"{self.alpha!r} without horizon_length")
-            if not (_is_real(self.step) and math.isfinite(self.step) and 0.0 < self.step <= 10.0):
-                raise ValueError(f"OcpDescription.step (δ) must be in (0, 10] s, got {self.step!r}")
-            object.__setattr__(self, "step", float(self.step))
-        else:
-            if self.step is not None:
-                raise ValueError("OcpDescription: give either step (fixed δ) or horizon_length and alpha "
-                                 "(growing horizon), not both; set step=None")
-            if not (_is_real(self.horizon_length) and 0.0 < self.horizon_length <= 1000.0):
-                raise ValueError(f"OcpDescription.horizon_length (T_f) must be in (0, 1000] s, got {self.horizon_length!r}")
-            if not (_is_real(self.alpha) and 0.0 < self.alpha <= 1e3):
-                raise ValueError(f"OcpDescription.alpha must be in (0, 1e3] 1/s, got {self.alpha!r}")
-            object.__setattr__(self, "horizon_length", float(self.horizon_length))
-            object.__setattr__(self, "alpha", float(self.alpha))
-        if self.first_step is not None:
-            if self.growing:
-                raise ValueError("OcpDescription.first_step needs a fixed step (not the growing horizon)")
-            if not (_is_real(self.first_step) and 0.0 < self.first_step <= self.step):
-                raise ValueError(f"OcpDescription.first_step (δ_0) must be None or in (0, step] = (0, {self.step:g}] s, "
-                                 f"got {self.first_step!r}")
-            object.__setattr__(self, "first_step", float(self.first_step))
-        if not (_is_real(self.rho) and 0.0 <= self.rho <= 1e6):
-            raise ValueError(f"OcpDescription.rho must be in [0, 1e6], got {self.rho!r}")
-        object.__setattr__(self, "rho", float(self.rho))
-        if not isinstance(self.barrier, (bool, np.bool_)):
-            raise ValueError(f"OcpDescription.barrier must be True or False, got {self.barrier!r}")
-        object.__setattr__(self, "barrier", bool(self.barrier))
-        if not (_is_real(self.h_relaxation) and 0.0 < self.h_relaxation <= 1.0):
-            raise ValueError(f"OcpDescription.h_relaxation must be in (0, 1], got {self.h_relaxation!r}")
-        object.__setattr__(self, "h_relaxation", float(self.h_relaxation))
-        xpp = "x, p_stage, p_global"
-        if self.tracking_error is not None:
-            object.__setattr__(self, "tracking_error", _expr(self.tracking_error, "tracking_error", (1, 1),
-                                                             ca.vertcat(x, ps, pg), xpp))
-        if self.safe_input is not None:
-            object.__setattr__(self, "safe_input", _expr(self.safe_input, "safe_input", (nu, 1), pg, "p_global"))
-        if self.initial_input is not None:
-            object.__setattr__(self, "initial_input", _expr(self.initial_input, "initial_input", (nu, 1),
-                                                            ca.vertcat(ps, pg), "p_stage, p_global"))
-        if self.derived_globals is not None:
-            self._check_derived_globals()
+        check_description(self)
         if self.lyapunov is not None:
-            self._check_lyapunov()
+            if not isinstance(self.lyapunov, LyapunovCheck):
+                raise ValueError("OcpDescription.lyapunov must be a LyapunovCheck or None")
+            object.__setattr__(self, "lyapunov", LyapunovCheck(**check_lyapunov(self)))
         self.functions()  # derive everything now: a non-differentiable model fails here, naming its field
-
-    def _check_derived_globals(self) -> None:
-        dg = self.derived_globals
-        if isinstance(dg, ca.DM) or _is_real(dg):
-            dg = ca.SX(dg)
-        if not isinstance(dg, ca.SX):
-            raise ValueError(f"OcpDescription.derived_globals must be a casadi.SX column or None, got {type(dg).__name__}")
-        nd, npg = dg.numel(), self.n_pg
-        if nd == 0:
-            object.__setattr__(self, "derived_globals", None)
-            return
-        if dg.size2() != 1 and dg.size1() != 1:
-            raise ValueError(f"OcpDescription.derived_globals must be a column (n_d, 1), got shape {dg.shape}")
-        if nd > npg:
-            raise ValueError(f"OcpDescription.derived_globals has {nd} entries, more than p_global's n_pg = {npg}: "
-                             "they are the last n_d entries of p_global")
-        lead = self.p_global[: npg - nd] if npg > nd else ca.SX(0, 1)
-        object.__setattr__(self, "derived_globals", _expr(
-            dg, "derived_globals", (nd, 1), lead, f"the first n_pg − n_d = {npg - nd} entries of p_global"))
 
     def complete_globals(self, p_global) -> np.ndarray:
         """``p_global`` (n_pg,) with its derived entries recomputed from the others (a new array)."""
@@ -371,28 +206,6 @@ class OcpDescription:
         if nd:
             pg[self.n_pg - nd:] = np.asarray(self._functions["qe_derive"](pg), dtype=float).reshape(-1)
         return pg
-
-    def _check_lyapunov(self) -> None:
-        ly = self.lyapunov
-        if not isinstance(ly, LyapunovCheck):
-            raise ValueError("OcpDescription.lyapunov must be a LyapunovCheck or None")
-        z = _symbol(ly.z, "lyapunov.z", True)
-        nz = z.numel()
-        x, ps, pg, u = self.x, self.p_stage, self.p_global, self.u
-        xz = ca.vertcat(x, z, ps, pg)
-        if nz and len(ca.symvar(ca.vertcat(xz, u))) != xz.numel() + u.numel():
-            raise ValueError("OcpDescription.lyapunov.z must be symbols distinct from x, u, p_stage, p_global")
-        txt = "x, lyapunov.z, p_stage, p_global"
-        V = _expr(ly.V, "lyapunov.V", (1, 1), xz, txt)
-        ua = _expr(ly.u_aux, "lyapunov.u_aux", (self.nu, 1), xz, txt)
-        if nz and ly.z_dot is None:
-            raise ValueError(f"OcpDescription.lyapunov.z_dot is required when the law has a state (nz = {nz})")
-        zd = _expr(ly.z_dot, "lyapunov.z_dot", (nz, 1), xz, txt) if nz else ca.SX(0, 1)
-        zi = (_expr(ly.z_init, "lyapunov.z_init", (nz, 1), ca.vertcat(x, ps, pg), "x, p_stage, p_global")
-              if nz and ly.z_init is not None else ca.SX.zeros(nz, 1))
-        vd = None if ly.V_dot is None else _expr(ly.V_dot, "lyapunov.V_dot", (1, 1), ca.vertcat(xz, u),
-                                                  "x, lyapunov.z, u, p_stage, p_global")
-        object.__setattr__(self, "lyapunov", LyapunovCheck(V=V, u_aux=ua, z=z, z_dot=zd, z_init=zi, V_dot=vd))
 
     # ------------------------------------------------------------------ sizes
     @property
