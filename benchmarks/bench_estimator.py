@@ -63,7 +63,7 @@ from quadmpc.quadrotor.params import PAPER_Q, VehicleParams
 from quadmpc.quadrotor.plants import RigidBodyPlant
 from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
 from quadmpc.quadrotor.sim import simulate
-from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
 
 #: The former "fast" tuning (position weights × 10, filter 2 rad/s; README: improved falls short with it).
 FAST_Q = tuple(10.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q))

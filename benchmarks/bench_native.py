@@ -23,7 +23,7 @@ from quadmpc.quadrotor.model import point_mass_function
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.solvers.cgmres import kernel_spec
-from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
 
 
 def _median_call_us(fn, args, n):

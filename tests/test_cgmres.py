@@ -15,7 +15,8 @@ from quadmpc.quadrotor.description import global_parameters, quadrotor_descripti
 from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.engine.gmres import gmres
 from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
-from quadmpc.quadrotor.solvers.smc import SmcController, SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.solvers.smc import SmcController
 
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 

@@ -19,7 +19,8 @@ from quadmpc.quadrotor.model import discretize, point_mass_rhs
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, build_kernels, controller_description
-from quadmpc.quadrotor.solvers.smc import SmcSettings, smc_function
+from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.solvers.smc import smc_function
 
 D_VAL = np.array([0.2495, 0.2495, 0.4864])  # rotorpy's rotor drag, N·s/m
 BIAS = np.array([0.3, -0.2, 0.9])  # m/s²

@@ -14,7 +14,7 @@ from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.presets import OFFSET_FREE, PRESET_NAMES, preset_config, preset_fields
 from quadmpc.quadrotor.references import Circle
 from quadmpc.quadrotor.sim import simulate
-from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
 
 
 def test_offset_free_preset_fields_on_the_rigid_plant():

@@ -32,7 +32,8 @@ from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
 from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
-from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings, SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
 from quadmpc.engine.validation import Real, Vector
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")

@@ -24,13 +24,13 @@ The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r =
 cost ``deviation``) or ``u_r = 0`` (``absolute``); the
 smoothing ρ, the log barrier of the force box and the terminal cost
 ``½‖x_N − x_r,N‖²_P`` are those of :class:`quadmpc.quadrotor.ocp.Ocp`. The auxiliary law
-of the Lyapunov check is ζ_aux (:mod:`quadmpc.quadrotor.solvers.smc`) with its
+of the Lyapunov check is ζ_aux (:mod:`quadmpc.quadrotor.aux_law`) with its
 integrator state ``c`` as the law's own state ``z``; its V̇ is written in the
 summation order of the former kernel, so that the contraction check decides alike.
 ζ_aux and V̇ use the prediction's drag and, with weight w, its bias: the law is
 ``m(a_r + g e3 − w d) + D∘v + u_nom − m(γ₁ sig^{b/c}(s) + γ₂ sig^{n/m}(s))`` and
 ``V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m)`` (with w d = D = 0, ζ_aux of
-:mod:`quadmpc.quadrotor.solvers.smc`, bit for bit). w = 1 for an external estimate (the
+:mod:`quadmpc.quadrotor.aux_law`, bit for bit). w = 1 for an external estimate (the
 Kalman filter of :mod:`quadmpc.quadrotor.estimation`: the auxiliary law then answers the
 same disturbance as the prediction); w = 0 for the one-step estimate of
 ``CgmresSettings.disturbance_gain`` (its behaviour before the drag was added).
@@ -44,9 +44,9 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import LyapunovCheck, OcpDescription
+from quadmpc.quadrotor.aux_law import SmcSettings, aux_law
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.references import Reference
-from quadmpc.quadrotor.solvers.smc import SmcSettings
 
 #: Slices of the global parameter vector.
 GLOBAL_LAYOUT = MappingProxyType({"mass": slice(0, 1), "Q": slice(1, 7), "R": slice(7, 10), "P": slice(10, 16),
@@ -54,10 +54,6 @@ GLOBAL_LAYOUT = MappingProxyType({"mass": slice(0, 1), "Q": slice(1, 7), "R": sl
                                   "inv_mass": slice(23, 24)})
 N_GLOBAL = 24
 N_STAGE = 9
-
-
-def _sig(z, a):
-    return ca.sign(z) * ca.fabs(z) ** a
 
 
 def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon: int | None = None,
@@ -115,17 +111,10 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     # instead of ½(Q∘e) + ½(Q∘e) (about 6 % of an engine update at N = 10).
     L = 0.5 * ca.dot(Q, ex * ex) + 0.5 * ca.dot(R, eu * eu)
     phi = 0.5 * ca.dot(P, ex * ex)
-    # ζ_aux (quadmpc.quadrotor.solvers.smc.smc_function) with c as the law's state.
+    # ζ_aux (quadmpc.quadrotor.aux_law, the standalone controller's law) with c as the law's state.
     c = ca.SX.sym("c", 3)
-    k = smc
-    e1 = x[0:3] - p_r
-    e2 = x[3:6] - v_r
-    u_nom = -k.k1 * _sig(e1, k.p1) - k.k1 * _sig(e1, k.q1) - k.k2 * _sig(e2, k.p2) - k.k2 * _sig(e2, k.q2)
-    s = e2 - c
-    equivalent = m * (a_r + gravity) - m * wd
-    if D is not None:
-        equivalent = equivalent + D * x[3:6]
-    zeta = equivalent + u_nom - m * (k.gamma1 * _sig(s, k.b / k.c) + k.gamma2 * _sig(s, k.n / k.m))
+    law = aux_law(smc, x, c, p_r, v_r, a_r, m, g, bias=wd, drag=D)
+    zeta, s, u_nom, e1 = law.zeta, law.s, law.u_nom, law.e1
     # V̇ = sᵀ(u/m − g e3 + w d − D∘v/m − a_r − u_nom/m), affine in u, summed as the former kernel did
     # (w d and D last, exact zeros when unset).
     vdot = 0

@@ -31,7 +31,7 @@ from typing import Any
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.params import PAPER_Q
-from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
 
 __all__ = ["OFFSET_FREE", "PRESET_NAMES", "PRESET_SETS", "preset_config"]
 

@@ -49,7 +49,7 @@ from quadmpc.engine.solver import Engine, EngineSettings
 from quadmpc.engine import native
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
-from quadmpc.quadrotor.solvers.smc import SmcSettings
+from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.engine.validation import Flag, check_kmax
 
 def _real(value) -> float:
