@@ -61,7 +61,7 @@ import time
 import numpy as np
 
 from quadmpc.quadrotor.controllers import ControllerConfig
-from quadmpc.engine.ipopt import IpoptOcpSettings
+from quadmpc.engine.ipopt_settings import IpoptOcpSettings
 from quadmpc.engine.solver import EngineSettings, build_engine
 from quadmpc.examples import quadrotor as q12
 from quadmpc.engine.closed_loop import ClosedLoopProblem, make_controller, run_closed_loop

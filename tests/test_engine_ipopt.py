@@ -14,7 +14,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.engine.ipopt import IpoptOcpController, IpoptOcpSettings, IpoptOcpSolver
+from quadmpc.engine.ipopt import IpoptOcpController, IpoptOcpSolver
+from quadmpc.engine.ipopt_settings import IpoptOcpSettings
 from quadmpc.examples import cartpole, unicycle
 
 N = 8

@@ -420,7 +420,8 @@ def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None, engine=
 
     In both cases ``dt`` is set to the run's control period.
     """
-    from quadmpc.engine.ipopt import IpoptOcpController, IpoptOcpSettings
+    from quadmpc.engine.ipopt import IpoptOcpController
+    from quadmpc.engine.ipopt_settings import IpoptOcpSettings
     from quadmpc.engine.solver import EngineSettings
 
     if solver not in SOLVERS:

@@ -17,7 +17,7 @@ parameters, ``pg`` the global ones)::
          + φ(x_N, ps_N, pg)
     s.t. x_{i+1} = Φ(x_i, u_i, ps_i, pg; δ)
 
-Bounds: two modes, the setting :attr:`IpoptOcpSettings.bounds`.
+Bounds: two modes, the setting :attr:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings.bounds`.
 
 * ``"hard"`` (default; problem P1, the true constrained optimum): ε = 0 in
   the cost (no barrier terms at all), the input box ``u_min ≤ u_i ≤ u_max``
@@ -60,167 +60,15 @@ from quadmpc.engine.interrupt import sigint_guard
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import UpdateRecords
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
+from quadmpc.engine.ipopt_settings import SUCCESS_STATUSES, IpoptOcpSettings, time_or_nan
+from quadmpc.engine.validation import Real
 
 __all__ = [
-    "BOUND_MODES",
-    "SUCCESS_STATUSES",
-    "IpoptOcpSettings",
     "IpoptSolution",
     "IpoptStep",
     "IpoptOcpSolver",
     "IpoptOcpController",
 ]
-
-#: How the IPOPT reference treats the input box and the inequalities.
-BOUND_MODES = ("hard", "barrier")
-#: IPOPT return statuses accepted as a solution.
-SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-def nlpsol_options(print_level: int, tol: float, acceptable_tol: float, acceptable_iter: int,
-                   max_iter: int, *, warm: bool, warm_mu_init: float, interior: bool,
-                   warm_slacks: bool) -> dict:
-    """CasADi ``nlpsol("ipopt")`` options shared by every IPOPT controller here.
-
-    Parameters
-    ----------
-    print_level, tol, acceptable_tol, acceptable_iter, max_iter
-        IPOPT's options of the same names.
-    warm : bool
-        Options of the warm-started solver (primal and dual start from the
-        previous update, bound pushes of 1e-9, ``mu_init = warm_mu_init``).
-    interior : bool
-        True when the cost holds ln(u − u_min) (the barrier form): every
-        iterate stays strictly inside the box (``bound_relax_factor = 0``).
-        False for hard bounds: the result is projected back into the box
-        (``honor_original_bounds``), since IPOPT relaxes bounds by 1e-8.
-    warm_slacks : bool
-        Also push the warm start's slacks by 1e-9 (the multiple-shooting
-        problems of :mod:`quadmpc.engine.ipopt` have inequality slacks).
-    """
-    opts = {
-        "print_time": False,
-        "record_time": True,
-        "error_on_fail": False,
-        "ipopt.print_level": print_level,
-        "ipopt.sb": "yes",
-        "ipopt.tol": tol,
-        "ipopt.acceptable_tol": acceptable_tol,
-        "ipopt.acceptable_iter": acceptable_iter,
-        "ipopt.max_iter": max_iter,
-    }
-    if interior:
-        opts["ipopt.bound_relax_factor"] = 0.0
-    else:
-        opts["ipopt.honor_original_bounds"] = "yes"
-    if warm:
-        opts.update({
-            "ipopt.warm_start_init_point": "yes",
-            "ipopt.warm_start_bound_push": 1e-9,
-            "ipopt.warm_start_bound_frac": 1e-9,
-            "ipopt.warm_start_mult_bound_push": 1e-9,
-            "ipopt.mu_init": warm_mu_init,
-        })
-        if warm_slacks:
-            opts.update({
-                "ipopt.warm_start_slack_bound_push": 1e-9,
-                "ipopt.warm_start_slack_bound_frac": 1e-9,
-            })
-    return opts
-
-
-@dataclasses.dataclass(frozen=True)
-class IpoptOcpSettings:
-    """Settings of the IPOPT reference on an engine OCP.
-
-    Parameters
-    ----------
-    bounds : {"hard", "barrier"}
-        ``hard`` (default): problem P1, box and ``h ≤ 0`` as hard constraints,
-        no barrier in the cost. ``barrier``: problem P2, the description's
-        log-barrier cost with weight ``eps`` (the function whose gradient the
-        C/GMRES residual is).
-    eps : float
-        Barrier weight ε of ``bounds="barrier"`` (unused for ``hard``), default
-        1e-3 (the engine's ε_min default); range (0, 1e3].
-    dt : float or None
-        Control period Δt in s, used for the warm-start shift; default None =
-        the description's δ; range (0, 10].
-    tol : float
-        IPOPT ``tol`` (desired scaled NLP error), default 1e-10; range [1e-14, 1e-2].
-    acceptable_tol : float
-        IPOPT ``acceptable_tol``, default 1e-8; range [tol, 1].
-    acceptable_iter : int
-        IPOPT ``acceptable_iter``, default 15; range [0, 1000].
-    max_iter : int
-        IPOPT ``max_iter`` per solve, default 500; range [1, 100000]. Reaching
-        it is a failure (fallback code 3).
-    warm_start : bool
-        Start every update but the first from the previous primal and dual
-        solution (default True); False: every solve cold from the rollout of
-        the previously applied input.
-    warm_mu_init : float
-        IPOPT ``mu_init`` of warm solves, default 1e-6; range [1e-12, 1]
-        (IPOPT's cold default is 0.1).
-    shift : bool
-        Shift the warm start by one stage when Δt = δ (to 1e-9 relative) and
-        the horizon is fixed (default True); otherwise it is reused unshifted.
-    print_level : int
-        IPOPT ``print_level``, default 0 (silent); range [0, 12].
-    name : str
-        Name reported in results, default ``"ipopt"``.
-    """
-
-    bounds: str = "hard"
-    eps: float = 1e-3
-    dt: float | None = None
-    tol: float = 1e-10
-    acceptable_tol: float = 1e-8
-    acceptable_iter: int = 15
-    max_iter: int = 500
-    warm_start: bool = True
-    warm_mu_init: float = 1e-6
-    shift: bool = True
-    print_level: int = 0
-    name: str = "ipopt"
-
-    def __post_init__(self):
-        check_fields(
-            self,
-            bounds=OneOf(BOUND_MODES),
-            eps=Real(lo=0.0, hi=1e3, lo_open=True),
-            dt=OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
-            tol=Real(lo=1e-14, hi=1e-2),
-            acceptable_iter=Int(lo=0, hi=1000),
-            max_iter=Int(lo=1, hi=100000),
-            warm_start=Flag(),
-            warm_mu_init=Real(lo=1e-12, hi=1.0),
-            shift=Flag(),
-            print_level=Int(lo=0, hi=12),
-        )
-        check_fields(self, acceptable_tol=Real(lo=self.tol, hi=1.0))
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"IpoptOcpSettings.name must be a non-empty string, got {self.name!r}")
-
-    def replace(self, **changes) -> "IpoptOcpSettings":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
-
-    def ipopt_options(self, warm: bool) -> dict:
-        """The ``nlpsol`` options of the cold (``warm=False``) or warm solver."""
-        return nlpsol_options(self.print_level, self.tol, self.acceptable_tol, self.acceptable_iter,
-                              self.max_iter, warm=warm, warm_mu_init=self.warm_mu_init,
-                              interior=self.bounds == "barrier", warm_slacks=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -465,8 +313,7 @@ class IpoptOcpSolver:
         x0 = self._vector(x0, self.nx, "x0")
         up = self._vector(u_prev, self.nu, "u_prev")
         P, q = self.check_parameters(p_stage, p_global)
-        if not (_is_number(delta) and math.isfinite(delta) and delta > 0.0):
-            raise ValueError(f"delta must be a finite number > 0 s, got {delta!r}")
+        delta = Real(lo=0.0, lo_open=True, unit="s").check("delta", delta)
         pvec = np.concatenate([x0, P.reshape(-1), q, up, [float(delta)]])  # = vec of the (n_ps, N+1) SX matrix
         args = {"p": pvec, "lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg}
         if warm_start is not None and self.settings.warm_start:
@@ -592,8 +439,7 @@ class IpoptOcpController:
         the first :meth:`update`.
         """
         s = self.solver
-        if not (_is_number(t0) and math.isfinite(t0)):
-            raise ValueError(f"t0 must be a finite number (s), got {t0!r}")
+        Real(unit="s").check("t0", t0)
         s._vector(x0, s.nx, "x0")
         P, q = s.check_parameters(p_stage, p_global)
         up = s.safe_input(P[0], q) if u_prev is None else s._vector(u_prev, s.nu, "u_prev")
@@ -618,7 +464,7 @@ class IpoptOcpController:
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.shape != (s.nx,):
             raise ValueError(f"x must have nx = {s.nx} entries, got shape {x.shape}")
-        if not np.all(np.isfinite(x)) or not (_is_number(t) and math.isfinite(t)):
+        if not np.all(np.isfinite(x)) or not math.isfinite(time_or_nan(t)):
             u = s.safe_input(P[0], q)
             self._warm = None
             return self._finish(t, u, FALLBACK_NONFINITE, math.nan, 0, "", 0, t_start)
@@ -641,7 +487,7 @@ class IpoptOcpController:
     def _finish(self, t, u, fallback, residual, iters, status, solver_ns, t_start) -> IpoptStep:
         self._u_prev = u.copy()
         update_ns = time.perf_counter_ns() - t_start
-        self._records.append(float(t) if _is_number(t) else math.nan, residual, iters, fallback, self.solver.N,
+        self._records.append(time_or_nan(t), residual, iters, fallback, self.solver.N,
                              update_ns, solver_ns)
         return IpoptStep(u=u.copy(), fallback=fallback, residual_norm=residual, iterations=iters, status=status,
                          update_ns=update_ns, solver_ns=solver_ns)

@@ -17,6 +17,18 @@ condensed cost, its gradient is exactly the C/GMRES residual
 ``F(U, x0, t0, u_prev, ε = 0)``; this controller is therefore also the
 optimality reference for C/GMRES.
 
+A client of the engine's IPOPT
+------------------------------
+The IPOPT settings (tolerances, iteration limit, warm start, shift, control
+period, name) are the engine's :class:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings`,
+held in :attr:`IpoptSettings.solver` and validated there; the ``nlpsol``
+options, the accepted statuses and the number rule of the update time are the
+engine's too (:mod:`quadmpc.engine.ipopt_settings`). What stays here is the
+baseline's own NLP: the *condensed* single-shooting P1 in U alone (the engine's
+:class:`~quadmpc.engine.ipopt.IpoptOcpSolver` is multiple shooting), whose
+gradient is exactly the C/GMRES residual, and its KKT 2-norm record; both are
+what the paper's Table 1 numbers were made with.
+
 Warm start rule
 ---------------
 The first update after :meth:`IpoptController.reset` (and the first after a
@@ -64,6 +76,9 @@ import time
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.interrupt import sigint_guard
+from quadmpc.engine.ipopt_settings import SUCCESS_STATUSES, IpoptOcpSettings, nlpsol_options, time_or_nan
+from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, check_fields
 from quadmpc.quadrotor.controller import (
     FALLBACK_DIVERGED,
     FALLBACK_NONE,
@@ -71,114 +86,106 @@ from quadmpc.quadrotor.controller import (
     Controller,
     validate_state,
 )
-from quadmpc.engine.ipopt import nlpsol_options
-from quadmpc.engine.interrupt import sigint_guard
 from quadmpc.quadrotor.ocp import Ocp
 
-#: IPOPT return statuses accepted as a solution.
-SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: The engine's IPOPT settings the baseline holds by default: the engine's defaults but ``max_iter`` 200,
+#: the limit the paper's Table 1 runs were made with (see :class:`IpoptSettings`).
+TABLE1_SOLVER = IpoptOcpSettings(max_iter=200)
+#: The fields of :class:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings` the baseline uses (it is always
+#: problem P1, hard bounds: ``bounds`` and ``eps`` are not among them).
+SOLVER_FIELDS = ("dt", "tol", "acceptable_tol", "acceptable_iter", "max_iter", "warm_start", "warm_mu_init",
+                 "shift", "print_level", "name")
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+def _solver_field(name: str) -> property:
+    """Read access to the field ``name`` of the held engine settings (``IpoptSettings.<name>``)."""
+    return property(lambda self: getattr(self.solver, name),
+                    doc=f"``solver.{name}`` (:class:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings`).")
 
 
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, init=False)
 class IpoptSettings:
     """Settings of the IPOPT baseline (SPEC §7, "Hamiltonian-based NMPC").
+
+    The IPOPT settings proper are the engine's, held in ``solver`` (an
+    :class:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings`, validated by it);
+    they may also be given by name, ``IpoptSettings(ocp, max_iter=50)``, and
+    are read back as ``settings.max_iter`` etc. Only what is the baseline's
+    own is declared here: the OCP, the dual warm start and CasADi's JIT.
 
     Parameters
     ----------
     ocp : Ocp
         The OCP (cost, smoothing, weights, discretisation, horizon N, δ,
-        reference, box). The barrier weight is 0: the box is a hard bound.
-    dt : float or None
-        Control period Δt in s; default None = ``ocp.step`` (0.1 s); range (0, 10].
-    tol : float
-        IPOPT ``tol``, the desired (scaled) overall NLP error, default 1e-10;
-        range [1e-14, 1e-2].
-    acceptable_tol : float
-        IPOPT ``acceptable_tol``: a point is "acceptable" below it, default
-        1e-8; range [tol, 1].
-    acceptable_iter : int
-        IPOPT ``acceptable_iter``: consecutive acceptable iterates before
-        stopping with ``Solved_To_Acceptable_Level``, default 15 (IPOPT's
-        default); range [0, 1000] (0 disables the acceptable exit).
-    max_iter : int
-        IPOPT ``max_iter`` per update, default 200; range [1, 10000].
-        Reaching it is a solver failure (fallback code 3).
-    warm_start : bool
-        Start every update but the first from the previous solution
-        (default True); False: always a cold start from ``ocp.feedforward(t)``.
+        reference, box); default ``Ocp()``. The barrier weight is 0: the box is a hard bound.
+    solver : IpoptOcpSettings, optional
+        The engine's IPOPT settings, with ``bounds = "hard"``; default
+        :data:`TABLE1_SOLVER`. Their meaning here:
+
+        * ``dt``: control period Δt in s, None (default) = ``ocp.step``
+          (resolved at construction); range (0, 10];
+        * ``tol`` (1e-10), ``acceptable_tol`` (1e-8), ``acceptable_iter`` (15),
+          ``print_level`` (0, silent): IPOPT's options of those names;
+        * ``max_iter``: IPOPT iterations per update, default **200** here
+          (the engine's general default is 500). The decision: the paper's
+          Table 1 runs were made with 200, and reaching the limit is a solver
+          failure (fallback code 3) that is part of the recorded results; the
+          condensed single-shooting P1 of the point mass converges in 5-30
+          iterations, so 200 only bounds a failing solve. The engine keeps
+          500 for multiple shooting of unstable models (the cart-pole);
+        * ``warm_start``: start every update but the first from the previous
+          solution (default True); False: always a cold start from ``ocp.feedforward(t)``;
+        * ``warm_mu_init``: IPOPT ``mu_init`` of the warm solver, default 1e-6;
+        * ``shift``: shift the warm start by Δt/δ stages when Δt is an
+          integer multiple of δ (default True); otherwise reuse it unshifted;
+        * ``name``: registry name reported in results, default ``"ipopt"``.
     warm_start_duals : bool
         With ``warm_start``, also pass the previous bound multipliers as
         ``lam_x0`` to a solver with ``warm_start_init_point = yes``
         (default True).
-    warm_mu_init : float
-        IPOPT ``mu_init`` of the warm solver (initial barrier parameter),
-        default 1e-6; range [1e-12, 1] (IPOPT's cold default is 0.1).
-    shift : bool
-        Shift the warm start by Δt/δ stages when Δt is an integer multiple of
-        δ (default True); otherwise, or when False, reuse it unshifted.
-    print_level : int
-        IPOPT ``print_level``, default 0 (silent); range [0, 12].
     jit : bool
         Let CasADi compile the NLP functions (f, ∇f, ∇²L) with the system C
         compiler (``jit = True``, ``compiler = "shell"``, ``-O2``), default
         False. Costs a few seconds at construction and saves the function
         evaluations inside IPOPT (about 0.2 ms of 2.5 ms per solve at N = 15).
-    name : str
-        Registry name reported in results, default ``"ipopt"``.
+    **solver_fields
+        Fields of ``solver`` to change (those of :data:`SOLVER_FIELDS`).
     """
 
-    ocp: Ocp = dataclasses.field(default_factory=Ocp)
-    dt: float | None = None
-    tol: float = 1e-10
-    acceptable_tol: float = 1e-8
-    acceptable_iter: int = 15
-    max_iter: int = 200
-    warm_start: bool = True
-    warm_start_duals: bool = True
-    warm_mu_init: float = 1e-6
-    shift: bool = True
-    print_level: int = 0
-    jit: bool = False
-    name: str = "ipopt"
+    ocp: Ocp
+    solver: IpoptOcpSettings
+    warm_start_duals: bool
+    jit: bool
 
-    def __post_init__(self):
-        if not isinstance(self.ocp, Ocp):
-            raise ValueError("IpoptSettings.ocp must be an Ocp")
-        dt = self.ocp.step if self.dt is None else self.dt
-        if not (_is_number(dt) and math.isfinite(dt) and 0 < dt <= 10):
-            raise ValueError(f"IpoptSettings.dt must be in (0, 10] s, got {self.dt!r}")
-        object.__setattr__(self, "dt", float(dt))
-        if not (_is_number(self.tol) and 1e-14 <= self.tol <= 1e-2):
-            raise ValueError(f"IpoptSettings.tol must be in [1e-14, 1e-2], got {self.tol!r}")
-        object.__setattr__(self, "tol", float(self.tol))
-        if not (_is_number(self.acceptable_tol) and self.tol <= self.acceptable_tol <= 1.0):
-            raise ValueError(f"IpoptSettings.acceptable_tol must be in [tol, 1] = [{self.tol:g}, 1], "
-                             f"got {self.acceptable_tol!r}")
-        object.__setattr__(self, "acceptable_tol", float(self.acceptable_tol))
-        if not (_is_int(self.acceptable_iter) and 0 <= self.acceptable_iter <= 1000):
-            raise ValueError(f"IpoptSettings.acceptable_iter must be an integer in [0, 1000], "
-                             f"got {self.acceptable_iter!r}")
-        if not (_is_int(self.max_iter) and 1 <= self.max_iter <= 10000):
-            raise ValueError(f"IpoptSettings.max_iter must be an integer in [1, 10000], got {self.max_iter!r}")
-        for name in ("warm_start", "warm_start_duals", "shift", "jit"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f"IpoptSettings.{name} must be a bool, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, bool(getattr(self, name)))
-        if not (_is_number(self.warm_mu_init) and 1e-12 <= self.warm_mu_init <= 1.0):
-            raise ValueError(f"IpoptSettings.warm_mu_init must be in [1e-12, 1], got {self.warm_mu_init!r}")
-        object.__setattr__(self, "warm_mu_init", float(self.warm_mu_init))
-        if not (_is_int(self.print_level) and 0 <= self.print_level <= 12):
-            raise ValueError(f"IpoptSettings.print_level must be an integer in [0, 12], got {self.print_level!r}")
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError("IpoptSettings.name must be a non-empty string")
+    def __init__(self, ocp: Ocp | None = None, solver: IpoptOcpSettings | None = None,
+                 warm_start_duals: bool = True, jit: bool = False, **solver_fields):
+        unknown = sorted(set(solver_fields) - set(SOLVER_FIELDS))
+        if unknown:
+            raise TypeError(f"IpoptSettings got unexpected keyword arguments {unknown}; "
+                            f"the IPOPT settings it takes by name are {list(SOLVER_FIELDS)}")
+        object.__setattr__(self, "ocp", Ocp() if ocp is None else ocp)
+        object.__setattr__(self, "solver", TABLE1_SOLVER if solver is None else solver)
+        object.__setattr__(self, "warm_start_duals", warm_start_duals)
+        object.__setattr__(self, "jit", jit)
+        check_fields(self, ocp=InstanceOf(Ocp), solver=InstanceOf(IpoptOcpSettings),
+                     warm_start_duals=Flag(), jit=Flag())
+        held = self.solver.replace(**solver_fields) if solver_fields else self.solver
+        OneOf(("hard",)).check("IpoptSettings.solver.bounds", held.bounds)  # the baseline is P1
+        if held.dt is None:  # the control period defaults to δ, fixed now (as a later replace(ocp=...) keeps it)
+            held = held.replace(dt=Real(lo=0.0, hi=10.0, lo_open=True, unit="s").check("IpoptSettings.dt",
+                                                                                     self.ocp.step))
+        object.__setattr__(self, "solver", held)
+
+    dt = _solver_field("dt")
+    tol = _solver_field("tol")
+    acceptable_tol = _solver_field("acceptable_tol")
+    acceptable_iter = _solver_field("acceptable_iter")
+    max_iter = _solver_field("max_iter")
+    warm_start = _solver_field("warm_start")
+    warm_mu_init = _solver_field("warm_mu_init")
+    shift = _solver_field("shift")
+    print_level = _solver_field("print_level")
+    name = _solver_field("name")
 
     @property
     def shift_stages(self) -> int:
@@ -190,13 +197,15 @@ class IpoptSettings:
         return int(k) if k >= 1 and abs(ratio - k) <= 1e-9 * max(1.0, ratio) else 0
 
     def replace(self, **changes) -> "IpoptSettings":
+        """A copy with some fields (or fields of ``solver``, by name) changed, validated again."""
         return dataclasses.replace(self, **changes)
 
     def ipopt_options(self, warm: bool) -> dict:
         """The ``nlpsol`` options of the cold (``warm=False``) or warm solver."""
-        opts = nlpsol_options(self.print_level, self.tol, self.acceptable_tol, self.acceptable_iter,
-                              self.max_iter, warm=warm, warm_mu_init=self.warm_mu_init,
-                              interior=False, warm_slacks=False)
+        s = self.solver
+        # Hard bounds (honor_original_bounds) and no inequality constraints, hence no slacks to push.
+        opts = nlpsol_options(s.print_level, s.tol, s.acceptable_tol, s.acceptable_iter, s.max_iter, warm=warm,
+                              warm_mu_init=s.warm_mu_init, interior=False, warm_slacks=False)
         if self.jit:
             opts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
                          "jit_options": {"flags": ["-O2"], "verbose": False}})
@@ -294,8 +303,7 @@ class IpoptController(Controller):
     def reset(self, x0, t0: float = 0.0) -> None:
         """Prepare a run from ``x0`` (6,) at ``t0`` (s): guess ``ocp.feedforward(t0)``, u_prev = hover."""
         validate_state(x0)
-        if not (_is_number(t0) and math.isfinite(t0)):
-            raise ValueError(f"t0 must be finite, got {t0!r}")
+        Real(unit="s").check("t0", t0)
         self._records.clear()
         self._U = self.settings.ocp.feedforward(float(t0))
         self._lam = np.zeros(self._nu)
@@ -310,12 +318,12 @@ class IpoptController(Controller):
             raise RuntimeError("call reset(x0, t0) before step()")
         t_start = time.perf_counter_ns()
         x = np.asarray(x, dtype=float).reshape(-1)
-        if x.shape != (6,) or not np.all(np.isfinite(x)) or not (_is_number(t) and math.isfinite(t)):
+        if x.shape != (6,) or not np.all(np.isfinite(x)) or not math.isfinite(time_or_nan(t)):
             u = self._hover.copy()
             self._u_prev = u.copy()
             self._have_solution = False  # the next solve is cold
             self.last_status = "non-finite state"
-            self._records.append(t if _is_number(t) else math.nan, math.nan, 0, FALLBACK_NONFINITE,
+            self._records.append(time_or_nan(t), math.nan, 0, FALLBACK_NONFINITE,
                                  self._N, time.perf_counter_ns() - t_start, 0)
             return u
 
