@@ -39,13 +39,36 @@ import numpy as np
 from quadmpc.engine.description_checks import DISCRETIZATIONS, HORIZON_RANGE, check_description, check_lyapunov
 from quadmpc.engine.hoist import split_invariant
 
-__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE", "LyapunovCheck", "OcpDescription", "relaxed_log"]
+__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE", "LyapunovCheck", "OcpDescription", "box_barrier", "relaxed_log"]
 
 
 def relaxed_log(z, r: float):
     """``ln z`` for z ≥ r, its quadratic extension below (C², defined for every z)."""
     s = (z - r) / r
     return ca.if_else(z >= r, ca.log(z), math.log(r) + s - 0.5 * s * s)
+
+
+def box_barrier(u, u_min, u_max, enabled: bool = True):
+    """The log barrier of an input box, ``B(u) = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)]`` (CasADi).
+
+    Parameters
+    ----------
+    u : (nu, 1) input.
+    u_min, u_max : sequences of nu float
+        The box; an infinite entry has no term.
+    enabled : bool
+        False gives 0 (the barrier off: bounds enforced by clipping only).
+    """
+    if not enabled:
+        return 0 * u[0]
+    lo, hi = tuple(u_min), tuple(u_max)
+    if all(math.isfinite(a) for a in lo) and all(math.isfinite(b) for b in hi):
+        return -ca.sum1(ca.log(u - ca.DM(lo)) + ca.log(ca.DM(hi) - u))
+    terms = [ca.log(u[j] - lo[j]) for j in range(len(lo)) if math.isfinite(lo[j])]
+    terms += [ca.log(hi[j] - u[j]) for j in range(len(hi)) if math.isfinite(hi[j])]
+    if not terms:
+        return 0 * u[0]
+    return -ca.sum1(ca.vertcat(*terms))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -286,16 +309,7 @@ class OcpDescription:
     # ------------------------------------------------------------------ pieces
     def barrier_expr(self, u) -> ca.SX:
         """B(u) = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)] over the finite bounds (0 if none or barrier off)."""
-        lo, hi = self.u_min, self.u_max
-        if not self.barrier:
-            return 0 * u[0]
-        if all(math.isfinite(a) for a in lo) and all(math.isfinite(b) for b in hi):
-            return -ca.sum1(ca.log(u - ca.DM(lo)) + ca.log(ca.DM(hi) - u))
-        terms = [ca.log(u[j] - lo[j]) for j in range(self.nu) if math.isfinite(lo[j])]
-        terms += [ca.log(hi[j] - u[j]) for j in range(self.nu) if math.isfinite(hi[j])]
-        if not terms:
-            return 0 * u[0]
-        return -ca.sum1(ca.vertcat(*terms))
+        return box_barrier(u, self.u_min, self.u_max, self.barrier)
 
     def model_step(self, x, u, ps, pg, delta) -> ca.SX:
         """Φ(x, u, ps, pg; δ): Euler ``x + δ f`` or classic RK4 with u, p held."""

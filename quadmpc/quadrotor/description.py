@@ -21,9 +21,13 @@ parameters, so that a new trajectory, CSV, weights or mass compile nothing:
 
 The stage cost is ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` with ``u_r = m(a_r + g e3
 − d) + D∘v_r`` (the force that follows the reference under the model; control
-cost ``deviation``) or ``u_r = 0`` (``absolute``); the
-smoothing ρ, the log barrier of the force box and the terminal cost
-``½‖x_N − x_r,N‖²_P`` are those of :class:`quadmpc.quadrotor.ocp.Ocp`. The auxiliary law
+cost ``deviation``) or ``u_r = 0`` (``absolute``), the terminal cost
+``½‖x_N − x_r,N‖²_P``. This module states none of these expressions: the
+prediction model, u_r and both costs are the functions of
+:mod:`quadmpc.quadrotor.ocp` (their one home, which :class:`~quadmpc.quadrotor.ocp.Ocp`'s
+own CasADi pieces use with constants), called here on the runtime parameters;
+the smoothing ρ and the log barrier of the force box are the engine's, set
+from ``ocp.rho`` and ``ocp.barrier``. The auxiliary law
 of the Lyapunov check is ζ_aux (:mod:`quadmpc.quadrotor.aux_law`) with its
 integrator state ``c`` as the law's own state ``z``; its V̇ is written in the
 summation order of the former kernel, so that the contraction check decides alike.
@@ -45,7 +49,7 @@ import numpy as np
 
 from quadmpc.engine.description import LyapunovCheck, OcpDescription
 from quadmpc.quadrotor.aux_law import SmcSettings, aux_law
-from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.quadrotor.ocp import Ocp, net_force, prediction_rate, reference_input, terminal_cost, tracking_cost
 from quadmpc.quadrotor.references import Reference
 
 #: Slices of the global parameter vector.
@@ -92,25 +96,19 @@ def quadrotor_description(ocp: Ocp, smc: SmcSettings | None = None, max_horizon:
     D = pg[GLOBAL_LAYOUT["drag"]] if drag else None
     wd = pg[GLOBAL_LAYOUT["aux_bias"]][0] * d
     p_r, v_r, a_r = ps[0:3], ps[3:6], ps[6:9]
-    gravity = ca.DM([0.0, 0.0, g])
+    # The model and cost of quadmpc.quadrotor.ocp (their one home) on the runtime parameters.
     # (u − D∘v)/m: with D = 0 the same bits as the drag-free u/m (3 multiplications and subtractions
     # per stage evaluation; a runtime parameter CasADi cannot drop, hence described only on request).
-    force = u if D is None else u - D * x[3:6]
-    f = ca.vertcat(x[3:6], force * inv_m - gravity + d)
+    force = net_force(u, x, D)
+    f = prediction_rate(x, force, inv_m, g, bias=d)
     xr = ca.vertcat(p_r, v_r)
-    feedforward = m * (a_r + gravity) - m * d
-    if D is not None:
-        feedforward = feedforward + D * v_r
+    feedforward = reference_input(m, a_r, g, bias=d, drag=D, v_r=v_r)
     if ocp.control_cost == "deviation":
         ur = feedforward
     else:
         ur = ca.SX.zeros(3, 1)
-    ex = x - xr
-    eu = u - ur
-    # ½ Σ Q_j e_j² rather than ½ eᵀ(Q∘e): the same cost, but its AD gradient is Q∘e directly
-    # instead of ½(Q∘e) + ½(Q∘e) (about 6 % of an engine update at N = 10).
-    L = 0.5 * ca.dot(Q, ex * ex) + 0.5 * ca.dot(R, eu * eu)
-    phi = 0.5 * ca.dot(P, ex * ex)
+    L = tracking_cost(x, u, xr, ur, Q, R)
+    phi = terminal_cost(x, xr, P)
     # ζ_aux (quadmpc.quadrotor.aux_law, the standalone controller's law) with c as the law's state.
     c = ca.SX.sym("c", 3)
     law = aux_law(smc, x, c, p_r, v_r, a_r, m, g, bias=wd, drag=D)

@@ -1,11 +1,26 @@
-"""The optimal control problem (paper P1–P3) as a description, and its CasADi pieces.
+"""The quadrotor's optimal control problem (paper P1–P3): the one home of its model and cost expressions.
 
 An :class:`Ocp` is a frozen description: weights, smoothing, bounds, barrier,
-horizon, discretisation, vehicle and reference. It compiles nothing. Its
-methods derive, with CasADi, the condensed cost ``J``, the discrete
-Hamiltonian and its gradients ``H_x``, ``H_u``, the forward/backward sweeps
-and the optimality residual ``F``; :func:`quadmpc.quadrotor.solvers.cgmres.kernel_spec`
-turns them into C.
+horizon, discretisation, vehicle and reference. It compiles nothing.
+
+One home (issue 21): the module functions :func:`net_force`,
+:func:`prediction_rate` (the prediction model), :func:`reference_input` (the
+reference feed-forward u_r), :func:`tracking_cost` (the stage cost) and
+:func:`terminal_cost` are the only statement of the quadrotor OCP's
+expressions; the log barrier of the box is the engine's
+(:func:`quadmpc.engine.description.box_barrier`). Both users call them:
+
+* :func:`quadmpc.quadrotor.description.quadrotor_description`, the engine
+  description the C/GMRES controllers compile, with runtime parameters (mass,
+  weights, bias, drag and the reference samples as symbols);
+* the methods of :class:`Ocp`, with the description's numbers as constants and
+  the reference's closed form in t0: the condensed cost ``J`` of the IPOPT
+  baseline (:mod:`quadmpc.quadrotor.solvers.ipopt`), and the discrete
+  Hamiltonian, sweeps and residual ``F`` that the tests use as an independent
+  check of the engine's generic sweeps.
+
+The expressions are written in the engine description's form (``½ Σ Q_j e_j²``,
+``u · (1/m)``), so that the generated C is the same bits as before.
 
 Conventions
 -----------
@@ -33,7 +48,8 @@ from typing import ClassVar, Mapping
 import casadi as ca
 import numpy as np
 
-from quadmpc.quadrotor.model import discretize, point_mass_rhs
+from quadmpc.engine.description import box_barrier
+from quadmpc.quadrotor.model import discretize
 from quadmpc.quadrotor.params import PAPER_Q, PAPER_R, VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
@@ -41,6 +57,63 @@ from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real
 PAPER_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0)
 CONTROL_COST_MODES = ("deviation", "absolute")
 DISCRETIZATIONS = ("euler", "rk4")
+
+
+def net_force(u, x, drag=None):
+    """The force the prediction model accelerates with, ``u − D∘v`` (3, 1) N; ``u`` itself without drag.
+
+    Parameters
+    ----------
+    u : (3, 1) world force in N.
+    x : (6, 1) state [p; v] in m, m/s.
+    drag : (3, 1) linear drag D in N·s/m (world axes), or None (no term).
+    """
+    return u if drag is None else u - drag * x[3:6]
+
+
+def prediction_rate(x, force, inv_mass, gravity: float, bias=None):
+    """The prediction model ``ẋ = [v; F/m − g e3 + d]`` (6, 1) in m/s, m/s² (CasADi).
+
+    Parameters
+    ----------
+    x : (6, 1) state [p; v] in m, m/s.
+    force : (3, 1) net force F in N (:func:`net_force`).
+    inv_mass : float or SX scalar
+        1/m in 1/kg (multiplied, not divided: see ``OcpDescription.derived_globals``).
+    gravity : float
+        g in m/s².
+    bias : (3, 1) acceleration bias d in m/s², or None (no term).
+    """
+    acc = force * inv_mass - ca.DM([0.0, 0.0, gravity])
+    return ca.vertcat(x[3:6], acc if bias is None else acc + bias)
+
+
+def reference_input(mass, a_r, gravity: float, bias=None, drag=None, v_r=None):
+    """The reference feed-forward ``u_r = m(a_r + g e3 − d) + D∘v_r`` (3, 1) N: the force that follows
+    the reference under the prediction model (bias and drag terms only when given)."""
+    u_r = mass * (a_r + ca.DM([0.0, 0.0, gravity]))
+    if bias is not None:
+        u_r = u_r - mass * bias
+    if drag is not None:
+        u_r = u_r + drag * v_r
+    return u_r
+
+
+def tracking_cost(x, u, x_r, u_r, Q, R):
+    """The stage cost ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R`` per unit time, Q (6,) and R (3,) diagonal.
+
+    Written ``½ Σ Q_j e_j²`` rather than ``½ eᵀ(Q∘e)``: the same cost, but its AD gradient is Q∘e directly
+    instead of ½(Q∘e) + ½(Q∘e) (about 6 % of an engine update at N = 10).
+    """
+    ex = x - x_r
+    eu = u - u_r
+    return 0.5 * ca.dot(Q, ex * ex) + 0.5 * ca.dot(R, eu * eu)
+
+
+def terminal_cost(x, x_r, P):
+    """The terminal cost ``φ = ½‖x_N − x_r,N‖²_P``, P (6,) diagonal (written as :func:`tracking_cost`)."""
+    ex = x - x_r
+    return 0.5 * ca.dot(P, ex * ex)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,7 +250,7 @@ class Ocp:
         p, v, a, _ = self.reference.casadi(t)
         xr = ca.vertcat(p, v)
         if self.control_cost == "deviation":
-            ur = self.params.mass * (a + ca.DM([0.0, 0.0, self.params.gravity]))
+            ur = reference_input(self.params.mass, a, self.params.gravity)
         else:
             ur = ca.DM.zeros(3, 1)
         return xr, ur
@@ -208,34 +281,32 @@ class Ocp:
         return xr, ur
 
     def barrier_expr(self, u):
-        """B(u) = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)] (0 when the barrier is off)."""
-        if not self.barrier:
-            return 0 * u[0]
-        lo = ca.DM(self.u_min)
-        hi = ca.DM(self.u_max)
-        return -ca.sum1(ca.log(u - lo) + ca.log(hi - u))
+        """B(u) = −Σ_j [ln(u_j − u_min,j) + ln(u_max,j − u_j)] (0 when the barrier is off): the engine's."""
+        return box_barrier(u, self.u_min, self.u_max, self.barrier)
 
     def stage_cost(self, x, u, u_prev, xr, ur, eps):
-        """L(x, u, u_prev; x_r, u_r) per unit time (before the δ weighting)."""
-        ex = x - xr
-        eu = u - ur
+        """L(x, u, u_prev; x_r, u_r) per unit time (before the δ weighting): :func:`tracking_cost`,
+        the smoothing ½ρ‖u − u_prev‖² and the barrier ε B(u)."""
         du = u - u_prev
         return (
-            0.5 * ca.dot(ex, ca.DM(self.Q) * ex)
-            + 0.5 * ca.dot(eu, ca.DM(self.R) * eu)
+            tracking_cost(x, u, xr, ur, ca.DM(self.Q), ca.DM(self.R))
             + 0.5 * self.rho * ca.dot(du, du)
             + eps * self.barrier_expr(u)
         )
 
     def terminal_cost(self, x, xr):
-        """φ(x_N) = ½‖x_N − x_r,N‖²_P."""
-        ex = x - xr
-        return 0.5 * ca.dot(ex, ca.DM(self.P) * ex)
+        """φ(x_N) = ½‖x_N − x_r,N‖²_P (:func:`terminal_cost`)."""
+        return terminal_cost(x, xr, ca.DM(self.P))
 
     def model_step(self, x, u, step=None):
-        """One-step prediction Φ(x, u) over ``step`` (s; default δ)."""
+        """One-step prediction Φ(x, u) over ``step`` (s; default δ) of :func:`prediction_rate`."""
         h = self.step if step is None else step
-        return discretize(lambda xx, uu: point_mass_rhs(xx, uu, self.params), x, u, h, self.discretization)
+        inv_mass = 1.0 / self.params.mass
+
+        def rate(xx, uu):
+            return prediction_rate(xx, net_force(uu, xx), inv_mass, self.params.gravity)
+
+        return discretize(rate, x, u, h, self.discretization)
 
     def symbols(self):
         """Fresh SX symbols (U, x0, t0, u_prev, eps)."""
@@ -331,12 +402,6 @@ class Ocp:
         return ca.Function("F", [U, x0, t0, up, eps], [self.residual_expr(U, x0, t0, up, eps)],
                            ["U", "x0", "t0", "u_prev", "eps"], ["F"])
 
-    def cost_function(self) -> ca.Function:
-        """``J(U, x0, t0, u_prev, eps) -> J`` scalar."""
-        U, x0, t0, up, eps = self.symbols()
-        return ca.Function("J", [U, x0, t0, up, eps], [self.cost_expr(U, x0, t0, up, eps)],
-                           ["U", "x0", "t0", "u_prev", "eps"], ["J"])
-
     def residual_pieces(self):
         """``(F, F_jvp, F_U)`` CasADi Functions with the time t0 as parameter.
 
@@ -383,12 +448,6 @@ class Ocp:
             ca.Function("F_r_jvp", [U, x0, R, up, eps, dU, dx, dR, dup], [jvp],
                         names + ["dU", "dx0", "dR", "du_prev"], ["jvp"]),
         )
-
-    def rate_function(self) -> ca.Function:
-        """``xdot(x, u)`` of the prediction model (for the continuation's ẋ)."""
-        x = ca.SX.sym("x", 6)
-        u = ca.SX.sym("u", 3)
-        return ca.Function("xdot", [x, u], [point_mass_rhs(x, u, self.params)], ["x", "u"], ["xdot"])
 
     def feedforward(self, t0: float) -> np.ndarray:
         """The reference input sequence m(a_r + g e3) clipped strictly inside the box, (3N,) N."""
