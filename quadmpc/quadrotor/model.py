@@ -60,9 +60,12 @@ def _scalar(value: object, name: str) -> Symbolic:
 
 
 def point_mass_rhs(x: object, u: object, params: VehicleParams) -> Symbolic:
-    """Continuous-time point-mass (prediction) model, SPEC §2.
+    """Continuous-time point-mass model, SPEC §2 (the point-mass *plant*).
 
-    ``ṗ = v``, ``v̇ = u/m − g e3``.
+    ``ṗ = v``, ``v̇ = u/m − g e3``. The OCP's prediction model, with its bias
+    and drag terms and 1/m as a factor, is :func:`quadmpc.quadrotor.ocp.prediction_rate`
+    (the same dynamics; kept apart so that the plant does not change when the
+    prediction model's expression does).
 
     Parameters
     ----------
