@@ -303,3 +303,18 @@ def test_jit_gives_the_same_inputs():
         np.testing.assert_allclose(u, ref.step(0.1 * k, x), rtol=0, atol=1e-9)
         x = _point_mass_step(x, u, 0.1, ocp)
     assert np.all(jit.records().fallback == FALLBACK_NONE)
+
+
+def test_settings_hold_the_engines_ipopt_settings():
+    """The baseline's IPOPT settings are the engine's (composed): max_iter 200 (Table 1), numpy numbers taken."""
+    from quadmpc.engine.ipopt_settings import IpoptOcpSettings
+
+    s = IpoptSettings(ocp=Ocp(horizon=5), max_iter=np.int64(50), tol=np.float32(1e-9))
+    assert isinstance(s.solver, IpoptOcpSettings) and s.solver.bounds == "hard"
+    assert s.max_iter == 50 and type(s.max_iter) is int and s.solver.tol == s.tol
+    assert IpoptSettings().max_iter == 200 and IpoptOcpSettings().max_iter == 500
+    assert IpoptSettings().dt == 0.1 and s.replace(max_iter=7).solver.max_iter == 7
+    with pytest.raises(ValueError, match="bounds"):
+        IpoptSettings(solver=IpoptOcpSettings(bounds="barrier"))
+    with pytest.raises(TypeError, match="eps"):
+        IpoptSettings(eps=1e-3)
