@@ -183,8 +183,8 @@ def test_generated_code_does_not_grow_with_N():
     b = engine_source(quadrotor_description(Ocp(horizon=200)))
     assert a == b
     loops = a[a.index("quadmpc general C/GMRES engine"):]
-    includes = [ln for ln in loops.splitlines() if ln.startswith("#include")]
-    assert includes == ["#include <math.h>", "#include <time.h>"]
+    includes = [ln.split(" /*")[0] for ln in loops.splitlines() if ln.startswith("#include")]
+    assert includes == ["#include <math.h>", "#include <time.h>", '#include "qe_layout.h"']  # the last: generated
     assert "QM_WITH_CLOCK" in loops and "malloc" not in loops
     assert Lissajous().key() not in a
 

@@ -41,66 +41,7 @@
 #endif
 
 /* ---------------------------------------------------------------- layouts */
-/* Settings (casadi_real array). */
-#define QE_S_DT 0          /* update period (continuation step, aux-law integral), s */
-#define QE_S_ZETA 1        /* continuation gain, 1/s */
-#define QE_S_FD_STEP 2     /* forward-difference step h */
-#define QE_S_GMRES_TOL 3   /* relative GMRES tolerance */
-#define QE_S_KMAX 4        /* GMRES iterations per update */
-#define QE_S_JVP_AD 5      /* 1: exact forward-mode products, 0: forward differences */
-#define QE_S_PREDICTOR 6   /* 1: parameter-rate terms in the right-hand side */
-#define QE_S_LYAPUNOV 7    /* 0 off, 1 strict, 2 ball */
-#define QE_S_VMIN 8        /* ball radius of rule 2 */
-#define QE_S_TAU 9         /* fraction to the boundary */
-#define QE_S_PRECOND 10    /* 1: right Jacobi preconditioner */
-#define QE_S_DIVERGE 11    /* ||F|| above which the iterate restarts */
-#define QE_S_N 12          /* horizon N (<= nmax) */
-#define QE_S_STEP 13       /* fixed shooting interval delta, s (when QE_S_TF == 0) */
-#define QE_S_TF 14         /* T_f of the growing horizon T(t) = T_f (1 - exp(-alpha t)), s; 0: fixed step */
-#define QE_S_ALPHA 15      /* alpha of the growing horizon, 1/s */
-#define QE_S_BARRIER 16    /* 1: the box is enforced through the barrier (and the fraction-to-boundary rule) */
-#define QE_S_NEWTON_TOL 17 /* Newton tolerance on ||F|| */
-#define QE_S_NEWTON_MAX 18 /* Newton iterations per eps */
-#define QE_S_EPS0 19
-#define QE_S_EPS_MIN 20
-#define QE_S_OMEGA 21
-#define QE_S_REFRESH 22    /* recompute diag(F_U) every this many updates (0: at reset only) */
-#define QE_S_STEP0 23      /* length of the first interval delta_0, s (0: delta, the uniform grid) */
-#define QE_S_SHIFT 24      /* shift U and Udot by this many stages before each update (0: none) */
-#define QE_S_INIT 25       /* 1: qe_reset starts from the description's initial input at every stage */
-#define QE_S_SIZE 26
-
-/* Inputs: [t, x (NX)]. */
-#define QE_I_SIZE (1 + QE_NX)
-
-/* State (persistent between updates), for a capacity nmax. */
-#define QE_ST_U(nm) 0
-#define QE_ST_W(nm) ((nm) * QE_NU)
-#define QE_ST_UPREV(nm) (2 * (nm) * QE_NU)
-#define QE_ST_Z(nm) (2 * (nm) * QE_NU + QE_NU)
-#define QE_ST_EPS(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ)
-#define QE_ST_COUNT(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ + 1)
-#define QE_ST_D0(nm) (2 * (nm) * QE_NU + QE_NU + QE_NZ + 2)
-#define QE_ST_SIZE(nm) (3 * (nm) * QE_NU + QE_NU + QE_NZ + 2)
-
-/* Outputs. */
-#define QE_O_U 0                          /* applied input (NU) */
-#define QE_O_USTAR (QE_NU)                /* C/GMRES input (NU) */
-#define QE_O_UAUX (2 * QE_NU)             /* auxiliary law, clipped (NU) */
-#define QE_O_RES (3 * QE_NU)              /* ||F|| at the start of the update */
-#define QE_O_ITERS (3 * QE_NU + 1)
-#define QE_O_GMRES_RES (3 * QE_NU + 2)
-#define QE_O_FALLBACK (3 * QE_NU + 3)     /* 0 none, 1 Lyapunov, 2 non-finite state, 3 diverged */
-#define QE_O_V (3 * QE_NU + 4)
-#define QE_O_VDOT_STAR (3 * QE_NU + 5)
-#define QE_O_VDOT_AUX (3 * QE_NU + 6)
-#define QE_O_KERNEL_NS (3 * QE_NU + 7)
-#define QE_O_ERR (3 * QE_NU + 8)          /* tracking error of the description */
-#define QE_O_NEWTON_ITERS (3 * QE_NU + 9)
-#define QE_O_NEWTON_RES (3 * QE_NU + 10)
-#define QE_O_NEWTON_OK (3 * QE_NU + 11)
-#define QE_O_DELTA (3 * QE_NU + 12)       /* shooting interval used, s */
-#define QE_O_SIZE (3 * QE_NU + 13)
+#include "qe_layout.h" /* generated beside this source from quadmpc.engine.layout (an export inlines it) */
 
 /* qe_grad's invariant values (qe_grad_pre): kept per stage in the work for all the sweeps of an update
  * (QE_HOIST 1, the default), or evaluated at each stage call (QE_HOIST 0: QE_NC doubles of stack instead

@@ -98,6 +98,10 @@ class KernelSpec:
         second core) and linked with it: the templates call them without
         inlining them. Default none (one translation unit). :func:`generate_source`
         always writes the whole kernel as one translation unit.
+    headers : tuple of (str, str)
+        Generated headers the templates include: (file name, text) pairs,
+        written beside every generated source (and covered by the content
+        hash). Default none.
     """
 
     name: str
@@ -106,6 +110,7 @@ class KernelSpec:
     defines: tuple = ()
     strict: tuple = ()
     split: tuple = ()
+    headers: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _IDENT.match(self.name):
@@ -141,6 +146,11 @@ class KernelSpec:
         if len(split) == len(funcs):
             raise ValueError("KernelSpec.split must leave at least one function in the first translation unit")
         object.__setattr__(self, "split", split)
+        headers = tuple((str(n), str(text)) for n, text in self.headers)
+        for n, _ in headers:
+            if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*\.h$", n):
+                raise ValueError(f"KernelSpec.headers name {n!r} is not a plain header file name")
+        object.__setattr__(self, "headers", headers)
         for t in self.templates:
             template_text(t)  # fail at description time on a missing template
 
@@ -275,6 +285,9 @@ def content_hash(spec: KernelSpec, toolchain: Toolchain) -> str:
     for t in spec.templates:
         put("template-name", t)
         put("template", template_text(t))
+    for name, text in spec.headers:
+        put("header-name", name)
+        put("header", text)
     return h.hexdigest()
 
 
@@ -301,6 +314,12 @@ def _templates_text(spec: KernelSpec) -> str:
     return "".join(parts)
 
 
+def _write_headers(spec: KernelSpec, directory: Path) -> None:
+    """Write the generated headers of ``spec`` into ``directory`` (atomically: a concurrent build reads a whole file)."""
+    for name, text in spec.headers:
+        atomic_write_text(directory / name, text, fsync=False)
+
+
 def generate_source(spec: KernelSpec, path: Path) -> Path:
     """Write the C source of ``spec`` to ``path`` (atomically), one translation unit (also with ``split``).
 
@@ -323,6 +342,7 @@ def generate_source(spec: KernelSpec, path: Path) -> Path:
     # directory, then written atomically into place.
     text = _casadi_text(spec, spec.functions, f"{spec.name}.c", path.parent)
     parts = [text, _context_wrappers(spec.functions), _templates_text(spec)]
+    _write_headers(spec, path.parent)
     atomic_write_text(path, "".join(parts), fsync=False)
     return path
 
@@ -349,6 +369,7 @@ def generate_sources(spec: KernelSpec, path: Path) -> tuple:
     signature = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
     declarations = "".join(f"CASADI_SYMBOL_EXPORT int {f.name()}{signature};\n" for f in second)
     text = _casadi_text(spec, first, f"{spec.name}.c", path.parent)
+    _write_headers(spec, path.parent)
     atomic_write_text(path, "".join([text, "\n/* ---- in the second translation unit ---- */\n", declarations,
                                       _context_wrappers(first), _templates_text(spec)]), fsync=False)
     other = path.with_name(f"{path.stem}-2.c")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
-__all__ = ["EmbedError", "embeddable", "check_embeddable", "strip_ifdef"]
+__all__ = ["EmbedError", "embeddable", "check_embeddable", "inline_include", "resolve_conditional", "strip_ifdef"]
 
 
 class EmbedError(ValueError):
@@ -283,3 +283,21 @@ def resolve_conditional(text: str, macro: str, value) -> str:
         return then if take else other
 
     return pattern.sub(pick, text)
+
+
+def inline_include(text: str, header: str, body: str) -> str:
+    """``text`` with its one ``#include "header"`` line (and the comment on it) replaced by ``body``.
+
+    The export is one C file: a header the engine's generation writes beside
+    its source (``qe_layout.h``) is inlined where the source includes it, so
+    the compiler sees the same macros in the same place.
+
+    Raises
+    ------
+    EmbedError
+        If ``text`` does not include ``header`` exactly once.
+    """
+    pattern = re.compile(rf'^[ \t]*#[ \t]*include[ \t]*"{re.escape(header)}"[^\n]*\n', re.M)
+    if len(pattern.findall(text)) != 1:
+        raise EmbedError(f'the source must include "{header}" exactly once to inline it')
+    return pattern.sub(lambda _: body, text)

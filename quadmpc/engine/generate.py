@@ -3,7 +3,8 @@
 :func:`engine_spec` turns an :class:`~quadmpc.engine.description.OcpDescription`
 into a :class:`~quadmpc.engine.codegen.KernelSpec`: the per-stage functions of
 :meth:`OcpDescription.engine_functions`, the template ``engine.c`` and the
-macros of the description's sizes and bounds. Nothing depends on the horizon
+macros of the description's sizes and bounds, and the generated header
+``qe_layout.h`` (:mod:`quadmpc.engine.layout`) that ``engine.c`` includes. Nothing depends on the horizon
 N, the step δ or any runtime parameter, so the compiled library serves every
 N ≤ N_max, every reference and every weight/mass value. :func:`engine_source`
 returns the same C text without compiling (for ``quadmpc export``).
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from quadmpc.engine.codegen import KernelSpec, generate_source
 from quadmpc.engine.description import OcpDescription
+from quadmpc.engine.layout import HEADER, layout_header
 
 #: Name of the C template of the loops.
 TEMPLATE = "engine.c"
@@ -99,12 +101,13 @@ def engine_spec(desc: OcpDescription, with_clock: bool = True, hoist: bool = Tru
     # The work sizes are those of the densified functions the spec holds.
     return KernelSpec(name=spec.name, functions=spec.functions, templates=spec.templates,
                       defines=engine_defines(desc, spec.functions, with_clock, hoist), strict=STRICT,
-                      split=SPLIT)
+                      split=SPLIT, headers=((HEADER, layout_header()),))
 
 
 def engine_source(desc: OcpDescription, with_clock: bool = False, hoist: bool = True) -> str:
     """The complete C source of the engine of ``desc`` (CasADi part, macros, loops), without compiling
-    (``with_clock``, ``hoist``: as :func:`engine_spec`)."""
+    (``with_clock``, ``hoist``: as :func:`engine_spec`). It includes ``qe_layout.h``
+    (:func:`quadmpc.engine.layout.layout_header`; an export inlines :func:`~quadmpc.engine.layout.layout_body`)."""
     spec = engine_spec(desc, with_clock=with_clock, hoist=hoist)
     with tempfile.TemporaryDirectory(prefix="quadmpc-engine-") as tmp:
         path = generate_source(spec, Path(tmp) / f"{spec.name}.c")

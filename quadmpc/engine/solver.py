@@ -8,9 +8,10 @@ residual and directional derivative for F and F_U·v; the two agree to 1e-9
 relative (tests/test_engine.py). The initialisation (:meth:`Engine.reset`,
 dense Newton along the ε sequence) runs in C for both.
 
-Layouts (indices in the double arrays) are the ``QE_*`` macros of
-``engine.c``; :data:`SETTINGS_INDEX` and :data:`OUTPUT_INDEX` mirror them and
-are checked against the library at load.
+Layouts (indices in the double arrays) come from one table,
+:mod:`quadmpc.engine.layout`: the ``QE_*`` macros ``engine.c`` includes and
+:data:`SETTINGS_INDEX` / :func:`output_index`; sizes are checked against the
+library at load.
 """
 
 from __future__ import annotations
@@ -18,34 +19,19 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import math
-from types import MappingProxyType
 
 import numpy as np
 
 from quadmpc.engine import native, pystep
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.generate import engine_spec, interior_margins
+from quadmpc.engine.layout import SETTINGS_INDEX, SETTINGS_SIZE, output_index, output_size
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.engine.gmres import gmres, seq_dot
 from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
 
 LYAPUNOV_RULES = ("strict", "ball", "off")
 JVP_MODES = ("fd", "ad")
-
-SETTINGS_INDEX = MappingProxyType(dict(
-    dt=0, zeta=1, fd_step=2, gmres_tol=3, kmax=4, jvp_ad=5, predictor=6, lyapunov=7, vmin=8, tau=9, precond=10,
-    diverge=11, N=12, step=13, tf=14, alpha=15, barrier=16, newton_tol=17, newton_max=18, eps0=19, eps_min=20,
-    omega=21, refresh=22, step0=23, shift=24, init=25))
-SETTINGS_SIZE = 26
-
-
-def output_index(nu: int) -> MappingProxyType:
-    """Positions in the output array of ``engine.c`` for an input size nu."""
-    return MappingProxyType(dict(
-        u=slice(0, nu), u_star=slice(nu, 2 * nu), u_aux=slice(2 * nu, 3 * nu), residual_norm=3 * nu,
-        iterations=3 * nu + 1, gmres_residual=3 * nu + 2, fallback=3 * nu + 3, V=3 * nu + 4, Vdot_star=3 * nu + 5,
-        Vdot_aux=3 * nu + 6, kernel_ns=3 * nu + 7, error=3 * nu + 8, newton_iterations=3 * nu + 9,
-        newton_residual=3 * nu + 10, newton_converged=3 * nu + 11, delta=3 * nu + 12))
 
 
 class _Ctx(ctypes.Structure):
@@ -248,7 +234,7 @@ class Engine:
         self.kcap = int(kmax_capacity if kmax_capacity is not None else s.kmax)
         nm, kc = self.nmax, self.kcap
         lay = lambda i: int(raw.qe_layout(i, nm, kc))  # noqa: E731
-        if lay(0) != SETTINGS_SIZE or lay(1) != 1 + d.nx or lay(3) != 3 * d.nu + 13 or lay(12) != ctypes.sizeof(_Ctx):
+        if lay(0) != SETTINGS_SIZE or lay(1) != 1 + d.nx or lay(3) != output_size(d.nu) or lay(12) != ctypes.sizeof(_Ctx):
             raise RuntimeError(f"native engine {self.lib.path.name} does not match this quadmpc version")
         self.nu, self.nx = d.nu, d.nx
         self.set = np.zeros(SETTINGS_SIZE)

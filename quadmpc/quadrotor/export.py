@@ -685,10 +685,12 @@ def _view_from_engine(engine, describe: dict) -> _EngineView:
 
 def _controller_c(view: _EngineView, prefix: str, about: str) -> str:
     """``<prefix>.c``: the engine's C made embeddable, then the API."""
-    from quadmpc.engine.embed import check_embeddable, embeddable, resolve_conditional
+    from quadmpc.engine.embed import check_embeddable, embeddable, inline_include, resolve_conditional
+    from quadmpc.engine.layout import HEADER, layout_body
 
     api = _api_c(view, prefix)
-    engine = resolve_conditional(view.source, "QM_WITH_CLOCK", None)  # the export never reads a clock
+    engine = inline_include(view.source, HEADER, layout_body())  # one file: the layout where engine.c includes it
+    engine = resolve_conditional(engine, "QM_WITH_CLOCK", None)  # the export never reads a clock
     has_aux = re.search(r"^#define QE_HAS_AUX (\d+)", engine, re.M)
     if has_aux:
         engine = resolve_conditional(engine, "QE_HAS_AUX", int(has_aux.group(1)))
