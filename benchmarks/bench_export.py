@@ -32,7 +32,8 @@ import numpy as np
 
 from quadmpc.engine import crossbuild
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, ExportSettings, export_controller
+from quadmpc.engine.export import ExportSettings
+from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, export_controller
 from quadmpc.engine.io import atomic_write_text
 from quadmpc.quadrotor.plants import PointMassPlant
 from quadmpc.quadrotor.references import Lissajous

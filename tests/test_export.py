@@ -24,7 +24,8 @@ import pytest
 from quadmpc.engine import crossbuild
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.estimation import EstimatorSettings
-from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, MANIFEST, ExportError, ExportSettings, _write_folder, export_controller
+from quadmpc.engine.export import MANIFEST, ExportError, ExportSettings, write_folder
+from quadmpc.quadrotor.export import LISSAJOUS_SAMPLES_C, export_controller
 from quadmpc.quadrotor.plants import PointMassPlant
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.sim import simulate
@@ -221,7 +222,7 @@ def test_unwritable_location_is_refused(tmp_path, monkeypatch):
     blocker.write_text("")
     with pytest.raises(ExportError, match="not a directory"):
         export_controller(CONFIG, blocker / "out")
-    monkeypatch.setattr("quadmpc.quadrotor.export.os.access", lambda path, mode: False)  # root ignores chmod
+    monkeypatch.setattr("quadmpc.engine.export.os.access", lambda path, mode: False)  # root ignores chmod
     with pytest.raises(ExportError, match="not writable"):
         export_controller(CONFIG, tmp_path / "out")
     assert sorted(os.listdir(tmp_path)) == ["file"]
@@ -249,7 +250,7 @@ def test_previous_export_replaced_only_with_overwrite(exported, tmp_path):
 def test_failed_write_leaves_nothing(tmp_path):
     out = tmp_path / "out"
     with pytest.raises(OSError):
-        _write_folder(out, {"ok.txt": "x", "sub/missing.txt": "y"}, overwrite=False)
+        write_folder(out, {"ok.txt": "x", "sub/missing.txt": "y"}, overwrite=False)
     assert os.listdir(tmp_path) == []
 
 
@@ -282,7 +283,7 @@ def test_general_ocp_export_equals_engine(tmp_path):
     _need("host")
     from quadmpc.engine.solver import Engine, EngineSettings
     from quadmpc.examples import cartpole
-    from quadmpc.quadrotor.export import export_problem
+    from quadmpc.engine.export import export_problem
 
     s = cartpole.CartPoleSettings(horizon=10)
     problem = cartpole.problem(s)
@@ -302,3 +303,32 @@ def test_general_ocp_export_equals_engine(tmp_path):
     u_py = np.array([eng.update(r[1], r[2:6])[eng.oi["u"]].copy() for r in rows])
     np.testing.assert_allclose(rows[:, 6:7], u_py, rtol=0, atol=1e-12)
     assert np.all(np.abs(rows[:, 6]) <= s.force_max)
+
+
+def test_readme_states_only_this_exports_sizes(exported):
+    """Every byte count in an export's README is the one computed for it (no typed numbers)."""
+    import re
+
+    for folder in exported.values():
+        state = json.loads((folder / MANIFEST).read_text())["sizeof_bytes"]
+        numbers = {int(n) for n in re.findall(r"(\d+) bytes", (folder / "README.md").read_text())}
+        assert numbers == {state}
+
+
+def test_overwrite_with_another_prefix_leaves_no_old_file(exported, tmp_path):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(exported["double"], out)
+    result = export_controller(CONFIG, out, ExportSettings(example_duration=3.0, overwrite=True, prefix="abc"))
+    assert sorted(os.listdir(out)) == sorted(result.files) == sorted(["abc.c", "abc.h", "main.c", "README.md", MANIFEST])
+
+
+def test_template_markers_must_match_their_values():
+    from quadmpc.engine.export_c import fill
+
+    with pytest.raises(ValueError, match="without a value"):
+        fill("export_controller_head.c", prefix="qmpc")
+    with pytest.raises(ValueError, match="without a marker"):
+        fill("export_controller_head.c", prefix="qmpc", ABOUT="x", EXTRA=1)
+    assert "@" not in fill("export_controller_head.c", prefix="qmpc", ABOUT="x")

@@ -35,7 +35,8 @@ def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str,
     import json
 
     from quadmpc.quadrotor.controllers import ControllerConfig
-    from quadmpc.quadrotor.export import ExportError, ExportSettings, check_target_folder, export_controller
+    from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
+    from quadmpc.quadrotor.export import export_controller
     from quadmpc.engine.io import atomic_write_text
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
