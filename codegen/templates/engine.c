@@ -902,6 +902,356 @@ CASADI_SYMBOL_EXPORT int qe_eval_jvp(const qe_ctx* c, casadi_real t, const casad
   return 0;
 }
 
+/* ---------------------------------------------------------------- one update, in phases */
+/* The values one update shares between its phases (on the caller's stack; every phase is a static
+ * function called once, so the compiler inlines them into qe_update: the same code as one body). */
+typedef struct {
+  casadi_int N, n, kmax;
+  casadi_real t, dt, eps, delta, scale, ddelta, delta0;
+  const casadi_real* x;
+  casadi_real *U, *W, *uprev, *z;
+  /* The point of the forward-difference products: the parameters shifted along their rates. */
+  const casadi_real* psS;
+  const casadi_real* pcS; /* qe_grad_constants at (psS, delta_s): those of F0 unless they move */
+  casadi_real delta_s, delta0_s, scale_s;
+  /* Results: the safe input, the clipped auxiliary law, V, GMRES iterations and residual. */
+  casadi_real usafe[QE_NU], zc[QE_NU], Vv, gres;
+  casadi_int iters;
+} qe_upd;
+
+/* Prepare: the horizon, the derived globals, the grid, the stage parameters, the tracking error and
+ * the safe input (which depends on the global parameters only). */
+static void qe_update_prepare(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* set = c->set;
+  const casadi_int nm = c->nmax;
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_real err;
+  casadi_int i;
+  u->N = (casadi_int)set[QE_S_N];
+  u->n = u->N * QE_NU;
+  u->dt = set[QE_S_DT];
+  u->kmax = (casadi_int)set[QE_S_KMAX];
+  u->t = c->in[0];
+  u->x = c->in + 1;
+  u->U = c->st + QE_ST_U(nm);
+  u->W = c->st + QE_ST_W(nm);
+  u->uprev = c->st + QE_ST_UPREV(nm);
+  u->z = c->st + QE_ST_Z(nm);
+  u->eps = c->st[QE_ST_EPS(nm)];
+  u->Vv = 0.0;
+  u->gres = 0.0;
+  u->iters = 0;
+  if (u->kmax > c->kmax) u->kmax = c->kmax;
+  if (u->kmax > u->n) u->kmax = u->n;
+  if (u->kmax < 1) u->kmax = 1;
+  qe_carve(c, s);
+  qe_derive_globals(c, s);
+  for (i = 0; i < QE_O_SIZE; ++i) c->out[i] = 0.0;
+  qe_delta(set, u->t, u->N, &u->delta, &u->scale, &u->ddelta, &u->delta0);
+  c->out[QE_O_DELTA] = u->delta;
+
+  if (isfinite(u->t)) qe_fill_stages(c, u->t, u->N, u->delta, u->delta0);
+
+  arg[0] = u->x; arg[1] = c->ps; arg[2] = c->pg; res[0] = &err; res[1] = u->usafe;
+  qe_misc(arg, res, s->ciw, s->cw, 0);
+  /* The auxiliary law at the measured state is evaluated after GMRES (it depends on neither U nor
+   * Udot), together with the contraction check's V-dot (qe_lyap), or alone when the iterate diverged. */
+  c->out[QE_O_ERR] = err;
+}
+
+/* No trustworthy state: neither the NMPC nor the auxiliary law can be evaluated; the safe input. */
+static void qe_update_nonfinite(const qe_ctx* c, qe_upd* u) {
+  casadi_int j;
+  for (j = 0; j < QE_NU; ++j) { c->out[QE_O_U + j] = u->usafe[j]; u->uprev[j] = u->usafe[j]; }
+  c->out[QE_O_FALLBACK] = 2;
+  c->out[QE_O_RES] = NAN;
+  c->out[QE_O_ERR] = NAN;
+}
+
+/* Residual: the preconditioner's refresh, the stage shift, F0 = F(U, x) and its norm; 1 if diverged. */
+static int qe_update_residual(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* set = c->set;
+  casadi_real* st = c->st;
+  const casadi_int nm = c->nmax;
+  casadi_real fnorm;
+  if (set[QE_S_REFRESH] > 0.0 && set[QE_S_PRECOND] != 0.0) {
+    st[QE_ST_COUNT(nm)] += 1.0;
+    if (st[QE_ST_COUNT(nm)] >= set[QE_S_REFRESH]) {
+      qe_diag(c, s, u->N, u->x, u->delta, u->delta0, u->scale);
+      st[QE_ST_COUNT(nm)] = 0.0;
+    }
+  }
+
+  if (set[QE_S_SHIFT] > 0.0) qe_shift(u->U, u->W, u->N, (casadi_int)set[QE_S_SHIFT]);
+  qe_grad_constants(c, s, u->N, c->ps, u->eps, u->delta, u->delta0, s->pc);
+  qe_residual(c, s, u->N, u->U, u->x, c->ps, u->uprev, u->eps, u->delta, u->delta0, u->scale, s->F0, s->xs, s->lam,
+              s->pc);
+  fnorm = sqrt(qe_dot(s->F0, s->F0, u->n));
+  c->out[QE_O_RES] = fnorm;
+  return !isfinite(fnorm) || fnorm > set[QE_S_DIVERGE];
+}
+
+/* The continuation right-hand side b = -zeta F0 (- the parameter-rate terms with the predictor), and for
+ * the forward-difference products the shifted point (xsft, ups, psS, delta_s) with F there (Fs). */
+static void qe_update_rhs(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* set = c->set;
+  const casadi_real zeta = set[QE_S_ZETA], h = set[QE_S_FD_STEP];
+  const int use_ad = set[QE_S_JVP_AD] != 0.0, predictor = set[QE_S_PREDICTOR] != 0.0;
+  const casadi_int N = u->N, n = u->n;
+  const casadi_real* x = u->x;
+  const casadi_real* ps = c->ps;
+  const casadi_real* psd = c->psd;
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_real xd[QE_NX];
+  casadi_int i, j;
+  u->psS = ps;
+  u->pcS = s->pc;
+  u->delta_s = u->delta; u->delta0_s = u->delta0; u->scale_s = u->scale;
+  for (j = 0; j < QE_NX; ++j) xd[j] = 0.0;
+  for (j = 0; j < QE_NU; ++j) s->upd[j] = 0.0;
+  if (predictor) {
+    arg[0] = x; arg[1] = u->U; arg[2] = ps; arg[3] = c->pg; res[0] = xd;
+    qe_xdot(arg, res, s->ciw, s->cw, 0);
+    for (j = 0; j < QE_NU; ++j) s->upd[j] = (u->U[j] - u->uprev[j]) / u->dt;
+  }
+  if (use_ad) {
+    qe_rhs_exact(c, s, N, u->U, x, u->uprev, u->eps, u->delta, u->delta0, u->scale, u->ddelta, s->F0, s->b);
+  } else {
+    /* The paper's FDGMRES: products at the point shifted along the parameters. */
+    for (j = 0; j < QE_NX; ++j) s->xsft[j] = x[j] + h * xd[j];
+    for (j = 0; j < QE_NU; ++j) s->ups[j] = u->uprev[j] + h * s->upd[j];
+    if (predictor) {
+      if (psd) {
+        for (i = 0; i < (N + 1) * QE_NPS; ++i) s->pss[i] = ps[i] + h * psd[i];
+        u->psS = s->pss;
+      }
+      if (u->ddelta != 0.0) { u->delta_s = u->delta + h * u->ddelta; u->delta0_s = u->delta_s; u->scale_s = 1.0 / u->delta_s; }
+      if (u->psS != ps || u->delta_s != u->delta || u->delta0_s != u->delta0) {
+        qe_grad_constants(c, s, N, u->psS, u->eps, u->delta_s, u->delta0_s, s->pcs);
+        u->pcS = s->pcs;
+      }
+      qe_residual(c, s, N, u->U, s->xsft, u->psS, s->ups, u->eps, u->delta_s, u->delta0_s, u->scale_s, s->Fs, s->xt,
+                  s->lt, u->pcS);
+      for (i = 0; i < n; ++i) s->b[i] = -zeta * s->F0[i] - (s->Fs[i] - s->F0[i]) / h;
+    } else {
+      qe_copy(s->Fs, s->F0, n);
+      for (i = 0; i < n; ++i) s->b[i] = -zeta * s->F0[i];
+    }
+  }
+}
+
+/* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
+static void qe_update_preconditioner(const qe_ctx* c, qe_ws* s, const qe_upd* u) {
+  const casadi_real* set = c->set;
+  const int barrier = set[QE_S_BARRIER] != 0.0;
+  const casadi_int N = u->N, n = u->n;
+  const casadi_real* U = u->U;
+  const casadi_real* D0 = c->st + QE_ST_D0(c->nmax);
+  casadi_int i;
+  if (set[QE_S_PRECOND] != 0.0) {
+    const casadi_real de1 = u->delta * u->eps * u->scale, de0 = u->delta0 * u->eps * u->scale;
+    casadi_int st_;
+    /* Stage by stage, the input index jj innermost: the bounds of each jj are compile-time constants. */
+    /* 1 / (D0 + de (1/a^2 + 1/b^2)) written as a^2 b^2 / (D0 a^2 b^2 + de (a^2 + b^2)): one division per
+     * entry instead of three (a, b > 0 inside the box, so the sign test on the denominator is mm > 0). */
+    for (st_ = 0, i = 0; st_ < N; ++st_) {
+      const casadi_real de = st_ ? de1 : de0;
+      casadi_int jj;
+      for (jj = 0; jj < QE_NU; ++jj, ++i) {
+        casadi_real num = 1.0, den = D0[i];
+        if (barrier) {
+          const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i], a2 = a * a, b2 = bb * bb;
+          const int lo_f = isfinite(qe_umin[jj]), hi_f = isfinite(qe_umax[jj]);
+          if (lo_f && hi_f) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
+          else if (lo_f) { num = a2; den = D0[i] * a2 + de; }
+          else if (hi_f) { num = b2; den = D0[i] * b2 + de; }
+          /* A box so wide (or one-sided) that a^2 b^2 may overflow (|u| beyond ~1e77): then the three
+           * divisions. For a box narrower than 1e75 (a, b < the width) the test folds away at compile time. */
+          if ((!(lo_f && hi_f) || qe_umax[jj] - qe_umin[jj] > 1e75) && !(isfinite(num) && isfinite(den))) {
+            num = 1.0;
+            den = D0[i] + (lo_f && hi_f ? de * (1.0 / a2 + 1.0 / b2) : lo_f ? de / a2 : hi_f ? de / b2 : 0.0);
+          }
+        }
+        s->minv[i] = den > 0.0 ? num / den : 1.0;
+      }
+    }
+  } else {
+    for (i = 0; i < n; ++i) s->minv[i] = 1.0;
+  }
+}
+
+/* GMRES(kmax) warm-started from the previous Udot, on A M^-1 (modified Gram-Schmidt): W += M^-1 V y.
+ * Passes over the vectors are fused where one's result feeds the next (qe_axmy_dot and its kin): the
+ * bits are those of the separate loops of quadmpc.engine.gmres. */
+static void qe_update_gmres(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* set = c->set;
+  const casadi_real h = set[QE_S_FD_STEP], inv_h = 1.0 / h;
+  const int use_ad = set[QE_S_JVP_AD] != 0.0;
+  const casadi_int N = u->N, n = u->n, kmax = u->kmax;
+  const casadi_real* ps = c->ps;
+  casadi_real* U = u->U;
+  casadi_real* W = u->W;
+  casadi_real beta2, bnorm;
+  casadi_int i, j, iters = 0;
+  if (use_ad) {
+    qe_jvp(c, s, N, U, ps, u->uprev, u->eps, u->delta, u->delta0, u->scale, s->xs, s->lam, W, 0, 0, 0, 0, s->r);
+    beta2 = qe_rsub_nrm2(s->r, s->b, n);
+  } else {
+    qe_shift_along(s->Ut, U, h, W, n);
+    qe_residual(c, s, N, s->Ut, s->xsft, u->psS, s->ups, u->eps, u->delta_s, u->delta0_s, u->scale_s, s->r, s->xt,
+                s->lt, u->pcS);
+    beta2 = qe_fd_rsub_nrm2(s->r, s->Fs, inv_h, s->b, n);
+  }
+  bnorm = sqrt(qe_dot(s->b, s->b, n));
+  {
+    const casadi_real beta = sqrt(beta2);
+    const casadi_real tol = set[QE_S_GMRES_TOL] * (bnorm > 0.0 ? bnorm : 1.0);
+    const casadi_int ld = c->kmax + 1;
+    u->gres = beta;
+    if (isfinite(beta) && beta > 0.0) {
+      const casadi_real binv = 1.0 / beta;
+      casadi_int k;
+      /* V_0 = r / beta and, for the forward difference, the point U + h M^-1 V_0 of the first product. */
+      qe_scale_shift(s->V, s->r, binv, use_ad ? 0 : s->Ut, U, h, s->minv, n);
+      for (k = 0; k <= kmax; ++k) s->g[k] = 0.0;
+      s->g[0] = beta;
+      for (k = 0; k < kmax; ++k) {
+        casadi_real* vk1 = s->V + (k + 1) * n;
+        casadi_real* Hk = s->H + k * ld;
+        casadi_real hnext, den;
+        /* vk1 = A M^-1 V_k, and its projection on V_0. */
+        if (use_ad) {
+          qe_mul(s->zv, s->minv, s->V + k * n, n);
+          qe_jvp(c, s, N, U, ps, u->uprev, u->eps, u->delta, u->delta0, u->scale, s->xs, s->lam, s->zv, 0, 0, 0, 0,
+                 vk1);
+          Hk[0] = qe_dot(vk1, s->V, n);
+        } else {
+          /* s->Ut = U + h M^-1 V_k was left by the pass that normalised V_k. */
+          qe_residual(c, s, N, s->Ut, s->xsft, u->psS, s->ups, u->eps, u->delta_s, u->delta0_s, u->scale_s, vk1,
+                      s->xt, s->lt, u->pcS);
+          Hk[0] = qe_difference_dot(vk1, s->Fs, inv_h, s->V, n);
+        }
+        /* vk1 -= H_jk V_j, each subtraction fused with the next projection (the last with the norm). */
+        for (j = 0; j < k; ++j) Hk[j + 1] = qe_axmy_dot(vk1, Hk[j], s->V + j * n, s->V + (j + 1) * n, n);
+        hnext = sqrt(qe_axmy_nrm2(vk1, Hk[k], s->V + k * n, n));
+        for (j = 0; j < k; ++j) { /* previous rotations */
+          const casadi_real a = Hk[j], bb = Hk[j + 1];
+          Hk[j] = s->cs[j] * a + s->sn[j] * bb;
+          Hk[j + 1] = -s->sn[j] * a + s->cs[j] * bb;
+        }
+        den = sqrt(Hk[k] * Hk[k] + hnext * hnext);
+        if (den == 0.0) { s->cs[k] = 1.0; s->sn[k] = 0.0; } else { s->cs[k] = Hk[k] / den; s->sn[k] = hnext / den; }
+        Hk[k] = den;
+        s->g[k + 1] = -s->sn[k] * s->g[k];
+        s->g[k] = s->cs[k] * s->g[k];
+        iters = k + 1;
+        u->gres = fabs(s->g[k + 1]);
+        if (!(hnext > 1e-14 * beta) || u->gres <= tol) break; /* lucky breakdown or converged */
+        /* V_{k+1} = vk1 / hnext, with the point of the next product when there is one. */
+        qe_scale_shift(vk1, vk1, 1.0 / hnext, (use_ad || k + 1 == kmax) ? 0 : s->Ut, U, h, s->minv, n);
+      }
+      /* Back substitution R y = g. */
+      for (i = iters - 1; i >= 0; --i) {
+        casadi_real acc = s->g[i], d;
+        for (j = i + 1; j < iters; ++j) acc -= s->H[j * ld + i] * s->y[j];
+        d = s->H[i * ld + i];
+        s->y[i] = d != 0.0 ? acc / d : 0.0;
+      }
+      qe_add_combination(W, s->minv, s->V, s->y, iters, n, s->zv);
+    }
+  }
+  u->iters = iters;
+}
+
+/* The iterate diverged: the auxiliary law at the measured state, clipped (the safe input if it is not
+ * finite), flies while the iterate starts again from the safe input. */
+static void qe_update_diverged(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_int i, j;
+  arg[0] = u->x; arg[1] = u->z; arg[2] = c->ps; arg[3] = c->pg; res[0] = s->ua; res[1] = s->zd; res[2] = &u->Vv;
+  qe_aux(arg, res, s->ciw, s->cw, 0);
+  qe_aux_clip(s->ua, u->usafe, u->zc);
+  for (i = 0; i < u->n; ++i) { u->U[i] = u->usafe[i % QE_NU]; u->W[i] = 0.0; }
+  for (j = 0; j < QE_NU; ++j) { c->out[QE_O_U + j] = u->zc[j]; c->out[QE_O_USTAR + j] = NAN; }
+  c->out[QE_O_FALLBACK] = 3;
+}
+
+/* U <- the step s.Ut = U + dt Udot, with the fraction to the boundary: an input whose step would leave the
+ * box moves only a fraction tau of its remaining distance, so the barrier never sees an iterate at the edge. */
+static void qe_update_step(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real tau = c->set[QE_S_TAU];
+  casadi_real* U = u->U;
+  casadi_int i;
+  if (c->set[QE_S_BARRIER] != 0.0) {
+    for (i = 0; i < u->n; i += QE_NU) {
+      casadi_int jj;
+      for (jj = 0; jj < QE_NU; ++jj) {
+        const casadi_real lo = qe_umin[jj] + qe_margin[jj], hi = qe_umax[jj] - qe_margin[jj];
+        casadi_real* ut = s->Ut + i + jj;
+        if (*ut > hi) *ut = U[i + jj] + tau * (hi - U[i + jj]);
+        else if (*ut < lo) *ut = U[i + jj] + tau * (lo - U[i + jj]);
+        U[i + jj] = qe_clip(*ut, lo, hi);
+      }
+    }
+  } else {
+    qe_copy(U, s->Ut, u->n);
+  }
+}
+
+/* The applied input: u* (the first stage, clipped) or, by the Lyapunov contraction check (Algorithm 2,
+ * lines 9-10), the auxiliary law at the measured state (clipped: zc). */
+static void qe_update_lyapunov(const qe_ctx* c, qe_ws* s, qe_upd* u) {
+  const casadi_real* arg[QE_ARG];
+  casadi_real* res[QE_RES];
+  casadi_real* out = c->out;
+  const int lyap = (int)c->set[QE_S_LYAPUNOV];
+  casadi_real vdot_s = 0.0, vdot_z = 0.0;
+  int use_aux = 0;
+  casadi_int j;
+  for (j = 0; j < QE_NU; ++j) s->us[j] = qe_clip(u->U[j], qe_umin[j], qe_umax[j]);
+  /* The auxiliary law and V-dot at u* and at zc in one call. */
+  arg[0] = u->x; arg[1] = u->z; arg[2] = s->us; arg[3] = c->ps; arg[4] = c->pg;
+  res[0] = s->ua; res[1] = s->zd; res[2] = &u->Vv; res[3] = &vdot_s; res[4] = &vdot_z;
+  qe_lyap(arg, res, s->ciw, s->cw, 0);
+#if QE_HAS_AUX
+  if (qe_aux_clip(s->ua, u->usafe, u->zc)) {
+    /* zc is the safe input: V-dot there instead of at the clipped law. */
+    arg[2] = u->zc; res[0] = &vdot_z;
+    qe_vdot(arg, res, s->ciw, s->cw, 0);
+  }
+  if (lyap == 1 || (lyap == 2 && u->Vv > c->set[QE_S_VMIN])) use_aux = vdot_s > vdot_z;
+#else
+  qe_aux_clip(s->ua, u->usafe, u->zc);
+  vdot_s = vdot_z = 0.0;
+  (void)lyap;
+#endif
+  for (j = 0; j < QE_NU; ++j) {
+    out[QE_O_USTAR + j] = s->us[j];
+    out[QE_O_U + j] = use_aux ? u->zc[j] : s->us[j];
+  }
+  out[QE_O_FALLBACK] = use_aux ? 1 : 0;
+  out[QE_O_V] = u->Vv;
+  out[QE_O_VDOT_STAR] = vdot_s;
+  out[QE_O_VDOT_AUX] = vdot_z;
+}
+
+/* Outputs: the auxiliary law, the previous input for the next update, the aux law's state (which runs
+ * whichever law flies), the GMRES iterations and residual. */
+static void qe_update_outputs(const qe_ctx* c, const qe_ws* s, qe_upd* u) {
+  casadi_real* out = c->out;
+  casadi_int j;
+  for (j = 0; j < QE_NU; ++j) {
+    out[QE_O_UAUX + j] = u->zc[j];
+    u->uprev[j] = out[QE_O_U + j];
+  }
+  for (j = 0; j < QE_NZ; ++j) u->z[j] += s->zd[j] * u->dt;
+  out[QE_O_ITERS] = (casadi_real)u->iters;
+  out[QE_O_GMRES_RES] = u->gres;
+}
+
 /* One control update from in = [t, x]; the state st is advanced, the outputs written to out. */
 CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
 #ifdef QM_WITH_CLOCK
@@ -909,282 +1259,34 @@ CASADI_SYMBOL_EXPORT int qe_update(const qe_ctx* c) {
   clock_gettime(CLOCK_MONOTONIC, &t_start);
 #endif
   qe_ws s;
-  const casadi_real* set = c->set;
-  const casadi_int nm = c->nmax;
-  const casadi_int N = (casadi_int)set[QE_S_N], n = N * QE_NU;
-  const casadi_real dt = set[QE_S_DT], zeta = set[QE_S_ZETA], h = set[QE_S_FD_STEP], inv_h = 1.0 / h;
-  casadi_int kmax = (casadi_int)set[QE_S_KMAX];
-  const int use_ad = set[QE_S_JVP_AD] != 0.0, predictor = set[QE_S_PREDICTOR] != 0.0;
-  const int lyap = (int)set[QE_S_LYAPUNOV], barrier = set[QE_S_BARRIER] != 0.0;
-  const casadi_real t = c->in[0];
-  const casadi_real* x = c->in + 1;
-  const casadi_real* ps = c->ps;
-  const casadi_real* pg = c->pg;
-  casadi_real* st = c->st;
-  casadi_real* out = c->out;
-  casadi_real* U = st + QE_ST_U(nm);
-  casadi_real* W = st + QE_ST_W(nm);
-  casadi_real* uprev = st + QE_ST_UPREV(nm);
-  casadi_real* z = st + QE_ST_Z(nm);
-  const casadi_real eps = st[QE_ST_EPS(nm)];
-  const casadi_real* D0 = st + QE_ST_D0(nm);
-  const casadi_real* arg[QE_ARG];
-  casadi_real* res[QE_RES];
-  casadi_real delta, scale, ddelta, delta0, err, usafe[QE_NU], zc[QE_NU], Vv = 0.0, fnorm, gres = 0.0;
-  casadi_int i, j, iters = 0;
+  qe_upd u;
   int diverged;
-  if (kmax > c->kmax) kmax = c->kmax;
-  if (kmax > n) kmax = n;
-  if (kmax < 1) kmax = 1;
-  qe_carve(c, &s);
-  qe_derive_globals(c, &s);
-  for (i = 0; i < QE_O_SIZE; ++i) out[i] = 0.0;
-  qe_delta(set, t, N, &delta, &scale, &ddelta, &delta0);
-  out[QE_O_DELTA] = delta;
-
-  if (isfinite(t)) qe_fill_stages(c, t, N, delta, delta0);
-
-  /* Tracking error and the safe input (which depends on the global parameters only). */
-  arg[0] = x; arg[1] = ps; arg[2] = pg; res[0] = &err; res[1] = usafe;
-  qe_misc(arg, res, s.ciw, s.cw, 0);
-
-  if (!(isfinite(t) && qe_finite(x, QE_NX))) {
-    /* No trustworthy state: neither the NMPC nor the auxiliary law can be evaluated. */
-    for (j = 0; j < QE_NU; ++j) { out[QE_O_U + j] = usafe[j]; uprev[j] = usafe[j]; }
-    out[QE_O_FALLBACK] = 2;
-    out[QE_O_RES] = NAN;
-    out[QE_O_ERR] = NAN;
-    goto done;
-  }
-
-  /* The auxiliary law at the measured state is evaluated after GMRES (it depends on neither U nor
-   * Udot), together with the contraction check's V-dot (qe_lyap), or alone when the iterate diverged. */
-  out[QE_O_ERR] = err;
-
-  if (set[QE_S_REFRESH] > 0.0 && set[QE_S_PRECOND] != 0.0) {
-    st[QE_ST_COUNT(nm)] += 1.0;
-    if (st[QE_ST_COUNT(nm)] >= set[QE_S_REFRESH]) {
-      qe_diag(c, &s, N, x, delta, delta0, scale);
-      st[QE_ST_COUNT(nm)] = 0.0;
-    }
-  }
-
-  if (set[QE_S_SHIFT] > 0.0) qe_shift(U, W, N, (casadi_int)set[QE_S_SHIFT]);
-  qe_grad_constants(c, &s, N, ps, eps, delta, delta0, s.pc);
-  qe_residual(c, &s, N, U, x, ps, uprev, eps, delta, delta0, scale, s.F0, s.xs, s.lam, s.pc);
-  fnorm = sqrt(qe_dot(s.F0, s.F0, n));
-  out[QE_O_RES] = fnorm;
-  diverged = !isfinite(fnorm) || fnorm > set[QE_S_DIVERGE];
-  if (!diverged) {
-    const casadi_real* psd = c->psd;
-    const casadi_real* psS = ps;
-    const casadi_real* pcS = s.pc; /* qe_grad_constants at (psS, delta_s): those of F0 unless they move */
-    casadi_real xd[QE_NX], delta_s = delta, delta0_s = delta0, scale_s = scale;
-    for (j = 0; j < QE_NX; ++j) xd[j] = 0.0;
-    for (j = 0; j < QE_NU; ++j) s.upd[j] = 0.0;
-    if (predictor) {
-      arg[0] = x; arg[1] = U; arg[2] = ps; arg[3] = pg; res[0] = xd;
-      qe_xdot(arg, res, s.ciw, s.cw, 0);
-      for (j = 0; j < QE_NU; ++j) s.upd[j] = (U[j] - uprev[j]) / dt;
-    }
-    if (use_ad) {
-      qe_rhs_exact(c, &s, N, U, x, uprev, eps, delta, delta0, scale, ddelta, s.F0, s.b);
-    } else {
-      /* The paper's FDGMRES: products at the point shifted along the parameters. */
-      for (j = 0; j < QE_NX; ++j) s.xsft[j] = x[j] + h * xd[j];
-      for (j = 0; j < QE_NU; ++j) s.ups[j] = uprev[j] + h * s.upd[j];
-      if (predictor) {
-        if (psd) {
-          for (i = 0; i < (N + 1) * QE_NPS; ++i) s.pss[i] = ps[i] + h * psd[i];
-          psS = s.pss;
-        }
-        if (ddelta != 0.0) { delta_s = delta + h * ddelta; delta0_s = delta_s; scale_s = 1.0 / delta_s; }
-        if (psS != ps || delta_s != delta || delta0_s != delta0) {
-          qe_grad_constants(c, &s, N, psS, eps, delta_s, delta0_s, s.pcs);
-          pcS = s.pcs;
-        }
-        qe_residual(c, &s, N, U, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.Fs, s.xt, s.lt, pcS);
-        for (i = 0; i < n; ++i) s.b[i] = -zeta * s.F0[i] - (s.Fs[i] - s.F0[i]) / h;
-      } else {
-        qe_copy(s.Fs, s.F0, n);
-        for (i = 0; i < n; ++i) s.b[i] = -zeta * s.F0[i];
-      }
-    }
-
-    /* Right preconditioner M^-1 = 1/diag(F_U): the base diagonal plus the barrier's exact one. */
-    if (set[QE_S_PRECOND] != 0.0) {
-      const casadi_real de1 = delta * eps * scale, de0 = delta0 * eps * scale;
-      casadi_int st_;
-      /* Stage by stage, the input index jj innermost: the bounds of each jj are compile-time constants. */
-      /* 1 / (D0 + de (1/a^2 + 1/b^2)) written as a^2 b^2 / (D0 a^2 b^2 + de (a^2 + b^2)): one division per
-       * entry instead of three (a, b > 0 inside the box, so the sign test on the denominator is mm > 0). */
-      for (st_ = 0, i = 0; st_ < N; ++st_) {
-        const casadi_real de = st_ ? de1 : de0;
-        casadi_int jj;
-        for (jj = 0; jj < QE_NU; ++jj, ++i) {
-          casadi_real num = 1.0, den = D0[i];
-          if (barrier) {
-            const casadi_real a = U[i] - qe_umin[jj], bb = qe_umax[jj] - U[i], a2 = a * a, b2 = bb * bb;
-            const int lo_f = isfinite(qe_umin[jj]), hi_f = isfinite(qe_umax[jj]);
-            if (lo_f && hi_f) { num = a2 * b2; den = D0[i] * num + de * (a2 + b2); }
-            else if (lo_f) { num = a2; den = D0[i] * a2 + de; }
-            else if (hi_f) { num = b2; den = D0[i] * b2 + de; }
-            /* A box so wide (or one-sided) that a^2 b^2 may overflow (|u| beyond ~1e77): then the three
-             * divisions. For a box narrower than 1e75 (a, b < the width) the test folds away at compile time. */
-            if ((!(lo_f && hi_f) || qe_umax[jj] - qe_umin[jj] > 1e75) && !(isfinite(num) && isfinite(den))) {
-              num = 1.0;
-              den = D0[i] + (lo_f && hi_f ? de * (1.0 / a2 + 1.0 / b2) : lo_f ? de / a2 : hi_f ? de / b2 : 0.0);
-            }
-          }
-          s.minv[i] = den > 0.0 ? num / den : 1.0;
-        }
-      }
-    } else {
-      for (i = 0; i < n; ++i) s.minv[i] = 1.0;
-    }
-
-    /* GMRES(kmax) warm-started from the previous Udot, on A M^-1 (modified Gram-Schmidt). Passes over
-     * the vectors are fused where one's result feeds the next (qe_axmy_dot and its kin): the bits are
-     * those of the separate loops of quadmpc.engine.gmres. */
-    {
-      casadi_real beta2, bnorm;
-      if (use_ad) {
-        qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, W, 0, 0, 0, 0, s.r);
-        beta2 = qe_rsub_nrm2(s.r, s.b, n);
-      } else {
-        qe_shift_along(s.Ut, U, h, W, n);
-        qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, s.r, s.xt, s.lt, pcS);
-        beta2 = qe_fd_rsub_nrm2(s.r, s.Fs, inv_h, s.b, n);
-      }
-      bnorm = sqrt(qe_dot(s.b, s.b, n));
-      {
-      const casadi_real beta = sqrt(beta2);
-      const casadi_real tol = set[QE_S_GMRES_TOL] * (bnorm > 0.0 ? bnorm : 1.0);
-      const casadi_int ld = c->kmax + 1;
-      gres = beta;
-      if (isfinite(beta) && beta > 0.0) {
-        const casadi_real binv = 1.0 / beta;
-        casadi_int k;
-        /* V_0 = r / beta and, for the forward difference, the point U + h M^-1 V_0 of the first product. */
-        qe_scale_shift(s.V, s.r, binv, use_ad ? 0 : s.Ut, U, h, s.minv, n);
-        for (k = 0; k <= kmax; ++k) s.g[k] = 0.0;
-        s.g[0] = beta;
-        for (k = 0; k < kmax; ++k) {
-          casadi_real* vk1 = s.V + (k + 1) * n;
-          casadi_real* Hk = s.H + k * ld;
-          casadi_real hnext, den;
-          /* vk1 = A M^-1 V_k, and its projection on V_0. */
-          if (use_ad) {
-            qe_mul(s.zv, s.minv, s.V + k * n, n);
-            qe_jvp(c, &s, N, U, ps, uprev, eps, delta, delta0, scale, s.xs, s.lam, s.zv, 0, 0, 0, 0, vk1);
-            Hk[0] = qe_dot(vk1, s.V, n);
-          } else {
-            /* s.Ut = U + h M^-1 V_k was left by the pass that normalised V_k. */
-            qe_residual(c, &s, N, s.Ut, s.xsft, psS, s.ups, eps, delta_s, delta0_s, scale_s, vk1, s.xt, s.lt, pcS);
-            Hk[0] = qe_difference_dot(vk1, s.Fs, inv_h, s.V, n);
-          }
-          /* vk1 -= H_jk V_j, each subtraction fused with the next projection (the last with the norm). */
-          for (j = 0; j < k; ++j) Hk[j + 1] = qe_axmy_dot(vk1, Hk[j], s.V + j * n, s.V + (j + 1) * n, n);
-          hnext = sqrt(qe_axmy_nrm2(vk1, Hk[k], s.V + k * n, n));
-          for (j = 0; j < k; ++j) { /* previous rotations */
-            const casadi_real a = Hk[j], bb = Hk[j + 1];
-            Hk[j] = s.cs[j] * a + s.sn[j] * bb;
-            Hk[j + 1] = -s.sn[j] * a + s.cs[j] * bb;
-          }
-          den = sqrt(Hk[k] * Hk[k] + hnext * hnext);
-          if (den == 0.0) { s.cs[k] = 1.0; s.sn[k] = 0.0; } else { s.cs[k] = Hk[k] / den; s.sn[k] = hnext / den; }
-          Hk[k] = den;
-          s.g[k + 1] = -s.sn[k] * s.g[k];
-          s.g[k] = s.cs[k] * s.g[k];
-          iters = k + 1;
-          gres = fabs(s.g[k + 1]);
-          if (!(hnext > 1e-14 * beta) || gres <= tol) break; /* lucky breakdown or converged */
-          /* V_{k+1} = vk1 / hnext, with the point of the next product when there is one. */
-          qe_scale_shift(vk1, vk1, 1.0 / hnext, (use_ad || k + 1 == kmax) ? 0 : s.Ut, U, h, s.minv, n);
-        }
-        /* Back substitution R y = g. */
-        for (i = iters - 1; i >= 0; --i) {
-          casadi_real acc = s.g[i], d;
-          for (j = i + 1; j < iters; ++j) acc -= s.H[j * ld + i] * s.y[j];
-          d = s.H[i * ld + i];
-          s.y[i] = d != 0.0 ? acc / d : 0.0;
-        }
-        qe_add_combination(W, s.minv, s.V, s.y, iters, n, s.zv);
-      }
-      }
-    }
-    for (i = 0; i < n; ++i) s.Ut[i] = U[i] + dt * W[i];
-    if (!qe_finite(s.Ut, n)) diverged = 1;
-  }
-
-  if (diverged) {
-    /* The auxiliary law at the measured state, clipped (the safe input if it is not finite). */
-    arg[0] = x; arg[1] = z; arg[2] = ps; arg[3] = pg; res[0] = s.ua; res[1] = s.zd; res[2] = &Vv;
-    qe_aux(arg, res, s.ciw, s.cw, 0);
-    qe_aux_clip(s.ua, usafe, zc);
-    /* Start the iterate again from the safe input and let the auxiliary law fly meanwhile. */
-    for (i = 0; i < n; ++i) { U[i] = usafe[i % QE_NU]; W[i] = 0.0; }
-    for (j = 0; j < QE_NU; ++j) { out[QE_O_U + j] = zc[j]; out[QE_O_USTAR + j] = NAN; }
-    out[QE_O_FALLBACK] = 3;
+  qe_update_prepare(c, &s, &u);
+  if (!(isfinite(u.t) && qe_finite(u.x, QE_NX))) {
+    qe_update_nonfinite(c, &u);
   } else {
-    /* Fraction to the boundary: an input whose step would leave the box moves only a fraction
-     * tau of its remaining distance, so the barrier never sees an iterate at the edge. */
-    const casadi_real tau = set[QE_S_TAU];
-    casadi_real vdot_s = 0.0, vdot_z = 0.0;
-    int use_aux = 0;
-    if (barrier) {
-      for (i = 0; i < n; i += QE_NU) {
-        casadi_int jj;
-        for (jj = 0; jj < QE_NU; ++jj) {
-          const casadi_real lo = qe_umin[jj] + qe_margin[jj], hi = qe_umax[jj] - qe_margin[jj];
-          casadi_real* ut = s.Ut + i + jj;
-          if (*ut > hi) *ut = U[i + jj] + tau * (hi - U[i + jj]);
-          else if (*ut < lo) *ut = U[i + jj] + tau * (lo - U[i + jj]);
-          U[i + jj] = qe_clip(*ut, lo, hi);
-        }
+    diverged = qe_update_residual(c, &s, &u);
+    if (!diverged) {
+      qe_update_rhs(c, &s, &u);
+      qe_update_preconditioner(c, &s, &u);
+      qe_update_gmres(c, &s, &u);
+      {
+        casadi_int i;
+        for (i = 0; i < u.n; ++i) s.Ut[i] = u.U[i] + u.dt * u.W[i];
       }
+      if (!qe_finite(s.Ut, u.n)) diverged = 1;
+    }
+    if (diverged) {
+      qe_update_diverged(c, &s, &u);
     } else {
-      qe_copy(U, s.Ut, n);
+      qe_update_step(c, &s, &u);
+      qe_update_lyapunov(c, &s, &u);
     }
-    for (j = 0; j < QE_NU; ++j) s.us[j] = qe_clip(U[j], qe_umin[j], qe_umax[j]);
-    /* The auxiliary law at the measured state (clipped: zc) and V-dot at u* and at zc in one call. */
-    arg[0] = x; arg[1] = z; arg[2] = s.us; arg[3] = ps; arg[4] = pg;
-    res[0] = s.ua; res[1] = s.zd; res[2] = &Vv; res[3] = &vdot_s; res[4] = &vdot_z;
-    qe_lyap(arg, res, s.ciw, s.cw, 0);
-#if QE_HAS_AUX
-    if (qe_aux_clip(s.ua, usafe, zc)) {
-      /* zc is the safe input: V-dot there instead of at the clipped law. */
-      arg[2] = zc; res[0] = &vdot_z;
-      qe_vdot(arg, res, s.ciw, s.cw, 0);
-    }
-    /* Lyapunov contraction check (Algorithm 2, lines 9-10). */
-    if (lyap == 1 || (lyap == 2 && Vv > set[QE_S_VMIN])) use_aux = vdot_s > vdot_z;
-#else
-    qe_aux_clip(s.ua, usafe, zc);
-    vdot_s = vdot_z = 0.0;
-    (void)lyap;
-#endif
-    for (j = 0; j < QE_NU; ++j) {
-      out[QE_O_USTAR + j] = s.us[j];
-      out[QE_O_U + j] = use_aux ? zc[j] : s.us[j];
-    }
-    out[QE_O_FALLBACK] = use_aux ? 1 : 0;
-    out[QE_O_V] = Vv;
-    out[QE_O_VDOT_STAR] = vdot_s;
-    out[QE_O_VDOT_AUX] = vdot_z;
+    qe_update_outputs(c, &s, &u);
   }
-  for (j = 0; j < QE_NU; ++j) {
-    out[QE_O_UAUX + j] = zc[j];
-    uprev[j] = out[QE_O_U + j];
-  }
-  for (j = 0; j < QE_NZ; ++j) z[j] += s.zd[j] * dt; /* the aux law's state runs whichever law flies */
-  out[QE_O_ITERS] = (casadi_real)iters;
-  out[QE_O_GMRES_RES] = gres;
-
-done:
 #ifdef QM_WITH_CLOCK
   clock_gettime(CLOCK_MONOTONIC, &t_end);
-  out[QE_O_KERNEL_NS] = (casadi_real)(t_end.tv_sec - t_start.tv_sec) * 1e9 + (casadi_real)(t_end.tv_nsec - t_start.tv_nsec);
+  c->out[QE_O_KERNEL_NS] = (casadi_real)(t_end.tv_sec - t_start.tv_sec) * 1e9 + (casadi_real)(t_end.tv_nsec - t_start.tv_nsec);
 #endif
   return 0;
 }
