@@ -1,6 +1,6 @@
 """Compilers for exported controllers: host gcc/clang, Cortex-M7, aarch64 under qemu.
 
-An exported controller (:mod:`quadmpc.quadrotor.export`) is plain C99. This module
+An exported controller (:mod:`quadmpc.engine.export`) is plain C99. This module
 knows how to build it for the targets the tests and the export benchmark use,
 and how to read the section sizes of a cross-built object. Nothing here is
 needed to *use* an export: it is the test and measurement side.
