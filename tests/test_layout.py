@@ -38,3 +38,23 @@ def test_header_is_part_of_the_spec_and_its_hash():
 
     spec = engine_spec(cartpole.description(cartpole.CartPoleSettings(horizon=5)))
     assert spec.headers == ((layout.HEADER, layout.layout_header()),)
+
+
+def test_content_hash_covers_the_header():
+    import dataclasses
+
+    from quadmpc.engine.codegen import Toolchain, content_hash
+    from quadmpc.examples import cartpole
+
+    spec = engine_spec(cartpole.description(cartpole.CartPoleSettings(horizon=5)))
+    other = dataclasses.replace(spec, headers=((layout.HEADER, layout.layout_header() + "\n"),))
+    assert content_hash(spec, Toolchain()) != content_hash(other, Toolchain())
+
+
+def test_generated_source_has_its_header_beside_it(tmp_path):
+    from quadmpc.engine.codegen import generate_sources
+    from quadmpc.examples import cartpole
+
+    spec = engine_spec(cartpole.description(cartpole.CartPoleSettings(horizon=5)))
+    generate_sources(spec, tmp_path / "engine.c")
+    assert (tmp_path / layout.HEADER).read_text() == layout.layout_header()
