@@ -62,7 +62,8 @@ import numpy as np
 
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.engine.ipopt import IpoptOcpSettings
-from quadmpc.engine.solver import EngineSettings, build_engine
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.solver import build_engine
 from quadmpc.examples import quadrotor as q12
 from quadmpc.engine.closed_loop import ClosedLoopProblem, make_controller, run_closed_loop
 from quadmpc.engine.io import atomic_path, atomic_write_text, strict_json

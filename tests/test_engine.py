@@ -15,7 +15,8 @@ from quadmpc.engine import native
 from quadmpc.engine import LyapunovCheck, OcpDescription
 from quadmpc.engine.generate import engine_source, engine_spec
 from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
-from quadmpc.engine.solver import Engine, EngineSettings
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.solver import Engine
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.references import Circle, CsvReference, Lissajous
 
@@ -292,7 +293,7 @@ def test_jacobi_fraction_equals_the_direct_formula():
     """The preconditioner's one-division form a²b² / (D0 a²b² + de (a² + b²)) equals
     1 / (D0 + de (1/a² + 1/b²)) to 1e-15 relative (reference: the direct formula in numpy) for two-sided,
     one-sided and unbounded entries, and stays finite where a²b² overflows (bounds of ±1e200)."""
-    from quadmpc.engine.solver import jacobi_fraction
+    from quadmpc.engine.twin import jacobi_fraction
 
     inf = math.inf
     lo = np.array([-8.0, 2.0, -inf, -inf, -1e200, -1e200])

@@ -280,7 +280,8 @@ def test_general_ocp_export_equals_engine(tmp_path):
     %.17g); applied inputs to 1e-12 N.
     """
     _need("host")
-    from quadmpc.engine.solver import Engine, EngineSettings
+    from quadmpc.engine.settings import EngineSettings
+    from quadmpc.engine.solver import Engine
     from quadmpc.examples import cartpole
     from quadmpc.quadrotor.export import export_problem
 

@@ -421,7 +421,7 @@ def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None, engine=
     In both cases ``dt`` is set to the run's control period.
     """
     from quadmpc.engine.ipopt import IpoptOcpController, IpoptOcpSettings
-    from quadmpc.engine.solver import EngineSettings
+    from quadmpc.engine.settings import EngineSettings
 
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")

@@ -1,12 +1,12 @@
-"""The C/GMRES engine at run time: settings, buffers, the fused update and its numpy twin.
+"""The C/GMRES engine at run time: buffers, reset and the fused update.
 
 :class:`Engine` owns every buffer the C loops of ``engine.c`` use (settings,
 inputs, stage and global parameters, state, outputs, work), so one update is
-one native call (:meth:`Engine.update`). :meth:`Engine.update_python` is the
-readable twin of that call: the same algorithm in numpy, calling the compiled
-residual and directional derivative for F and F_U·v; the two agree to 1e-9
-relative (tests/test_engine.py). The initialisation (:meth:`Engine.reset`,
-dense Newton along the ε sequence) runs in C for both.
+one native call (:meth:`Engine.update`). Its settings are an
+:class:`~quadmpc.engine.settings.EngineSettings`; :meth:`Engine.update_python`
+is the readable numpy twin of the update (:mod:`quadmpc.engine.twin`); the two
+agree to 1e-9 relative (tests/test_engine.py). The initialisation
+(:meth:`Engine.reset`, dense Newton along the ε sequence) runs in C for both.
 
 Layouts (indices in the double arrays) are the ``QE_*`` macros of
 ``engine.c``; :data:`SETTINGS_INDEX` and :data:`OUTPUT_INDEX` mirror them and
@@ -25,12 +25,8 @@ import numpy as np
 from quadmpc.engine import native, pystep
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.generate import engine_spec, interior_margins
-from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.engine.gmres import gmres, seq_dot
-from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
-
-LYAPUNOV_RULES = ("strict", "ball", "off")
-JVP_MODES = ("fd", "ad")
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.twin import NumpyTwin
 
 SETTINGS_INDEX = MappingProxyType(dict(
     dt=0, zeta=1, fd_step=2, gmres_tol=3, kmax=4, jvp_ad=5, predictor=6, lyapunov=7, vmin=8, tau=9, precond=10,
@@ -56,108 +52,6 @@ class _Ctx(ctypes.Structure):
 
 
 @dataclasses.dataclass(frozen=True)
-class EngineSettings:
-    """Runtime settings of the C/GMRES engine (changing them compiles nothing).
-
-    Parameters
-    ----------
-    dt : float or None
-        Update period Δt in s: the continuation step ``U ← U + Δt U̇`` and the
-        aux law's integration step, set apart from the shooting interval δ;
-        default None = the description's fixed step δ (required with the
-        growing horizon); range (0, 10].
-    zeta : float or None
-        Continuation gain ζ in 1/s, default None = 1/Δt; range (0, 1e6].
-    kmax : int
-        GMRES iterations per update, default 5, in [1, N nu] (checked by the engine).
-    jvp : {"fd", "ad"}
-        ``F_U v`` by forward difference (default) or exact forward-mode AD.
-    fd_step : float
-        Forward-difference step h, default 1e-6, in (0, 1e-2].
-    predictor : bool
-        Add the parameter-rate terms ``F_x ẋ + F_p ṗ + F_{u_prev} u̇_prev`` to
-        the right-hand side (default False: a correction at the current parameters).
-    lyapunov : {"strict", "ball", "off"}
-        Contraction-check rule, default ``off``; ``strict``/``ball`` need the
-        description's :class:`~quadmpc.engine.description.LyapunovCheck`.
-    v_min : float
-        Ball radius of the ``ball`` rule (units of V), default 1e-4, ≥ 0.
-    eps0, eps_min, omega : float
-        Barrier continuation ε_{n+1} = ω ε_n from eps0 (default 1, > 0) to
-        eps_min (default 1e-3, in (0, eps0]) at reset; ω default 0.4 in (0, 1).
-    newton_tol : float
-        Initialisation tolerance on ‖F‖, default 1e-8, > 0.
-    newton_max_iter : int
-        Newton iterations per ε, default 50, in [1, 1000].
-    gmres_tol : float
-        Relative GMRES tolerance, default 1e-12, ≥ 0.
-    diverge_norm : float
-        ‖F‖ above which the iterate restarts and the aux law flies, default 1e6, > 0.
-    boundary_fraction : float
-        τ of the fraction-to-boundary rule, default 0.5, in (0, 1).
-    preconditioner : {"jacobi", "none"}
-        Right Jacobi preconditioner diag(F_U) (default) or none.
-    precond_refresh : int
-        Recompute diag(F_U) every this many updates (n exact products each);
-        default 0 = at reset only (exact for a linear model), in [0, 1e6].
-    shift_stages : int
-        Move U and U̇ on by this many stages before every update (the last
-        stage repeated), for Δt = k δ with long horizons; default 0 (the
-        C/GMRES literature's continuous tracking, no shift), in [0, 500].
-    """
-
-    dt: float | None = None
-    zeta: float | None = None
-    kmax: int = 5
-    jvp: str = "fd"
-    fd_step: float = 1e-6
-    predictor: bool = False
-    lyapunov: str = "off"
-    v_min: float = 1e-4
-    eps0: float = 1.0
-    eps_min: float = 1e-3
-    omega: float = 0.4
-    newton_tol: float = 1e-8
-    newton_max_iter: int = 50
-    gmres_tol: float = 1e-12
-    diverge_norm: float = 1e6
-    boundary_fraction: float = 0.5
-    preconditioner: str = "jacobi"
-    precond_refresh: int = 0
-    shift_stages: int = 0
-
-    def __post_init__(self):
-        check_fields(
-            self,
-            dt=OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
-            zeta=OrNone(Real(lo=0.0, hi=1e6, lo_open=True, unit="1/s")),
-            kmax=Int(lo=1, hi=100000),
-            jvp=OneOf(JVP_MODES),
-            fd_step=Real(lo=0.0, hi=1e-2, lo_open=True),
-            predictor=Flag(),
-            lyapunov=OneOf(LYAPUNOV_RULES),
-            v_min=Real(lo=0.0),
-            eps0=Real(lo=0.0, lo_open=True),
-            eps_min=Real(lo=0.0, lo_open=True),
-            omega=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            newton_tol=Real(lo=0.0, lo_open=True),
-            newton_max_iter=Int(lo=1, hi=1000),
-            gmres_tol=Real(lo=0.0),
-            diverge_norm=Real(lo=0.0, lo_open=True),
-            boundary_fraction=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            preconditioner=OneOf(("jacobi", "none")),
-            precond_refresh=Int(lo=0, hi=1000000),
-            shift_stages=Int(lo=0, hi=500),
-        )
-        if self.eps_min > self.eps0:
-            raise ValueError(f"EngineSettings.eps_min must be in (0, eps0] = (0, {self.eps0:g}], got {self.eps_min!r}")
-
-    def replace(self, **changes) -> "EngineSettings":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
-
-
-@dataclasses.dataclass(frozen=True)
 class ResetInfo:
     """Outcome of :meth:`Engine.reset`: Newton iterations (all ε), final ‖F‖, converged, F_U singular."""
 
@@ -172,30 +66,7 @@ def build_engine(desc: OcpDescription, build_dir=None) -> native.NativeLibrary:
     return native.build(engine_spec(desc), build_dir=build_dir)
 
 
-def jacobi_fraction(D0, U, lo, hi, de) -> tuple:
-    """The right Jacobi preconditioner's 1 / (D0 + de (1/a² + 1/b²)) as num / den, like the kernel.
-
-    a = U − lo, b = hi − U (either term absent for an infinite bound); num/den = a²b² / (D0 a²b² +
-    de (a² + b²)), one division per entry, or (1, D0 + de (1/a² + 1/b²)) where a²b² overflows (a bound
-    beyond ~1e77). All arguments are (n,) arrays; returns two (n,) arrays.
-    """
-    lo_f, hi_f = np.isfinite(lo), np.isfinite(hi)
-    # The entries of the branches np.where discards may overflow or be NaN.
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        a2, b2 = (U - lo) ** 2, (hi - U) ** 2
-        num = np.where(lo_f & hi_f, a2 * b2, np.where(lo_f, a2, np.where(hi_f, b2, 1.0)))
-        den = np.where(lo_f & hi_f, D0 * num + de * (a2 + b2),
-                       np.where(lo_f, D0 * a2 + de, np.where(hi_f, D0 * b2 + de, D0)))
-        bad = ~(np.isfinite(num) & np.isfinite(den))
-        if np.any(bad):
-            far = D0 + np.where(lo_f & hi_f, de * (1.0 / a2 + 1.0 / b2),
-                                np.where(lo_f, de / a2, np.where(hi_f, de / b2, 0.0)))
-            num = np.where(bad, 1.0, num)
-            den = np.where(bad, far, den)
-    return num, den
-
-
-class Engine:
+class Engine(NumpyTwin):
     """One C/GMRES controller instance of a description: buffers, reset, update.
 
     Parameters
@@ -388,6 +259,11 @@ class Engine:
         self.state[self._off["eps"]] = value
 
     @property
+    def barrier_active(self) -> bool:
+        """Whether the updates run with the log barrier (the description's barrier and a finite bound)."""
+        return bool(self.set[SETTINGS_INDEX["barrier"]])
+
+    @property
     def D0(self) -> np.ndarray:
         """diag(F_U) without the barrier (N nu,), a view."""
         o = self._off["D0"]
@@ -498,7 +374,7 @@ class Engine:
             U0 = np.asarray(U0, dtype=float).reshape(-1)
             if U0.shape != (n,):
                 raise ValueError(f"U0 must have N nu = {n} entries, got {U0.size}")
-            self.U[:] = self.project_inside(U0) if self.set[SETTINGS_INDEX["barrier"]] else U0
+            self.U[:] = self.project_inside(U0) if self.barrier_active else U0
         self.u_prev[:] = usafe if u_prev is None else np.asarray(u_prev, dtype=float).reshape(self.nu)
         self._state_input(t0, x0, "x0")
         singular = bool(self._reset(self._ctxp))
@@ -584,150 +460,4 @@ class Engine:
         out = np.empty(self._N * self.nu)
         self._jvp(self._ctxp, t, *(a.ctypes.data for a in arrs), eps,
                   *(None if a is None else a.ctypes.data for a in dirs), out.ctypes.data)
-        return out
-
-    # ------------------------------------------------------------------ the numpy twin
-    def update_python(self, t: float, x, p_stage=None, p_global=None) -> np.ndarray:
-        """The readable twin of :meth:`update`: the same algorithm in numpy (same outputs to 1e-9)."""
-        if p_stage is not None or p_global is not None:
-            self.set_parameters(p_stage, p_global)
-        with np.errstate(all="ignore"):
-            return self._update_python(t, np.asarray(x, dtype=float))
-
-    def _update_python(self, t: float, x: np.ndarray) -> np.ndarray:
-        s, d = self.settings, self.description
-        oi, out = self.oi, self.out
-        out[:] = 0.0
-        fs = d.functions()
-        N, nu = self._N, self.nu
-        n = N * nu
-        U, W, uprev, z = self.U, self.W, self.u_prev, self.z
-        eps = self.eps
-        dt, zeta, h = self.dt, self.zeta, s.fd_step
-        delta = d.delta(t, N) if math.isfinite(t) else math.nan
-        out[oi["delta"]] = delta
-        if self._program is not None and math.isfinite(t):
-            self.sample_stages(t)
-        ps = self.p_stage[: N + 1]
-        self._complete_globals()
-        pg = self.p_global
-        err, usafe = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_misc"](x, ps[0], pg))
-        if not (math.isfinite(t) and np.all(np.isfinite(x))):
-            out[oi["u"]] = usafe
-            uprev[:] = usafe
-            out[oi["fallback"]] = FALLBACK_NONFINITE
-            out[oi["residual_norm"]] = math.nan
-            out[oi["error"]] = math.nan
-            return out
-        ua, zd, V = (np.array(a, dtype=float).reshape(-1) for a in fs["qe_aux"](x, z, ps[0], pg))
-        if d.lyapunov is not None:
-            zc = np.clip(ua, self._lo, self._hi)
-            if not np.all(np.isfinite(zc)):
-                zc = usafe.copy()
-        else:
-            zc = usafe.copy()
-        out[oi["error"]] = err[0]
-        if s.precond_refresh > 0 and s.preconditioner == "jacobi":
-            c = self._off["count"]
-            self.state[c] += 1.0
-            if self.state[c] >= s.precond_refresh:
-                self.inp[0] = t
-                self.inp[1:] = x
-                self._precond(self._ctxp)
-        k = s.shift_stages
-        if k:
-            src = np.minimum(np.arange(N) + k, N - 1)
-            U[:] = U.reshape(N, nu)[src].reshape(-1)
-            W[:] = W.reshape(N, nu)[src].reshape(-1)
-        F0 = self.residual(t, U, x, ps, uprev, eps)
-        fnorm = math.sqrt(seq_dot(F0, F0))
-        out[oi["residual_norm"]] = fnorm
-        diverged = not math.isfinite(fnorm) or fnorm > s.diverge_norm
-        iters, gres = 0, 0.0
-        if not diverged:
-            xd = np.zeros(self.nx)
-            upd = np.zeros(nu)
-            if s.predictor:
-                xd = np.array(fs["qe_xdot"](x, U[0:nu], ps[0], pg), dtype=float).reshape(-1)
-                upd = (U[0:nu] - uprev) / dt
-            if s.jvp == "ad":
-                if s.predictor:
-                    if d.growing:
-                        raise NotImplementedError("the numpy twin has no predictor with the growing horizon")
-                    jv = self.jvp(t, U, x, ps, uprev, eps, None, xd, self.p_stage_rate[: N + 1], upd)
-                    b = -zeta * F0 - jv
-                else:
-                    b = -zeta * F0
-                Uc, upc = U.copy(), uprev.copy()
-
-                def matvec(v):
-                    return self.jvp(t, Uc, x, ps, upc, eps, v, None, None, None)
-            else:
-                xs, ups = x + h * xd, uprev + h * upd
-                if s.predictor:
-                    if d.growing:
-                        raise NotImplementedError("the numpy twin has no predictor with the growing horizon")
-                    pss = ps + h * self.p_stage_rate[: N + 1]
-                    Fs = self.residual(t, U, xs, pss, ups, eps)
-                    b = -zeta * F0 - (Fs - F0) / h
-                else:
-                    pss, Fs = ps, F0
-                    b = -zeta * F0
-                Uc = U.copy()
-
-                inv_h = 1.0 / h
-
-                def matvec(v):
-                    return (self.residual(t, Uc + h * v, xs, pss, ups, eps) - Fs) * inv_h
-            minv = None
-            if s.preconditioner == "jacobi":
-                mm = self.D0.copy()
-                if self.set[SETTINGS_INDEX["barrier"]]:
-                    scale = 1.0 / delta if d.growing else 1.0
-                    d0 = d.first_step if d.first_step is not None and not d.growing else delta
-                    de = np.full(n, delta * eps * scale)
-                    de[:nu] = d0 * eps * scale
-                    lo, hi = np.tile(self._lo, N), np.tile(self._hi, N)
-                    num, den = jacobi_fraction(mm, U, lo, hi, de)
-                else:
-                    num, den = np.ones(n), mm
-                minv = np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 1.0)
-            Wn, info = gmres(matvec, b, W, min(s.kmax, self.kcap, n), s.gmres_tol, minv=minv)
-            iters, gres = info.iterations, info.residual
-            W[:] = Wn
-            Ut = U + dt * W
-            diverged = not np.all(np.isfinite(Ut))
-        if diverged:
-            U[:] = np.tile(usafe, N)
-            W[:] = 0.0
-            out[oi["u"]] = zc
-            out[oi["u_star"]] = np.nan
-            out[oi["fallback"]] = FALLBACK_DIVERGED
-        else:
-            if self.set[SETTINGS_INDEX["barrier"]]:
-                tau = s.boundary_fraction
-                U_lo = np.tile(self._lo + self._margin, N)
-                U_hi = np.tile(self._hi - self._margin, N)
-                Ut = np.where(Ut > U_hi, U + tau * (U_hi - U), np.where(Ut < U_lo, U + tau * (U_lo - U), Ut))
-                np.clip(Ut, U_lo, U_hi, out=U)
-            else:
-                U[:] = Ut
-            ustar = np.clip(U[0:nu], self._lo, self._hi)
-            vdot_s = vdot_z = 0.0
-            use_aux = False
-            if d.lyapunov is not None:
-                vdot_s = float(fs["qe_vdot"](x, z, ustar, ps[0], pg))
-                vdot_z = float(fs["qe_vdot"](x, z, zc, ps[0], pg))
-                if s.lyapunov == "strict" or (s.lyapunov == "ball" and V[0] > s.v_min):
-                    use_aux = vdot_s > vdot_z
-            out[oi["u_star"]] = ustar
-            out[oi["u"]] = zc if use_aux else ustar
-            out[oi["fallback"]] = FALLBACK_LYAPUNOV if use_aux else FALLBACK_NONE
-            out[oi["V"]], out[oi["Vdot_star"]], out[oi["Vdot_aux"]] = V[0], vdot_s, vdot_z
-        out[oi["u_aux"]] = zc
-        uprev[:] = out[oi["u"]]
-        if d.nz:
-            z += zd * dt
-        out[oi["iterations"]] = iters
-        out[oi["gmres_residual"]] = gres
         return out

@@ -217,7 +217,7 @@ def engine_settings(settings: CartPoleSettings | None = None):
     the examples for a continuation method: with the same Δt, F_max = 12 or 14 N (or l = 0.5 m) the
     continuation loses the solution at the swing reversal and the cost is 3–15× IPOPT's.
     """
-    from quadmpc.engine.solver import EngineSettings
+    from quadmpc.engine.settings import EngineSettings
 
     s = settings if settings is not None else CartPoleSettings()
     return EngineSettings(dt=s.dt, kmax=5, predictor=True)

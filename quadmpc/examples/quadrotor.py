@@ -289,7 +289,7 @@ def engine_settings(settings: QuadrotorSettings | None = None):
     climb (fallbacks; with exact GMRES too: the step of ζ = 1/Δt is too long there). With the growing horizon
     (``horizon_growth = 20`` 1/s) and Δt = 1 ms, k_max = 6 holds (tests/test_examples.py: within 0.11 %).
     """
-    from quadmpc.engine.solver import EngineSettings
+    from quadmpc.engine.settings import EngineSettings
 
     s = settings if settings is not None else QuadrotorSettings()
     return EngineSettings(dt=s.dt, kmax=15, predictor=True)

@@ -269,7 +269,7 @@ def engine_settings(settings: UnicycleSettings | None = None):
     """The C/GMRES settings of the example: predictor on (the reference moves), k_max = 5, and a continuation
     gain ζ = 0.2/Δt — below the usual 1/Δt, which overshoots when the obstacle enters the horizon (measured:
     ζ = 1/Δt loses the solution there, ζ = 0.2/Δt tracks IPOPT's closed-loop cost to 0.01 %)."""
-    from quadmpc.engine.solver import EngineSettings
+    from quadmpc.engine.settings import EngineSettings
 
     s = settings if settings is not None else UnicycleSettings()
     return EngineSettings(dt=s.dt, zeta=0.2 / s.dt, kmax=5, predictor=True)

@@ -1142,7 +1142,8 @@ def export_problem(problem, engine_settings, out_dir: PathLike, settings: Union[
     """
     import numpy as np
 
-    from quadmpc.engine.solver import Engine, EngineSettings
+    from quadmpc.engine.settings import EngineSettings
+    from quadmpc.engine.solver import Engine
     from quadmpc.engine.closed_loop import ClosedLoopProblem
 
     settings = ExportSettings() if settings is None else settings
