@@ -18,6 +18,7 @@ import numpy as np
 
 from quadmpc.engine.io import atomic_write_text
 from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.engine.settings import EngineSettings
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, build_kernels
 
 
@@ -57,8 +58,8 @@ def main(argv=None):
     rows = []
     print(f"{'N':>3} {'kernel µs':>10} {'step µs':>8} {'python µs':>10} {'RMSE>5s mm':>11} {'fallback %':>10}")
     for N in args.N:
-        st = CgmresSettings(ocp=Ocp(horizon=N, discretization=args.discretization), kmax=args.kmax,
-                            jvp=args.jvp, lyapunov=args.lyapunov)
+        st = CgmresSettings(ocp=Ocp(horizon=N, discretization=args.discretization),
+                            engine=EngineSettings(kmax=args.kmax, jvp=args.jvp, lyapunov=args.lyapunov))
         libs = build_kernels(st)
         kern, step = [], []
         for _ in range(args.repeat):

@@ -35,10 +35,11 @@ WORKER = r"""
 import json, sys, time
 import numpy as np
 from quadmpc.quadrotor.ocp import Ocp
+from quadmpc.engine.settings import EngineSettings
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 N, updates = int(sys.argv[1]), int(sys.argv[2])
 t0 = time.perf_counter()
-c = CgmresController(CgmresSettings(ocp=Ocp(horizon=N), kmax=5, lyapunov="strict"))
+c = CgmresController(CgmresSettings(ocp=Ocp(horizon=N), engine=EngineSettings(kmax=5, lyapunov="strict")))
 build_s = time.perf_counter() - t0
 m, g, dt = 1.12, np.array([0.0, 0.0, 9.81]), c.dt
 kernel, step = [], []

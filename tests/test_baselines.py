@@ -5,12 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.solver import SETTINGS_INDEX
 from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.quadrotor.disturbances import gust_preset
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.results import ExitStatus
 from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.solvers.cgmres import CgmresController
 
 
 @pytest.fixture(scope="module")
@@ -77,3 +80,53 @@ def test_config_rejects_bad_combinations():
         ControllerConfig(name="ipopt", offset_free=True)
     with pytest.raises(ValueError, match="kmax"):  # checked at construction, not at make_controller
         ControllerConfig(horizon=5, kmax=16)
+
+
+def test_registry_builds_one_engine_settings():
+    """Each C/GMRES configuration is one EngineSettings: the quadrotor's default (strict) unless named otherwise."""
+    improved = ControllerConfig(name="improved")
+    assert improved.settings().engine == improved.engine_settings() == EngineSettings(dt=0.1, lyapunov="strict")
+    assert ControllerConfig(name="improved-python").engine_settings() == improved.engine_settings()
+    assert ControllerConfig(name="cgmres").engine_settings() == EngineSettings(dt=0.1, lyapunov="off")
+    assert ControllerConfig(name="improved", lyapunov="ball", jvp="ad", kmax=3).engine_settings() == EngineSettings(
+        dt=0.1, lyapunov="ball", jvp="ad", kmax=3)
+    assert ControllerConfig(name="mcgmres").engine_settings() == EngineSettings(
+        dt=0.1, lyapunov="off", preconditioner="none", eps0=1e-3, eps_min=1e-3)
+    with pytest.raises(ValueError, match="runs no C/GMRES engine"):
+        ControllerConfig(name="ipopt").engine_settings()
+
+
+def test_registry_refuses_bad_solver_knobs_with_the_engine_message():
+    with pytest.raises(ValueError, match=r"^EngineSettings.shift_stages must be an integer in \[0, 500\], got 501"):
+        ControllerConfig(shift_stages=501)
+    with pytest.raises(ValueError, match=r"^EngineSettings.precond_refresh must be an integer in \[0, 1000000\]"):
+        ControllerConfig(precond_refresh=-1)
+    with pytest.raises(ValueError, match="^precond_refresh must be an integer, got 1.5"):
+        ControllerConfig(precond_refresh=1.5)
+    for name in ("ipopt", "smc"):
+        with pytest.raises(ValueError, match="available for the C/GMRES controllers"):
+            ControllerConfig(name=name, shift_stages=1)
+
+
+def test_precond_refresh_and_shift_stages_reach_the_native_engine(kernels_n10):
+    """Set through the registry, both knobs are in the native engine's settings and change its updates;
+    the fused update and the numpy twin agree on them (1e-9 relative)."""
+    knobs = ControllerConfig(name="improved", precond_refresh=3, shift_stages=1)
+    fused = CgmresController(knobs.settings(), libraries=kernels_n10)
+    assert fused.engine.set[SETTINGS_INDEX["refresh"]] == 3 and fused.engine.set[SETTINGS_INDEX["shift"]] == 1
+    twin = CgmresController(knobs.settings().replace(path="python"), libraries=kernels_n10)
+    plain = CgmresController(ControllerConfig(name="improved").settings(), libraries=kernels_n10)
+    x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
+    runs = []
+    for c in (fused, twin, plain):
+        x = x0.copy()
+        c.reset(x, 0.0)
+        us = []
+        for k in range(20):
+            u = c.step(0.1 * k, x)
+            a = u / 1.12 - np.array([0.0, 0.0, 9.81])
+            x = np.concatenate([x[:3] + 0.1 * x[3:] + 0.005 * a, x[3:] + 0.1 * a])
+            us.append(u)
+        runs.append(np.array(us))
+    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-9, atol=1e-9)
+    assert not np.allclose(runs[0], runs[2], rtol=0, atol=1e-6)  # the knobs act

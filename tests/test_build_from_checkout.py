@@ -40,7 +40,7 @@ def test_checkout_on_pythonpath_builds_a_templated_kernel(tmp_path):
         import quadmpc
         from quadmpc.quadrotor.ocp import Ocp
         from quadmpc.quadrotor.solvers.cgmres import CgmresSettings, build_kernels
-        lib = build_kernels(CgmresSettings(ocp=Ocp(horizon=2), kmax=2))["engine"]
+        lib = build_kernels(CgmresSettings(ocp=Ocp(horizon=2)).with_engine(kmax=2))["engine"]
         print(json.dumps({"package": quadmpc.__file__, "action": lib.report.action,
                           "editable_hook": any("editable" in type(f).__name__.lower() or
                                                "editable" in getattr(f, "__name__", "").lower()

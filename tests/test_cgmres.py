@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from types import SimpleNamespace
 
 import casadi as ca
@@ -12,7 +13,9 @@ from quadmpc.quadrotor.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, F
 from quadmpc.quadrotor.model import discretize, point_mass_rhs
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
-from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, paper_engine_settings
 from quadmpc.engine.gmres import gmres
 from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcSettings
@@ -170,13 +173,13 @@ def test_initialisation_from_exact_solution_does_not_break_down(kernels_n10):
 def test_fused_and_python_paths_agree(kernels_n10, jvp, gain):
     """Fused native update vs the numpy driver over 50 closed-loop updates: U, U̇ and u to 1e-9 relative
     (with and without the offset-free bias estimate)."""
-    st = CgmresSettings(ocp=Ocp(horizon=10), jvp=jvp, lyapunov="strict", disturbance_gain=gain)
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(jvp=jvp, lyapunov="strict"), disturbance_gain=gain)
     a = CgmresController(st, libraries=kernels_n10)
     b = CgmresController(st.replace(path="python"), libraries=kernels_n10)
     x = X0.copy()
     a.reset(x, 0.0)
     b.reset(x, 0.0)
-    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.dt
+    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.update_period
     for k in range(50):
         ua = a.step(k * dt, x)
         ub = b.step(k * dt, x)
@@ -209,20 +212,20 @@ def test_cgmres_close_to_ipopt_converged_ocp(kernels_n10):
     with k_max = 5 (measured 1.5e-3 at t = 0.9 s in the initial transient,
     at most 1.6e-4 from t = 1.9 s on, about 1e-6 after 5 s).
     """
-    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"))
     c = CgmresController(st, libraries=kernels_n10)
     c.reset(X0, 0.0)
     up0 = np.array([0.0, 0.0, 1.12 * 9.81])
-    ref = _ipopt_solution(st.ocp, X0, 0.0, up0, st.eps_min, c.U)
+    ref = _ipopt_solution(st.ocp, X0, 0.0, up0, st.engine.eps_min, c.U)
     assert np.linalg.norm(c.U - ref) <= 1e-6 * np.linalg.norm(ref)
     x = X0.copy()
-    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.dt
+    m, g, dt = 1.12, np.array([0, 0, 9.81]), st.update_period
     worst = 0.0
     for k in range(100):
         up = c.engine.u_prev.copy()
         u = c.step(k * dt, x)
         if k % 10 == 9:
-            ref = _ipopt_solution(st.ocp, x, k * dt, up, st.eps_min, c.U)
+            ref = _ipopt_solution(st.ocp, x, k * dt, up, st.engine.eps_min, c.U)
             worst = max(worst, np.linalg.norm(c.U - ref) / np.linalg.norm(ref))
         acc = u / m - g
         x = np.concatenate([x[:3] + x[3:] * dt + 0.5 * acc * dt * dt, x[3:] + acc * dt])
@@ -236,7 +239,7 @@ def test_tight_bounds_active_stay_inside_and_stable():
     position error below 5 cm after 40 s.
     """
     ocp = Ocp(horizon=10, u_min=(-1.0, -1.0, 2.0), u_max=(1.0, 1.0, 22.0))
-    st = CgmresSettings(ocp=ocp, kmax=3, lyapunov="off")
+    st = CgmresSettings(ocp=ocp, engine=EngineSettings(kmax=3, lyapunov="off"))
     c = CgmresController(st)
     ts, xs, us = point_mass_loop(c, 400, x0=(2.0, -1.5, 0.4, 0.0, 0.0, 0.0))
     lo, hi = np.array(ocp.u_min), np.array(ocp.u_max)
@@ -250,7 +253,8 @@ def test_tight_bounds_active_stay_inside_and_stable():
 
 def test_tracking_rmse_with_the_check_off(kernels_n10):
     """Pure C/GMRES (Euler, N = 10, k_max = 5): RMSE after 5 s ≤ 2.5 mm (issue target; converged NMPC 2.47 mm here)."""
-    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off"), libraries=kernels_n10)
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off")),
+                         libraries=kernels_n10)
     ts, xs, _ = point_mass_loop(c, 300)
     assert rmse_after(ts, xs, c.settings.ocp.reference) <= 2.5e-3
 
@@ -259,7 +263,7 @@ def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
     """The plain fused path hands x to the engine unconverted: a list and a float32 array give the
     input of the float64 array of the same values (reference: that call; exact), and a state of the
     wrong size is rejected naming x."""
-    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"))
     x32 = X0.astype(np.float32)
 
     def first_input(x):
@@ -290,7 +294,7 @@ def test_smc_alone_tracks_lissajous(smc_library):
 def test_lyapunov_fallback_when_u_star_would_increase_V(kernels_n10):
     """Constructed case: an iterate pushing along +s (so V̇(u*) > V̇(ζ_aux)) with a frozen
     continuation (ζ tiny, k_max = 1) must be replaced by ζ_aux; pushing along −s must not."""
-    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="strict", zeta=1e-6, kmax=1)
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="strict", zeta=1e-6, kmax=1))
     for sign, expected in ((+1.0, FALLBACK_LYAPUNOV), (-1.0, FALLBACK_NONE)):
         c = CgmresController(st, libraries=kernels_n10)
         c.reset(X0, 0.0)
@@ -311,7 +315,8 @@ def test_lyapunov_fallback_when_u_star_would_increase_V(kernels_n10):
 
 def test_fallback_rule_consistent_along_a_run(kernels_n10):
     """Along a strict-rule run every update applies ζ_aux exactly when V̇(u*) > V̇(ζ_aux)."""
-    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="strict"), libraries=kernels_n10)
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="strict")),
+                         libraries=kernels_n10)
     c.reset(X0, 0.0)
     x = X0.copy()
     m, g, dt = 1.12, np.array([0, 0, 9.81]), 0.1
@@ -324,7 +329,7 @@ def test_fallback_rule_consistent_along_a_run(kernels_n10):
 
 
 def test_ball_rule_skips_check_inside_ball(kernels_n10):
-    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="ball", v_min=1.0, zeta=1e-6, kmax=1)
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="ball", v_min=1.0, zeta=1e-6, kmax=1))
     c = CgmresController(st, libraries=kernels_n10)
     c.reset(X0, 0.0)
     x = X0.copy()
@@ -354,7 +359,8 @@ def test_non_finite_state_gives_hover_and_flag(kernels_n10, path):
 
 @pytest.mark.parametrize("path", ["fused", "python"])
 def test_diverging_residual_applies_zeta_aux(kernels_n10, path):
-    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path, diverge_norm=1e-30), libraries=kernels_n10)
+    c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path).with_engine(diverge_norm=1e-30),
+                         libraries=kernels_n10)
     c.reset(X0, 0.0)
     u = c.step(0.0, X0 + 0.01)
     out = c.last_output()
@@ -363,21 +369,71 @@ def test_diverging_residual_applies_zeta_aux(kernels_n10, path):
     assert np.all(u >= c.u_min) and np.all(u <= c.u_max)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(kmax=0), "kmax"),
-    (dict(kmax=31), "kmax"),
-    (dict(jvp="cd"), "jvp"),
-    (dict(lyapunov="maybe"), "lyapunov"),
-    (dict(dt=0.0), "dt"),
-    (dict(zeta=-1.0), "zeta"),
-    (dict(omega=1.0), "omega"),
-    (dict(eps_min=2.0), "eps_min"),
-    (dict(path="gpu"), "path"),
-    (dict(adaptive=AdaptiveHorizon(n_min=5, n_max=15, delta=5), ocp=Ocp(horizon=7)), "adaptive horizons"),
+@pytest.mark.parametrize("kwargs, engine, match", [
+    ({}, dict(kmax=0), r"^EngineSettings.kmax must be an integer in \[1, 100000\]"),
+    ({}, dict(kmax=31), r"^CgmresSettings.engine.kmax must be an integer in \[1, 3N\] = \[1, 30\], got 31"),
+    ({}, dict(jvp="cd"), "^EngineSettings.jvp must be one of 'fd', 'ad'"),
+    ({}, dict(lyapunov="maybe"), "^EngineSettings.lyapunov must be one of"),
+    ({}, dict(dt=0.0), r"^EngineSettings.dt must be None or a finite number in \(0, 10\] s"),
+    ({}, dict(zeta=-1.0), "^EngineSettings.zeta must be"),
+    ({}, dict(omega=1.0), r"^EngineSettings.omega must be a finite number in \(0, 1\)"),
+    ({}, dict(eps_min=2.0), r"^EngineSettings.eps_min must be in \(0, eps0\]"),
+    # Refused here with the engine's range (it used to pass the controller's own check, then fail in the engine).
+    ({}, dict(newton_max_iter=5000), r"^EngineSettings.newton_max_iter must be an integer in \[1, 1000\]"),
+    (dict(path="gpu"), {}, "^CgmresSettings.path must be one of 'fused', 'python'"),
+    (dict(disturbance_gain=1.5), {}, r"^CgmresSettings.disturbance_gain must be a finite number in \[0, 1\]"),
+    (dict(name=""), {}, "^CgmresSettings.name must be a non-empty string"),
+    (dict(engine="strict"), None, "^CgmresSettings.engine must be a EngineSettings"),
+    (dict(adaptive=AdaptiveHorizon(n_min=5, n_max=15, delta=5), ocp=Ocp(horizon=7)), {}, "adaptive horizons"),
+    (dict(adaptive=AdaptiveHorizon(n_min=5, n_max=15, delta=5), ocp=Ocp(horizon=15)), dict(kmax=16),
+     r"^CgmresSettings.engine.kmax must be an integer in \[1, 3N\] = \[1, 15\]"),
 ])
-def test_settings_rejected_at_construction(kwargs, match):
+def test_settings_rejected_at_construction(kwargs, engine, match):
     with pytest.raises(ValueError, match=match):
-        CgmresSettings(**kwargs)
+        CgmresSettings(**kwargs, **({} if engine is None else {"engine": paper_engine_settings(**engine)}))
+
+
+def test_settings_hold_one_engine_settings():
+    """CgmresSettings holds the engine's settings (its one quadrotor default: the paper's strict check)."""
+    s = CgmresSettings(ocp=Ocp(horizon=10))
+    assert s.engine == EngineSettings(lyapunov="strict") == paper_engine_settings()
+    assert s.update_period == 0.1 and s.engine.dt is None  # Δt = δ by default, as the engine reads it
+    t = s.with_engine(kmax=3, shift_stages=2)
+    assert (t.engine.kmax, t.engine.shift_stages, t.engine.lyapunov, t.ocp) == (3, 2, "strict", s.ocp)
+    assert CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(dt=0.01)).update_period == 0.01
+    assert not any(f.name in {g.name for g in dataclasses.fields(EngineSettings)}
+                   for f in dataclasses.fields(CgmresSettings))  # no engine field repeated
+    with pytest.raises(ValueError, match=r"^EngineSettings.precond_refresh must be an integer in \[0, 1000000\]"):
+        s.with_engine(precond_refresh=-1)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(n_min=0), r"^AdaptiveHorizon.n_min must be an integer in \[1, 100\], got 0"),
+    (dict(n_min=5, n_max=105, delta=5), r"^AdaptiveHorizon.n_max must be an integer in \[1, 100\], got 105"),
+    (dict(n_min=10, n_max=5), r"^AdaptiveHorizon.n_max must be an integer in \[10, 100\], got 5"),
+    (dict(n_min=5.0), r"^AdaptiveHorizon.n_min must be an integer"),
+    (dict(delta=0), r"^AdaptiveHorizon.delta must be an integer >= 1"),
+    (dict(delta=4), "^AdaptiveHorizon.delta must divide n_max - n_min = 10, got 4"),
+    (dict(grow_error=0.0), "^AdaptiveHorizon.grow_error must be a finite number > 0 m"),
+    (dict(grow_residual=True), "^AdaptiveHorizon.grow_residual must be a finite number > 0, got True"),
+    (dict(shrink_error=0.06), r"^AdaptiveHorizon.shrink_error must be a finite number in \(0, 0.05\] m"),
+    (dict(calm_updates=0), "^AdaptiveHorizon.calm_updates must be an integer >= 1"),
+    (dict(newton_iterations=51), r"^AdaptiveHorizon.newton_iterations must be an integer in \[0, 50\]"),
+])
+def test_adaptive_horizon_rejected_at_construction(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        AdaptiveHorizon(**kwargs)
+
+
+def test_adaptive_horizon_accepts_numpy_numbers_and_decides():
+    a = AdaptiveHorizon(n_min=np.int64(5), n_max=np.int32(15), delta=np.int64(5), grow_error=np.float64(0.05))
+    assert a == AdaptiveHorizon() and type(a.n_min) is int and a.horizons() == (5, 10, 15)
+    assert a.next_horizon(10, 0.1, 0.0, 7) == (15, 0)  # large error: grow, calm count reset
+    assert a.next_horizon(15, 0.0, 2.0, 7) == (15, 0)  # large residual at n_max: stay
+    assert a.next_horizon(10, 0.001, 0.0, 18) == (10, 19)  # calm, not yet long enough
+    assert a.next_horizon(10, 0.001, 0.0, 19) == (5, 0)  # the 20th calm update: shrink
+    assert a.next_horizon(10, 0.01, 0.0, 19) == (10, 0)  # neither: the calm count restarts
+    assert a.next_horizon(10, float("nan"), float("nan"), 3) == (10, 0)
 
 
 def test_smc_settings_reject_paper_exponents():
@@ -398,7 +454,7 @@ def test_step_before_reset_is_an_error(kernels_n10):
 
 def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
     """Far start (error > grow_error) grows N to N_max; calm tracking shrinks it back; tracking stays good."""
-    st = CgmresSettings(ocp=Ocp(horizon=5), adaptive=AdaptiveHorizon(), lyapunov="off")
+    st = CgmresSettings(ocp=Ocp(horizon=5), adaptive=AdaptiveHorizon(), engine=EngineSettings(lyapunov="off"))
     c = CgmresController(st, libraries=adaptive_kernels)
     ts, xs, us = point_mass_loop(c, 300, x0=(0.6, -0.3, 0.0, 0.0, 0.0, 0.0))
     N = c.records().horizon
@@ -445,7 +501,7 @@ def test_offset_free_removes_the_mass_mismatch_offset(kernels_n10):
     """Plant 30 % heavier than the model: the pure NMPC settles with a large offset
     (measured 0.46 m RMSE after 5 s), the offset-free one tracks (measured 2.4 mm); bounds: > 0.1 m, < 5 mm."""
     for gain, check in ((0.0, lambda r: r > 0.1), (0.5, lambda r: r < 5e-3)):
-        c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off", disturbance_gain=gain),
-                             libraries=kernels_n10)
+        st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"), disturbance_gain=gain)
+        c = CgmresController(st, libraries=kernels_n10)
         ts, xs, _ = point_mass_loop(c, 300, mass=1.12 * 1.3)
         assert check(rmse_after(ts, xs, c.settings.ocp.reference)), gain

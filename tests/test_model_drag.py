@@ -107,7 +107,7 @@ def test_lyapunov_check_and_aux_law_use_the_prediction_model(kernel, with_bias, 
     """The compiled update's ζ_aux, V̇(u*) and V̇(ζ_aux) == those of the model with d and D (written
     here from the standalone ζ_aux; 1e-12 relative); with d = D = 0, ζ_aux is the standalone law exactly,
     with either kernel."""
-    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), dt=0.01, model_drag=kernel == "drag"),
+    ctrl = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), model_drag=kernel == "drag").with_engine(dt=0.01),
                             libraries=drag_kernels if kernel == "drag" else kernels_n10)
     d = BIAS if with_bias else np.zeros(3)
     D = D_VAL if with_drag else np.zeros(3)

@@ -33,6 +33,8 @@ from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.references import Circle, CsvReference, Figure8, Helix, Hover, Lissajous, Step
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 from quadmpc.quadrotor.solvers.smc import SmcController
 from quadmpc.experiments.sweep import SweepSpec
@@ -117,6 +119,11 @@ SCALAR_CLASSES = [
     (FaultScenario, ("mass_scale", "inertia_scale", "duration", "x0_relative", "seed")),
     (SweepSpec, ("scenario", "runs", "seed", "duration", "plant", "offset_free")),
     (CompareSettings, ("duration", "plant", "quick", "wind_model")),
+    (EngineSettings, ("dt", "zeta", "kmax", "jvp", "fd_step", "predictor", "lyapunov", "v_min", "omega", "newton_tol",
+                      "newton_max_iter", "gmres_tol", "diverge_norm", "boundary_fraction", "preconditioner",
+                      "precond_refresh", "shift_stages")),
+    (CgmresSettings, ("disturbance_gain", "model_drag", "path")),
+    (AdaptiveHorizon, ("grow_residual", "calm_updates", "newton_iterations")),
 ]
 VECTOR_CLASSES = [
     (VehicleParams, ("inertia",)),
@@ -203,6 +210,14 @@ DOCUMENTED_RANGES = [
     ("FaultScenario.mass_scale", "a finite number > 0"),
     ("SweepSpec.runs", "an integer in [1, 1000000]"),
     ("SweepSpec.horizon", "an integer in [1, 500]"),
+    ("EngineSettings.dt", "None or a finite number in (0, 10] s"),
+    ("EngineSettings.kmax", "an integer in [1, 100000]"),
+    ("EngineSettings.newton_max_iter", "an integer in [1, 1000]"),
+    ("EngineSettings.precond_refresh", "an integer in [0, 1000000]"),
+    ("EngineSettings.shift_stages", "an integer in [0, 500]"),
+    ("CgmresSettings.disturbance_gain", "a finite number in [0, 1]"),
+    ("AdaptiveHorizon.n_max", "an integer in [1, 100]"),
+    ("AdaptiveHorizon.newton_iterations", "an integer in [0, 50]"),
 ]
 _CLASSES = {c.__name__: c for c, _ in SCALAR_CLASSES + VECTOR_CLASSES}
 
@@ -252,11 +267,12 @@ def test_kmax_at_most_3n_in_every_settings_class(horizon, kmax):
     builders = [
         ("kmax", lambda: TrackSettings(horizon=horizon, kmax=kmax)),
         ("SweepSpec.kmax", lambda: SweepSpec(horizon=horizon, kmax=kmax)),
-        ("CgmresSettings.kmax", lambda: CgmresSettings(ocp=Ocp(horizon=horizon), kmax=kmax)),
+        ("CgmresSettings.engine.kmax", lambda: CgmresSettings(ocp=Ocp(horizon=horizon), engine=EngineSettings(kmax=kmax))),
     ]
     for name, build in builders:
         if kmax <= 3 * horizon:
-            assert build().kmax == kmax
+            built = build()
+            assert getattr(built, "engine", built).kmax == kmax
         else:
             with pytest.raises(ValueError, match=rf"^{re.escape(name)} must be an integer in {rng}, got {kmax}"):
                 build()
@@ -392,32 +408,38 @@ def test_ocp_just_outside_names_field_and_range(kwargs, field, bounds):
     predictor=st.booleans(),
 )
 def test_cgmres_settings_inside_their_documented_ranges(dt, zeta, fd_step, v_min, gain, fraction, predictor):
-    s = CgmresSettings(ocp=Ocp(horizon=5), dt=dt, zeta=zeta, fd_step=fd_step, v_min=v_min, disturbance_gain=gain,
-                       boundary_fraction=fraction, predictor=predictor)
-    assert (s.dt, s.zeta, s.fd_step, s.v_min, s.disturbance_gain, s.boundary_fraction, s.predictor) == (
+    s = CgmresSettings(ocp=Ocp(horizon=5), disturbance_gain=gain).with_engine(
+        dt=dt, zeta=zeta, fd_step=fd_step, v_min=v_min, boundary_fraction=fraction, predictor=predictor)
+    e = s.engine
+    assert (e.dt, e.zeta, e.fd_step, e.v_min, s.disturbance_gain, e.boundary_fraction, e.predictor) == (
         dt, zeta, fd_step, v_min, gain, fraction, predictor)
+    assert s.update_period == dt
 
 
 @pytest.mark.parametrize("kwargs, field, bounds", [
-    ({"dt": 0.0}, "dt", (0, 10)),
-    ({"dt": 10.5}, "dt", (0, 10)),
-    ({"zeta": 0.0}, "zeta", (0, 1e6)),
-    ({"zeta": 2e6}, "zeta", (0, 1e6)),
-    ({"fd_step": 0.0}, "fd_step", (0, 1e-2)),
-    ({"fd_step": 0.0100001}, "fd_step", (0, 1e-2)),
-    ({"v_min": -1e-12}, "v_min", (0,)),
-    ({"disturbance_gain": 1.0000001}, "disturbance_gain", (0, 1)),
-    ({"boundary_fraction": 1.0}, "boundary_fraction", (0, 1)),
-    ({"boundary_fraction": 0.0}, "boundary_fraction", (0, 1)),
-    ({"kmax": 0}, "kmax", (1, 15)),
-    ({"kmax": 16}, "kmax", (1, 15)),
-    ({"predictor": "yes"}, "predictor", ()),
-    ({"predictor": 1}, "predictor", ()),
+    ({"dt": 0.0}, "EngineSettings.dt", (0, 10)),
+    ({"dt": 10.5}, "EngineSettings.dt", (0, 10)),
+    ({"zeta": 0.0}, "EngineSettings.zeta", (0, 1e6)),
+    ({"zeta": 2e6}, "EngineSettings.zeta", (0, 1e6)),
+    ({"fd_step": 0.0}, "EngineSettings.fd_step", (0, 1e-2)),
+    ({"fd_step": 0.0100001}, "EngineSettings.fd_step", (0, 1e-2)),
+    ({"v_min": -1e-12}, "EngineSettings.v_min", (0,)),
+    ({"disturbance_gain": 1.0000001}, "CgmresSettings.disturbance_gain", (0, 1)),
+    ({"boundary_fraction": 1.0}, "EngineSettings.boundary_fraction", (0, 1)),
+    ({"boundary_fraction": 0.0}, "EngineSettings.boundary_fraction", (0, 1)),
+    ({"kmax": 0}, "EngineSettings.kmax", (1, 100000)),
+    ({"kmax": 16}, "CgmresSettings.engine.kmax", (1, 15)),
+    ({"predictor": "yes"}, "EngineSettings.predictor", ()),
+    ({"predictor": 1}, "EngineSettings.predictor", ()),
+    ({"newton_max_iter": 5000}, "EngineSettings.newton_max_iter", (1, 1000)),
 ])
 def test_cgmres_settings_just_outside_names_field_and_range(kwargs, field, bounds):
+    """The controller's own fields are checked by CgmresSettings, the engine's by its EngineSettings."""
+    own = {k: v for k, v in kwargs.items() if k == "disturbance_gain"}
+    engine = {k: v for k, v in kwargs.items() if k not in own}
     with pytest.raises(ValueError) as err:
-        CgmresSettings(ocp=Ocp(horizon=5), **kwargs)
-    _assert_names(err.value, f"CgmresSettings.{field}", *bounds)
+        CgmresSettings(ocp=Ocp(horizon=5), **own).with_engine(**engine)
+    _assert_names(err.value, field, *bounds)
 
 
 # ----------------------------------------------------------------- references

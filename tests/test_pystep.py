@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from quadmpc.engine import pystep
+from quadmpc.engine.settings import EngineSettings
 from quadmpc.engine.solver import Engine
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, controller_description
 from quadmpc.quadrotor.ocp import Ocp
@@ -41,7 +42,7 @@ def _fly(engine_of, n=60):
 
 def test_compiled_entry_gives_the_ctypes_inputs(kernels_n10):
     _headers_or_skip()
-    st = CgmresSettings(ocp=Ocp(horizon=10), lyapunov="off")
+    st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"))
     u_c, c = _fly(lambda: CgmresController(st, libraries=kernels_n10))
     assert c.engine.step_entry == "compiled"
 

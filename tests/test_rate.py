@@ -45,13 +45,17 @@ def test_rate_of_the_shooting_interval_is_todays_timing(kernels_n10, point_mass_
     assert np.array_equal(runs[0].records.fallback, runs[1].records.fallback)
 
 
-def test_rate_reaches_every_controller():
+def test_rate_reaches_every_controller(kernels_n10):
     """The update period of every controller is 1/rate while δ stays the OCP's step."""
     for name in ("improved", "cgmres", "mcgmres", "ipopt"):
         s = ControllerConfig(name=name, rate=100.0).settings()
-        assert s.dt == pytest.approx(0.01, rel=1e-15) and s.ocp.step == 0.1, name
+        dt = s.dt if name == "ipopt" else s.update_period
+        assert dt == pytest.approx(0.01, rel=1e-15) and s.ocp.step == 0.1, name
         if name != "ipopt":
-            assert s.zeta == pytest.approx(100.0, rel=1e-12), name  # ζ = 1/Δt: one Newton-like step per update
+            assert s.engine.dt == dt and s.engine.zeta is None, name  # the engine's default ζ = 1/Δt
+            # mcgmres (ρ = 0) is another description: its own library.
+            e = CgmresController(s, libraries=None if name == "mcgmres" else kernels_n10).engine
+            assert e.dt == dt and e.zeta == pytest.approx(100.0, rel=1e-12), name  # one Newton-like step per update
     assert isinstance(ControllerConfig(name="ipopt", rate=100.0).settings(), IpoptSettings)
     smc = ControllerConfig(name="smc", rate=100.0).settings()
     assert isinstance(smc, SmcControllerSettings) and smc.dt == pytest.approx(0.01, rel=1e-15)
@@ -86,7 +90,7 @@ def test_valid_rates():
     settings = TrackSettings(controller="cgmres", rate=250.0)
     assert settings.update_period == 0.004
     assert settings.make_plant().outer_dt == 0.004  # the plant advances one update period per call
-    assert settings.controller_config("cgmres").settings().dt == 0.004
+    assert settings.controller_config("cgmres").settings().update_period == 0.004
 
 
 def test_high_rate_records_and_integral_state(kernels_n10, point_mass_100hz):
@@ -141,7 +145,7 @@ def test_describe_reports_the_update_period(kernels_n10):
     ctrl = _cgmres(ControllerConfig(name="cgmres", rate=100.0), kernels_n10)
     d = ctrl.describe()
     assert d["dt"] == pytest.approx(0.01) and ctrl.dt == pytest.approx(0.01)
-    assert dataclasses.replace(ctrl.settings, dt=None).dt == 0.1  # None falls back to δ
+    assert ctrl.settings.with_engine(dt=None).update_period == 0.1  # None falls back to δ
 
 
 # ----------------------------------------------------------------- first interval = update period

@@ -11,8 +11,10 @@ writes them into its settings buffer).
 from __future__ import annotations
 
 import dataclasses
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
-from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, check_fields
+from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, check_fields
 
 __all__ = ["EngineSettings", "JVP_MODES", "LYAPUNOV_RULES", "PRECONDITIONERS"]
 
@@ -99,31 +101,34 @@ class EngineSettings:
     precond_refresh: int = 0
     shift_stages: int = 0
 
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`); eps_min ≤ eps0 follows in __post_init__.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "dt": OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
+        "zeta": OrNone(Real(lo=0.0, hi=1e6, lo_open=True, unit="1/s")),
+        "kmax": Int(lo=1, hi=100000),
+        "jvp": OneOf(JVP_MODES),
+        "fd_step": Real(lo=0.0, hi=1e-2, lo_open=True),
+        "predictor": Flag(),
+        "lyapunov": OneOf(LYAPUNOV_RULES),
+        "v_min": Real(lo=0.0),
+        "eps0": Real(lo=0.0, lo_open=True),
+        "eps_min": Real(lo=0.0, lo_open=True),
+        "omega": Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+        "newton_tol": Real(lo=0.0, lo_open=True),
+        "newton_max_iter": Int(lo=1, hi=1000),
+        "gmres_tol": Real(lo=0.0),
+        "diverge_norm": Real(lo=0.0, lo_open=True),
+        "boundary_fraction": Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+        "preconditioner": OneOf(PRECONDITIONERS),
+        "precond_refresh": Int(lo=0, hi=1000000),
+        "shift_stages": Int(lo=0, hi=500),
+    })
+
     def __post_init__(self):
-        check_fields(
-            self,
-            dt=OrNone(Real(lo=0.0, hi=10.0, lo_open=True, unit="s")),
-            zeta=OrNone(Real(lo=0.0, hi=1e6, lo_open=True, unit="1/s")),
-            kmax=Int(lo=1, hi=100000),
-            jvp=OneOf(JVP_MODES),
-            fd_step=Real(lo=0.0, hi=1e-2, lo_open=True),
-            predictor=Flag(),
-            lyapunov=OneOf(LYAPUNOV_RULES),
-            v_min=Real(lo=0.0),
-            eps0=Real(lo=0.0, lo_open=True),
-            eps_min=Real(lo=0.0, lo_open=True),
-            omega=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            newton_tol=Real(lo=0.0, lo_open=True),
-            newton_max_iter=Int(lo=1, hi=1000),
-            gmres_tol=Real(lo=0.0),
-            diverge_norm=Real(lo=0.0, lo_open=True),
-            boundary_fraction=Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True),
-            preconditioner=OneOf(PRECONDITIONERS),
-            precond_refresh=Int(lo=0, hi=1000000),
-            shift_stages=Int(lo=0, hi=500),
-        )
+        check_fields(self, **self.FIELD_SPECS)
         if self.eps_min > self.eps0:
-            raise ValueError(f"EngineSettings.eps_min must be in (0, eps0] = (0, {self.eps0:g}], got {self.eps_min!r}")
+            raise FieldError("EngineSettings.eps_min", f"EngineSettings.eps_min must be in (0, eps0] = "
+                             f"(0, {self.eps0:g}], got {self.eps_min!r}")
 
     def replace(self, **changes) -> "EngineSettings":
         """A copy with some fields changed (validated again)."""

@@ -30,10 +30,12 @@ from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings,
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
-from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.validation import Int, Real, Vector, check_fields
+from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, paper_engine_settings
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings, SmcSettings
-from quadmpc.engine.validation import Real, Vector
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
@@ -116,6 +118,14 @@ class ControllerConfig:
         Lyapunov check (``CgmresSettings.smc``) and the law of ``smc``
         (``SmcControllerSettings.gains``); not for ``ipopt``. Default None =
         the paper's :class:`SmcSettings` (k1 = k2 = 4, ...).
+    precond_refresh : int
+        Recompute the Jacobi preconditioner diag(F_U) every this many updates
+        (``EngineSettings.precond_refresh``); default 0 = at reset only;
+        C/GMRES controllers only.
+    shift_stages : int
+        Move the iterate on by this many stages before every update
+        (``EngineSettings.shift_stages``); default 0 (no shift); C/GMRES
+        controllers only.
     """
 
     name: str = "improved"
@@ -138,6 +148,8 @@ class ControllerConfig:
     estimator: EstimatorSettings | None = None
     model_drag: tuple = (0.0, 0.0, 0.0)
     smc_gains: SmcSettings | None = None
+    precond_refresh: int = 0
+    shift_stages: int = 0
 
     def __post_init__(self):
         if self.name not in CONTROLLER_NAMES:
@@ -169,6 +181,11 @@ class ControllerConfig:
                 raise ValueError(f"smc_gains must be an SmcSettings or None, got {type(self.smc_gains).__name__}")
             if self.name == "ipopt":
                 raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
+        # Type checks only: EngineSettings states the ranges (checked by self.settings() below).
+        check_fields(self, owner="", precond_refresh=Int(), shift_stages=Int())
+        if (self.precond_refresh or self.shift_stages) and self.name in ("ipopt", "smc"):
+            raise ValueError(f"precond_refresh and shift_stages are available for the C/GMRES controllers, "
+                             f"not {self.name!r}")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -204,19 +221,31 @@ class ControllerConfig:
             return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.update_period,
                                          u_min=self.u_min, u_max=self.u_max, name=self.name,
                                          **({} if self.smc_gains is None else {"gains": self.smc_gains}))
-        common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
-                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
-                      model_drag=any(v != 0.0 for v in self.model_drag),
-                      **({} if self.smc_gains is None else {"smc": self.smc_gains}))
+        return CgmresSettings(ocp=ocp, engine=self.engine_settings(), name=self.name,
+                              disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
+                              model_drag=any(v != 0.0 for v in self.model_drag),
+                              path="python" if self.name == "improved-python" else "fused",
+                              adaptive=AdaptiveHorizon() if self.adaptive else None,
+                              **({} if self.smc_gains is None else {"smc": self.smc_gains}))
+
+    def engine_settings(self) -> EngineSettings:
+        """The engine settings of a C/GMRES controller of this configuration (one EngineSettings per controller)."""
+        if self.name in ("ipopt", "smc"):
+            raise ValueError(f"{self.name!r} runs no C/GMRES engine")
+        knobs = dict(dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd",
+                     precond_refresh=self.precond_refresh, shift_stages=self.shift_stages)
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates
-            # and diverges at Δt = 0.1 s (README, "Interpretations").
-            return CgmresSettings(**common, lyapunov=self.lyapunov or "off", predictor=False,
+            # and diverges at Δt = 0.1 s (README, "Interpretations"). Plain
+            # FDGMRES and a fixed ε as Shen et al.
+            return EngineSettings(**knobs, lyapunov=self.lyapunov or "off", predictor=False,
                                   preconditioner="none", eps0=1e-3, eps_min=1e-3)
-        lyap = self.lyapunov or ("off" if self.name == "cgmres" else "strict")
-        return CgmresSettings(**common, lyapunov=lyap, path="python" if self.name == "improved-python" else "fused",
-                              adaptive=AdaptiveHorizon() if self.adaptive else None)
+        if self.lyapunov is not None:
+            knobs["lyapunov"] = self.lyapunov
+        elif self.name == "cgmres":
+            knobs["lyapunov"] = "off"  # the pure NMPC
+        return paper_engine_settings(**knobs)
 
 
 def update_period(rate, shooting_interval: float) -> float:

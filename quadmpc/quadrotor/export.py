@@ -923,7 +923,7 @@ def export_files(config, settings: ExportSettings) -> tuple:
     _check_config(config)
     ctrl = make_controller(config)
     engine = ctrl.engine
-    s = ctrl.settings
+    s = ctrl.settings.engine
     describe = {
         "controller": config.name,
         "horizon": config.horizon,

@@ -24,12 +24,15 @@ mass compile nothing. Two paths run the update: ``fused`` (one call into the
 engine's C loops, ``engine.c``) and ``python`` (the engine's numpy twin over the
 compiled residual and products). They agree to 1e-9 relative.
 
-Adaptive horizon (Algorithm 2's N_min, N_max, ΔN): N grows by ΔN when the
-position error exceeds ``grow_error`` or ‖F‖ exceeds ``grow_residual``, and
-shrinks by ΔN after ``calm_updates`` consecutive updates with the error below
-``shrink_error``. The iterate is resampled onto the new horizon (new stages
-take the reference feed-forward) and refined by dense Newton. One engine
-library serves every N ≤ N_max (the largest horizon of the rule).
+Adaptive horizon (Algorithm 2's N_min, N_max, ΔN; the rule is
+:class:`quadmpc.quadrotor.solvers.adaptive.AdaptiveHorizon`): on a change of N
+the iterate is resampled onto the new horizon (new stages take the reference
+feed-forward) and refined by dense Newton. One engine library serves every
+N ≤ N_max (the largest horizon of the rule).
+
+The solver's knobs are the engine's (:class:`quadmpc.engine.settings.EngineSettings`,
+held by :class:`CgmresSettings`); the quadrotor's defaults differ from the
+engine's only in the Lyapunov rule (:func:`paper_engine_settings`).
 """
 
 from __future__ import annotations
@@ -38,138 +41,69 @@ import dataclasses
 import logging
 import math
 import time
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
 import numpy as np
 
-from quadmpc.quadrotor.controller import Controller, validate_state
+from quadmpc.engine import native
 from quadmpc.engine.generate import engine_spec
 from quadmpc.engine.program import stage_program
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.solver import Engine
+from quadmpc.engine.validation import Flag, InstanceOf, OneOf, OrNone, Real, Spec, Text, check_fields, check_kmax
+from quadmpc.quadrotor.controller import Controller, validate_state
 from quadmpc.quadrotor.description import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
-from quadmpc.engine.solver import Engine, EngineSettings
-from quadmpc.engine import native
 from quadmpc.quadrotor.ocp import Ocp
-from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
+from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
 from quadmpc.quadrotor.solvers.smc import SmcSettings
-from quadmpc.engine.validation import Flag, check_kmax
-
-def _real(value) -> float:
-    """``value`` as a float, or NaN when it is not a real number (bools included),
-    so that every range check below fails with its own ValueError."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        return math.nan
-    return float(value)
-
 
 log = logging.getLogger("quadmpc.cgmres")
 
-LYAPUNOV_RULES = ("strict", "ball", "off")
-JVP_MODES = ("fd", "ad")
+#: Values of :attr:`CgmresSettings.path`.
 PATHS = ("fused", "python")
 
-@dataclasses.dataclass(frozen=True)
-class AdaptiveHorizon:
-    """Rule moving N within [n_min, n_max] by ``delta`` (SPEC §5).
 
-    Parameters
-    ----------
-    n_min, n_max : int
-        Horizon range, default 5 and 15; 1 ≤ n_min ≤ n_max ≤ 100.
-    delta : int
-        Step ΔN, default 5, ≥ 1; (n_max − n_min) must be a multiple of it.
-    grow_error : float
-        Position error ‖p − p_r‖ (m) above which N grows, default 0.05, > 0.
-    grow_residual : float
-        ‖F‖ above which N grows, default 1.0, > 0.
-    shrink_error : float
-        Error (m) below which an update counts as calm, default 0.005, in (0, grow_error].
-    calm_updates : int
-        Consecutive calm updates before N shrinks, default 20, ≥ 1.
-    newton_iterations : int
-        Dense Newton refinements after a change of N, default 3, in [0, 50].
+def paper_engine_settings(**changes) -> EngineSettings:
+    """The quadrotor controller's engine settings: the engine's defaults with the paper's Lyapunov check.
+
+    The one place the quadrotor's defaults differ from the engine's:
+    ``lyapunov="strict"`` (Algorithm 2, lines 9–10; the engine's own default
+    is ``off``). ``changes`` are further :class:`EngineSettings` fields.
     """
-
-    n_min: int = 5
-    n_max: int = 15
-    delta: int = 5
-    grow_error: float = 0.05
-    grow_residual: float = 1.0
-    shrink_error: float = 0.005
-    calm_updates: int = 20
-    newton_iterations: int = 3
-
-    def __post_init__(self):
-        for name in ("n_min", "n_max", "delta", "calm_updates", "newton_iterations"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-                raise ValueError(f"AdaptiveHorizon.{name} must be an integer, got {v!r}")
-        if not 1 <= self.n_min <= self.n_max <= 100:
-            raise ValueError(f"AdaptiveHorizon needs 1 <= n_min <= n_max <= 100, got {self.n_min}, {self.n_max}")
-        if self.delta < 1 or (self.n_max - self.n_min) % self.delta:
-            raise ValueError(f"AdaptiveHorizon.delta must be >= 1 and divide n_max - n_min, got {self.delta}")
-        if not (math.isfinite(_real(self.grow_error)) and self.grow_error > 0):
-            raise ValueError(f"AdaptiveHorizon.grow_error must be > 0 m, got {self.grow_error!r}")
-        if not (math.isfinite(_real(self.grow_residual)) and self.grow_residual > 0):
-            raise ValueError(f"AdaptiveHorizon.grow_residual must be > 0, got {self.grow_residual!r}")
-        if not (0 < _real(self.shrink_error) <= self.grow_error):
-            raise ValueError(f"AdaptiveHorizon.shrink_error must be in (0, grow_error], got {self.shrink_error!r}")
-        if self.calm_updates < 1:
-            raise ValueError(f"AdaptiveHorizon.calm_updates must be >= 1, got {self.calm_updates}")
-        if not 0 <= self.newton_iterations <= 50:
-            raise ValueError(f"AdaptiveHorizon.newton_iterations must be in [0, 50], got {self.newton_iterations}")
-
-    def horizons(self) -> tuple:
-        return tuple(range(self.n_min, self.n_max + 1, self.delta))
+    return EngineSettings(**{"lyapunov": "strict", **changes})
 
 
 @dataclasses.dataclass(frozen=True)
 class CgmresSettings:
     """Settings of the C/GMRES controller (defaults: SPEC §4–5).
 
+    The solver's knobs are the held :class:`~quadmpc.engine.settings.EngineSettings`
+    (``engine``: k_max, ζ, Δt, the Jacobi preconditioner, the Lyapunov rule,
+    the barrier continuation, ...; validated there); the fields here are the
+    quadrotor controller's own. ``settings.with_engine(kmax=3)`` changes engine
+    fields and keeps the others.
+
     Parameters
     ----------
     ocp : Ocp
         The OCP; its ``horizon`` is the (initial) N.
-    dt : float or None
-        Control period Δt in s; default None = ``ocp.step`` (paper: δ = Δt = 0.1 s); range (0, 10].
-    zeta : float or None
-        Continuation gain ζ in 1/s; default None = 1/Δt; range (0, 1e6].
-    kmax : int
-        GMRES iterations per update (the paper's d_max), default 5, in [1, 3N].
-    jvp : {"fd", "ad"}
-        ``F_U v`` by forward difference (the paper's FDGMRES, default) or exact AD.
-    fd_step : float
-        Forward-difference step h, default 1e-6, in (0, 1e-2].
-    predictor : bool
-        Include the parameter-rate terms ``F_x ẋ + F_t + F_{u_prev} u̇_prev``
-        in the right-hand side (the paper's literal Algorithm 2). Default
-        False: the update then corrects U to the *current* parameters and the
-        applied input is the solution at t. With the predictor, ``U + U̇Δt``
-        solves the problem of ``t + Δt`` but is applied at t; with
-        Δt = δ = 0.1 s this one-period lead raised the closed-loop cost by
-        9 % over the converged NMPC (25.4 vs 23.3 on the point-mass
-        lissajous, N = 10), while the correction alone is within 0.1 %.
-    lyapunov : {"strict", "ball", "off"}
-        Contraction-check rule, default ``strict`` (the paper's Algorithm 2).
-    v_min : float
-        Ball radius of the ``ball`` rule: the check is skipped while V = ½sᵀs ≤ v_min
-        ((m/s)²), default 1e-4, ≥ 0.
-    eps0, eps_min, omega : float
-        Barrier continuation ε_{n+1} = ω ε_n from eps0 (default 1) to eps_min
-        (default 1e-3) during initialisation; ω default 0.4 in (0, 1). The run uses eps_min.
-    newton_tol : float
-        Initialisation tolerance on ‖F‖, default 1e-8, > 0.
-    newton_max_iter : int
-        Newton iterations per ε, default 50, ≥ 1.
-    gmres_tol : float
-        Relative GMRES tolerance, default 1e-12, ≥ 0 (0: always k_max iterations).
-    diverge_norm : float
-        ‖F‖ above which the iterate is restarted and ζ_aux flies, default 1e6, > 0.
-    preconditioner : {"jacobi", "none"}
-        Right diagonal preconditioner of GMRES: ``diag(F_U)`` (the exact
-        barrier diagonal plus the barrier-free diagonal taken at reset),
-        default ``jacobi``; ``none`` is the paper's plain FDGMRES. Near an
-        active bound the barrier makes F_U stiff and k_max ≤ 3 unpreconditioned
-        iterations diverged with |F_x|, |F_y| ≤ 1 N; preconditioned they track.
+    engine : EngineSettings
+        The engine's runtime settings. Default :func:`paper_engine_settings`:
+        the engine's defaults (Δt = ``ocp.step``, the paper's δ = Δt = 0.1 s;
+        ζ = 1/Δt; k_max = 5, the paper's d_max; forward-difference products,
+        the paper's FDGMRES; no predictor; Jacobi preconditioner; ε from 1 to
+        1e-3) with the paper's contraction check ``lyapunov="strict"``.
+        ``engine.kmax`` must be in [1, 3N] (with an adaptive horizon, its
+        smallest N). Notes on the quadrotor: without the predictor the update
+        corrects U to the *current* parameters and the applied input is the
+        solution at t; with it, ``U + U̇Δt`` solves the problem of ``t + Δt``
+        but is applied at t, and with Δt = δ = 0.1 s this one-period lead
+        raised the closed-loop cost by 9 % over the converged NMPC (25.4 vs
+        23.3 on the point-mass lissajous, N = 10), while the correction alone
+        is within 0.1 %. Near an active bound the barrier makes F_U stiff:
+        k_max ≤ 3 unpreconditioned iterations diverged with |F_x|, |F_y| ≤ 1 N,
+        preconditioned they track. The ``ball`` rule's V = ½sᵀs is in (m/s)².
     disturbance_gain : float
         Offset-free prediction (beyond the paper): gain α of the estimate
         ``d̂ ← d̂ + α (a_meas − d̂)`` of a constant acceleration bias from the
@@ -177,10 +111,6 @@ class CgmresSettings:
         becomes ``v̇ = u/m − g e3 + d̂`` (and u_r shifts by −m d̂), which removes
         the steady offset of a wrong mass or a steady wind. Default 0 (off,
         the paper's scheme), range [0, 1].
-    boundary_fraction : float
-        τ of the fraction-to-boundary rule: an input whose step would leave
-        the box moves τ of its remaining distance to the bound instead,
-        default 0.5, range (0, 1).
     smc : SmcSettings
         Gains of ζ_aux.
     model_drag : bool
@@ -199,23 +129,7 @@ class CgmresSettings:
     """
 
     ocp: Ocp = dataclasses.field(default_factory=Ocp)
-    dt: float | None = None
-    zeta: float | None = None
-    kmax: int = 5
-    jvp: str = "fd"
-    fd_step: float = 1e-6
-    predictor: bool = False
-    lyapunov: str = "strict"
-    v_min: float = 1e-4
-    eps0: float = 1.0
-    eps_min: float = 1e-3
-    omega: float = 0.4
-    newton_tol: float = 1e-8
-    newton_max_iter: int = 50
-    gmres_tol: float = 1e-12
-    diverge_norm: float = 1e6
-    boundary_fraction: float = 0.5
-    preconditioner: str = "jacobi"
+    engine: EngineSettings = dataclasses.field(default_factory=paper_engine_settings)
     disturbance_gain: float = 0.0
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
     model_drag: bool = False
@@ -223,75 +137,45 @@ class CgmresSettings:
     adaptive: AdaptiveHorizon | None = None
     name: str = "cgmres"
 
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`); the engine's fields are
+    #: :attr:`EngineSettings.FIELD_SPECS`, k_max ≤ 3N and the adaptive horizons follow in __post_init__.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "ocp": InstanceOf(Ocp),
+        "engine": InstanceOf(EngineSettings),
+        "disturbance_gain": Real(lo=0.0, hi=1.0),
+        "smc": InstanceOf(SmcSettings),
+        "model_drag": Flag(),
+        "path": OneOf(PATHS),
+        "adaptive": OrNone(InstanceOf(AdaptiveHorizon)),
+        "name": Text(),
+    })
+
     def __post_init__(self):
-        if not isinstance(self.ocp, Ocp):
-            raise ValueError("CgmresSettings.ocp must be an Ocp")
-        dt = self.ocp.step if self.dt is None else self.dt
-        if not (math.isfinite(_real(dt)) and 0 < dt <= 10):
-            raise ValueError(f"CgmresSettings.dt must be in (0, 10] s, got {self.dt!r}")
-        object.__setattr__(self, "dt", float(dt))
-        zeta = 1.0 / self.dt if self.zeta is None else self.zeta
-        if not (math.isfinite(_real(zeta)) and 0 < zeta <= 1e6):
-            raise ValueError(f"CgmresSettings.zeta must be in (0, 1e6] 1/s, got {self.zeta!r}")
-        object.__setattr__(self, "zeta", float(zeta))
+        check_fields(self, **self.FIELD_SPECS)
+        # GMRES cannot take more iterations than the 3N unknowns of the smallest horizon.
         n_min = self.ocp.nu if self.adaptive is None else 3 * self.adaptive.n_min
-        object.__setattr__(self, "kmax", check_kmax("CgmresSettings.kmax", self.kmax, n_min))
-        if self.jvp not in JVP_MODES:
-            raise ValueError(f"CgmresSettings.jvp must be one of {JVP_MODES}, got {self.jvp!r}")
-        if not (math.isfinite(_real(self.fd_step)) and 0 < self.fd_step <= 1e-2):
-            raise ValueError(f"CgmresSettings.fd_step must be in (0, 1e-2], got {self.fd_step!r}")
-        if self.lyapunov not in LYAPUNOV_RULES:
-            raise ValueError(f"CgmresSettings.lyapunov must be one of {LYAPUNOV_RULES}, got {self.lyapunov!r}")
-        if not (math.isfinite(_real(self.v_min)) and self.v_min >= 0):
-            raise ValueError(f"CgmresSettings.v_min must be >= 0, got {self.v_min!r}")
-        epsilon_sequence(self.eps0, self.eps_min, self.omega)  # validates the three
-        if not (math.isfinite(_real(self.newton_tol)) and self.newton_tol > 0):
-            raise ValueError(f"CgmresSettings.newton_tol must be > 0, got {self.newton_tol!r}")
-        if isinstance(self.newton_max_iter, bool) or not isinstance(self.newton_max_iter, int) or self.newton_max_iter < 1:
-            raise ValueError(f"CgmresSettings.newton_max_iter must be an integer >= 1, got {self.newton_max_iter!r}")
-        if not (math.isfinite(_real(self.gmres_tol)) and self.gmres_tol >= 0):
-            raise ValueError(f"CgmresSettings.gmres_tol must be >= 0, got {self.gmres_tol!r}")
-        if not (0.0 <= _real(self.disturbance_gain) <= 1.0):
-            raise ValueError(f"CgmresSettings.disturbance_gain must be in [0, 1], got {self.disturbance_gain!r}")
-        if self.preconditioner not in ("jacobi", "none"):
-            raise ValueError(f"CgmresSettings.preconditioner must be 'jacobi' or 'none', got {self.preconditioner!r}")
-        if not (0.0 < _real(self.boundary_fraction) < 1.0):
-            raise ValueError(f"CgmresSettings.boundary_fraction must be in (0, 1), got {self.boundary_fraction!r}")
-        if not (_real(self.diverge_norm) > 0):
-            raise ValueError(f"CgmresSettings.diverge_norm must be > 0, got {self.diverge_norm!r}")
-        if not isinstance(self.smc, SmcSettings):
-            raise ValueError("CgmresSettings.smc must be an SmcSettings")
-        if self.path not in PATHS:
-            raise ValueError(f"CgmresSettings.path must be one of {PATHS}, got {self.path!r}")
-        if self.adaptive is not None:
-            if not isinstance(self.adaptive, AdaptiveHorizon):
-                raise ValueError("CgmresSettings.adaptive must be an AdaptiveHorizon or None")
-            if self.ocp.horizon not in self.adaptive.horizons():
-                raise ValueError(
-                    f"ocp.horizon={self.ocp.horizon} must be one of the adaptive horizons {self.adaptive.horizons()}"
-                )
-        object.__setattr__(self, "predictor", Flag().check("CgmresSettings.predictor", self.predictor))
-        object.__setattr__(self, "model_drag", Flag().check("CgmresSettings.model_drag", self.model_drag))
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError("CgmresSettings.name must be a non-empty string")
+        check_kmax("CgmresSettings.engine.kmax", self.engine.kmax, n_min)
+        if self.adaptive is not None and self.ocp.horizon not in self.adaptive.horizons():
+            raise ValueError(
+                f"ocp.horizon={self.ocp.horizon} must be one of the adaptive horizons {self.adaptive.horizons()}"
+            )
+
+    @property
+    def update_period(self) -> float:
+        """The update period Δt in s: ``engine.dt``, or the OCP's step δ when that is None (as the engine)."""
+        return float(self.ocp.step if self.engine.dt is None else self.engine.dt)
 
     def horizons(self) -> tuple:
         """Every N this controller may use."""
         return (self.ocp.horizon,) if self.adaptive is None else self.adaptive.horizons()
 
     def replace(self, **changes) -> "CgmresSettings":
+        """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-
-def quadrotor_engine_settings(settings: CgmresSettings) -> EngineSettings:
-    """The engine's runtime settings of a controller configuration."""
-    s = settings
-    return EngineSettings(
-        dt=s.dt, zeta=s.zeta, kmax=s.kmax, jvp=s.jvp, fd_step=s.fd_step, predictor=s.predictor, lyapunov=s.lyapunov,
-        v_min=s.v_min, eps0=s.eps0, eps_min=s.eps_min, omega=s.omega, newton_tol=s.newton_tol,
-        newton_max_iter=s.newton_max_iter, gmres_tol=s.gmres_tol, diverge_norm=s.diverge_norm,
-        boundary_fraction=s.boundary_fraction, preconditioner=s.preconditioner,
-    )
+    def with_engine(self, **changes) -> "CgmresSettings":
+        """A copy whose held engine settings have some fields changed (the others kept; validated again)."""
+        return dataclasses.replace(self, engine=self.engine.replace(**changes))
 
 
 def controller_description(settings: CgmresSettings):
@@ -344,9 +228,9 @@ class CgmresController(Controller):
             lib = libraries["engine"]
         else:
             lib = native.build(engine_spec(desc), build_dir=build_dir)
-        self._engine = Engine(desc, quadrotor_engine_settings(s), library=lib)
+        self._engine = Engine(desc, s.engine, library=lib)
         ocp = s.ocp
-        self._configure(s.dt, ocp.u_min, ocp.u_max, ocp.params.hover_force)
+        self._configure(s.update_period, ocp.u_min, ocp.u_max, ocp.params.hover_force)
         self._calm = 0
         self._fused = s.path == "fused"
         # Read at every step: settings are frozen, and out is the engine's one output buffer.
@@ -474,9 +358,9 @@ class CgmresController(Controller):
         return {
             "controller": self.name,
             "N": s.ocp.horizon,
-            "kmax": s.kmax,
-            "jvp": s.jvp,
-            "lyapunov": s.lyapunov,
+            "kmax": s.engine.kmax,
+            "jvp": s.engine.jvp,
+            "lyapunov": s.engine.lyapunov,
             "rho": s.ocp.rho,
             "path": s.path,
             "discretization": s.ocp.discretization,
@@ -485,7 +369,7 @@ class CgmresController(Controller):
             "adaptive": None if s.adaptive is None else dataclasses.asdict(s.adaptive),
             "disturbance_gain": s.disturbance_gain,
             "model_drag": [float(v) for v in self._drag],
-            "dt": s.dt,
+            "dt": s.update_period,
             "engine": self._engine.lib.path.name,
         }
 
@@ -590,20 +474,8 @@ class CgmresController(Controller):
         if not len(self._records):
             return
         oi = e.oi
-        err = e.out[oi["error"]]
-        res = e.out[oi["residual_norm"]]
         N = e.N
-        target = N
-        if (math.isfinite(err) and err > rule.grow_error) or (math.isfinite(res) and res > rule.grow_residual):
-            target = min(N + rule.delta, rule.n_max)
-            self._calm = 0
-        elif math.isfinite(err) and err < rule.shrink_error:
-            self._calm += 1
-            if self._calm >= rule.calm_updates:
-                target = max(N - rule.delta, rule.n_min)
-                self._calm = 0
-        else:
-            self._calm = 0
+        target, self._calm = rule.next_horizon(N, e.out[oi["error"]], e.out[oi["residual_norm"]], self._calm)
         if target == N or not (math.isfinite(t) and np.all(np.isfinite(x))):
             return
         n_keep = min(N, target)
@@ -620,4 +492,4 @@ class CgmresController(Controller):
         e.U[:] = e.project_inside(U)
         e.W[:] = W
         self._stage_parameters(t)
-        e.refine(t, np.asarray(x, dtype=float), self.settings.adaptive.newton_iterations)
+        e.refine(t, np.asarray(x, dtype=float), rule.newton_iterations)
