@@ -70,7 +70,7 @@ def test_every_registered_controller_flies_without_bound_violations(name, plant_
 
 
 def test_config_rejects_bad_combinations():
-    with pytest.raises(ValueError, match="controller must be one of"):
+    with pytest.raises(ValueError, match="^name must be one of .improved."):
         ControllerConfig(name="lqr")
     with pytest.raises(ValueError, match="adaptive"):
         ControllerConfig(name="ipopt", adaptive=True)

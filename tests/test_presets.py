@@ -55,7 +55,7 @@ def test_smc_gains_reach_the_aux_law_and_smc():
     assert ControllerConfig(name="improved", smc_gains=gains).settings().smc == gains
     assert ControllerConfig(name="smc", smc_gains=gains).settings().gains == gains
     assert ControllerConfig(name="improved").settings().smc == SmcSettings()
-    with pytest.raises(ValueError, match="smc_gains must be an SmcSettings"):
+    with pytest.raises(ValueError, match="^smc_gains must be None or a SmcSettings"):
         ControllerConfig(name="improved", smc_gains={"k1": 6.0})
     with pytest.raises(ValueError, match="not 'ipopt'"):
         ControllerConfig(name="ipopt", smc_gains=gains)

@@ -254,10 +254,6 @@ class Engine(NumpyTwin):
         """The barrier weight ε of the updates."""
         return float(self.state[self._off["eps"]])
 
-    @eps.setter
-    def eps(self, value: float) -> None:
-        self.state[self._off["eps"]] = value
-
     @property
     def barrier_active(self) -> bool:
         """Whether the updates run with the log barrier (the description's barrier and a finite bound)."""

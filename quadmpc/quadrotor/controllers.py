@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
 import numpy as np
 
@@ -31,7 +33,7 @@ from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
 from quadmpc.engine.settings import EngineSettings
-from quadmpc.engine.validation import Int, Real, Vector, check_fields
+from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
 from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, paper_engine_settings
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
@@ -151,38 +153,41 @@ class ControllerConfig:
     precond_refresh: int = 0
     shift_stages: int = 0
 
+    #: Valid values of the fields checked here on their own (messages name the bare field); the OCP's and
+    #: the solver's fields are checked by Ocp and the controller's settings (:meth:`settings`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "name": OneOf(CONTROLLER_NAMES),
+        "first_interval": OneOf(FIRST_INTERVALS),
+        "adaptive": Flag(),
+        "offset_free": Flag(),
+        "estimator": OrNone(InstanceOf(EstimatorSettings)),
+        "model_drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
+        "smc_gains": OrNone(InstanceOf(SmcSettings)),
+        # Integers here; EngineSettings states their ranges.
+        "precond_refresh": Int(),
+        "shift_stages": Int(),
+    })
+
     def __post_init__(self):
-        if self.name not in CONTROLLER_NAMES:
-            raise ValueError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.name!r}")
+        check_fields(self, owner="", **self.FIELD_SPECS)
         if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.offset_free and self.name in ("ipopt", "smc"):
             raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
-        if self.first_interval not in FIRST_INTERVALS:
-            raise ValueError(f"first_interval must be one of {FIRST_INTERVALS}, got {self.first_interval!r}")
         if self.rate is not None:
             update_period(self.rate, self.dt)  # ValueError naming `rate`
             object.__setattr__(self, "rate", float(self.rate))
         if self.estimator is not None:
-            if not isinstance(self.estimator, EstimatorSettings):
-                raise ValueError(f"estimator must be an EstimatorSettings or None, got {type(self.estimator).__name__}")
             if self.name in ("ipopt", "smc"):
                 raise ValueError(f"estimator is available for the C/GMRES controllers, not {self.name!r}")
             if self.offset_free:
                 raise ValueError("estimator and offset_free are two estimators of the same bias: choose one")
             # The bandwidth's range depends on the update period: check it now.
             DisturbanceObserver(self.estimator, self.params, self.update_period)
-        drag = Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3).check("model_drag", self.model_drag)
-        object.__setattr__(self, "model_drag", tuple(float(v) for v in drag))
         if any(self.model_drag) and self.name in ("ipopt", "smc"):
             raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
-        if self.smc_gains is not None:
-            if not isinstance(self.smc_gains, SmcSettings):
-                raise ValueError(f"smc_gains must be an SmcSettings or None, got {type(self.smc_gains).__name__}")
-            if self.name == "ipopt":
-                raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
-        # Type checks only: EngineSettings states the ranges (checked by self.settings() below).
-        check_fields(self, owner="", precond_refresh=Int(), shift_stages=Int())
+        if self.smc_gains is not None and self.name == "ipopt":
+            raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
         if (self.precond_refresh or self.shift_stages) and self.name in ("ipopt", "smc"):
             raise ValueError(f"precond_refresh and shift_stages are available for the C/GMRES controllers, "
                              f"not {self.name!r}")
