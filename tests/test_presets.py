@@ -45,7 +45,7 @@ def test_offset_free_preset_on_rotorpy_carries_the_rotor_drag():
 
 def test_unknown_preset_is_rejected():
     for call in (lambda: preset_config("fast", RigidBodyPlant()), lambda: preset_fields("fast")):
-        with pytest.raises(ValueError, match="preset must be one of offset-free"):
+        with pytest.raises(ValueError, match="^preset must be one of 'offset-free', got 'fast'"):
             call()
     assert PRESET_NAMES == ("offset-free",)
 

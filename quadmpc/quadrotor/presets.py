@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from quadmpc.engine.validation import OneOf
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.params import PAPER_Q
@@ -48,6 +49,7 @@ OFFSET_FREE = {
 OFFSET_FREE_BANDWIDTH = 4.0
 #: Names accepted by :func:`preset_config`.
 PRESET_NAMES = ("offset-free",)
+_PRESET = OneOf(PRESET_NAMES)
 #: Scenario settings (of ``quadmpc track`` and ``sweep``) a preset sets itself, with the defaults they
 #: must keep beside it: a user's value there would be silently overridden otherwise.
 PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step", "estimator": False,
@@ -77,8 +79,7 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any)
     ValueError
         Unknown ``preset`` (naming the valid names), or invalid fields.
     """
-    if preset not in PRESET_NAMES:
-        raise ValueError(f"preset must be one of {', '.join(PRESET_NAMES)}; got {preset!r}")
+    _PRESET.check("preset", preset)
     estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
     fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag))
     fields.update(changes)
@@ -87,8 +88,7 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any)
 
 def preset_fields(preset: str) -> dict:
     """The preset's plant-independent fields (a copy), for describing it."""
-    if preset not in PRESET_NAMES:
-        raise ValueError(f"preset must be one of {', '.join(PRESET_NAMES)}; got {preset!r}")
+    _PRESET.check("preset", preset)
     out = dict(OFFSET_FREE)
     out["smc_gains"] = dataclasses.asdict(out["smc_gains"])
     out["estimator_bandwidth"] = OFFSET_FREE_BANDWIDTH
