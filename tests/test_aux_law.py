@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadmpc.engine.solver import EngineSettings
+from quadmpc.engine.settings import EngineSettings
 from quadmpc.quadrotor.aux_law import SmcSettings, aux_law, sig
 from quadmpc.quadrotor.description import quadrotor_description
 from quadmpc.quadrotor.ocp import Ocp

@@ -45,7 +45,7 @@ def test_offset_free_preset_on_rotorpy_carries_the_rotor_drag():
 
 def test_unknown_preset_is_rejected():
     for call in (lambda: preset_config("fast", RigidBodyPlant()), lambda: preset_fields("fast")):
-        with pytest.raises(ValueError, match="preset must be one of offset-free"):
+        with pytest.raises(ValueError, match="^preset must be one of 'offset-free', got 'fast'"):
             call()
     assert PRESET_NAMES == ("offset-free",)
 
@@ -55,7 +55,7 @@ def test_smc_gains_reach_the_aux_law_and_smc():
     assert ControllerConfig(name="improved", smc_gains=gains).settings().smc == gains
     assert ControllerConfig(name="smc", smc_gains=gains).settings().gains == gains
     assert ControllerConfig(name="improved").settings().smc == SmcSettings()
-    with pytest.raises(ValueError, match="smc_gains must be an SmcSettings"):
+    with pytest.raises(ValueError, match="^smc_gains must be None or a SmcSettings"):
         ControllerConfig(name="improved", smc_gains={"k1": 6.0})
     with pytest.raises(ValueError, match="not 'ipopt'"):
         ControllerConfig(name="ipopt", smc_gains=gains)

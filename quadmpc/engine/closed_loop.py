@@ -31,7 +31,7 @@ from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 
 __all__ = ["SOLVERS", "ClosedLoopProblem", "ExampleResult", "run_closed_loop", "closed_loop_cost_function",
-           "make_controller", "simulate", "EngineController", "EngineStep", "ExampleReport", "run_example", "write_example"]
+           "make_controller", "simulate", "EngineController", "EngineStep", "settings_dict"]
 
 #: Solvers an example can be flown with: the C/GMRES engine (fused native update, or its numpy twin) and
 #: IPOPT on the same OCP, solved to convergence at every update.
@@ -422,7 +422,7 @@ def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None, engine=
     """
     from quadmpc.engine.ipopt import IpoptOcpController
     from quadmpc.engine.ipopt_settings import IpoptOcpSettings
-    from quadmpc.engine.solver import EngineSettings
+    from quadmpc.engine.settings import EngineSettings
 
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")

@@ -363,7 +363,8 @@ def export_problem(problem, engine_settings, out_dir: PathLike, settings: Union[
 
     from quadmpc.engine.closed_loop import ClosedLoopProblem
     from quadmpc.engine.export_readme import readme
-    from quadmpc.engine.solver import Engine, EngineSettings
+    from quadmpc.engine.settings import EngineSettings
+    from quadmpc.engine.solver import Engine
 
     settings = check_settings(settings)
     if not isinstance(problem, ClosedLoopProblem):

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import MappingProxyType
+from typing import ClassVar, Mapping
 
 import numpy as np
 
@@ -30,11 +32,13 @@ from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings,
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
-from quadmpc.quadrotor.solvers.cgmres import AdaptiveHorizon, CgmresController, CgmresSettings
+from quadmpc.engine.settings import EngineSettings
+from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
+from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
+from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, paper_engine_settings
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
-from quadmpc.engine.validation import Real, Vector
 
 CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
@@ -117,6 +121,14 @@ class ControllerConfig:
         Lyapunov check (``CgmresSettings.smc``) and the law of ``smc``
         (``SmcControllerSettings.gains``); not for ``ipopt``. Default None =
         the paper's :class:`SmcSettings` (k1 = k2 = 4, ...).
+    precond_refresh : int
+        Recompute the Jacobi preconditioner diag(F_U) every this many updates
+        (``EngineSettings.precond_refresh``); default 0 = at reset only;
+        C/GMRES controllers only.
+    shift_stages : int
+        Move the iterate on by this many stages before every update
+        (``EngineSettings.shift_stages``); default 0 (no shift); C/GMRES
+        controllers only.
     """
 
     name: str = "improved"
@@ -139,37 +151,47 @@ class ControllerConfig:
     estimator: EstimatorSettings | None = None
     model_drag: tuple = (0.0, 0.0, 0.0)
     smc_gains: SmcSettings | None = None
+    precond_refresh: int = 0
+    shift_stages: int = 0
+
+    #: Valid values of the fields checked here on their own (messages name the bare field); the OCP's and
+    #: the solver's fields are checked by Ocp and the controller's settings (:meth:`settings`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "name": OneOf(CONTROLLER_NAMES),
+        "first_interval": OneOf(FIRST_INTERVALS),
+        "adaptive": Flag(),
+        "offset_free": Flag(),
+        "estimator": OrNone(InstanceOf(EstimatorSettings)),
+        "model_drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
+        "smc_gains": OrNone(InstanceOf(SmcSettings)),
+        # Integers here; EngineSettings states their ranges.
+        "precond_refresh": Int(),
+        "shift_stages": Int(),
+    })
 
     def __post_init__(self):
-        if self.name not in CONTROLLER_NAMES:
-            raise ValueError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}; got {self.name!r}")
+        check_fields(self, owner="", **self.FIELD_SPECS)
         if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.offset_free and self.name in ("ipopt", "smc"):
             raise ValueError(f"offset_free is available for the C/GMRES controllers, not {self.name!r}")
-        if self.first_interval not in FIRST_INTERVALS:
-            raise ValueError(f"first_interval must be one of {FIRST_INTERVALS}, got {self.first_interval!r}")
         if self.rate is not None:
             update_period(self.rate, self.dt)  # ValueError naming `rate`
             object.__setattr__(self, "rate", float(self.rate))
         if self.estimator is not None:
-            if not isinstance(self.estimator, EstimatorSettings):
-                raise ValueError(f"estimator must be an EstimatorSettings or None, got {type(self.estimator).__name__}")
             if self.name in ("ipopt", "smc"):
                 raise ValueError(f"estimator is available for the C/GMRES controllers, not {self.name!r}")
             if self.offset_free:
                 raise ValueError("estimator and offset_free are two estimators of the same bias: choose one")
             # The bandwidth's range depends on the update period: check it now.
             DisturbanceObserver(self.estimator, self.params, self.update_period)
-        drag = Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3).check("model_drag", self.model_drag)
-        object.__setattr__(self, "model_drag", tuple(float(v) for v in drag))
         if any(self.model_drag) and self.name in ("ipopt", "smc"):
             raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
-        if self.smc_gains is not None:
-            if not isinstance(self.smc_gains, SmcSettings):
-                raise ValueError(f"smc_gains must be an SmcSettings or None, got {type(self.smc_gains).__name__}")
-            if self.name == "ipopt":
-                raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
+        if self.smc_gains is not None and self.name == "ipopt":
+            raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
+        if (self.precond_refresh or self.shift_stages) and self.name in ("ipopt", "smc"):
+            raise ValueError(f"precond_refresh and shift_stages are available for the C/GMRES controllers, "
+                             f"not {self.name!r}")
         if self.adaptive and self.horizon not in (5, 10, 15):
             raise ValueError(f"with adaptive horizon, N must be 5, 10 or 15; got {self.horizon}")
         # Validate everything now (the OCP, then the controller's own settings such
@@ -205,19 +227,31 @@ class ControllerConfig:
             return SmcControllerSettings(reference=self.reference, params=self.params, dt=self.update_period,
                                          u_min=self.u_min, u_max=self.u_max, name=self.name,
                                          **({} if self.smc_gains is None else {"gains": self.smc_gains}))
-        common = dict(ocp=ocp, dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd", name=self.name,
-                      disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
-                      model_drag=any(v != 0.0 for v in self.model_drag),
-                      **({} if self.smc_gains is None else {"smc": self.smc_gains}))
+        return CgmresSettings(ocp=ocp, engine=self.engine_settings(), name=self.name,
+                              disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
+                              model_drag=any(v != 0.0 for v in self.model_drag),
+                              path="python" if self.name == "improved-python" else "fused",
+                              adaptive=AdaptiveHorizon() if self.adaptive else None,
+                              **({} if self.smc_gains is None else {"smc": self.smc_gains}))
+
+    def engine_settings(self) -> EngineSettings:
+        """The engine settings of a C/GMRES controller of this configuration (one EngineSettings per controller)."""
+        if self.name in ("ipopt", "smc"):
+            raise ValueError(f"{self.name!r} runs no C/GMRES engine")
+        knobs = dict(dt=self.update_period, kmax=self.kmax, jvp=self.jvp or "fd",
+                     precond_refresh=self.precond_refresh, shift_stages=self.shift_stages)
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates
-            # and diverges at Δt = 0.1 s (README, "Interpretations").
-            return CgmresSettings(**common, lyapunov=self.lyapunov or "off", predictor=False,
+            # and diverges at Δt = 0.1 s (README, "Interpretations"). Plain
+            # FDGMRES and a fixed ε as Shen et al.
+            return EngineSettings(**knobs, lyapunov=self.lyapunov or "off", predictor=False,
                                   preconditioner="none", eps0=1e-3, eps_min=1e-3)
-        lyap = self.lyapunov or ("off" if self.name == "cgmres" else "strict")
-        return CgmresSettings(**common, lyapunov=lyap, path="python" if self.name == "improved-python" else "fused",
-                              adaptive=AdaptiveHorizon() if self.adaptive else None)
+        if self.lyapunov is not None:
+            knobs["lyapunov"] = self.lyapunov
+        elif self.name == "cgmres":
+            knobs["lyapunov"] = "off"  # the pure NMPC
+        return paper_engine_settings(**knobs)
 
 
 def update_period(rate, shooting_interval: float) -> float:
