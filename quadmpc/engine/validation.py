@@ -53,7 +53,7 @@ __all__ = [
     "Flag",
     "InstanceOf",
     "Int",
-        "OneOf",
+    "OneOf",
     "OrNone",
     "Real",
     "Seq",
@@ -257,12 +257,17 @@ class OneOf(Spec):
     ----------
     options : tuple
         The valid values, in the order shown in messages.
+    bare : bool
+        Default False: messages show the options' reprs (``'euler', 'rk4'``);
+        True shows them as written (``rotorpy, quadmpc``), for names that
+        read as words.
     """
 
     options: tuple
+    bare: bool = False
 
     def describe(self) -> str:
-        return "one of " + ", ".join(repr(o) for o in self.options)
+        return "one of " + ", ".join(str(o) if self.bare else repr(o) for o in self.options)
 
     def check(self, name: str, value: Any) -> Any:
         for option in self.options:
