@@ -5,7 +5,7 @@ with the σ handed to it scaled by ~150 (until one flight's measured gust had
 σ ≈ (1, 1, 0.5) m/s). This script builds that wind — rotorpy's recursion
 (:func:`quadmpc.quadrotor.rotorpy.wind.dryden_filter`), U(−1, 1) noise per seed, σ × 150,
 no burn-in, mean 2 m/s along x — plays it on the rotorpy plant
-(``RotorpyStepper.play_wind``) and prints RMSE / max error after 5 s, the
+(``PlantStepper.play_wind``) and prints RMSE / max error after 5 s, the
 measured gust standard deviation per flight, and writes JSON. Compare with
 ``bench_rotorpy.py``, whose turbulence has stationary σ = (1, 1, 0.5) exactly
 (scale ≈ 97 at 1 ms, burn-in; see quadmpc/quadrotor/rotorpy/wind.py).

@@ -109,7 +109,7 @@ def measure_point_mass(N: int, args) -> dict:
     native point-mass plant (as ``quadmpc track``/``bench`` do), and the engine's compile time."""
     from quadmpc.quadrotor.controllers import make_controller as make_registry_controller
     from quadmpc.quadrotor.params import DEFAULT_X0
-    from quadmpc.quadrotor.plants.factory import make_plant
+    from quadmpc.quadrotor.plant_factory import make_plant
     from quadmpc.quadrotor.sim import simulate
     from quadmpc.quadrotor.solvers.cgmres import build_kernels
 

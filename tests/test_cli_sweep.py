@@ -193,7 +193,7 @@ def test_sweep_preset_is_the_presets_configuration_and_excludes_its_own_options(
     (reference: that function, field for field), smc and ipopt its rate; the options the preset sets are
     rejected beside it, before any work."""
     from quadmpc.quadrotor.params import VehicleParams
-    from quadmpc.quadrotor.plants import make_plant
+    from quadmpc.quadrotor.plant_factory import make_plant
     from quadmpc.quadrotor.presets import preset_config
     from quadmpc.experiments.sweep import SweepSpec, expand
 

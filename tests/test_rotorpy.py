@@ -17,7 +17,8 @@ from rotorpy.vehicles.multirotor import Multirotor
 
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.rotorpy import INSTALL_HINT, RotorpyMissing, require_rotorpy
-from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant, euler_to_quat, quat_to_euler
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.rotorpy.rotations import euler_to_quat, quat_to_euler
 from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed, quad_params, vehicle_preset
 from quadmpc.quadrotor.rotorpy.wind import WindSpec, dryden_filter, dryden_scale_lengths, stationary_std
 
@@ -47,7 +48,7 @@ def test_plant_agrees_with_rotorpy_multirotor_step(wind_plant_stepper):
     inner = stepper.initial_inner_state(x)
     row = np.zeros(10)
     vehicle = Multirotor(quad_params(plant.params, plant.vehicle), control_abstraction="cmd_ctatt", aero=True)
-    state = stepper.rotorpy_state(inner)
+    state = plant.rotorpy_state(inner)
     commands = [np.array([1.5, -1.0, 11.5]), np.array([-2.0, 0.5, 10.0]), np.array([0.3, 2.5, 13.0]),
                 np.array([0.0, 0.0, 9.0]), np.array([4.0, 4.0, 16.0]), np.array([-3.0, 0.0, 8.0])]
     worst = 0.0

@@ -106,7 +106,7 @@ def test_quadmpc_inner_loop_plant_agrees_with_rotorpy_multirotor_step(quadmpc_in
     params = quad_params(plant.params, plant.vehicle)
     mixer = Multirotor(params, control_abstraction="cmd_ctbm")
     vehicle = Multirotor(params, control_abstraction="cmd_motor_speeds", aero=True)
-    state = stepper.rotorpy_state(inner)
+    state = plant.rotorpy_state(inner)
     pid = _NumpyInnerLoop(plant.gains, plant.inner_dt)
     # Small attitude steps (the PID's default gains, designed for a plant without rotor limits, saturate the
     # rotors for steps above ~0.3°) and two large ones, so both the linear and the clipped mixer are flown.
@@ -212,7 +212,7 @@ def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
     from quadmpc.cli import cli
     from quadmpc.experiments.config import rotorpy_plant_kwargs
     from quadmpc.quadrotor.params import VehicleParams
-    from quadmpc.quadrotor.plants import make_plant
+    from quadmpc.quadrotor.plant_factory import make_plant
 
     plant = make_plant("rotorpy", VehicleParams(), 0.1, **rotorpy_plant_kwargs({"rotorpy_inner": "quadmpc"}))
     assert plant.inner == "quadmpc"

@@ -37,7 +37,7 @@ from quadmpc.experiments.config import (
     rotorpy_fields,
     rotorpy_plant_kwargs,
 )
-from quadmpc.quadrotor.plants.factory import require_plant
+from quadmpc.quadrotor.plant_factory import require_plant
 from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
 from quadmpc.engine.description import HORIZON_RANGE
 from quadmpc.engine.io import atomic_write_text

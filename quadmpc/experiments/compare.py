@@ -35,7 +35,7 @@ from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
 from quadmpc.experiments.config import PLANT_NAMES, TrackSettings, describe_rotorpy, rotorpy_fields
-from quadmpc.quadrotor.plants.factory import require_plant
+from quadmpc.quadrotor.plant_factory import require_plant
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.experiments.plotting import write_figures

@@ -47,8 +47,8 @@ from quadmpc.quadrotor.controllers import (
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
 from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
-from quadmpc.quadrotor.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
-from quadmpc.quadrotor.plants.factory import require_plant
+from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant, require_plant
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.presets import PRESET_NAMES, PRESET_SETS, preset_config, preset_fields
 from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, RotorpyPlant
 from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES

@@ -638,7 +638,7 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     # Imported here: the controllers and plants pull in CasADi code
     # generation, which the pure-data parts of this module do not need.
     from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-    from quadmpc.quadrotor.plants import PLANT_NAMES, make_plant
+    from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant
     from quadmpc.quadrotor.sim import simulate
 
     if not isinstance(scenario, FaultScenario):

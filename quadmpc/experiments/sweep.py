@@ -48,7 +48,8 @@ from quadmpc.experiments.faults import FAULT_NAMES, fault_scenario, run_scenario
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.presets import PRESET_NAMES, PRESET_SETS
-from quadmpc.quadrotor.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
+from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant
+from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 from quadmpc.engine.validation import Flag, Int, OneOf, OrNone, Real, Seq, Spec, check_fields, check_kmax
 
@@ -105,7 +106,7 @@ _ROTORPY_PER_RUN = ("rotorpy_seed",)
 def _require_rotorpy(owner: str, plant: str) -> None:
     """ValueError naming ``owner.plant`` if the rotorpy plant is asked for and rotorpy is missing."""
     if plant == "rotorpy":
-        from quadmpc.quadrotor.plants.factory import require_plant
+        from quadmpc.quadrotor.plant_factory import require_plant
 
         try:
             require_plant(plant)

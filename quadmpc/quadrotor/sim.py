@@ -32,13 +32,12 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
+from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.params import DEFAULT_X0
-from quadmpc.quadrotor.plants import DisturbanceInputs, PlantStepper, PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.plants import DisturbanceInputs, Plant, PlantStepper
 from quadmpc.quadrotor.references import Reference
 from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords
-from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant, RotorpyStepper
-from quadmpc.engine.validation import Real
 
 __all__ = [
     "ATTITUDE_LIMIT",
@@ -56,10 +55,6 @@ DIVERGENCE_LIMIT = 5.0
 # Relative tolerance when matching the plant's outer period to controller.dt
 # and when rounding duration/dt to a whole number of periods.
 _PERIOD_RTOL = 1e-9
-
-Plant = Union[RigidBodyPlant, PointMassPlant, PlantStepper, RotorpyPlant, RotorpyStepper]
-_PLANT_TYPES = (RigidBodyPlant, PointMassPlant, PlantStepper, RotorpyPlant, RotorpyStepper)
-_STEPPER_TYPES = (PlantStepper, RotorpyStepper)
 
 
 # A control period, s.
@@ -109,7 +104,7 @@ def _describe(controller: Any) -> dict:
 def simulate(
     controller: Any,
     reference: Reference,
-    plant: Plant,
+    plant: Union[Plant, PlantStepper],
     duration: float = 30.0,
     x0: Any = None,
     t0: float = 0.0,
@@ -127,9 +122,10 @@ def simulate(
         ``dt``, ``u_min``, ``u_max`` and ``describe()``. It is reset here.
     reference : quadmpc.quadrotor.references.Reference
         Trajectory tracked; its yaw is the inner loop's ψ_d.
-    plant : RigidBodyPlant, PointMassPlant, RotorpyPlant or a compiled stepper of one
-        Plant settings (compiled here, outside the timed loop; the kernel
-        cache makes a repeated build a load) or an already compiled stepper
+    plant : quadmpc.quadrotor.plants.Plant or PlantStepper
+        Plant settings (RigidBodyPlant, PointMassPlant, RotorpyPlant; compiled
+        here, outside the timed loop; the kernel cache makes a repeated build
+        a load) or an already compiled stepper
         from ``plant.compile()`` (reused across runs). Its ``outer_dt`` must
         equal ``controller.dt`` (relative tolerance 1e-9).
     duration : float
@@ -170,7 +166,7 @@ def simulate(
         ``divergence_limit``, ``n_updates``, ``final_state`` (the plant
         state at the end, when finite), ``reset_wall_s``, for a plant whose
         stepper reports run statistics ``plant_run`` (the rotorpy plant:
-        :meth:`quadmpc.quadrotor.rotorpy.plant.RotorpyStepper.run_info`), and ``info``.
+        :meth:`quadmpc.quadrotor.plants.PlantStepper.run_info`), and ``info``.
         ``records`` is ``controller.records()``; ``u_min``/``u_max`` are the
         controller's bounds; ``sim_wall_s`` is the wall time of the
         closed loop alone (controller updates, plant kernel, bookkeeping),
@@ -186,7 +182,7 @@ def simulate(
     dt = _check_controller(controller)
     if not isinstance(reference, Reference):
         raise ValueError(f"reference must be a quadmpc.quadrotor.references.Reference, got {type(reference).__name__}")
-    if not isinstance(plant, _PLANT_TYPES):
+    if not isinstance(plant, (Plant, PlantStepper)):
         raise ValueError(
             "plant must be a RigidBodyPlant, PointMassPlant, RotorpyPlant or a compiled stepper of one, "
             f"got {type(plant).__name__}"
@@ -205,7 +201,7 @@ def simulate(
         raise ValueError(f"x0 must have shape (6,) or (12,), got {x0_arr.shape}")
     if not np.all(np.isfinite(x0_arr)):
         raise ValueError(f"x0 must be finite, got {x0_arr.tolist()}")
-    settings = plant.plant if isinstance(plant, _STEPPER_TYPES) else plant
+    settings = plant.plant if isinstance(plant, PlantStepper) else plant
     if abs(settings.outer_dt - dt) > _PERIOD_RTOL * dt:
         raise ValueError(
             f"plant outer_dt ({settings.outer_dt!r} s) must equal controller.dt ({dt!r} s)"
@@ -217,7 +213,7 @@ def simulate(
     u_min, u_max = _bounds(controller)
 
     # -------------------------------------------------- preparation (untimed)
-    stepper = plant if isinstance(plant, _STEPPER_TYPES) else plant.compile()
+    stepper = plant if isinstance(plant, PlantStepper) else plant.compile()
     inner = stepper.initial_inner_state(x)
     times = t0 + dt * np.arange(K + 1)
     ref = reference.evaluate(times)
@@ -237,7 +233,7 @@ def simulate(
     period_out = np.zeros((rows, 10))  # [thrust, torque(3), euler_d(3), f_ext(3)]
     state_size = x.shape[0]
     ref_p, ref_yaw = ref.p, ref.yaw
-    hold_pitch = getattr(settings, "hold_pitch", math.inf)
+    hold_pitch = settings.hold_pitch
 
     status = ExitStatus.OK
     message = ""
@@ -365,9 +361,9 @@ def simulate(
             "reset_wall_s": reset_wall_s,
         }
     )
-    plant_run = getattr(stepper, "run_info", None)
-    if callable(plant_run):  # plants with run statistics (rotorpy: rotor saturation, wind flown)
-        run_info["plant_run"] = plant_run()
+    plant_run = stepper.run_info()
+    if plant_run is not None:  # plants with run statistics (rotorpy: rotor saturation, wind flown)
+        run_info["plant_run"] = plant_run
     if info is not None:
         run_info.update(info)
     n = n_rows

@@ -1,33 +1,56 @@
-"""What both plant builders share: step-size checks, RK4 with force quadrature, compilation."""
+"""The plant contract (:class:`Plant`) and what the plant builders share.
+
+:class:`Plant` is what :func:`quadmpc.quadrotor.sim.simulate` needs of a
+plant: frozen settings that validate their fields (``FIELD_SPECS``, the
+outer period and the inner step), describe themselves (:meth:`Plant.to_dict`),
+give the initial state and inner state of a run, and compile one CasADi
+kernel (:meth:`Plant.advance_function`, laid out as :meth:`Plant.kernel_layout`
+says) into the one stepper, :class:`~quadmpc.quadrotor.plants.stepper.PlantStepper`.
+Every plant (point mass, rigid body, rotorpy) is a :class:`Plant`.
+
+Also here: RK4 with force quadrature (:func:`rk4_pair`), the inner-step rule
+(:func:`inner_steps`) and the initial-state check of the 12-state plants.
+"""
 
 from __future__ import annotations
 
+import math
+from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Callable, ClassVar, Mapping, Optional, Union
 
 import casadi as ca
+import numpy as np
 
 from quadmpc.engine import native
 from quadmpc.engine.codegen import KernelSpec
-from quadmpc.quadrotor.plants.stepper import PlantStepper
-from quadmpc.engine.validation import Real, check_fields
+from quadmpc.engine.validation import Real, Spec, check_fields
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants.stepper import KernelLayout, PlantStepper, WindSource
 
-__all__ = ["MAX_INNER_STEPS"]
+__all__ = ["INNER_DT", "MAX_INNER_STEPS", "OUTER_DT", "Plant", "check_initial_state", "gust_force", "gust_inputs",
+           "initial_state_12", "inner_steps", "params_dict", "rk4_pair"]
 
 #: Largest number of inner steps per outer period (the kernel loops over
 #: them; the bound only keeps buffers and compile inputs reasonable).
 MAX_INNER_STEPS = 100_000
 
-
-# ----------------------------------------------------------------------------- helpers
 #: Valid outer (controller) period, s.
 OUTER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
 #: Valid inner step before the check that it divides the outer period, s.
 INNER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
 
 
-def _inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
-    """Number of inner steps per outer period; ValueError unless it is an integer."""
+def inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
+    """Number of inner steps per outer period; ValueError unless it is a whole number in [1, MAX_INNER_STEPS].
+
+    Parameters
+    ----------
+    outer_dt, inner_dt : float
+        Outer period and inner step, s (each already checked to be > 0).
+    owner : str
+        Class name for the message (``"RigidBodyPlant"``).
+    """
     ratio = outer_dt / inner_dt
     n = int(round(ratio))
     if inner_dt > outer_dt:
@@ -44,8 +67,24 @@ def _inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
     return n
 
 
-def _rk4_pair(rhs: Any, force: Any, x: ca.SX, h: float) -> tuple[ca.SX, ca.SX]:
-    """Classical RK4 (same stages as :func:`quadmpc.quadrotor.model.rk4_step`) plus the force quadrature."""
+def rk4_pair(rhs: Callable[[Any], Any], force: Callable[[Any], Any], x: Any, h: float) -> tuple[Any, Any]:
+    """Classical RK4 (same stages as :func:`quadmpc.quadrotor.model.rk4_step`) plus the force quadrature.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``ẋ = rhs(x)``.
+    force : callable
+        The external force (3,) N at a state; its RK4 mean over the step is returned.
+    x : casadi.SX
+        State at the start of the step.
+    h : float
+        Step, s.
+
+    Returns
+    -------
+    x_next, f_mean : casadi.SX
+    """
     k1 = rhs(x)
     x2 = x + (h / 2) * k1
     k2 = rhs(x2)
@@ -58,27 +97,128 @@ def _rk4_pair(rhs: Any, force: Any, x: ca.SX, h: float) -> tuple[ca.SX, ca.SX]:
     return x_next, f_mean
 
 
-class _CompiledPlant:
-    """What both plants share: the kernel's name, description and compilation.
+def gust_force(f_const: Any, drag: Any, wind: Any, v: Any) -> Any:
+    """quadmpc's gust force ``F_ext = f_const + k_d (w − v)`` (3,) N at velocity ``v`` (m/s) (:mod:`.forcing`)."""
+    return f_const + drag * (wind - v)
 
-    Subclasses are frozen dataclasses with ``outer_dt``/``inner_dt`` fields
-    and a ``FIELD_SPECS`` mapping; they set the class attribute ``name`` and
-    define ``advance_function()``.
+
+def gust_inputs(n: int) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """The kernel's gust inputs over a period of ``n`` inner steps: ``f_const`` (3, n) N, ``wind`` (3, n) m/s,
+    ``drag`` (1, n) N·s/m (:class:`~quadmpc.quadrotor.plants.forcing.DisturbanceInputs`, one column per step)."""
+    return ca.MX.sym("f_const", 3, n), ca.MX.sym("wind", 3, n), ca.MX.sym("drag", 1, n)
+
+
+def check_initial_state(x0: Any) -> np.ndarray:
+    """``x0`` as a float array of shape (6,) or (12,), finite; ValueError naming ``x0`` otherwise."""
+    x = np.asarray(x0, dtype=float)
+    if x.shape not in ((6,), (12,)) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be a finite array of shape (6,) or (12,), got shape {x.shape}")
+    return x
+
+
+def initial_state_12(x0: Any) -> np.ndarray:
+    """The 12-state ``[p, v, Θ, Θ̇]`` of ``x0``: ``[p, v]`` (6,) gets level attitude and zero rates.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (6,) or (12,)
+        m, m/s, rad, rad/s; finite.
+
+    Returns
+    -------
+    numpy.ndarray, shape (12,)
     """
+    x = check_initial_state(x0)
+    return np.concatenate([x, np.zeros(6)]) if x.shape == (6,) else x.copy()
+
+
+def params_dict(params: VehicleParams) -> dict[str, Any]:
+    """The vehicle part of a plant's :meth:`Plant.to_dict`: mass (kg), gravity (m/s²), inertia (kg·m²)."""
+    return {"mass": params.mass, "gravity": params.gravity, "inertia": list(params.inertia)}
+
+
+class Plant(ABC):
+    """What the simulator needs of a plant: the contract every plant implements.
+
+    Subclasses are frozen dataclasses with ``params`` (the true
+    :class:`~quadmpc.quadrotor.params.VehicleParams`), ``outer_dt`` and
+    ``inner_dt`` (s) fields and a ``FIELD_SPECS`` mapping of their fields'
+    specs (checked, in order, by ``__post_init__``, then the inner-step rule
+    :func:`inner_steps`); they set ``name`` and ``state_size`` and define the
+    abstract methods.
+
+    Attributes
+    ----------
+    name : str
+        Plant name used in results (``SimResult.info["plant_name"]``).
+    state_size : int
+        Size of the state the simulator sees: 12 ``[p, v, Θ, Θ̇]`` or 6 ``[p, v]``.
+    inner_size : int
+        Size of the inner state the plant carries between periods (opaque to the simulator).
+    hold_pitch : float
+        ``|θ|`` (rad) at which the plant stops integrating; the simulator
+        stops the run there (inf: never).
+    requires_finite_command : bool
+        True when the stepper must reject a non-finite command itself
+        (rotorpy's motor clipping would otherwise turn NaN into a finite speed).
+    """
+
+    name: ClassVar[str]
+    state_size: ClassVar[int]
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]]
+    inner_size: int = 0
+    hold_pitch: float = math.inf
+    requires_finite_command: ClassVar[bool] = False
+
+    # The dataclass fields of every plant.
+    params: VehicleParams
+    outer_dt: float
+    inner_dt: float
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
-        _inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
+        inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
 
+    # ------------------------------------------------------------- the contract
+    @abstractmethod
+    def initial_state(self, x0: Any) -> np.ndarray:
+        """The plant state (``state_size``,) of an initial condition ``x0`` of shape (6,) or (12,)."""
+
+    @abstractmethod
+    def initial_inner_state(self, x: Any) -> np.ndarray:
+        """The inner state (``inner_size``,) at the start of a run from plant state ``x``."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
+
+    @abstractmethod
+    def advance_function(self) -> ca.Function:
+        """The CasADi function of one outer period, named :attr:`advance_function_name`."""
+
+    @abstractmethod
+    def kernel_layout(self) -> KernelLayout:
+        """Where :meth:`advance_function` keeps each input and output."""
+
+    def wind_source(self) -> Optional[WindSource]:
+        """The wind of a kernel with a ``wind`` input (a fresh one per stepper); None by default."""
+        return None
+
+    # --------------------------------------------------------------- shared
     @property
     def n_inner(self) -> int:
         """Inner (integration) steps per outer period, ``outer_dt / inner_dt``."""
-        return _inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
+        return inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
+
+    @property
+    def kernel_tag(self) -> str:
+        """What tells this plant's kernels apart in their names, default :attr:`name`."""
+        return self.name
 
     def _kernel_name(self) -> str:
         # Exported C symbols must not collide with libc's: glibc exports an
         # ``advance`` (regexp.h) that would interpose on a plain "advance".
-        return f"qm_plant_{self.name}_n{self.n_inner}"
+        return f"qm_plant_{self.kernel_tag}_n{self.n_inner}"
 
     @property
     def advance_function_name(self) -> str:
@@ -89,7 +229,7 @@ class _CompiledPlant:
         """The :class:`~quadmpc.engine.codegen.KernelSpec` of the plant kernel."""
         return KernelSpec(name=self._kernel_name(), functions=(self.advance_function(),))
 
-    def compile(self, build_dir: Union[str, Path, None] = None) -> "PlantStepper":
+    def compile(self, build_dir: Union[str, Path, None] = None) -> PlantStepper:
         """Build (or load from the cache) the kernel and return a stepper.
 
         Parameters

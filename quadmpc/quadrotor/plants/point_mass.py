@@ -15,16 +15,19 @@ from typing import Any, ClassVar, Mapping
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.validation import InstanceOf, Spec
 from quadmpc.quadrotor.model import point_mass_rhs
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _rk4_pair
-from quadmpc.engine.validation import InstanceOf, Spec
+from quadmpc.quadrotor.plants.base import (
+    INNER_DT, OUTER_DT, Plant, check_initial_state, gust_force, gust_inputs, params_dict, rk4_pair,
+)
+from quadmpc.quadrotor.plants.stepper import KernelLayout
 
 __all__ = ["PointMassPlant"]
 
 
 @dataclass(frozen=True)
-class PointMassPlant(_CompiledPlant):
+class PointMassPlant(Plant):
     """The prediction model itself as the plant (SPEC §2): no inner loop.
 
     Parameters
@@ -76,9 +79,7 @@ class PointMassPlant(_CompiledPlant):
         -------
         numpy.ndarray, shape (6,)
         """
-        x = np.asarray(x0, dtype=float)
-        if x.shape not in ((6,), (12,)) or not np.all(np.isfinite(x)):
-            raise ValueError(f"x0 must be a finite array of shape (6,) or (12,), got shape {x.shape}")
+        x = check_initial_state(x0)
         if x.shape == (12,) and np.any(x[6:] != 0.0):
             raise ValueError("x0[6:12] (attitude and rates) must be zero for the point-mass plant, which has no attitude")
         return x[:6].copy()
@@ -94,8 +95,12 @@ class PointMassPlant(_CompiledPlant):
             "inner_dt": self.inner_dt,
             "outer_dt": self.outer_dt,
             "n_inner": self.n_inner,
-            "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
+            "params": params_dict(self.params),
         }
+
+    def kernel_layout(self) -> KernelLayout:
+        """``advance(x, u, f_const, wind, drag) -> (x_next, f_ext)`` (:meth:`advance_function`)."""
+        return KernelLayout(x=0, u=1, f_const=2, gust_wind=3, drag=4, out_x=0, out_f_ext=1)
 
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
@@ -119,19 +124,17 @@ class PointMassPlant(_CompiledPlant):
         kd = ca.SX.sym("drag")
 
         def force(xx: ca.SX) -> ca.SX:
-            return fc + kd * (wind - xx[3:6])
+            return gust_force(fc, kd, wind, xx[3:6])
 
         def rhs(xx: ca.SX) -> ca.SX:
             return point_mass_rhs(xx, u + force(xx), p)
 
-        x_next, f_mean = _rk4_pair(rhs, force, x, h)
+        x_next, f_mean = rk4_pair(rhs, force, x, h)
         step = ca.Function("point_mass_inner_step", [x, u, fc, wind, kd], [x_next, f_mean])
         loop = step.mapaccum("point_mass_inner_loop", n)
         X = ca.MX.sym("x", 6)
         U = ca.MX.sym("u", 3)
-        FC = ca.MX.sym("f_const", 3, n)
-        W = ca.MX.sym("wind", 3, n)
-        KD = ca.MX.sym("drag", 1, n)
+        FC, W, KD = gust_inputs(n)
         x_all, f_all = loop(X, ca.repmat(U, 1, n), FC, W, KD)
         return ca.Function(
             f"{self._kernel_name()}_advance",

@@ -19,17 +19,20 @@ from typing import Any, ClassVar, Mapping
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.validation import InstanceOf, Real, Spec
 from quadmpc.quadrotor.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_angle_casadi
 from quadmpc.quadrotor.model import rigid_body_rhs
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, _CompiledPlant, _rk4_pair
-from quadmpc.engine.validation import InstanceOf, Real, Spec
+from quadmpc.quadrotor.plants.base import (
+    INNER_DT, OUTER_DT, Plant, gust_force, gust_inputs, initial_state_12, params_dict, rk4_pair,
+)
+from quadmpc.quadrotor.plants.stepper import KernelLayout
 
 __all__ = ["RigidBodyPlant"]
 
 
 @dataclass(frozen=True)
-class RigidBodyPlant(_CompiledPlant):
+class RigidBodyPlant(Plant):
     """Rigid-body quadrotor under the inner loop (SPEC §2, §6): the default plant.
 
     Parameters
@@ -93,10 +96,7 @@ class RigidBodyPlant(_CompiledPlant):
         -------
         numpy.ndarray, shape (12,)
         """
-        x = np.asarray(x0, dtype=float)
-        if x.shape not in ((6,), (12,)) or not np.all(np.isfinite(x)):
-            raise ValueError(f"x0 must be a finite array of shape (6,) or (12,), got shape {x.shape}")
-        return np.concatenate([x, np.zeros(6)]) if x.shape == (6,) else x.copy()
+        return initial_state_12(x0)
 
     def initial_inner_state(self, x: Any) -> np.ndarray:
         """Inner state at the start of a run: zero integral, ``Θ_d,prev = Θ``.
@@ -121,9 +121,15 @@ class RigidBodyPlant(_CompiledPlant):
             "outer_dt": self.outer_dt,
             "n_inner": self.n_inner,
             "hold_pitch": self.hold_pitch,
-            "params": {"mass": self.params.mass, "gravity": self.params.gravity, "inertia": list(self.params.inertia)},
+            "params": params_dict(self.params),
             "gains": self.gains.to_dict(),
         }
+
+    def kernel_layout(self) -> KernelLayout:
+        """``advance(x, inner, u, yaw_d, f_const, wind, drag) -> (x_next, inner_next, thrust, torque, euler_d,
+        f_ext, max_abs_pitch)`` (:meth:`advance_function`)."""
+        return KernelLayout(x=0, inner=1, u=2, yaw_d=3, f_const=4, gust_wind=5, drag=6, out_x=0, out_inner=1,
+                            out_thrust=2, out_torque=3, out_euler_d=4, out_f_ext=5, out_max_abs_pitch=6)
 
     def advance_function(self) -> ca.Function:
         """The CasADi function compiled by :meth:`compile`.
@@ -155,12 +161,12 @@ class RigidBodyPlant(_CompiledPlant):
         torque, integral_next = pid_torque_casadi(self.gains, euler_d, euler_d_rate, x[6:9], x[9:12], integral, h)
 
         def force(xx: ca.SX) -> ca.SX:
-            return fc + kd * (wind - xx[3:6])
+            return gust_force(fc, kd, wind, xx[3:6])
 
         def rhs(xx: ca.SX) -> ca.SX:
             return rigid_body_rhs(xx, thrust, torque, p, force(xx))
 
-        x_next, f_mean = _rk4_pair(rhs, force, x, h)
+        x_next, f_mean = rk4_pair(rhs, force, x, h)
         # Hold the state (and the integral) once |θ| reaches hold_pitch, so the
         # singular J(Θ) at θ = ±π/2 is never integrated through. if_else
         # selects without arithmetic, so the unused branch may hold NaN.
@@ -182,9 +188,7 @@ class RigidBodyPlant(_CompiledPlant):
         Z = ca.MX.sym("inner", 6)
         U = ca.MX.sym("u", 3)
         YAW = ca.MX.sym("yaw_d")
-        FC = ca.MX.sym("f_const", 3, n)
-        W = ca.MX.sym("wind", 3, n)
-        KD = ca.MX.sym("drag", 1, n)
+        FC, W, KD = gust_inputs(n)
         f, phi_d, theta_d = decouple_casadi(U, YAW, p)
         att_d = ca.vertcat(phi_d, theta_d, YAW)
         # Rate of Θ_d: its jump since the previous period, spread over the

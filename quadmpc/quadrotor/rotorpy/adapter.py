@@ -42,14 +42,16 @@ from typing import Any, Optional
 
 import numpy as np
 
+from quadmpc.engine.recording import RecordBuffer
+from quadmpc.engine.validation import InstanceOf, OneOf, Real
 from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller
 from quadmpc.quadrotor.inner import PidGains, decouple, wrap_angle
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.engine.recording import RecordBuffer
 from quadmpc.quadrotor.references import Reference
 from quadmpc.quadrotor.results import UpdateRecords
 from quadmpc.quadrotor.rotorpy import require_rotorpy
-from quadmpc.quadrotor.rotorpy.plant import rotorpy_pid_gains
+from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, rotorpy_pid_gains
+from quadmpc.quadrotor.rotorpy.rotations import euler_rates, euler_to_quat, quat_to_euler
 from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, allocation_matrix, hover_rotor_speed, quad_params
 
 __all__ = ["ReferenceTrajectory", "RotorpyController", "RotorpySE3", "attitude_command"]
@@ -164,23 +166,12 @@ class RotorpyController:
             if not hasattr(controller, attr):
                 raise ValueError(f"controller must be a quadmpc Controller (missing {attr}), got {type(controller).__name__}")
         self.controller = controller
-        self.params = params if params is not None else VehicleParams()
-        if not isinstance(self.params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
-        if inner not in ("rotorpy", "quadmpc"):
-            raise ValueError(f"inner must be one of rotorpy, quadmpc; got {inner!r}")
-        self.inner = inner
-        self.vehicle = vehicle if vehicle is not None else RotorpyVehicle()
-        if not isinstance(self.vehicle, RotorpyVehicle):
-            raise ValueError(f"vehicle must be a RotorpyVehicle, got {type(self.vehicle).__name__}")
-        self.gains = gains if gains is not None else rotorpy_pid_gains(self.params)
-        if not isinstance(self.gains, PidGains):
-            raise ValueError(f"gains must be a PidGains, got {type(self.gains).__name__}")
+        self.params = InstanceOf(VehicleParams).check("params", params if params is not None else VehicleParams())
+        self.inner = OneOf(INNER_LOOPS, bare=True).check("inner", inner)
+        self.vehicle = InstanceOf(RotorpyVehicle).check("vehicle", vehicle if vehicle is not None else RotorpyVehicle())
+        self.gains = InstanceOf(PidGains).check("gains", gains if gains is not None else rotorpy_pid_gains(self.params))
         self._dt = float(controller.dt)
-        if (isinstance(inner_dt, bool) or not isinstance(inner_dt, (int, float)) or not math.isfinite(inner_dt)
-                or not 0.0 < inner_dt <= self._dt):
-            raise ValueError(f"inner_dt must be a finite number in (0, controller.dt = {self._dt:g}] s, got {inner_dt!r}")
-        self.inner_dt = float(inner_dt)
+        self.inner_dt = Real(lo=0.0, hi=self._dt, lo_open=True, unit="s").check("inner_dt", inner_dt)
         self._alloc = allocation_matrix(self.vehicle)
         self._hover_speed = hover_rotor_speed(self.params, self.vehicle)
         self._integral = np.zeros(3)
@@ -256,8 +247,6 @@ class RotorpyController:
 
     def _motor_command(self, state: dict, yaw: float, updated: bool) -> dict[str, Any]:
         """quadmpc's inner loop at one simulator step: the ``cmd_motor_speeds`` control dict (all finite)."""
-        from quadmpc.quadrotor.rotorpy.plant import euler_rates, euler_to_quat, quat_to_euler
-
         g, h = self.gains, self.inner_dt
         q = np.asarray(state["q"], dtype=float)
         w = np.asarray(state["w"], dtype=float)
@@ -286,7 +275,7 @@ class RotorpyController:
                                      np.asarray(g.integral_limit))
             cf, sf, st, ct = math.cos(euler[0]), math.sin(euler[0]), math.sin(euler[1]), math.cos(euler[1])
             ct = math.copysign(max(abs(ct), 1e-6), ct)
-            b = (tau[2] + st * tau[0]) / ct  # M = W^{-T} τ, as RotorpyPlant._pid_moment
+            b = (tau[2] + st * tau[0]) / ct  # M = W^{-T} τ, as quadmpc.quadrotor.rotorpy.dynamics.pid_moment
             moment = np.array([tau[0], cf * tau[1] + sf * b, -sf * tau[1] + cf * b])
             forces = self._alloc @ np.concatenate([[thrust], moment]) / self.vehicle.k_eta
             speeds = np.sign(forces) * np.sqrt(np.abs(forces))
@@ -341,8 +330,7 @@ class RotorpySE3(Controller):
 
         self.params = params if params is not None else VehicleParams()
         self.vehicle = vehicle if vehicle is not None else RotorpyVehicle()
-        if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and 0 < dt <= 10):
-            raise ValueError(f"RotorpySE3.dt must be a finite number in (0, 10] s, got {dt!r}")
+        dt = Real(lo=0.0, hi=10.0, lo_open=True, unit="s").check("RotorpySE3.dt", dt)
         self._se3 = SE3Control(quad_params(self.params, self.vehicle))
         self._traj = ReferenceTrajectory(reference)
         # rotorpy's SE3 has no force box; this one only keeps the records honest.

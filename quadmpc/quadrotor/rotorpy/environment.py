@@ -19,7 +19,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords
-from quadmpc.quadrotor.rotorpy.plant import euler_rates, quat_to_euler
+from quadmpc.quadrotor.rotorpy.rotations import euler_rates, quat_to_euler
 
 __all__ = ["ROTORPY_EXIT_STATUS", "environment_result"]
 

@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
+from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, Real, Spec, Vector, check_fields
 from quadmpc.quadrotor.params import VehicleParams
 
 __all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "allocation_matrix", "hover_rotor_speed", "quad_params", "vehicle_preset"]
@@ -33,17 +35,12 @@ __all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "allocation_matrix", "hover_rotor_
 VEHICLE_NAMES: tuple[str, ...] = ("paper-hummingbird", "paper-hummingbird-noaero")
 
 
-def _number(value: Any, name: str, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    """``value`` as a finite float in [lo, hi] (or (lo, hi] with ``lo_open``); ValueError naming the field."""
-    bracket = "(" if lo_open else "["
-    valid = f"a finite number in {bracket}{lo:g}, {hi:g}]"
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"RotorpyVehicle.{name} must be {valid}, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number) or number > hi or number < lo or (lo_open and number == lo):
-        raise ValueError(f"RotorpyVehicle.{name} must be {valid}, got {value!r}")
-    return number
+def _positive(hi: float) -> Real:
+    return Real(lo=0.0, hi=hi, lo_open=True)
+
+
+def _nonneg(hi: float) -> Real:
+    return Real(lo=0.0, hi=hi)
 
 
 @dataclass(frozen=True)
@@ -120,29 +117,33 @@ class RotorpyVehicle:
     kd_att: float = 46.64
     aero: bool = True
 
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`); rotor_speed_min < rotor_speed_max besides.
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "arm_length": _positive(10.0),
+        "rotor_radius": _positive(10.0),
+        "k_eta": _positive(1.0),
+        "k_m": _positive(1.0),
+        "tau_m": _positive(1.0),
+        "kp_att": _positive(1e6),
+        "k_d": _nonneg(1.0),
+        "k_z": _nonneg(1.0),
+        "k_h": _nonneg(1.0),
+        "k_flap": _nonneg(1.0),
+        "kd_att": _nonneg(1e4),
+        "rotor_speed_min": _nonneg(1e5),
+        "rotor_speed_max": _nonneg(1e5),
+        "c_d": Vector(_nonneg(10.0), 3),
+        "aero": Flag(),
+    })
+
     def __post_init__(self) -> None:
-        positive = {"arm_length": 10.0, "rotor_radius": 10.0, "k_eta": 1.0, "k_m": 1.0, "tau_m": 1.0, "kp_att": 1e6}
-        for name, hi in positive.items():
-            object.__setattr__(self, name, _number(getattr(self, name), name, 0.0, hi, lo_open=True))
-        for name, hi in {"k_d": 1.0, "k_z": 1.0, "k_h": 1.0, "k_flap": 1.0, "kd_att": 1e4}.items():
-            object.__setattr__(self, name, _number(getattr(self, name), name, 0.0, hi))
-        lo = _number(self.rotor_speed_min, "rotor_speed_min", 0.0, 1e5)
-        hi = _number(self.rotor_speed_max, "rotor_speed_max", 0.0, 1e5)
-        if not lo < hi:
-            raise ValueError(
-                f"RotorpyVehicle.rotor_speed_min ({lo:g}) must be < rotor_speed_max ({hi:g}) rad/s"
+        check_fields(self, **self.FIELD_SPECS)
+        if not self.rotor_speed_min < self.rotor_speed_max:
+            raise FieldError(
+                "RotorpyVehicle.rotor_speed_min",
+                f"RotorpyVehicle.rotor_speed_min ({self.rotor_speed_min:g}) must be < rotor_speed_max "
+                f"({self.rotor_speed_max:g}) rad/s",
             )
-        object.__setattr__(self, "rotor_speed_min", lo)
-        object.__setattr__(self, "rotor_speed_max", hi)
-        try:
-            c_d = tuple(self.c_d)
-        except TypeError:
-            raise ValueError(f"RotorpyVehicle.c_d must be 3 finite numbers in [0, 10], got {self.c_d!r}") from None
-        if len(c_d) != 3:
-            raise ValueError(f"RotorpyVehicle.c_d must be 3 finite numbers in [0, 10], got {self.c_d!r}")
-        object.__setattr__(self, "c_d", tuple(_number(c, f"c_d[{i}]", 0.0, 10.0) for i, c in enumerate(c_d)))
-        if not isinstance(self.aero, bool):
-            raise ValueError(f"RotorpyVehicle.aero must be True or False, got {self.aero!r}")
 
     @property
     def max_thrust(self) -> float:
@@ -179,11 +180,8 @@ def vehicle_preset(name: str) -> RotorpyVehicle:
     ValueError
         For an unknown name (the message lists the valid ones).
     """
-    if name == "paper-hummingbird":
-        return RotorpyVehicle()
-    if name == "paper-hummingbird-noaero":
-        return RotorpyVehicle(aero=False)
-    raise ValueError(f"rotorpy vehicle must be one of {', '.join(VEHICLE_NAMES)}; got {name!r}")
+    name = OneOf(VEHICLE_NAMES, bare=True).check("rotorpy vehicle", name)
+    return RotorpyVehicle(aero=name != "paper-hummingbird-noaero")
 
 
 def allocation_matrix(vehicle: RotorpyVehicle) -> np.ndarray:
@@ -228,10 +226,8 @@ def quad_params(params: VehicleParams, vehicle: RotorpyVehicle) -> dict[str, Any
         ``kp_att``, ``kd_att``), ready for ``rotorpy.vehicles.multirotor.
         Multirotor`` and ``rotorpy.controllers.quadrotor_control.SE3Control``.
     """
-    if not isinstance(params, VehicleParams):
-        raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
-    if not isinstance(vehicle, RotorpyVehicle):
-        raise ValueError(f"vehicle must be a RotorpyVehicle, got {type(vehicle).__name__}")
+    InstanceOf(VehicleParams).check("params", params)
+    InstanceOf(RotorpyVehicle).check("vehicle", vehicle)
     pos = vehicle.rotor_positions()
     ixx, iyy, izz = params.inertia
     return {

@@ -40,14 +40,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Optional
 
 import numpy as np
+
+from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, Real, Spec, Vector, check_fields, real_array
 
 __all__ = [
     "WIND_KINDS",
     "DrydenWindProfile",
     "WindSpec",
+    "WindStream",
     "dryden_filter",
     "dryden_scale_lengths",
     "measured_gust_std",
@@ -126,15 +130,12 @@ def stationary_std(scale_length: float, sigma: float, dt: float) -> float:
     return float(math.sqrt(float(np.dot(h, h)) / 3.0))
 
 
-def _triple(value: Any, name: str, nonneg: bool) -> tuple[float, float, float]:
-    valid = "3 finite numbers" + (" >= 0" if nonneg else "") + " (m/s)"
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"WindSpec.{name} must be {valid}, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 100.0) or (nonneg and np.any(arr < 0)):
-        raise ValueError(f"WindSpec.{name} must be {valid} of magnitude <= 100, got {value!r}")
-    return tuple(float(v) for v in arr)  # type: ignore[return-value]
+#: A wind speed per world axis, m/s (the mean wind may point either way).
+_WIND_AXIS = Real(lo=-100.0, hi=100.0, unit="m/s")
+#: A gust standard deviation per world axis, m/s.
+_SIGMA_AXIS = Real(lo=0.0, hi=100.0, unit="m/s")
+#: A positive time (step or duration), s.
+_POSITIVE_TIME = Real(lo=0.0, lo_open=True, unit="s")
 
 
 @dataclass(frozen=True)
@@ -172,21 +173,17 @@ class WindSpec:
     altitude: float = 2.0
     seed: int = 0
 
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "kind": OneOf(WIND_KINDS, bare=True),
+        "mean": Vector(_WIND_AXIS, 3),
+        "sigma": Vector(_SIGMA_AXIS, 3),
+        "altitude": Real(lo=0.0, hi=1000.0, lo_open=True, unit="m"),
+        "seed": Int(lo=0),
+    })
+
     def __post_init__(self) -> None:
-        if self.kind not in WIND_KINDS:
-            raise ValueError(f"WindSpec.kind (rotorpy wind) must be one of {', '.join(WIND_KINDS)}; got {self.kind!r}")
-        object.__setattr__(self, "mean", _triple(self.mean, "mean", nonneg=False))
-        object.__setattr__(self, "sigma", _triple(self.sigma, "sigma", nonneg=True))
-        try:
-            alt = float(self.altitude)
-        except (TypeError, ValueError):
-            alt = math.nan
-        if isinstance(self.altitude, bool) or not (0.0 < alt <= 1000.0):
-            raise ValueError(f"WindSpec.altitude must be a finite number in (0, 1000] m, got {self.altitude!r}")
-        object.__setattr__(self, "altitude", alt)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"WindSpec.seed must be an integer >= 0, got {self.seed!r}")
-        object.__setattr__(self, "seed", int(self.seed))
+        check_fields(self, **self.FIELD_SPECS)
 
     def with_seed(self, seed: int) -> "WindSpec":
         """A copy with another noise seed."""
@@ -205,9 +202,7 @@ class WindSpec:
         """
         from scipy.signal import lfilter
 
-        n = int(n_steps)
-        if n < 0:
-            raise ValueError(f"n_steps must be >= 0, got {n_steps!r}")
+        n = Int(lo=0).check("n_steps", n_steps)
         if self.kind == "none":
             return np.zeros((n, 3))
         out = np.tile(np.asarray(self.mean, dtype=float), (n, 1))
@@ -262,12 +257,9 @@ class DrydenWindProfile:
     """
 
     def __init__(self, spec: WindSpec, dt: float, duration: float) -> None:
-        if not isinstance(spec, WindSpec):
-            raise ValueError(f"spec must be a WindSpec, got {type(spec).__name__}")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+        InstanceOf(WindSpec).check("spec", spec)
+        dt = _POSITIVE_TIME.check("dt", dt)
+        duration = _POSITIVE_TIME.check("duration", duration)
         self._samples = spec.sequence(int(math.ceil(duration / dt)) + 2, dt)
         self._k = 0
 
@@ -276,3 +268,74 @@ class DrydenWindProfile:
         k = min(self._k, self._samples.shape[0] - 1)
         self._k += 1
         return self._samples[k].copy()
+
+
+class WindStream:
+    """The wind one stepper flies, inner step by inner step (the plant's ``wind`` kernel input).
+
+    A :class:`WindSpec`'s :meth:`~WindSpec.sequence` drawn once per run and
+    grown as needed, or a record played instead (:meth:`play`). Implements
+    :class:`quadmpc.quadrotor.plants.stepper.WindSource`.
+
+    Parameters
+    ----------
+    spec : WindSpec
+        The plant's wind.
+    dt : float
+        Inner step, s.
+    """
+
+    #: Length of the first Dryden draw of a run, s (longer runs regrow it).
+    CHUNK_S = 60.0
+
+    def __init__(self, spec: WindSpec, dt: float) -> None:
+        self.spec = InstanceOf(WindSpec).check("spec", spec)
+        self.dt = _POSITIVE_TIME.check("dt", dt)
+        self._record: Optional[np.ndarray] = None
+        self.restart()
+
+    def restart(self) -> None:
+        """Start a run: the next sample is that of t = 0 (a played record starts again)."""
+        self._all: Optional[np.ndarray] = None
+        self._pos = 0
+
+    def play(self, record: Optional[Any]) -> None:
+        """Fly ``record`` (world wind at each inner step from t = 0, m/s, shape (n, 3), finite) instead of the spec;
+        None: back to the spec."""
+        if record is None:
+            self._record = None
+            return
+        what = "a finite array of shape (n, 3) (m/s)"
+        arr = real_array("record", record, what)
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
+            raise FieldError("record", f"record must be {what}, got shape {arr.shape}")
+        self._record = arr
+
+    def take(self, n: int) -> np.ndarray:
+        """The next ``n`` wind samples (m/s, (n, 3)); the whole run's sequence is drawn once, grown as needed.
+
+        Raises
+        ------
+        ValueError
+            When a played record is shorter than the run.
+        """
+        if self._record is not None:
+            need = self._pos + n
+            if need > self._record.shape[0]:
+                raise ValueError(f"the wind record has {self._record.shape[0]} steps, the run needs more")
+            out = self._record[self._pos:need]
+            self._pos = need
+            return out
+        spec = self.spec
+        if spec.kind != "dryden":
+            return np.tile(np.asarray(spec.mean if spec.kind == "constant" else (0.0, 0.0, 0.0)), (n, 1))
+        need = self._pos + n
+        if self._all is None or self._all.shape[0] < max(need, 1):
+            # Regenerate a longer sequence from the same seed (the noise stream is
+            # the same, so the samples already flown do not change).
+            length = max(need, int(math.ceil(self.CHUNK_S / self.dt)),
+                         0 if self._all is None else 2 * self._all.shape[0])
+            self._all = spec.sequence(length, self.dt)
+        out = self._all[self._pos:need]
+        self._pos = need
+        return out

@@ -1,13 +1,20 @@
-"""The plants by name: :data:`PLANT_NAMES` and :func:`make_plant`."""
+"""The plants by name: :data:`PLANT_NAMES` and :func:`make_plant`.
+
+Above both :mod:`quadmpc.quadrotor.plants` and :mod:`quadmpc.quadrotor.rotorpy`
+(the rotorpy plant is built on the plants package), so neither imports the other back.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plants.point_mass import PointMassPlant
-from quadmpc.quadrotor.plants.rigid_body import RigidBodyPlant
 from quadmpc.engine.validation import OneOf
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import Plant, PointMassPlant, RigidBodyPlant
+from quadmpc.quadrotor.rotorpy import require_rotorpy
+from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, RotorpyPlant
+from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES, vehicle_preset
+from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
 __all__ = ["PLANT_NAMES", "make_plant", "require_plant"]
 
@@ -19,13 +26,11 @@ def require_plant(name: str) -> None:
     """Raise :class:`quadmpc.quadrotor.rotorpy.RotorpyMissing` (one line saying how to install it) if ``name`` is
     ``"rotorpy"`` and rotorpy is not installed; nothing otherwise."""
     if name == "rotorpy":
-        from quadmpc.quadrotor.rotorpy import require_rotorpy
-
         require_rotorpy()
 
 
 def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_wind: Any = None,
-               rotorpy_vehicle: str = "paper-hummingbird", rotorpy_inner: str = "rotorpy") -> Any:
+               rotorpy_vehicle: str = "paper-hummingbird", rotorpy_inner: str = "rotorpy") -> Plant:
     """The plant settings (not compiled) of a plant name.
 
     Parameters
@@ -62,11 +67,6 @@ def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_win
         return RigidBodyPlant(params=params, outer_dt=outer_dt)
     if name == "pointmass":
         return PointMassPlant(params=params, outer_dt=outer_dt)
-    # Imported here: quadmpc.quadrotor.rotorpy.plant imports this package's modules.
-    from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, RotorpyPlant
-    from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES, vehicle_preset
-    from quadmpc.quadrotor.rotorpy.wind import WindSpec
-
     OneOf(VEHICLE_NAMES).check("rotorpy_vehicle", rotorpy_vehicle)
     OneOf(INNER_LOOPS).check("rotorpy_inner", rotorpy_inner)
     return RotorpyPlant(params=params, vehicle=vehicle_preset(rotorpy_vehicle),
