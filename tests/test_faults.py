@@ -16,12 +16,11 @@ import pytest
 from quadmpc.quadrotor.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.disturbances import Disturbance
+from quadmpc.experiments.fault_wrappers import ActuatorSaturation, SensorFault
 from quadmpc.experiments.faults import (
     FAULT_NAMES,
-    ActuatorSaturation,
     FaultScenario,
     SaturationSpec,
-    SensorFault,
     SensorFaultSpec,
     fault_scenario,
     run_scenario,

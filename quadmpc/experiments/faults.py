@@ -3,8 +3,10 @@
 Faults are injected *without changing the simulator*:
 
 * sensor and actuator faults are :class:`~quadmpc.quadrotor.controller.Controller`
-  wrappers that delegate to an inner controller and alter what it sees
-  (:class:`SensorFault`) or what it commands (:class:`ActuatorSaturation`);
+  wrappers (:mod:`quadmpc.experiments.fault_wrappers`) that delegate to an
+  inner controller and alter what it sees
+  (:class:`~quadmpc.experiments.fault_wrappers.SensorFault`) or what it
+  commands (:class:`~quadmpc.experiments.fault_wrappers.ActuatorSaturation`);
 * model mismatch is a plant built with scaled parameters
   (:meth:`quadmpc.quadrotor.params.VehicleParams.scaled`) while the controller keeps
   its nominal model;
@@ -13,12 +15,7 @@ Faults are injected *without changing the simulator*:
 
 A :class:`FaultScenario` bundles these pieces; :func:`fault_scenario` builds
 the named presets of :data:`FAULT_NAMES` and :func:`run_scenario` runs one
-with a named controller on either plant.
-
-Every wrapper is a last line of defence against NaN: if the inner output is
-non-finite (the inner controllers already guarantee it never is) the wrapper
-applies the hover force clipped to its box and records fallback code 2 for
-that update, so no NaN ever reaches the plant.
+with a named controller on any plant.
 """
 
 from __future__ import annotations
@@ -31,21 +28,21 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Union
 
 import numpy as np
 
-from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller
-from quadmpc.quadrotor.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
-from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
-from quadmpc.quadrotor.results import SimResult, UpdateRecords
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Text, Vector, check_fields
+from quadmpc.experiments.fault_wrappers import (
+    FAULT_DURATION, FAULT_START, FORCE_BOUND, SENSOR_FAULT_KIND, ActuatorSaturation, SensorFault,
+)
+from quadmpc.quadrotor.controller import Controller
+from quadmpc.quadrotor.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
+from quadmpc.quadrotor.params import DEFAULT_X0
+from quadmpc.quadrotor.results import SimResult
 
 __all__ = [
     "DEFAULT_DURATION",
     "FAULT_NAMES",
     "RANDOM_FAULT_NAMES",
-    "SENSOR_FAULT_KINDS",
-    "ActuatorSaturation",
     "FaultScenario",
     "SaturationSpec",
-    "SensorFault",
     "SensorFaultSpec",
     "fault_scenario",
     "run_scenario",
@@ -71,17 +68,9 @@ FAULT_NAMES: tuple[str, ...] = (
 #: The scenarios drawn from the seed (each run of a sweep differs); the others are deterministic.
 RANDOM_FAULT_NAMES: tuple[str, ...] = ("gust-storm", "strong-gust-random", "mass-mismatch")
 
-#: Kinds of :class:`SensorFault`.
-SENSOR_FAULT_KINDS: tuple[str, ...] = ("nan", "frozen")
-
 #: Default scenario length, s: covers the paper's gusts at 10, 15 and 20 s
 #: with time to recover from the last one.
 DEFAULT_DURATION = 30.0
-
-# Slack on the fault window bounds, s: control instants are k·Δt computed in
-# floating point, so t = 10 may arrive as 9.999999999999998 (same slack as
-# the metrics' after-5-s window in quadmpc.quadrotor.results).
-_TIME_SLACK = 1e-9
 
 # Offset of the far-start scenario from the reference position at t0, m
 # (norm exactly 1.5 m; horizontal and vertical components so that every
@@ -91,12 +80,7 @@ _FAR_START_OFFSET = (1.0, -1.0, 0.5)
 
 # ----------------------------------------------------------------------- helpers
 # Field specs (see :mod:`quadmpc.engine.validation`).
-_START = Real(lo=0.0, unit="s")
-_DURATION = Real(lo=0.0, lo_open=True, unit="s")
-_HOVER = Real(lo=0.0, lo_open=True, unit="N")
 _SCALE = Real(lo=0.0, lo_open=True)
-_BOUND = Vector(Real(unit="N (±inf: no extra limit)", finite=False), 3)
-_KIND = OneOf(SENSOR_FAULT_KINDS)
 _SEED = Int(lo=0)
 
 
@@ -111,234 +95,6 @@ def _json_fields(spec: Any) -> dict:
         return v
 
     return {k: conv(v) for k, v in dataclasses.asdict(spec).items()}
-
-
-class _FaultWrapper(Controller):
-    """Common part of the fault wrappers: delegation and the NaN guard.
-
-    Parameters
-    ----------
-    inner : Controller
-        The controller that computes the input.
-    hover_force : float
-        ``m g`` of the controller's model, N, used by the NaN guard.
-    """
-
-    def __init__(self, inner: Controller, hover_force: float) -> None:
-        super().__init__()
-        if not isinstance(inner, Controller):
-            raise ValueError(f"inner must be a quadmpc Controller, got {type(inner).__name__}")
-        hover = _HOVER.check("hover_force", hover_force)
-        self.inner = inner
-        self.name = inner.name
-        self._hover_force = hover
-        # Update indices at which the guard replaced a non-finite inner output
-        # (per-instance state, cleared by reset).
-        self._guarded: list[int] = []
-        self._n_updates = 0
-
-    # The wrapper's box is the inner one unless a subclass narrows it.
-    @property
-    def dt(self) -> float:
-        """Control period of the inner controller, s."""
-        return self.inner.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        """(3,) lower force bound, N."""
-        return self.inner.u_min
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """(3,) upper force bound, N."""
-        return self.inner.u_max
-
-    @property
-    def hover_input(self) -> np.ndarray:
-        """(3,) the hover force clipped to this wrapper's box, N (the last-resort input)."""
-        return np.clip(np.array([0.0, 0.0, self._hover_force]), self.u_min, self.u_max)
-
-    def reset(self, x0, t0: float = 0.0) -> None:
-        """Reset the inner controller and the wrapper's own state."""
-        self.inner.reset(x0, t0)
-        self._guarded = []
-        self._n_updates = 0
-
-    def _measure(self, t: float, x: np.ndarray) -> np.ndarray:
-        """Measurement handed to the inner controller (identity by default)."""
-        return x
-
-    def _actuate(self, u: np.ndarray) -> np.ndarray:
-        """Force actually applied: the inner output clipped to the wrapper's box."""
-        return np.clip(u, self.u_min, self.u_max)
-
-    def step(self, t: float, x) -> np.ndarray:
-        """Inner update on the (possibly faulty) measurement, then the actuator model.
-
-        Parameters
-        ----------
-        t : float
-            Time, s.
-        x : array_like, shape (6,)
-            True measured state [p; v], m and m/s.
-
-        Returns
-        -------
-        numpy.ndarray, shape (3,)
-            Applied world force, N, finite and inside :attr:`u_min`/:attr:`u_max`.
-        """
-        x = np.asarray(x, dtype=float)
-        u = np.asarray(self.inner.step(t, self._measure(t, x)), dtype=float).reshape(-1)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
-            # Last line of defence: never let a NaN reach the plant.
-            u = self.hover_input.copy()
-            self._guarded.append(self._n_updates)
-        else:
-            u = self._actuate(u)
-        self._n_updates += 1
-        return u
-
-    def records(self) -> UpdateRecords:
-        """The inner records, with fallback code 2 where the guard acted."""
-        rec = self.inner.records()
-        if not self._guarded:
-            return rec
-        fields = rec.as_dict()
-        fallback = np.array(fields["fallback"], copy=True)
-        idx = np.array([i for i in self._guarded if i < fallback.shape[0]], dtype=int)
-        fallback[idx] = FALLBACK_NONFINITE
-        fields["fallback"] = fallback
-        return UpdateRecords(**fields)
-
-    @property
-    def guard_count(self) -> int:
-        """Updates since ``reset`` at which the NaN guard replaced the inner output."""
-        return len(self._guarded)
-
-    def fault_description(self) -> dict:
-        """JSON description of this fault (overridden by subclasses)."""
-        return {}
-
-    def describe(self) -> dict:
-        """The inner description with this fault appended to ``"faults"``."""
-        desc = dict(self.inner.describe())
-        desc["faults"] = list(desc.get("faults", [])) + [self.fault_description()]
-        return desc
-
-
-# ---------------------------------------------------------------------- wrappers
-class SensorFault(_FaultWrapper):
-    """A faulty state measurement during a time window.
-
-    For updates with ``start <= t < start + duration`` (1e-9 s slack for the
-    floating-point control instants) the inner controller receives
-
-    * ``kind="nan"``: a measurement of NaN (a dropped sensor), which the
-      inner controllers answer with their safe law (fallback code 2);
-    * ``kind="frozen"``: the last measurement received before the window (a
-      stuck sensor); if the window opens at the first update, the first
-      measurement of the window is frozen.
-
-    Parameters
-    ----------
-    inner : Controller
-    kind : {"nan", "frozen"}
-    start : float
-        Window start, s, finite, ``>= 0``.
-    duration : float
-        Window length, s, finite, ``> 0``.
-    hover_force : float, default VehicleParams().hover_force
-        ``m g`` in N for the NaN guard.
-
-    Raises
-    ------
-    ValueError
-        Naming the invalid parameter.
-    """
-
-    def __init__(self, inner: Controller, kind: str = "nan", start: float = 10.0, duration: float = 0.5,
-                 hover_force: Optional[float] = None) -> None:
-        super().__init__(inner, VehicleParams().hover_force if hover_force is None else hover_force)
-        self.kind = _KIND.check("kind", kind)
-        self.start = _START.check("start", start)
-        self.duration = _DURATION.check("duration", duration)
-        self._last: Optional[np.ndarray] = None
-        self._frozen: Optional[np.ndarray] = None
-
-    def reset(self, x0, t0: float = 0.0) -> None:
-        super().reset(x0, t0)
-        self._last = None
-        self._frozen = None
-
-    def active(self, t: float) -> bool:
-        """Whether the fault acts at time ``t`` (s)."""
-        return self.start - _TIME_SLACK <= t < self.start + self.duration - _TIME_SLACK
-
-    def _measure(self, t: float, x: np.ndarray) -> np.ndarray:
-        if not self.active(t):
-            self._last = x.copy()
-            self._frozen = None
-            return x
-        if self.kind == "nan":
-            return np.full(6, np.nan)
-        if self._frozen is None:
-            self._frozen = (self._last if self._last is not None else x).copy()
-        # A copy, so that the inner controller cannot alter the held value.
-        return self._frozen.copy()
-
-    def fault_description(self) -> dict:
-        return {"fault": "sensor", "kind": self.kind, "start_s": self.start, "duration_s": self.duration}
-
-
-class ActuatorSaturation(_FaultWrapper):
-    """Actuators that saturate inside the controller's box.
-
-    The inner controller computes its input as usual (unaware of the fault);
-    the applied force is clipped to ``[u_min, u_max] ∩`` the inner box, which
-    :attr:`u_min` / :attr:`u_max` report.
-
-    Parameters
-    ----------
-    inner : Controller
-    u_min, u_max : sequence of 3 float
-        Saturation box, N; ``±inf`` leaves that side at the inner bound.
-    hover_force : float, default VehicleParams().hover_force
-        ``m g`` in N for the NaN guard.
-
-    Raises
-    ------
-    ValueError
-        Wrong shapes, NaN, or an empty intersection with the inner box.
-    """
-
-    def __init__(self, inner: Controller, u_min, u_max, hover_force: Optional[float] = None) -> None:
-        super().__init__(inner, VehicleParams().hover_force if hover_force is None else hover_force)
-        lo = np.maximum(np.array(_BOUND.check("u_min", u_min)), np.asarray(inner.u_min, dtype=float))
-        hi = np.minimum(np.array(_BOUND.check("u_max", u_max)), np.asarray(inner.u_max, dtype=float))
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise ValueError(f"u_min/u_max: the saturated box must be finite, got {lo} and {hi}")
-        if np.any(lo > hi):
-            raise ValueError(
-                f"u_min/u_max: the saturation box {lo.tolist()}..{hi.tolist()} N does not intersect "
-                f"the inner box {np.asarray(inner.u_min).tolist()}..{np.asarray(inner.u_max).tolist()} N"
-            )
-        lo.setflags(write=False)
-        hi.setflags(write=False)
-        self._lo = lo
-        self._hi = hi
-
-    @property
-    def u_min(self) -> np.ndarray:
-        """(3,) lower bound of the saturated box, N."""
-        return self._lo
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """(3,) upper bound of the saturated box, N."""
-        return self._hi
-
-    def fault_description(self) -> dict:
-        return {"fault": "actuator_saturation", "u_min_N": self._lo.tolist(), "u_max_N": self._hi.tolist()}
 
 
 # ---------------------------------------------------------------------- scenario
@@ -361,7 +117,7 @@ class SensorFaultSpec:
 
     #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
-        {"kind": _KIND, "start": _START, "duration": _DURATION}
+        {"kind": SENSOR_FAULT_KIND, "start": FAULT_START, "duration": FAULT_DURATION}
     )
 
     def __post_init__(self) -> None:
@@ -386,7 +142,7 @@ class SaturationSpec:
     u_max: tuple = (math.inf, math.inf, math.inf)
 
     #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
-    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({"u_min": _BOUND, "u_max": _BOUND})
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({"u_min": FORCE_BOUND, "u_max": FORCE_BOUND})
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
@@ -455,7 +211,7 @@ class FaultScenario:
         "disturbance": OrNone(InstanceOf(Disturbance)),
         "x0": OrNone(Vector(Real(unit="m or m/s"), 6)),
         "x0_relative": Flag(),
-        "duration": _DURATION,
+        "duration": FAULT_DURATION,
         "seed": OrNone(_SEED),
     })
 
@@ -546,7 +302,7 @@ def fault_scenario(name: str, seed: int = 0, duration: Optional[float] = None) -
     if name not in FAULT_NAMES:
         raise ValueError(f"name must be one of {', '.join(FAULT_NAMES)}; got {name!r}")
     seed = _SEED.check("seed", seed)
-    duration = _DURATION.check("duration", DEFAULT_DURATION if duration is None else duration)
+    duration = FAULT_DURATION.check("duration", DEFAULT_DURATION if duration is None else duration)
 
     def make(description: str, **kwargs: Any) -> FaultScenario:
         return FaultScenario(name=name, description=description, duration=duration, seed=seed, **kwargs)
@@ -641,10 +397,8 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant
     from quadmpc.quadrotor.sim import simulate
 
-    if not isinstance(scenario, FaultScenario):
-        raise ValueError(f"scenario must be a FaultScenario, got {type(scenario).__name__}")
-    if not isinstance(controller_config, ControllerConfig):
-        raise ValueError(f"controller_config must be a ControllerConfig, got {type(controller_config).__name__}")
+    InstanceOf(FaultScenario).check("scenario", scenario)
+    InstanceOf(ControllerConfig).check("controller_config", controller_config)
     OneOf(PLANT_NAMES).check("plant", plant)
     model = controller_config.params
     kwargs = dict(plant_kwargs or {})
