@@ -301,7 +301,7 @@ def test_csv_waypoints_are_marked(runner, tmp_path):
 def test_animation_reports_progress_and_writes_every_frame(tmp_path):
     from PIL import Image
 
-    from quadmpc.experiments.plotting import animate_trajectory
+    from quadmpc.experiments.animation import animate_trajectory
 
     calls = []
     path = animate_trajectory(_fake_result("a"), tmp_path / "a.gif", max_frames=12,

@@ -16,8 +16,8 @@ import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from quadmpc.quadrotor.disturbances import gust_preset  # noqa: E402
+from quadmpc.experiments.animation import animate_trajectory  # noqa: E402
 from quadmpc.experiments.plotting import (  # noqa: E402
-    animate_trajectory,
     plot_attitude,
     plot_inputs,
     plot_position_errors,

@@ -371,7 +371,8 @@ def write_track(
     pathlib.Path
         ``out``.
     """
-    from quadmpc.experiments.plotting import animate_trajectory, write_figures
+    from quadmpc.experiments.animation import animate_trajectory
+    from quadmpc.experiments.plotting import write_figures
     from quadmpc.quadrotor.results import save_csv, save_npz, save_summary_json
 
     out = Path(out)

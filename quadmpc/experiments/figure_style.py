@@ -1,0 +1,206 @@
+"""What the figures of :mod:`quadmpc.experiments.plotting` share: inputs, colours, axes and legends.
+
+Each run gets its own colour *and* line style (the first one widest), so runs
+that overlap stay visible; the y range of a time plot is set by the runs that
+reached their end when some did not; gust intervals found in
+``info["disturbance"]["gusts"]`` are shaded; title and legend sit above the
+axes (a fixed layout: constrained layout cost most of the rendering time).
+Figures are plain ``Figure`` objects on an Agg canvas, never ``pyplot``.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence, Union
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from quadmpc.quadrotor.results import ExitStatus, SimResult
+
+__all__ = [
+    "AXIS_NAMES",
+    "EULER_NAMES",
+    "REFERENCE_STYLE",
+    "Results",
+    "as_mapping",
+    "few_ticks",
+    "figure_legend",
+    "finish_time_axes",
+    "gust_intervals",
+    "label_of",
+    "new_figure",
+    "padded_limits",
+    "run_color",
+    "run_style",
+    "scale_runs",
+    "set_ylim",
+    "shade_gusts",
+    "time_grid",
+]
+
+#: What every figure accepts: one result, a sequence, or a mapping ``label -> result``.
+Results = Union[SimResult, Sequence[SimResult], Mapping[str, SimResult]]
+
+AXIS_NAMES = ("x", "y", "z")
+EULER_NAMES = ("φ", "θ", "ψ")
+REFERENCE_STYLE = MappingProxyType({"color": "black", "linestyle": "--", "linewidth": 1.0, "zorder": 3})
+# Line styles and widths of successive runs: the first drawn widest, so an overlapping later run stays visible on it.
+_LINESTYLES = ("-", "--", "-.", ":")
+_LINEWIDTHS = (2.4, 1.7, 1.3, 1.1)
+#: Inches kept above the axes of a time plot for the title and the legend.
+_TOP_INCHES = 0.85
+
+
+def label_of(result: SimResult, index: int) -> str:
+    """A legend label from ``info`` (controller name), else ``run <index>``."""
+    for key in ("controller", "controller_name", "name"):
+        value = result.info.get(key)
+        if isinstance(value, str) and value:
+            return value
+    return f"run {index}"
+
+
+def as_mapping(results: Results) -> dict[str, SimResult]:
+    """Normalise the accepted inputs to an ordered ``{label: result}``."""
+    if isinstance(results, SimResult):
+        return {label_of(results, 0): results}
+    if isinstance(results, Mapping):
+        out = dict(results)
+    else:
+        out = {}
+        for i, res in enumerate(results):
+            label = label_of(res, i)
+            if label in out:  # two runs of the same controller: keep both
+                label = f"{label} ({i})"
+            out[label] = res
+    if not out:
+        raise ValueError("plotting needs at least one SimResult, got none")
+    for label, res in out.items():
+        if not isinstance(res, SimResult):
+            raise ValueError(f"result {label!r} is a {type(res).__name__}, not a SimResult")
+    return out
+
+
+def new_figure(figsize: tuple[float, float]) -> Figure:
+    fig = Figure(figsize=figsize)
+    # An explicit Agg canvas: rendering never depends on the pyplot backend.
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def run_color(i: int) -> str:
+    # "C<i>" cycles through the active colour cycle; black is kept for the reference.
+    return f"C{i % 10}"
+
+
+def run_style(i: int) -> dict[str, Any]:
+    """Colour, line style and width of run ``i``."""
+    return {"color": run_color(i), "linestyle": _LINESTYLES[i % len(_LINESTYLES)],
+            "linewidth": _LINEWIDTHS[min(i, len(_LINEWIDTHS) - 1)]}
+
+
+def scale_runs(runs: Mapping[str, SimResult]) -> list[SimResult]:
+    """The runs whose data set the axis ranges: those that reached their end, if some did not."""
+    ok = [r for r in runs.values() if r.status is ExitStatus.OK]
+    return ok if ok and len(ok) < len(runs) else list(runs.values())
+
+
+def padded_limits(values: Sequence[np.ndarray], pad: float = 0.08) -> tuple[float, float] | None:
+    """Padded (low, high) of the finite entries of ``values``, or None."""
+    finite = [v[np.isfinite(v)] for v in values]
+    finite = [v for v in finite if v.size]
+    if not finite:
+        return None
+    lo = min(float(v.min()) for v in finite)
+    hi = max(float(v.max()) for v in finite)
+    span = hi - lo
+    margin = pad * span if span > 0 else max(abs(hi), 1e-3) * 0.1
+    return lo - margin, hi + margin
+
+
+def set_ylim(ax: Axes, series: Sequence[tuple[np.ndarray, np.ndarray]], settle: float | None = None,
+              extra: Sequence[float] = ()) -> bool:
+    """Set the y range of ``ax`` from ``series`` = [(t, y), ...] (plus the values ``extra``).
+
+    With ``settle``, the range comes from the samples at ``t >= settle``
+    when the whole series spans more than 3 times that (start-up spikes);
+    returns whether it zoomed so.
+    """
+    whole = padded_limits([y for _, y in series] + [np.asarray(extra, dtype=float)])
+    if whole is None:
+        return False
+    zoomed = False
+    if settle is not None:
+        settled = padded_limits([y[t >= settle] for t, y in series] + [np.asarray(extra, dtype=float)], pad=0.15)
+        if settled is not None and (whole[1] - whole[0]) > 3.0 * (settled[1] - settled[0]):
+            whole, zoomed = settled, True
+    ax.set_ylim(*whole)
+    return zoomed
+
+
+def gust_intervals(result: SimResult) -> list[tuple[float, float]]:
+    dist = result.info.get("disturbance")
+    gusts = dist.get("gusts", []) if isinstance(dist, Mapping) else []
+    out = []
+    for g in gusts:
+        if isinstance(g, Mapping) and "start" in g and "duration" in g:
+            out.append((float(g["start"]), float(g["start"]) + float(g["duration"])))
+    return out
+
+
+def shade_gusts(axes: Sequence[Axes], runs: Mapping[str, SimResult]) -> None:
+    intervals = sorted({iv for res in runs.values() for iv in gust_intervals(res)})
+    for ax in axes:
+        for i, (a, b) in enumerate(intervals):
+            ax.axvspan(a, b, color="tab:red", alpha=0.15, linewidth=0,
+                       label="gust" if i == 0 and ax is axes[0] else None)
+
+
+def time_grid(n_rows: int, n_cols: int = 1, height: float = 2.0) -> tuple[Figure, np.ndarray]:
+    total = height * n_rows + _TOP_INCHES + 0.5
+    fig = new_figure((7.0 * n_cols, total))
+    axes = np.asarray(fig.subplots(
+        n_rows, n_cols, sharex=True, squeeze=False,
+        gridspec_kw={"left": 0.12 / n_cols, "right": 1.0 - 0.03 / n_cols, "bottom": 0.5 / total,
+                     "top": 1.0 - _TOP_INCHES / total, "hspace": 0.12, "wspace": 0.3},
+    ))
+    return fig, axes
+
+
+def few_ticks(*axes: Any) -> None:
+    """At most ~6 major ticks per linear axis: fewer tick objects, the costliest part of drawing."""
+    for axis in axes:
+        axis.set_major_locator(MaxNLocator(6))
+
+
+def finish_time_axes(axes: np.ndarray, title: str | None) -> None:
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        few_ticks(ax.xaxis, ax.yaxis)
+    figure_legend(axes.flat[0], title)
+
+
+def figure_legend(ax: Axes, title: str | None) -> None:
+    """Title and legend (of ``ax``'s lines) above the axes, the axes shrunk to make room."""
+    fig = ax.figure
+    height = fig.get_figheight()
+    handles, labels = ax.get_legend_handles_labels()
+    # As many columns as fit the width (small font: ~4.6 pt per character, ~35 pt handle and gap).
+    longest = max((len(label) for label in labels), default=1)
+    fit = int(fig.get_figwidth() * 72 * 0.95 // (4.6 * longest + 35))
+    ncol = max(1, min(len(handles), 4, fit))
+    rows = -(-len(handles) // ncol)
+    title_in = 0.4 if title else 0.1
+    if handles:
+        # Above the axes: never over the data, and no costly "best" placement.
+        fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,
+                   bbox_to_anchor=(0.5, 1.0 - title_in / height))
+    if title:
+        fig.suptitle(title, y=1.0 - 0.08 / height, va="top")
+    fig.subplots_adjust(top=1.0 - (title_in + 0.22 * rows + 0.12) / height)
