@@ -115,6 +115,8 @@ def test_presets():
     assert gust_preset("none").gusts == ()
     with pytest.raises(ValueError, match="none.*small.*strong"):
         gust_preset("hurricane")
+    with pytest.raises(ValueError, match="gust preset name"):
+        gust_preset(None)  # not a name (was a bare KeyError-free lookup; now the shared OneOf)
 
 
 def test_serialisation_round_trip():

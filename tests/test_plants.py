@@ -13,6 +13,7 @@ from quadmpc.quadrotor.model import rigid_body_function
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants import (
     DisturbanceInputs,
+    Plant,
     PlantStepper,
     PointMassPlant,
     RigidBodyPlant,
@@ -350,3 +351,43 @@ def test_mass_mismatch_uses_the_plant_mass(point_mass):
     heavy = PointMassPlant(params=PARAMS.scaled(1.2)).compile()
     r = heavy.advance(np.zeros(6), None, HOVER)
     np.testing.assert_allclose(r.x[5], -PARAMS.gravity * (1 - 1 / 1.2) * 0.1, atol=1e-12)
+
+
+def test_every_plant_is_a_plant_and_compiles_to_the_one_stepper(rigid, point_mass):
+    """The Plant contract: both plants implement it, compile to a PlantStepper; neither has run statistics or a
+    wind to play (the rotorpy plant's side is in tests/test_rotorpy.py)."""
+    for stepper in (rigid, point_mass):
+        assert isinstance(stepper, PlantStepper) and isinstance(stepper.plant, Plant)
+        assert stepper.run_info() is None
+        with pytest.raises(ValueError, match="no wind input"):
+            stepper.play_wind(np.zeros((10, 3)))
+    assert rigid.plant.hold_pitch == 1.5 and point_mass.plant.hold_pitch == np.inf
+    with pytest.raises(TypeError):
+        Plant()  # abstract: a plant states its kernel, layout, states and description
+
+
+@pytest.mark.parametrize("value", ["0.1", True, b"0.1", [0.1], None, float("nan")])
+def test_plant_periods_follow_the_one_number_rule(value):
+    """Bools, strings and sequences are never numbers (before the shared specs a string period was parsed)."""
+    for cls in (RigidBodyPlant, PointMassPlant):
+        with pytest.raises(ValueError, match=f"{cls.__name__}.outer_dt"):
+            cls(outer_dt=value)
+        with pytest.raises(ValueError, match=f"{cls.__name__}.inner_dt"):
+            cls(inner_dt=value)
+
+
+def test_plant_fields_accept_numpy_scalars_as_numbers():
+    plant = RigidBodyPlant(outer_dt=np.float64(0.05), inner_dt=np.float64(0.001), hold_pitch=np.float32(1.2))
+    assert type(plant.outer_dt) is float and plant.outer_dt == 0.05 and plant.n_inner == 50
+    assert PointMassPlant(outer_dt=np.int64(1)).n_inner == 1000
+
+
+def test_disturbance_inputs_take_real_numbers_only():
+    good = np.zeros((2, 3))
+    for field, bad in (("f_const", np.ones((2, 3), dtype=bool)), ("wind", [["1", "2", "3"]] * 2),
+                       ("drag", [True, False])):
+        kwargs = {"f_const": good, "wind": good, "drag": np.zeros(2), field: bad}
+        with pytest.raises(ValueError, match=f"DisturbanceInputs.{field}"):
+            DisturbanceInputs(**kwargs)
+    assert DisturbanceInputs(f_const=[[1, 2, 3]], wind=[[0, 0, 0]], drag=[0]).f_const.dtype == float
+

@@ -137,6 +137,40 @@ def test_plant_bad_input_is_rejected_with_the_field_name():
         WindSpec(kind="dryden", sigma=(1.0, -1.0, 0.5))
 
 
+@pytest.mark.parametrize("bad", ["0.1", True, [0.1], None])
+def test_rotorpy_settings_follow_the_one_number_rule(bad):
+    """Bools, strings and sequences are never numbers (before the shared specs ``"0.1"`` was parsed as 0.1)."""
+    for make, field in ((lambda v: RotorpyPlant(outer_dt=v), "RotorpyPlant.outer_dt"),
+                        (lambda v: RotorpyPlant(substeps=v), "RotorpyPlant.substeps"),
+                        (lambda v: WindSpec(altitude=v), "WindSpec.altitude"),
+                        (lambda v: WindSpec(seed=v), "WindSpec.seed"),
+                        (lambda v: WindSpec(mean=(v, 0.0, 0.0)), r"WindSpec.mean\[0\]"),
+                        (lambda v: RotorpyVehicle(k_eta=v), "RotorpyVehicle.k_eta"),
+                        (lambda v: RotorpyVehicle(c_d=(0.005, v, 0.01)), r"RotorpyVehicle.c_d\[1\]")):
+        with pytest.raises(ValueError, match=field):
+            make(bad)
+    with pytest.raises(ValueError, match="RotorpyVehicle.aero"):
+        RotorpyVehicle(aero=1)
+
+
+def test_rotorpy_settings_accept_numpy_scalars_as_numbers():
+    plant = RotorpyPlant(outer_dt=np.float64(0.05), substeps=np.int64(3))
+    assert type(plant.outer_dt) is float and plant.n_inner == 50 and type(plant.substeps) is int
+    wind = WindSpec(kind="constant", mean=np.array([2.0, 0.0, 0.0]), altitude=np.float32(2.0), seed=np.int64(4))
+    assert wind.mean == (2.0, 0.0, 0.0) and wind.seed == 4
+    assert RotorpyVehicle(k_eta=np.float64(1e-5), aero=np.bool_(False)).aero is False
+
+
+def test_rotorpy_plant_is_a_plant_on_the_one_stepper(wind_plant_stepper):
+    from quadmpc.quadrotor.plants import Plant, PlantStepper
+
+    plant, stepper = wind_plant_stepper
+    assert isinstance(plant, Plant) and type(stepper) is PlantStepper
+    assert stepper.name == "rotorpy" and stepper.state_size == 12
+    with pytest.raises(ValueError, match="record"):
+        stepper.play_wind([["2", "0", "0"]] * 10)  # strings are not wind speeds
+
+
 def test_nan_command_never_reaches_the_motors(wind_plant_stepper):
     plant, stepper = wind_plant_stepper
     x = plant.initial_state([0, 0, 0, 0, 0, 0])

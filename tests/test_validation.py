@@ -94,6 +94,14 @@ def test_one_of_is_exact():
         OneOf((1, 2)).check("n", True)
 
 
+def test_one_of_bare_shows_word_like_options_as_written():
+    spec = OneOf(("rotorpy", "quadmpc"), bare=True)
+    assert spec.check("inner", "quadmpc") == "quadmpc"
+    assert spec.describe() == "one of rotorpy, quadmpc"
+    with pytest.raises(FieldError, match=r"^inner must be one of rotorpy, quadmpc, got 'x' \(a string\)$"):
+        spec.check("inner", "x")
+
+
 def test_or_none():
     spec = OrNone(OneOf(("fd", "ad")))
     assert spec.check("jvp", None) is None and spec.check("jvp", "ad") == "ad"

@@ -309,8 +309,7 @@ def gust_preset(
         Unknown ``name`` or invalid times/duration.
     """
     vectors = dict(GUST_PRESET_VECTORS)
-    if name not in vectors:
-        raise ValueError(f"gust preset name must be one of {GUST_PRESET_NAMES}, got {name!r}")
+    name = OneOf(GUST_PRESET_NAMES).check("gust preset name", name)
     if name == "none":
         return Disturbance(gusts=(), mode=mode, drag_coefficient=drag_coefficient)
     gusts = tuple(GustEvent(start=t, duration=duration, vector=vectors[name]) for t in times)

@@ -58,7 +58,7 @@ import scipy.linalg
 
 from quadmpc.quadrotor.controller import Controller, validate_state
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.engine.validation import OrNone, Real, Vector, check_fields
+from quadmpc.engine.validation import InstanceOf, OrNone, Real, Vector, check_fields
 
 __all__ = [
     "MAX_BANDWIDTH_PERIODS",
@@ -190,10 +190,8 @@ class DisturbanceObserver:
     """
 
     def __init__(self, settings: EstimatorSettings, params: VehicleParams, dt: float) -> None:
-        if not isinstance(settings, EstimatorSettings):
-            raise ValueError(f"settings must be an EstimatorSettings, got {type(settings).__name__}")
-        if not isinstance(params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+        InstanceOf(EstimatorSettings).check("settings", settings)
+        InstanceOf(VehicleParams).check("params", params)
         dt = Real(lo=0.0, lo_open=True, hi=10.0, unit="s").check("DisturbanceObserver.dt", dt)
         limit = MAX_BANDWIDTH_PERIODS / dt
         if settings.bandwidth > limit:

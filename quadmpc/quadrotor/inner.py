@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.engine.validation import OneOf, OrNone, Real, Spec, Vector, check_fields
+from quadmpc.engine.validation import InstanceOf, OneOf, OrNone, Real, Spec, Vector, check_fields
 
 __all__ = [
     "DERIVATIVE_MODES",
@@ -88,8 +88,7 @@ def decouple(u: Any, yaw_d: Any, params: VehicleParams) -> tuple[np.ndarray, np.
         If ``u`` does not end with a dimension of size 3 or ``params`` is not
         a VehicleParams.
     """
-    if not isinstance(params, VehicleParams):
-        raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+    InstanceOf(VehicleParams).check("params", params)
     u = np.asarray(u, dtype=float)
     if u.ndim == 0 or u.shape[-1] != 3:
         raise ValueError(f"u must have shape (..., 3) (world force, N), got {u.shape}")
@@ -302,8 +301,7 @@ class PidGains:
         -------
         PidGains
         """
-        if not isinstance(params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+        InstanceOf(VehicleParams).check("params", params)
         w = Real(lo=0.0, lo_open=True, unit="rad/s").check("bandwidth", bandwidth)
         z = Real(lo=0.0, lo_open=True).check("damping", damping)
         a = Real(lo=0.0, unit="rad/s").check("integral_pole", integral_pole)

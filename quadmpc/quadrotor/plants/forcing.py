@@ -16,6 +16,7 @@ from typing import Optional
 
 import numpy as np
 
+from quadmpc.engine.validation import real_array
 from quadmpc.quadrotor.disturbances import Disturbance
 
 __all__ = ["DisturbanceInputs", "disturbance_inputs"]
@@ -43,10 +44,11 @@ class DisturbanceInputs:
     drag: np.ndarray
 
     def __post_init__(self) -> None:
-        f_const = np.asarray(self.f_const, dtype=float)
+        # Real numbers only (bools and strings never are), then shapes and ranges.
+        f_const = real_array("DisturbanceInputs.f_const", self.f_const, "an array of shape (n, 3) (N)")
         n = f_const.shape[0] if f_const.ndim == 2 else -1
-        wind = np.asarray(self.wind, dtype=float)
-        drag = np.asarray(self.drag, dtype=float)
+        wind = real_array("DisturbanceInputs.wind", self.wind, "an array of shape (n, 3) (m/s)")
+        drag = real_array("DisturbanceInputs.drag", self.drag, "an array of shape (n,) (N·s/m)")
         if f_const.shape != (n, 3) or n < 1:
             raise ValueError(f"DisturbanceInputs.f_const must have shape (n, 3), got {f_const.shape}")
         if wind.shape != (n, 3):
