@@ -29,7 +29,7 @@ from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.stepper import KernelLayout, PlantStepper, WindSource
 
 __all__ = ["INNER_DT", "MAX_INNER_STEPS", "OUTER_DT", "Plant", "check_initial_state", "gust_force", "gust_inputs",
-           "initial_state_12", "inner_steps", "params_dict", "rk4_pair"]
+           "gust_symbols", "initial_state_12", "inner_steps", "params_dict", "rk4_pair"]
 
 #: Largest number of inner steps per outer period (the kernel loops over
 #: them; the bound only keeps buffers and compile inputs reasonable).
@@ -100,6 +100,11 @@ def rk4_pair(rhs: Callable[[Any], Any], force: Callable[[Any], Any], x: Any, h: 
 def gust_force(f_const: Any, drag: Any, wind: Any, v: Any) -> Any:
     """quadmpc's gust force ``F_ext = f_const + k_d (w − v)`` (3,) N at velocity ``v`` (m/s) (:mod:`.forcing`)."""
     return f_const + drag * (wind - v)
+
+
+def gust_symbols() -> tuple[ca.SX, ca.SX, ca.SX]:
+    """One inner step's gust inputs: ``f_const`` (3,) N, ``wind`` (3,) m/s, ``drag`` N·s/m (SX symbols)."""
+    return ca.SX.sym("f_const", 3), ca.SX.sym("wind", 3), ca.SX.sym("drag")
 
 
 def gust_inputs(n: int) -> tuple[ca.MX, ca.MX, ca.MX]:
@@ -205,6 +210,11 @@ class Plant(ABC):
         return None
 
     # --------------------------------------------------------------- shared
+    def _description(self, before_params: Mapping[str, Any], after_params: Mapping[str, Any]) -> dict[str, Any]:
+        """What every :meth:`to_dict` starts with (name, steps), the plant's own entries around ``params``."""
+        return {"name": self.name, "inner_dt": self.inner_dt, "outer_dt": self.outer_dt, "n_inner": self.n_inner,
+                **before_params, "params": params_dict(self.params), **after_params}
+
     @property
     def n_inner(self) -> int:
         """Inner (integration) steps per outer period, ``outer_dt / inner_dt``."""

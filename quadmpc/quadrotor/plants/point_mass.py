@@ -19,7 +19,7 @@ from quadmpc.engine.validation import InstanceOf, Spec
 from quadmpc.quadrotor.model import point_mass_rhs
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.base import (
-    INNER_DT, OUTER_DT, Plant, check_initial_state, gust_force, gust_inputs, params_dict, rk4_pair,
+    INNER_DT, OUTER_DT, Plant, check_initial_state, gust_force, gust_inputs, gust_symbols, rk4_pair,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 
@@ -90,13 +90,7 @@ class PointMassPlant(Plant):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
-        return {
-            "name": self.name,
-            "inner_dt": self.inner_dt,
-            "outer_dt": self.outer_dt,
-            "n_inner": self.n_inner,
-            "params": params_dict(self.params),
-        }
+        return self._description({}, {})
 
     def kernel_layout(self) -> KernelLayout:
         """``advance(x, u, f_const, wind, drag) -> (x_next, f_ext)`` (:meth:`advance_function`)."""
@@ -119,9 +113,7 @@ class PointMassPlant(Plant):
         n = self.n_inner
         x = ca.SX.sym("x", 6)
         u = ca.SX.sym("u", 3)
-        fc = ca.SX.sym("f_const", 3)
-        wind = ca.SX.sym("wind", 3)
-        kd = ca.SX.sym("drag")
+        fc, wind, kd = gust_symbols()
 
         def force(xx: ca.SX) -> ca.SX:
             return gust_force(fc, kd, wind, xx[3:6])

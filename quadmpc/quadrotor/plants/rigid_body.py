@@ -24,7 +24,7 @@ from quadmpc.quadrotor.inner import PidGains, decouple_casadi, pid_torque_casadi
 from quadmpc.quadrotor.model import rigid_body_rhs
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.base import (
-    INNER_DT, OUTER_DT, Plant, gust_force, gust_inputs, initial_state_12, params_dict, rk4_pair,
+    INNER_DT, OUTER_DT, Plant, gust_force, gust_inputs, gust_symbols, initial_state_12, rk4_pair,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 
@@ -115,15 +115,7 @@ class RigidBodyPlant(Plant):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
-        return {
-            "name": self.name,
-            "inner_dt": self.inner_dt,
-            "outer_dt": self.outer_dt,
-            "n_inner": self.n_inner,
-            "hold_pitch": self.hold_pitch,
-            "params": params_dict(self.params),
-            "gains": self.gains.to_dict(),
-        }
+        return self._description({"hold_pitch": self.hold_pitch}, {"gains": self.gains.to_dict()})
 
     def kernel_layout(self) -> KernelLayout:
         """``advance(x, inner, u, yaw_d, f_const, wind, drag) -> (x_next, inner_next, thrust, torque, euler_d,
@@ -154,9 +146,7 @@ class RigidBodyPlant(Plant):
         euler_d = ca.SX.sym("euler_d", 3)
         thrust = ca.SX.sym("thrust")
         euler_d_rate = ca.SX.sym("euler_d_rate", 3)
-        fc = ca.SX.sym("f_const", 3)
-        wind = ca.SX.sym("wind", 3)
-        kd = ca.SX.sym("drag")
+        fc, wind, kd = gust_symbols()
         x, integral, pmax = s[0:12], s[12:15], s[15]
         torque, integral_next = pid_torque_casadi(self.gains, euler_d, euler_d_rate, x[6:9], x[9:12], integral, h)
 

@@ -78,7 +78,7 @@ import numpy as np
 from quadmpc.engine.validation import InstanceOf, Int, OneOf, OrNone, Spec
 from quadmpc.quadrotor.inner import PidGains, decouple_casadi, wrap_angle_casadi
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, Plant, gust_inputs, initial_state_12, params_dict
+from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 from quadmpc.quadrotor.rotorpy.dynamics import ctatt_moment, motor_speeds, multirotor_rhs, pid_moment
 from quadmpc.quadrotor.rotorpy.rotations import (
@@ -238,14 +238,12 @@ class RotorpyPlant(Plant):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable description (stored in ``SimResult.info["plant"]``)."""
-        return {
-            "name": self.name, "inner_dt": self.inner_dt, "outer_dt": self.outer_dt, "n_inner": self.n_inner,
-            "substeps": self.substeps, "thrust": self.thrust, "inner": self.inner,
-            **({"gains": self.gains.to_dict()} if self.inner == "quadmpc" else {}),
-            "params": params_dict(self.params),
-            "vehicle": self.vehicle.to_dict(), "wind": self.wind.to_dict(),
-            "hover_rotor_speed": hover_rotor_speed(self.params, self.vehicle),
-        }
+        return self._description(
+            {"substeps": self.substeps, "thrust": self.thrust, "inner": self.inner,
+             **({"gains": self.gains.to_dict()} if self.inner == "quadmpc" else {})},
+            {"vehicle": self.vehicle.to_dict(), "wind": self.wind.to_dict(),
+             "hover_rotor_speed": hover_rotor_speed(self.params, self.vehicle)},
+        )
 
     # --------------------------------------------------------------- kernel
     @property
@@ -309,9 +307,7 @@ class RotorpyPlant(Plant):
         att_d = ca.SX.sym("att_d", 3)  # quadmpc's Θ_d (held) ...
         att_d_rate = ca.SX.sym("att_d_rate", 3)  # ... and its rate (the PID's "error" derivative)
         wind = ca.SX.sym("wind", 3)
-        fc = ca.SX.sym("f_const", 3)
-        wq = ca.SX.sym("wind_q", 3)
-        kd = ca.SX.sym("drag")
+        fc, wq, kd = gust_symbols()
         x = s[0:ROTORPY_STATE_SIZE]
         pmax, nsat = s[ROTORPY_STATE_SIZE + extra], s[ROTORPY_STATE_SIZE + extra + 1]
 
