@@ -67,7 +67,6 @@ through rotorpy's ``Multirotor.step`` and this kernel and compares.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, ClassVar, Mapping, Optional
