@@ -172,7 +172,7 @@ TRACK_SPECS: Mapping[str, Spec] = MappingProxyType({
 
 
 #: ROTORPY_DEFAULTS keys that make up the rotorpy wind (:class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec` field of
-#: each); every other key is passed to :func:`~quadmpc.quadrotor.plants.make_plant` as a keyword argument.
+#: each); every other key is passed to :func:`~quadmpc.quadrotor.plant_factory.make_plant` as a keyword argument.
 _ROTORPY_WIND_FIELDS: Mapping[str, str] = MappingProxyType({
     "rotorpy_wind": "kind", "rotorpy_wind_mean": "mean", "rotorpy_gust_sigma": "sigma", "rotorpy_seed": "seed",
 })
@@ -227,7 +227,7 @@ def rotorpy_fields(owner: str, plant: str, values: Any = None, *, fixed: Sequenc
 
 
 def rotorpy_plant_kwargs(fields: Any, seed: int | None = None) -> dict[str, Any]:
-    """Keyword arguments of :func:`~quadmpc.quadrotor.plants.make_plant` for rotorpy options.
+    """Keyword arguments of :func:`~quadmpc.quadrotor.plant_factory.make_plant` for rotorpy options.
 
     Parameters
     ----------

@@ -375,7 +375,7 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     rotorpy_wind : quadmpc.quadrotor.rotorpy.wind.WindSpec, optional
         Wind of the rotorpy plant (default none).
     plant_kwargs : mapping, optional
-        Further keyword arguments of :func:`quadmpc.quadrotor.plants.make_plant`
+        Further keyword arguments of :func:`quadmpc.quadrotor.plant_factory.make_plant`
         (``rotorpy_wind``, ``rotorpy_vehicle``, ...;
         :func:`quadmpc.experiments.config.rotorpy_plant_kwargs`); not together with
         ``rotorpy_wind``.

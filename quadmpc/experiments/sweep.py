@@ -414,7 +414,7 @@ class RunSpec:
                 "preset": self.preset}
 
     def plant_kwargs(self) -> dict:
-        """The rotorpy keyword arguments of :func:`~quadmpc.quadrotor.plants.make_plant` for this run (gust seeded by
+        """The rotorpy keyword arguments of :func:`~quadmpc.quadrotor.plant_factory.make_plant` for this run (gust seeded by
         :attr:`seed`); empty for the other plants."""
         if self.plant != "rotorpy":
             return {}

@@ -10,12 +10,18 @@ vehicle
     :class:`RotorpyVehicle` (rotor, arm, drag, motor, attitude-gain values)
     and rotorpy's parameter dictionary from it.
 wind
-    :class:`WindSpec` (none / constant / rotorpy's Dryden, calibrated).
+    :class:`WindSpec` (none / constant / rotorpy's Dryden, calibrated) and
+    :class:`WindStream` (the wind a stepper flies, or a record played on it).
 plant
     :class:`RotorpyPlant`: rotorpy's ``Multirotor`` under ``cmd_ctatt``
     (or, ``inner="quadmpc"``, under quadmpc's own inner loop feeding its
     motor-speed commands) as a compiled fixed-step kernel for
     :func:`quadmpc.quadrotor.sim.simulate`.
+rotations
+    Quaternion / ZYX Euler / body-rate conversions (numpy and CasADi).
+dynamics
+    The kernel's pieces as CasADi expressions: ``Multirotor``'s ODE,
+    ``cmd_ctatt``, quadmpc's PID as a body moment, the motor mixer.
 adapter
     :class:`RotorpyController`: any quadmpc controller as a rotorpy
     controller (``update(t, state, flat_output)``) for rotorpy's
