@@ -4,6 +4,9 @@ Each plant kernel is compiled once per module (module-scoped fixtures); the
 on-disk kernel cache makes later sessions a load.
 """
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -391,3 +394,12 @@ def test_disturbance_inputs_take_real_numbers_only():
             DisturbanceInputs(**kwargs)
     assert DisturbanceInputs(f_const=[[1, 2, 3]], wind=[[0, 0, 0]], drag=[0]).f_const.dtype == float
 
+
+
+def test_the_plants_package_loads_neither_rotorpy_nor_the_solvers():
+    """plants sits below the rotorpy plant (which builds on it) and below the solvers: importing it loads
+    neither (the factory of every plant by name is quadmpc.quadrotor.plant_factory, one level up)."""
+    code = ("import sys, quadmpc.quadrotor.plants; "
+            "print([m for m in sys.modules if m.startswith(('quadmpc.quadrotor.rotorpy', 'quadmpc.quadrotor.solvers'))])")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    assert out.strip() == "[]"
