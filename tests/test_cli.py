@@ -19,7 +19,8 @@ from click.testing import CliRunner
 matplotlib.use("Agg")
 
 from quadmpc.cli import MultiValueCommand, MultiValueOption, _expand_multi_values, cli  # noqa: E402
-from quadmpc.experiments.config import SettingError, TrackSettings, load_config  # noqa: E402
+from quadmpc.experiments.config import SettingError, TrackSettings  # noqa: E402
+from quadmpc.experiments.config_file import load_config  # noqa: E402
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SUMMARY_FIELDS = (
@@ -293,13 +294,13 @@ def test_load_config_and_settings_library_errors(tmp_path):
         load_config(_write(tmp_path / "d.toml", "nope = 1\n"))
     assert err.value.key == "config" and "nope" in str(err.value)
     with pytest.raises(SettingError) as err:
-        TrackSettings(horizon=5, kmax=16)
+        TrackSettings.from_keys(horizon=5, kmax=16)
     assert err.value.key == "kmax"
     with pytest.raises(SettingError) as err:
-        TrackSettings(trajectory="spiral")
+        TrackSettings.from_keys(trajectory="spiral")
     assert err.value.key == "trajectory"
     # kmax is irrelevant to controllers without GMRES.
-    assert TrackSettings(controller="ipopt", horizon=5, kmax=40).kmax == 40
+    assert TrackSettings.from_keys(controller="ipopt", horizon=5, kmax=40).flight.kmax == 40
 
 
 # --------------------------------------------------------------- bench, compare, codegen
@@ -406,6 +407,19 @@ def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
     assert not empty.exists() or not any(empty.rglob("*.so"))
 
 
+# --------------------------------------------------------------- options shared by several commands
+def test_shared_plant_option_lists_every_plant():
+    """``--plant`` is one definition (quadmpc.cli.options.plant_option) whose choices, spelled out so that
+    ``--help`` imports no numerical code, are the library's plants; every command that flies has it."""
+    from quadmpc.cli.options import PLANT_CHOICES
+    from quadmpc.quadrotor.plants import PLANT_NAMES
+
+    assert PLANT_CHOICES == PLANT_NAMES
+    for command in ("track", "bench", "compare", "sweep"):
+        (opt,) = [p for p in cli.get_command(click.Context(cli), command).params if "--plant" in p.opts]
+        assert tuple(opt.type.choices) == PLANT_NAMES
+
+
 # --------------------------------------------------------------- the horizon range of every command
 _HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
 
@@ -413,21 +427,22 @@ _HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
 @pytest.mark.parametrize("command", _HORIZON_COMMANDS)
 def test_every_horizon_option_has_the_engine_range(command):
     # Reference: the engine's own range (quadmpc.engine.description.HORIZON_RANGE), which Ocp.horizon,
-    # BenchSettings.horizons and SweepSpec.horizon use too.
+    # BenchSettings.horizons and Scenario.horizon (track, sweep) use too.
     from quadmpc.experiments.bench import BenchSettings
     from quadmpc.cli.options import MAX_HORIZON
     from quadmpc.engine.description import HORIZON_RANGE
     from quadmpc.quadrotor.ocp import Ocp
-    from quadmpc.experiments.sweep import SweepSpec
+    from quadmpc.experiments.scenario import Scenario
+    from quadmpc.experiments.sweep_spec import SweepSpec
 
     assert (1, MAX_HORIZON) == HORIZON_RANGE == (1, 500)
     (opt,) = [p for p in cli.get_command(click.Context(cli), command).params if "--N" in p.opts]
     assert (opt.type.min, opt.type.max) == HORIZON_RANGE
     assert Ocp(horizon=500).horizon == 500
     assert BenchSettings(horizons=(5, 500), controllers=("smc",)).horizons == (5, 500)
-    assert SweepSpec(horizon=500).horizon == 500
+    assert SweepSpec(flight=Scenario(horizon=500)).flight.horizon == 500
     for bad in (lambda: Ocp(horizon=501), lambda: BenchSettings(horizons=(501,), controllers=("smc",)),
-                lambda: SweepSpec(horizon=501)):
+                lambda: Scenario(horizon=501)):
         with pytest.raises(ValueError, match=r"horizon.*500"):
             bad()
 

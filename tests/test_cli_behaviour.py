@@ -237,7 +237,7 @@ def test_compare_exits_0_when_only_expected_runs_diverge(runner, tmp_path, monke
     import quadmpc.experiments.compare
 
     def fake_fly(scenario, name, **kw):
-        bad = (name, scenario.kmax) in diverging
+        bad = (name, scenario.flight.kmax) in diverging
         return _fake_result(name, ExitStatus.DIVERGED if bad else ExitStatus.OK, scale=100.0 if bad else 1.0)
 
     monkeypatch.setattr(quadmpc.experiments.compare, "fly", fake_fly)

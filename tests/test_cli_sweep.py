@@ -96,9 +96,9 @@ def test_sweep_rejects_bad_rate_estimator_and_rotorpy_options_before_any_work(tm
 
 def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch):
     """bench and compare: the same rotorpy options as track (one definition), checked before any work, and
-    handed to the plant. Reference: quadmpc.experiments.config.rotorpy_plant_kwargs (the WindSpec of the options)."""
-    import quadmpc.experiments.bench
+    handed to the plant. Reference: quadmpc.experiments.rotorpy_options.rotorpy_plant_kwargs (the WindSpec of the options)."""
     import quadmpc.experiments.compare
+    import quadmpc.experiments.scenario
     from quadmpc.experiments.bench import BenchSettings
     from quadmpc.experiments.compare import CompareSettings
     from quadmpc.quadrotor.rotorpy.wind import WindSpec
@@ -128,7 +128,8 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
         seen["compare"] = settings
         raise Stop
 
-    monkeypatch.setattr(quadmpc.experiments.bench, "make_plant", capture_plant)
+    # The bench plant is its scenario's (Scenario.make_plant).
+    monkeypatch.setattr(quadmpc.experiments.scenario, "make_plant", capture_plant)
     monkeypatch.setattr(quadmpc.experiments.compare, "fly", capture_fly)
     wind = ["--plant", "rotorpy", "--rotorpy-wind", "dryden", "--rotorpy-wind-mean", "1", "0", "0",
             "--rotorpy-gust-sigma", "0.5", "0.5", "0.2", "--rotorpy-seed", "7"]
@@ -140,7 +141,8 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
     res = runner.invoke(cli, ["compare", *wind, "--quick", "--only", "nominal", "--out", str(tmp_path / "c2"),
                               "--no-progress"])
     assert isinstance(res.exception, Stop), res.output
-    assert seen["compare"].plant == "rotorpy" and seen["compare"].rotorpy_wind_spec() == expected
+    flight = seen["compare"].flight
+    assert flight.plant == "rotorpy" and flight.plant_kwargs()["rotorpy_wind"] == expected
     # The library settings hold every option, the defaults included.
     settings = BenchSettings(plant="rotorpy", rotorpy={"rotorpy_wind": "constant"})
     assert dict(settings.rotorpy)["rotorpy_wind_mean"] == (2.0, 0.0, 0.0)
@@ -195,10 +197,11 @@ def test_sweep_preset_is_the_presets_configuration_and_excludes_its_own_options(
     from quadmpc.quadrotor.params import VehicleParams
     from quadmpc.quadrotor.plants import make_plant
     from quadmpc.quadrotor.presets import preset_config
-    from quadmpc.experiments.sweep import SweepSpec, expand
+    from quadmpc.experiments.scenario import Scenario
+    from quadmpc.experiments.sweep_spec import SweepSpec, expand
 
-    spec = SweepSpec(controllers=("cgmres", "smc"), scenario="mass-mismatch", runs=2, plant="rotorpy",
-                     rotorpy_wind="constant", preset="offset-free")
+    spec = SweepSpec(controllers=("cgmres", "smc"), scenario="mass-mismatch", runs=2,
+                     flight=Scenario(plant="rotorpy", rotorpy={"rotorpy_wind": "constant"}, preset="offset-free"))
     runs = expand(spec)
     nominal = make_plant("rotorpy", VehicleParams(), 0.01)
     assert runs[0].controller_config() == preset_config("offset-free", nominal, name="cgmres")

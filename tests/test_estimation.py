@@ -200,19 +200,19 @@ def test_track_settings_estimator():
     from quadmpc.experiments.config import SettingError, TrackSettings
     from quadmpc.quadrotor.inner import PidGains
 
-    s = TrackSettings(controller="cgmres", compare=("smc",), estimator=True, rate=100.0, estimator_bandwidth=4.0,
+    s = TrackSettings.from_keys(controller="cgmres", compare=("smc",), estimator=True, rate=100.0, estimator_bandwidth=4.0,
                       first_interval="update")
     est = s.controller_config("cgmres").estimator
     assert est.bandwidth == 4.0 and est.lag == pytest.approx(PidGains().kd[0] / PidGains().kp[0])
     assert s.controller_config("smc").estimator is None  # a compared smc flies without it
     assert s.controller_config("cgmres").ocp().first_step == pytest.approx(0.01)
     with pytest.raises(SettingError) as info:
-        TrackSettings(controller="cgmres", estimator=True, estimator_bandwidth=4.0).validate()  # 10 Hz: ≤ 2 rad/s
+        TrackSettings.from_keys(controller="cgmres", estimator=True, estimator_bandwidth=4.0).validate()  # 10 Hz: ≤ 2 rad/s
     assert info.value.key == "estimator_bandwidth"
     for bad in (dict(estimator=True, offset_free=True), dict(controller="smc", estimator=True),
                 dict(estimator="yes"), dict(first_interval="half"), dict(estimator_bandwidth=0.0)):
         with pytest.raises(SettingError):
-            TrackSettings(**{"controller": "cgmres", **bad})
+            TrackSettings.from_keys(**{"controller": "cgmres", **bad})
 
 
 def test_estimator_for_rotorpy_knows_its_drag_and_thrust():

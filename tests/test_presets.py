@@ -76,28 +76,28 @@ def test_preset_flies_offset_free_on_the_exact_point_mass():
 
 
 def test_track_preset_builds_the_preset_config_of_the_nominal_plant():
-    """TrackSettings(preset=...) (``quadmpc track --preset``): the C/GMRES controllers get exactly
+    """TrackSettings.from_keys(preset=...) (``quadmpc track --preset``): the C/GMRES controllers get exactly
     preset_config of the nominal plant (reference: preset_config called directly; the mass error of
     mass_scale is not told to the controller), a compared smc flies at the preset's rate, and the
     settings the preset sets itself are rejected beside it, naming them."""
     from quadmpc.experiments.config import SettingError, TrackSettings
 
-    settings = TrackSettings(controller="cgmres", compare=("smc",), preset="offset-free", mass_scale=1.2)
+    settings = TrackSettings.from_keys(controller="cgmres", compare=("smc",), preset="offset-free", mass_scale=1.2)
     reference = settings.reference()
     got = settings.controller_config("cgmres", reference)
     want = preset_config("offset-free", RigidBodyPlant(outer_dt=0.01), name="cgmres", reference=reference)
     assert got == want
-    assert settings.update_period == pytest.approx(0.01, rel=1e-15)
+    assert settings.flight.update_period == pytest.approx(0.01, rel=1e-15)
     assert settings.make_plant().outer_dt == pytest.approx(0.01, rel=1e-15)
     smc = settings.controller_config("smc", reference)
     assert smc.rate == OFFSET_FREE["rate"] and smc.estimator is None
     for key, value in (("rate", 50.0), ("estimator", True), ("discretization", "rk4"), ("offset_free", True),
                        ("first_interval", "update"), ("estimator_bandwidth", 2.0)):
         with pytest.raises(SettingError, match=f"^{key}: the preset 'offset-free' sets it itself") as info:
-            TrackSettings(controller="cgmres", preset="offset-free", **{key: value})
+            TrackSettings.from_keys(controller="cgmres", preset="offset-free", **{key: value})
         assert info.value.key == key
     with pytest.raises(SettingError, match="preset"):
-        TrackSettings(preset="fast")
+        TrackSettings.from_keys(preset="fast")
 
 
 def test_track_preset_from_the_command_line(tmp_path):

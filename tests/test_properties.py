@@ -24,7 +24,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.experiments.compare import CompareSettings
-from quadmpc.experiments.config import PLANT_CONTROLLERS, TRACK_SPECS, SettingError, TrackSettings, load_config
+from quadmpc.experiments.config import TRACK_SPECS, SettingError, TrackSettings
+from quadmpc.experiments.config_file import load_config
+from quadmpc.experiments.scenario import PLANT_CONTROLLERS, Scenario
 from quadmpc.quadrotor.controller import FALLBACK_NONFINITE
 from quadmpc.quadrotor.disturbances import Disturbance, GustEvent
 from quadmpc.experiments.faults import FaultScenario, SaturationSpec, SensorFaultSpec
@@ -35,7 +37,7 @@ from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.references import Circle, CsvReference, Figure8, Helix, Hover, Lissajous, Step
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 from quadmpc.quadrotor.solvers.smc import SmcController
-from quadmpc.experiments.sweep import SweepSpec
+from quadmpc.experiments.sweep_spec import SweepSpec
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Seq, Text, Vector
 
 fast = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -115,7 +117,8 @@ SCALAR_CLASSES = [
     (Helix, ("radius", "omega", "climb_rate")),
     (SensorFaultSpec, ("kind", "start", "duration")),
     (FaultScenario, ("mass_scale", "inertia_scale", "duration", "x0_relative", "seed")),
-    (SweepSpec, ("scenario", "runs", "seed", "duration", "plant", "offset_free")),
+    (SweepSpec, ("scenario", "runs", "seed")),
+    (Scenario, ("duration", "plant", "offset_free", "estimator", "discretization", "first_interval")),
     (CompareSettings, ("duration", "plant", "quick", "wind_model")),
 ]
 VECTOR_CLASSES = [
@@ -202,7 +205,7 @@ DOCUMENTED_RANGES = [
     ("SensorFaultSpec.start", "a finite number >= 0 s"),
     ("FaultScenario.mass_scale", "a finite number > 0"),
     ("SweepSpec.runs", "an integer in [1, 1000000]"),
-    ("SweepSpec.horizon", "an integer in [1, 500]"),
+    ("Scenario.horizon", "an integer in [1, 500]"),
 ]
 _CLASSES = {c.__name__: c for c, _ in SCALAR_CLASSES + VECTOR_CLASSES}
 
@@ -250,13 +253,14 @@ def test_kmax_at_most_3n_in_every_settings_class(horizon, kmax):
     """The k_max <= 3N rule (quadmpc.engine.validation.check_kmax) reads the same everywhere."""
     rng = rf"\[1, 3N\] = \[1, {3 * horizon}\]"
     builders = [
-        ("kmax", lambda: TrackSettings(horizon=horizon, kmax=kmax)),
-        ("SweepSpec.kmax", lambda: SweepSpec(horizon=horizon, kmax=kmax)),
+        ("kmax", lambda: TrackSettings.from_keys(horizon=horizon, kmax=kmax)),
+        ("SweepSpec.flight.kmax", lambda: SweepSpec(flight=Scenario(horizon=horizon, kmax=kmax))),
         ("CgmresSettings.kmax", lambda: CgmresSettings(ocp=Ocp(horizon=horizon), kmax=kmax)),
     ]
     for name, build in builders:
         if kmax <= 3 * horizon:
-            assert build().kmax == kmax
+            built = build()
+            assert (built.kmax if isinstance(built, CgmresSettings) else built.flight.kmax) == kmax
         else:
             with pytest.raises(ValueError, match=rf"^{re.escape(name)} must be an integer in {rng}, got {kmax}"):
                 build()
@@ -281,13 +285,13 @@ def test_track_setting_inside_and_outside_its_range(key):
     @given(value=valid_values(spec))
     def check(value):
         try:
-            settings_ = TrackSettings(**base, **{field: value})
+            settings_ = TrackSettings.from_keys(**base, **{field: value})
         except SettingError as exc:  # only a cross-field rule may refuse a value in range
             # (a plant-specific controller such as se3 needs its plant: PLANT_CONTROLLERS)
             plant_rule = exc.key == "controller" and value in PLANT_CONTROLLERS
             assert exc.key in ("adaptive", "offset_free") or plant_rule, str(exc)
             return
-        stored = getattr(settings_, field)
+        stored = settings_.setting(field)
         assert stored == (tuple(value) if isinstance(value, list) else value)
 
     check()
@@ -296,7 +300,7 @@ def test_track_setting_inside_and_outside_its_range(key):
         values = [v for v in values if v is not None]
     for value in values:
         with pytest.raises(SettingError) as err:
-            TrackSettings(**base, **{field: value})
+            TrackSettings.from_keys(**base, **{field: value})
         assert err.value.key == key
         msg = str(err.value)
         ranges = [spec.describe(), _inner(spec).describe()] + ([spec.item.describe()] if isinstance(spec, Vector) else [])
@@ -500,8 +504,8 @@ def test_reset_rejects_bad_initial_state(kernels_n10, bad):
 
 def test_track_horizon_range_is_the_ocp_range():
     """TrackSettings accepts exactly the horizons Ocp accepts ([1, 500]; reference: Ocp.horizon's spec)."""
-    assert TrackSettings(horizon=500).horizon == Ocp(horizon=500).horizon == 500
+    assert TrackSettings.from_keys(horizon=500).flight.horizon == Ocp(horizon=500).horizon == 500
     with pytest.raises(SettingError, match=r"\[1, 500\]"):
-        TrackSettings(horizon=501)
+        TrackSettings.from_keys(horizon=501)
     with pytest.raises(ValueError, match=r"\[1, 500\]"):
         Ocp(horizon=501)

@@ -65,14 +65,14 @@ def test_bad_rate_is_rejected_before_any_work(rate):
     with pytest.raises(ValueError, match="rate"):
         ControllerConfig(name="cgmres", rate=rate)
     with pytest.raises(SettingError, match="rate") as info:
-        TrackSettings(controller="cgmres", rate=rate)
+        TrackSettings.from_keys(controller="cgmres", rate=rate)
     assert info.value.key == "rate"
 
 
 @pytest.mark.parametrize("rate", [30.0, 300.0, 2000.0, 1500.0])
 def test_rate_must_divide_the_inner_loop_rate(rate):
     with pytest.raises(SettingError, match="inner-loop rate") as info:
-        TrackSettings(controller="cgmres", rate=rate)
+        TrackSettings.from_keys(controller="cgmres", rate=rate)
     assert info.value.key == "rate"
     with pytest.raises(ValueError, match="whole number"):
         check_rate(rate, 1e-3)
@@ -83,8 +83,8 @@ def test_valid_rates():
     assert check_rate(1000.0, 1e-3) == 1
     assert check_rate(10.0, 1e-3) == 100
     assert update_period(100.0, 0.1) == 0.01
-    settings = TrackSettings(controller="cgmres", rate=250.0)
-    assert settings.update_period == 0.004
+    settings = TrackSettings.from_keys(controller="cgmres", rate=250.0)
+    assert settings.flight.update_period == 0.004
     assert settings.make_plant().outer_dt == 0.004  # the plant advances one update period per call
     assert settings.controller_config("cgmres").settings().dt == 0.004
 

@@ -270,7 +270,7 @@ def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
     """Reference: the definitions in compute_metrics (median error after 5 s > 0.3 m, status ok) and the
     sweep's success rule (a degraded run is not a success)."""
     from quadmpc.quadrotor.results import compute_metrics
-    from quadmpc.experiments.sweep import aggregate
+    from quadmpc.experiments.sweep_report import aggregate
 
     far = compute_metrics(_result_with_error(0.5, plant_run={"rotor_saturation_share": 0.25}))
     assert far["degraded"] is True and far["degraded_threshold_m"] == 0.3 and far["rotor_saturation_share"] == 0.25

@@ -210,7 +210,7 @@ def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
     from click.testing import CliRunner
 
     from quadmpc.cli import cli
-    from quadmpc.experiments.config import rotorpy_plant_kwargs
+    from quadmpc.experiments.rotorpy_options import rotorpy_plant_kwargs
     from quadmpc.quadrotor.params import VehicleParams
     from quadmpc.quadrotor.plants import make_plant
 

@@ -19,7 +19,7 @@ def test_track_se3_is_rotorpys_se3_loop_on_the_rotorpy_plant():
     from quadmpc.quadrotor.sim import simulate
     from quadmpc.experiments.track import fly
 
-    settings = TrackSettings(plant="rotorpy", controller="se3", duration=0.2, rotorpy_wind="constant")
+    settings = TrackSettings.from_keys(plant="rotorpy", controller="se3", duration=0.2, rotorpy_wind="constant")
     plant = settings.make_plant("se3")
     assert plant.outer_dt == plant.inner_dt == 1e-3 and plant.thrust == "projected" and plant.inner == "rotorpy"
     assert settings.make_plant("smc").outer_dt == 0.1 and settings.make_plant("smc").thrust == "norm"

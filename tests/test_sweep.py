@@ -17,21 +17,13 @@ import numpy as np
 import pytest
 
 from quadmpc.engine import native
-from quadmpc.experiments.sweep import (
-    RECORD_KEYS,
-    RunSpec,
-    SweepResult,
-    SweepSpec,
-    aggregate,
-    expand,
-    plot_rmse_distribution,
-    run_one,
-    run_seed,
-    run_sweep,
-)
+from quadmpc.experiments.scenario import Scenario
+from quadmpc.experiments.sweep import RECORD_KEYS, run_one, run_sweep
+from quadmpc.experiments.sweep_report import SweepResult, aggregate, plot_rmse_distribution
+from quadmpc.experiments.sweep_spec import RunSpec, SweepSpec, expand, run_seed
 
-SPEC = SweepSpec(controllers=("smc", "improved"), scenario="gust-storm", runs=2, seed=11, duration=6.0,
-                 horizon=5, kmax=5, plant="pointmass")
+SPEC = SweepSpec(controllers=("smc", "improved"), scenario="gust-storm", runs=2, seed=11,
+                 flight=Scenario(duration=6.0, horizon=5, kmax=5, plant="pointmass"))
 TOL = 1e-12  # m, deterministic runs
 NUMBERS = ("rmse_m", "rmse_after_5s_m", "max_error_m", "fallback_rate")
 
@@ -77,11 +69,15 @@ def test_spec_validation_names_the_field():
     with pytest.raises(ValueError, match="seed"):
         SweepSpec(seed=-1)
     with pytest.raises(ValueError, match="duration"):
-        SweepSpec(duration=-3.0)
+        SweepSpec(flight=Scenario(duration=-3.0))
     with pytest.raises(ValueError, match="kmax"):
-        SweepSpec(horizon=2, kmax=7)
+        SweepSpec(flight=Scenario(horizon=2, kmax=7))
     with pytest.raises(ValueError, match="plant"):
-        SweepSpec(plant="boat")
+        SweepSpec(flight=Scenario(plant="boat"))
+    with pytest.raises(ValueError, match="flight.dt"):
+        SweepSpec(flight=Scenario(dt=0.05))
+    with pytest.raises(ValueError, match="flight.rotorpy_seed"):
+        SweepSpec(flight=Scenario(plant="rotorpy", rotorpy={"rotorpy_seed": 3}))
     with pytest.raises(ValueError, match="workers"):
         run_sweep(SPEC, "/nonexistent-never-created", workers=0)
 
@@ -103,7 +99,7 @@ def test_failed_run_is_an_error_record(tmp_path):
     # must come back as status "error" with the message, not as an exception.
     blocker = tmp_path / "not-a-dir"
     blocker.write_text("x")
-    run = RunSpec("smc", 0, "nominal", 1, 5, 5, 1.0, "pointmass")
+    run = RunSpec("smc", 0, "nominal", 1, Scenario(horizon=5, kmax=5, duration=1.0, plant="pointmass"))
     rec = run_one(run, build_dir=blocker)
     assert tuple(rec) == RECORD_KEYS
     assert rec["status"] == "error" and rec["message"] and rec["rmse_m"] is None
@@ -141,7 +137,7 @@ def test_serial_sweep_writes_records_and_resumes(serial_sweep):
     _assert_same_records(again.records, result.records)
     # A record of another sweep in the same out_dir is refused.
     with pytest.raises(ValueError, match="different sweep"):
-        run_sweep(SweepSpec(**{**SPEC.to_dict(), "controllers": ("smc", "improved"), "seed": 12}), out,
+        run_sweep(SweepSpec.from_dict({**SPEC.to_dict(), "controllers": ("smc", "improved"), "seed": 12}), out,
                   serial=True, write=False)
 
 

@@ -7,23 +7,8 @@ from typing import Any, Mapping
 
 import click
 
-from quadmpc.cli.options import (
-    MAX_HORIZON,
-    STDOUT,
-    check_rotorpy_options,
-    rotorpy_options,
-    rotorpy_settings,
-    MultiValueCommand,
-    MultiValueOption,
-    ProgressBar,
-    default_progress,
-    one_line,
-    out_dir,
-    out_file,
-)
+from quadmpc.cli import options as opts
 from quadmpc.engine.codegen import CompilerError
-from quadmpc.experiments.config import PLANT_NAMES
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
 
 __all__ = ["bench"]
 
@@ -35,36 +20,28 @@ def _fmt(value: float | None) -> str:
     return "-" if value is None else f"{value:.1f}"
 
 
-@click.command(cls=MultiValueCommand)
-@click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, MAX_HORIZON),
-              default=(5, 10, 15), show_default=True, metavar="N...", help="Horizons to time.")
-@click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
-              help="GMRES iterations per update of the C/GMRES controllers, at most 3N.")
-@click.option("--controllers", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES),
-              default=("improved", "improved-python", "mcgmres", "ipopt"), show_default=True,
-              metavar="NAME...", help="Controllers to time (ratios need ipopt).")
+@click.command(cls=opts.MultiValueCommand)
+@opts.horizon_option("Horizons to time.", multiple=True, default=(5, 10, 15))
+@opts.kmax_option("GMRES iterations per update of the C/GMRES controllers, at most 3N.")
+@opts.controllers_option(("improved", "improved-python", "mcgmres", "ipopt"), "Controllers to time (ratios need ipopt).")
 @click.option("--duration", type=click.FloatRange(min=0, max=1e7, min_open=True), default=30.0, show_default=True,
               help="Flight time of one run, s.")
 @click.option("--repeat", type=click.IntRange(1, 1000), default=3, show_default=True,
               help="Runs per controller and N; their update times are pooled.")
-@click.option("--plant", type=click.Choice(PLANT_NAMES), default="pointmass", show_default=True,
-              help="Simulation plant.")
+@opts.plant_option("pointmass")
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
               help="Control period = shooting interval, s.")
 @click.option("--updates", type=click.IntRange(1, 10**8), default=None,
               help="Updates per run (long deadline statistics) [default: from --duration].")
 @click.option("--deadline-us", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Deadline per update, µs: report the share of updates over it.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
-              help="Write machine info and rows as JSON ('-': standard output, the table then goes to stderr).")
+@opts.json_option("Write machine info and rows as JSON ('-': standard output, the table then goes to stderr).")
 @click.option("--markdown", "markdown_path", type=click.Path(dir_okay=False), default=None,
               help="Write the table as Markdown.")
-@click.option("--out", "out_path", type=click.Path(file_okay=False), default=None,
-              help="Folder (created) for bench.json and bench.md, unless --json / --markdown name other files "
-                   "[default: none, the table is only printed].")
-@rotorpy_options
-@click.option("--progress/--no-progress", default=None,
-              help="Progress bar per run [default: on when stderr is a terminal].")
+@opts.out_option("Folder (created) for bench.json and bench.md, unless --json / --markdown name other files "
+                 "[default: none, the table is only printed].", name="out_path")
+@opts.rotorpy_options
+@opts.progress_option("Progress bar per run")
 @click.pass_context
 def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, duration: float, repeat: int,
           plant: str, dt: float, updates: int | None, deadline_us: float | None, json_path: str | None,
@@ -79,36 +56,34 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     """
     from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
 
-    check_rotorpy_options(rotorpy)
+    opts.check_rotorpy_options(rotorpy)
     if out_path is not None:
-        folder = out_dir(out_path, "bench")
+        folder = opts.out_dir(out_path, "bench")
         json_path = json_path if json_path is not None else str(folder / "bench.json")
         markdown_path = markdown_path if markdown_path is not None else str(folder / "bench.md")
-    json_file = out_file(json_path, "--json", stdout_ok=True)
-    md_file = out_file(markdown_path, "--markdown")
+    json_file = opts.out_file(json_path, "--json", stdout_ok=True)
+    md_file = opts.out_file(markdown_path, "--markdown")
     try:
         settings = BenchSettings(horizons=horizons, kmax=kmax, controllers=controllers, duration=duration,
                                  repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us,
-                                 rotorpy=rotorpy_settings(rotorpy))
+                                 rotorpy=opts.rotorpy_settings(rotorpy))
     except ValueError as exc:
         # FieldError names the field ("BenchSettings.horizons[1]"); other messages start with it.
-        field = getattr(exc, "field", str(exc).split(" ", 1)[0])
-        field = field.removeprefix("BenchSettings.").split("[", 1)[0]
-        hint = _BENCH_OPTIONS.get(field, "--" + field.replace("_", "-"))
-        raise click.BadParameter(one_line(exc), param_hint=f"'{hint}'") from None
-    to_stdout = json_file == STDOUT
+        hint = opts.settings_error_hint(exc, _BENCH_OPTIONS, "BenchSettings")
+        raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
+    to_stdout = json_file == opts.STDOUT
 
     def on_row(row: dict) -> None:
         bar.close()
         click.echo(f"{row['controller']:>16} N={row['N']:<3} median {_fmt(row['median_us'])} µs, "
                    f"p99 {_fmt(row['p99_us'])} µs, {row['n_updates']} updates, {row['status']}", err=True)
 
-    bar = ProgressBar(default_progress(progress))
+    bar = opts.ProgressBar(opts.default_progress(progress))
     ctx.call_on_close(bar.close)
     try:
         report = run_bench(settings, on_row=on_row, progress=bar.callback)
     except CompilerError as exc:
-        raise click.ClickException(one_line(exc)) from None
+        raise click.ClickException(opts.one_line(exc)) from None
     if md_file is not None:
         write_markdown(report, md_file)
     if to_stdout:

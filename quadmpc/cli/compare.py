@@ -6,45 +6,27 @@ from typing import Any
 
 import click
 
-from quadmpc.cli.options import (
-    STDOUT,
-    check_rotorpy_options,
-    rotorpy_options,
-    rotorpy_param_hint,
-    rotorpy_settings,
-    MultiValueCommand,
-    MultiValueOption,
-    ProgressBar,
-    default_progress,
-    one_line,
-    out_dir,
-    out_file,
-)
+from quadmpc.cli import options as opts
 from quadmpc.engine.codegen import CompilerError
 from quadmpc.experiments.compare import EXPERIMENT_KEYS
-from quadmpc.experiments.config import PLANT_NAMES
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES
 
 __all__ = ["compare"]
 
 
-@click.command(cls=MultiValueCommand)
-@click.option("--out", type=click.Path(file_okay=False), default=None,
-              help="Output folder [default: a new results/compare-YYYYmmdd-HHMMSS].")
+@click.command(cls=opts.MultiValueCommand)
+@opts.out_option("Output folder [default: a new results/compare-YYYYmmdd-HHMMSS].")
 @click.option("--duration", type=click.FloatRange(min=1, max=1e5), default=30.0, show_default=True,
               help="Flight time of every run, s.")
-@click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
-              help="Simulation plant.")
+@opts.plant_option()
 @click.option("--wind-model", type=click.Choice(DISTURBANCE_MODES), default="acceleration", show_default=True,
               help="How the gusts act on the plant.")
 @click.option("--quick", is_flag=True, help="Short flights (4 s, one gust) for CI and tests.")
-@click.option("--only", cls=MultiValueOption, type=click.Choice(EXPERIMENT_KEYS), default=EXPERIMENT_KEYS,
+@click.option("--only", cls=opts.MultiValueOption, type=click.Choice(EXPERIMENT_KEYS), default=EXPERIMENT_KEYS,
               show_default=True, metavar="EXPERIMENT...", help="Fly only these experiments.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
-              help="Also write compare.json to this file ('-': standard output, the tables then go to stderr).")
-@rotorpy_options
-@click.option("--progress/--no-progress", default=None,
-              help="Progress bar per run [default: on when stderr is a terminal].")
+@opts.json_option("Also write compare.json to this file ('-': standard output, the tables then go to stderr).")
+@opts.rotorpy_options
+@opts.progress_option("Progress bar per run")
 @click.pass_context
 def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wind_model: str, quick: bool,
             only: tuple, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
@@ -63,18 +45,18 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     """
     from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
 
-    check_rotorpy_options(rotorpy)
-    out_path = out_dir(out, "compare")
-    json_file = out_file(json_path, "--json", stdout_ok=True)
+    opts.check_rotorpy_options(rotorpy)
+    out_path = opts.out_dir(out, "compare")
+    json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     try:
         settings = CompareSettings(duration=duration, plant=plant, quick=quick, wind_model=wind_model,
-                                   experiments=only, rotorpy=rotorpy_settings(rotorpy))
+                                   experiments=only, rotorpy=opts.rotorpy_settings(rotorpy))
     except ValueError as exc:
-        hint = rotorpy_param_hint(str(exc)) or ("'--plant'" if str(exc).startswith("plant") else "'--duration'")
-        raise click.BadParameter(one_line(exc), param_hint=hint) from None
-    to_stdout = json_file == STDOUT
+        hint = opts.rotorpy_param_hint(str(exc)) or ("'--plant'" if str(exc).startswith("plant") else "'--duration'")
+        raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
+    to_stdout = json_file == opts.STDOUT
 
-    bar = ProgressBar(default_progress(progress))
+    bar = opts.ProgressBar(opts.default_progress(progress))
     ctx.call_on_close(bar.close)
 
     def on_run(exp: Any, run: Any, result: Any) -> None:
@@ -84,11 +66,11 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     try:
         report = run_compare(settings, on_run=on_run, progress=bar.callback)
     except CompilerError as exc:
-        raise click.ClickException(one_line(exc)) from None
+        raise click.ClickException(opts.one_line(exc)) from None
     try:
         write_compare(report, out_path, json_path=None if to_stdout else json_file)
     except OSError as exc:
-        raise click.ClickException(f"cannot write the report: {one_line(exc)}; nothing written") from None
+        raise click.ClickException(f"cannot write the report: {opts.one_line(exc)}; nothing written") from None
     if to_stdout:
         click.echo(compare_json(report), nl=False)
     for exp in report.experiments:

@@ -87,7 +87,8 @@ def merge_config(ctx: click.Context, options: dict[str, Any], config_path: str |
     click.BadParameter
         Naming ``--config`` or the key in the file.
     """
-    from quadmpc.experiments.config import SettingError, load_config
+    from quadmpc.experiments.config import SettingError
+    from quadmpc.experiments.config_file import load_config
 
     extras: dict[str, Any] = {}
     explicit: set = set()

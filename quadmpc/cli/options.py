@@ -21,7 +21,7 @@ import logging
 import re
 import sys
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import click
 
@@ -36,11 +36,19 @@ __all__ = [
     "one_line",
     "out_dir",
     "out_file",
+    "out_option",
     "check_rotorpy_options",
+    "controllers_option",
     "estimator_options",
+    "horizon_option",
+    "json_option",
+    "kmax_option",
+    "plant_option",
+    "progress_option",
     "rotorpy_options",
     "rotorpy_param_hint",
     "rotorpy_settings",
+    "settings_error_hint",
     "timestamped",
 ]
 
@@ -391,3 +399,76 @@ def estimator_options(command: Any) -> Any:
     for opt in reversed(opts):
         command = opt(command)
     return command
+
+
+# ------------------------------------------------------------ options of several commands
+# One definition of each option that several commands declare; the help text
+# that differs between commands is an argument.
+#: Valid ``--plant`` values (quadmpc.quadrotor.plants.PLANT_NAMES, checked equal by tests/test_cli.py;
+#: spelled out so that ``--help`` imports no numerical code).
+PLANT_CHOICES = ("rigid", "pointmass", "rotorpy")
+
+
+def plant_option(default: str = "rigid", help: str = "Simulation plant.") -> Any:
+    """``--plant`` (track, bench, compare, sweep)."""
+    return click.option("--plant", type=click.Choice(PLANT_CHOICES), default=default, show_default=True, help=help)
+
+
+def horizon_option(help: str, *, multiple: bool = False, default: Any = 10) -> Any:
+    """``--N``: one horizon (``horizon``: track, sweep) or several (``horizons``: bench), in [1, MAX_HORIZON]."""
+    if multiple:
+        return click.option("--N", "horizons", cls=MultiValueOption, type=click.IntRange(1, MAX_HORIZON),
+                            default=default, show_default=True, metavar="N...", help=help)
+    return click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=default, show_default=True,
+                        help=help)
+
+
+def kmax_option(help: str) -> Any:
+    """``--kmax``: GMRES iterations per update (track, bench, sweep)."""
+    return click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True, help=help)
+
+
+def controllers_option(default: Sequence[str], help: str) -> Any:
+    """``--controllers NAME...`` (bench, sweep): registry controllers.
+
+    The choices are :data:`quadmpc.quadrotor.controllers.CONTROLLER_NAMES`
+    (imported when the command module is).
+    """
+    from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
+
+    return click.option("--controllers", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES),
+                        default=tuple(default), show_default=True, metavar="NAME...", help=help)
+
+
+def out_option(help: str, name: str = "out") -> Any:
+    """``--out``: an output folder (track, bench, compare, sweep), checked by :func:`out_dir`."""
+    return click.option("--out", name, type=click.Path(file_okay=False), default=None, help=help)
+
+
+def json_option(help: str) -> Any:
+    """``--json``: a JSON output file or ``-`` for standard output (track, bench, compare, sweep)."""
+    return click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+                        help=help)
+
+
+def progress_option(what: str) -> Any:
+    """``--progress/--no-progress`` (default: whether stderr is a terminal, :func:`default_progress`)."""
+    return click.option("--progress/--no-progress", default=None,
+                        help=f"{what} [default: on when stderr is a terminal].")
+
+
+def settings_error_hint(exc: BaseException, options: Mapping[str, str], owner: str) -> str:
+    """The option (``"'--N'"``) named by a settings error of ``owner`` (``"SweepSpec"``).
+
+    The field is the error's ``field`` (a :class:`~quadmpc.engine.validation.FieldError`)
+    or the message's first word (``SweepSpec.flight.kmax must ...``); its last
+    component is mapped through ``options`` (field -> option), else spelled
+    ``--<field>``. A rotorpy field names its own option.
+    """
+    text = str(exc)
+    rotorpy = rotorpy_param_hint(text)
+    if rotorpy is not None:
+        return rotorpy
+    field = getattr(exc, "field", None) or text.split(" ", 1)[0].rstrip(":")
+    field = field.split("[", 1)[0].removeprefix(f"{owner}.").removeprefix("flight.").removeprefix("Scenario.")
+    return "'" + options.get(field, "--" + field.replace("_", "-")) + "'"

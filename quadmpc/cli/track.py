@@ -7,31 +7,15 @@ paths and every setting before anything is built, and prints the table.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import click
 from click.core import ParameterSource
 
+from quadmpc.cli import options as opts
 from quadmpc.cli.configfile import merge_config
-from quadmpc.cli.options import (
-    MAX_HORIZON,
-    STDOUT,
-    check_rotorpy_options,
-    estimator_options,
-    preset_option,
-    rotorpy_options,
-    rotorpy_settings,
-    MultiValueCommand,
-    MultiValueOption,
-    ProgressBar,
-    default_progress,
-    one_line,
-    out_dir,
-    out_file,
-)
 from quadmpc.engine.codegen import CompilerError
-from quadmpc.experiments.config import PLANT_NAMES, TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
+from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
 from quadmpc.quadrotor.references import REFERENCE_NAMES
 
@@ -48,26 +32,23 @@ def _option_of(key: str) -> str:
     return _SETTING_OPTIONS.get(key, "--" + key.replace("_", "-"))
 
 
-@click.command(cls=MultiValueCommand)
+@click.command(cls=opts.MultiValueCommand)
 @click.option("--trajectory", type=click.Choice(REFERENCE_NAMES), default="lissajous", show_default=True,
               help="Reference trajectory (lissajous is the paper's).")
 @click.option("--reference-csv", type=click.Path(exists=True, dir_okay=False, readable=True), default=None,
               help="Track a CSV of timed waypoints instead (columns t, x, y, z[, yaw]).")
 @click.option("--controller", type=click.Choice(TRACK_CONTROLLER_NAMES), default="improved", show_default=True,
               help="Controller to fly (se3: rotorpy's SE3 geometric controller at 1 kHz, --plant rotorpy only).")
-@click.option("--plant", type=click.Choice(PLANT_NAMES), default="rigid", show_default=True,
-              help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
-                   "(needs pip install 'quadmpc[rotorpy]').")
-@click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True,
-              help="Prediction horizon N (shooting intervals).")
-@click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True,
-              help="GMRES iterations per update (the paper's d_max), at most 3N.")
+@opts.plant_option(help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
+                        "(needs pip install 'quadmpc[rotorpy]').")
+@opts.horizon_option("Prediction horizon N (shooting intervals).")
+@opts.kmax_option("GMRES iterations per update (the paper's d_max), at most 3N.")
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0,
               show_default=True, help="Flight time, s.")
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
               help="Shooting interval δ of the prediction (and the update period without --rate), s.")
-@estimator_options
-@preset_option
+@opts.estimator_options
+@opts.preset_option
 @click.option("--jvp", type=click.Choice(("fd", "ad")), default=None,
               help="F_U·v products: forward difference or exact AD [default: the controller's own, fd].")
 @click.option("--lyapunov", type=click.Choice(("strict", "ball", "off")), default=None,
@@ -82,22 +63,19 @@ def _option_of(key: str) -> str:
               show_default=True, help="Plant mass / model mass (parameter mismatch).")
 @click.option("--inertia-scale", type=click.FloatRange(min=0, max=100, min_open=True), default=1.0,
               show_default=True, help="Plant inertia / model inertia (parameter mismatch).")
-@click.option("--x0", cls=MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
+@click.option("--x0", cls=opts.MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
               metavar="X Y Z", help="Initial position, m (at rest, level).")
-@rotorpy_options
-@click.option("--compare", cls=MultiValueOption, type=click.Choice(TRACK_CONTROLLER_NAMES), default=(),
+@opts.rotorpy_options
+@click.option("--compare", cls=opts.MultiValueOption, type=click.Choice(TRACK_CONTROLLER_NAMES), default=(),
               metavar="NAME...", help="Further controllers flown on the same scenario, drawn in the same figures.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
               default=None, help="TOML file with any of these settings; command-line options override it.")
-@click.option("--out", type=click.Path(file_okay=False), default=None,
-              help="Output folder [default: a new results/track-YYYYmmdd-HHMMSS].")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
-              help="Also write the summary (SPEC §9 metrics) to this JSON file ('-': standard output, "
-                   "the table then goes to stderr).")
+@opts.out_option("Output folder [default: a new results/track-YYYYmmdd-HHMMSS].")
+@opts.json_option("Also write the summary (SPEC §9 metrics) to this JSON file ('-': standard output, "
+                  "the table then goes to stderr).")
 @click.option("--animate/--no-animate", default=False, show_default=True,
               help="Write trajectory.gif, an animation of the 3-D flight.")
-@click.option("--progress/--no-progress", default=None,
-              help="Progress bar while flying [default: on when stderr is a terminal].")
+@opts.progress_option("Progress bar while flying")
 @click.pass_context
 def track(ctx: click.Context, **options: Any) -> None:
     """Fly one closed-loop scenario and write its results and figures.
@@ -121,14 +99,14 @@ def track(ctx: click.Context, **options: Any) -> None:
         raise click.UsageError("--trajectory and --reference-csv are mutually exclusive")
     if len(options["x0"]) != 3:
         raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options['x0'])}", param_hint="'--x0'")
-    check_rotorpy_options(options)
-    out = out_dir(options["out"], "track")
-    json_path = out_file(options["json_path"], "--json", stdout_ok=True)
+    opts.check_rotorpy_options(options)
+    out = opts.out_dir(options["out"], "track")
+    json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
     try:
-        settings = TrackSettings(
+        settings = TrackSettings.from_keys(
             trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
             reference_csv=options["reference_csv"], controller=options["controller"],
-            compare=tuple(options["compare"]), plant=options["plant"], horizon=options["horizon"],
+            compare=tuple(options["compare"]), plant=options["plant"], N=options["horizon"],
             kmax=options["kmax"], duration=options["duration"], dt=options["dt"], rate=options["rate"],
             discretization=options["discretization"], jvp=options["jvp"], lyapunov=options["lyapunov"],
             adaptive=options["adaptive"], offset_free=options["offset_free"], wind=options["wind"],
@@ -136,27 +114,27 @@ def track(ctx: click.Context, **options: Any) -> None:
             first_interval=options["first_interval"], preset=options["preset"],
             wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
-            **rotorpy_settings(options),
+            **opts.rotorpy_settings(options),
         )
         reference = settings.validate()
         preflight(settings, reference)
     except SettingError as exc:
         raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
 
-    to_stdout = json_path == STDOUT
-    bar = ProgressBar(default_progress(options["progress"]))
+    to_stdout = json_path == opts.STDOUT
+    bar = opts.ProgressBar(opts.default_progress(options["progress"]))
     ctx.call_on_close(bar.close)
 
     def on_start(name: str) -> None:
         bar.description = name
-        click.echo(f"flying {run_label(settings, name)} on the {settings.plant} plant, "
-                   f"{settings.duration:g} s ...", err=True)
+        click.echo(f"flying {run_label(settings, name)} on the {settings.flight.plant} plant, "
+                   f"{settings.flight.duration:g} s ...", err=True)
 
     try:
         run = run_track(settings, reference=reference, on_start=on_start, on_done=lambda *_: bar.close(),
                         progress=bar.callback)
     except CompilerError as exc:
-        raise click.ClickException(one_line(exc)) from None
+        raise click.ClickException(opts.one_line(exc)) from None
     except SettingError as exc:
         raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
     if run.interrupted is not None:
@@ -165,7 +143,7 @@ def track(ctx: click.Context, **options: Any) -> None:
         ctx.exit(130)
 
     summary = track_summary(run, out)
-    anim_bar = ProgressBar(default_progress(options["progress"]), unit="frame")
+    anim_bar = opts.ProgressBar(opts.default_progress(options["progress"]), unit="frame")
     anim_bar.description = "animation"
     ctx.call_on_close(anim_bar.close)
     try:
@@ -173,7 +151,7 @@ def track(ctx: click.Context, **options: Any) -> None:
                     json_path=None if to_stdout else json_path, animate_progress=anim_bar.callback)
     except OSError as exc:
         # Nothing of the run was written: the staged folder is discarded.
-        raise click.ClickException(f"cannot write the results: {one_line(exc)}; nothing written") from None
+        raise click.ClickException(f"cannot write the results: {opts.one_line(exc)}; nothing written") from None
     anim_bar.close()
     if to_stdout:
         from quadmpc.experiments.track import summary_json

@@ -29,20 +29,15 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from quadmpc.experiments.config import (
-    CGMRES_CONTROLLERS,
-    PLANT_NAMES,
-    describe_rotorpy,
-    make_plant,
-    rotorpy_fields,
-    rotorpy_plant_kwargs,
-)
+from quadmpc.experiments.rotorpy_options import describe_rotorpy, rotorpy_fields
+from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, build_controller
+from quadmpc.quadrotor.plants import PLANT_NAMES
 from quadmpc.quadrotor.plants.factory import require_plant
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
 from quadmpc.engine.description import HORIZON_RANGE
 from quadmpc.engine.io import atomic_write_text
 from quadmpc.engine.validation import Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
-from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
+from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
 from quadmpc.quadrotor.sim import simulate
@@ -136,9 +131,8 @@ class BenchSettings:
         default None; > 0.
     rotorpy : mapping or sequence of (key, value) pairs
         Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
-        valid values of the ``rotorpy_*`` fields of
-        :class:`quadmpc.experiments.config.TrackSettings`
-        (:func:`quadmpc.experiments.config.rotorpy_fields`), default none given (no
+        valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
+        (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no
         wind, issue 10's vehicle); a non-default value needs ``plant =
         "rotorpy"``. Stored as (key, value) pairs of every option.
     """
@@ -179,6 +173,14 @@ class BenchSettings:
     def flight_time(self) -> float:
         """Duration of one run, s."""
         return self.updates * self.dt if self.updates is not None else float(self.duration)
+
+    def scenario(self, horizon: int) -> Scenario:
+        """The :class:`~quadmpc.experiments.scenario.Scenario` of the runs with horizon N = ``horizon``.
+
+        Its duration is left open (None): the bench's flight time
+        (:attr:`flight_time`) may exceed a scenario's range.
+        """
+        return Scenario(plant=self.plant, horizon=horizon, kmax=self.kmax, dt=self.dt, rotorpy=self.rotorpy)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable settings."""
@@ -287,9 +289,7 @@ def _finite_or_none(value: float) -> float | None:
 def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progress: Any) -> SimResult:
     """One closed-loop lissajous flight with a freshly built controller."""
     reference = Lissajous()
-    config = ControllerConfig(name=name, horizon=horizon, kmax=settings.kmax, dt=settings.dt,
-                              reference=reference, params=VehicleParams())
-    controller = make_controller(config)
+    controller = build_controller(settings.scenario(horizon), name, reference)
     result = simulate(controller, reference, plant, settings.flight_time,
                       x0=DEFAULT_X0, progress=progress)
     if result.status is ExitStatus.INTERRUPTED:
@@ -359,7 +359,7 @@ def run_bench(
     """
     machine = machine_info()
     # One compiled plant for every run (its buffers are reused run after run).
-    plant = make_plant(settings.plant, VehicleParams(), settings.dt, **rotorpy_plant_kwargs(settings.rotorpy)).compile()
+    plant = settings.scenario(min(settings.horizons)).make_plant().compile()
     rows: list[dict[str, Any]] = []
     for horizon in settings.horizons:
         for name in settings.controllers:

@@ -34,7 +34,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
-from quadmpc.experiments.config import PLANT_NAMES, TrackSettings, describe_rotorpy, rotorpy_fields
+from quadmpc.experiments.config import TrackSettings
+from quadmpc.experiments.rotorpy_options import describe_rotorpy, rotorpy_fields
+from quadmpc.experiments.scenario import Scenario
+from quadmpc.quadrotor.plants import PLANT_NAMES
 from quadmpc.quadrotor.plants.factory import require_plant
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
@@ -183,8 +186,8 @@ class CompareSettings:
         Keys of :data:`EXPERIMENTS` to fly, default all.
     rotorpy : mapping or sequence of (key, value) pairs
         Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
-        valid values of the ``rotorpy_*`` fields of :class:`TrackSettings`
-        (:func:`quadmpc.experiments.config.rotorpy_fields`), default none given (no wind,
+        valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
+        (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no wind,
         issue 10's vehicle); a non-default value needs ``plant = "rotorpy"``.
         Every run flies the same rotorpy wind (the paper's gusts act on top of
         it). Stored as (key, value) pairs of every option.
@@ -297,11 +300,10 @@ def run_compare(
                                   mode=settings.wind_model)
         runs: dict[str, SimResult] = {}
         for run in exp.runs:
-            scenario = TrackSettings(
-                controller=run.controller, plant=settings.plant, horizon=run.horizon, kmax=run.kmax,
-                duration=settings.flight_time, wind=exp.wind, wind_model=settings.wind_model,
-                **dict(settings.rotorpy),
-            )
+            flight = Scenario(plant=settings.plant, horizon=run.horizon, kmax=run.kmax,
+                              duration=settings.flight_time, rotorpy=settings.rotorpy)
+            scenario = TrackSettings(controller=run.controller, wind=exp.wind, wind_model=settings.wind_model,
+                                     flight=flight)
             result = fly(scenario, run.controller, disturbance=disturbance, progress=progress)
             if result.status is ExitStatus.INTERRUPTED:
                 raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole comparison

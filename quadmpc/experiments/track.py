@@ -22,7 +22,8 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, Union
 
-from quadmpc.experiments.config import CGMRES_CONTROLLERS, PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES, TrackSettings
+from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, TrackSettings
+from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, PLANT_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.quadrotor.references import Reference
@@ -94,7 +95,7 @@ def fly(
         controller,
         reference,
         settings.make_plant(name),
-        settings.duration,
+        settings.flight.duration,
         x0=settings.initial_state(),
         disturbance=disturbance if disturbance is not None else settings.disturbance(),
         progress=progress,
@@ -134,8 +135,8 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     key = "reference_csv" if settings.reference_csv is not None else "trajectory"
     source = f"the reference {settings.reference_csv}" if settings.reference_csv is not None else (
         f"the {settings.trajectory} reference")
-    period = settings.update_period
-    K = max(int(math.ceil(settings.duration / period - 1e-9)), 1)
+    period = settings.flight.update_period
+    K = max(int(math.ceil(settings.flight.duration / period - 1e-9)), 1)
     times = period * np.arange(K + 1)
     with np.errstate(all="ignore"):
         try:
@@ -178,10 +179,10 @@ def run_label(settings: TrackSettings, name: str) -> str:
     """``improved (N=10, kmax=5)``: the controller with only the settings that apply to it."""
     if name in CGMRES_CONTROLLERS:
         horizon = "adaptive N from " if settings.adaptive and name != "mcgmres" else "N="
-        return f"{name} ({horizon}{settings.horizon}, kmax={settings.kmax})"
+        return f"{name} ({horizon}{settings.flight.horizon}, kmax={settings.flight.kmax})"
     if name == "se3":
         return "se3 (rotorpy's SE3Control, 1 kHz)"
-    return name if name == "smc" else f"{name} (N={settings.horizon})"
+    return name if name == "smc" else f"{name} (N={settings.flight.horizon})"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -285,7 +286,7 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
 def scenario_title(settings: TrackSettings) -> str:
     """A short description of the scenario for figure titles: ``lissajous, rigid plant, 30 s``."""
     reference = (Path(settings.reference_csv).name if settings.reference_csv is not None else settings.trajectory)
-    parts = [reference, f"{settings.plant} plant", f"{settings.duration:g} s"]
+    parts = [reference, f"{settings.flight.plant} plant", f"{settings.flight.duration:g} s"]
     if settings.wind != "none":
         parts.append(f"{settings.wind} gusts")
     if settings.mass_scale != 1.0 or settings.inertia_scale != 1.0:

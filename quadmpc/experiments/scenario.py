@@ -1,0 +1,301 @@
+"""One closed-loop scenario, and the one way from a scenario to a controller.
+
+:class:`Scenario` holds what ``track``, ``compare``, ``bench`` and ``sweep``
+share about a flight: the plant (and its rotorpy options), the NMPC's
+horizon and iterations, the flight time, the shooting interval, the update
+rate, the prediction model and the offset-free options (or a preset).
+:class:`~quadmpc.experiments.config.TrackSettings` and the sweep's
+:class:`~quadmpc.experiments.sweep_spec.SweepSpec` / ``RunSpec`` hold one.
+
+:func:`controller_config` is the one function from a scenario and a
+controller name to the controller's configuration, :func:`build_controller`
+to the controller itself. The controller knows the *nominal* vehicle only:
+its model, its Kalman filter (the plant's lag, drag and thrust limit) and a
+preset's model drag all come from :meth:`Scenario.make_plant` of the nominal
+parameters, whatever vehicle the plant flies (a mass-mismatch run, ``track
+--mass-scale``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Optional
+
+from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, check_fields
+from quadmpc.experiments.rotorpy_options import rotorpy_fields, rotorpy_plant_kwargs
+from quadmpc.quadrotor.controllers import FIRST_INTERVALS, ControllerConfig, check_rate, make_controller, update_period
+from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PLANT_NAMES, PointMassPlant, RigidBodyPlant, make_plant
+from quadmpc.quadrotor.plants.factory import require_plant
+from quadmpc.quadrotor.presets import PRESET_NAMES, PRESET_SETS, preset_config, preset_fields
+from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+
+__all__ = [
+    "ADAPTIVE_CONTROLLERS",
+    "CGMRES_CONTROLLERS",
+    "PLANT_CONTROLLERS",
+    "Scenario",
+    "build_controller",
+    "controller_config",
+]
+
+#: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies, and the
+#: offset-free options and presets are theirs (ipopt and smc fly without them).
+CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
+#: Controllers that accept the adaptive horizon.
+ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
+#: Controllers outside the registry, each with the one plant it flies on: ``se3`` is rotorpy's own SE3
+#: geometric controller (``SE3Control``, default gains) at the plant's inner rate (1 kHz) with rotorpy's
+#: attitude loop (:class:`quadmpc.quadrotor.rotorpy.adapter.RotorpySE3`; issue 10's comparison row).
+PLANT_CONTROLLERS: Mapping[str, str] = MappingProxyType({"se3": "rotorpy"})
+
+# Inner-loop step (s) of each plant: the update rate must divide its rate.
+_PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt,
+                   "rotorpy": RotorpyPlant.inner_dt}
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (library messages may be long)."""
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The flight conditions and NMPC options shared by every command.
+
+    Parameters
+    ----------
+    plant : {"rigid", "pointmass", "rotorpy"}, default "rigid"
+        Simulation plant; ``"rotorpy"`` needs the ``rotorpy`` extra (a
+        ValueError saying how to install it otherwise).
+    horizon : int, default 10
+        N of the NMPC controllers, in [1, 500] (the engine's range).
+    kmax : int, default 5
+        GMRES iterations per update (d_max), >= 1 (the owners bound it by 3N
+        where a C/GMRES controller flies).
+    duration : float or None, default None
+        Flight time, s, in (0, 1e6]; None = the owner's default (``track``:
+        30 s, ``sweep``: the fault scenario's).
+    dt : float, default 0.1
+        Shooting interval δ, s, in (0, 10]; also the update period when
+        ``rate`` is None.
+    rate : float or None, default None
+        Update rate 1/Δt, Hz, apart from δ (e.g. 100); None = 1/δ. Valid: not
+        slower than δ (1/rate ≤ δ) and dividing the plant's inner-loop rate
+        (1 kHz) into a whole number of steps.
+    discretization : {"euler", "rk4"}, default "euler"
+        Prediction model of the NMPC controllers.
+    first_interval : {"step", "update"}, default "step"
+        First prediction interval δ or the update period
+        (:attr:`~quadmpc.quadrotor.controllers.ControllerConfig.first_interval`).
+    offset_free : bool, default False
+        The one-step offset-free estimate (C/GMRES controllers; not with ``estimator``).
+    estimator : bool, default False
+        Offset-free prediction through the [p, v, d] Kalman filter of
+        :mod:`quadmpc.quadrotor.estimation` that knows the *nominal* plant's
+        inner-loop lag, drag and thrust limit
+        (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`), for the
+        C/GMRES controllers; not with ``offset_free``.
+    estimator_bandwidth : float, default 1.5
+        ω_d of the filter's disturbance estimate, rad/s, in (0, 1e4] here and
+        (0, 0.2/Δt] for the filter (2 rad/s at 10 Hz).
+    preset : str or None, default None
+        A named configuration of :mod:`quadmpc.quadrotor.presets`
+        (``"offset-free"``: 100 Hz, RK4, first interval Δt, retuned Q, the
+        Kalman filter at 4 rad/s, the plant's linear drag in the model) for
+        the C/GMRES controllers, built from the nominal plant; ipopt and smc
+        fly at its rate. The settings it sets itself
+        (:data:`~quadmpc.quadrotor.presets.PRESET_SETS`) must keep their defaults.
+    rotorpy : mapping or sequence of (key, value) pairs, default none given
+        Options of the rotorpy plant (:data:`~quadmpc.experiments.rotorpy_options.ROTORPY_DEFAULTS`:
+        wind, gusts, vehicle, gust seed, inner loop; valid values
+        :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`); a
+        non-default value needs ``plant = "rotorpy"``. Stored as (key, value)
+        pairs of every option.
+
+    Raises
+    ------
+    ValueError
+        A :class:`~quadmpc.engine.validation.FieldError` naming
+        ``Scenario.<field>`` and its valid range.
+    """
+
+    plant: str = "rigid"
+    horizon: int = 10
+    kmax: int = 5
+    duration: Optional[float] = None
+    dt: float = 0.1
+    rate: Optional[float] = None
+    discretization: str = "euler"
+    first_interval: str = "step"
+    offset_free: bool = False
+    estimator: bool = False
+    estimator_bandwidth: float = 1.5
+    preset: Optional[str] = None
+    rotorpy: Any = ()
+
+    #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "plant": OneOf(PLANT_NAMES),
+        "horizon": Int(lo=HORIZON_RANGE[0], hi=HORIZON_RANGE[1]),
+        "kmax": Int(lo=1),
+        "duration": OrNone(Real(lo=0.0, hi=1e6, lo_open=True, unit="s")),
+        "dt": Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
+        "rate": OrNone(Real(lo=0.0, lo_open=True, unit="Hz")),
+        "discretization": OneOf(("euler", "rk4")),
+        "first_interval": OneOf(FIRST_INTERVALS),
+        "offset_free": Flag(),
+        "estimator": Flag(),
+        "estimator_bandwidth": Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s"),
+        "preset": OrNone(OneOf(PRESET_NAMES)),
+    })
+
+    def __post_init__(self) -> None:
+        check_fields(self, **self.FIELD_SPECS)
+        object.__setattr__(self, "rotorpy", rotorpy_fields("Scenario", self.plant, self.rotorpy))
+        if self.preset is not None:
+            for key, default in PRESET_SETS.items():
+                if getattr(self, key) != default:
+                    raise FieldError(f"Scenario.{key}", f"Scenario.{key}: the preset {self.preset!r} sets it "
+                                                        f"itself (leave it at {default!r}), got {getattr(self, key)!r}")
+        if self.rate is not None:
+            try:
+                update_period(self.rate, self.dt)
+                check_rate(self.rate, _PLANT_INNER_DT.get(self.plant, RigidBodyPlant.inner_dt))
+            except ValueError as exc:
+                raise FieldError("Scenario.rate", f"Scenario.rate: {_one_line(exc)}") from None
+        if self.estimator and self.offset_free:
+            raise FieldError("Scenario.estimator", "Scenario.estimator: estimator and offset_free are two "
+                                                   "estimators of the same bias: choose one")
+        try:
+            require_plant(self.plant)
+        except ImportError as exc:  # quadmpc.quadrotor.rotorpy.RotorpyMissing: one line saying how to install it
+            raise FieldError("Scenario.plant", f"Scenario.plant: {exc}") from None
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def update_rate(self) -> float | None:
+        """The update rate in Hz: ``rate``, the preset's with ``preset``, or None (1/dt)."""
+        return preset_fields(self.preset)["rate"] if self.preset is not None else self.rate
+
+    @property
+    def update_period(self) -> float:
+        """The update period Δt in s (the plant's outer period): 1/rate (the preset's rate), or δ = dt."""
+        rate = self.update_rate
+        return self.dt if rate is None else 1.0 / rate
+
+    def rotorpy_option(self, key: str) -> Any:
+        """The value of the rotorpy option ``key`` (a ``rotorpy_*`` key)."""
+        return dict(self.rotorpy)[key]
+
+    def plant_kwargs(self, seed: int | None = None) -> dict[str, Any]:
+        """The rotorpy keyword arguments of :func:`~quadmpc.quadrotor.plants.make_plant` (empty for other plants).
+
+        ``seed`` replaces the gust seed (a sweep run's seed).
+        """
+        if self.plant != "rotorpy":
+            return {}
+        return rotorpy_plant_kwargs(self.rotorpy, seed=seed)
+
+    def make_plant(self, params: VehicleParams | None = None, *, controller: str | None = None,
+                   seed: int | None = None) -> Any:
+        """The plant settings (not compiled) of the scenario.
+
+        Parameters
+        ----------
+        params : VehicleParams, optional
+            The vehicle that flies; default the nominal one (the controller's knowledge).
+        controller : str, optional
+            For ``"se3"`` (:data:`PLANT_CONTROLLERS`) the rotorpy plant updates at
+            its inner rate (``outer_dt = inner_dt``, 1 ms) with the thrust projected
+            on the body z axis at every step (rotorpy's SE3 + ``cmd_ctatt`` loop);
+            otherwise the plant of the update period.
+        seed : int, optional
+            Seed of the rotorpy Dryden gust instead of the scenario's.
+        """
+        params = VehicleParams() if params is None else params
+        plant = make_plant(self.plant, params, self.update_period, **self.plant_kwargs(seed))
+        if controller in PLANT_CONTROLLERS:
+            plant = dataclasses.replace(plant, outer_dt=plant.inner_dt, thrust="projected")
+        return plant
+
+
+# ------------------------------------------------------------------ scenario -> controller
+def controller_config(scenario: Scenario, name: str, reference: Any = None, *, jvp: str | None = None,
+                      lyapunov: str | None = None, adaptive: bool = False) -> ControllerConfig:
+    """The registry configuration of controller ``name`` on ``scenario``.
+
+    The model is the nominal vehicle. The offset-free options and the preset
+    apply to the C/GMRES controllers only (ipopt and smc fly without them, at
+    the same update rate); the adaptive horizon to
+    :data:`ADAPTIVE_CONTROLLERS`. The estimator, and a preset's filter and model
+    drag, come from the *nominal* plant (``scenario.make_plant()``): the
+    controller is not told the true vehicle's mass.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    name : str
+        A registry controller (:data:`quadmpc.quadrotor.controllers.CONTROLLER_NAMES`).
+    reference : Reference, optional
+        The reference; default the configuration's (the paper's lissajous).
+    jvp, lyapunov : str or None
+        F_U v products and contraction-check rule; None = the controller's own.
+    adaptive : bool
+        Adaptive horizon (for :data:`ADAPTIVE_CONTROLLERS`; the others fly with N fixed).
+
+    Raises
+    ------
+    ValueError
+        For a controller outside the registry, or an invalid combination
+        (from :class:`~quadmpc.quadrotor.controllers.ControllerConfig`).
+    """
+    if name in PLANT_CONTROLLERS:
+        raise ValueError(f"controller {name} is not a registry controller (no ControllerConfig); "
+                         "use build_controller")
+    cgmres = name in CGMRES_CONTROLLERS
+    common: dict[str, Any] = dict(name=name, horizon=scenario.horizon, kmax=scenario.kmax, dt=scenario.dt,
+                                  params=VehicleParams(), jvp=jvp, lyapunov=lyapunov,
+                                  adaptive=adaptive and name in ADAPTIVE_CONTROLLERS)
+    if reference is not None:
+        common["reference"] = reference
+    if scenario.preset is not None and cgmres:
+        return preset_config(scenario.preset, scenario.make_plant(), **common)
+    estimator = (estimator_for_plant(scenario.make_plant(), scenario.estimator_bandwidth)
+                 if scenario.estimator and cgmres else None)
+    return ControllerConfig(**common, rate=scenario.update_rate, discretization=scenario.discretization,
+                            offset_free=scenario.offset_free and cgmres, first_interval=scenario.first_interval,
+                            estimator=estimator)
+
+
+def build_controller(scenario: Scenario, name: str, reference: Any = None, *, build_dir: Any = None,
+                     **options: Any) -> Any:
+    """The controller object of ``name`` on ``scenario``, ready for :func:`quadmpc.quadrotor.sim.simulate`.
+
+    Registry controllers through :func:`controller_config` (``options``: its
+    ``jvp``, ``lyapunov``, ``adaptive``) and
+    :func:`~quadmpc.quadrotor.controllers.make_controller` (compiling or
+    reusing their kernels in ``build_dir``); ``"se3"``:
+    :class:`~quadmpc.quadrotor.rotorpy.adapter.RotorpySE3` with the nominal
+    mass and the rotorpy vehicle, updating every
+    ``scenario.make_plant(controller="se3").outer_dt`` (1 ms).
+
+    Raises
+    ------
+    ValueError
+        An invalid combination; see :func:`controller_config`.
+    """
+    if name == "se3":
+        from quadmpc.quadrotor.references import make_reference
+        from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
+        from quadmpc.quadrotor.rotorpy.vehicle import vehicle_preset
+
+        return RotorpySE3(reference if reference is not None else make_reference("lissajous"),
+                          params=VehicleParams(), vehicle=vehicle_preset(scenario.rotorpy_option("rotorpy_vehicle")),
+                          dt=scenario.make_plant(controller=name).outer_dt)
+    return make_controller(controller_config(scenario, name, reference, **options), build_dir=build_dir)
