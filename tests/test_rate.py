@@ -1,5 +1,5 @@
 """Control updates at a rate of their own: the update period Δt = 1/rate apart
-from the shooting interval δ (ControllerConfig.rate, TrackSettings.rate)."""
+from the shooting interval δ (ControllerConfig.rate, Scenario.rate)."""
 
 from __future__ import annotations
 

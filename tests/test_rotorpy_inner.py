@@ -204,7 +204,7 @@ def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
 
 def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
     """`--rotorpy-inner quadmpc` reaches the plant flown by sweep (one definition: cli.options.rotorpy_options,
-    config.rotorpy_plant_kwargs): a 1 s smc run from the paper's 0.4 m offset saturates quadmpc's PID at the start
+    rotorpy_options.rotorpy_plant_kwargs): a 1 s smc run from the paper's 0.4 m offset saturates quadmpc's PID at the start
     and never rotorpy's cmd_ctatt loop (reference: the 3 s flight above and the README's campaigns, share 0);
     bench and compare record the option in their settings."""
     from click.testing import CliRunner

@@ -345,16 +345,16 @@ def check_rotorpy_options(options: dict[str, Any]) -> None:
 def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
     """The rotorpy options among the parsed ``options`` (every ``rotorpy_*`` key; lists as tuples).
 
-    The keys are those of :data:`quadmpc.experiments.config.ROTORPY_DEFAULTS`, the
-    ``rotorpy_*`` fields of :class:`quadmpc.experiments.config.TrackSettings` (and the
-    ``rotorpy`` mapping of the bench, compare and sweep settings).
+    The keys are those of :data:`quadmpc.experiments.rotorpy_options.ROTORPY_DEFAULTS`, the
+    ``rotorpy`` mapping of :class:`quadmpc.experiments.scenario.Scenario` (and of the bench and
+    compare settings).
     """
     return {key: tuple(value) if isinstance(value, (list, tuple)) else value
             for key, value in options.items() if key.startswith("rotorpy_")}
 
 
 def rotorpy_param_hint(message: str) -> str | None:
-    """The option named by a settings error on a rotorpy field (``"SweepSpec.rotorpy_wind ..."``), else None."""
+    """The option named by a settings error on a rotorpy field (``"Scenario.rotorpy_wind ..."``), else None."""
     match = re.search(r"\.(rotorpy_[a-z_]+)", message)
     return None if match is None else "'--" + match.group(1).replace("_", "-") + "'"
 
@@ -377,7 +377,7 @@ def estimator_options(command: Any) -> Any:
 
     ``--rate``, ``--discretization``, ``--offset-free``, ``--estimator``,
     ``--estimator-bandwidth`` and ``--first-interval``, defined once; their
-    ranges are checked by the settings (TrackSettings, SweepSpec) before any work.
+    ranges are checked by the settings (Scenario, TrackSettings, SweepSpec) before any work.
     """
     opts = [
         click.option("--rate", type=float, default=None,
