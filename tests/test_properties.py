@@ -24,7 +24,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.experiments.compare import CompareSettings
-from quadmpc.experiments.config import PLANT_CONTROLLERS, TRACK_SPECS, SettingError, TrackSettings, load_config
+from quadmpc.experiments.config import TRACK_SPECS, SettingError, TrackSettings
+from quadmpc.experiments.config_file import load_config
+from quadmpc.experiments.scenario import PLANT_CONTROLLERS, Scenario
 from quadmpc.quadrotor.controller import FALLBACK_NONFINITE
 from quadmpc.quadrotor.disturbances import Disturbance, GustEvent
 from quadmpc.experiments.faults import FaultScenario, SaturationSpec, SensorFaultSpec
@@ -37,7 +39,7 @@ from quadmpc.engine.settings import EngineSettings
 from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 from quadmpc.quadrotor.solvers.smc import SmcController
-from quadmpc.experiments.sweep import SweepSpec
+from quadmpc.experiments.sweep_spec import SweepSpec
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Seq, Text, Vector
 
 fast = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -117,7 +119,8 @@ SCALAR_CLASSES = [
     (Helix, ("radius", "omega", "climb_rate")),
     (SensorFaultSpec, ("kind", "start", "duration")),
     (FaultScenario, ("mass_scale", "inertia_scale", "duration", "x0_relative", "seed")),
-    (SweepSpec, ("scenario", "runs", "seed", "duration", "plant", "offset_free")),
+    (SweepSpec, ("scenario", "runs", "seed")),
+    (Scenario, ("duration", "plant", "offset_free", "estimator", "discretization", "first_interval")),
     (CompareSettings, ("duration", "plant", "quick", "wind_model")),
     (EngineSettings, ("dt", "zeta", "kmax", "jvp", "fd_step", "predictor", "lyapunov", "v_min", "omega", "newton_tol",
                       "newton_max_iter", "gmres_tol", "diverge_norm", "boundary_fraction", "preconditioner",
@@ -209,7 +212,7 @@ DOCUMENTED_RANGES = [
     ("SensorFaultSpec.start", "a finite number >= 0 s"),
     ("FaultScenario.mass_scale", "a finite number > 0"),
     ("SweepSpec.runs", "an integer in [1, 1000000]"),
-    ("SweepSpec.horizon", "an integer in [1, 500]"),
+    ("Scenario.horizon", "an integer in [1, 500]"),
     ("EngineSettings.dt", "None or a finite number in (0, 10] s"),
     ("EngineSettings.kmax", "an integer in [1, 100000]"),
     ("EngineSettings.newton_max_iter", "an integer in [1, 1000]"),
@@ -265,14 +268,14 @@ def test_kmax_at_most_3n_in_every_settings_class(horizon, kmax):
     """The k_max <= 3N rule (quadmpc.engine.validation.check_kmax) reads the same everywhere."""
     rng = rf"\[1, 3N\] = \[1, {3 * horizon}\]"
     builders = [
-        ("kmax", lambda: TrackSettings(horizon=horizon, kmax=kmax)),
-        ("SweepSpec.kmax", lambda: SweepSpec(horizon=horizon, kmax=kmax)),
+        ("kmax", lambda: TrackSettings.from_keys(horizon=horizon, kmax=kmax)),
+        ("SweepSpec.flight.kmax", lambda: SweepSpec(flight=Scenario(horizon=horizon, kmax=kmax))),
         ("CgmresSettings.engine.kmax", lambda: CgmresSettings(ocp=Ocp(horizon=horizon), engine=EngineSettings(kmax=kmax))),
     ]
     for name, build in builders:
         if kmax <= 3 * horizon:
             built = build()
-            assert getattr(built, "engine", built).kmax == kmax
+            assert (built.engine.kmax if isinstance(built, CgmresSettings) else built.flight.kmax) == kmax
         else:
             with pytest.raises(ValueError, match=rf"^{re.escape(name)} must be an integer in {rng}, got {kmax}"):
                 build()
@@ -297,13 +300,13 @@ def test_track_setting_inside_and_outside_its_range(key):
     @given(value=valid_values(spec))
     def check(value):
         try:
-            settings_ = TrackSettings(**base, **{field: value})
+            settings_ = TrackSettings.from_keys(**base, **{field: value})
         except SettingError as exc:  # only a cross-field rule may refuse a value in range
             # (a plant-specific controller such as se3 needs its plant: PLANT_CONTROLLERS)
             plant_rule = exc.key == "controller" and value in PLANT_CONTROLLERS
             assert exc.key in ("adaptive", "offset_free") or plant_rule, str(exc)
             return
-        stored = getattr(settings_, field)
+        stored = settings_.setting(field)
         assert stored == (tuple(value) if isinstance(value, list) else value)
 
     check()
@@ -312,7 +315,7 @@ def test_track_setting_inside_and_outside_its_range(key):
         values = [v for v in values if v is not None]
     for value in values:
         with pytest.raises(SettingError) as err:
-            TrackSettings(**base, **{field: value})
+            TrackSettings.from_keys(**base, **{field: value})
         assert err.value.key == key
         msg = str(err.value)
         ranges = [spec.describe(), _inner(spec).describe()] + ([spec.item.describe()] if isinstance(spec, Vector) else [])
@@ -522,8 +525,8 @@ def test_reset_rejects_bad_initial_state(kernels_n10, bad):
 
 def test_track_horizon_range_is_the_ocp_range():
     """TrackSettings accepts exactly the horizons Ocp accepts ([1, 500]; reference: Ocp.horizon's spec)."""
-    assert TrackSettings(horizon=500).horizon == Ocp(horizon=500).horizon == 500
+    assert TrackSettings.from_keys(horizon=500).flight.horizon == Ocp(horizon=500).horizon == 500
     with pytest.raises(SettingError, match=r"\[1, 500\]"):
-        TrackSettings(horizon=501)
+        TrackSettings.from_keys(horizon=501)
     with pytest.raises(ValueError, match=r"\[1, 500\]"):
         Ocp(horizon=501)
