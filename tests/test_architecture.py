@@ -40,3 +40,15 @@ def test_engine_loads_no_application_module():
     loaded = json.loads(proc.stdout)
     outside = [m for m in loaded if not (m.startswith("quadmpc.engine") or m == "quadmpc.templates")]
     assert outside == []
+
+
+#: The longest a Python module of the package may be: one idea per module.
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_over_the_line_limit():
+    """Every module of quadmpc/ holds one idea: at most MAX_MODULE_LINES lines (counted like ``wc -l``)."""
+    root = Path(quadmpc.engine.__file__).resolve().parents[1]
+    sizes = {str(p.relative_to(root)): len(p.read_text().splitlines()) for p in sorted(root.rglob("*.py"))}
+    assert len(sizes) > 50
+    assert {name: n for name, n in sizes.items() if n > MAX_MODULE_LINES} == {}

@@ -158,6 +158,9 @@ class ControllerConfig:
     #: the solver's fields are checked by Ocp and the controller's settings (:meth:`settings`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
         "name": OneOf(CONTROLLER_NAMES),
+        # The OCP's own ranges, named by this class's fields (dt is the OCP's step δ).
+        "horizon": Ocp.FIELD_SPECS["horizon"],
+        "dt": Ocp.FIELD_SPECS["step"],
         "first_interval": OneOf(FIRST_INTERVALS),
         "adaptive": Flag(),
         "offset_free": Flag(),
