@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 QUADMPC := $(VENV)/bin/quadmpc
 OUT ?= results/track
 
-.PHONY: help venv build test track bench compare clean toolchains
+.PHONY: help venv build test track bench compare docs clean toolchains
 
 help:
 	@echo "make track   create the venv, build the kernels, fly the paper's lissajous, write plots to $(OUT)"
@@ -13,6 +13,7 @@ help:
 	@echo "make build   generate and compile every native kernel (cached by content hash)"
 	@echo "make bench   Table 1: time per update for N = 5 10 15"
 	@echo "make compare every experiment of the paper, with a Markdown report"
+	@echo "make docs    the documentation site into build/site (tables from docs/data, mkdocs build --strict)"
 	@echo "make clean   remove build outputs (keeps the venv)"
 	@echo "make toolchains  clang + Cortex-M7/aarch64 cross toolchains + qemu for the export tests (apt-get as root; else skipped)"
 
@@ -39,6 +40,18 @@ bench: build
 
 compare: build
 	$(QUADMPC) compare --out results/compare
+
+# The site's tools (the `docs` extra: mkdocs-material) go into the same venv; the stamp reinstalls them
+# when pyproject.toml changes.
+$(VENV)/.docs-installed: $(VENV)/.installed
+	$(PY) -m pip install -e '.[test,dask,rotorpy,docs]'
+	touch $@
+
+# The result tables are rendered from the committed JSON first, so the site always shows what the
+# benchmarks wrote; --strict turns every mkdocs warning (a broken link, a page left out) into a failure.
+docs: $(VENV)/.docs-installed
+	$(PY) docs/tables.py
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 clean:
 	rm -rf build/*.so build/*.json build/*.lock build/generated build/reports results .pytest_cache
