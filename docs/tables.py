@@ -283,6 +283,44 @@ def render_scaling(data: Path) -> str:
                   "fallbacks"], rows)
 
 
+def render_rotorpy(data: Path) -> str:
+    """The registry controllers and rotorpy's SE3 on rotorpy (``benchmarks/bench_rotorpy.py --out``)."""
+    doc = load("bench_rotorpy", data)
+    winds = (("none", "no wind"), ("constant", "constant wind"), ("dryden", "Dryden (mean of seeds "
+             + ", ".join(str(v) for v in doc["dryden_seeds"]) + ")"), ("own_rigid", "own rigid plant"))
+    rows = []
+    for name, cells in doc["runs"].items():
+        row = [name]
+        for key, _ in winds:
+            c = cells.get(key)
+            if c is None:
+                row.append("–")
+                continue
+            text = f"{c['rmse_after_5s_mm']:.2f} ({c['max_error_after_5s_mm']:.1f})"
+            if name.startswith("improved"):
+                text += f", ζ_aux {100 * c['fallback_rate']:.0f} %"
+            bad = [st for st in c["statuses"] if st != "ok"]
+            row.append(text + (f", **{', '.join(bad)}**" if bad else ""))
+        rows.append(row)
+    t = doc["timing"]
+    foot = (f"\nPlant alone, wall seconds per simulated second: rotorpy plant {t['rotorpy_plant_wall_per_sim_s']:.4f}, "
+            f"own rigid plant {t['rigid_plant_wall_per_sim_s']:.4f}, rotorpy's `Multirotor.step` "
+            f"{t['rotorpy_multirotor_step_wall_per_sim_s']:.2f}.\n")
+    return table(["controller"] + [label for _, label in winds], rows) + foot
+
+
+def render_deadline(data: Path) -> str:
+    """Deadline statistics of long runs (``quadmpc bench ... --updates --deadline-us --json``)."""
+    doc = load("bench_deadline", data)
+    s = doc["settings"]
+    rows = [[r["controller"], str(r["N"]), str(r["n_updates"]), us(r["median_us"]), us(r["p99_us"]),
+             us(r["p999_us"]), us(r["max_us"]), pct(r["over_deadline"], 2)] for r in doc["rows"]]
+    head = (f"{s['updates']} updates per run, {s['repeat']} runs per row, deadline {s['deadline_us']:g} µs; "
+            f"measured on: {machine_line(doc['machine'])}.\n\n")
+    return head + table(["controller", "N", "updates", "median µs", "p99 µs", "p99.9 µs", "max µs",
+                         f"share over {s['deadline_us']:g} µs"], rows)
+
+
 RENDERERS: dict[str, Callable[[Path], str]] = {
     "machine": render_machine,
     "bench": render_bench,
@@ -299,6 +337,8 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "estimator-drag": render_estimator_drag,
     "sweeps": render_sweeps,
     "scaling": render_scaling,
+    "rotorpy": render_rotorpy,
+    "deadline": render_deadline,
 }
 
 
