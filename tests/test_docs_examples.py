@@ -36,20 +36,18 @@ def test_readme_has_runnable_blocks():
 
 @pytest.mark.parametrize(("page", "code"), BLOCKS)
 def test_block_runs(page, code, capsys):
-    """The block executes without an exception (the blocks assert what they show where it matters)."""
-    if "rotorpy" in code and re.search(r"^from rotorpy|^import rotorpy", code, re.M):
+    """The block executes without an exception and prints what it shows.
+
+    The README's own-OCP block is also held to what its text claims: C/GMRES and IPOPT both end ok, at a
+    closed-loop cost within 1 % of each other.
+    """
+    if re.search(r"^from rotorpy|^import rotorpy", code, re.M):
         pytest.importorskip("rotorpy")
     exec(compile(code, f"{page.name} block", "exec"), {"__name__": "__docs__"})
-    # Every block prints what it shows; an empty output would mean the block did nothing visible.
-    assert capsys.readouterr().out.strip()
-
-
-def test_own_ocp_block_matches_ipopt(capsys):
-    """The README's own-OCP block: C/GMRES and IPOPT both end ok, at a closed-loop cost within 1 % of each other."""
-    code = next(b.values[1] for b in BLOCKS if b.values[0].name == "README.md" and "OcpDescription(" in b.values[1])
-    ns: dict = {"__name__": "__docs__"}
-    exec(compile(code, "README own OCP", "exec"), ns)
-    lines = [ln.split() for ln in capsys.readouterr().out.strip().splitlines()]
-    costs = {ln[0]: float(ln[2]) for ln in lines}
-    assert [ln[1] for ln in lines] == ["ok", "ok"]
-    assert abs(costs["cgmres"] / costs["ipopt"] - 1.0) < 0.01
+    out = capsys.readouterr().out.strip()
+    assert out, "a runnable block prints what it shows"
+    if "OcpDescription(" in code:
+        lines = [ln.split() for ln in out.splitlines()]
+        assert [ln[:2] for ln in lines] == [["cgmres", "ok"], ["ipopt", "ok"]]
+        cost = {ln[0]: float(ln[2]) for ln in lines}
+        assert abs(cost["cgmres"] / cost["ipopt"] - 1.0) < 0.01
