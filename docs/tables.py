@@ -251,17 +251,20 @@ def render_estimator_drag(data: Path) -> str:
     return "D = (" + ", ".join(f"{v:.4f}" for v in d) + ") N·s/m\n"
 
 
-#: The committed sweep aggregates (``quadmpc sweep ... --json docs/data/<name>.json``), in table order.
+#: The committed sweep aggregates (``quadmpc sweep ... --json docs/data/<name>.json``), in table order:
+#: on the own rigid plant, and on rotorpy.
 SWEEPS = ("sweep_strong_gust_random", "sweep_mass_mismatch", "sweep_mass_mismatch_offset_free")
+SWEEPS_ROTORPY = ("sweep_rotorpy_mass_mismatch_preset",)
 
 
-def render_sweeps(data: Path) -> str:
-    """Monte-Carlo campaigns on the own rigid plant (``quadmpc sweep --json``)."""
+def _sweep_table(names: tuple, data: Path) -> str:
     rows = []
-    for name in SWEEPS:
+    for name in names:
         doc = load(name, data)
         spec = doc["spec"]
-        label = spec["scenario"] + (", offset-free" if spec["offset_free"] else "")
+        label = spec["scenario"] + "".join(f", {opt}" for opt, on in (
+            ("offset-free", spec["offset_free"]), ("estimator", spec["estimator"]),
+            (f"preset {spec['preset']}", spec["preset"])) if on)
         for ctrl, r in doc["controllers"].items():
             e = r["rmse_after_5s_m"]
             rows.append([label, ctrl, f"{r['successes']}/{r['runs']}", str(r["degraded"]),
@@ -270,6 +273,15 @@ def render_sweeps(data: Path) -> str:
     return table(["scenario", "controller", "success", "degraded", "RMSE after 5 s median / p90 / worst [mm]",
                   "ζ_aux share (mean)"], rows)
 
+
+def render_sweeps(data: Path) -> str:
+    """Monte-Carlo campaigns on the own rigid plant (``quadmpc sweep --json``)."""
+    return _sweep_table(SWEEPS, data)
+
+
+def render_sweeps_rotorpy(data: Path) -> str:
+    """Monte-Carlo campaigns on rotorpy (``quadmpc sweep --plant rotorpy --json``)."""
+    return _sweep_table(SWEEPS_ROTORPY, data)
 
 def render_scaling(data: Path) -> str:
     """µs per update against N with T = Nδ fixed (``benchmarks/bench_scaling.py --problems pointmass --json``)."""
@@ -339,6 +351,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "scaling": render_scaling,
     "rotorpy": render_rotorpy,
     "deadline": render_deadline,
+    "sweeps-rotorpy": render_sweeps_rotorpy,
 }
 
 
