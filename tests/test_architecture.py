@@ -52,3 +52,22 @@ def test_no_module_over_the_line_limit():
     sizes = {str(p.relative_to(root)): len(p.read_text().splitlines()) for p in sorted(root.rglob("*.py"))}
     assert len(sizes) > 50
     assert {name: n for name, n in sizes.items() if n > MAX_MODULE_LINES} == {}
+
+
+def test_engine_package_exports_its_public_api():
+    """``from quadmpc.engine import Engine, ...`` gives the objects of their home modules (reference: those modules)."""
+    import quadmpc.engine as engine
+    from quadmpc.engine.closed_loop import ClosedLoopProblem, run_closed_loop
+    from quadmpc.engine.settings import EngineSettings
+    from quadmpc.engine.solver import Engine
+
+    assert engine.Engine is Engine and engine.EngineSettings is EngineSettings
+    assert engine.ClosedLoopProblem is ClosedLoopProblem and engine.run_closed_loop is run_closed_loop
+    for name in engine.__all__:
+        assert getattr(engine, name) is not None
+    try:
+        engine.NoSuchThing
+    except AttributeError as exc:
+        assert "NoSuchThing" in str(exc)
+    else:
+        raise AssertionError("an unknown name must raise AttributeError")

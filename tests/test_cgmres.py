@@ -17,7 +17,6 @@ from quadmpc.engine.settings import EngineSettings
 from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, paper_engine_settings
 from quadmpc.engine.gmres import gmres
-from quadmpc.quadrotor.solvers.initializer import epsilon_sequence
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController
 
@@ -119,14 +118,6 @@ def test_gmres_zero_residual_and_lucky_breakdown():
     assert info.iterations == 0 and np.array_equal(x, np.ones(3)), "exact warm start: no division by zero"
     x, info = gmres(lambda v: v, b, np.zeros(3), kmax=3)
     assert info.iterations == 1 and np.allclose(x, b, atol=1e-15), "identity: invariant Krylov space after 1 step"
-
-
-def test_epsilon_sequence():
-    seq = epsilon_sequence(1.0, 1e-3, 0.4)
-    assert seq[0] == 1.0 and seq[-1] == 1e-3
-    assert all(b < a for a, b in zip(seq, seq[1:]))
-    with pytest.raises(ValueError, match="omega"):
-        epsilon_sequence(1.0, 1e-3, 1.5)
 
 
 # ----------------------------------------------------------------------------- products

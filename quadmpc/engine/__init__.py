@@ -1,5 +1,50 @@
-"""The general C/GMRES engine: an OCP description, per-stage generated functions, hand-written C loops."""
+"""The general C/GMRES engine: describe an OCP, generate its C, solve it in closed loop.
+
+The three steps, each its own object:
+
+- :class:`OcpDescription` (with :class:`LyapunovCheck`): the OCP in CasADi;
+  describing compiles nothing.
+- :func:`build_engine`: the description's generated C and the hand-written
+  C/GMRES loops compiled into a shared library, reused from a content-hash
+  cache.
+- :class:`Engine` with :class:`EngineSettings`: one controller instance on
+  that library (``reset``, then one ``update`` per control period);
+  :class:`EngineController`, :class:`ClosedLoopProblem` and
+  :func:`run_closed_loop` fly it against a plant; :class:`IpoptOcpController`
+  (:class:`IpoptOcpSettings`) solves the same description to convergence.
+
+The names after the first two are loaded on first use, so that importing the
+description does not load the solver side.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import MappingProxyType
+from typing import Any
 
 from quadmpc.engine.description import HORIZON_RANGE, LyapunovCheck, OcpDescription
 
-__all__ = ["HORIZON_RANGE", "LyapunovCheck", "OcpDescription"]
+#: Public name -> the module that defines it (imported on first access).
+_LAZY = MappingProxyType({
+    "Engine": "quadmpc.engine.solver",
+    "build_engine": "quadmpc.engine.solver",
+    "EngineSettings": "quadmpc.engine.settings",
+    "ClosedLoopProblem": "quadmpc.engine.closed_loop",
+    "EngineController": "quadmpc.engine.closed_loop",
+    "run_closed_loop": "quadmpc.engine.closed_loop",
+    "IpoptOcpController": "quadmpc.engine.ipopt",
+    "IpoptOcpSettings": "quadmpc.engine.ipopt_settings",
+})
+
+__all__ = ["HORIZON_RANGE", "LyapunovCheck", "OcpDescription", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'quadmpc.engine' has no attribute {name!r}")
+
+
+def __dir__() -> list:
+    return sorted(__all__)
