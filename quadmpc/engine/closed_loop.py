@@ -29,6 +29,7 @@ import numpy as np
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
+from quadmpc.engine.validation import check_start_time
 
 __all__ = ["SOLVERS", "ClosedLoopProblem", "ExampleResult", "run_closed_loop", "closed_loop_cost_function",
            "make_controller", "simulate", "EngineController", "EngineStep", "settings_dict"]
@@ -353,6 +354,7 @@ class EngineController:
 
     def reset(self, t0: float, x0, p_stage, p_global, U0=None, u_prev=None) -> None:
         """Newton along the ε sequence at (t0, x0) (see :meth:`Engine.reset`); clears the records."""
+        t0 = check_start_time(t0)  # before U0: a swapped call names t0
         U0 = None if U0 is None else np.asarray(U0, dtype=float).reshape(-1)
         self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev)
         self._records.clear()

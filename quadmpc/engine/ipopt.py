@@ -61,7 +61,7 @@ from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import UpdateRecords
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
 from quadmpc.engine.ipopt_settings import SUCCESS_STATUSES, IpoptOcpSettings, time_or_nan
-from quadmpc.engine.validation import Real
+from quadmpc.engine.validation import Real, check_start_time
 
 __all__ = [
     "IpoptSolution",
@@ -439,7 +439,7 @@ class IpoptOcpController:
         the first :meth:`update`.
         """
         s = self.solver
-        Real(unit="s").check("t0", t0)
+        check_start_time(t0)
         s._vector(x0, s.nx, "x0")
         P, q = s.check_parameters(p_stage, p_global)
         up = s.safe_input(P[0], q) if u_prev is None else s._vector(u_prev, s.nu, "u_prev")

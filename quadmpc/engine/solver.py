@@ -28,6 +28,7 @@ from quadmpc.engine.generate import engine_spec, interior_margins
 from quadmpc.engine.layout import SETTINGS_INDEX, SETTINGS_SIZE, output_index, output_size
 from quadmpc.engine.settings import EngineSettings
 from quadmpc.engine.twin import NumpyTwin
+from quadmpc.engine.validation import check_start_time
 
 
 class _Ctx(ctypes.Structure):
@@ -331,7 +332,8 @@ class Engine(NumpyTwin):
         Parameters
         ----------
         t0 : float
-            Time, s (finite).
+            Time, s: a finite real scalar (first, as in :meth:`update`; a
+            state here, the old order ``reset(x0, t0)``, is refused naming t0).
         x0 : (nx,) array_like
             State (finite).
         p_stage, p_global : arrays, optional
@@ -342,8 +344,7 @@ class Engine(NumpyTwin):
         u_prev : (nu,) array_like, optional
             The input applied before t0, default the safe input.
         """
-        if not math.isfinite(t0):
-            raise ValueError(f"t0 must be finite, got {t0!r}")
+        t0 = check_start_time(t0)
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be {self.nx} finite numbers, got {x0.tolist()}")

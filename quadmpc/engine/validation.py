@@ -484,3 +484,41 @@ def check_kmax(name: str, kmax: Any, n_unknowns: int, what: str = "3N") -> int:
     if not _is_integer(kmax) or not spec.contains(int(kmax)):
         raise FieldError(name, f"{name} must be an integer in [1, {what}] = [1, {int(n_unknowns)}], got {_got(kmax)}")
     return int(kmax)
+
+
+START_TIME = Real(unit="s")
+"""The spec of a reset's start time ``t0``: a finite number, s."""
+
+
+def check_start_time(t0: Any, name: str = "t0") -> float:
+    """The start time of a ``reset(t0, x0, ...)``: a finite real scalar, s.
+
+    Every reset of quadmpc takes the time first, as every update
+    (``step(t, x)``, ``update(t, x, ...)``). A call in the other order,
+    ``reset(x0, t0)``, would hand the state here: it is refused, naming ``t0``
+    and the order, instead of silently swapping time and state.
+
+    Parameters
+    ----------
+    t0 : float
+        The value to check (Python or numpy real scalar, or a 0-d array).
+    name : str
+        Parameter name for the message, default ``"t0"``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    FieldError
+        ``t0 must be a finite number s, got ...`` (bools, strings, NaN,
+        infinities and arrays are refused).
+    """
+    if _is_number(t0):
+        return START_TIME.check(name, t0)
+    try:
+        array_like = np.ndim(t0) > 0
+    except ValueError:  # a ragged sequence: still not a time
+        array_like = True
+    raise START_TIME.fail(name, t0, "reset takes (t0, x0, ...): the time first" if array_like else "")
