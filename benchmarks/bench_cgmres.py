@@ -28,7 +28,7 @@ def point_mass_run(controller, duration=30.0, x0=(0.1, 0.01, 0.01, 0.0, 0.0, 0.0
     m = controller.settings.ocp.params.mass
     g = np.array([0.0, 0.0, controller.settings.ocp.params.gravity])
     x = np.array(x0, dtype=float)
-    controller.reset(x, 0.0)
+    controller.reset(0.0, x)
     n = int(round(duration / dt))
     ts, xs, us = np.arange(n) * dt, np.empty((n, 6)), np.empty((n, 3))
     for k in range(n):

@@ -45,7 +45,7 @@ m, g, dt = 1.12, np.array([0.0, 0.0, 9.81]), c.dt
 kernel, step = [], []
 for rep in range(max(1, updates // 300)):
     x = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
-    c.reset(x, 0.0)
+    c.reset(0.0, x)
     for k in range(300):
         u = c.step(k * dt, x)
         a = u / m - g

@@ -120,7 +120,7 @@ def test_precond_refresh_and_shift_stages_reach_the_native_engine(kernels_n10):
     runs = []
     for c in (fused, twin, plain):
         x = x0.copy()
-        c.reset(x, 0.0)
+        c.reset(0.0, x)
         us = []
         for k in range(20):
             u = c.step(0.1 * k, x)

@@ -29,7 +29,7 @@ def point_mass_loop(controller, n, x0=X0, disturbance=None, mass=1.12):
     dt = controller.dt
     m, g = mass, np.array([0.0, 0.0, 9.81])
     x = np.array(x0, dtype=float)
-    controller.reset(x, 0.0)
+    controller.reset(0.0, x)
     ts, xs, us = np.arange(n) * dt, np.empty((n, 6)), np.empty((n, 3))
     for k in range(n):
         u = controller.step(ts[k], x)
@@ -135,7 +135,7 @@ def test_epsilon_sequence():
 def test_fd_and_ad_products_agree(kernels_n10):
     """FDGMRES product (h = 1e-6) vs the engine's exact forward-mode product; tolerance 1e-6 relative."""
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     e = c.engine
     rng = np.random.default_rng(4)
     ps = stage_parameters(c.settings.ocp.reference, 0.7, 10, 0.1)
@@ -155,7 +155,7 @@ def test_initialisation_solves_F(kernels_n10):
     """Newton along the ε sequence: ‖F‖ < 1e-8 (newton_tol) at t0, U strictly inside the box."""
     st = CgmresSettings(ocp=Ocp(horizon=10))
     c = CgmresController(st, libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     assert c.init_info.converged and c.init_info.residual_norm < 1e-8
     U = c.U.reshape(10, 3)
     assert np.all(U > np.array(st.ocp.u_min)) and np.all(U < np.array(st.ocp.u_max))
@@ -164,8 +164,8 @@ def test_initialisation_solves_F(kernels_n10):
 def test_initialisation_from_exact_solution_does_not_break_down(kernels_n10):
     """Resetting where F is already zero (a second reset) takes no Newton step and no NaN."""
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
-    c.reset(X0, 0.0)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
+    c.reset(0.0, X0)
     assert np.all(np.isfinite(c.U)) and np.all(np.isfinite(c.Udot))
     assert np.all(np.isfinite(c.step(0.0, X0)))
 
@@ -178,8 +178,8 @@ def test_fused_and_python_paths_agree(kernels_n10, jvp, gain):
     a = CgmresController(st, libraries=kernels_n10)
     b = CgmresController(st.replace(path="python"), libraries=kernels_n10)
     x = X0.copy()
-    a.reset(x, 0.0)
-    b.reset(x, 0.0)
+    a.reset(0.0, x)
+    b.reset(0.0, x)
     m, g, dt = 1.12, np.array([0, 0, 9.81]), st.update_period
     for k in range(50):
         ua = a.step(k * dt, x)
@@ -215,7 +215,7 @@ def test_cgmres_close_to_ipopt_converged_ocp(kernels_n10):
     """
     st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"))
     c = CgmresController(st, libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     up0 = np.array([0.0, 0.0, 1.12 * 9.81])
     ref = _ipopt_solution(st.ocp, X0, 0.0, up0, st.engine.eps_min, c.U)
     assert np.linalg.norm(c.U - ref) <= 1e-6 * np.linalg.norm(ref)
@@ -269,7 +269,7 @@ def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
 
     def first_input(x):
         c = CgmresController(st, libraries=kernels_n10)
-        c.reset(X0, 0.0)
+        c.reset(0.0, X0)
         return c.step(0.01, x), c
 
     ref, _ = first_input(X0)
@@ -298,7 +298,7 @@ def test_lyapunov_fallback_when_u_star_would_increase_V(kernels_n10):
     st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="strict", zeta=1e-6, kmax=1))
     for sign, expected in ((+1.0, FALLBACK_LYAPUNOV), (-1.0, FALLBACK_NONE)):
         c = CgmresController(st, libraries=kernels_n10)
-        c.reset(X0, 0.0)
+        c.reset(0.0, X0)
         x = X0.copy()
         x[3:6] += np.array([0.2, -0.1, 0.1])  # velocity error → s ≠ 0
         s_dir = np.sign(x[3:6] - c.engine.z)
@@ -318,7 +318,7 @@ def test_fallback_rule_consistent_along_a_run(kernels_n10):
     """Along a strict-rule run every update applies ζ_aux exactly when V̇(u*) > V̇(ζ_aux)."""
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="strict")),
                          libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     x = X0.copy()
     m, g, dt = 1.12, np.array([0, 0, 9.81]), 0.1
     for k in range(60):
@@ -332,7 +332,7 @@ def test_fallback_rule_consistent_along_a_run(kernels_n10):
 def test_ball_rule_skips_check_inside_ball(kernels_n10):
     st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="ball", v_min=1.0, zeta=1e-6, kmax=1))
     c = CgmresController(st, libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     x = X0.copy()
     x[3:6] += np.array([0.2, -0.1, 0.1])
     s_dir = np.sign(x[3:6] - c.engine.z)
@@ -347,7 +347,7 @@ def test_ball_rule_skips_check_inside_ball(kernels_n10):
 @pytest.mark.parametrize("path", ["fused", "python"])
 def test_non_finite_state_gives_hover_and_flag(kernels_n10, path):
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path), libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     for bad in (np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0, 0, np.inf, 0, 0, 0.0])):
         u = c.step(0.1, bad)
         assert np.all(np.isfinite(u)) and np.allclose(u, [0, 0, 1.12 * 9.81])
@@ -362,7 +362,7 @@ def test_non_finite_state_gives_hover_and_flag(kernels_n10, path):
 def test_diverging_residual_applies_zeta_aux(kernels_n10, path):
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path).with_engine(diverge_norm=1e-30),
                          libraries=kernels_n10)
-    c.reset(X0, 0.0)
+    c.reset(0.0, X0)
     u = c.step(0.0, X0 + 0.01)
     out = c.last_output()
     assert out["fallback"] == FALLBACK_DIVERGED

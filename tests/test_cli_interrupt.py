@@ -125,7 +125,7 @@ def test_ipopt_controller_raises_the_interrupt_its_solver_swallowed():
     from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 
     ctrl = IpoptController(IpoptSettings(ocp=Ocp(horizon=2)))
-    ctrl.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+    ctrl.reset(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
     ctrl._cold = ctrl._warm = _SwallowingSolver()
     with pytest.raises(KeyboardInterrupt):
         ctrl.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))

@@ -155,7 +155,7 @@ def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
                 Ocp(step=0.05)]
     for ocp in variants:
         c = CgmresController(CgmresSettings(ocp=ocp), build_dir=tmp_path / "build")
-        c.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+        c.reset(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
         assert np.all(np.isfinite(c.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))))
     assert len(calls) == 1
 
@@ -272,7 +272,7 @@ def test_derived_globals_are_recomputed_by_every_call(kernels_n10):
     for junk in (None, 123.0, math.nan):
         c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10)
         e = c.engine
-        c.reset(x0, 0.0)
+        c.reset(0.0, x0)
         outs = []
         for k, upd in enumerate((e.update, e.update, e.update_python)):
             if junk is not None:

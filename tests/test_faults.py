@@ -54,7 +54,7 @@ class _Probe(Controller):
     def u_max(self):
         return np.array([8.0, 8.0, 22.0])
 
-    def reset(self, x0, t0=0.0):
+    def reset(self, t0, x0):
         self.seen = []
         self._records.clear()
 
@@ -66,7 +66,7 @@ class _Probe(Controller):
 
 def _drive(ctrl: Controller, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Call ``step`` at t = k·Δt with measurement x = [k, 0, ...]; return (t, u)."""
-    ctrl.reset(np.zeros(6), 0.0)
+    ctrl.reset(0.0, np.zeros(6))
     ts = np.arange(n) * DT
     us = np.array([ctrl.step(t, np.r_[float(k), np.zeros(5)]) for k, t in enumerate(ts)])
     return ts, us

@@ -53,7 +53,7 @@ def test_solution_zeroes_the_cgmres_residual_when_bounds_are_inactive():
     """
     ocp = Ocp(horizon=10)
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
-    ctrl.reset(X0, 0.0)
+    ctrl.reset(0.0, X0)
     u = ctrl.step(0.0, X0)
     U = ctrl.last_solution
     rec = ctrl.records()
@@ -105,7 +105,7 @@ def test_tight_box_is_a_hard_bound():
     ocp = Ocp(horizon=5, u_min=(-1.0, -1.0, 2.0), u_max=(1.0, 1.0, 22.0))
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
     x = np.array([2.0, -2.0, 0.4, 0.0, 0.0, 0.0])
-    ctrl.reset(x, 0.0)
+    ctrl.reset(0.0, x)
     us = []
     for k in range(5):
         u = ctrl.step(k * ctrl.dt, x)
@@ -128,7 +128,7 @@ def test_tight_box_multipliers_make_the_kkt_residual_vanish():
     ocp = Ocp(horizon=5, u_min=(-1.0, -1.0, 2.0), u_max=(1.0, 1.0, 22.0))
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
     x = np.array([2.0, -2.0, 0.4, 0.0, 0.0, 0.0])
-    ctrl.reset(x, 0.0)
+    ctrl.reset(0.0, x)
     ctrl.step(0.0, x)
     U, lam = ctrl.last_solution, ctrl.last_multipliers
     # ∇_U J of P1; barrier=False because 0·∇B = 0·∞ at an active bound.
@@ -151,7 +151,7 @@ def test_point_mass_closed_loop_tracks_the_lissajous():
     ocp = Ocp(horizon=5)
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
     x = X0.copy()
-    ctrl.reset(x, 0.0)
+    ctrl.reset(0.0, x)
     n = 30
     errors = []
     for k in range(n):
@@ -181,8 +181,8 @@ def test_warm_start_gives_the_same_solution_in_fewer_iterations():
     warm = IpoptController(IpoptSettings(ocp=ocp))
     cold = IpoptController(IpoptSettings(ocp=ocp, warm_start=False))
     x = X0.copy()
-    warm.reset(x, 0.0)
-    cold.reset(x, 0.0)
+    warm.reset(0.0, x)
+    cold.reset(0.0, x)
     for k in range(10):
         t = k * 0.1
         uw = warm.step(t, x)
@@ -236,16 +236,16 @@ def test_bad_ocp_and_state_are_rejected():
     with pytest.raises(RuntimeError):
         ctrl.step(0.0, X0)
     with pytest.raises(ValueError, match="x0"):
-        ctrl.reset(np.full(6, np.nan))
+        ctrl.reset(0.0, np.full(6, np.nan))
     with pytest.raises(ValueError, match="t0"):
-        ctrl.reset(X0, float("inf"))
+        ctrl.reset(float("inf"), X0)
 
 
 def test_nan_state_gives_finite_input_and_fallback_2():
     """A NaN state or time gives exactly the hover force (0, 0, m g) (tolerance 0) and fallback code 2."""
     ocp = Ocp(horizon=5)
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
-    ctrl.reset(X0, 0.0)
+    ctrl.reset(0.0, X0)
     ctrl.step(0.0, X0)
     bad = X0.copy()
     bad[2] = np.nan
@@ -266,7 +266,7 @@ def test_solver_failure_applies_previous_input_and_fallback_3():
     """max_iter = 1 cannot converge from the cold start: IPOPT reports Maximum_Iterations_Exceeded."""
     ocp = Ocp(horizon=5)
     ctrl = IpoptController(IpoptSettings(ocp=ocp, max_iter=1))
-    ctrl.reset(X0, 0.0)
+    ctrl.reset(0.0, X0)
     u = ctrl.step(0.0, X0)
     assert ctrl.last_status == "Maximum_Iterations_Exceeded"
     np.testing.assert_allclose(u, _hover(ocp), rtol=0, atol=0)  # u_prev at reset is the hover force
@@ -279,7 +279,7 @@ def test_solver_failure_applies_previous_input_and_fallback_3():
 def test_ipopt_is_silent_and_describe_is_complete(capfd):
     ocp = Ocp(horizon=5)
     ctrl = IpoptController(IpoptSettings(ocp=ocp))
-    ctrl.reset(X0, 0.0)
+    ctrl.reset(0.0, X0)
     ctrl.step(0.0, X0)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
@@ -295,8 +295,8 @@ def test_jit_gives_the_same_inputs():
     ocp = Ocp(horizon=5)
     jit = IpoptController(IpoptSettings(ocp=ocp, jit=True))
     ref = IpoptController(IpoptSettings(ocp=ocp))
-    jit.reset(X0, 0.0)
-    ref.reset(X0, 0.0)
+    jit.reset(0.0, X0)
+    ref.reset(0.0, X0)
     x = X0.copy()
     for k in range(3):
         u = jit.step(0.1 * k, x)

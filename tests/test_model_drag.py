@@ -115,7 +115,7 @@ def test_lyapunov_check_and_aux_law_use_the_prediction_model(kernel, with_bias, 
     ctrl.set_drag(D)
     ctrl.set_disturbance(d)
     x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
-    ctrl.reset(x0)
+    ctrl.reset(0.0, x0)
     x = np.array([0.12, 0.0, 0.02, 0.3, -0.4, 0.1])
     for k in range(3):
         t = 0.01 * (k + 1)
@@ -144,7 +144,7 @@ def test_set_drag_checks_and_keeps_the_library(kernels_n10, drag_kernels):
             ctrl.set_drag(bad)
     ctrl.set_drag(D_VAL)
     np.testing.assert_array_equal(ctrl.drag, D_VAL)
-    ctrl.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
+    ctrl.reset(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
     np.testing.assert_array_equal(ctrl.drag, D_VAL)  # reset keeps it
     assert ctrl.engine.lib is lib
     assert ctrl.describe()["model_drag"] == pytest.approx(list(D_VAL), rel=0, abs=0)

@@ -497,7 +497,7 @@ state_entry = st.one_of(
 def test_cgmres_never_returns_bad_input(kernels_n10, path, x, t):
     """Whatever the measurement, the applied input is finite and inside the box."""
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10), path=path), libraries=kernels_n10)
-    c.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+    c.reset(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
     xs = np.array(x, dtype=float)
     for _ in range(3):
         u = c.step(t, xs)
@@ -511,7 +511,7 @@ def test_cgmres_never_returns_bad_input(kernels_n10, path, x, t):
 @given(x=st.lists(state_entry, min_size=6, max_size=6))
 def test_smc_never_returns_bad_input(smc_library, x):
     c = SmcController(library=smc_library)
-    c.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
+    c.reset(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))
     u = c.step(1.0, np.array(x, dtype=float))
     assert np.all(np.isfinite(u)) and np.all(u >= c.u_min) and np.all(u <= c.u_max)
 
@@ -520,7 +520,7 @@ def test_smc_never_returns_bad_input(smc_library, x):
 def test_reset_rejects_bad_initial_state(kernels_n10, bad):
     c = CgmresController(CgmresSettings(ocp=Ocp(horizon=10)), libraries=kernels_n10)
     with pytest.raises(ValueError, match="x0"):
-        c.reset(bad, 0.0)
+        c.reset(0.0, bad)
 
 
 def test_track_horizon_range_is_the_ocp_range():

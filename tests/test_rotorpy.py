@@ -247,7 +247,7 @@ def test_adapter_never_sends_nan_to_the_motors():
     class Broken:
         dt = 0.1
 
-        def reset(self, x0, t0=0.0):
+        def reset(self, t0, x0):
             pass
 
         def step(self, t, x):
@@ -420,7 +420,7 @@ def test_a_diverging_rotorpy_run_ends_with_the_usual_status_and_no_nan():
             super().__init__()
             self._configure(0.1, (-50.0, -50.0, -50.0), (50.0, 50.0, 50.0), VehicleParams().hover_force)
 
-        def reset(self, x0, t0=0.0):
+        def reset(self, t0, x0):
             self._records.clear()
 
         def step(self, t, x):

@@ -174,7 +174,7 @@ def test_adapter_with_quadmpc_inner_loop_never_sends_nan_to_the_motors():
     class Broken:
         dt = 0.1
 
-        def reset(self, x0, t0=0.0):
+        def reset(self, t0, x0):
             pass
 
         def step(self, t, x):

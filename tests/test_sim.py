@@ -48,7 +48,7 @@ class PdController(Controller):
     def u_max(self):
         return U_MAX
 
-    def reset(self, x0, t0=0.0):
+    def reset(self, t0, x0):
         self._records.clear()
 
     def step(self, t, x):
@@ -79,8 +79,8 @@ class ScriptedController(Controller):
     u_min = property(lambda self: U_MIN)
     u_max = property(lambda self: U_MAX)
 
-    def reset(self, x0, t0=0.0):
-        self.reset_calls.append((np.array(x0), t0))
+    def reset(self, t0, x0):
+        self.reset_calls.append((t0, np.array(x0)))
         self._records.clear()
 
     def step(self, t, x):
@@ -214,7 +214,7 @@ def test_controller_reset_error(point_mass):
     """A controller whose reset raises: CONTROLLER_ERROR naming reset, no rows, no step called."""
 
     class BadReset(ScriptedController):
-        def reset(self, x0, t0=0.0):
+        def reset(self, t0, x0):
             raise ValueError("Newton did not converge")
 
     res = simulate(BadReset(hover_force), Hover(), point_mass, duration=1.0)
@@ -254,8 +254,8 @@ def test_arguments_and_options(point_mass):
     assert res.status is ExitStatus.OK
     assert calls == [(k, 5) for k in range(1, 6)]
     np.testing.assert_allclose(res.t, 2.0 + 0.1 * np.arange(5), atol=1e-12)
-    np.testing.assert_allclose(ctrl.reset_calls[0][0], [0.0, 0.0, 1.0, 0, 0, 0])
-    assert ctrl.reset_calls[0][1] == 2.0
+    np.testing.assert_allclose(ctrl.reset_calls[0][1], [0.0, 0.0, 1.0, 0, 0, 0])
+    assert ctrl.reset_calls[0][0] == 2.0
     assert res.info["run"] == "unit" and res.info["t0"] == 2.0
     np.testing.assert_allclose(res.p, np.tile([0.0, 0.0, 1.0], (5, 1)), atol=1e-12)
     # Default x0 is the SPEC's.

@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from quadmpc.engine.validation import OneOf, Real, Vector
-from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller
+from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller, validate_reset
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.results import UpdateRecords
 
@@ -88,9 +88,10 @@ class _FaultWrapper(Controller):
         """(3,) the hover force clipped to this wrapper's box, N (the last-resort input)."""
         return np.clip(np.array([0.0, 0.0, self._hover_force]), self.u_min, self.u_max)
 
-    def reset(self, x0, t0: float = 0.0) -> None:
-        """Reset the inner controller and the wrapper's own state."""
-        self.inner.reset(x0, t0)
+    def reset(self, t0: float, x0) -> None:
+        """Reset the inner controller at ``(t0, x0)`` and the wrapper's own state."""
+        t0, x0 = validate_reset(t0, x0)
+        self.inner.reset(t0, x0)
         self._guarded = []
         self._n_updates = 0
 
@@ -194,8 +195,8 @@ class SensorFault(_FaultWrapper):
         self._last: Optional[np.ndarray] = None
         self._frozen: Optional[np.ndarray] = None
 
-    def reset(self, x0, t0: float = 0.0) -> None:
-        super().reset(x0, t0)
+    def reset(self, t0: float, x0) -> None:
+        super().reset(t0, x0)
         self._last = None
         self._frozen = None
 

@@ -1,6 +1,6 @@
 """The one controller interface every controller of quadmpc implements.
 
-Controllers are built from frozen settings, ``reset(x0, t0)`` before a run,
+Controllers are built from frozen settings, ``reset(t0, x0)`` before a run,
 then ``step(t, x)`` once per control period returns the world force to apply.
 Every update leaves a record (‖F‖, iterations, fallback code, horizon,
 update time) that the simulator collects through ``records()``. A controller
@@ -16,6 +16,7 @@ import abc
 import numpy as np
 
 from quadmpc.engine.recording import RecordBuffer
+from quadmpc.engine.validation import check_start_time
 from quadmpc.quadrotor.results import UpdateRecords
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 
@@ -36,6 +37,27 @@ def validate_state(x0, name: str = "x0") -> np.ndarray:
     return arr
 
 
+def validate_reset(t0, x0) -> tuple[float, np.ndarray]:
+    """Check the arguments of ``reset(t0, x0)``: the start time (s) first, then the (6,) state.
+
+    The time is checked first so that a call in the other order,
+    ``reset(x0, t0)``, is refused naming ``t0`` rather than the state.
+
+    Returns
+    -------
+    t0 : float
+        Start time, s.
+    x0 : (6,) array
+        State [p; v], m and m/s.
+
+    Raises
+    ------
+    ValueError
+        ``t0`` not a finite real scalar, or ``x0`` not a finite (6,) state.
+    """
+    return check_start_time(t0), validate_state(x0)
+
+
 class Controller(abc.ABC):
     """Abstract controller.
 
@@ -47,6 +69,14 @@ class Controller(abc.ABC):
         Control period in s.
     u_min, u_max : (3,) arrays
         Box of the applied world force in N.
+
+    Notes
+    -----
+    ``reset(t0, x0)`` takes the time first, as ``step(t, x)`` and the
+    engine's ``reset(t0, x0, ...)`` / ``update(t, x, ...)`` do, and ``t0`` is
+    required (no default) in every reset of quadmpc: a default would have to
+    follow ``x0``, and a call in the old order ``reset(x0, t0)`` is refused
+    with a ValueError naming ``t0`` (see :func:`validate_reset`).
     """
 
     name: str = "controller"
@@ -88,8 +118,12 @@ class Controller(abc.ABC):
         return self._hover
 
     @abc.abstractmethod
-    def reset(self, x0, t0: float = 0.0) -> None:
-        """Prepare a run from state ``x0`` (6,) at time ``t0`` (s); clears the records."""
+    def reset(self, t0: float, x0) -> None:
+        """Prepare a run at time ``t0`` (s, finite) from state ``x0`` (6,) [p; v]; clears the records.
+
+        Implementations check both with :func:`validate_reset` first
+        (ValueError naming ``t0`` or ``x0``).
+        """
 
     @abc.abstractmethod
     def step(self, t: float, x) -> np.ndarray:

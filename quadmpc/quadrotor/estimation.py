@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from quadmpc.quadrotor.controller import Controller, validate_state
+from quadmpc.quadrotor.controller import Controller, validate_reset, validate_state
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.engine.validation import InstanceOf, OrNone, Real, Vector, check_fields
 
@@ -345,11 +345,12 @@ class OffsetFreeController(Controller):
         self._u_prev = self._hover.copy()
         self._history: list[np.ndarray] = []
 
-    def reset(self, x0, t0: float = 0.0) -> None:
-        """Reset the observer at ``x0`` (d̂ = 0), then the controller."""
+    def reset(self, t0: float, x0) -> None:
+        """Reset the observer at ``x0`` (6,) (d̂ = 0), then the controller at ``(t0, x0)``."""
+        t0, x0 = validate_reset(t0, x0)  # before the observer, which would name x0 for a swapped call
         self.observer.reset(x0)
         self.controller.set_disturbance(np.zeros(3))
-        self.controller.reset(x0, t0)
+        self.controller.reset(t0, x0)
         self._u_prev = self.controller.hover_input.copy()
         self._history = []
 

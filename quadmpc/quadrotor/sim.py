@@ -118,7 +118,7 @@ def simulate(
     Parameters
     ----------
     controller : quadmpc.quadrotor.controller.Controller
-        Implements ``reset(x0, t0)``, ``step(t, x) -> u``, ``records()``,
+        Implements ``reset(t0, x0)``, ``step(t, x) -> u``, ``records()``,
         ``dt``, ``u_min``, ``u_max`` and ``describe()``. It is reset here.
     reference : quadmpc.quadrotor.references.Reference
         Trajectory tracked; its yaw is the inner loop's ψ_d.
@@ -242,7 +242,7 @@ def simulate(
 
     t_reset = time.perf_counter()
     try:
-        controller.reset(x[:6].copy(), float(t0))
+        controller.reset(float(t0), x[:6].copy())
     except Exception as exc:  # any controller failure is reported, not raised
         status = ExitStatus.CONTROLLER_ERROR
         message = f"controller.reset raised {type(exc).__name__}: {exc}"

@@ -45,7 +45,7 @@ def record() -> dict:
         for case, name, extra in CASES:
             cfg = ControllerConfig(name=name, horizon=10, kmax=5, reference=Lissajous(), **extra)
             ctrl = make_controller(cfg)
-            ctrl.reset(np.asarray(DEFAULT_X0), 0.0)
+            ctrl.reset(0.0, np.asarray(DEFAULT_X0))
             key = f"{plant_name}/{case}"
             data[f"{key}/U0"] = ctrl.U
             data[f"{key}/Udot0"] = ctrl.Udot

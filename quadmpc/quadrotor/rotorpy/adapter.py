@@ -44,7 +44,7 @@ import numpy as np
 
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.validation import InstanceOf, OneOf, Real
-from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller
+from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller, validate_reset
 from quadmpc.quadrotor.inner import PidGains, decouple, wrap_angle
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Reference
@@ -184,11 +184,12 @@ class RotorpyController:
         self._u = np.array([0.0, 0.0, self.params.hover_force])
         self._hover = self._u.copy()
 
-    def reset(self, x0: Any, t0: float = 0.0) -> None:
-        """Reset the wrapped controller at ``[x, v]`` (6,) and time ``t0`` (s)."""
-        self.controller.reset(np.asarray(x0, dtype=float).reshape(6), float(t0))
+    def reset(self, t0: float, x0: Any) -> None:
+        """Reset the wrapped controller at time ``t0`` (s) and ``[x, v]`` (6,)."""
+        t0, x0 = validate_reset(t0, x0)
+        self.controller.reset(t0, x0)
         self.reset_pending = False
-        self._next_t = float(t0)
+        self._next_t = t0
         self.fallbacks = 0
         self.updates = 0
         self.last_error = ""
@@ -215,7 +216,7 @@ class RotorpyController:
         xv = np.concatenate([np.asarray(state["x"], dtype=float), np.asarray(state["v"], dtype=float)])
         if self.reset_pending:
             if np.all(np.isfinite(xv)):
-                self.reset(xv, float(t))
+                self.reset(float(t), xv)
             else:
                 self._fallback("non-finite initial state")
         updated = float(t) >= self._next_t - 1e-9 * max(1.0, self._dt)
@@ -339,7 +340,9 @@ class RotorpySE3(Controller):
         self._records = RecordBuffer(capacity=int(min(1e6, 60.0 / dt)) + 1)
         self._identity = {"q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3)}
 
-    def reset(self, x0: Any, t0: float = 0.0) -> None:
+    def reset(self, t0: float, x0: Any) -> None:
+        """Clear the records (SE3 keeps no state between updates); ``t0`` (s) and ``x0`` (6,) are checked."""
+        validate_reset(t0, x0)
         self._records.clear()
 
     def step(self, t: float, x: Any) -> np.ndarray:

@@ -52,7 +52,7 @@ from quadmpc.engine.program import stage_program
 from quadmpc.engine.settings import EngineSettings
 from quadmpc.engine.solver import Engine
 from quadmpc.engine.validation import Flag, InstanceOf, OneOf, OrNone, Real, Spec, Text, check_fields, check_kmax
-from quadmpc.quadrotor.controller import Controller, validate_state
+from quadmpc.quadrotor.controller import Controller, validate_reset
 from quadmpc.quadrotor.description import GLOBAL_LAYOUT, global_parameters, quadrotor_description, stage_parameters
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.solvers.adaptive import AdaptiveHorizon
@@ -379,11 +379,9 @@ class CgmresController(Controller):
         stage_parameters(ocp.reference, t, e.N, ocp.step, out=e.p_stage,
                          first_step=None if ocp.uniform else ocp.first_step)
 
-    def reset(self, x0, t0: float = 0.0) -> None:
+    def reset(self, t0: float, x0) -> None:
         """Solve ``F(U, x0, t0) = 0`` along the ε sequence and prepare U̇ (Algorithm 2, lines 1–4)."""
-        x0 = validate_state(x0)
-        if not math.isfinite(t0):
-            raise ValueError(f"t0 must be finite, got {t0!r}")
+        t0, x0 = validate_reset(t0, x0)
         s = self.settings
         e = self._engine
         self._records.clear()
@@ -413,7 +411,7 @@ class CgmresController(Controller):
             fallback, flagged in :meth:`records`), always finite and in the box.
         """
         if not self._ready:
-            raise RuntimeError("call reset(x0, t0) before step()")
+            raise RuntimeError("call reset(t0, x0) before step()")
         if self._adaptive is not None:
             self._adapt(t, x)
         e = self._engine

@@ -84,7 +84,7 @@ from quadmpc.quadrotor.controller import (
     FALLBACK_NONE,
     FALLBACK_NONFINITE,
     Controller,
-    validate_state,
+    validate_reset,
 )
 from quadmpc.quadrotor.ocp import Ocp
 
@@ -300,10 +300,9 @@ class IpoptController(Controller):
             "solver_ns": "ipopt stats t_wall_total",
         }
 
-    def reset(self, x0, t0: float = 0.0) -> None:
-        """Prepare a run from ``x0`` (6,) at ``t0`` (s): guess ``ocp.feedforward(t0)``, u_prev = hover."""
-        validate_state(x0)
-        Real(unit="s").check("t0", t0)
+    def reset(self, t0: float, x0) -> None:
+        """Prepare a run at ``t0`` (s) from ``x0`` (6,): guess ``ocp.feedforward(t0)``, u_prev = hover."""
+        t0, _ = validate_reset(t0, x0)
         self._records.clear()
         self._U = self.settings.ocp.feedforward(float(t0))
         self._lam = np.zeros(self._nu)
@@ -315,7 +314,7 @@ class IpoptController(Controller):
     def step(self, t: float, x) -> np.ndarray:
         """Solve P1 at ``(t, x)`` and return the first input (3,), N, clipped to the box."""
         if not self._ready:
-            raise RuntimeError("call reset(x0, t0) before step()")
+            raise RuntimeError("call reset(t0, x0) before step()")
         t_start = time.perf_counter_ns()
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.shape != (6,) or not np.all(np.isfinite(x)) or not math.isfinite(time_or_nan(t)):

@@ -19,7 +19,7 @@ from quadmpc.engine import native
 from quadmpc.engine.codegen import KernelSpec
 from quadmpc.engine.validation import InstanceOf, Real, Text, Vector, check_fields
 from quadmpc.quadrotor.aux_law import SmcSettings, aux_law
-from quadmpc.quadrotor.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller, validate_state
+from quadmpc.quadrotor.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Controller, validate_reset
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
 
@@ -121,17 +121,16 @@ class SmcController(Controller):
     def describe(self) -> dict:
         return {"controller": self.name, "dt": self.dt, "gains": dataclasses.asdict(self.settings.gains)}
 
-    def reset(self, x0, t0: float = 0.0) -> None:
-        x0 = validate_state(x0)
-        if not math.isfinite(t0):
-            raise ValueError(f"t0 must be finite, got {t0!r}")
+    def reset(self, t0: float, x0) -> None:
+        """Prepare a run at ``t0`` (s) from ``x0`` (6,): the sliding-surface offset with s(t0) = 0."""
+        t0, x0 = validate_reset(t0, x0)
         self._records.clear()
         self._c[:] = x0[3:6] - self.settings.reference.evaluate(t0).v  # s(0) = 0
         self._ready = True
 
     def step(self, t: float, x) -> np.ndarray:
         if not self._ready:
-            raise RuntimeError("call reset(x0, t0) before step()")
+            raise RuntimeError("call reset(t0, x0) before step()")
         t_start = time.perf_counter_ns()
         x = np.asarray(x, dtype=float)
         fallback = FALLBACK_NONE
