@@ -1,4 +1,4 @@
-"""The command line as a new user meets it (issue 12): outputs, hopeless inputs, flags, figures, reports.
+"""The command line as a new user meets it: outputs, hopeless inputs, flags, figures, reports.
 
 Every check here is one that failed before the fix it names. Runs are short
 (≤ 1 s on the point-mass plant) or stand-ins (``compare`` with a fake flight),
@@ -321,7 +321,7 @@ def test_bench_report_keeps_quoted_figures_apart_with_their_source():
     measured, quoted = text.split("## Quoted figures")
     assert "## Measured by this run" in measured and "Machine: Some CPU" in measured
     assert "acados" not in measured and "Zen 4" not in measured
-    assert "not measured by this run" in quoted and "SPEC §8" in quoted and "2026-12-14" in quoted
+    assert "not measured by this run" in quoted and "design reference" in quoted and "2026-12-14" in quoted
     assert report.to_dict()["quoted_sources"]["peers_us"] == dict(PEERS_SOURCE)
 
 

@@ -9,7 +9,7 @@
  * every stage, the global parameters and every setting are runtime inputs:
  * code size and compile time do not depend on N.
  *
- * One update (qe_update) performs SPEC 5: the residual by a forward and a
+ * One update (qe_update) performs the paper's Algorithm 2 step: the residual by a forward and a
  * backward sweep, the continuation right-hand side, k_max Arnoldi steps
  * (modified Gram-Schmidt, Givens rotations) on F_U M^-1 with the right
  * Jacobi preconditioner M = diag(F_U), forward-difference or exact

@@ -74,7 +74,7 @@ typedef struct {
 /* Load the exported settings and default global parameters. Returns 0 (-1: c is NULL). */
 int @prefix@_init(@prefix@_t* c);
 
-/* Replace the global parameters (@PREFIX@_NP_GLOBAL finite values; see README). Returns 0, or -1
+/* Replace the global parameters (@PREFIX@_NP_GLOBAL finite values; see README.md). Returns 0, or -1
  * (nothing changed) when a value is not finite. Takes effect at the next reset/update. */
 int @prefix@_set_global(@prefix@_t* c, const @prefix@_real* p_global);
 

@@ -52,7 +52,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     and N, and reports median/p95/p99/p99.9/max µs per update, the native
     kernel's median, RMSE after 5 s and the ratio to ipopt's median at the
     same N, with the paper's Table 1 beside them and, apart from what this
-    run measured, the peer timings quoted by SPEC §8 (not measured here).
+    run measured, peer timings quoted from quadmpc's design reference (not measured here).
     """
     from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
 

@@ -1,4 +1,4 @@
-"""``quadmpc compare``: every experiment of the paper (SPEC §8), figures and a Markdown report."""
+"""``quadmpc compare``: every experiment of the paper (Ma et al., Drones 2024, §4), figures and a Markdown report."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ __all__ = ["compare"]
 @click.pass_context
 def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wind_model: str, quick: bool,
             only: tuple, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
-    """Every experiment of the paper (SPEC §8), figures and a Markdown report.
+    """Every experiment of the paper (Ma et al., Drones 2024, §4), figures and a Markdown report.
 
     \b
     nominal      improved vs mcgmres vs ipopt on the lissajous (Fig. 3, 10-12)

@@ -26,7 +26,7 @@ _EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.quadrotor.export.EXPO
               help="Write the manifest (sizes, configuration, file digests) as JSON ('-': stdout).")
 def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str, force: bool, out: str,
            json_path: str | None) -> None:
-    """Write the controller as one .c, one .h, an example main.c and a README.
+    """Write the controller as one .c, one .h, an example main.c and a README.md.
 
     \b
     The C is the general engine's (the same the Python fused controller

@@ -317,8 +317,8 @@ def rotorpy_options(command: Any = None, *, seed: bool = True) -> Any:
             help="Standard deviation of the Dryden gust per axis, m/s (--rotorpy-wind dryden).")),
         ("rotorpy_vehicle", click.option(
             "--rotorpy-vehicle", type=click.Choice(ROTORPY_VEHICLES), default="paper-hummingbird",
-            show_default=True, help="Vehicle of --plant rotorpy (issue 10's; -noaero: rotorpy's "
-                                    "aerodynamics off).")),
+            show_default=True, help="Vehicle of --plant rotorpy (rotorpy's hummingbird with the paper's "
+                                    "mass and inertia; -noaero: rotorpy's aerodynamics off).")),
         ("rotorpy_seed", click.option(
             "--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
             help="Seed of the Dryden gust of --plant rotorpy.")),

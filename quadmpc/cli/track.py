@@ -71,7 +71,7 @@ def _option_of(key: str) -> str:
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
               default=None, help="TOML file with any of these settings; command-line options override it.")
 @opts.out_option("Output folder [default: a new results/track-YYYYmmdd-HHMMSS].")
-@opts.json_option("Also write the summary (SPEC §9 metrics) to this JSON file ('-': standard output, "
+@opts.json_option("Also write the summary (the run metrics) to this JSON file ('-': standard output, "
                   "the table then goes to stderr).")
 @click.option("--animate/--no-animate", default=False, show_default=True,
               help="Write trajectory.gif, an animation of the 3-D flight.")

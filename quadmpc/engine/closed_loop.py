@@ -9,7 +9,7 @@ that has the engine's calls (``reset(t0, x0, p_stage, p_global, U0=None,
 u_prev=None)``, ``update(t, x, p_stage, p_global) -> step with .u and
 .fallback``): the C/GMRES engine or :class:`quadmpc.engine.ipopt.IpoptOcpController`.
 
-Closed-loop cost (the comparison metric of the examples, SPEC §9): the stage
+Closed-loop cost (the comparison metric of the examples): the stage
 cost ``L(x_k, u_k, ps(t_k), pg)`` of the description (no barrier, no
 smoothing term) at the controller instants t_k, times the control period Δt,
 summed over the run.

@@ -319,7 +319,7 @@ def _manifest(view: EngineView, settings: ExportSettings, files: dict) -> dict:
 
 
 def write_export(out: Path, files: dict, view: EngineView, settings: ExportSettings) -> ExportResult:
-    """Add the README's companion ``export.json`` to ``files`` (name -> text) and write the folder ``out``.
+    """Add the README.md's companion ``export.json`` to ``files`` (name -> text) and write the folder ``out``.
 
     ``out`` must have passed :func:`check_target_folder`; ``files`` holds
     ``<prefix>.h``, ``<prefix>.c``, ``main.c`` and ``README.md``.

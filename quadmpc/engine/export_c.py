@@ -106,7 +106,7 @@ class EngineView:
     n_real, n_int : int
         Reals and ints of the state struct ``<prefix>_t``.
     describe : dict
-        Configuration, for the manifest and the README.
+        Configuration, for the manifest and the README.md.
     """
 
     source: str

@@ -1,4 +1,4 @@
-"""The README of an export (:mod:`quadmpc.engine.export`): how to build, call and check it.
+"""The README.md of an export (:mod:`quadmpc.engine.export`): how to build, call and check it.
 
 Markdown, not C, so it is written here rather than as a template; it states
 only what is true of the export beside it (sizes computed for it, its

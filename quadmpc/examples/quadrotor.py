@@ -22,7 +22,7 @@ thrust and the body torque are::
 The mass is a global runtime parameter (a heavier
 vehicle compiles nothing); the reference sample ``[p_r, v_r, a_r]`` at the
 stage time is the per-stage parameter. The reference attitude and thrusts
-are those of the feed-forward acceleration (SPEC §6 with ψ_d = 0):
+are those of the feed-forward acceleration (the paper's Remark 2 with ψ_d = 0):
 ``U_a = a_r + g e3``, ``φ_r = arcsin(−U_a,2/‖U_a‖)``,
 ``θ_r = arctan(U_a,1/U_a,3)``, ``f_r = m‖U_a‖/4`` per rotor. Stage cost
 ``½‖x − x_r‖²_Q + ½‖u − u_r‖²_R``, terminal ``½‖x_N − x_r,N‖²_P``.
@@ -273,8 +273,8 @@ def simulate(settings: QuadrotorSettings | None = None, solver: str = "cgmres", 
 def engine_settings(settings: QuadrotorSettings | None = None):
     """The C/GMRES settings of the example: predictor on, k_max = 15, ζ = 1/Δt.
 
-    Measured (``benchmarks/bench_scaling.py``, README): N = 50, δ = 0.01 s fixed, Δt = 5 ms, 1.5 s from X0:
-    k_max = 15 is within 0.3 % of IPOPT's closed-loop cost; k_max = 6 loses the solution in the saturated
+    Measured (``benchmarks/bench_scaling.py``, docs/engine.md "Scaling"): N = 50, δ = 0.01 s fixed,
+    Δt = 5 ms, 1.5 s from X0: k_max = 15 is within 0.3 % of IPOPT's closed-loop cost; k_max = 6 loses the solution in the saturated
     climb (fallbacks; with exact GMRES too: the step of ζ = 1/Δt is too long there). With the growing horizon
     (``horizon_growth = 20`` 1/s) and Δt = 1 ms, k_max = 6 holds (tests/test_examples.py: within 0.11 %).
     """

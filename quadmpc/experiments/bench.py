@@ -1,4 +1,4 @@
-"""Time per control update, the paper's Table 1 (SPEC §8–9).
+"""Time per control update, the paper's Table 1 (Ma et al., Drones 2024).
 
 For each controller and horizon N, the paper's lissajous is flown in closed
 loop through :func:`quadmpc.quadrotor.sim.simulate` (``repeat`` times) and the wall
@@ -9,8 +9,8 @@ the position RMSE after 5 s, and the ratio of the median to the median of
 ``ipopt`` (the paper's "Hamiltonian-based NMPC") at the same N measured in
 the same run of the benchmark. Apart from the measurements, and labelled as
 quoted figures with their source, a report repeats the paper's own Table 1
-and the peer timings that SPEC §8 quotes (measured elsewhere; nothing here
-reproduces them).
+and peer timings quoted from quadmpc's design reference (measured elsewhere;
+nothing here reproduces them).
 
 The numbers describe *this* machine: :func:`machine_info` records the CPU,
 core count, Python, CasADi, numpy and compiler with every report.
@@ -74,20 +74,21 @@ PAPER_SOURCE: Mapping[str, str] = MappingProxyType({
     "machine": "the authors' machine (not this one)",
     "date": "published 2024",
 })
-#: Peer timings QUOTED from SPEC §8, median µs per update on the point-mass problem. Not measured by
-#: quadmpc, on another machine than the one a report describes; see :data:`PEERS_SOURCE`.
+#: Peer timings QUOTED from quadmpc's design reference (not published), median µs per update on the
+#: point-mass problem. Not measured by quadmpc, on another machine than the one a report describes; see :data:`PEERS_SOURCE`.
 PEERS_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
     "C++ C/GMRES, kmax 5, no bounds": MappingProxyType({5: 3.2, 10: 5.6, 15: 7.8}),
     "C++ C/GMRES, box, kmax 10": MappingProxyType({5: 8.7, 10: 16.3, 15: 24.6}),
     "acados SQP-RTI (solver)": MappingProxyType({5: 22.0, 10: 37.0, 15: 54.0}),
     "IPOPT via CasADi": MappingProxyType({5: 1.8e3, 10: 2.2e3, 15: 2.7e3}),
 })
-#: Where :data:`PEERS_US` comes from: figures quoted from the technical reference, reproduced by nothing here.
+#: Where :data:`PEERS_US` comes from: figures quoted from the design reference, reproduced by nothing here.
 PEERS_SOURCE: Mapping[str, str] = MappingProxyType({
-    "source": "SPEC §8 (quadmpc's technical reference), quoted as written there",
-    "machine": "a 2-core Zen 4 VM, as SPEC §8 states (not this machine)",
-    "date": "measurement date not stated in SPEC §8; quoted into quadmpc on 2026-12-14",
-    "problem": "the SPEC §2 point-mass problem, N = 5/10/15, shooting interval 0.1 s; acados: solver time only",
+    "source": "quadmpc's design reference (not published with quadmpc), quoted as written there",
+    "machine": "a 2-core Zen 4 VM, as the design reference states (not this machine)",
+    "date": "measurement date not stated in the design reference; quoted into quadmpc on 2026-12-14",
+    "problem": "the paper's point-mass problem, N = 5/10/15, shooting interval 0.1 s; "
+               "acados: solver time only",
     "reproduced": "no: nothing in this repository runs these peers",
 })
 # Which paper column a controller corresponds to (the others have none).
@@ -119,7 +120,7 @@ class BenchSettings:
         Runs per (controller, N), default 3, in [1, 1000]; the update times
         of all runs are pooled.
     plant : {"pointmass", "rigid"}
-        Simulation plant, default ``"pointmass"`` (SPEC §8: the peers were
+        Simulation plant, default ``"pointmass"`` (the quoted peers were
         timed on the point-mass problem).
     dt : float
         Control period = shooting interval, s, default 0.1, in (0, 10].
@@ -133,7 +134,7 @@ class BenchSettings:
         Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
         valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
         (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no
-        wind, issue 10's vehicle); a non-default value needs ``plant =
+        wind, the ``paper-hummingbird`` vehicle); a non-default value needs ``plant =
         "rotorpy"``. Stored as (key, value) pairs of every option.
     """
 

@@ -1,4 +1,4 @@
-"""Every experiment of the paper in one call (SPEC §8).
+"""Every experiment of the paper in one call (Ma et al., Drones 2024, §4).
 
 =============  =================================================  ===============
 experiment     runs                                               paper
@@ -61,7 +61,7 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-#: The paper's gust onsets, s (SPEC §7).
+#: The paper's gust onsets, s (§4.4).
 PAPER_GUST_TIMES: tuple[float, ...] = (10.0, 15.0, 20.0)
 #: Length of each gust, s.
 GUST_DURATION = 0.2
@@ -116,7 +116,7 @@ def _gust_runs() -> tuple:
     )
 
 
-#: The experiments of SPEC §8, in the order they are flown.
+#: The experiments of the paper's §4 (docs/experiments.md), in the order they are flown.
 EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment(
         key="nominal",
@@ -181,14 +181,14 @@ class CompareSettings:
         Short flights (:data:`QUICK_DURATION` s, one gust at half of it)
         for CI and tests, default False.
     wind_model : {"acceleration", "drag"}
-        How the gusts act, default ``"acceleration"`` (SPEC §7).
+        How the gusts act, default ``"acceleration"`` (docs/interpretations.md, "Gusts").
     experiments : tuple of str
         Keys of :data:`EXPERIMENTS` to fly, default all.
     rotorpy : mapping or sequence of (key, value) pairs
         Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
         valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
         (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no wind,
-        issue 10's vehicle); a non-default value needs ``plant = "rotorpy"``.
+        ``paper-hummingbird`` vehicle); a non-default value needs ``plant = "rotorpy"``.
         Every run flies the same rotorpy wind (the paper's gusts act on top of
         it). Stored as (key, value) pairs of every option.
     """
@@ -342,7 +342,7 @@ def _cell(value: Any, scale: float, digits: int) -> str:
 
 
 def metrics_table(results: Mapping[str, SimResult], *, gusts: bool = True) -> str:
-    """A Markdown table of the SPEC §9 metrics, one row per run.
+    """A Markdown table of the run metrics (:mod:`quadmpc.quadrotor.results.metrics`), one row per run.
 
     Parameters
     ----------
@@ -374,7 +374,7 @@ def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]
         f"{', '.join(f'{t:g}' for t in s.gust_times)} s, {GUST_DURATION:g} s each"
         + (" (quick mode)" if s.quick else "") + ".",
         "",
-        "Metrics (SPEC §9): position RMSE over the run and after 5 s; gust peak deviation and "
+        "Metrics: position RMSE over the run and after 5 s; gust peak deviation and "
         "recovery (settling) time of the worst gust; closed-loop stage cost; share of updates "
         "with a fallback; median wall time of one controller update.",
         "",

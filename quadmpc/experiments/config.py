@@ -185,7 +185,7 @@ class TrackSettings:
         Adaptive horizon (improved, improved-python, cgmres), default False.
         A compared controller that has no adaptive horizon flies with N fixed.
     wind : {"none", "small", "strong"}
-        Gust preset (SPEC §7: at 10, 15, 20 s for 0.2 s), default ``"none"``.
+        Gust preset (paper §4.4: at 10, 15, 20 s for 0.2 s), default ``"none"``.
     wind_model : {"acceleration", "drag"}
         How gusts act on the plant, default ``"acceleration"``.
     mass_scale, inertia_scale : float

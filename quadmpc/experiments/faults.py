@@ -175,7 +175,7 @@ class FaultScenario:
     disturbance : Disturbance or None, default None
         External force on the plant.
     x0 : tuple of 6 float or None, default None
-        Initial state [p; v], m and m/s; None = the SPEC §1 state
+        Initial state [p; v], m and m/s; None = the paper's initial state (§4.1)
         :data:`DEFAULT_X0`.
     x0_relative : bool, default False
         If True, ``x0`` is an offset from the reference state ``[p_r; v_r]``

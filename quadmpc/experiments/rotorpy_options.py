@@ -20,7 +20,7 @@ from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS, WindSpec
 
 __all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "describe_rotorpy", "rotorpy_fields", "rotorpy_plant_kwargs"]
 
-#: Defaults of the rotorpy plant's options (issue 10's scenarios); any other
+#: Defaults of the rotorpy plant's options (no wind, the ``paper-hummingbird`` vehicle, rotorpy's attitude loop); any other
 #: value needs ``plant = "rotorpy"``.
 ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
     "rotorpy_wind": "none", "rotorpy_wind_mean": (2.0, 0.0, 0.0), "rotorpy_gust_sigma": (1.0, 1.0, 0.5),

@@ -51,7 +51,7 @@ CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", 
 ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
 #: Controllers outside the registry, each with the one plant it flies on: ``se3`` is rotorpy's own SE3
 #: geometric controller (``SE3Control``, default gains) at the plant's inner rate (1 kHz) with rotorpy's
-#: attitude loop (:class:`quadmpc.quadrotor.rotorpy.adapter.RotorpySE3`; issue 10's comparison row).
+#: attitude loop (:class:`quadmpc.quadrotor.rotorpy.adapter.RotorpySE3`; the comparison row of docs/rotorpy.md).
 PLANT_CONTROLLERS: Mapping[str, str] = MappingProxyType({"se3": "rotorpy"})
 
 # Inner-loop step (s) of each plant: the update rate must divide its rate.

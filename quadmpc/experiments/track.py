@@ -111,7 +111,7 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
 
     Checks, at every controller instant ``k·Δt`` of the flight (Δt the update period): the
     reference is finite; the feed-forward force ``m (a_r + g e3)`` that the
-    reference needs (true mass, SPEC §1) lies inside every controller's
+    reference needs (true mass, paper §4.1) lies inside every controller's
     input box; and the start ``x0`` is within
     :data:`quadmpc.quadrotor.sim.DIVERGENCE_LIMIT` of the reference's start (farther,
     the simulator stops the run as diverged at once).
@@ -263,7 +263,7 @@ def run_track(
 def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
     """The ``summary.json`` (and ``--json``) document.
 
-    The main controller's SPEC §9 metrics sit at the top level, every run's
+    The main controller's metrics (:func:`~quadmpc.quadrotor.results.compute_metrics`) sit at the top level, every run's
     (with its status and message) under ``runs``; ``status`` is the first
     failed run's status, else ``ok``; ``main_status`` the main controller's.
     """

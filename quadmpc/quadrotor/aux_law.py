@@ -1,4 +1,4 @@
-"""The fixed-time integral sliding-mode law ζ_aux (paper §3.2.4, SPEC §5): its gains and its one CasADi definition.
+"""The fixed-time integral sliding-mode law ζ_aux (paper §3.2.4): its gains and its one CasADi definition.
 
 With ``e1 = p − p_r``, ``e2 = v − v_r`` and ``sig^a(z) = |z|^a sign(z)``::
 

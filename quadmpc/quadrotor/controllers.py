@@ -246,7 +246,7 @@ class ControllerConfig:
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates
-            # and diverges at Δt = 0.1 s (README, "Interpretations"). Plain
+            # and diverges at Δt = 0.1 s (docs/interpretations.md, "Continuation and input timing"). Plain
             # FDGMRES and a fixed ε as Shen et al.
             return EngineSettings(**knobs, lyapunov=self.lyapunov or "off", predictor=False,
                                   preconditioner="none", eps0=1e-3, eps_min=1e-3)

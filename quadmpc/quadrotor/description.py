@@ -1,4 +1,4 @@
-"""The paper's point-mass quadrotor OCP (SPEC §4) as one instance of the general engine.
+"""The paper's point-mass quadrotor OCP (paper §3) as one instance of the general engine.
 
 State ``x = [p; v]`` (6), input ``u`` the world force (3, N). Runtime
 parameters, so that a new trajectory, CSV, weights or mass compile nothing:

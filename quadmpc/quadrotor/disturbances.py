@@ -1,4 +1,4 @@
-"""External disturbances acting on the plant: wind gusts (paper §4.4, SPEC §7).
+"""External disturbances acting on the plant: wind gusts (paper §4.4).
 
 A :class:`GustEvent` is a vector ``d`` that acts during the half-open time
 interval ``[start, start + duration)``. A :class:`Disturbance` is a set of
@@ -7,7 +7,7 @@ gusts and the way they act on the vehicle:
 ``mode="acceleration"`` (default)
     ``d`` is an acceleration (m/s²) and the external force is
     ``F_ext = m d``. This is the interpretation in force for the paper's
-    ambiguous "m/s" unit (SPEC §7).
+    ambiguous "m/s" unit (docs/interpretations.md, "Gusts").
 ``mode="drag"``
     ``d`` is a wind velocity (m/s) and ``F_ext = k_d (v_wind − v)`` with the
     linear drag coefficient ``k_d`` (N·s/m), while a gust is active. Outside
@@ -51,7 +51,7 @@ __all__ = [
 #: Valid values of :attr:`Disturbance.mode`.
 DISTURBANCE_MODES: tuple[str, ...] = ("acceleration", "drag")
 
-#: Gust vectors of the paper's presets (SPEC §7), m/s² (or m/s in drag mode).
+#: Gust vectors of the paper's presets (§4.4), m/s² (or m/s in drag mode).
 #: A tuple of pairs rather than a dict so that the module holds no mutable state.
 GUST_PRESET_VECTORS: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("none", (0.0, 0.0, 0.0)),
@@ -283,7 +283,7 @@ def gust_preset(
     mode: str = "acceleration",
     drag_coefficient: float = 0.5,
 ) -> Disturbance:
-    """The paper's gust scenarios (SPEC §7, paper §4.4).
+    """The paper's gust scenarios (paper §4.4).
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ the prediction model lacks then comes back within a few updates as a bias,
 including the *attitude/motor lag*: the applied force follows the command
 some 50–90 ms late on a vehicle with a 23 rad/s attitude loop, the error of
 the first period is read as a bias, the bias moves the next command, and the
-loop oscillates (issue 10: ~1 s limit cycle on rotorpy). The filter here
+loop oscillates (a ~1 s limit cycle on rotorpy). The filter here
 separates the two time scales instead:
 
 * the disturbance ``d`` (m/s², world frame) is a *random walk* whose
@@ -43,7 +43,7 @@ the C/GMRES prediction becomes ``v̇ = (u − D_model∘v)/m − g e3 + d`` over
 horizon, where ``D_model`` is the drag the prediction carries itself
 (``ControllerConfig.model_drag``, default 0) and ``d = d̂ − (D − D_model)∘v/m``
 at the measured v; ζ_aux and the Lyapunov check of ``improved`` use the same
-model. The configuration that holds issue 10's targets with it is the preset
+model. The configuration that tracks within a few mm on rotorpy with it is the preset
 ``offset-free`` of :mod:`quadmpc.quadrotor.presets`.
 """
 
@@ -76,7 +76,7 @@ __all__ = [
 MAX_BANDWIDTH_PERIODS = 0.2
 
 #: Force lag (s) of rotorpy's ``cmd_ctatt`` attitude loop (kp 544, kd 46.64, ~23 rad/s)
-#: in the filter's model: the better of 0.05 and kd/kp = 0.086 in a scan (README).
+#: in the filter's model: the better of 0.05 and kd/kp = 0.086 in a scan of the lag.
 ROTORPY_LAG = 0.05
 
 
@@ -90,7 +90,7 @@ class EstimatorSettings:
         ω_d, natural frequency of the disturbance estimate, rad/s. Default
         1.5. Valid: finite, > 0, and at most 0.2/Δt (checked with the update
         period, :class:`DisturbanceObserver`); the closed-loop stable range
-        measured on rotorpy-like dynamics is in the README.
+        measured on rotorpy-like dynamics is in docs/rotorpy.md.
     position_noise : float
         σ_p, standard deviation of the position measurement, m. Default 1e-3,
         in (0, 1].
@@ -417,7 +417,7 @@ def estimator_for_plant(plant: Any, bandwidth: float = 1.5) -> EstimatorSettings
         and the thrust limit of :func:`rotor_thrust_limit`; with quadmpc's
         inner loop on it (``inner="quadmpc"``) the lag is that PID's K_D/K_P
         plus the motor time constant ``tau_m`` (0.0148 + 0.005 s for the
-        defaults; README, "quadmpc's inner loop on rotorpy").
+        defaults; docs/rotorpy.md, "quadmpc's inner loop on rotorpy").
     bandwidth : float
         ω_d, rad/s.
     """

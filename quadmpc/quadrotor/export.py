@@ -6,7 +6,7 @@ description, settings vector and default parameters) and hands it to the
 general export (:mod:`quadmpc.engine.export`), with this application's own
 example ``main.c`` (the closed loop against a C copy of the point-mass plant,
 its reference samples CasADi-generated from the configuration's reference)
-and the README's quadrotor notes. Files, checks and writing are the general
+and the quadrotor notes of the export's README.md. Files, checks and writing are the general
 export's: nothing is written before every check has passed.
 """
 
@@ -33,7 +33,7 @@ __all__ = ["EXPORTABLE", "LISSAJOUS_SAMPLES_C", "export_controller", "export_fil
 PathLike = Union[str, "os.PathLike[str]"]
 
 
-#: The paper's lissajous (SPEC §7) written by hand in C as ``samples(t, ps)``: the (N + 1, 9)
+#: The paper's lissajous (§4.1) written by hand in C as ``samples(t, ps)``: the (N + 1, 9)
 #: reference rows [p_r, v_r, a_r] of an exported quadrotor controller (prefix ``qmpc``) at the stage
 #: times t + i δ. For drivers that check or time an export against a reference that does not come
 #: from quadmpc's own generated code (tests/test_export.py, benchmarks/bench_export.py); needs <math.h>.
@@ -103,7 +103,7 @@ def _measured(prefix: str, size: int) -> str:
   `sizeof({prefix}_t)` is {size} bytes (computed by the export; `{prefix}.c`
   checks it at compile time).
 - Time per update on your machine: quadmpc's
-  `python benchmarks/bench_export.py --N 5 10 15` (its README, "Export")."""
+  `python benchmarks/bench_export.py --N 5 10 15` (quadmpc's docs/export.md, "Measured")."""
 
 
 #: Controllers of the registry that run on the engine and can be exported.

@@ -1,4 +1,4 @@
-"""Inner loop: force decoupling and attitude PID (paper Remark 2, SPEC §6).
+"""Inner loop: force decoupling and attitude PID (paper Remark 2).
 
 The outer controller (the NMPC) commands a total force ``u`` in the world
 frame. The inner loop turns it into a collective thrust and a desired
@@ -51,13 +51,13 @@ _MIN_FORCE = 1e-12
 
 # --------------------------------------------------------------------------- decoupling
 def decouple(u: Any, yaw_d: Any, params: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Split a world force into thrust and desired roll/pitch (SPEC §6).
+    """Split a world force into thrust and desired roll/pitch (paper Remark 2).
 
     With ``U_a = u/m``: ``f = m ‖U_a‖ = ‖u‖``,
     ``φ_d = arcsin((U_a1 sψ_d − U_a2 cψ_d)/‖U_a‖)`` and
     ``θ_d = atan2(U_a1 cψ_d + U_a2 sψ_d, U_a3)``.
 
-    The SPEC (and the paper) write ``θ_d = arctan((U_a1 cψ + U_a2 sψ)/U_a3)``;
+    The paper (Remark 2) writes ``θ_d = arctan((U_a1 cψ + U_a2 sψ)/U_a3)``;
     the two-argument form is identical whenever ``U_a3 > 0`` (always true
     inside the default input box, ``F_z ≥ 2 N``) and, unlike it, stays the
     exact inverse of :func:`recompose` when ``U_a3 ≤ 0``. The mass cancels in
@@ -192,7 +192,7 @@ _DEFAULT_KD = (2.17, 1.7794, 3.2116)
 
 @dataclass(frozen=True)
 class PidGains:
-    """Gains of the attitude PID ``τ_i = K_P,i e_i + K_I,i ∫e_i + K_D,i ė_i`` (SPEC §6).
+    """Gains of the attitude PID ``τ_i = K_P,i e_i + K_I,i ∫e_i + K_D,i ė_i`` (paper Remark 2).
 
     ``e = wrap(Θ_d − Θ)`` is the attitude error wrapped to [−π, π] (so a yaw
     reference near ±π never makes the vehicle spin the long way), evaluated

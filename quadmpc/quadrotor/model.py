@@ -1,4 +1,4 @@
-"""Symbolic quadrotor models (SPEC §2, paper eqs. 1-2 and 11).
+"""Symbolic quadrotor models (Ma et al., Drones 2024, eqs. 1-2 and 11).
 
 Every function builds CasADi expressions and accepts ``casadi.SX``,
 ``casadi.MX`` or numeric (``casadi.DM``, numpy, sequences) arguments; the
@@ -60,7 +60,7 @@ def _scalar(value: object, name: str) -> Symbolic:
 
 
 def point_mass_rhs(x: object, u: object, params: VehicleParams) -> Symbolic:
-    """Continuous-time point-mass model, SPEC §2 (the point-mass *plant*).
+    """Continuous-time point-mass model, the paper's prediction model (the point-mass *plant*).
 
     ``ṗ = v``, ``v̇ = u/m − g e3``. The OCP's prediction model, with its bias
     and drag terms and 1/m as a factor, is :func:`quadmpc.quadrotor.ocp.prediction_rate`
@@ -125,7 +125,7 @@ def discretize(
     """Discretise ``ẋ = rhs(x, u)`` over one step with ``u`` held constant.
 
     ``"euler"`` is the paper's eq. 11, ``x⁺ = x + δ f(x, u)``; ``"rk4"`` is
-    classical RK4 (what acados uses), SPEC §2.
+    classical RK4 (what acados uses).
 
     Parameters
     ----------
@@ -226,7 +226,7 @@ def euler_rate_matrix(euler: object) -> Symbolic:
 def inertia_matrix(euler: object, params: VehicleParams) -> Symbolic:
     """Inertia matrix in Euler-angle coordinates, ``J(Θ) = Wᵀ diag(I) W``.
 
-    Reproduces the paper's entries (SPEC §2), e.g. ``J11 = I11``,
+    Reproduces the paper's printed entries, e.g. ``J11 = I11``,
     ``J13 = −I11 sθ``, ``J33 = I11 s²θ + I22 s²φ c²θ + I33 c²φ c²θ``.
 
     Parameters
@@ -279,7 +279,7 @@ def coriolis_matrix(euler: object, euler_rate: object, params: VehicleParams) ->
     Christoffel symbols of the first kind,
     ``C_kj = Σ_i ½ (∂J_kj/∂Θ_i + ∂J_ki/∂Θ_j − ∂J_ij/∂Θ_k) Θ̇_i``,
     so that ``J̇ − 2C`` is skew-symmetric and ``½ Θ̇ᵀ J Θ̇`` is conserved when
-    ``τ = 0`` (the paper's printed entries are garbled, SPEC §2).
+    ``τ = 0`` (the paper's printed entries are garbled).
 
     Parameters
     ----------
@@ -307,7 +307,7 @@ def rigid_body_rhs(
     params: VehicleParams,
     f_ext: object = None,
 ) -> Symbolic:
-    """Continuous-time rigid-body plant (paper eqs. 1-2, SPEC §2).
+    """Continuous-time rigid-body plant (paper eqs. 1-2).
 
     ``m p̈ = −m g e3 + R(Θ) [0, 0, f] + F_ext`` and
     ``J(Θ) Θ̈ = τ − C(Θ, Θ̇) Θ̇``. Singular at ``θ = ±π/2``; the caller

@@ -3,7 +3,7 @@
 An :class:`Ocp` is a frozen description: weights, smoothing, bounds, barrier,
 horizon, discretisation, vehicle and reference. It compiles nothing.
 
-One home (issue 21): the module functions :func:`net_force`,
+One home: the module functions :func:`net_force`,
 :func:`prediction_rate` (the prediction model), :func:`reference_input` (the
 reference feed-forward u_r), :func:`tracking_cost` (the stage cost) and
 :func:`terminal_cost` are the only statement of the quadrotor OCP's
@@ -118,7 +118,7 @@ def terminal_cost(x, x_r, P):
 
 @dataclasses.dataclass(frozen=True)
 class Ocp:
-    """Description of the tracking OCP (SPEC §4).
+    """Description of the tracking OCP (paper §3; choices in docs/interpretations.md).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Physical parameters of the quadrotor (paper §4.1, SPEC §1)."""
+"""Physical parameters of the quadrotor (Ma et al., Drones 2024, §4.1)."""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ from quadmpc.engine.validation import Real, Spec, Vector, check_fields
 
 __all__ = ["DEFAULT_X0", "PAPER_Q", "PAPER_R", "VehicleParams"]
 
-#: The paper's initial state ``[p; v]`` (SPEC §1): position (0.1, 0.01, 0.01) m, at rest
+#: The paper's initial state ``[p; v]`` (paper §4.1): position (0.1, 0.01, 0.01) m, at rest
 #: (m, m/s). The one default of the simulator, the scenarios and the command line.
 DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 
-#: Diagonal of the paper's state weight Q on the ``[p; v]`` error (SPEC §4): the OCP's
+#: Diagonal of the paper's state weight Q on the ``[p; v]`` error (paper §4.1): the OCP's
 #: default and the closed-loop cost of the metrics.
 PAPER_Q: tuple[float, ...] = (100.0, 100.0, 320.0, 300.0, 340.0, 160.0)
-#: Diagonal of the paper's input weight R (SPEC §4).
+#: Diagonal of the paper's input weight R (paper §4.1).
 PAPER_R: tuple[float, ...] = (1.0, 1.0, 1.0)
 
 

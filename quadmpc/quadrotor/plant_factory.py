@@ -36,8 +36,8 @@ def make_plant(name: str, params: VehicleParams, outer_dt: float, *, rotorpy_win
     Parameters
     ----------
     name : {"rigid", "pointmass", "rotorpy"}
-        Rigid body under the attitude PID (SPEC §2, §6), the point mass, or
-        rotorpy's multirotor (issue 10, :class:`quadmpc.quadrotor.rotorpy.plant.RotorpyPlant`).
+        Rigid body under the attitude PID (paper eqs. 1-2, Remark 2), the point mass, or
+        rotorpy's multirotor (docs/rotorpy.md, :class:`quadmpc.quadrotor.rotorpy.plant.RotorpyPlant`).
     params : VehicleParams
         The true vehicle (may differ from the controller's model).
     outer_dt : float

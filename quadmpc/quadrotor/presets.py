@@ -1,7 +1,7 @@
 """Named controller configurations beyond the paper.
 
-``offset-free`` (issue 10): the one configuration with which C/GMRES holds
-issue 10's rotorpy targets (README, "Offset-free NMPC that holds on rotorpy").
+``offset-free``: the one configuration with which C/GMRES tracks the lissajous
+on rotorpy in wind within a few mm (docs/rotorpy.md, "Offset-free NMPC on rotorpy").
 Relative to the paper's controller it changes:
 
 ================  ===========================================================
@@ -13,12 +13,12 @@ estimator         the [p, v, d] Kalman filter of :mod:`quadmpc.quadrotor.estimat
                   ω_d = 4 rad/s with the plant's force lag, linear rotor drag
                   and thrust limit (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`)
 model drag        the same linear rotor drag D in the prediction model
-                  (``model_drag``; rotorpy's issue-10 vehicle: (0.2495, 0.2495,
+                  (``model_drag``; the ``paper-hummingbird`` vehicle: (0.2495, 0.2495,
                   0.4864) N·s/m; 0 on the own plants)
 ζ_aux gains       k1 = 6, k2 = 7 (paper: 4, 4; the other SMC settings as the
                   paper): the auxiliary law of the Lyapunov check as stiff as
                   the retuned NMPC, so that ``improved`` is not worse than
-                  ``cgmres`` (issue 10's 10 % rule); only the C/GMRES
+                  ``cgmres`` (within 10 % of it); only the C/GMRES
                   controllers' ζ_aux, the standalone ``smc`` keeps the paper's
 ================  ===========================================================
 """

@@ -1,4 +1,4 @@
-"""Closed-loop simulation: a controller, a reference and a plant (SPEC §2, §6, §9).
+"""Closed-loop simulation: a controller, a reference and a plant, and the run's metrics.
 
 :func:`simulate` runs the sampled-data loop at the controller period
 ``Δt = controller.dt``: at every instant ``t_k = t0 + k Δt`` it measures the
@@ -135,7 +135,7 @@ def simulate(
     x0 : array_like, shape (6,) or (12,), optional
         Initial state ``[p, v]`` (level attitude and zero rates added for the
         rigid body) or ``[p, v, Θ, Θ̇]``; m, m/s, rad, rad/s; finite. Default
-        ``[0.1, 0.01, 0.01, 0, 0, 0]`` (SPEC §1).
+        ``[0.1, 0.01, 0.01, 0, 0, 0]`` (paper §4.1).
     t0 : float
         Initial time, s; finite. Default 0.
     disturbance : Disturbance, optional

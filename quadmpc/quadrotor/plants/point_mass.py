@@ -1,4 +1,4 @@
-"""The point-mass plant: the prediction model itself (SPEC §2), no inner loop.
+"""The point-mass plant: the paper's prediction model itself, no inner loop.
 
 RK4 of ``ṗ = v, v̇ = (u + F_ext)/m − g e3``. For a constant input and no drag
 the solution is a quadratic polynomial in time, which RK4 integrates exactly;
@@ -28,12 +28,12 @@ __all__ = ["PointMassPlant"]
 
 @dataclass(frozen=True)
 class PointMassPlant(Plant):
-    """The prediction model itself as the plant (SPEC §2): no inner loop.
+    """The paper's prediction model itself as the plant: no inner loop.
 
     Parameters
     ----------
     params : VehicleParams
-        The true vehicle (mass in kg, gravity in m/s²). Default the SPEC
+        The true vehicle (mass in kg, gravity in m/s²). Default the paper's
         vehicle.
     inner_dt : float
         RK4 step, s. Default 1e-3. Valid: finite, in (0, outer_dt],

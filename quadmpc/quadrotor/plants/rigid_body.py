@@ -1,4 +1,4 @@
-"""The rigid-body plant under the attitude PID (SPEC §2, §6): the default plant.
+"""The rigid-body plant under the attitude PID (paper eqs. 1-2, Remark 2): the default plant.
 
 Per outer period the kernel decouples ``u`` into thrust ``f = ‖u‖`` and a
 desired attitude ``Θ_d`` (:func:`quadmpc.quadrotor.inner.decouple_casadi`, once, as
@@ -33,13 +33,13 @@ __all__ = ["RigidBodyPlant"]
 
 @dataclass(frozen=True)
 class RigidBodyPlant(Plant):
-    """Rigid-body quadrotor under the inner loop (SPEC §2, §6): the default plant.
+    """Rigid-body quadrotor under the inner loop (paper eqs. 1-2, Remark 2): the default plant.
 
     Parameters
     ----------
     params : VehicleParams
         The *true* vehicle (may differ from the controller's model). Default
-        the SPEC vehicle.
+        the paper's vehicle.
     inner_dt : float
         Inner step h of the attitude PID and of the RK4 integration, s.
         Default 1e-3 (1 kHz). Valid: finite, in (0, outer_dt], dividing

@@ -1,4 +1,4 @@
-"""Reference trajectories (SPEC §3).
+"""Reference trajectories (the paper's lissajous of §4.1 and others).
 
 Every reference is a frozen dataclass deriving from :class:`Reference`. A
 subclass only writes its position ``p(t)`` (and optionally its yaw) as a

@@ -28,7 +28,7 @@ def _smoothstep5(s: Symbolic) -> Symbolic:
 class Lissajous(Reference):
     """The paper's reference, ``p(t) = [A1 sin ω1 t, A2 sin ω2 t, h]``, yaw 0.
 
-    Defaults give ``[0.5 sin 0.3t, 0.3 sin 0.6t, 0.4]`` (paper §4.1, SPEC §3).
+    Defaults give ``[0.5 sin 0.3t, 0.3 sin 0.6t, 0.4]`` (paper §4.1).
 
     Parameters
     ----------

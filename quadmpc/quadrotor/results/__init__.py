@@ -1,4 +1,4 @@
-"""Simulation results: data containers, metrics (SPEC §9) and file formats.
+"""Simulation results: data containers, metrics and file formats.
 
 This package is data only (numpy, the standard library and the data-only
 :mod:`quadmpc.quadrotor.params`); it imports no solver and no CasADi, so results can be loaded, analysed and plotted anywhere.
@@ -13,7 +13,7 @@ Modules
     :class:`SimResult`, one closed-loop run sampled at the controller
     instants, and :class:`ExitStatus`, why it stopped.
 :mod:`quadmpc.quadrotor.results.metrics`
-    :func:`compute_metrics`, the metrics of SPEC §9, defined once and used
+    :func:`compute_metrics`, the metrics of a run, defined once and used
     everywhere.
 :mod:`quadmpc.quadrotor.results.formats`
     :func:`save_npz` / :func:`load_npz` (exact binary round trip),

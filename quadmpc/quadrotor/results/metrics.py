@@ -1,4 +1,4 @@
-"""The metrics of a run (SPEC §9), defined once here and used everywhere."""
+"""The metrics of a run, defined once here and used everywhere."""
 
 from __future__ import annotations
 
@@ -23,9 +23,9 @@ _MAYBE_POSITIVE = OrNone(_POSITIVE)
 
 #: Median position error after settling (t >= after_s) above which a run that
 #: did not diverge is flagged ``degraded``: it no longer tracks, m. 0.3 m is
-#: far beyond every nominal, windy or mismatched run of the README (the worst,
+#: far beyond every nominal, windy or mismatched run of the documentation (the worst,
 #: cgmres in the Dryden turbulence on rotorpy, has a median near 0.2 m) and
-#: well below the 1.1 m limit cycles of issue 10.
+#: well below the 1.1 m limit cycles of a loop that oscillates on rotorpy.
 DEFAULT_DEGRADED_THRESHOLD_M = 0.3
 
 
@@ -103,7 +103,7 @@ def compute_metrics(
     bound_tol: float = 1e-9,
     degraded_threshold_m: float = DEFAULT_DEGRADED_THRESHOLD_M,
 ) -> dict[str, Any]:
-    """Metrics of a run (SPEC §9), as plain JSON-serialisable Python types.
+    """Metrics of a run, as plain JSON-serialisable Python types.
 
     Rows with a non-finite value are ignored, so a run that stopped early
     (``status != OK``) still gets metrics over its finite part. A metric with
@@ -115,7 +115,7 @@ def compute_metrics(
     result : SimResult
     q : array_like, shape (6,) or (6, 6), optional
         State weight of the closed-loop cost; default
-        diag(:data:`~quadmpc.quadrotor.params.PAPER_Q`) = diag(100, 100, 320, 300, 340, 160) (SPEC §4).
+        diag(:data:`~quadmpc.quadrotor.params.PAPER_Q`) = diag(100, 100, 320, 300, 340, 160) (paper §4.1).
     r : array_like, shape (3,) or (3, 3), optional
         Input weight; default diag(:data:`~quadmpc.quadrotor.params.PAPER_R`), the identity.
     mass : float, optional

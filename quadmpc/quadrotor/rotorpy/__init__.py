@@ -1,4 +1,4 @@
-"""rotorpy (UPenn's multirotor simulator) as a plant and as a host for quadmpc's controllers (issue 10).
+"""rotorpy (UPenn's multirotor simulator) as a plant and as a host for quadmpc's controllers (docs/rotorpy.md).
 
 Install with ``pip install 'quadmpc[rotorpy]'``. Nothing here imports
 rotorpy at import time: :func:`require_rotorpy` does, with a one-line

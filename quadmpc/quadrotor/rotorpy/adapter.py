@@ -154,7 +154,7 @@ class RotorpyController:
 
     Examples
     --------
-    See the README, section "rotorpy": ``Environment(vehicle=Multirotor(params,
+    See docs/rotorpy.md, "quadmpc controllers in rotorpy's own Environment": ``Environment(vehicle=Multirotor(params,
     control_abstraction="cmd_ctatt"), controller=RotorpyController(ctrl),
     trajectory=ReferenceTrajectory(ref), sim_rate=1000).run(t_final=30)``.
     """

@@ -24,15 +24,15 @@ reproduced at the inner rate (1 kHz by default):
    ``Multirotor.step`` does.
 
 The commanded world force ``u`` of a period becomes rotorpy's ``cmd_ctatt``
-command (issue 10): collective thrust ``‖u‖`` and the attitude whose body z
+command: collective thrust ``‖u‖`` and the attitude whose body z
 axis is ``u/‖u‖`` with the reference yaw (``b3 = u/‖u‖``,
 ``b2 = b3 × c1/‖b3 × c1‖`` with ``c1 = (cos ψ, sin ψ, 0)``, ``b1 = b2 × b3``,
 rotorpy's ``SE3Control`` construction). With ``thrust="projected"`` the
 thrust is ``u · b3`` at every inner step instead, as rotorpy's own
 ``SE3Control`` computes it (used to fly that controller at the inner rate).
 
-quadmpc's inner loop instead (``inner="quadmpc"``, issue 10: "quadmpc's
-inner loop feeding rotorpy's motor commands"). Step 1 is replaced by the
+quadmpc's inner loop instead (``inner="quadmpc"``: quadmpc's
+inner loop feeding rotorpy's motor commands). Step 1 is replaced by the
 inner loop of quadmpc's own rigid plant (:mod:`quadmpc.quadrotor.inner`): per period
 ``u`` is decoupled into ``f = ‖u‖`` and ``Θ_d = (φ_d, θ_d, ψ_d)``
 (:func:`~quadmpc.quadrotor.inner.decouple_casadi`); at every inner step the attitude
@@ -99,7 +99,7 @@ PID_STATE_SIZE = 6
 #: Bandwidth (rad/s) of quadmpc's attitude PID behind rotorpy's motors. The rigid plant's 120 rad/s
 #: assumes unlimited torque: behind rotorpy's 0–707 rad/s rotors it clipped them 87–94 % of the time
 #: and `improved` with the offset-free preset diverged in the 2 m/s wind; 60 rad/s held in every
-#: scenario with < 0.4 % clipped (benchmarks/bench_rotorpy_inner.py, README "rotorpy").
+#: scenario with < 0.4 % clipped (benchmarks/bench_rotorpy_inner.py, docs/rotorpy.md).
 ROTORPY_PID_BANDWIDTH = 60.0
 
 

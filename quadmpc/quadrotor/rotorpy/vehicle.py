@@ -1,7 +1,7 @@
 """The rotorpy vehicle: quadmpc's :class:`~quadmpc.quadrotor.params.VehicleParams` plus rotor, arm and drag values.
 
 :class:`RotorpyVehicle` holds what rotorpy's ``Multirotor`` needs beyond mass
-and inertia. Its defaults are the vehicle of issue 10: rotorpy's
+and inertia. Its defaults (``paper-hummingbird``) are rotorpy's
 *hummingbird* parameter dictionary (``rotorpy.vehicles.hummingbird_params``)
 with the paper's mass and inertia (1.12 kg; 0.01, 0.0082, 0.0148 kg·m², from
 ``VehicleParams``), an X frame with 0.225 m arms, 0.127 m rotors,

@@ -10,7 +10,7 @@ noise has variance 1/3 whatever the step, so the gust it produces is
 ``σ sqrt(dt/(3π))``: at a 1 ms step σ = 1 m/s gives a *stationary* standard
 deviation of 0.0103 m/s, and starting from rest (rotorpy's filter starts at
 zero) a 30 s flight sees 0.0054 m/s on average (0.003–0.008 over seeds) —
-the ~0.006 m/s reported in issue 10.
+the ~0.006 m/s such a flight shows.
 
 :class:`WindSpec` keeps rotorpy's filter (same coefficients, same uniform
 noise, the same recursion run by :func:`scipy.signal.lfilter`) and fixes the
@@ -27,8 +27,8 @@ level instead of rescaling by trial:
 A single 30 s flight is shorter than the x/y gusts' correlation time
 (``2 L/V`` = 31 s), so the standard deviation *measured over one flight* is
 below σ on x and y (and the flight's mean wind differs from the nominal mean
-by a slowly varying offset); :func:`measured_gust_std` reports it, and the
-README states both.
+by a slowly varying offset); :func:`measured_gust_std` reports it, and
+docs/rotorpy.md states both.
 
 rotorpy's ``DrydenGust`` itself cannot be imported without torch
 (``dryden_utils.py`` imports it unconditionally), which is one more reason

@@ -1,4 +1,6 @@
-"""The adaptive-horizon rule of the C/GMRES controller (Algorithm 2's N_min, N_max, ΔN; SPEC §5).
+"""The adaptive-horizon rule of the C/GMRES controller (Algorithm 2's N_min, N_max, ΔN).
+
+The rule and its thresholds: docs/interpretations.md, "Adaptive horizon".
 
 N grows by ΔN when the position error exceeds ``grow_error`` or ‖F‖ exceeds
 ``grow_residual``, and shrinks by ΔN after ``calm_updates`` consecutive
@@ -28,7 +30,7 @@ ADAPTIVE_HORIZON = Int(lo=1, hi=100)
 
 @dataclasses.dataclass(frozen=True)
 class AdaptiveHorizon:
-    """Rule moving N within [n_min, n_max] by ``delta`` (SPEC §5).
+    """Rule moving N within [n_min, n_max] by ``delta`` (paper Algorithm 2).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The improved C/GMRES controller (paper §3.2, Algorithms 1–2; SPEC §5).
+"""The improved C/GMRES controller (paper §3.2, Algorithms 1–2).
 
 One update at time t with measured state x:
 
@@ -76,7 +76,7 @@ def paper_engine_settings(**changes) -> EngineSettings:
 
 @dataclasses.dataclass(frozen=True)
 class CgmresSettings:
-    """Settings of the C/GMRES controller (defaults: SPEC §4–5).
+    """Settings of the C/GMRES controller (defaults: the paper's §4.1 and docs/interpretations.md).
 
     The solver's knobs are the held :class:`~quadmpc.engine.settings.EngineSettings`
     (``engine``: k_max, ζ, Δt, the Jacobi preconditioner, the Lyapunov rule,

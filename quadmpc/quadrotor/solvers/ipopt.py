@@ -1,7 +1,7 @@
 """The paper's Table 1 baseline "Hamiltonian-based NMPC": the OCP solved to convergence by IPOPT.
 
-Interpretation (SPEC §7)
-------------------------
+Interpretation (docs/interpretations.md)
+----------------------------------------
 Ma et al. compare their improved C/GMRES with a "Hamiltonian-based NMPC"
 that solves the optimal control problem exactly at every update. Here it is
 the *same* discretised OCP as the C/GMRES controller — the condensed cost
@@ -105,7 +105,7 @@ def _solver_field(name: str) -> property:
 
 @dataclasses.dataclass(frozen=True, init=False)
 class IpoptSettings:
-    """Settings of the IPOPT baseline (SPEC §7, "Hamiltonian-based NMPC").
+    """Settings of the IPOPT baseline (paper Table 1, "Hamiltonian-based NMPC").
 
     The IPOPT settings proper are the engine's, held in ``solver`` (an
     :class:`~quadmpc.engine.ipopt_settings.IpoptOcpSettings`, validated by it);

@@ -1,4 +1,4 @@
-"""ζ_aux flown alone as a controller (paper §3.2.4, SPEC §5: it must stabilise the tracking).
+"""ζ_aux flown alone as a controller (paper §3.2.4: it must stabilise the tracking).
 
 The law itself (its gains :class:`~quadmpc.quadrotor.aux_law.SmcSettings` and
 its one CasADi definition :func:`~quadmpc.quadrotor.aux_law.aux_law`) lives in
@@ -102,7 +102,7 @@ def smc_kernel_spec(settings: SmcControllerSettings) -> KernelSpec:
 
 
 class SmcController(Controller):
-    """ζ_aux as a controller in its own right (SPEC §5: it must stabilise the tracking).
+    """ζ_aux as a controller in its own right (paper §3.2.4: it must stabilise the tracking).
 
     The integrator state ``c`` advances by ``u_nom/m · Δt`` at each update.
     """
