@@ -69,7 +69,7 @@ class ControllerConfig:
     rate : float or None
         Update rate 1/Δt in Hz, set apart from δ (e.g. 100): the controller
         is called every Δt = 1/rate s while it predicts over N intervals of δ.
-        Default None = 1/δ (today's timing, results unchanged). Valid: finite,
+        Default None = 1/δ (the paper's timing, Δt = δ). Valid: finite,
         > 0 and not slower than the shooting interval (1/rate ≤ δ, relative
         tolerance 1e-9); that it divides the inner-loop rate into a whole
         number of inner steps is checked with the plant
