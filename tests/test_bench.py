@@ -53,7 +53,7 @@ def test_rows_have_the_table_fields(report):
 
 def test_ratio_to_ipopt_is_measured_in_the_same_run(report):
     """Reference: ipopt's median of the same report (pytest.approx default, 1e-6 relative); the fused
-    update costs < 0.2 of a converged IPOPT solve (README measures 0.003)."""
+    update costs < 0.2 of a converged IPOPT solve (docs/experiments.md, Table 1, measures 0.003)."""
     improved, ipopt = report.rows
     assert ipopt["ratio_to_ipopt"] == pytest.approx(1.0)
     assert improved["ratio_to_ipopt"] == pytest.approx(improved["median_us"] / ipopt["median_us"])

@@ -285,7 +285,7 @@ def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
 
 
 def test_smc_alone_tracks_lissajous(smc_library):
-    """ζ_aux alone on the point mass: RMSE after 5 s below 0.5 mm (measured 0.07 mm, SPEC §5)."""
+    """ζ_aux alone on the point mass: RMSE after 5 s below 0.5 mm (measured 0.07 mm; paper §3.2.4: ζ_aux must stabilise the tracking)."""
     c = SmcController(library=smc_library)
     ts, xs, us = point_mass_loop(c, 300)
     assert rmse_after(ts, xs, c.settings.reference) < 5e-4

@@ -65,7 +65,7 @@ def test_sweep_rejects_bad_options(tmp_path):
     assert not any(tmp_path.iterdir()), "nothing written for bad options"
 
 
-# ------------------------------------------------------------ issue 10: estimator, rate and rotorpy winds
+# ------------------------------------------------------------ estimator, rate and rotorpy winds
 def test_sweep_rejects_bad_rate_estimator_and_rotorpy_options_before_any_work(tmp_path):
     """Each bad option is a usage error (exit 2) naming the option and its valid range; nothing is written."""
     cases = [
@@ -157,7 +157,7 @@ def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):
 
     Reference for the tracking bounds: these two 8 s flights measured 4.9-5.0 mm RMSE after 5 s for cgmres
     with the estimator and 48-73 mm for smc (mass mismatch and wind); the pure cgmres keeps a ~155 mm offset
-    in this wind alone (README), so < 10 mm (tolerance 2x) means the estimator acts.
+    in this wind alone (docs/rotorpy.md, "Offset-free NMPC on rotorpy"), so < 10 mm (tolerance 2x) means the estimator acts.
     """
     from quadmpc.experiments.faults import fault_scenario
 

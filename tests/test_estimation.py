@@ -124,7 +124,7 @@ def test_set_disturbance_fused_and_python_agree(kernels_n10):
 
 def test_mass_mismatch_offset_is_removed(kernels_n10):
     """30 % heavier plant: without the estimator the pure NMPC settles with an
-    offset (README: up to 0.45 m); with it the offset goes (reference: the
+    offset (measured: up to 0.45 m); with it the offset goes (reference: the
     nominal run's RMSE after 5 s, 2.5 mm; tolerance: below 2× that)."""
     plant = PointMassPlant(params=P.scaled(1.3, 1.0)).compile()
     config = ControllerConfig(name="cgmres")
@@ -223,7 +223,7 @@ def test_estimator_for_rotorpy_knows_its_drag_and_thrust():
     from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
 
     v = RotorpyVehicle()
-    # issue 10's vehicle: hover at sqrt(m g / 4 k_eta) = 524.1 rad/s; ω_max = 707 rad/s
+    # the paper-hummingbird vehicle: hover at sqrt(m g / 4 k_eta) = 524.1 rad/s; ω_max = 707 rad/s
     np.testing.assert_allclose(rotor_drag_coefficients(P, v), (0.24947, 0.24947, 0.48636), rtol=1e-4)
     assert rotor_thrust_limit(v) == pytest.approx(19.994, rel=1e-4)
     est = estimator_for_plant(RotorpyPlant())

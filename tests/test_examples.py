@@ -20,7 +20,7 @@ from quadmpc.examples import EXAMPLE_NAMES, cartpole, load, quadrotor, unicycle
 from quadmpc.examples.report import run_example
 
 
-#: Closed-loop cost of the C/GMRES engine relative to IPOPT on the same OCP and run (issue 11).
+#: Closed-loop cost of the C/GMRES engine relative to IPOPT on the same OCP and run.
 COST_TOLERANCE = 0.01
 DATA = Path(__file__).parent / "data"
 

@@ -1,4 +1,4 @@
-"""`quadmpc export`: the exported C controller (issue 13).
+"""`quadmpc export`: the exported C controller.
 
 Every test compiles the export in a temporary folder. References and
 tolerances:
@@ -9,7 +9,7 @@ tolerances:
 - aarch64 (qemu) vs x86-64 runs of the same export: inputs to 1e-12 N;
 - float32 export vs the double export, 10 s: input RMSE <= 1e-3 N, max
   |du| <= 5e-2 N, positions <= 1e-3 m, median ||F|| within 5 % (measured
-  1.7e-5 N, 1.2e-4 N, 3e-6 m; over 30 s 2.5e-3 N RMSE, see README "Export");
+  1.7e-5 N, 1.2e-4 N, 3e-6 m; over 30 s 2.5e-3 N RMSE, see docs/export.md);
 - every build under -std=c99 -Wall -Wextra -Werror -pedantic, no diagnostic.
 """
 
@@ -307,7 +307,7 @@ def test_general_ocp_export_equals_engine(tmp_path):
 
 
 def test_readme_states_only_this_exports_sizes(exported):
-    """Every byte count in an export's README is the one computed for it (no typed numbers)."""
+    """Every byte count in an export's README.md is the one computed for it (no typed numbers)."""
     import re
 
     for folder in exported.values():

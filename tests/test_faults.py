@@ -193,7 +193,7 @@ CONFIG = ControllerConfig(name="improved", horizon=5)
 
 # (scenario, plant, duration s, bound on the peak position error over
 # t >= 5 s, bound on the error over the last second of the run; m). What each
-# scenario promises, measured with improved at N = 5 (seed 1) on main 80ca25f
+# scenario promises, measured with improved at N = 5 (seed 1)
 # (peak / last second):
 #   nominal, actuator-saturation 1.53 / 0.26 mm (the box does not bind on the
 #     lissajous); inertia ±50 % (rigid) 1.46 / 0.30 mm: tracking as nominal;

@@ -1,4 +1,4 @@
-"""Tests for quadmpc.quadrotor.inner: force decoupling and attitude PID gains (SPEC §6)."""
+"""Tests for quadmpc.quadrotor.inner: force decoupling and attitude PID gains (paper Remark 2)."""
 
 import casadi as ca
 import numpy as np
@@ -35,7 +35,7 @@ def test_recompose_inverts_decouple(yaw):
 
 
 def test_decouple_matches_spec_formula_and_rotation_matrix():
-    """For U_a3 > 0, θ_d equals the SPEC's arctan((U1 cψ + U2 sψ)/U3) and R(Θ_d) e3 f (model.rotation_matrix) equals u; tolerance 1e-13."""
+    """For U_a3 > 0, θ_d equals the paper's arctan((U1 cψ + U2 sψ)/U3) and R(Θ_d) e3 f (model.rotation_matrix) equals u; tolerance 1e-13."""
     rng = np.random.default_rng(2)
     for _ in range(20):
         u = rng.uniform([-8, -8, 2], [8, 8, 22])
@@ -80,7 +80,7 @@ def test_wrap_angle():
 
 
 def test_default_gains_are_the_documented_design():
-    """PidGains() equals from_bandwidth(SPEC vehicle, ω=120, ζ=0.9, a=1); relative tolerance 1e-12."""
+    """PidGains() equals from_bandwidth(paper vehicle, ω=120, ζ=0.9, a=1); relative tolerance 1e-12."""
     design = PidGains.from_bandwidth(PARAMS, 120.0, 0.9, 1.0)
     default = PidGains()
     for name in ("kp", "ki", "kd"):

@@ -17,7 +17,7 @@ from quadmpc.quadrotor.controller import FALLBACK_DIVERGED, FALLBACK_NONE, FALLB
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 
-# SPEC §1 initial state: p = [0.1, 0.01, 0.01] m, v = 0.
+# The paper's initial state (§4.1): p = [0.1, 0.01, 0.01] m, v = 0.
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 
 
@@ -46,7 +46,7 @@ def _residual(ocp: Ocp, U, x0, t0, u_prev, eps) -> np.ndarray:
 
 # --------------------------------------------------------------------------- 1
 def test_solution_zeroes_the_cgmres_residual_when_bounds_are_inactive():
-    """Reference: F = ∇_U J (SPEC §5), so at the P1 optimum with inactive bounds F(U*, ε=0) = 0.
+    """Reference: F = ∇_U J (docs/interpretations.md, "Residual"), so at the P1 optimum with inactive bounds F(U*, ε=0) = 0.
 
     Tolerance ‖F‖ ≤ 1e-6 N (IPOPT tol = 1e-10 on the scaled NLP error; the
     problem is a QP, so IPOPT actually lands at ~1e-12).
@@ -145,7 +145,7 @@ def test_point_mass_closed_loop_tracks_the_lissajous():
 
     References: the lissajous p_r(t); the error ‖p − p_r‖ falls from 0.40 m
     to 0.040 m at t = 3 s (measured; the converged NMPC reaches ~mm after
-    5 s, SPEC §5), asserted with margin as < 0.06 m, and it decreases over
+    5 s), asserted with margin as < 0.06 m, and it decreases over
     every 0.5 s; 30 records with iterations > 0, solver time > 0 and no fallback.
     """
     ocp = Ocp(horizon=5)

@@ -1,4 +1,4 @@
-"""Tests for quadmpc.quadrotor.model (SPEC §2)."""
+"""Tests for quadmpc.quadrotor.model (paper eqs. 1-2 and 11)."""
 
 import casadi as ca
 import numpy as np
@@ -69,7 +69,7 @@ def test_euler_rate_matrix_maps_rates_to_body_rates():
 
 
 def test_inertia_matrix_matches_paper_closed_form():
-    """J entries equal the paper's closed form (SPEC §2) at random angles; tolerance 1e-12 absolute."""
+    """J entries equal the paper's closed form (as printed in the paper) at random angles; tolerance 1e-12 absolute."""
     i11, i22, i33 = PARAMS.inertia
     rng = np.random.default_rng(2)
     for phi, theta, psi in _random_angles(rng, 50):

@@ -1,4 +1,4 @@
-"""Tests for quadmpc.quadrotor.params (SPEC §1)."""
+"""Tests for quadmpc.quadrotor.params (paper §4.1)."""
 
 import dataclasses
 import math

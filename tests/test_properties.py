@@ -194,7 +194,7 @@ def test_vector_field_inside_and_outside(cls, field):
     check()
 
 
-# The ranges the docstrings promise (SPEC §1, §6, §7 and each class's Parameters
+# The ranges the docstrings promise (the paper's values and each class's Parameters
 # section), pinned here so that a spec cannot drift from its documentation.
 DOCUMENTED_RANGES = [
     ("VehicleParams.mass", "a finite number in (0, 10000] kg"),

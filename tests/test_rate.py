@@ -34,7 +34,7 @@ def _cgmres(config: ControllerConfig, kernels) -> CgmresController:
 
 
 def test_rate_of_the_shooting_interval_is_todays_timing(kernels_n10, point_mass_10hz):
-    """rate = 1/δ gives the same settings and bit-identical runs as no rate (reference: today's default)."""
+    """rate = 1/δ gives the same settings and bit-identical runs as no rate (reference: the default, Δt = δ)."""
     base = ControllerConfig(name="improved")
     same = ControllerConfig(name="improved", rate=10.0)
     assert same.update_period == base.update_period == 0.1
@@ -120,7 +120,7 @@ def test_high_rate_records_and_integral_state(kernels_n10, point_mass_100hz):
 
 def test_high_rate_fused_and_python_agree(kernels_n10, point_mass_100hz):
     """The fused kernel and the numpy driver at Δt = 0.01 s ≠ δ (reference: the
-    1e-9 agreement of the two paths at Δt = δ, README)."""
+    1e-9 agreement of the two paths at Δt = δ, docs/engine.md "The numpy twin")."""
     runs = []
     for name in ("improved", "improved-python"):
         config = ControllerConfig(name=name, rate=100.0)
@@ -166,7 +166,7 @@ def test_first_interval_validation():
 
 def test_non_uniform_grid_residual_is_the_gradient():
     """F = ∇_U J also with a first interval δ_0 ≠ δ (reference: CasADi's gradient
-    of the condensed cost; tolerance 1e-10, the README's for the uniform grid)."""
+    of the condensed cost; tolerance 1e-10, that of tests/test_engine_description.py for the uniform grid)."""
     import casadi as ca
 
     ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization="rk4").ocp()

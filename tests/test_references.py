@@ -1,4 +1,4 @@
-"""Tests for quadmpc.quadrotor.references (SPEC §3)."""
+"""Tests for quadmpc.quadrotor.references (the paper's lissajous of §4.1 and others)."""
 
 import dataclasses
 import pickle

@@ -69,14 +69,14 @@ def test_plant_agrees_with_rotorpy_multirotor_step(wind_plant_stepper):
 
 
 def test_quad_params_are_hummingbird_with_the_paper_vehicle():
-    """Reference: rotorpy's hummingbird dictionary (drag, motor, attitude gains) and issue 10's values."""
+    """Reference: rotorpy's hummingbird dictionary (drag, motor, attitude gains) and the paper-hummingbird values (docs/rotorpy.md)."""
     d = quad_params(VehicleParams(), RotorpyVehicle())
     for key in ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap", "tau_m", "kp_att", "kd_att", "rotor_speed_min"):
         assert d[key] == hummingbird.quad_params[key], key
     assert set(hummingbird.quad_params) <= set(d)
     assert (d["mass"], d["Ixx"], d["Iyy"], d["Izz"]) == (1.12, 0.01, 0.0082, 0.0148)
     np.testing.assert_allclose(np.linalg.norm(d["rotor_pos"]["r1"]), 0.225, rtol=1e-10)
-    # 19.99 N of thrust at most, hover at 55 % of it (issue 10).
+    # 19.99 N of thrust at most, hover at 55 % of it.
     assert abs(RotorpyVehicle().max_thrust - 19.99) < 0.01
     assert abs(VehicleParams().hover_force / RotorpyVehicle().max_thrust - 0.55) < 0.005
     # Rotors start at hover speed: sqrt(m g / (4 k_eta)) = 524.1 rad/s.

@@ -1,9 +1,9 @@
-"""quadmpc's inner loop on the rotorpy plant (``RotorpyPlant(inner="quadmpc")``, issue 10).
+"""quadmpc's inner loop on the rotorpy plant (``RotorpyPlant(inner="quadmpc")``).
 
 References: rotorpy 3.0.0 itself (its allocation ``Multirotor.TM_to_f`` through
 ``get_cmd_motor_speeds`` in the ``cmd_ctbm`` abstraction, and ``Multirotor.step``
 in the ``cmd_motor_speeds`` abstraction), driven by an independent numpy copy of
-quadmpc's attitude PID (``quadmpc.quadrotor.inner.PidGains`` formulas, SPEC §6).
+quadmpc's attitude PID (``quadmpc.quadrotor.inner.PidGains`` formulas, paper Remark 2).
 """
 
 from __future__ import annotations
@@ -205,7 +205,7 @@ def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
 def test_rotorpy_inner_through_sweep_bench_and_compare(tmp_path):
     """`--rotorpy-inner quadmpc` reaches the plant flown by sweep (one definition: cli.options.rotorpy_options,
     rotorpy_options.rotorpy_plant_kwargs): a 1 s smc run from the paper's 0.4 m offset saturates quadmpc's PID at the start
-    and never rotorpy's cmd_ctatt loop (reference: the 3 s flight above and the README's campaigns, share 0);
+    and never rotorpy's cmd_ctatt loop (reference: the 3 s flight above and the campaigns of docs/rotorpy.md, share 0);
     bench and compare record the option in their settings."""
     from click.testing import CliRunner
 

@@ -1,4 +1,4 @@
-"""rotorpy's SE3 controller from the command line, and rotorpy Environment flights as quadmpc results (issue 10)."""
+"""rotorpy's SE3 controller from the command line, and rotorpy Environment flights as quadmpc results."""
 
 from __future__ import annotations
 

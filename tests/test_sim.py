@@ -258,7 +258,7 @@ def test_arguments_and_options(point_mass):
     assert ctrl.reset_calls[0][1] == 2.0
     assert res.info["run"] == "unit" and res.info["t0"] == 2.0
     np.testing.assert_allclose(res.p, np.tile([0.0, 0.0, 1.0], (5, 1)), atol=1e-12)
-    # Default x0 is the SPEC's.
+    # Default x0 is the paper's (§4.1).
     res = simulate(ScriptedController(hover_force), Hover(), point_mass, duration=0.2)
     np.testing.assert_allclose(res.x[0, :6], [0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 

@@ -6,7 +6,7 @@ engine replaced the fused whole-horizon kernel) with
     .venv/bin/python tests/data/record_regression.py tests/data/regression_lissajous.npz
 
 Every case flies the paper's lissajous for 30 s (300 updates, N = 10,
-k_max = 5, Δt = δ = 0.1 s) from the SPEC §1 initial state and stores, per
+k_max = 5, Δt = δ = 0.1 s) from the paper's initial state (§4.1) and stores, per
 update, the applied input u (N), the fallback code, ‖F‖ and the GMRES
 iterations; and the iterate U and U̇ right after ``reset``.
 """
