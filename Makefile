@@ -57,7 +57,7 @@ clean:
 	rm -rf build/*.so build/*.json build/*.lock build/generated build/reports results .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
-# Export tests (issue 13): cross toolchains via apt-get when root on Debian;
+# Export tests (tests/test_export.py): cross toolchains via apt-get when root on Debian;
 # elsewhere a message, and the tests that need them skip with the reason.
 toolchains:
 	@sh .ci/install-toolchains.sh

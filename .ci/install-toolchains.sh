@@ -1,5 +1,5 @@
 #!/usr/bin/env sh
-# Cross toolchains for the export tests (tests/test_export.py, issue 13):
+# Cross toolchains for the export tests (tests/test_export.py):
 # clang, arm-none-eabi-gcc + newlib (Cortex-M7 build), aarch64-linux-gnu-gcc +
 # qemu-aarch64 (run the aarch64 build); and Python's C headers. Installed with apt-get on Debian when
 # run as root; anywhere else (no apt-get, not root) this prints what is missing

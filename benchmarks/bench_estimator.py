@@ -1,4 +1,4 @@
-"""Offset-free NMPC on rotorpy and on the own rigid plant (issue 10; a script, not a test).
+"""Offset-free NMPC on rotorpy and on the own rigid plant (docs/rotorpy.md; a script, not a test).
 
 Flies the paper's lissajous (30 s, N = 10, k_max = 5) on
 
@@ -65,7 +65,7 @@ from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
 from quadmpc.quadrotor.sim import simulate
 from quadmpc.quadrotor.aux_law import SmcSettings
 
-#: The former "fast" tuning (position weights × 10, filter 2 rad/s; README: improved falls short with it).
+#: The former "fast" tuning (position weights × 10, filter 2 rad/s; improved falls short with it).
 FAST_Q = tuple(10.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q))
 FAST = dict(rate=100.0, discretization="rk4", first_interval="update", Q=FAST_Q)
 

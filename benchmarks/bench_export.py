@@ -16,7 +16,7 @@ filling of ``p_stage`` (closed-form lissajous). The Cortex-M7 build (``arm-none-
 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16``) of the N = 10 export gives
 ``.text``/``.data``/``.bss`` and the state struct ``sizeof(qmpc_t)``.
 
-Targets (issue 13): exported N = 10 update within 1.1x of the fused kernel;
+Targets (docs/export.md, "Measured"): exported N = 10 update within 1.1x of the fused kernel;
 flash (.text + .data) <= 64 KiB and state + workspace <= 16 KiB at N = 10.
 """
 

@@ -1,4 +1,4 @@
-"""Fast tracking: a circle of radius 1.5 m at 0.5–3 m/s (issue 10; a script, not a test).
+"""Fast tracking: a circle of radius 1.5 m at 0.5–3 m/s (docs/rotorpy.md; a script, not a test).
 
 The paper's lissajous moves at 0.23 m/s at most. This flies a horizontal
 circle of radius 1.5 m (centre (0, 0, 0.4) m, ω = v/1.5) for 20 s from the

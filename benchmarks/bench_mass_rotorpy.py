@@ -1,4 +1,4 @@
-"""Mass mismatch ±30 % on rotorpy for C/GMRES with the [p, v, d] Kalman filter (issue 10; a script, not a test).
+"""Mass mismatch ±30 % on rotorpy for C/GMRES with the [p, v, d] Kalman filter (docs/rotorpy.md; a script, not a test).
 
 Each run flies the paper's lissajous (30 s) on rotorpy (issue-10 vehicle, no
 wind) whose mass is the model's × U(0.7, 1.3) (inertia unchanged; numpy

@@ -2,7 +2,7 @@
 
 Flies the paper's lissajous for 30 s (RMSE and max error after 5 s) with
 each controller on quadmpc's compiled copy of rotorpy's Multirotor
-(:class:`quadmpc.quadrotor.rotorpy.plant.RotorpyPlant`: issue 10's vehicle,
+(:class:`quadmpc.quadrotor.rotorpy.plant.RotorpyPlant`: the ``paper-hummingbird`` vehicle,
 ``cmd_ctatt`` at 1 kHz, 5 ms motors, rotorpy's aerodynamics), in three winds
 — none, a constant 2 m/s along x, rotorpy's Dryden turbulence about that mean
 with σ = (1, 1, 0.5) m/s (calibrated, see quadmpc/quadrotor/rotorpy/wind.py; one

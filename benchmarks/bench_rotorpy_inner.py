@@ -1,4 +1,4 @@
-"""rotorpy's attitude controller against quadmpc's inner loop on the rotorpy plant (issue 10; a script, not a test).
+"""rotorpy's attitude controller against quadmpc's inner loop on the rotorpy plant (docs/rotorpy.md; a script, not a test).
 
 Flies the paper's lissajous (30 s, N = 10, k_max = 5) on the rotorpy plant
 (``quadmpc.quadrotor.rotorpy.RotorpyPlant``: the issue-10 vehicle, aerodynamics on,
