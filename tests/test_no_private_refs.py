@@ -24,11 +24,11 @@ SOURCES = sorted((ROOT / "quadmpc").rglob("*.py")) + sorted(p for p in (ROOT / "
                                                              if p.is_file())
 
 HISTORY = [
-    (re.compile(r"\bissues? \d+", re.I), "an issue number"),
+    (re.compile(r"\bissues?\s+\d+", re.I), "an issue number"),
     (re.compile(r"(?<![\w&])#\d{1,4}\b"), "an issue reference"),
     (re.compile(r"\bSPEC\b"), "the private spec"),
     (re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b"), "a commit hash"),
-    (re.compile(r"\bre-?run (?:at|on)\b|\b\d{1,2}:\d{2}\b(?!\])"), "a dated re-run"),
+    (re.compile(r"\bre-?run\s+(?:at|on)\b|\b\d{1,2}:\d{2}\b(?!\])"), "a dated re-run"),
     # An export's own README.md is a file a user has; "the README" of the repository is an overview.
     (re.compile(r"\bREADME\b(?!\.md)"), "a README section"),
 ]
@@ -63,13 +63,14 @@ def test_help_cites_no_private_notes(args):
     """``quadmpc [COMMAND] --help`` speaks in the words of the paper and the docs pages."""
     result = CliRunner().invoke(cli, [*args, "--help"], terminal_width=200)
     assert result.exit_code == 0, result.output
-    found = _found(result.output)
+    # Words wrapped over two lines are one phrase to a reader ("issue\n10").
+    found = _found(" ".join(result.output.split()))
     assert not found, f"quadmpc {' '.join(args)} --help: {found}"
 
 
 def test_the_rules_catch_what_they_ban():
     """Each rule fires on the kind of text it names and not on code that merely looks like it."""
-    for text in ("SPEC §8", "issue 10's vehicle", "see #12", "main f1246d4", "re-run on 2026-12-14",
+    for text in ("SPEC §8", "issue 10's vehicle", "issue\n    10", "see #12", "main f1246d4", "re-run on 2026-12-14",
                  "measured 14:05", "README, \"Export\"", "(README)"):
         assert _found(text), text
     for text in ("FIELD_SPECS", "x[9:12]", "period_out[:n, 7:10]", "README.md", "paper §4.1", "0x7f"):
