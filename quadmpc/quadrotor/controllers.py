@@ -69,7 +69,7 @@ class ControllerConfig:
     rate : float or None
         Update rate 1/Δt in Hz, set apart from δ (e.g. 100): the controller
         is called every Δt = 1/rate s while it predicts over N intervals of δ.
-        Default None = 1/δ (today's timing, results unchanged). Valid: finite,
+        Default None = 1/δ (the paper's timing, Δt = δ). Valid: finite,
         > 0 and not slower than the shooting interval (1/rate ≤ δ, relative
         tolerance 1e-9); that it divides the inner-loop rate into a whole
         number of inner steps is checked with the plant
@@ -246,7 +246,7 @@ class ControllerConfig:
         if self.name == "mcgmres":
             # Same update timing as `improved` (correction at the measured state):
             # with the literal predictor and ρ = 0 the continuation oscillates
-            # and diverges at Δt = 0.1 s (README, "Interpretations"). Plain
+            # and diverges at Δt = 0.1 s (docs/interpretations.md, "Continuation and input timing"). Plain
             # FDGMRES and a fixed ε as Shen et al.
             return EngineSettings(**knobs, lyapunov=self.lyapunov or "off", predictor=False,
                                   preconditioner="none", eps0=1e-3, eps_min=1e-3)
