@@ -8,7 +8,7 @@ kernel (:meth:`Plant.advance_function`, laid out as :meth:`Plant.kernel_layout`
 says) into the one stepper, :class:`~quadmpc.quadrotor.plants.stepper.PlantStepper`.
 Every plant (point mass, rigid body, rotorpy) is a :class:`Plant`.
 
-Also here: RK4 with force quadrature (:func:`rk4_pair`), the inner-step rule
+Also here: RK4 under the gust force with its quadrature (:func:`rk4_gust`), the inner-step rule
 (:func:`inner_steps`) and the initial-state check of the 12-state plants.
 """
 
@@ -29,7 +29,7 @@ from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.stepper import KernelLayout, PlantStepper, WindSource
 
 __all__ = ["INNER_DT", "MAX_INNER_STEPS", "OUTER_DT", "Plant", "check_initial_state", "gust_force", "gust_inputs",
-           "gust_symbols", "initial_state_12", "inner_steps", "params_dict", "rk4_pair"]
+           "gust_symbols", "initial_state_12", "inner_steps", "params_dict", "rk4_gust", "rk4_pair"]
 
 #: Largest number of inner steps per outer period (the kernel loops over
 #: them; the bound only keeps buffers and compile inputs reasonable).
@@ -100,6 +100,33 @@ def rk4_pair(rhs: Callable[[Any], Any], force: Callable[[Any], Any], x: Any, h: 
 def gust_force(f_const: Any, drag: Any, wind: Any, v: Any) -> Any:
     """quadmpc's gust force ``F_ext = f_const + k_d (w − v)`` (3,) N at velocity ``v`` (m/s) (:mod:`.forcing`)."""
     return f_const + drag * (wind - v)
+
+
+def rk4_gust(rhs: Callable[[Any, Any], Any], x: Any, h: float, f_const: Any, wind: Any, drag: Any) -> tuple[Any, Any]:
+    """One RK4 step (:func:`rk4_pair`) of ``ẋ = rhs(x, F_ext(x))`` under the gust force of :func:`gust_force`.
+
+    The one inner step of the CasADi plants: the force depends on the stage's velocity ``x[3:6]``, so it is
+    evaluated at every RK4 stage, and its RK4 mean over the step is what the plant reports.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``ẋ = rhs(x, f_ext)`` with ``f_ext`` (3,) the external world force, N.
+    x : casadi.SX
+        State at the start of the step, velocity in entries 3–5 (m/s).
+    h : float
+        Step, s.
+    f_const, wind, drag : casadi.SX
+        The step's gust inputs (:func:`gust_symbols`): (3,) N, (3,) m/s, N·s/m.
+
+    Returns
+    -------
+    x_next, f_mean : casadi.SX
+    """
+    def force(xx: Any) -> Any:
+        return gust_force(f_const, drag, wind, xx[3:6])
+
+    return rk4_pair(lambda xx: rhs(xx, force(xx)), force, x, h)
 
 
 def gust_symbols() -> tuple[ca.SX, ca.SX, ca.SX]:

@@ -19,7 +19,7 @@ from quadmpc.engine.validation import InstanceOf, Spec
 from quadmpc.quadrotor.model import point_mass_rhs
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.base import (
-    INNER_DT, OUTER_DT, Plant, check_initial_state, gust_force, gust_inputs, gust_symbols, rk4_pair,
+    INNER_DT, OUTER_DT, Plant, check_initial_state, gust_inputs, gust_symbols, rk4_gust,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 
@@ -115,13 +115,7 @@ class PointMassPlant(Plant):
         u = ca.SX.sym("u", 3)
         fc, wind, kd = gust_symbols()
 
-        def force(xx: ca.SX) -> ca.SX:
-            return gust_force(fc, kd, wind, xx[3:6])
-
-        def rhs(xx: ca.SX) -> ca.SX:
-            return point_mass_rhs(xx, u + force(xx), p)
-
-        x_next, f_mean = rk4_pair(rhs, force, x, h)
+        x_next, f_mean = rk4_gust(lambda xx, f_ext: point_mass_rhs(xx, u + f_ext, p), x, h, fc, wind, kd)
         step = ca.Function("point_mass_inner_step", [x, u, fc, wind, kd], [x_next, f_mean])
         loop = step.mapaccum("point_mass_inner_loop", n)
         X = ca.MX.sym("x", 6)

@@ -24,7 +24,7 @@ from quadmpc.quadrotor.inner import PidGains, decouple_casadi, pid_torque_casadi
 from quadmpc.quadrotor.model import rigid_body_rhs
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.base import (
-    INNER_DT, OUTER_DT, Plant, gust_force, gust_inputs, gust_symbols, initial_state_12, rk4_pair,
+    INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12, rk4_gust,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 
@@ -150,13 +150,7 @@ class RigidBodyPlant(Plant):
         x, integral, pmax = s[0:12], s[12:15], s[15]
         torque, integral_next = pid_torque_casadi(self.gains, euler_d, euler_d_rate, x[6:9], x[9:12], integral, h)
 
-        def force(xx: ca.SX) -> ca.SX:
-            return gust_force(fc, kd, wind, xx[3:6])
-
-        def rhs(xx: ca.SX) -> ca.SX:
-            return rigid_body_rhs(xx, thrust, torque, p, force(xx))
-
-        x_next, f_mean = rk4_pair(rhs, force, x, h)
+        x_next, f_mean = rk4_gust(lambda xx, f_ext: rigid_body_rhs(xx, thrust, torque, p, f_ext), x, h, fc, wind, kd)
         # Hold the state (and the integral) once |θ| reaches hold_pitch, so the
         # singular J(Θ) at θ = ±π/2 is never integrated through. if_else
         # selects without arithmetic, so the unused branch may hold NaN.
