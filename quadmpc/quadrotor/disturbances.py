@@ -187,6 +187,12 @@ class Disturbance:
     # The plant's forcing (quadmpc.quadrotor.plants.forcing.disturbance_inputs) is built
     # from these three queries only: they are the one implementation of the
     # gust schedule.
+    def _activity(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``t`` as a float array and the (n, G) mask of ``start <= t < end`` for each of its n times and G gusts."""
+        tt = np.asarray(t, dtype=float)
+        flat = tt.reshape(-1)
+        return tt, (flat[:, None] >= self._starts[None, :]) & (flat[:, None] < self._ends[None, :])
+
     def active_at(self, t: Any) -> Any:
         """Whether some gust acts at ``t``: ``start <= t < end`` for at least one gust.
 
@@ -199,9 +205,7 @@ class Disturbance:
         -------
         bool or numpy.ndarray of bool, shape (n,)
         """
-        tt = np.asarray(t, dtype=float)
-        flat = tt.reshape(-1)
-        active = (flat[:, None] >= self._starts[None, :]) & (flat[:, None] < self._ends[None, :])
+        tt, active = self._activity(t)
         out = active.any(axis=1)
         return bool(out[0]) if tt.ndim == 0 else out.reshape(tt.shape)
 
@@ -219,10 +223,8 @@ class Disturbance:
             An acceleration in m/s² in acceleration mode (``F_ext/m``), the
             wind velocity in m/s in drag mode.
         """
-        tt = np.asarray(t, dtype=float)
-        flat = tt.reshape(-1)
-        # (n, G) activity mask, then a matrix product sums the active vectors.
-        active = (flat[:, None] >= self._starts[None, :]) & (flat[:, None] < self._ends[None, :])
+        # The (n, G) activity mask, then a matrix product sums the active vectors.
+        tt, active = self._activity(t)
         out = active.astype(float) @ self._vectors
         return out.reshape(3) if tt.ndim == 0 else out.reshape(tt.shape + (3,))
 
