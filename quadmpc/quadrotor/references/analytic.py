@@ -20,6 +20,17 @@ def _smoothstep5(s: Symbolic) -> Symbolic:
     return s**3 * (10 + s * (-15 + 6 * s))
 
 
+def _around(center: tuple, radius: float, omega: float, climb: float, t: Symbolic) -> Symbolic:
+    """``c + [r cos ωt, r sin ωt, w t]``: the circle of :class:`Circle` (``w = 0``) and the helix of :class:`Helix`.
+
+    ``w = 0`` (an int) keeps ``c_z + 0 t`` in the expression, so that its type (SX/MX) and its dependence
+    on t are those of the other components.
+    """
+    cx, cy, cz = center
+    wt = omega * t
+    return ca.vertcat(cx + radius * ca.cos(wt), cy + radius * ca.sin(wt), cz + climb * t)
+
+
 # --------------------------------------------------------------------------
 # analytic references
 
@@ -144,9 +155,7 @@ class Circle(Reference):
     })
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
-        cx, cy, cz = self.center
-        wt = self.omega * t
-        return ca.vertcat(cx + self.radius * ca.cos(wt), cy + self.radius * ca.sin(wt), cz + 0 * t)
+        return _around(self.center, self.radius, self.omega, 0, t)
 
 
 @dataclass(frozen=True)
@@ -214,10 +223,4 @@ class Helix(Reference):
     })
 
     def position_casadi(self, t: Symbolic) -> Symbolic:
-        cx, cy, cz = self.center
-        wt = self.omega * t
-        return ca.vertcat(
-            cx + self.radius * ca.cos(wt),
-            cy + self.radius * ca.sin(wt),
-            cz + self.climb_rate * t,
-        )
+        return _around(self.center, self.radius, self.omega, self.climb_rate, t)
