@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from quadmpc.quadrotor.controller import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
-from quadmpc.quadrotor.model import discretize, point_mass_rhs
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.description import global_parameters, quadrotor_description, stage_parameters
 from quadmpc.engine.settings import EngineSettings
@@ -469,24 +468,12 @@ def test_adaptive_horizon_grows_then_shrinks(adaptive_kernels):
 
 
 @pytest.mark.parametrize("disc", ["euler", "rk4"])
-def test_bias_parameter_equals_biased_model(disc, kernels_n10):
+def test_bias_parameter_equals_biased_model(disc, kernels_n10, biased_cost_gradient):
     """The engine's residual with the acceleration bias d as a global parameter == ∇_U J of the OCP
     whose model is v̇ = u/m − g e3 + d and whose feed-forward is m(a_r + g e3 − d); tolerance 1e-10."""
     ocp = Ocp(horizon=6, discretization=disc)
     d_val = np.array([0.3, -0.2, 0.9])
-    U, x0, t0, up, eps = ocp.symbols()
-    d = ca.SX.sym("d", 3)
-    R, _ = ocp.reference_samples_expr(t0)
-    xr, ur = ocp._split_reference(R)
-    x, prev, J = x0, up, 0
-    for i in range(ocp.horizon):
-        u = U[3 * i: 3 * i + 3]
-        J += ocp.step * ocp.stage_cost(x, u, prev, xr[i], ur[i] - ocp.params.mass * d, eps)
-        x = discretize(lambda xx, uu: point_mass_rhs(xx, uu, ocp.params) + ca.vertcat(0, 0, 0, d),
-                       x, u, ocp.step, disc)
-        prev = u
-    J += ocp.terminal_cost(x, xr[ocp.horizon])
-    grad = ca.Function("g", [U, x0, t0, up, eps, d], [ca.gradient(J, U)])
+    grad = biased_cost_gradient(ocp, disc)
     c = CgmresController(CgmresSettings(ocp=ocp), libraries=kernels_n10 if disc == "euler" else None)
     e = c.engine
     e.p_global[:] = global_parameters(ocp, bias=d_val)

@@ -134,17 +134,9 @@ def test_non_finite_state_gives_the_safe_input(pendulum_lib):
         assert out[e.oi["fallback"]] == 2 and out[e.oi["u"]][0] == 0.0
 
 
-def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
+def test_new_reference_weights_mass_N_compile_nothing(tmp_path, counting_compiler):
     """The quadrotor engine: a new trajectory, a CSV, new weights, a new mass or another N reuse the
     one library (the compiler is counted: 1 call for the first build, 0 afterwards)."""
-    calls = []
-    real = native.compile_library
-
-    def counting(source, output, toolchain):
-        calls.append(source)
-        return real(source, output, toolchain)
-
-    monkeypatch.setattr(native, "compile_library", counting)
     from quadmpc.quadrotor.params import VehicleParams
     from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
@@ -157,7 +149,7 @@ def test_new_reference_weights_mass_N_compile_nothing(tmp_path, monkeypatch):
         c = CgmresController(CgmresSettings(ocp=ocp), build_dir=tmp_path / "build")
         c.reset(np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]), 0.0)
         assert np.all(np.isfinite(c.step(0.0, np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0]))))
-    assert len(calls) == 1
+    assert len(counting_compiler) == 1
 
 
 def test_quadrotor_parameters_enter_at_runtime(kernels_n10):

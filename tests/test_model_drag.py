@@ -15,7 +15,6 @@ import pytest
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.description import GLOBAL_LAYOUT, N_GLOBAL, global_parameters, stage_parameters
 from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
-from quadmpc.quadrotor.model import discretize, point_mass_rhs
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, build_kernels, controller_description
@@ -52,25 +51,11 @@ def test_global_layout_has_the_drag():
 
 
 @pytest.mark.parametrize("disc", ["euler", "rk4"])
-def test_compiled_residual_with_drag_equals_the_symbolic_gradient(disc):
-    """The compiled engine's F with D and d as global parameters == ∇_U J of the OCP written here
+def test_compiled_residual_with_drag_equals_the_symbolic_gradient(disc, biased_cost_gradient):
+    """The compiled engine's F with D and d as global parameters == ∇_U J of the OCP written out
     symbolically (model v̇ = u/m − g e3 + d − D∘v/m, u_r = m(a_r + g e3 − d) + D∘v_r); tolerance 1e-10."""
     ocp = Ocp(horizon=6, discretization=disc)
-    m = ocp.params.mass
-    U, x0, t0, up, eps = ocp.symbols()
-    d = ca.SX.sym("d", 3)
-    D = ca.SX.sym("D", 3)
-    R, _ = ocp.reference_samples_expr(t0)
-    xr, ur = ocp._split_reference(R)
-    x, prev, J = x0, up, 0
-    for i in range(ocp.horizon):
-        u = U[3 * i: 3 * i + 3]
-        J += ocp.step * ocp.stage_cost(x, u, prev, xr[i], ur[i] - m * d + D * xr[i][3:6], eps)
-        x = discretize(lambda xx, uu: point_mass_rhs(xx, uu, ocp.params) + ca.vertcat(0, 0, 0, d - D * xx[3:6] / m),
-                       x, u, ocp.step, disc)
-        prev = u
-    J += ocp.terminal_cost(x, xr[ocp.horizon])
-    grad = ca.Function("g", [U, x0, t0, up, eps, d, D], [ca.gradient(J, U)])
+    grad = biased_cost_gradient(ocp, disc, drag=True)
     c = CgmresController(CgmresSettings(ocp=ocp, model_drag=True))
     e = c.engine
     e.p_global[:] = global_parameters(ocp, bias=BIAS, drag=D_VAL)

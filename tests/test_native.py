@@ -27,20 +27,6 @@ def _small_function(scale=2.0):
     return ca.Function("f", [x, y], [ca.sin(x) * y[0] * scale, ca.jacobian(ca.cos(x) * y[1], x)])
 
 
-@pytest.fixture
-def counting_compiler(monkeypatch):
-    """Counts calls of the compiler step inside native.build."""
-    calls = []
-    real = native.compile_library
-
-    def wrapped(source, output, toolchain):
-        calls.append(source)
-        return real(source, output, toolchain)
-
-    monkeypatch.setattr(native, "compile_library", wrapped)
-    return calls
-
-
 def test_compiled_equals_symbolic_rigid_body_and_residual(tmp_path):
     """Reference: the same casadi.Function evaluated by CasADi's VM; tolerance 1e-12 (absolute on O(1) values)."""
     rb = rigid_body_function(VehicleParams())

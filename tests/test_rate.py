@@ -182,29 +182,15 @@ def test_non_uniform_grid_residual_is_the_gradient():
 
 
 @pytest.mark.parametrize("disc", ["euler", "rk4"])
-def test_non_uniform_grid_engine_residual_is_the_ocps(disc, kernels_n10):
+def test_non_uniform_grid_engine_residual_is_the_ocps(disc, kernels_n10, biased_cost_gradient):
     """The engine's residual on the grid (δ_0, δ, …) with an acceleration bias d equals the former
     Ocp's residual with its reference shifted by the bias's response (reference: CasADi's gradient
     of the biased condensed cost, tolerance 1e-10)."""
-    import casadi as ca
-
     from quadmpc.quadrotor.description import global_parameters
-    from quadmpc.quadrotor.model import discretize, point_mass_rhs
 
     ocp = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).ocp()
     d_val = np.array([0.3, -0.2, 0.9])
-    U, x0, t0, up, eps = ocp.symbols()
-    d = ca.SX.sym("d", 3)
-    R, _ = ocp.reference_samples_expr(t0)
-    xr, ur = ocp._split_reference(R)
-    x, prev, J = x0, up, 0
-    for i, h in enumerate(ocp.steps):
-        u = U[3 * i: 3 * i + 3]
-        J += h * ocp.stage_cost(x, u, prev, xr[i], ur[i] - ocp.params.mass * d, eps)
-        x = discretize(lambda xx, uu: point_mass_rhs(xx, uu, ocp.params) + ca.vertcat(0, 0, 0, d), x, u, h, disc)
-        prev = u
-    J += ocp.terminal_cost(x, xr[ocp.horizon])
-    grad = ca.Function("g", [U, x0, t0, up, eps, d], [ca.gradient(J, U)])
+    grad = biased_cost_gradient(ocp, disc)
     st = ControllerConfig(name="cgmres", rate=100.0, first_interval="update", discretization=disc).settings()
     c = CgmresController(st, libraries=kernels_n10 if disc == "euler" else None)
     e = c.engine
