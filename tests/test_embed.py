@@ -28,14 +28,20 @@ int demo_eval(const casadi_real* x, const casadi_real* u, casadi_real* out) {
 """
 
 
-def _generated(tmp_path, real="double") -> str:
+def _demo_function(name: str) -> ca.Function:
+    """The demo's ``(x (6), u (3)) -> (point-mass ẋ (6), a scalar with sqrt, fmax and sin)``, named ``name``."""
     x = ca.SX.sym("x", 6)
     u = ca.SX.sym("u", 3)
-    f = ca.Function(
-        "demo_f",
+    return ca.Function(
+        name,
         [x, u],
         [ca.vertcat(x[3:6], u / 1.12 - ca.vertcat(0, 0, 9.81)), ca.sqrt(ca.dot(x, x)) + ca.fmax(u[0], 0) + ca.sin(u[1]) ** 2],
     )
+
+
+def _generated(tmp_path, real="double") -> str:
+    f = _demo_function("demo_f")
+    x = ca.SX.sym("x", 6)
     unused = ca.Function("demo_unused", [x], [ca.exp(x)])
     gen = ca.CodeGenerator("demo.c", {"with_header": False, "casadi_real": real})
     gen.add(f)
@@ -87,14 +93,7 @@ def test_values_equal_casadi(tmp_path, source):
     out = np.zeros(7)
     ptr = ctypes.POINTER(ctypes.c_double)
     assert dll.demo_eval(x.ctypes.data_as(ptr), u.ctypes.data_as(ptr), out.ctypes.data_as(ptr)) == 0
-    xs = ca.SX.sym("x", 6)
-    us = ca.SX.sym("u", 3)
-    ref = ca.Function(
-        "r",
-        [xs, us],
-        [ca.vertcat(xs[3:6], us / 1.12 - ca.vertcat(0, 0, 9.81)), ca.sqrt(ca.dot(xs, xs)) + ca.fmax(us[0], 0) + ca.sin(us[1]) ** 2],
-    )
-    a, b = ref(x, u)
+    a, b = _demo_function("r")(x, u)
     expect = np.concatenate([np.array(a).ravel(), np.array(b).ravel()])
     np.testing.assert_allclose(out, expect, rtol=1e-14, atol=0)
 
