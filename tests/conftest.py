@@ -7,6 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from quadmpc.quadrotor.ocp import Ocp  # noqa: E402
@@ -90,3 +91,117 @@ def _biased_cost_gradient(ocp, discretization, drag=False):
 def biased_cost_gradient():
     """The reference gradient of the offset-free (and drag) residual tests: see :func:`_biased_cost_gradient`."""
     return _biased_cost_gradient
+
+
+class TrackCli:
+    """``quadmpc track`` through click's CliRunner, writing below ``tmp_path``.
+
+    :meth:`run` is a run that must succeed (its summary is returned, its outputs are in ``out``);
+    :meth:`usage_error` a command line that must be refused as a usage error before any work.
+    """
+
+    def __init__(self, tmp_path):
+        from click.testing import CliRunner
+
+        self.runner = CliRunner()
+        self.tmp_path = tmp_path
+        self.out = tmp_path / "t"
+
+    def run(self, *args) -> dict:
+        """Run ``track *args`` (output to ``out``, summary JSON beside it, no progress); the summary."""
+        import json
+
+        from quadmpc.cli import cli
+
+        summary = self.tmp_path / "t.json"
+        res = self.runner.invoke(cli, ["track", *args, "--out", str(self.out), "--json", str(summary), "--no-progress"])
+        assert res.exit_code == 0, res.output
+        return json.loads(summary.read_text())
+
+    def usage_error(self, *args, needle: str) -> str:
+        """Run ``track *args``: exit code 2 with ``needle`` in the message and no summary written; the output."""
+        from quadmpc.cli import cli
+
+        never = self.tmp_path / "never"
+        res = self.runner.invoke(cli, ["track", *args, "--out", str(never)])
+        assert res.exit_code == 2 and needle in res.output, res.output
+        assert not (never / "summary.json").exists()
+        return res.output
+
+
+@pytest.fixture
+def track_cli(tmp_path):
+    """A :class:`TrackCli` writing below this test's ``tmp_path``."""
+    return TrackCli(tmp_path)
+
+
+class NanCommandController:
+    """A controller whose command is ``[nan, 0, 11]`` N until ``nan_until`` (s), hover-like ``[0, 0, 11]`` after.
+
+    Period 0.1 s; what the rotorpy adapter must catch before anything reaches the motors.
+    """
+
+    dt = 0.1
+
+    def __init__(self, nan_until: float = float("inf")):
+        self.nan_until = nan_until
+
+    def reset(self, x0, t0=0.0):
+        pass
+
+    def step(self, t, x):
+        return np.array([np.nan, 0.0, 11.0]) if t < self.nan_until else np.array([0.0, 0.0, 11.0])
+
+
+@pytest.fixture(scope="session")
+def nan_command_controller():
+    """The class :class:`NanCommandController` (call it with ``nan_until`` in s)."""
+    return NanCommandController
+
+
+def _rejects_nonfinite_command(plant, stepper, u):
+    """``stepper.advance_into`` refuses the non-finite command ``u`` (ValueError naming "finite") at rest,
+    leaving the inner state untouched; returns the plant state and inner state it was tried from."""
+    x = plant.initial_state([0, 0, 0, 0, 0, 0])
+    inner = stepper.initial_inner_state(x)
+    before = inner.copy()
+    with pytest.raises(ValueError, match="finite"):
+        stepper.advance_into(x, inner, u, 0.0, None, np.zeros(10))
+    np.testing.assert_array_equal(inner, before)
+    return x, inner
+
+
+@pytest.fixture(scope="session")
+def rejects_nonfinite_command():
+    """The check :func:`_rejects_nonfinite_command`."""
+    return _rejects_nonfinite_command
+
+
+def _rotorpy_environment(config, plant, x0, *, inner="rotorpy"):
+    """rotorpy's own Environment (its Multirotor at 1 kHz) flying ``config``'s controller through RotorpyController.
+
+    The Multirotor starts from ``plant``'s rotorpy state at ``x0`` (6,) and takes ``cmd_ctatt`` (rotorpy's inner
+    loop, ``inner="rotorpy"``) or ``cmd_motor_speeds`` (quadmpc's, ``inner="quadmpc"``). Returns
+    ``(environment, adapter)``; nothing is flown yet.
+    """
+    from rotorpy.environments import Environment
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    from quadmpc.quadrotor.controllers import make_controller
+    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
+    from quadmpc.quadrotor.rotorpy.vehicle import quad_params
+
+    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
+    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
+    abstraction = "cmd_motor_speeds" if inner == "quadmpc" else "cmd_ctatt"
+    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial, control_abstraction=abstraction)
+    adapter = RotorpyController(make_controller(config), inner=inner)
+    env = Environment(vehicle=vehicle, controller=adapter, trajectory=ReferenceTrajectory(config.reference),
+                      sim_rate=1000)
+    return env, adapter
+
+
+@pytest.fixture(scope="session")
+def rotorpy_environment():
+    """The builder :func:`_rotorpy_environment`."""
+    return _rotorpy_environment

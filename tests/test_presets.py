@@ -100,26 +100,14 @@ def test_track_preset_builds_the_preset_config_of_the_nominal_plant():
         TrackSettings.from_keys(preset="fast")
 
 
-def test_track_preset_from_the_command_line(tmp_path):
+def test_track_preset_from_the_command_line(track_cli):
     """`quadmpc track --preset offset-free` flies the preset (reference: the settings echoed in the JSON
     summary, status ok and the preset's 100 Hz: 300 updates in 3 s, where the paper's 10 Hz gives 30) and
     `--preset` beside `--rate` is a usage error naming --rate."""
-    import json
-
-    from click.testing import CliRunner
-
-    from quadmpc.cli import cli
-
-    runner = CliRunner()
-    res = runner.invoke(cli, ["track", "--plant", "pointmass", "--controller", "cgmres", "--preset", "offset-free",
-                              "--duration", "3", "--out", str(tmp_path / "t"), "--json", str(tmp_path / "s.json"),
-                              "--no-progress"])
-    assert res.exit_code == 0, res.output
-    summary = json.loads((tmp_path / "s.json").read_text())
+    summary = track_cli.run("--plant", "pointmass", "--controller", "cgmres", "--preset", "offset-free", "--duration", "3")
     assert summary["settings"]["preset"] == "offset-free" and summary["status"] == "ok"
     assert summary["n_updates"] == 300
-    res = runner.invoke(cli, ["track", "--preset", "offset-free", "--rate", "50", "--out", str(tmp_path / "u")])
-    assert res.exit_code == 2 and "--rate" in res.output
+    track_cli.usage_error("--preset", "offset-free", "--rate", "50", needle="--rate")
 
 
 def test_every_track_key_has_its_option():

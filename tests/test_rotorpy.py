@@ -30,6 +30,20 @@ def wind_plant_stepper():
     return plant, plant.compile()
 
 
+def hide_rotorpy(monkeypatch) -> None:
+    """Make ``importlib.import_module("rotorpy")`` fail as if rotorpy were not installed (for this test)."""
+    import importlib
+
+    real = importlib.import_module
+
+    def without_rotorpy(name, *args, **kwargs):
+        if name == "rotorpy":
+            raise ImportError("No module named 'rotorpy'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", without_rotorpy)
+
+
 def _ctatt_command(u: np.ndarray) -> dict:
     """rotorpy's cmd_ctatt command for a world force u with zero yaw (SE3Control's R_d construction)."""
     b3 = u / np.linalg.norm(u)
@@ -171,27 +185,13 @@ def test_rotorpy_plant_is_a_plant_on_the_one_stepper(wind_plant_stepper):
         stepper.play_wind([["2", "0", "0"]] * 10)  # strings are not wind speeds
 
 
-def test_nan_command_never_reaches_the_motors(wind_plant_stepper):
+def test_nan_command_never_reaches_the_motors(wind_plant_stepper, rejects_nonfinite_command):
     plant, stepper = wind_plant_stepper
-    x = plant.initial_state([0, 0, 0, 0, 0, 0])
-    inner = stepper.initial_inner_state(x)
-    before = inner.copy()
-    with pytest.raises(ValueError, match="finite"):
-        stepper.advance_into(x, inner, np.array([np.nan, 0.0, 11.0]), 0.0, None, np.zeros(10))
-    np.testing.assert_array_equal(inner, before)
+    rejects_nonfinite_command(plant, stepper, np.array([np.nan, 0.0, 11.0]))
 
 
 def test_missing_rotorpy_gives_one_line_install_hint(monkeypatch):
-    import importlib
-
-    real = importlib.import_module
-
-    def fake(name, *args, **kwargs):
-        if name == "rotorpy":
-            raise ImportError("No module named 'rotorpy'")
-        return real(name, *args, **kwargs)
-
-    monkeypatch.setattr(importlib, "import_module", fake)
+    hide_rotorpy(monkeypatch)
     with pytest.raises(RotorpyMissing) as info:
         require_rotorpy()
     assert str(info.value) == INSTALL_HINT and "\n" not in INSTALL_HINT and "pip install" in INSTALL_HINT
@@ -215,24 +215,17 @@ def test_short_flight_on_the_rotorpy_plant_reports_saturation_and_wind():
     assert result.info["plant"]["wind"]["kind"] == "dryden"
 
 
-def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment():
+def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment(rotorpy_environment):
     """A quadmpc controller (smc) through RotorpyController in rotorpy's own Environment (real Multirotor,
     cmd_ctatt, 1 kHz) for 0.5 s. Reference: the same controller on RotorpyPlant through quadmpc.quadrotor.sim.simulate;
     tolerance 1e-6 m on the final position (measured 5e-10 m)."""
-    from rotorpy.environments import Environment
-
     from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
     from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="smc")
     plant = RotorpyPlant()
     x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
-    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
-    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
-    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial, control_abstraction="cmd_ctatt")
-    adapter = RotorpyController(make_controller(config))
-    env = Environment(vehicle=vehicle, controller=adapter, trajectory=ReferenceTrajectory(config.reference), sim_rate=1000)
+    env, adapter = rotorpy_environment(config, plant, x0)
     out = env.run(t_final=0.5, terminate=False)
     assert abs(out["time"][-1] - 0.5) < 1e-9 and adapter.updates == 6 and adapter.fallbacks == 0
     result = simulate(make_controller(config), config.reference, plant, 0.5, x0=x0)
@@ -240,20 +233,11 @@ def test_adapter_flies_a_quadmpc_controller_in_rotorpys_environment():
     assert len(adapter.records()) == 6
 
 
-def test_adapter_never_sends_nan_to_the_motors():
+def test_adapter_never_sends_nan_to_the_motors(nan_command_controller):
     from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
     from quadmpc.quadrotor.rotorpy.adapter import RotorpyController
 
-    class Broken:
-        dt = 0.1
-
-        def reset(self, x0, t0=0.0):
-            pass
-
-        def step(self, t, x):
-            return np.array([np.nan, 0.0, 11.0]) if t < 0.05 else np.array([0.0, 0.0, 11.0])
-
-    adapter = RotorpyController(Broken())
+    adapter = RotorpyController(nan_command_controller(nan_until=0.05))
     state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3)}
     out = adapter.update(0.0, state, {"yaw": 0.0})
     assert adapter.fallbacks == 1 and "u =" in adapter.last_error
@@ -323,7 +307,7 @@ def test_degraded_flag_and_rotor_saturation_share_in_metrics_and_sweep():
 
 
 # ------------------------------------------------------------------------------ command line
-def test_cli_track_and_sweep_on_the_rotorpy_plant(tmp_path):
+def test_cli_track_and_sweep_on_the_rotorpy_plant(tmp_path, track_cli):
     """`--plant rotorpy` for track (with a rotorpy wind) and sweep (serial, 2 short mass-mismatch runs)."""
     import json
 
@@ -331,16 +315,12 @@ def test_cli_track_and_sweep_on_the_rotorpy_plant(tmp_path):
 
     from quadmpc.cli import cli
 
-    runner = CliRunner()
-    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--controller", "smc", "--duration", "1",
-                              "--rotorpy-wind", "dryden", "--rotorpy-seed", "3", "--out", str(tmp_path / "t"),
-                              "--json", str(tmp_path / "t.json"), "--no-progress"])
-    assert res.exit_code == 0, res.output
-    summary = json.loads((tmp_path / "t.json").read_text())
+    summary = track_cli.run("--plant", "rotorpy", "--controller", "smc", "--duration", "1",
+                            "--rotorpy-wind", "dryden", "--rotorpy-seed", "3")
     assert summary["status"] == "ok" and summary["degraded"] is False
     assert 0.0 <= summary["rotor_saturation_share"] <= 1.0
     assert summary["settings"]["rotorpy_wind"] == "dryden"
-    res = runner.invoke(cli, ["sweep", "--serial", "--runs", "2", "--controllers", "smc", "--scenario", "mass-mismatch",
+    res = CliRunner().invoke(cli, ["sweep", "--serial", "--runs", "2", "--controllers", "smc", "--scenario", "mass-mismatch",
                               "--duration", "1", "--plant", "rotorpy", "--rotorpy-wind", "constant",
                               "--out", str(tmp_path / "s"), "--json", str(tmp_path / "s.json"), "--no-progress"])
     assert res.exit_code == 0, res.output
@@ -351,9 +331,7 @@ def test_cli_track_and_sweep_on_the_rotorpy_plant(tmp_path):
     assert record["rotor_saturation_share"] is not None
 
 
-def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, monkeypatch):
-    import importlib
-
+def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, track_cli, monkeypatch):
     from click.testing import CliRunner
 
     from quadmpc.cli import cli
@@ -362,23 +340,13 @@ def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, monkeypatch):
     from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS
 
     assert ROTORPY_WIND_KINDS == WIND_KINDS and ROTORPY_VEHICLES == VEHICLE_NAMES
-    runner = CliRunner()
     for args, needle in ((["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind"),
                          (["--plant", "rotorpy", "--rotorpy-vehicle", "blimp"], "--rotorpy-vehicle"),
                          (["--plant", "rotorpy", "--rotorpy-wind-mean", "1", "2"], "--rotorpy-wind-mean"),
                          (["--rotorpy-wind", "constant"], "plant = rotorpy only")):
-        out = tmp_path / "never"
-        res = runner.invoke(cli, ["track", *args, "--out", str(out)])
-        assert res.exit_code == 2 and needle in res.output, res.output
-        assert not (out / "summary.json").exists()
-    real = importlib.import_module
-
-    def no_rotorpy(name, *a, **k):
-        if name == "rotorpy":
-            raise ImportError("No module named 'rotorpy'")
-        return real(name, *a, **k)
-
-    monkeypatch.setattr(importlib, "import_module", no_rotorpy)
+        track_cli.usage_error(*args, needle=needle)
+    hide_rotorpy(monkeypatch)
+    runner = CliRunner()
     for command in (["track", "--out", str(tmp_path / "n1")], ["sweep", "--serial", "--out", str(tmp_path / "n2")],
                     ["bench", "--json", str(tmp_path / "n3.json")], ["compare", "--out", str(tmp_path / "n4")]):
         res = runner.invoke(cli, [*command, "--plant", "rotorpy"])

@@ -153,14 +153,9 @@ def test_short_flight_with_quadmpc_inner_loop_tracks():
         assert np.all(np.isfinite(getattr(result, name))), name
 
 
-def test_nan_never_reaches_the_motors_with_quadmpc_inner_loop(quadmpc_inner_stepper):
+def test_nan_never_reaches_the_motors_with_quadmpc_inner_loop(quadmpc_inner_stepper, rejects_nonfinite_command):
     plant, stepper = quadmpc_inner_stepper
-    x = plant.initial_state([0, 0, 0, 0, 0, 0])
-    inner = stepper.initial_inner_state(x)
-    before = inner.copy()
-    with pytest.raises(ValueError, match="finite"):
-        stepper.advance_into(x, inner, np.array([0.0, np.inf, 11.0]), 0.0, None, np.zeros(10))
-    np.testing.assert_array_equal(inner, before)
+    x, inner = rejects_nonfinite_command(plant, stepper, np.array([0.0, np.inf, 11.0]))
     # At the Euler singularity (θ = π/2, where W(Θ) is singular) the motor commands stay finite and inside
     # the limits: the rotor speeds after a period are finite and in [ω_min, ω_max].
     inner[6:10] = Rotation.from_euler("ZYX", [0.0, math.pi / 2, 0.0]).as_quat()
@@ -170,24 +165,13 @@ def test_nan_never_reaches_the_motors_with_quadmpc_inner_loop(quadmpc_inner_step
     assert np.all(inner[13:17] >= plant.vehicle.rotor_speed_min) and np.all(inner[13:17] <= plant.vehicle.rotor_speed_max)
 
 
-def test_cli_track_with_rotorpy_inner_quadmpc(tmp_path):
-    from click.testing import CliRunner
-
-    from quadmpc.cli import cli
-
-    runner = CliRunner()
-    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--rotorpy-inner", "quadmpc", "--controller", "smc",
-                              "--duration", "1", "--out", str(tmp_path / "t"), "--json", str(tmp_path / "t.json"),
-                              "--no-progress"])
-    assert res.exit_code == 0, res.output
-    summary = json.loads((tmp_path / "t.json").read_text())
+def test_cli_track_with_rotorpy_inner_quadmpc(track_cli):
+    summary = track_cli.run("--plant", "rotorpy", "--rotorpy-inner", "quadmpc", "--controller", "smc", "--duration", "1")
     assert summary["status"] == "ok" and summary["settings"]["rotorpy_inner"] == "quadmpc"
     assert 0.0 <= summary["rotor_saturation_share"] <= 1.0
     for args, needle in ((["--plant", "rotorpy", "--rotorpy-inner", "px4"], "--rotorpy-inner"),
                          (["--rotorpy-inner", "quadmpc"], "plant = rotorpy only")):
-        res = runner.invoke(cli, ["track", *args, "--out", str(tmp_path / "never")])
-        assert res.exit_code == 2 and needle in res.output, res.output
-        assert not (tmp_path / "never" / "summary.json").exists()
+        track_cli.usage_error(*args, needle=needle)
 
 
 def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -32,50 +30,29 @@ def test_track_se3_is_rotorpys_se3_loop_on_the_rotorpy_plant():
         settings.controller_config("se3")
 
 
-def test_cli_track_se3_and_its_errors(tmp_path):
-    from click.testing import CliRunner
-
-    from quadmpc.cli import cli
-
-    runner = CliRunner()
-    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--controller", "smc", "--compare", "se3",
-                              "--duration", "0.3", "--out", str(tmp_path / "t"), "--json", str(tmp_path / "t.json"),
-                              "--no-progress"])
-    assert res.exit_code == 0, res.output
-    summary = json.loads((tmp_path / "t.json").read_text())
+def test_cli_track_se3_and_its_errors(track_cli):
+    summary = track_cli.run("--plant", "rotorpy", "--controller", "smc", "--compare", "se3", "--duration", "0.3")
     assert summary["runs"]["se3"]["status"] == "ok" and summary["runs"]["se3"]["n_updates"] == 300
-    assert (tmp_path / "t" / "se3.npz").exists() and (tmp_path / "t" / "position_errors.png").exists()
+    assert (track_cli.out / "se3.npz").exists() and (track_cli.out / "position_errors.png").exists()
     for args, needle in ((["--controller", "se3"], "'--controller'"),
                          (["--plant", "pointmass", "--compare", "se3"], "'--compare'"),
                          (["--plant", "rotorpy", "--controller", "se3", "--rotorpy-inner", "quadmpc"], "'--rotorpy-inner'")):
-        out = tmp_path / "never"
-        res = runner.invoke(cli, ["track", *args, "--out", str(out)])
-        assert res.exit_code == 2 and needle in res.output, res.output
-        assert "se3" in res.output and not (out / "summary.json").exists()
+        assert "se3" in track_cli.usage_error(*args, needle=needle)
 
 
-def _environment_flight(duration: float):
+def _environment_flight(rotorpy_environment, duration: float):
     """smc through RotorpyController in rotorpy's own Environment (Multirotor, cmd_ctatt, 1 kHz)."""
-    from rotorpy.environments import Environment
-    from rotorpy.vehicles.multirotor import Multirotor
-
-    from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
-    from quadmpc.quadrotor.rotorpy.vehicle import quad_params
+    from quadmpc.quadrotor.controllers import ControllerConfig
 
     config = ControllerConfig(name="smc")
     plant = RotorpyPlant()
     x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
-    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
-    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
-    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial, control_abstraction="cmd_ctatt")
-    env = Environment(vehicle=vehicle, controller=RotorpyController(make_controller(config)),
-                      trajectory=ReferenceTrajectory(config.reference), sim_rate=1000)
+    env, _ = rotorpy_environment(config, plant, x0)
     env.run(t_final=duration, terminate=False)
     return env, config, plant, x0
 
 
-def test_environment_flight_as_a_quadmpc_result(tmp_path):
+def test_environment_flight_as_a_quadmpc_result(tmp_path, rotorpy_environment):
     """Reference: the same controller on RotorpyPlant through quadmpc.quadrotor.sim.simulate (which agrees with
     rotorpy's Multirotor.step to 1e-6 m, tests/test_rotorpy.py). Tolerances: state 1e-6 (m, m/s, rad, rad/s),
     force 1e-6 N, mean thrust 1e-5 N, commanded moment 1e-6 N·m, desired attitude 1e-8 rad, aerodynamic
@@ -86,7 +63,7 @@ def test_environment_flight_as_a_quadmpc_result(tmp_path):
     from quadmpc.quadrotor.rotorpy.environment import environment_result
     from quadmpc.quadrotor.sim import simulate
 
-    env, config, plant, x0 = _environment_flight(0.3)
+    env, config, plant, x0 = _environment_flight(rotorpy_environment, 0.3)
     result = environment_result(env)
     from quadmpc.quadrotor.controllers import make_controller
 
@@ -128,32 +105,21 @@ def test_environment_result_rejects_what_it_cannot_convert():
         environment_result(NotAnEnvironment())
 
 
-def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment():
+def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment(rotorpy_environment):
     """RotorpyController(inner="quadmpc") drives a Multirotor in the cmd_motor_speeds abstraction in rotorpy's
     own Environment (solve_ivp) for 0.3 s (cgmres, saturating at the start). Reference: the same controller on
     RotorpyPlant(inner="quadmpc") through quadmpc.quadrotor.sim.simulate. Tolerances: final position 1e-6 m (measured
     1.1e-7 m), rows of the converted result 1e-5 (m, m/s, rad, rad/s; measured 8e-7), force 1e-4 N, the
     same rotor saturation share (1e-12)."""
-    from rotorpy.environments import Environment
-    from rotorpy.vehicles.multirotor import Multirotor
-
     from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
     from quadmpc.quadrotor.results import compute_metrics
-    from quadmpc.quadrotor.rotorpy.adapter import ReferenceTrajectory, RotorpyController
     from quadmpc.quadrotor.rotorpy.environment import environment_result
-    from quadmpc.quadrotor.rotorpy.vehicle import quad_params
     from quadmpc.quadrotor.sim import simulate
 
     config = ControllerConfig(name="cgmres")
     plant = RotorpyPlant(inner="quadmpc")
     x0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
-    s0 = plant.initial_rotorpy_state(plant.initial_state(x0))
-    initial = {"x": s0[0:3], "v": s0[3:6], "q": s0[6:10], "w": s0[10:13], "wind": np.zeros(3), "rotor_speeds": s0[13:17]}
-    vehicle = Multirotor(quad_params(plant.params, plant.vehicle), initial_state=initial,
-                         control_abstraction="cmd_motor_speeds")
-    adapter = RotorpyController(make_controller(config), inner="quadmpc")
-    env = Environment(vehicle=vehicle, controller=adapter, trajectory=ReferenceTrajectory(config.reference),
-                      sim_rate=1000)
+    env, adapter = rotorpy_environment(config, plant, x0, inner="quadmpc")
     out = env.run(t_final=0.3, terminate=False)
     expected = simulate(make_controller(config), config.reference, plant, 0.3, x0=x0)
     np.testing.assert_allclose(out["state"]["x"][-1], expected.info["final_state"][0:3], atol=1e-6)
@@ -166,20 +132,12 @@ def test_adapter_with_quadmpc_inner_loop_in_rotorpys_environment():
     assert np.all(np.isfinite(out["control"]["cmd_motor_speeds"]))
 
 
-def test_adapter_with_quadmpc_inner_loop_never_sends_nan_to_the_motors():
+def test_adapter_with_quadmpc_inner_loop_never_sends_nan_to_the_motors(nan_command_controller):
     from quadmpc.quadrotor.params import VehicleParams
     from quadmpc.quadrotor.rotorpy.adapter import RotorpyController
     from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed
 
-    class Broken:
-        dt = 0.1
-
-        def reset(self, x0, t0=0.0):
-            pass
-
-        def step(self, t, x):
-            return np.array([np.nan, 0.0, 11.0])
-
+    Broken = nan_command_controller  # NaN at every update
     hover = hover_rotor_speed(VehicleParams(), RotorpyVehicle())
     adapter = RotorpyController(Broken(), inner="quadmpc")
     state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3)}
