@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any, Optional as _Opt
+from typing import Any, Callable, Optional as _Opt
 
 import numpy as np
 
@@ -124,6 +124,16 @@ class Spec:
         """``value`` converted and validated; :class:`FieldError` naming ``name`` otherwise."""
         raise NotImplementedError
 
+    def _ranged(self, name: str, value: Any, is_kind: Callable[[Any], bool], convert: Callable[[Any], Any]) -> Any:
+        """The check of a number in a range (:class:`Real`, :class:`Int`): ``value`` must be of the kind,
+        its conversion must lie in ``self.contains``; the converted value, or :meth:`fail`."""
+        if not is_kind(value):
+            raise self.fail(name, value)
+        x = convert(value)
+        if not self.contains(x):
+            raise self.fail(name, value)
+        return x
+
     def fail(self, name: str, value: Any, detail: str = "") -> FieldError:
         """The error for an invalid ``value`` of field ``name``."""
         extra = f" ({detail})" if detail else ""
@@ -175,12 +185,7 @@ class Real(Spec):
         return above and below
 
     def check(self, name: str, value: Any) -> float:
-        if not _is_number(value):
-            raise self.fail(name, value)
-        x = float(value)
-        if not self.contains(x):
-            raise self.fail(name, value)
-        return x
+        return self._ranged(name, value, _is_number, float)
 
 
 @dataclass(frozen=True)
@@ -215,12 +220,7 @@ class Int(Spec):
         return (self.lo is None or n >= self.lo) and (self.hi is None or n <= self.hi)
 
     def check(self, name: str, value: Any) -> int:
-        if not _is_integer(value):
-            raise self.fail(name, value)
-        n = int(value)
-        if not self.contains(n):
-            raise self.fail(name, value)
-        return n
+        return self._ranged(name, value, _is_integer, int)
 
 
 @dataclass(frozen=True)
