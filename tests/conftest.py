@@ -1,5 +1,10 @@
-"""Session-wide fixtures: each native kernel is built (or reused from the
-content-hash cache) once per test session and shared by every test."""
+"""Fixtures shared by the test modules.
+
+Each native kernel is built (or reused from the content-hash cache) once per test session and shared by
+every test. The set-ups more than one module needs live here too, once: the compiler counter, the reference
+gradient of the biased OCP, the track command line, and the rotorpy checks (a NaN-commanding controller, a
+stepper's refusal of a non-finite command, rotorpy's Environment around RotorpyController).
+"""
 
 from __future__ import annotations
 
