@@ -8,6 +8,8 @@ stepper's refusal of a non-finite command, rotorpy's Environment around RotorpyC
 
 from __future__ import annotations
 
+import re
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -210,3 +212,32 @@ def _rotorpy_environment(config, plant, x0, *, inner="rotorpy"):
 def rotorpy_environment():
     """The builder :func:`_rotorpy_environment`."""
     return _rotorpy_environment
+
+
+#: What a reader of the repository cannot follow, with why: the private spec, the issue tracker, commit hashes,
+#: dated re-run diaries (the docs pages and the code's text are held to these by test_docs_tables.py and
+#: test_no_private_refs.py).
+HISTORY_RULES = (
+    (re.compile(r"\bissues?\s+\d+", re.I), "an issue number"),
+    (re.compile(r"(?<![\w&])#\d{1,4}\b"), "an issue reference"),
+    (re.compile(r"\bSPEC\b"), "the private spec"),
+    (re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b"), "a commit hash"),
+    (re.compile(r"\bre-?run\s+(?:at|on)\b|\b\d{1,2}:\d{2}\b(?!\])"), "a dated re-run"),
+)
+#: An export's own README.md is a file a user has; "the README" of the repository is an overview, not a reference.
+README_SECTION_RULE = (re.compile(r"\bREADME\b(?!\.md)"), "a README section")
+#: Slices such as ``x[9:12]`` look like clock times; they are code, not diaries.
+_SLICE = re.compile(r"\[[^\]\n]*\d{1,2}:\d{2}[^\]\n]*\]")
+
+
+def _find_history(text: str, readme_sections: bool = False) -> list:
+    """(why, what) of every match of :data:`HISTORY_RULES` in ``text`` (and of the README rule if asked)."""
+    text = _SLICE.sub("[]", text)
+    rules = HISTORY_RULES + ((README_SECTION_RULE,) if readme_sections else ())
+    return [(why, m.group()) for pattern, why in rules for m in pattern.finditer(text)]
+
+
+@pytest.fixture(scope="session")
+def find_history():
+    """The finder of lab-notebook references: ``find_history(text, readme_sections=False) -> [(why, match)]``."""
+    return _find_history

@@ -150,20 +150,12 @@ def test_local_links_exist(page):
     assert not bad, f"{page.name}: broken links {bad}"
 
 
-HISTORY = [
-    (re.compile(r"\bissues? \d+", re.I), "an issue number"),
-    (re.compile(r"#\d{1,4}\b"), "an issue reference"),
-    (re.compile(r"\bSPEC\b"), "the private spec"),
-    (re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b"), "a commit hash"),
-    (re.compile(r"\bre-?run (?:at|on)\b|\b\d{1,2}:\d{2}\b"), "a dated re-run"),
-]
 
 
 @pytest.mark.parametrize("page", PROSE, ids=_ids(PROSE))
-def test_no_lab_notebook(page):
+def test_no_lab_notebook(page, find_history):
     """History belongs in the git log: no issue numbers, hashes, spec sections or clock times in the pages."""
-    text = page.read_text(encoding="utf-8")
-    found = [(why, m.group()) for pattern, why in HISTORY for m in pattern.finditer(text)]
+    found = find_history(page.read_text(encoding="utf-8"))
     assert not found, f"{page.name}: {found}"
 
 

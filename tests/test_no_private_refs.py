@@ -9,7 +9,6 @@ documentation pages to the same rules.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import click
@@ -23,33 +22,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCES = sorted((ROOT / "quadmpc").rglob("*.py")) + sorted(p for p in (ROOT / "codegen" / "templates").iterdir()
                                                              if p.is_file())
 
-HISTORY = [
-    (re.compile(r"\bissues?\s+\d+", re.I), "an issue number"),
-    (re.compile(r"(?<![\w&])#\d{1,4}\b"), "an issue reference"),
-    (re.compile(r"\bSPEC\b"), "the private spec"),
-    (re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b"), "a commit hash"),
-    (re.compile(r"\bre-?run\s+(?:at|on)\b|\b\d{1,2}:\d{2}\b(?!\])"), "a dated re-run"),
-    # An export's own README.md is a file a user has; "the README" of the repository is an overview.
-    (re.compile(r"\bREADME\b(?!\.md)"), "a README section"),
-]
-
-#: Slices such as ``x[9:12]`` look like clock times; they are code, not diaries.
-SLICE = re.compile(r"\[[^\]\n]*\d{1,2}:\d{2}[^\]\n]*\]")
-
-
-def _found(text: str) -> list[tuple[str, str]]:
-    text = SLICE.sub("[]", text)
-    return [(why, m.group()) for pattern, why in HISTORY for m in pattern.finditer(text)]
-
-
 def _ids(paths):
     return [str(p.relative_to(ROOT)) for p in paths]
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=_ids(SOURCES))
-def test_sources_cite_no_private_notes(path):
+def test_sources_cite_no_private_notes(path, find_history):
     """No spec sections, issue numbers, commit hashes, dated re-runs or README sections in the code's text."""
-    found = _found(path.read_text(encoding="utf-8"))
+    found = find_history(path.read_text(encoding="utf-8"), readme_sections=True)
     assert not found, f"{path.relative_to(ROOT)}: {found}"
 
 
@@ -59,19 +39,19 @@ def _commands() -> list[list[str]]:
 
 
 @pytest.mark.parametrize("args", _commands(), ids=lambda a: " ".join(["quadmpc", *a]))
-def test_help_cites_no_private_notes(args):
+def test_help_cites_no_private_notes(args, find_history):
     """``quadmpc [COMMAND] --help`` speaks in the words of the paper and the docs pages."""
     result = CliRunner().invoke(cli, [*args, "--help"], terminal_width=200)
     assert result.exit_code == 0, result.output
     # Words wrapped over two lines are one phrase to a reader ("issue\n10").
-    found = _found(" ".join(result.output.split()))
+    found = find_history(" ".join(result.output.split()), readme_sections=True)
     assert not found, f"quadmpc {' '.join(args)} --help: {found}"
 
 
-def test_the_rules_catch_what_they_ban():
+def test_the_rules_catch_what_they_ban(find_history):
     """Each rule fires on the kind of text it names and not on code that merely looks like it."""
     for text in ("SPEC §8", "issue 10's vehicle", "issue\n    10", "see #12", "main f1246d4", "re-run on 2026-12-14",
                  "measured 14:05", "README, \"Export\"", "(README)"):
-        assert _found(text), text
+        assert find_history(text, readme_sections=True), text
     for text in ("FIELD_SPECS", "x[9:12]", "period_out[:n, 7:10]", "README.md", "paper §4.1", "0x7f"):
-        assert not _found(text), text
+        assert not find_history(text, readme_sections=True), text
