@@ -4,8 +4,10 @@
 share about a flight: the plant (and its rotorpy options), the NMPC's
 horizon and iterations, the flight time, the shooting interval, the update
 rate, the prediction model and the offset-free options (or a preset).
-:class:`~quadmpc.experiments.config.TrackSettings` and the sweep's
-:class:`~quadmpc.experiments.sweep_spec.SweepSpec` / ``RunSpec`` hold one.
+:class:`~quadmpc.experiments.config.TrackSettings`, the sweep's
+:class:`~quadmpc.experiments.sweep_spec.SweepSpec` / ``RunSpec``,
+:class:`~quadmpc.experiments.bench.BenchSettings` and
+:class:`~quadmpc.experiments.compare.CompareSettings` hold one (field ``flight``).
 
 :func:`controller_config` is the one function from a scenario and a
 controller name to the controller's configuration, :func:`build_controller`
@@ -29,9 +31,8 @@ from quadmpc.experiments.rotorpy_options import rotorpy_fields, rotorpy_plant_kw
 from quadmpc.quadrotor.controllers import FIRST_INTERVALS, ControllerConfig, check_rate, make_controller, update_period
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant
+from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant, require_plant
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.plant_factory import require_plant
 from quadmpc.quadrotor.presets import PRESET_NAMES, PRESET_SETS, preset_config, preset_fields
 from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
@@ -42,6 +43,7 @@ __all__ = [
     "Scenario",
     "build_controller",
     "controller_config",
+    "require_defaults",
 ]
 
 #: Controllers whose settings include k_max (the C/GMRES family): k_max ≤ 3N applies, and the
@@ -57,6 +59,35 @@ PLANT_CONTROLLERS: Mapping[str, str] = MappingProxyType({"se3": "rotorpy"})
 # Inner-loop step (s) of each plant: the update rate must divide its rate.
 _PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt,
                    "rotorpy": RotorpyPlant.inner_dt}
+
+
+def require_defaults(obj: Any, owner: str, defaults: Mapping[str, Any], why: str) -> None:
+    """Reject a field of ``obj`` that an owner sets itself and so must stay at its default.
+
+    The preset sets the update rate, the prediction model and the offset-free
+    options of its :class:`Scenario`; ``bench`` sets the horizon of each run and
+    ``compare`` the horizon and k_max: a value given there would be ignored.
+
+    Parameters
+    ----------
+    obj : object
+        The settings holding the fields (a :class:`Scenario`).
+    owner : str
+        How the message names ``obj`` (``"Scenario"``, ``"BenchSettings.flight"``).
+    defaults : mapping
+        Field name -> the value it must keep.
+    why : str
+        Who sets the fields instead (``"the preset 'offset-free' sets it itself"``).
+
+    Raises
+    ------
+    ValueError
+        A :class:`~quadmpc.engine.validation.FieldError` naming ``<owner>.<field>``.
+    """
+    for key, default in defaults.items():
+        value = getattr(obj, key)
+        if value != default:
+            raise FieldError(f"{owner}.{key}", f"{owner}.{key}: {why} (leave it at {default!r}), got {value!r}")
 
 
 def _one_line(exc: BaseException) -> str:
@@ -160,10 +191,7 @@ class Scenario:
         check_fields(self, **self.FIELD_SPECS)
         object.__setattr__(self, "rotorpy", rotorpy_fields("Scenario", self.plant, self.rotorpy))
         if self.preset is not None:
-            for key, default in PRESET_SETS.items():
-                if getattr(self, key) != default:
-                    raise FieldError(f"Scenario.{key}", f"Scenario.{key}: the preset {self.preset!r} sets it "
-                                                        f"itself (leave it at {default!r}), got {getattr(self, key)!r}")
+            require_defaults(self, "Scenario", PRESET_SETS, f"the preset {self.preset!r} sets it itself")
         if self.rate is not None:
             try:
                 update_period(self.rate, self.dt)
@@ -189,6 +217,12 @@ class Scenario:
         """The update period Δt in s (the plant's outer period): 1/rate (the preset's rate), or δ = dt."""
         rate = self.update_rate
         return self.dt if rate is None else 1.0 / rate
+
+    @classmethod
+    def defaults(cls, *keys: str) -> dict[str, Any]:
+        """The default value of each field named in ``keys``."""
+        fields = {f.name: f.default for f in dataclasses.fields(cls)}
+        return {key: fields[key] for key in keys}
 
     def rotorpy_option(self, key: str) -> Any:
         """The value of the rotorpy option ``key`` (a ``rotorpy_*`` key)."""
