@@ -39,6 +39,7 @@ __all__ = [
     "run_label",
     "run_track",
     "scenario_title",
+    "stop_if_interrupted",
     "summary_json",
     "track_summary",
     "track_table",
@@ -100,6 +101,17 @@ def fly(
         disturbance=disturbance if disturbance is not None else settings.disturbance(),
         progress=progress,
     )
+
+
+def stop_if_interrupted(result: SimResult) -> SimResult:
+    """``result``, unless Ctrl-C interrupted its flight: then KeyboardInterrupt with its message.
+
+    ``bench`` and ``compare`` stop whole on Ctrl-C and write nothing (``track``
+    keeps and writes the flights done, :func:`run_track`).
+    """
+    if result.status is ExitStatus.INTERRUPTED:
+        raise KeyboardInterrupt(result.message)
+    return result
 
 
 def _vector(values: Any) -> str:
