@@ -17,6 +17,12 @@ from quadmpc.experiments.bench import (
     write_json,
     write_markdown,
 )
+from quadmpc.experiments.scenario import Scenario
+
+
+def _flight(**fields):
+    """The bench's scenario (the point-mass plant) with ``fields`` changed."""
+    return Scenario(plant="pointmass", **fields)
 
 ROW_KEYS = {
     "controller", "N", "kmax", "median_us", "p95_us", "p99_us", "p999_us", "max_us", "kernel_median_us",
@@ -27,7 +33,7 @@ ROW_KEYS = {
 @pytest.fixture(scope="module")
 def report():
     """improved and ipopt at N = 5, 6 s flights (so that RMSE after 5 s exists), two repeats."""
-    settings = BenchSettings(horizons=(5,), controllers=("improved", "ipopt"), duration=6.0, repeat=2,
+    settings = BenchSettings(horizons=(5,), controllers=("improved", "ipopt"), flight=_flight(duration=6.0), repeat=2,
                              deadline_us=500.0)
     seen = []
     rep = run_bench(settings, on_row=seen.append)
@@ -62,7 +68,7 @@ def test_ratio_to_ipopt_is_measured_in_the_same_run(report):
 
 
 def test_ratio_is_null_without_ipopt():
-    rep = run_bench(BenchSettings(horizons=(5, 10), controllers=("improved",), duration=0.5, repeat=1))
+    rep = run_bench(BenchSettings(horizons=(5, 10), controllers=("improved",), flight=_flight(duration=0.5), repeat=1))
     assert [r["N"] for r in rep.rows] == [5, 10]
     assert all(r["ratio_to_ipopt"] is None and r["over_deadline"] is None for r in rep.rows)
     assert all(r["rmse_after_5s_m"] is None for r in rep.rows)  # flight shorter than 5 s
@@ -132,22 +138,25 @@ def test_markdown_states_the_machine_of_the_run(report):
         (dict(horizons=(501,)), r"horizons\[0\] must be an integer in \[1, 500\]"),
         (dict(horizons=(5, 5)), "repeated items"),
         (dict(horizons=5), "horizons must be a sequence"),
-        (dict(kmax=True), "kmax"),
-        (dict(horizons=(5,), kmax=16), "kmax"),
+        (dict(flight=lambda: _flight(kmax=True)), "kmax"),
+        (dict(horizons=(5,), flight=lambda: _flight(kmax=16)), "kmax"),
         (dict(controllers=("bogus",)), "controllers"),
         (dict(controllers=("ipopt", "ipopt")), "controllers"),
         (dict(repeat=0), "repeat"),
-        (dict(duration=0.01), "duration"),
-        (dict(plant="submarine"), "plant"),
+        (dict(flight=lambda: _flight(duration=0.01)), "duration"),
+        (dict(flight=lambda: Scenario(plant="submarine")), "plant"),
+        (dict(flight=lambda: _flight(horizon=7)), "horizon"),
+        (dict(flight=(("plant", "rigid"),)), "flight"),
         (dict(updates=0), "updates"),
         (dict(deadline_us=-1.0), "deadline_us"),
         (dict(deadline_us=math.inf), "deadline_us"),
     ],
 )
 def test_settings_validation(kwargs, fragment):
+    # A scenario is built inside pytest.raises: its own errors (plant, kmax) are the bench's too.
     with pytest.raises(ValueError, match=fragment):
-        BenchSettings(**kwargs)
+        BenchSettings(**{key: value() if callable(value) else value for key, value in kwargs.items()})
 
 
 def test_kmax_limit_ignored_without_gmres_controllers():
-    assert BenchSettings(horizons=(5,), controllers=("ipopt", "smc"), kmax=40).kmax == 40
+    assert BenchSettings(horizons=(5,), controllers=("ipopt", "smc"), flight=_flight(kmax=40)).flight.kmax == 40

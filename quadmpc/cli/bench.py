@@ -12,8 +12,8 @@ from quadmpc.engine.codegen import CompilerError
 
 __all__ = ["bench"]
 
-# BenchSettings field -> option.
-_BENCH_OPTIONS: Mapping[str, str] = MappingProxyType({"horizons": "--N", "N": "--N"})
+# BenchSettings and Scenario field -> option.
+_BENCH_OPTIONS: Mapping[str, str] = MappingProxyType({"horizons": "--N", "horizon": "--N", "N": "--N"})
 
 
 def _fmt(value: float | None) -> str:
@@ -24,7 +24,7 @@ def _fmt(value: float | None) -> str:
 @opts.horizon_option("Horizons to time.", multiple=True, default=(5, 10, 15))
 @opts.kmax_option("GMRES iterations per update of the C/GMRES controllers, at most 3N.")
 @opts.controllers_option(("improved", "improved-python", "mcgmres", "ipopt"), "Controllers to time (ratios need ipopt).")
-@click.option("--duration", type=click.FloatRange(min=0, max=1e7, min_open=True), default=30.0, show_default=True,
+@click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0, show_default=True,
               help="Flight time of one run, s.")
 @click.option("--repeat", type=click.IntRange(1, 1000), default=3, show_default=True,
               help="Runs per controller and N; their update times are pooled.")
@@ -55,6 +55,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     run measured, the peer timings quoted by SPEC §8 (not measured here).
     """
     from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
+    from quadmpc.experiments.scenario import Scenario
 
     opts.check_rotorpy_options(rotorpy)
     if out_path is not None:
@@ -64,11 +65,11 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     md_file = opts.out_file(markdown_path, "--markdown")
     try:
-        settings = BenchSettings(horizons=horizons, kmax=kmax, controllers=controllers, duration=duration,
-                                 repeat=repeat, plant=plant, dt=dt, updates=updates, deadline_us=deadline_us,
-                                 rotorpy=opts.rotorpy_settings(rotorpy))
+        flight = Scenario(plant=plant, kmax=kmax, duration=duration, dt=dt, rotorpy=opts.rotorpy_settings(rotorpy))
+        settings = BenchSettings(horizons=horizons, controllers=controllers, repeat=repeat, updates=updates,
+                                 deadline_us=deadline_us, flight=flight)
     except ValueError as exc:
-        # FieldError names the field ("BenchSettings.horizons[1]"); other messages start with it.
+        # FieldError names the field ("BenchSettings.horizons[1]", "Scenario.plant"); other messages start with it.
         hint = opts.settings_error_hint(exc, _BENCH_OPTIONS, "BenchSettings")
         raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
     to_stdout = json_file == opts.STDOUT

@@ -29,21 +29,21 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from quadmpc.experiments.rotorpy_options import describe_rotorpy, rotorpy_fields
-from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, build_controller
-from quadmpc.quadrotor.plant_factory import PLANT_NAMES
-from quadmpc.quadrotor.plant_factory import require_plant
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
 from quadmpc.engine.description import HORIZON_RANGE
 from quadmpc.engine.io import atomic_write_text
-from quadmpc.engine.validation import Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
+from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
+from quadmpc.experiments.rotorpy_options import describe_rotorpy
+from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, build_controller, require_defaults
+from quadmpc.experiments.track import stop_if_interrupted
+from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.references import Lissajous
-from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
+from quadmpc.quadrotor.results import SimResult, compute_metrics
 from quadmpc.quadrotor.sim import simulate
 
 __all__ = [
     "BENCH_CONTROLLERS",
+    "BENCH_DURATION",
     "PAPER_TABLE1_US",
     "PAPER_SOURCE",
     "PEERS_SOURCE",
@@ -62,34 +62,57 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: Controllers benchmarked by default.
 BENCH_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "mcgmres", "ipopt")
+#: Flight time of one run when the bench's scenario leaves it open, s.
+BENCH_DURATION = 30.0
 
-#: The paper's Table 1 (Ma et al. 2024), µs per update at N = 5, 10, 15.
-PAPER_TABLE1_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
-    "improved C/GMRES (paper)": MappingProxyType({5: 1.2e3, 10: 4.1e3, 15: 6.5e3}),
-    "Hamiltonian NMPC (paper)": MappingProxyType({5: 0.15e6, 10: 0.19e6, 15: 1.28e6}),
-})
-#: Where :data:`PAPER_TABLE1_US` comes from (quoted, not measured here).
-PAPER_SOURCE: Mapping[str, str] = MappingProxyType({
-    "source": "Ma et al., Drones 2024, Table 1",
-    "machine": "the authors' machine (not this one)",
-    "date": "published 2024",
-})
+# The horizons N of every quoted table (the paper's and SPEC §8's columns alike).
+_QUOTED_HORIZONS: tuple[int, ...] = (5, 10, 15)
+
+
+def _quoted(columns: Mapping[str, Sequence[float]], **source: str) -> tuple[Mapping[str, Mapping[int, float]],
+                                                                           Mapping[str, str]]:
+    """A quoted table and where it comes from, both read-only.
+
+    Parameters
+    ----------
+    columns : mapping
+        Column name -> µs per update at N = 5, 10, 15.
+    **source : str
+        ``source``, ``machine``, ``date`` and any other fact about the figures, in the order reported.
+
+    Returns
+    -------
+    table : mapping
+        Column name -> {N: µs}.
+    source : mapping
+    """
+    table = MappingProxyType({name: MappingProxyType(dict(zip(_QUOTED_HORIZONS, values, strict=True)))
+                              for name, values in columns.items()})
+    return table, MappingProxyType(source)
+
+
+#: The paper's Table 1 (Ma et al. 2024), µs per update at N = 5, 10, 15, and where it comes from
+#: (quoted, not measured here).
+PAPER_TABLE1_US, PAPER_SOURCE = _quoted(
+    {"improved C/GMRES (paper)": (1.2e3, 4.1e3, 6.5e3), "Hamiltonian NMPC (paper)": (0.15e6, 0.19e6, 1.28e6)},
+    source="Ma et al., Drones 2024, Table 1", machine="the authors' machine (not this one)", date="published 2024",
+)
 #: Peer timings QUOTED from SPEC §8, median µs per update on the point-mass problem. Not measured by
-#: quadmpc, on another machine than the one a report describes; see :data:`PEERS_SOURCE`.
-PEERS_US: Mapping[str, Mapping[int, float]] = MappingProxyType({
-    "C++ C/GMRES, kmax 5, no bounds": MappingProxyType({5: 3.2, 10: 5.6, 15: 7.8}),
-    "C++ C/GMRES, box, kmax 10": MappingProxyType({5: 8.7, 10: 16.3, 15: 24.6}),
-    "acados SQP-RTI (solver)": MappingProxyType({5: 22.0, 10: 37.0, 15: 54.0}),
-    "IPOPT via CasADi": MappingProxyType({5: 1.8e3, 10: 2.2e3, 15: 2.7e3}),
-})
-#: Where :data:`PEERS_US` comes from: figures quoted from the technical reference, reproduced by nothing here.
-PEERS_SOURCE: Mapping[str, str] = MappingProxyType({
-    "source": "SPEC §8 (quadmpc's technical reference), quoted as written there",
-    "machine": "a 2-core Zen 4 VM, as SPEC §8 states (not this machine)",
-    "date": "measurement date not stated in SPEC §8; quoted into quadmpc on 2026-12-14",
-    "problem": "the SPEC §2 point-mass problem, N = 5/10/15, shooting interval 0.1 s; acados: solver time only",
-    "reproduced": "no: nothing in this repository runs these peers",
-})
+#: quadmpc, on another machine than the one a report describes; and where they come from: figures
+#: quoted from the technical reference, reproduced by nothing here.
+PEERS_US, PEERS_SOURCE = _quoted(
+    {
+        "C++ C/GMRES, kmax 5, no bounds": (3.2, 5.6, 7.8),
+        "C++ C/GMRES, box, kmax 10": (8.7, 16.3, 24.6),
+        "acados SQP-RTI (solver)": (22.0, 37.0, 54.0),
+        "IPOPT via CasADi": (1.8e3, 2.2e3, 2.7e3),
+    },
+    source="SPEC §8 (quadmpc's technical reference), quoted as written there",
+    machine="a 2-core Zen 4 VM, as SPEC §8 states (not this machine)",
+    date="measurement date not stated in SPEC §8; quoted into quadmpc on 2026-12-14",
+    problem="the SPEC §2 point-mass problem, N = 5/10/15, shooting interval 0.1 s; acados: solver time only",
+    reproduced="no: nothing in this repository runs these peers",
+)
 # Which paper column a controller corresponds to (the others have none).
 _PAPER_COLUMN: Mapping[str, str] = MappingProxyType({
     "improved": "improved C/GMRES (paper)",
@@ -99,97 +122,119 @@ _PAPER_COLUMN: Mapping[str, str] = MappingProxyType({
 })
 
 
+def _bench_flight() -> Scenario:
+    """The default scenario of the bench: the point-mass plant (SPEC §8: the peers were timed on it)."""
+    return Scenario(plant="pointmass")
+
+
+# Options of the flight that BenchSettings.to_dict names only when set (the report's keys stay those of
+# the bench's first settings, which flew none of them).
+_OTHER_FLIGHT_KEYS: tuple[str, ...] = ("rate", "discretization", "first_interval", "offset_free", "estimator",
+                                       "estimator_bandwidth", "preset")
+
+
 @dataclasses.dataclass(frozen=True)
 class BenchSettings:
-    """What to benchmark.
+    """What to benchmark: a scenario flown with each controller and horizon.
 
     Parameters
     ----------
     horizons : tuple of int
         Horizons N, default (5, 10, 15); each in [1, 500] (the engine's range), no duplicates.
-    kmax : int
-        GMRES iterations per update of the C/GMRES controllers, default 5,
-        in [1, 3 min(N)].
+        Each run flies its scenario with one of them (``flight.horizon`` stays at its default).
     controllers : tuple of str
         Controller names, default :data:`BENCH_CONTROLLERS`; no duplicates.
-    duration : float
-        Flight time of one run, s, default 30, in [dt, 1e7]. Ignored when
-        ``updates`` is given.
     repeat : int
         Runs per (controller, N), default 3, in [1, 1000]; the update times
         of all runs are pooled.
-    plant : {"pointmass", "rigid"}
-        Simulation plant, default ``"pointmass"`` (SPEC §8: the peers were
-        timed on the point-mass problem).
-    dt : float
-        Control period = shooting interval, s, default 0.1, in (0, 10].
     updates : int or None
-        Updates per run (sets the flight time to ``updates × dt``), for long
-        deadline statistics; default None (from ``duration``); >= 1.
+        Updates per run (sets the flight time to ``updates × Δt``, Δt the
+        update period), for long deadline statistics; default None (from
+        ``flight.duration``); >= 1.
     deadline_us : float or None
         Deadline per update, µs: rows report the share of updates over it;
         default None; > 0.
-    rotorpy : mapping or sequence of (key, value) pairs
-        Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
-        valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
-        (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no
-        wind, issue 10's vehicle); a non-default value needs ``plant =
-        "rotorpy"``. Stored as (key, value) pairs of every option.
+    flight : Scenario
+        Plant (default ``"pointmass"``, SPEC §8: the peers were timed on the
+        point-mass problem; its rotorpy options), k_max of the C/GMRES
+        controllers (in [1, 3 min(N)] when one flies), flight time of one run
+        (None: :data:`BENCH_DURATION`; at least one update period; ignored
+        when ``updates`` is given), shooting interval δ (the control period
+        unless ``flight.rate`` is set) and the other options of
+        :class:`~quadmpc.experiments.scenario.Scenario`.
+
+    Raises
+    ------
+    ValueError
+        A :class:`~quadmpc.engine.validation.FieldError` naming the field
+        (``BenchSettings.horizons[1]``, ``BenchSettings.flight.kmax``,
+        ``Scenario.plant``) and its valid range.
     """
 
     horizons: tuple = (5, 10, 15)
-    kmax: int = 5
     controllers: tuple = BENCH_CONTROLLERS
-    duration: float = 30.0
     repeat: int = 3
-    plant: str = "pointmass"
-    dt: float = 0.1
     updates: int | None = None
     deadline_us: float | None = None
-    rotorpy: Any = ()
+    flight: Scenario = dataclasses.field(default_factory=_bench_flight)
 
     def __post_init__(self) -> None:
         check_fields(
             self,
             horizons=Seq(Int(lo=HORIZON_RANGE[0], hi=HORIZON_RANGE[1]), unique=True),
             controllers=Seq(OneOf(CONTROLLER_NAMES), unique=True),
-            kmax=Int(lo=1),
-            dt=Real(lo=0.0, hi=10.0, lo_open=True, unit="s"),
             repeat=Int(lo=1, hi=1000),
-            plant=OneOf(PLANT_NAMES),
             updates=OrNone(Int(lo=1, hi=10**8)),
             deadline_us=OrNone(Real(lo=0.0, lo_open=True, unit="µs")),
+            flight=InstanceOf(Scenario),
         )
-        check_fields(self, duration=Real(lo=self.dt, hi=1e7, unit="s"))
+        require_defaults(self.flight, "BenchSettings.flight", Scenario.defaults("horizon"),
+                         "the bench flies each N of horizons")
+        if self.flight.duration is None:
+            object.__setattr__(self, "flight", dataclasses.replace(self.flight, duration=BENCH_DURATION))
+        flight = self.flight
+        if flight.duration < flight.update_period - 1e-12:
+            raise FieldError("BenchSettings.flight.duration",
+                             f"BenchSettings.flight.duration must be at least one update period "
+                             f"{flight.update_period:g} s, got {flight.duration:g}")
         if any(c in CGMRES_CONTROLLERS for c in self.controllers):
-            check_kmax("BenchSettings.kmax", self.kmax, n_unknowns=3 * min(self.horizons))
-        object.__setattr__(self, "rotorpy", rotorpy_fields("BenchSettings", self.plant, self.rotorpy))
-        try:
-            require_plant(self.plant)
-        except ImportError as exc:  # rotorpy missing: one line saying how to install it
-            raise ValueError(f"plant {exc}") from None
+            check_kmax("BenchSettings.flight.kmax", flight.kmax, n_unknowns=3 * min(self.horizons))
 
     @property
     def flight_time(self) -> float:
         """Duration of one run, s."""
-        return self.updates * self.dt if self.updates is not None else float(self.duration)
+        return self.updates * self.flight.update_period if self.updates is not None else float(self.flight.duration)
 
     def scenario(self, horizon: int) -> Scenario:
         """The :class:`~quadmpc.experiments.scenario.Scenario` of the runs with horizon N = ``horizon``.
 
         Its duration is left open (None): the bench's flight time
-        (:attr:`flight_time`) may exceed a scenario's range.
+        (:attr:`flight_time`, from ``updates``) may exceed a scenario's range.
         """
-        return Scenario(plant=self.plant, horizon=horizon, kmax=self.kmax, dt=self.dt, rotorpy=self.rotorpy)
+        return dataclasses.replace(self.flight, horizon=horizon, duration=None)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable settings."""
-        out = dataclasses.asdict(self)
-        out["horizons"] = list(self.horizons)
-        out["controllers"] = list(self.controllers)
-        out["rotorpy"] = dict(self.rotorpy)
+        """JSON-serialisable settings: the fields with the flight's flat among them, and ``flight_time_s``.
+
+        The flight's other options (rate, prediction model, offset-free options, preset) appear
+        when they differ from their defaults.
+        """
+        f = self.flight
+        out: dict[str, Any] = {
+            "horizons": list(self.horizons), "kmax": f.kmax, "controllers": list(self.controllers),
+            "duration": f.duration, "repeat": self.repeat, "plant": f.plant, "dt": f.dt, "updates": self.updates,
+            "deadline_us": self.deadline_us, "rotorpy": dict(f.rotorpy),
+        }
+        for key, default in Scenario.defaults(*_OTHER_FLIGHT_KEYS).items():
+            if getattr(f, key) != default:
+                out[key] = getattr(f, key)
         out["flight_time_s"] = self.flight_time
         return out
+
+
+def _quoted_json(table: Mapping[str, Mapping[int, float]]) -> dict[str, dict[str, float]]:
+    """A quoted table as JSON: N as a string key."""
+    return {name: {str(n): v for n, v in column.items()} for name, column in table.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -223,8 +268,8 @@ class BenchReport:
             "machine": self.machine,
             "settings": self.settings.to_dict(),
             "rows": [dict(r) for r in self.rows],
-            "paper_us": {k: {str(n): v for n, v in d.items()} for k, d in PAPER_TABLE1_US.items()},
-            "peers_us": {k: {str(n): v for n, v in d.items()} for k, d in PEERS_US.items()},
+            "paper_us": _quoted_json(PAPER_TABLE1_US),
+            "peers_us": _quoted_json(PEERS_US),
             "quoted_sources": {"paper_us": dict(PAPER_SOURCE), "peers_us": dict(PEERS_SOURCE)},
         }
 
@@ -290,11 +335,8 @@ def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progr
     """One closed-loop lissajous flight with a freshly built controller."""
     reference = Lissajous()
     controller = build_controller(settings.scenario(horizon), name, reference)
-    result = simulate(controller, reference, plant, settings.flight_time,
-                      x0=DEFAULT_X0, progress=progress)
-    if result.status is ExitStatus.INTERRUPTED:
-        raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole benchmark, write nothing
-    return result
+    return stop_if_interrupted(simulate(controller, reference, plant, settings.flight_time, x0=DEFAULT_X0,
+                                        progress=progress))
 
 
 def _row(settings: BenchSettings, name: str, horizon: int, runs: Sequence[SimResult]) -> dict[str, Any]:
@@ -309,7 +351,7 @@ def _row(settings: BenchSettings, name: str, horizon: int, runs: Sequence[SimRes
     return {
         "controller": name,
         "N": horizon,
-        "kmax": settings.kmax if name in CGMRES_CONTROLLERS else None,
+        "kmax": settings.flight.kmax if name in CGMRES_CONTROLLERS else None,
         "median_us": _percentile(update_us, 50),
         "p95_us": _percentile(update_us, 95),
         "p99_us": _percentile(update_us, 99),
@@ -421,10 +463,10 @@ def render_markdown(report: BenchReport) -> str:
         f"Python {m.get('python')}, CasADi {m.get('casadi')}, numpy {m.get('numpy')}; "
         f"compiler {m.get('compiler')}; {m.get('date')}.",
         "",
-        f"Closed-loop lissajous on the {s.plant} plant"
-        + (f" ({describe_rotorpy(s.rotorpy)})" if s.plant == "rotorpy" else "")
-        + f", {s.flight_time:g} s per run (Δt = {s.dt:g} s), "
-        f"{s.repeat} run(s) per row, update times pooled; k_max = {s.kmax} for the C/GMRES controllers.",
+        f"Closed-loop lissajous on the {s.flight.plant} plant"
+        + (f" ({describe_rotorpy(s.flight.rotorpy)})" if s.flight.plant == "rotorpy" else "")
+        + f", {s.flight_time:g} s per run (Δt = {s.flight.update_period:g} s), "
+        f"{s.repeat} run(s) per row, update times pooled; k_max = {s.flight.kmax} for the C/GMRES controllers.",
         "",
     ]
     deadline = s.deadline_us is not None
