@@ -144,10 +144,11 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
     flight = seen["compare"].flight
     assert flight.plant == "rotorpy" and flight.plant_kwargs()["rotorpy_wind"] == expected
     # The library settings hold every option, the defaults included.
-    settings = BenchSettings(plant="rotorpy", rotorpy={"rotorpy_wind": "constant"})
-    assert dict(settings.rotorpy)["rotorpy_wind_mean"] == (2.0, 0.0, 0.0)
+    settings = BenchSettings(flight=quadmpc.experiments.scenario.Scenario(plant="rotorpy",
+                                                                          rotorpy={"rotorpy_wind": "constant"}))
+    assert dict(settings.flight.rotorpy)["rotorpy_wind_mean"] == (2.0, 0.0, 0.0)
     assert settings.to_dict()["rotorpy"]["rotorpy_wind"] == "constant"
-    assert dict(CompareSettings().rotorpy)["rotorpy_wind"] == "none"
+    assert dict(CompareSettings().flight.rotorpy)["rotorpy_wind"] == "none"
 
 
 def test_tiny_rotorpy_sweep_with_the_estimator_and_a_constant_wind(tmp_path):

@@ -121,7 +121,7 @@ SCALAR_CLASSES = [
     (FaultScenario, ("mass_scale", "inertia_scale", "duration", "x0_relative", "seed")),
     (SweepSpec, ("scenario", "runs", "seed")),
     (Scenario, ("duration", "plant", "offset_free", "estimator", "discretization", "first_interval")),
-    (CompareSettings, ("duration", "plant", "quick", "wind_model")),
+    (CompareSettings, ("quick", "wind_model")),
     (EngineSettings, ("dt", "zeta", "kmax", "jvp", "fd_step", "predictor", "lyapunov", "v_min", "omega", "newton_tol",
                       "newton_max_iter", "gmres_tol", "diverge_norm", "boundary_fraction", "preconditioner",
                       "precond_refresh", "shift_stages")),
@@ -279,6 +279,23 @@ def test_kmax_at_most_3n_in_every_settings_class(horizon, kmax):
         else:
             with pytest.raises(ValueError, match=rf"^{re.escape(name)} must be an integer in {rng}, got {kmax}"):
                 build()
+
+
+def test_compare_flight_duration_inside_and_outside_its_range():
+    """CompareSettings holds the scenario; its flight time must lie in COMPARE_DURATION_RANGE ([1, 1e5] s,
+    inside the scenario's own range), named as the scenario's field of the comparison."""
+    from quadmpc.experiments.compare import COMPARE_DURATION_RANGE
+
+    @fast
+    @given(value=valid_values(COMPARE_DURATION_RANGE))
+    def inside(value):
+        assert CompareSettings(flight=Scenario(duration=value)).flight.duration == value
+
+    inside()
+    for value in (0.5, 1e5 * 1.01, 2e5):  # outside the comparison's range, inside the scenario's
+        with pytest.raises(ValueError) as err:
+            CompareSettings(flight=Scenario(duration=value))
+        assert_names_field_and_range(err.value, "CompareSettings.flight.duration", COMPARE_DURATION_RANGE)
 
 
 # ------------------------------------------------------ TrackSettings and TOML

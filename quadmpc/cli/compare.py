@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import click
 
@@ -12,6 +13,9 @@ from quadmpc.experiments.compare import EXPERIMENT_KEYS
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES
 
 __all__ = ["compare"]
+
+# CompareSettings and Scenario field -> option (the others are spelled --<field>).
+_COMPARE_OPTIONS: Mapping[str, str] = MappingProxyType({"experiments": "--only"})
 
 
 @click.command(cls=opts.MultiValueCommand)
@@ -44,15 +48,17 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     another run failed, 130 on Ctrl-C (nothing written).
     """
     from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
+    from quadmpc.experiments.scenario import Scenario
 
     opts.check_rotorpy_options(rotorpy)
     out_path = opts.out_dir(out, "compare")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     try:
-        settings = CompareSettings(duration=duration, plant=plant, quick=quick, wind_model=wind_model,
-                                   experiments=only, rotorpy=opts.rotorpy_settings(rotorpy))
+        flight = Scenario(plant=plant, duration=duration, rotorpy=opts.rotorpy_settings(rotorpy))
+        settings = CompareSettings(quick=quick, wind_model=wind_model, experiments=only, flight=flight)
     except ValueError as exc:
-        hint = opts.rotorpy_param_hint(str(exc)) or ("'--plant'" if str(exc).startswith("plant") else "'--duration'")
+        # FieldError names the field ("CompareSettings.flight.duration", "Scenario.plant").
+        hint = opts.settings_error_hint(exc, _COMPARE_OPTIONS, "CompareSettings")
         raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
     to_stdout = json_file == opts.STDOUT
 

@@ -34,17 +34,15 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
-from quadmpc.experiments.config import TrackSettings
-from quadmpc.experiments.rotorpy_options import describe_rotorpy, rotorpy_fields
-from quadmpc.experiments.scenario import Scenario
-from quadmpc.quadrotor.plant_factory import PLANT_NAMES
-from quadmpc.quadrotor.plant_factory import require_plant
-from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
+from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, Seq, Spec, check_fields
+from quadmpc.experiments.config import SettingError, TrackSettings
 from quadmpc.experiments.plotting import write_figures
+from quadmpc.experiments.rotorpy_options import describe_rotorpy
+from quadmpc.experiments.scenario import Scenario, require_defaults
+from quadmpc.experiments.track import fly, stop_if_interrupted
+from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, gust_preset
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
-from quadmpc.experiments.track import fly
-from quadmpc.engine.validation import Flag, OneOf, Real, Seq, Spec, check_fields
 
 __all__ = [
     "EXPERIMENTS",
@@ -67,6 +65,14 @@ PAPER_GUST_TIMES: tuple[float, ...] = (10.0, 15.0, 20.0)
 GUST_DURATION = 0.2
 #: Flight time of ``quick`` mode, s.
 QUICK_DURATION = 4.0
+#: Flight time of every run when the scenario leaves it open, s (the paper's, as ``quadmpc track``).
+COMPARE_DURATION = 30.0
+#: Valid flight times of a comparison, s: long enough for the experiments, inside the scenario's range.
+COMPARE_DURATION_RANGE = Real(lo=1.0, hi=1e5, unit="s")
+# Options of the flight that CompareSettings.to_dict names only when set (the report's keys stay
+# those of the first comparisons, which flew none of them).
+_OTHER_FLIGHT_KEYS: tuple[str, ...] = ("dt", "rate", "discretization", "first_interval", "offset_free", "estimator",
+                                       "estimator_bandwidth", "preset")
 
 # ------------------------------------------------------------------ the experiments
 #: Statuses that an experiment may expect of a run (the run left the reference), unlike a controller error.
@@ -108,12 +114,16 @@ def _label(name: str, horizon: int, kmax: int | None) -> str:
     return f"{name} N={horizon}" + ("" if kmax is None else f" kmax={kmax}")
 
 
-def _gust_runs() -> tuple:
-    return (
+def _gust_experiment(wind: str, title: str) -> Experiment:
+    """The experiment of Figs. 6–9 under the gusts ``wind``: improved (N = 10, k_max = 5) against mcgmres
+    (N = 5, d_max 1 and 10)."""
+    runs = (
         Run(_label("improved", 10, 5), "improved", 10, 5),
         Run(_label("mcgmres", 5, 1), "mcgmres", 5, 1, may_diverge=True),
         Run(_label("mcgmres", 5, 10), "mcgmres", 5, 10),
     )
+    return Experiment(key=f"gust_{wind}", title=title, paper="Figs. 6–9", wind=wind, runs=runs,
+                      figures=("trajectory_3d", "inputs", "position_errors", "velocities", "attitude"))
 
 
 #: The experiments of SPEC §8, in the order they are flown.
@@ -140,22 +150,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         ) + tuple(Run(_label("mcgmres", 5, k), "mcgmres", 5, k, may_diverge=k == 1) for k in (1, 10)),
         figures=("inputs", "position_errors"),
     ),
-    Experiment(
-        key="gust_strong",
-        title="Strong gusts d = [2, 0.1, 1]",
-        paper="Figs. 6–9",
-        wind="strong",
-        runs=_gust_runs(),
-        figures=("trajectory_3d", "inputs", "position_errors", "velocities", "attitude"),
-    ),
-    Experiment(
-        key="gust_small",
-        title="Small gusts d = [0.2, 0.1, 0.3]",
-        paper="Figs. 6–9",
-        wind="small",
-        runs=_gust_runs(),
-        figures=("trajectory_3d", "inputs", "position_errors", "velocities", "attitude"),
-    ),
+    _gust_experiment("strong", "Strong gusts d = [2, 0.1, 1]"),
+    _gust_experiment("small", "Small gusts d = [0.2, 0.1, 0.3]"),
 )
 
 
@@ -169,14 +165,10 @@ COMPARE_OUTPUTS: tuple[str, ...] = tuple(
 
 @dataclasses.dataclass(frozen=True)
 class CompareSettings:
-    """Settings of :func:`run_compare`.
+    """Settings of :func:`run_compare`: the experiments, and the scenario every run of them flies.
 
     Parameters
     ----------
-    duration : float
-        Flight time of every run, s, default 30, in [1, 1e5].
-    plant : {"rigid", "pointmass"}
-        Default ``"rigid"``.
     quick : bool
         Short flights (:data:`QUICK_DURATION` s, one gust at half of it)
         for CI and tests, default False.
@@ -184,44 +176,62 @@ class CompareSettings:
         How the gusts act, default ``"acceleration"`` (SPEC §7).
     experiments : tuple of str
         Keys of :data:`EXPERIMENTS` to fly, default all.
-    rotorpy : mapping or sequence of (key, value) pairs
-        Options of the rotorpy plant (wind, gusts, vehicle, seed): keys and
-        valid values of :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`
-        (:func:`quadmpc.experiments.rotorpy_options.rotorpy_fields`), default none given (no wind,
-        issue 10's vehicle); a non-default value needs ``plant = "rotorpy"``.
-        Every run flies the same rotorpy wind (the paper's gusts act on top of
-        it). Stored as (key, value) pairs of every option.
+    flight : Scenario
+        The scenario of every run (default: ``quadmpc track``'s): plant
+        (default ``"rigid"``) and its rotorpy options (every run flies the
+        same rotorpy wind, the paper's gusts act on top of it), flight time
+        of every run (None: :data:`COMPARE_DURATION`; in
+        :data:`COMPARE_DURATION_RANGE`), δ, rate, prediction model and the
+        offset-free options. Each run sets its own N and k_max, so
+        ``flight.horizon`` and ``flight.kmax`` stay at their defaults.
+
+    Raises
+    ------
+    ValueError
+        A :class:`~quadmpc.engine.validation.FieldError` naming the field
+        (``CompareSettings.quick``, ``CompareSettings.flight.duration``,
+        ``Scenario.plant``) and its valid range, or a
+        :class:`~quadmpc.experiments.config.SettingError` of a run that
+        cannot fly the scenario.
     """
 
-    duration: float = 30.0
-    plant: str = "rigid"
     quick: bool = False
     wind_model: str = "acceleration"
     experiments: tuple = EXPERIMENT_KEYS
-    rotorpy: Any = ()
+    flight: Scenario = dataclasses.field(default_factory=Scenario)
 
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
-        "duration": Real(lo=1.0, hi=1e5, unit="s"),
-        "plant": OneOf(PLANT_NAMES),
         "quick": Flag(),
         "wind_model": OneOf(DISTURBANCE_MODES),
         "experiments": Seq(OneOf(EXPERIMENT_KEYS)),
+        "flight": InstanceOf(Scenario),
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
-        object.__setattr__(self, "rotorpy", rotorpy_fields("CompareSettings", self.plant, self.rotorpy))
-        try:
-            require_plant(self.plant)
-        except ImportError as exc:  # rotorpy missing: one line saying how to install it
-            raise ValueError(f"plant {exc}") from None
+        require_defaults(self.flight, "CompareSettings.flight", Scenario.defaults("horizon", "kmax"),
+                         "each run of an experiment sets its own")
+        if self.flight.duration is None:
+            object.__setattr__(self, "flight", dataclasses.replace(self.flight, duration=COMPARE_DURATION))
+        COMPARE_DURATION_RANGE.check("CompareSettings.flight.duration", self.flight.duration)
         # A key named twice flies once.
         object.__setattr__(self, "experiments", tuple(dict.fromkeys(self.experiments)))
+        for exp in self.selected:  # every run can fly the scenario, before anything flies
+            for run in exp.runs:
+                try:
+                    self.run_settings(exp, run)
+                except SettingError as exc:
+                    raise SettingError(exc.key, f"{exc} (the run {run.label} of {exp.key})") from None
+
+    @property
+    def selected(self) -> tuple[Experiment, ...]:
+        """The experiments to fly, in the order of :data:`EXPERIMENTS`."""
+        return tuple(e for e in EXPERIMENTS if e.key in self.experiments)
 
     @property
     def flight_time(self) -> float:
         """Duration of every run, s."""
-        return min(self.duration, QUICK_DURATION) if self.quick else self.duration
+        return min(self.flight.duration, QUICK_DURATION) if self.quick else self.flight.duration
 
     @property
     def gust_times(self) -> tuple[float, ...]:
@@ -229,10 +239,21 @@ class CompareSettings:
         times = tuple(t for t in PAPER_GUST_TIMES if t + GUST_DURATION + 1.0 <= self.flight_time)
         return times or (0.5 * self.flight_time,)
 
+    def run_settings(self, exp: Experiment, run: Run) -> TrackSettings:
+        """The ``track`` settings of one run: the scenario with the run's N, k_max and the flight time."""
+        flight = dataclasses.replace(self.flight, horizon=run.horizon, kmax=run.kmax, duration=self.flight_time)
+        return TrackSettings(controller=run.controller, wind=exp.wind, wind_model=self.wind_model, flight=flight)
+
     def to_dict(self) -> dict[str, Any]:
-        out = dataclasses.asdict(self)
-        out["experiments"] = list(self.experiments)
-        out["rotorpy"] = dict(self.rotorpy)
+        """JSON-serialisable settings: the flight's duration, plant and rotorpy options among the fields
+        (its other options when they differ from their defaults), the flight time and the gust onsets."""
+        f = self.flight
+        out: dict[str, Any] = {"duration": f.duration, "plant": f.plant, "quick": self.quick,
+                               "wind_model": self.wind_model, "experiments": list(self.experiments),
+                               "rotorpy": dict(f.rotorpy)}
+        for key, default in Scenario.defaults(*_OTHER_FLIGHT_KEYS).items():
+            if getattr(f, key) != default:
+                out[key] = getattr(f, key)
         out["flight_time_s"] = self.flight_time
         out["gust_times_s"] = list(self.gust_times)
         return out
@@ -247,6 +268,7 @@ class CompareReport:
 
     @property
     def experiments(self) -> tuple[Experiment, ...]:
+        """The experiments flown, in the order of :data:`EXPERIMENTS`."""
         return tuple(e for e in EXPERIMENTS if e.key in self.results)
 
     def outcomes(self) -> list[tuple[Experiment, Run, SimResult, str]]:
@@ -293,20 +315,13 @@ def run_compare(
     CompareReport
     """
     results: dict[str, dict[str, SimResult]] = {}
-    for exp in EXPERIMENTS:
-        if exp.key not in settings.experiments:
-            continue
+    for exp in settings.selected:
         disturbance = gust_preset(exp.wind, times=settings.gust_times, duration=GUST_DURATION,
                                   mode=settings.wind_model)
         runs: dict[str, SimResult] = {}
         for run in exp.runs:
-            flight = Scenario(plant=settings.plant, horizon=run.horizon, kmax=run.kmax,
-                              duration=settings.flight_time, rotorpy=settings.rotorpy)
-            scenario = TrackSettings(controller=run.controller, wind=exp.wind, wind_model=settings.wind_model,
-                                     flight=flight)
-            result = fly(scenario, run.controller, disturbance=disturbance, progress=progress)
-            if result.status is ExitStatus.INTERRUPTED:
-                raise KeyboardInterrupt(result.message)  # Ctrl-C: stop the whole comparison
+            result = stop_if_interrupted(fly(settings.run_settings(exp, run), run.controller, disturbance=disturbance,
+                                             progress=progress))
             runs[run.label] = result
             if on_run is not None:
                 on_run(exp, run, result)
@@ -369,7 +384,7 @@ def _report_markdown(report: CompareReport, figures: Mapping[str, Sequence[str]]
     lines = [
         "# quadmpc compare — the experiments of Ma et al. (Drones 2024)",
         "",
-        f"Plant: {s.plant}" + (f" ({describe_rotorpy(s.rotorpy)})" if s.plant == "rotorpy" else "")
+        f"Plant: {s.flight.plant}" + (f" ({describe_rotorpy(s.flight.rotorpy)})" if s.flight.plant == "rotorpy" else "")
         + f"; flight time {s.flight_time:g} s; gusts ({s.wind_model} model) at "
         f"{', '.join(f'{t:g}' for t in s.gust_times)} s, {GUST_DURATION:g} s each"
         + (" (quick mode)" if s.quick else "") + ".",
