@@ -111,8 +111,10 @@ class Scenario:
         GMRES iterations per update (d_max), >= 1 (the owners bound it by 3N
         where a C/GMRES controller flies).
     duration : float or None, default None
-        Flight time, s, in (0, 1e6]; None = the owner's default (``track``:
-        30 s, ``sweep``: the fault scenario's).
+        Flight time, s, in (0, 1e6]; None = the owner's default (``track``,
+        ``bench`` and ``compare``: 30 s, ``sweep``: the fault scenario's). The
+        owners add their own bounds (at least one update period; ``compare``:
+        [1, 1e5] s).
     dt : float, default 0.1
         Shooting interval δ, s, in (0, 10]; also the update period when
         ``rate`` is None.
