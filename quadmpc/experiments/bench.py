@@ -225,9 +225,7 @@ class BenchSettings:
             "duration": f.duration, "repeat": self.repeat, "plant": f.plant, "dt": f.dt, "updates": self.updates,
             "deadline_us": self.deadline_us, "rotorpy": dict(f.rotorpy),
         }
-        for key, default in Scenario.defaults(*_OTHER_FLIGHT_KEYS).items():
-            if getattr(f, key) != default:
-                out[key] = getattr(f, key)
+        out.update(f.changed(*_OTHER_FLIGHT_KEYS))
         out["flight_time_s"] = self.flight_time
         return out
 

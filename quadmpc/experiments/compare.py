@@ -251,9 +251,7 @@ class CompareSettings:
         out: dict[str, Any] = {"duration": f.duration, "plant": f.plant, "quick": self.quick,
                                "wind_model": self.wind_model, "experiments": list(self.experiments),
                                "rotorpy": dict(f.rotorpy)}
-        for key, default in Scenario.defaults(*_OTHER_FLIGHT_KEYS).items():
-            if getattr(f, key) != default:
-                out[key] = getattr(f, key)
+        out.update(f.changed(*_OTHER_FLIGHT_KEYS))
         out["flight_time_s"] = self.flight_time
         out["gust_times_s"] = list(self.gust_times)
         return out

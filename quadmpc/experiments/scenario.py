@@ -226,6 +226,11 @@ class Scenario:
         fields = {f.name: f.default for f in dataclasses.fields(cls)}
         return {key: fields[key] for key in keys}
 
+    def changed(self, *keys: str) -> dict[str, Any]:
+        """The fields named in ``keys`` whose values differ from their defaults, with those values."""
+        return {key: getattr(self, key) for key, default in self.defaults(*keys).items()
+                if getattr(self, key) != default}
+
     def rotorpy_option(self, key: str) -> Any:
         """The value of the rotorpy option ``key`` (a ``rotorpy_*`` key)."""
         return dict(self.rotorpy)[key]
