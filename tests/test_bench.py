@@ -160,3 +160,19 @@ def test_settings_validation(kwargs, fragment):
 
 def test_kmax_limit_ignored_without_gmres_controllers():
     assert BenchSettings(horizons=(5,), controllers=("ipopt", "smc"), flight=_flight(kmax=40)).flight.kmax == 40
+
+
+def test_settings_hold_the_scenario_each_run_flies_with_its_n():
+    """The bench's runs fly its Scenario with their N (duration left open), built through build_controller;
+    the report's settings keep the keys of the flat settings, the scenario's other options only when set."""
+    settings = BenchSettings(horizons=(5, 10), controllers=("smc",), flight=_flight(dt=0.05, kmax=3))
+    assert settings.flight.duration == 30.0 and settings.flight_time == 30.0  # BENCH_DURATION
+    assert settings.scenario(10) == Scenario(plant="pointmass", horizon=10, kmax=3, dt=0.05)
+    doc = settings.to_dict()
+    assert list(doc) == ["horizons", "kmax", "controllers", "duration", "repeat", "plant", "dt", "updates",
+                         "deadline_us", "rotorpy", "flight_time_s"]
+    assert (doc["kmax"], doc["dt"], doc["plant"]) == (3, 0.05, "pointmass")
+    fast = BenchSettings(controllers=("smc",), updates=40, flight=_flight(rate=100.0, discretization="rk4"))
+    assert fast.flight_time == pytest.approx(0.4)  # updates x the update period 1/rate
+    assert {k: fast.to_dict()[k] for k in ("rate", "discretization")} == {"rate": 100.0, "discretization": "rk4"}
+    assert "preset" not in fast.to_dict()
