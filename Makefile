@@ -4,6 +4,8 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 QUADMPC := $(VENV)/bin/quadmpc
 OUT ?= results/track
+# Extra pytest options of `make test` (.ci/run: -rs, every skip with its reason).
+PYTEST_FLAGS ?=
 
 .PHONY: help venv build test track bench compare docs clean toolchains
 
@@ -15,7 +17,7 @@ help:
 	@echo "make compare every experiment of the paper, with a Markdown report"
 	@echo "make docs    the documentation site into build/site (tables from docs/data, mkdocs build --strict)"
 	@echo "make clean   remove build outputs (keeps the venv)"
-	@echo "make toolchains  clang + Cortex-M7/aarch64 cross toolchains + qemu for the export tests (apt-get as root; else skipped)"
+	@echo "make toolchains  clang + Cortex-M7/aarch64 cross toolchains + qemu for the export tests (apt-get update + install as root; else skipped)"
 
 # The stamp depends on pyproject.toml, so a changed dependency list reinstalls.
 $(VENV)/.installed: pyproject.toml
@@ -30,7 +32,7 @@ build: venv
 	$(QUADMPC) codegen
 
 test: build toolchains
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PYTEST_FLAGS)
 
 track: build
 	$(QUADMPC) track --trajectory lissajous --out $(OUT)
@@ -57,7 +59,8 @@ clean:
 	rm -rf build/*.so build/*.json build/*.lock build/generated build/reports results .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
 
-# Export tests (tests/test_export.py): cross toolchains via apt-get when root on Debian;
-# elsewhere a message, and the tests that need them skip with the reason.
+# Export tests (tests/test_export.py): cross toolchains via apt-get (update, then install) when root on Debian;
+# elsewhere a message, and the tests that need them skip with the reason (with QUADMPC_REQUIRE_TOOLCHAINS=1,
+# as in .ci/run, both the script and those tests fail instead).
 toolchains:
 	@sh .ci/install-toolchains.sh

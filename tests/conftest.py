@@ -8,6 +8,7 @@ stepper's refusal of a non-finite command, rotorpy's Environment around RotorpyC
 
 from __future__ import annotations
 
+import os
 import re
 
 import matplotlib
@@ -20,6 +21,45 @@ import pytest  # noqa: E402
 from quadmpc.quadrotor.ocp import Ocp  # noqa: E402
 from quadmpc.quadrotor.solvers.cgmres import CgmresSettings, build_kernels  # noqa: E402
 from quadmpc.quadrotor.solvers.smc import SmcControllerSettings, smc_kernel_spec  # noqa: E402
+
+
+#: Set to 1 by .ci/run: a test that needs a missing toolchain then fails instead of skipping, so that a CI run
+#: cannot report the export and cross tests as passed when none of them ran.
+REQUIRE_TOOLCHAINS = "QUADMPC_REQUIRE_TOOLCHAINS"
+
+
+def _toolchain_missing(reason: str, *, optional: bool = False) -> None:
+    """The one guard of every "toolchain missing" outcome: fail when :data:`REQUIRE_TOOLCHAINS` is 1, else skip.
+
+    ``optional=True`` is for a test that only leaves out the part needing the tool: it returns instead of
+    skipping (and still fails when the toolchains are required).
+    """
+    if os.environ.get(REQUIRE_TOOLCHAINS) == "1":
+        pytest.fail(f"{REQUIRE_TOOLCHAINS}=1 but a required toolchain is missing: {reason}", pytrace=False)
+    if not optional:
+        pytest.skip(reason)
+
+
+@pytest.fixture(scope="session")
+def toolchain_missing():
+    """The guard :func:`_toolchain_missing` (``toolchain_missing(reason, optional=False)``)."""
+    return _toolchain_missing
+
+
+@pytest.fixture(scope="session")
+def need_target():
+    """``need_target(name)``: skip (or, when required, fail) unless the cross target ``name`` can be used here;
+    with ``optional=True`` it returns whether the target can be used instead of skipping."""
+    from quadmpc.engine import crossbuild
+
+    def need(name: str, *, optional: bool = False) -> bool:
+        reason = crossbuild.missing_reason(name)
+        if reason is not None:
+            _toolchain_missing(f"target {name}: {reason}", optional=optional)
+            return False
+        return True
+
+    return need
 
 
 @pytest.fixture(scope="session")

@@ -65,10 +65,8 @@ def test_unused_functions_and_api_are_removed(source):
 
 @pytest.mark.parametrize("name", ["host", "clang", "cortex-m7", "aarch64"])
 @pytest.mark.parametrize("real", ["double", "float"])
-def test_strict_build_without_a_diagnostic(tmp_path, source, name, real):
-    reason = crossbuild.missing_reason(name)
-    if reason:
-        pytest.skip(reason)
+def test_strict_build_without_a_diagnostic(tmp_path, source, name, real, need_target):
+    need_target(name)
     c = tmp_path / "demo.c"
     c.write_text(source)
     diag = crossbuild.compile_object(name, c, tmp_path / "demo.o", flags=("-O2", f"-Dcasadi_real={real}"))
@@ -78,10 +76,8 @@ def test_strict_build_without_a_diagnostic(tmp_path, source, name, real):
         assert sizes.text > 0 and sizes.bss == 0  # no file-scope mutable storage
 
 
-def test_values_equal_casadi(tmp_path, source):
-    reason = crossbuild.missing_reason("host")
-    if reason:
-        pytest.skip(reason)
+def test_values_equal_casadi(tmp_path, source, need_target):
+    need_target("host")
     c = tmp_path / "demo.c"
     c.write_text(source)
     lib = tmp_path / "libdemo.so"

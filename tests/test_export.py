@@ -34,12 +34,6 @@ CONFIG = ControllerConfig(name="improved", horizon=10, kmax=5)
 SHORT = 30  # updates (3 s) for the exact comparisons
 
 
-def _need(name):
-    reason = crossbuild.missing_reason(name)
-    if reason:
-        pytest.skip(reason)
-
-
 def _rows(text):
     return np.array([[float(v) for v in line.split()] for line in text.splitlines() if not line.startswith("#")])
 
@@ -77,15 +71,15 @@ def test_layout_and_manifest(exported):
 
 @pytest.mark.parametrize("target", ["host", "clang"])
 @pytest.mark.parametrize("precision", ["double", "float32"])
-def test_strict_build_without_a_diagnostic(exported, tmp_path, target, precision):
-    _need(target)
+def test_strict_build_without_a_diagnostic(exported, tmp_path, target, precision, need_target):
+    need_target(target)
     folder = exported[precision]
     for name in ("qmpc.c", "main.c"):
         assert crossbuild.compile_object(target, folder / name, tmp_path / f"{name}.o", flags=("-O2",)) == ""
 
 
-def test_closed_loop_equals_python_fused_controller(exported, tmp_path):
-    _need("host")
+def test_closed_loop_equals_python_fused_controller(exported, tmp_path, need_target):
+    need_target("host")
     exe = _example("host", exported["double"], tmp_path)
     c = _rows(crossbuild.run_executable("host", exe, [str(SHORT)]))
     ctrl = make_controller(CONFIG)
@@ -99,8 +93,8 @@ def test_closed_loop_equals_python_fused_controller(exported, tmp_path):
     assert 0 < np.count_nonzero(c[:, 11] == 1) < SHORT  # both laws fly: the Lyapunov check is exercised
 
 
-def test_float32_within_its_stated_tolerance(exported, tmp_path):
-    _need("host")
+def test_float32_within_its_stated_tolerance(exported, tmp_path, need_target):
+    need_target("host")
     n = 100
     d = _rows(crossbuild.run_executable("host", _example("host", exported["double"], tmp_path / "d"), [str(n)]))
     f = _rows(crossbuild.run_executable("host", _example("host", exported["float32"], tmp_path / "f"), [str(n)]))
@@ -111,17 +105,17 @@ def test_float32_within_its_stated_tolerance(exported, tmp_path):
     assert abs(np.median(f[:, 12]) - np.median(d[:, 12])) <= 0.05 * np.median(d[:, 12])
 
 
-def test_aarch64_under_qemu_equals_x86(exported, tmp_path):
-    _need("host")
-    _need("aarch64")
+def test_aarch64_under_qemu_equals_x86(exported, tmp_path, need_target):
+    need_target("host")
+    need_target("aarch64")
     x86 = _rows(crossbuild.run_executable("host", _example("host", exported["double"], tmp_path), [str(SHORT)]))
     arm = _rows(crossbuild.run_executable("aarch64", _example("aarch64", exported["double"], tmp_path), [str(SHORT)]))
     np.testing.assert_allclose(arm[:, 8:11], x86[:, 8:11], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("precision", ["double", "float32"])
-def test_cortex_m7_build_and_sizes(exported, tmp_path, precision, record_property):
-    _need("cortex-m7")
+def test_cortex_m7_build_and_sizes(exported, tmp_path, precision, record_property, need_target):
+    need_target("cortex-m7")
     folder = exported[precision]
     obj = tmp_path / "qmpc.o"
     # The build also proves sizeof(qmpc_t) == QMPC_SIZEOF on the target (a compile-time check in qmpc.c).
@@ -175,8 +169,8 @@ DRIVER = r"""
 """
 
 
-def test_reentrant_and_safe(exported, tmp_path):
-    _need("host")
+def test_reentrant_and_safe(exported, tmp_path, need_target):
+    need_target("host")
     folder = exported["double"]
     driver = tmp_path / "driver.c"
     driver.write_text(DRIVER)
@@ -273,14 +267,14 @@ def test_cli_export(tmp_path):
     assert sorted(os.listdir(out)) == sorted(manifest["files"] + [MANIFEST])
 
 
-def test_general_ocp_export_equals_engine(tmp_path):
+def test_general_ocp_export_equals_engine(tmp_path, need_target):
     """Any OCP the engine solves: the cart-pole example (no stage parameters, 1 input, RK4 model).
 
     Reference: the Python engine (quadmpc.engine.Engine, one fused call per
     update) fed with the states the exported closed loop printed (exact
     %.17g); applied inputs to 1e-12 N.
     """
-    _need("host")
+    need_target("host")
     from quadmpc.engine.settings import EngineSettings
     from quadmpc.engine.solver import Engine
     from quadmpc.examples import cartpole
@@ -292,7 +286,7 @@ def test_general_ocp_export_equals_engine(tmp_path):
     res = export_problem(problem, es, tmp_path / "cartpole", example_steps=40)
     folder = res.path
     for target in ("host", "clang"):
-        if crossbuild.missing_reason(target) is None:
+        if need_target(target, optional=True):
             for name in ("qmpc.c", "main.c"):
                 assert crossbuild.compile_object(target, folder / name, tmp_path / f"{target}-{name}.o",
                                                  flags=("-O2",)) == ""

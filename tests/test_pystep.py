@@ -18,13 +18,14 @@ from quadmpc.quadrotor.ocp import Ocp
 X0 = np.array([0.1, 0.01, 0.01, 0.0, 0.0, 0.0])
 
 
-def _headers_or_skip():
+@pytest.fixture
+def step_headers(toolchain_missing):
+    """Python's and numpy's C headers, which the compiled step entry is built with (a missing one: skip, or
+    fail when the toolchains are required)."""
     try:
         pystep._headers()
     except OSError as exc:
-        if os.environ.get("QUADMPC_REQUIRE_TOOLCHAINS") == "1":
-            raise
-        pytest.skip(f"the compiled step entry cannot be built here: {exc}")
+        toolchain_missing(f"the compiled step entry cannot be built here: {exc}")
 
 
 def _fly(engine_of, n=60):
@@ -40,8 +41,7 @@ def _fly(engine_of, n=60):
     return np.array(us), c
 
 
-def test_compiled_entry_gives_the_ctypes_inputs(kernels_n10):
-    _headers_or_skip()
+def test_compiled_entry_gives_the_ctypes_inputs(step_headers, kernels_n10):
     st = CgmresSettings(ocp=Ocp(horizon=10), engine=EngineSettings(lyapunov="off"))
     u_c, c = _fly(lambda: CgmresController(st, libraries=kernels_n10))
     assert c.engine.step_entry == "compiled"
@@ -55,8 +55,7 @@ def test_compiled_entry_gives_the_ctypes_inputs(kernels_n10):
     assert np.array_equal(u_c, u_t)
 
 
-def test_engine_update_input_paths_agree(kernels_n10):
-    _headers_or_skip()
+def test_engine_update_input_paths_agree(step_headers, kernels_n10):
     desc = controller_description(CgmresSettings(ocp=Ocp(horizon=10)))
     lib = kernels_n10["engine"]
     fast = Engine(desc, library=lib)
@@ -88,8 +87,7 @@ def test_missing_headers_fall_back_to_ctypes(monkeypatch, kernels_n10, tmp_path)
     assert e.step_entry == "ctypes (no Python.h in /nowhere)"
 
 
-def test_failed_build_falls_back_and_cache_is_reused(monkeypatch, tmp_path):
-    _headers_or_skip()
+def test_failed_build_falls_back_and_cache_is_reused(step_headers, monkeypatch, tmp_path):
     first = pystep.load(tmp_path)
     assert first.module is not None and first.reason == "built"
     again = pystep.load(tmp_path)

@@ -31,6 +31,12 @@ jobs:
           python3 --version
           cc --version
 
+      # The runner's user is not root: the cross toolchains of the export tests install here, through
+      # sudo; QUADMPC_REQUIRE_TOOLCHAINS=1 makes a failed install fail the job (.ci/run exports it too, so
+      # a test that would skip for a missing toolchain fails instead).
+      - name: Install the cross toolchains
+        run: sudo env QUADMPC_REQUIRE_TOOLCHAINS=1 sh .ci/install-toolchains.sh
+
       - name: Run .ci/run
         run: bash .ci/run
         env:
