@@ -1,4 +1,4 @@
-"""``quadmpc codegen``: generate and compile every native kernel of the default commands ahead of time."""
+"""``quadmpc codegen``: generate and compile every native kernel of the documented commands ahead of time."""
 
 from __future__ import annotations
 
@@ -38,14 +38,16 @@ def codegen(horizons: tuple, json_path: str | None, out_path: str | None) -> Non
     t0 = time.perf_counter()
     for label, build in default_kernels(horizons, build_dir=build_dir):
         try:
-            lib = build()
+            done = build()
         except CompilerError as exc:
             raise click.ClickException(f"{label}: {one_line(exc)}") from None
-        report = lib.report
-        click.echo(f"{report.action:<7} {label:<22} {report.seconds:7.2f} s  {lib.path.name}", err=to_stdout)
-        records.append({"kernel": label, "action": report.action, "seconds": report.seconds,
-                        "library": str(lib.path)})
-    click.echo(f"{len(records)} kernels ready in {time.perf_counter() - t0:.1f} s", err=to_stdout)
+        # Only the compiled step entry can be unavailable (no Python headers): the engine then uses ctypes.
+        what = done.path.name if done.path is not None else done.note
+        click.echo(f"{done.action:<7} {label:<22} {done.seconds:7.2f} s  {what}", err=to_stdout)
+        records.append({"kernel": label, "action": done.action, "seconds": done.seconds,
+                        "library": None if done.path is None else str(done.path)})
+    ready = sum(r["action"] != "unavailable" for r in records)
+    click.echo(f"{ready} kernels ready in {time.perf_counter() - t0:.1f} s", err=to_stdout)
     text = summary_json({"kernels": records})
     if to_stdout:
         click.echo(text, nl=False)
