@@ -384,9 +384,11 @@ def test_codegen_reports_every_kernel(runner, tmp_path):
     assert result.exit_code == 0, result.output
     kernels = json.loads(js.read_text())["kernels"]
     labels = [k["kernel"] for k in kernels]
-    assert labels == ["improved/cgmres N=10", "mcgmres N=10", "smc", "plant rigid body", "plant point mass"]
+    assert labels == ["improved/cgmres N=10", "mcgmres N=10", "smc", "plant rigid body", "plant point mass",
+                      "offset-free N=10", "offset-free rotorpy", "plant rigid body 100Hz", "plant point mass 100Hz",
+                      "plant rotorpy", "plant rotorpy 100Hz", "compiled step entry"]
     assert all(k["action"] in ("built", "reused") for k in kernels)
-    assert len([line for line in result.stdout.splitlines() if line.startswith(("built", "reused"))]) == 5
+    assert len([line for line in result.stdout.splitlines() if line.startswith(("built", "reused"))]) == 12
 
 
 def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
@@ -402,7 +404,7 @@ def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
     result = runner.invoke(cli, ["codegen", "--N", "10", "--out", str(cache), "--json", str(js)])
     assert result.exit_code == 0, result.output
     kernels = json.loads(js.read_text())["kernels"]
-    assert len(kernels) == 5 and all(k["action"] == "reused" for k in kernels), kernels
+    assert len(kernels) == 12 and all(k["action"] == "reused" for k in kernels), kernels
     assert all(Path(k["library"]).parent == Path(cache) for k in kernels)
     assert not empty.exists() or not any(empty.rglob("*.so"))
 
