@@ -1,7 +1,7 @@
 """``make build`` leaves nothing for a first ``quadmpc track`` of a documented command to compile.
 
 ``quadmpc codegen`` (what ``make build`` runs) builds :func:`quadmpc.quadrotor.kernels.default_kernels`
-into a fresh kernel cache; then every ``quadmpc track`` command of the README's command-line block and
+into a fresh kernel cache; then every ``quadmpc track`` command of the command-line block of README.md and
 of docs/experiments.md, and ``track --preset offset-free``, flies 1 s from that cache. Every kernel it
 loads (each :func:`quadmpc.engine.native.build` and the compiled step entry's
 :func:`quadmpc.engine.pystep.load`) must report "reused", must be a library codegen listed, and nothing
@@ -58,7 +58,7 @@ COMMANDS = _documented()
 
 
 def test_documented_track_commands_are_found():
-    """The parse above finds the README's two track commands (so the test below cannot pass on none)."""
+    """The parse above finds README.md's two track commands (so the test below cannot pass on none)."""
     assert "track --trajectory lissajous --compare mcgmres ipopt" in COMMANDS
     assert "track --plant rotorpy --controller cgmres --preset offset-free" in COMMANDS
 

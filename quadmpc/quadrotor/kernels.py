@@ -4,7 +4,7 @@
 builds each entry; every build goes through :func:`quadmpc.engine.native.build`
 (the compiled step entry through :func:`quadmpc.engine.pystep.load`), so an
 unchanged kernel is reused from the content-hash cache. The list covers every
-``quadmpc track`` command of the README's command-line block and of
+``quadmpc track`` command of the command-line block of README.md and of
 docs/experiments.md (tests/test_first_use.py flies them after a build into a
 fresh cache and requires every kernel to be reused): the paper's controllers
 and plants at 10 Hz, the ``offset-free`` preset (100 Hz, its own engine on the
