@@ -23,7 +23,8 @@ import time
 
 import numpy as np
 
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.names import CONTROLLER_NAMES
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.references import Lissajous

@@ -7,7 +7,8 @@ import pytest
 
 from quadmpc.engine.settings import EngineSettings
 from quadmpc.engine.solver import SETTINGS_INDEX
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.names import CONTROLLER_NAMES
 from quadmpc.quadrotor.disturbances import gust_preset
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.references import Lissajous

@@ -195,7 +195,7 @@ def test_multi_value_options_may_still_repeat(runner, tmp_path):
 
 def test_sweep_default_scenario_is_random_and_a_deterministic_one_warns(runner, tmp_path):
     from quadmpc.cli.sweep import sweep
-    from quadmpc.experiments.faults import RANDOM_FAULT_NAMES
+    from quadmpc.experiments.names import RANDOM_FAULT_NAMES
 
     default = next(p.default for p in sweep.params if p.name == "scenario")
     assert default in RANDOM_FAULT_NAMES

@@ -12,13 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.quadrotor.disturbances import (
-    GUST_PRESET_NAMES,
-    Disturbance,
-    GustEvent,
-    gust_preset,
-    random_gust_storm,
-)
+from quadmpc.quadrotor.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
+from quadmpc.quadrotor.names import GUST_PRESET_NAMES
 from quadmpc.quadrotor.plants import disturbance_inputs
 
 STRONG = np.array([2.0, 0.1, 1.0])

@@ -190,7 +190,8 @@ def test_stage_program_equals_reference_evaluate(tmp_path, kernels_n10):
     references: a sincos every 16 stages, rotations in between) to 1e-14 relative up to t = 30 s, and to 1e-10 at t ≈ 1e5 s (where the direct evaluation's
     own argument ω t carries ~1e-11 of rounding) — no drift along the horizon or in time."""
     from quadmpc.engine.program import OP_SINCOS_AFFINE, stage_program
-    from quadmpc.quadrotor.references import REFERENCE_NAMES, make_reference
+    from quadmpc.quadrotor.names import REFERENCE_NAMES
+    from quadmpc.quadrotor.references import make_reference
     from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings
 
     csv = tmp_path / "wp.csv"

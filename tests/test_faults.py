@@ -17,8 +17,8 @@ from quadmpc.quadrotor.controller import FALLBACK_NONE, FALLBACK_NONFINITE, Cont
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.experiments.fault_wrappers import ActuatorSaturation, SensorFault
+from quadmpc.experiments.names import FAULT_NAMES
 from quadmpc.experiments.faults import (
-    FAULT_NAMES,
     FaultScenario,
     SaturationSpec,
     SensorFaultSpec,

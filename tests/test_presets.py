@@ -11,7 +11,8 @@ from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.estimation import OffsetFreeController, estimator_for_plant
 from quadmpc.quadrotor.params import PAPER_Q
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.presets import OFFSET_FREE, PRESET_NAMES, preset_config, preset_fields
+from quadmpc.quadrotor.names import PRESET_NAMES
+from quadmpc.quadrotor.presets import OFFSET_FREE, preset_config, preset_fields
 from quadmpc.quadrotor.references import Circle
 from quadmpc.quadrotor.sim import simulate
 from quadmpc.quadrotor.aux_law import SmcSettings

@@ -26,7 +26,8 @@ from hypothesis import strategies as st
 from quadmpc.experiments.compare import CompareSettings
 from quadmpc.experiments.config import TRACK_SPECS, SettingError, TrackSettings
 from quadmpc.experiments.config_file import load_config
-from quadmpc.experiments.scenario import PLANT_CONTROLLERS, Scenario
+from quadmpc.experiments.names import PLANT_CONTROLLERS
+from quadmpc.experiments.scenario import Scenario
 from quadmpc.quadrotor.controller import FALLBACK_NONFINITE
 from quadmpc.quadrotor.disturbances import Disturbance, GustEvent
 from quadmpc.experiments.faults import FaultScenario, SaturationSpec, SensorFaultSpec

@@ -7,9 +7,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from quadmpc.quadrotor.names import REFERENCE_NAMES
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.references import (
-    REFERENCE_NAMES,
     Circle,
     CsvReference,
     Figure8,

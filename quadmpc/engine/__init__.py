@@ -13,8 +13,10 @@ The three steps, each its own object:
   :func:`run_closed_loop` fly it against a plant; :class:`IpoptOcpController`
   (:class:`IpoptOcpSettings`) solves the same description to convergence.
 
-The names after the first two are loaded on first use, so that importing the
-description does not load the solver side.
+Every name but :data:`HORIZON_RANGE` is loaded on first use, so that importing
+the description does not load the solver side, and importing any module of
+the engine (its light ones: :mod:`quadmpc.engine.names`,
+:mod:`quadmpc.engine.validation`, :mod:`quadmpc.engine.io`) does not load CasADi.
 """
 
 from __future__ import annotations
@@ -23,10 +25,12 @@ import importlib
 from types import MappingProxyType
 from typing import Any
 
-from quadmpc.engine.description import HORIZON_RANGE, LyapunovCheck, OcpDescription
+from quadmpc.engine.names import HORIZON_RANGE
 
 #: Public name -> the module that defines it (imported on first access).
 _LAZY = MappingProxyType({
+    "LyapunovCheck": "quadmpc.engine.description",
+    "OcpDescription": "quadmpc.engine.description",
     "Engine": "quadmpc.engine.solver",
     "build_engine": "quadmpc.engine.solver",
     "EngineSettings": "quadmpc.engine.settings",
@@ -37,7 +41,7 @@ _LAZY = MappingProxyType({
     "IpoptOcpSettings": "quadmpc.engine.ipopt_settings",
 })
 
-__all__ = ["HORIZON_RANGE", "LyapunovCheck", "OcpDescription", *_LAZY]
+__all__ = ["HORIZON_RANGE", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:

@@ -36,10 +36,10 @@ import math
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.description_checks import DISCRETIZATIONS, HORIZON_RANGE, check_description, check_lyapunov
+from quadmpc.engine.description_checks import check_description, check_lyapunov
 from quadmpc.engine.hoist import split_invariant
 
-__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE", "LyapunovCheck", "OcpDescription", "box_barrier", "relaxed_log"]
+__all__ = ["LyapunovCheck", "OcpDescription", "box_barrier", "relaxed_log"]
 
 
 def relaxed_log(z, r: float):

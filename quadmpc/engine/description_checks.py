@@ -15,11 +15,10 @@ import re
 import casadi as ca
 import numpy as np
 
-__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE", "check_description", "check_lyapunov"]
+from quadmpc.engine.names import DISCRETIZATIONS, HORIZON_RANGE
 
-DISCRETIZATIONS = ("euler", "rk4")
-#: Valid range of the horizon N and of its buffer size N_max.
-HORIZON_RANGE = (1, 500)
+__all__ = ["check_description", "check_lyapunov"]
+
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 

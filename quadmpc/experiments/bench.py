@@ -29,13 +29,13 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.engine.names import HORIZON_RANGE
 from quadmpc.engine.io import atomic_write_text
 from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
 from quadmpc.experiments.rotorpy_options import describe_rotorpy
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, build_controller, require_defaults
 from quadmpc.experiments.track import stop_if_interrupted
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
+from quadmpc.quadrotor.names import CONTROLLER_NAMES
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.results import SimResult, compute_metrics

@@ -37,16 +37,17 @@ from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, Seq, Spec, check_fields
 from quadmpc.experiments.config import SettingError, TrackSettings
+from quadmpc.experiments.names import EXPERIMENT_KEYS
 from quadmpc.experiments.plotting import write_figures
 from quadmpc.experiments.rotorpy_options import describe_rotorpy
 from quadmpc.experiments.scenario import Scenario, require_defaults
 from quadmpc.experiments.track import fly, stop_if_interrupted
-from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, gust_preset
+from quadmpc.quadrotor.disturbances import gust_preset
+from quadmpc.quadrotor.names import DISTURBANCE_MODES
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
 
 __all__ = [
     "EXPERIMENTS",
-    "EXPERIMENT_KEYS",
     "CompareReport",
     "CompareSettings",
     "Experiment",
@@ -155,8 +156,6 @@ EXPERIMENTS: tuple[Experiment, ...] = (
 )
 
 
-#: Keys of :data:`EXPERIMENTS`.
-EXPERIMENT_KEYS: tuple[str, ...] = tuple(e.key for e in EXPERIMENTS)
 #: Files an earlier ``compare`` may have written into the folder: a new one replaces or removes them.
 COMPARE_OUTPUTS: tuple[str, ...] = tuple(
     f"{e.key}_{f}.png" for e in EXPERIMENTS for f in e.figures

@@ -21,24 +21,24 @@ from types import MappingProxyType
 from typing import Any, Mapping, Union
 
 from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, OrNone, Real, Seq, Spec, Text, Vector, check_kmax
+from quadmpc.experiments.names import PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES
 from quadmpc.experiments.rotorpy_options import ROTORPY_DEFAULTS, ROTORPY_SPECS
 from quadmpc.experiments.scenario import (
     ADAPTIVE_CONTROLLERS,
     CGMRES_CONTROLLERS,
-    PLANT_CONTROLLERS,
     Scenario,
     build_controller,
     controller_config,
 )
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig, make_controller
-from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES, Disturbance, gust_preset
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
+from quadmpc.quadrotor.disturbances import Disturbance, gust_preset
+from quadmpc.quadrotor.names import DISTURBANCE_MODES, GUST_PRESET_NAMES, REFERENCE_NAMES
 from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.references import REFERENCE_NAMES, CsvReference, Reference, make_reference
+from quadmpc.quadrotor.references import CsvReference, Reference, make_reference
 from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
 __all__ = [
-    "TRACK_CONTROLLER_NAMES",
     "TRACK_DURATION",
     "TRACK_KEYS",
     "TRACK_SPECS",
@@ -47,9 +47,6 @@ __all__ = [
     "one_line",
 ]
 
-#: Every controller name ``track`` accepts (``--controller``, ``--compare``): the registry's and
-#: :data:`~quadmpc.experiments.scenario.PLANT_CONTROLLERS`.
-TRACK_CONTROLLER_NAMES: tuple[str, ...] = CONTROLLER_NAMES + tuple(PLANT_CONTROLLERS)
 #: Flight time of ``track`` when the scenario leaves it open, s.
 TRACK_DURATION = 30.0
 
@@ -162,7 +159,7 @@ class TrackSettings:
         horizon's N in {5, 10, 15}, a duration of at least one update period,
         the offset-free options for a C/GMRES main controller only.
     trajectory : str
-        Reference name, one of :data:`~quadmpc.quadrotor.references.REFERENCE_NAMES`,
+        Reference name, one of :data:`~quadmpc.quadrotor.names.REFERENCE_NAMES`,
         default ``"lissajous"`` (the paper's). Ignored with ``reference_csv``.
     trajectory_params : tuple of (str, value) pairs
         Keyword arguments of :func:`~quadmpc.quadrotor.references.make_reference`,
@@ -170,7 +167,7 @@ class TrackSettings:
     reference_csv : str or None
         CSV of timed waypoints (:meth:`CsvReference.from_file`), default None.
     controller : str
-        Main controller, one of :data:`~quadmpc.quadrotor.controllers.CONTROLLER_NAMES`
+        Main controller, one of :data:`~quadmpc.quadrotor.names.CONTROLLER_NAMES`
         or ``"se3"`` (:data:`PLANT_CONTROLLERS`: rotorpy's SE3 geometric
         controller at 1 kHz, with ``plant = "rotorpy"`` and
         ``rotorpy_inner = "rotorpy"`` only), default ``"improved"``.

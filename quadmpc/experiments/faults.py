@@ -29,6 +29,7 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Union
 import numpy as np
 
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Text, Vector, check_fields
+from quadmpc.experiments.names import FAULT_NAMES, RANDOM_FAULT_NAMES
 from quadmpc.experiments.fault_wrappers import (
     FAULT_DURATION, FAULT_START, FORCE_BOUND, SENSOR_FAULT_KIND, ActuatorSaturation, SensorFault,
 )
@@ -39,34 +40,12 @@ from quadmpc.quadrotor.results import SimResult
 
 __all__ = [
     "DEFAULT_DURATION",
-    "FAULT_NAMES",
-    "RANDOM_FAULT_NAMES",
     "FaultScenario",
     "SaturationSpec",
     "SensorFaultSpec",
     "fault_scenario",
     "run_scenario",
 ]
-
-#: Names accepted by :func:`fault_scenario`.
-FAULT_NAMES: tuple[str, ...] = (
-    "nominal",
-    "sensor-nan",
-    "sensor-frozen",
-    "actuator-saturation",
-    "mass-plus30",
-    "mass-minus30",
-    "inertia-plus50",
-    "inertia-minus50",
-    "gust-storm",
-    "strong-gust",
-    "strong-gust-random",
-    "far-start",
-    "mass-mismatch",
-)
-
-#: The scenarios drawn from the seed (each run of a sweep differs); the others are deterministic.
-RANDOM_FAULT_NAMES: tuple[str, ...] = ("gust-storm", "strong-gust-random", "mass-mismatch")
 
 #: Default scenario length, s: covers the paper's gusts at 10, 15 and 20 s
 #: with time to recover from the last one.
@@ -394,7 +373,8 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
     # Imported here: the controllers and plants pull in CasADi code
     # generation, which the pure-data parts of this module do not need.
     from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-    from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant
+    from quadmpc.quadrotor.names import PLANT_NAMES
+    from quadmpc.quadrotor.plant_factory import make_plant
     from quadmpc.quadrotor.sim import simulate
 
     InstanceOf(FaultScenario).check("scenario", scenario)

@@ -25,21 +25,22 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar, Mapping, Optional
 
-from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.engine.names import HORIZON_RANGE
 from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, check_fields
+from quadmpc.experiments.names import PLANT_CONTROLLERS
 from quadmpc.experiments.rotorpy_options import rotorpy_fields, rotorpy_plant_kwargs
-from quadmpc.quadrotor.controllers import FIRST_INTERVALS, ControllerConfig, check_rate, make_controller, update_period
+from quadmpc.quadrotor.controllers import ControllerConfig, check_rate, make_controller, update_period
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.plant_factory import PLANT_NAMES, make_plant, require_plant
+from quadmpc.quadrotor.names import FIRST_INTERVALS, PLANT_NAMES, PRESET_NAMES
+from quadmpc.quadrotor.plant_factory import make_plant, require_plant
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.presets import PRESET_NAMES, PRESET_SETS, preset_config, preset_fields
+from quadmpc.quadrotor.presets import PRESET_SETS, preset_config, preset_fields
 from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
 
 __all__ = [
     "ADAPTIVE_CONTROLLERS",
     "CGMRES_CONTROLLERS",
-    "PLANT_CONTROLLERS",
     "Scenario",
     "build_controller",
     "controller_config",
@@ -51,10 +52,6 @@ __all__ = [
 CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", "mcgmres")
 #: Controllers that accept the adaptive horizon.
 ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
-#: Controllers outside the registry, each with the one plant it flies on: ``se3`` is rotorpy's own SE3
-#: geometric controller (``SE3Control``, default gains) at the plant's inner rate (1 kHz) with rotorpy's
-#: attitude loop (:class:`quadmpc.quadrotor.rotorpy.adapter.RotorpySE3`; the comparison row of docs/rotorpy.md).
-PLANT_CONTROLLERS: Mapping[str, str] = MappingProxyType({"se3": "rotorpy"})
 
 # Inner-loop step (s) of each plant: the update rate must divide its rate.
 _PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt,
@@ -283,7 +280,7 @@ def controller_config(scenario: Scenario, name: str, reference: Any = None, *, j
     ----------
     scenario : Scenario
     name : str
-        A registry controller (:data:`quadmpc.quadrotor.controllers.CONTROLLER_NAMES`).
+        A registry controller (:data:`quadmpc.quadrotor.names.CONTROLLER_NAMES`).
     reference : Reference, optional
         The reference; default the configuration's (the paper's lissajous).
     jvp, lyapunov : str or None

@@ -1,7 +1,7 @@
 """Monte-Carlo campaigns of fault scenarios, run on Dask.
 
 A :class:`~quadmpc.experiments.sweep_spec.SweepSpec` says which controllers, which fault scenario
-(:data:`quadmpc.experiments.faults.FAULT_NAMES`), how many runs per controller, from
+(:data:`quadmpc.experiments.names.FAULT_NAMES`), how many runs per controller, from
 which master seed and on which flight :class:`~quadmpc.experiments.scenario.Scenario`;
 :func:`~quadmpc.experiments.sweep_spec.expand` turns it into one picklable
 :class:`~quadmpc.experiments.sweep_spec.RunSpec` per run. Run ``i`` of every controller gets the same seed

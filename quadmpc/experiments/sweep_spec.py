@@ -18,10 +18,11 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, Seq, Spec, check_fields, check_kmax
-from quadmpc.experiments.faults import FAULT_NAMES
+from quadmpc.experiments.names import FAULT_NAMES
 from quadmpc.experiments.rotorpy_options import ROTORPY_DEFAULTS
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, controller_config
-from quadmpc.quadrotor.controllers import CONTROLLER_NAMES, ControllerConfig
+from quadmpc.quadrotor.controllers import ControllerConfig
+from quadmpc.quadrotor.names import CONTROLLER_NAMES
 
 __all__ = ["RunSpec", "SweepSpec", "expand", "run_seed"]
 
@@ -57,10 +58,10 @@ class SweepSpec:
     Parameters
     ----------
     controllers : tuple of str, default ("improved", "smc")
-        Controller names (:data:`quadmpc.quadrotor.controllers.CONTROLLER_NAMES`),
+        Controller names (:data:`quadmpc.quadrotor.names.CONTROLLER_NAMES`),
         distinct, at least one. A list is accepted and stored as a tuple.
     scenario : str, default "strong-gust"
-        Fault scenario (:data:`quadmpc.experiments.faults.FAULT_NAMES`).
+        Fault scenario (:data:`quadmpc.experiments.names.FAULT_NAMES`).
     runs : int, default 10
         Runs per controller, in [1, 1e6].
     seed : int, default 0

@@ -22,8 +22,9 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, Union
 
-from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, TrackSettings
-from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, PLANT_CONTROLLERS
+from quadmpc.experiments.config import TrackSettings
+from quadmpc.experiments.names import PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES
+from quadmpc.experiments.scenario import CGMRES_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.quadrotor.references import Reference

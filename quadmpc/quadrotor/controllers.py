@@ -28,6 +28,7 @@ from typing import ClassVar, Mapping
 import numpy as np
 
 from quadmpc.quadrotor.controller import Controller
+from quadmpc.quadrotor.names import CONTROLLER_NAMES, FIRST_INTERVALS
 from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import VehicleParams
@@ -40,13 +41,10 @@ from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
 
-CONTROLLER_NAMES = ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
 #: the last period's prediction error each update (settles in a few periods
 #: without passing the measurement noise straight into the model).
 OFFSET_FREE_GAIN = 0.5
-#: Values of :attr:`ControllerConfig.first_interval`.
-FIRST_INTERVALS = ("step", "update")
 # Relative tolerance of the rate checks (1/rate against δ and the inner step).
 _RATE_RTOL = 1e-9
 

@@ -37,10 +37,9 @@ from typing import Any, ClassVar, Mapping, Sequence
 import numpy as np
 
 from quadmpc.engine.validation import FieldError, Int, OneOf, Real, Spec, Vector, check_fields
+from quadmpc.quadrotor.names import DISTURBANCE_MODES, GUST_PRESET_NAMES
 
 __all__ = [
-    "DISTURBANCE_MODES",
-    "GUST_PRESET_NAMES",
     "GUST_PRESET_VECTORS",
     "Disturbance",
     "GustEvent",
@@ -48,19 +47,14 @@ __all__ = [
     "random_gust_storm",
 ]
 
-#: Valid values of :attr:`Disturbance.mode`.
-DISTURBANCE_MODES: tuple[str, ...] = ("acceleration", "drag")
-
 #: Gust vectors of the paper's presets (§4.4), m/s² (or m/s in drag mode).
 #: A tuple of pairs rather than a dict so that the module holds no mutable state.
-GUST_PRESET_VECTORS: tuple[tuple[str, tuple[float, float, float]], ...] = (
-    ("none", (0.0, 0.0, 0.0)),
-    ("small", (0.2, 0.1, 0.3)),
-    ("strong", (2.0, 0.1, 1.0)),
-)
-
-#: Names accepted by :func:`gust_preset`.
-GUST_PRESET_NAMES: tuple[str, ...] = tuple(name for name, _ in GUST_PRESET_VECTORS)
+#: The names are :data:`~quadmpc.quadrotor.names.GUST_PRESET_NAMES` (those :func:`gust_preset` accepts), in order.
+GUST_PRESET_VECTORS: tuple[tuple[str, tuple[float, float, float]], ...] = tuple(zip(GUST_PRESET_NAMES, (
+    (0.0, 0.0, 0.0),
+    (0.2, 0.1, 0.3),
+    (2.0, 0.1, 1.0),
+), strict=True))
 
 
 # Field specs (see :mod:`quadmpc.engine.validation`).

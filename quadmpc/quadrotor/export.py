@@ -27,8 +27,9 @@ from quadmpc.engine.export import (
 )
 from quadmpc.engine.export_c import REAL_FMT, casadi_c, controller_c, fill, header, sizeof, work_sizes
 from quadmpc.engine.export_readme import readme
+from quadmpc.quadrotor.names import EXPORTABLE
 
-__all__ = ["EXPORTABLE", "LISSAJOUS_SAMPLES_C", "export_controller", "export_files"]
+__all__ = ["LISSAJOUS_SAMPLES_C", "export_controller", "export_files"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -107,7 +108,6 @@ def _measured(prefix: str, size: int) -> str:
 
 
 #: Controllers of the registry that run on the engine and can be exported.
-EXPORTABLE = ("improved", "cgmres", "mcgmres")
 
 
 def _check_config(config) -> None:

@@ -49,6 +49,7 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import box_barrier
+from quadmpc.engine.names import DISCRETIZATIONS
 from quadmpc.quadrotor.model import discretize
 from quadmpc.quadrotor.params import PAPER_Q, PAPER_R, VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
@@ -56,7 +57,6 @@ from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real
 
 PAPER_P = (110.0, 130.0, 100.0, 300.0, 80.0, 40.0)
 CONTROL_COST_MODES = ("deviation", "absolute")
-DISCRETIZATIONS = ("euler", "rk4")
 
 
 def net_force(u, x, drag=None):

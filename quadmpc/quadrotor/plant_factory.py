@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from quadmpc.engine.validation import OneOf
+from quadmpc.quadrotor.names import PLANT_NAMES
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants import Plant, PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.rotorpy import require_rotorpy
@@ -16,10 +17,7 @@ from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS, RotorpyPlant
 from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES, vehicle_preset
 from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
-__all__ = ["PLANT_NAMES", "make_plant", "require_plant"]
-
-#: Plant names of the command line, the scenarios and the sweeps.
-PLANT_NAMES: tuple[str, ...] = ("rigid", "pointmass", "rotorpy")
+__all__ = ["make_plant", "require_plant"]
 
 
 def require_plant(name: str) -> None:

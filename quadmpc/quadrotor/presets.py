@@ -31,10 +31,11 @@ from typing import Any
 from quadmpc.engine.validation import OneOf
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.names import PRESET_NAMES
 from quadmpc.quadrotor.params import PAPER_Q
 from quadmpc.quadrotor.aux_law import SmcSettings
 
-__all__ = ["OFFSET_FREE", "PRESET_NAMES", "PRESET_SETS", "preset_config"]
+__all__ = ["OFFSET_FREE", "PRESET_SETS", "preset_config"]
 
 #: The ``offset-free`` preset's fields (``estimator`` and ``model_drag`` come from the plant).
 OFFSET_FREE = {
@@ -47,8 +48,6 @@ OFFSET_FREE = {
 }
 #: Filter bandwidth ω_d of the ``offset-free`` preset, rad/s.
 OFFSET_FREE_BANDWIDTH = 4.0
-#: Names accepted by :func:`preset_config`.
-PRESET_NAMES = ("offset-free",)
 _PRESET = OneOf(PRESET_NAMES)
 #: Scenario settings (of ``quadmpc track`` and ``sweep``) a preset sets itself, with the defaults they
 #: must keep beside it: a user's value there would be silently overridden otherwise.

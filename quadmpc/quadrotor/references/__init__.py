@@ -28,11 +28,10 @@ in rad, forces in N. World frame z-up.
 
 from quadmpc.quadrotor.references.analytic import Circle, Figure8, Helix, Hover, Lissajous, Step
 from quadmpc.quadrotor.references.base import Reference, ReferenceSample
-from quadmpc.quadrotor.references.factory import REFERENCE_NAMES, make_reference
+from quadmpc.quadrotor.references.factory import make_reference
 from quadmpc.quadrotor.references.waypoints import SPLINE_BOUNDARIES, CsvReference
 
 __all__ = [
-    "REFERENCE_NAMES",
     "SPLINE_BOUNDARIES",
     "ReferenceSample",
     "Reference",

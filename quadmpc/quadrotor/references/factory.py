@@ -7,12 +7,10 @@ import types
 from typing import Any, Mapping
 
 from quadmpc.quadrotor.references.analytic import Circle, Figure8, Helix, Hover, Lissajous, Step
+from quadmpc.quadrotor.names import REFERENCE_NAMES
 from quadmpc.quadrotor.references.base import Reference
 
-__all__ = ["REFERENCE_NAMES", "make_reference"]
-
-#: Names accepted by :func:`make_reference`.
-REFERENCE_NAMES = ("lissajous", "hover", "step", "circle", "figure8", "helix")
+__all__ = ["make_reference"]
 
 # Read-only view: the registry is configuration, not mutable module state.
 _REFERENCE_CLASSES: Mapping[str, type] = types.MappingProxyType({

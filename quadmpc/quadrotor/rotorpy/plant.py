@@ -77,6 +77,7 @@ import numpy as np
 from quadmpc.engine.validation import InstanceOf, Int, OneOf, OrNone, Spec
 from quadmpc.quadrotor.inner import PidGains, decouple_casadi, wrap_angle_casadi
 from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS
 from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12
 from quadmpc.quadrotor.plants.stepper import KernelLayout
 from quadmpc.quadrotor.rotorpy.dynamics import ctatt_moment, motor_speeds, multirotor_rhs, pid_moment
@@ -93,7 +94,7 @@ THRUST_MODES: tuple[str, ...] = ("norm", "projected")
 #: Valid :attr:`RotorpyPlant.inner` values: rotorpy's ``cmd_ctatt`` attitude
 #: controller, or quadmpc's own inner loop (decoupling + attitude PID) feeding
 #: rotorpy's motor-speed commands.
-INNER_LOOPS: tuple[str, ...] = ("rotorpy", "quadmpc")
+INNER_LOOPS: tuple[str, ...] = ROTORPY_INNER_LOOPS
 #: Size of quadmpc's inner-loop state ``[∫e, Θ_d,prev]`` appended to rotorpy's state.
 PID_STATE_SIZE = 6
 #: Bandwidth (rad/s) of quadmpc's attitude PID behind rotorpy's motors. The rigid plant's 120 rad/s

@@ -27,12 +27,13 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, Real, Spec, Vector, check_fields
+from quadmpc.quadrotor.names import ROTORPY_VEHICLES
 from quadmpc.quadrotor.params import VehicleParams
 
 __all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "allocation_matrix", "hover_rotor_speed", "quad_params", "vehicle_preset"]
 
-#: Names accepted by :func:`vehicle_preset` (``--vehicle`` on the command line).
-VEHICLE_NAMES: tuple[str, ...] = ("paper-hummingbird", "paper-hummingbird-noaero")
+#: Names accepted by :func:`vehicle_preset` (``--rotorpy-vehicle`` on the command line).
+VEHICLE_NAMES: tuple[str, ...] = ROTORPY_VEHICLES
 
 
 def _positive(hi: float) -> Real:

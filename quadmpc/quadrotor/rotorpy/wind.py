@@ -46,6 +46,7 @@ from typing import Any, ClassVar, Mapping, Optional
 import numpy as np
 
 from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, Real, Spec, Vector, check_fields, real_array
+from quadmpc.quadrotor.names import ROTORPY_WIND_KINDS
 
 __all__ = [
     "WIND_KINDS",
@@ -59,7 +60,7 @@ __all__ = [
 ]
 
 #: Valid :attr:`WindSpec.kind` values (``--wind`` on the command line).
-WIND_KINDS: tuple[str, ...] = ("none", "constant", "dryden")
+WIND_KINDS: tuple[str, ...] = ROTORPY_WIND_KINDS
 
 #: rotorpy's Dryden airspeed, m/s (hard-coded ``V = 1.0`` in ``DrydenWind``).
 DRYDEN_AIRSPEED = 1.0
