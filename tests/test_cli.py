@@ -409,12 +409,10 @@ def test_codegen_out_builds_into_that_cache(runner, tmp_path, monkeypatch):
 
 # --------------------------------------------------------------- options shared by several commands
 def test_shared_plant_option_lists_every_plant():
-    """``--plant`` is one definition (quadmpc.cli.options.plant_option) whose choices, spelled out so that
-    ``--help`` imports no numerical code, are the library's plants; every command that flies has it."""
-    from quadmpc.cli.options import PLANT_CHOICES
-    from quadmpc.quadrotor.plant_factory import PLANT_NAMES
+    """``--plant`` is one definition (quadmpc.cli.options.plant_option) whose choices are the library's
+    plants (quadmpc.quadrotor.names, light for ``--help``); every command that flies has it."""
+    from quadmpc.quadrotor.names import PLANT_NAMES
 
-    assert PLANT_CHOICES == PLANT_NAMES
     for command in ("track", "bench", "compare", "sweep"):
         (opt,) = [p for p in cli.get_command(click.Context(cli), command).params if "--plant" in p.opts]
         assert tuple(opt.type.choices) == PLANT_NAMES
@@ -426,11 +424,11 @@ _HORIZON_COMMANDS = ("track", "bench", "export", "codegen", "sweep")
 
 @pytest.mark.parametrize("command", _HORIZON_COMMANDS)
 def test_every_horizon_option_has_the_engine_range(command):
-    # Reference: the engine's own range (quadmpc.engine.description.HORIZON_RANGE), which Ocp.horizon,
+    # Reference: the engine's own range (quadmpc.engine.names.HORIZON_RANGE), which Ocp.horizon,
     # BenchSettings.horizons and Scenario.horizon (track, sweep) use too.
     from quadmpc.experiments.bench import BenchSettings
     from quadmpc.cli.options import MAX_HORIZON
-    from quadmpc.engine.description import HORIZON_RANGE
+    from quadmpc.engine.names import HORIZON_RANGE
     from quadmpc.quadrotor.ocp import Ocp
     from quadmpc.experiments.scenario import Scenario
     from quadmpc.experiments.sweep_spec import SweepSpec

@@ -335,7 +335,7 @@ def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, track_cli, mo
     from click.testing import CliRunner
 
     from quadmpc.cli import cli
-    from quadmpc.cli.options import ROTORPY_VEHICLES, ROTORPY_WIND_KINDS
+    from quadmpc.quadrotor.names import ROTORPY_VEHICLES, ROTORPY_WIND_KINDS
     from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES
     from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS
 

@@ -58,7 +58,7 @@ class _NumpyInnerLoop:
 
 
 def test_inner_loop_names():
-    from quadmpc.cli.options import ROTORPY_INNER_LOOPS
+    from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS
 
     assert INNER_LOOPS == ROTORPY_INNER_LOOPS == ("rotorpy", "quadmpc")
     with pytest.raises(ValueError, match="RotorpyPlant.inner must be one of rotorpy, quadmpc"):

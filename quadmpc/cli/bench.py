@@ -8,7 +8,6 @@ from typing import Any, Mapping
 import click
 
 from quadmpc.cli import options as opts
-from quadmpc.engine.codegen import CompilerError
 
 __all__ = ["bench"]
 
@@ -54,9 +53,6 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     same N, with the paper's Table 1 beside them and, apart from what this
     run measured, peer timings quoted from quadmpc's design reference (not measured here).
     """
-    from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
-    from quadmpc.experiments.scenario import Scenario
-
     opts.check_rotorpy_options(rotorpy)
     if out_path is not None:
         folder = opts.out_dir(out_path, "bench")
@@ -64,6 +60,11 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
         markdown_path = markdown_path if markdown_path is not None else str(folder / "bench.md")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     md_file = opts.out_file(markdown_path, "--markdown")
+    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
+    from quadmpc.experiments.scenario import Scenario
+
     try:
         flight = Scenario(plant=plant, kmax=kmax, duration=duration, dt=dt, rotorpy=opts.rotorpy_settings(rotorpy))
         settings = BenchSettings(horizons=horizons, controllers=controllers, repeat=repeat, updates=updates,

@@ -26,13 +26,14 @@ def codegen(horizons: tuple, json_path: str | None, out_path: str | None) -> Non
     Kernels are cached by content hash: an unchanged kernel is reused. One
     line per kernel: built or reused, and the seconds it took.
     """
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    build_dir = None if out_path is None else out_dir(out_path, "build")
+    # The numerical library (CasADi) loads only now, after the checks that need none of it.
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.engine.io import atomic_write_text
     from quadmpc.quadrotor.kernels import default_kernels
     from quadmpc.experiments.track import summary_json
 
-    json_file = out_file(json_path, "--json", stdout_ok=True)
-    build_dir = None if out_path is None else out_dir(out_path, "build")
     to_stdout = json_file == STDOUT
     records = []
     t0 = time.perf_counter()

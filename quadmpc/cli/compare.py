@@ -8,9 +8,8 @@ from typing import Any, Mapping
 import click
 
 from quadmpc.cli import options as opts
-from quadmpc.engine.codegen import CompilerError
-from quadmpc.experiments.compare import EXPERIMENT_KEYS
-from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES
+from quadmpc.experiments.names import EXPERIMENT_KEYS
+from quadmpc.quadrotor.names import DISTURBANCE_MODES
 
 __all__ = ["compare"]
 
@@ -47,12 +46,14 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     experiment expects (mcgmres with d_max = 1: reported as a result), 1 when
     another run failed, 130 on Ctrl-C (nothing written).
     """
-    from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
-    from quadmpc.experiments.scenario import Scenario
-
     opts.check_rotorpy_options(rotorpy)
     out_path = opts.out_dir(out, "compare")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
+    # The numerical library (CasADi, scipy, matplotlib) loads only now, after the checks that need none of it.
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
+    from quadmpc.experiments.scenario import Scenario
+
     try:
         flight = Scenario(plant=plant, duration=duration, rotorpy=opts.rotorpy_settings(rotorpy))
         settings = CompareSettings(quick=quick, wind_model=wind_model, experiments=only, flight=flight)

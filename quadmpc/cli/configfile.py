@@ -87,13 +87,14 @@ def merge_config(ctx: click.Context, options: dict[str, Any], config_path: str |
     click.BadParameter
         Naming ``--config`` or the key in the file.
     """
-    from quadmpc.experiments.config import SettingError
-    from quadmpc.experiments.config_file import load_config
-
     extras: dict[str, Any] = {}
     explicit: set = set()
     if config_path is None:
         return extras, explicit
+    # Reading the file needs the settings' specs (and so the numerical library): not without --config.
+    from quadmpc.experiments.config import SettingError
+    from quadmpc.experiments.config_file import load_config
+
     try:
         data = load_config(config_path)
     except SettingError as exc:

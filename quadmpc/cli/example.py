@@ -5,14 +5,13 @@ from __future__ import annotations
 import click
 
 from quadmpc.cli.options import STDOUT, MultiValueCommand, MultiValueOption, one_line, out_dir, out_file
+from quadmpc.examples import EXAMPLE_NAMES
 
 __all__ = ["example"]
 
-_NAMES = ("cartpole", "quadrotor", "unicycle")  # quadmpc.examples.EXAMPLE_NAMES (not imported for --help)
-
 
 @click.command(cls=MultiValueCommand)
-@click.argument("name", type=click.Choice(_NAMES))
+@click.argument("name", type=click.Choice(EXAMPLE_NAMES))
 @click.option("--solver", "solvers", cls=MultiValueOption, type=click.Choice(("cgmres", "cgmres-python", "ipopt")),
               default=None, metavar="SOLVER...",
               help="Solvers to fly, each on the same OCP and run: the engine's fused update, its numpy twin, IPOPT "
@@ -34,13 +33,14 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     quadrotor  12-state quadrotor, the four rotor thrusts as bounded inputs (paper's vehicle)
     unicycle   path tracking past a circular obstacle (state constraint h <= 0)
     """
+    out_path = out_dir(out, f"example-{name}")
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.examples.report import run_example, write_example
     from quadmpc.engine.io import atomic_write_text
     from quadmpc.experiments.track import summary_json
 
-    out_path = out_dir(out, f"example-{name}")
-    json_file = out_file(json_path, "--json", stdout_ok=True)
     changes = {k: v for k, v in (("duration", duration), ("horizon", horizon)) if v is not None}
     try:
         report = run_example(name, solvers=solvers or None, **changes)

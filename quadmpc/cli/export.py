@@ -5,14 +5,13 @@ from __future__ import annotations
 import click
 
 from quadmpc.cli.options import MAX_HORIZON, STDOUT, one_line, out_file
+from quadmpc.quadrotor.names import EXPORTABLE
 
 __all__ = ["export"]
 
-_EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.quadrotor.export.EXPORTABLE (not imported for --help)
-
 
 @click.command()
-@click.option("--controller", type=click.Choice(_EXPORTABLE), default="improved", show_default=True,
+@click.option("--controller", type=click.Choice(EXPORTABLE), default="improved", show_default=True,
               help="Configuration of the registry to export.")
 @click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True, help="Horizon N.")
 @click.option("--kmax", type=click.IntRange(1, 300), default=5, show_default=True, help="GMRES iterations per update.")
@@ -34,12 +33,13 @@ def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str,
     """
     import json
 
+    json_file = out_file(json_path, "--json", stdout_ok=True)
+    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
     from quadmpc.quadrotor.controllers import ControllerConfig
     from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
     from quadmpc.quadrotor.export import export_controller
     from quadmpc.engine.io import atomic_write_text
 
-    json_file = out_file(json_path, "--json", stdout_ok=True)
     try:
         config = ControllerConfig(name=controller, horizon=horizon, kmax=kmax)
         settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)

@@ -1,7 +1,10 @@
 """Click plumbing shared by the commands: multi-value options, single-use options, output paths, progress.
 
-Nothing here imports the numerical library (CasADi, numpy, matplotlib), so
-``quadmpc --help`` stays fast.
+Nothing here imports the numerical library (CasADi, numpy, scipy, matplotlib):
+the choices come from the light name modules (:mod:`quadmpc.engine.names`,
+:mod:`quadmpc.quadrotor.names`, :mod:`quadmpc.experiments.names`), so every
+command's ``--help`` and every option that click refuses stay fast
+(tests/test_cli_speed.py checks what they import).
 
 Conventions
 -----------
@@ -24,6 +27,17 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import click
+
+from quadmpc.engine.names import DISCRETIZATIONS, HORIZON_RANGE
+from quadmpc.quadrotor.names import (
+    CONTROLLER_NAMES,
+    FIRST_INTERVALS,
+    PLANT_NAMES,
+    PRESET_NAMES,
+    ROTORPY_INNER_LOOPS,
+    ROTORPY_VEHICLES,
+    ROTORPY_WIND_KINDS,
+)
 
 __all__ = [
     "STDOUT",
@@ -52,19 +66,10 @@ __all__ = [
     "timestamped",
 ]
 
-#: Valid ``--rotorpy-wind`` / ``--rotorpy-vehicle`` values (kept equal to
-#: quadmpc.quadrotor.rotorpy.wind.WIND_KINDS and quadmpc.quadrotor.rotorpy.vehicle.VEHICLE_NAMES by
-#: tests/test_rotorpy.py; spelled out so ``--help`` imports no numerical code).
-ROTORPY_WIND_KINDS = ("none", "constant", "dryden")
-ROTORPY_VEHICLES = ("paper-hummingbird", "paper-hummingbird-noaero")
-#: Valid ``--rotorpy-inner`` values (quadmpc.quadrotor.rotorpy.plant.INNER_LOOPS).
-ROTORPY_INNER_LOOPS = ("rotorpy", "quadmpc")
-
 #: The ``--json`` value that means standard output.
 STDOUT = "-"
-#: Largest horizon N any command accepts: the engine's range (``quadmpc.engine.description.HORIZON_RANGE``,
-#: ``Ocp.horizon``), written out here so that ``--help`` imports no CasADi (tests/test_cli.py checks they agree).
-MAX_HORIZON = 500
+#: Largest horizon N any command accepts: the engine's range (``Ocp.horizon``, ``OcpDescription.N``).
+MAX_HORIZON = HORIZON_RANGE[1]
 
 # A token that looks like a negative number is a value, not an option
 # ("--x0 -0.5 0 1"; "--N -5" must reach the range check and be reported).
@@ -362,8 +367,6 @@ def rotorpy_param_hint(message: str) -> str | None:
 # ---------------------------------------------------- update rate and estimator options
 def preset_option(command: Any) -> Any:
     """Decorator adding ``--preset`` (track and sweep): a named configuration of :mod:`quadmpc.quadrotor.presets`."""
-    from quadmpc.quadrotor.presets import PRESET_NAMES
-
     return click.option(
         "--preset", type=click.Choice(PRESET_NAMES), default=None,
         help="A named configuration of the C/GMRES controllers (quadmpc.quadrotor.presets; offset-free: 100 Hz, RK4, "
@@ -383,7 +386,7 @@ def estimator_options(command: Any) -> Any:
         click.option("--rate", type=float, default=None,
                      help="Update rate in Hz, apart from δ (e.g. 100): at least 1/δ and dividing the 1 kHz inner "
                           "loop into whole steps [default: 1/δ]."),
-        click.option("--discretization", type=click.Choice(("euler", "rk4")), default="euler", show_default=True,
+        click.option("--discretization", type=click.Choice(DISCRETIZATIONS), default="euler", show_default=True,
                      help="Prediction model of the NMPC."),
         click.option("--offset-free/--no-offset-free", default=False, show_default=True,
                      help="Estimate a constant acceleration bias and predict with it (C/GMRES controllers; "
@@ -393,7 +396,7 @@ def estimator_options(command: Any) -> Any:
                           "inner-loop lag, drag and thrust limit (C/GMRES controllers; not with --offset-free)."),
         click.option("--estimator-bandwidth", type=float, default=1.5, show_default=True,
                      help="Bandwidth of the disturbance estimate, rad/s, at most 0.2 x the update rate."),
-        click.option("--first-interval", type=click.Choice(("step", "update")), default="step", show_default=True,
+        click.option("--first-interval", type=click.Choice(FIRST_INTERVALS), default="step", show_default=True,
                      help="First prediction interval: the shooting interval δ, or the update period 1/rate."),
     ]
     for opt in reversed(opts):
@@ -404,14 +407,10 @@ def estimator_options(command: Any) -> Any:
 # ------------------------------------------------------------ options of several commands
 # One definition of each option that several commands declare; the help text
 # that differs between commands is an argument.
-#: Valid ``--plant`` values (quadmpc.quadrotor.plant_factory.PLANT_NAMES, checked equal by tests/test_cli.py;
-#: spelled out so that ``--help`` imports no numerical code).
-PLANT_CHOICES = ("rigid", "pointmass", "rotorpy")
-
 
 def plant_option(default: str = "rigid", help: str = "Simulation plant.") -> Any:
     """``--plant`` (track, bench, compare, sweep)."""
-    return click.option("--plant", type=click.Choice(PLANT_CHOICES), default=default, show_default=True, help=help)
+    return click.option("--plant", type=click.Choice(PLANT_NAMES), default=default, show_default=True, help=help)
 
 
 def horizon_option(help: str, *, multiple: bool = False, default: Any = 10) -> Any:
@@ -431,11 +430,8 @@ def kmax_option(help: str) -> Any:
 def controllers_option(default: Sequence[str], help: str) -> Any:
     """``--controllers NAME...`` (bench, sweep): registry controllers.
 
-    The choices are :data:`quadmpc.quadrotor.controllers.CONTROLLER_NAMES`
-    (imported when the command module is).
+    The choices are :data:`quadmpc.quadrotor.names.CONTROLLER_NAMES`.
     """
-    from quadmpc.quadrotor.controllers import CONTROLLER_NAMES
-
     return click.option("--controllers", cls=MultiValueOption, type=click.Choice(CONTROLLER_NAMES),
                         default=tuple(default), show_default=True, metavar="NAME...", help=help)
 

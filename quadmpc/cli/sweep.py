@@ -8,8 +8,7 @@ from typing import Any
 import click
 
 from quadmpc.cli import options as opts
-from quadmpc.engine.codegen import CompilerError
-from quadmpc.experiments.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
+from quadmpc.experiments.names import FAULT_NAMES, RANDOM_FAULT_NAMES
 
 __all__ = ["sweep"]
 
@@ -58,11 +57,6 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     ipopt and smc fly without them, at the same --rate. With --plant rotorpy
     and --rotorpy-wind dryden, each run's gust is seeded from the run's seed.
     """
-    from quadmpc.experiments.scenario import Scenario
-    from quadmpc.experiments.sweep import run_sweep
-    from quadmpc.experiments.sweep_spec import SweepSpec
-    from quadmpc.experiments.track import summary_json
-
     if serial and workers is not None:
         raise click.UsageError("--serial and --workers are mutually exclusive (--serial runs in this process)")
     if serial and scheduler is not None:
@@ -75,6 +69,13 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     opts.check_rotorpy_options(rotorpy)
     out_path = opts.out_dir(out, "sweep")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
+    # The numerical library (CasADi, scipy, Dask) loads only now, after the checks that need none of it.
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.scenario import Scenario
+    from quadmpc.experiments.sweep import run_sweep
+    from quadmpc.experiments.sweep_spec import SweepSpec
+    from quadmpc.experiments.track import summary_json
+
     try:
         flight = Scenario(plant=plant, horizon=horizon, kmax=kmax, duration=duration, rate=rate,
                           discretization=discretization, first_interval=first_interval, offset_free=offset_free,

@@ -14,10 +14,8 @@ from click.core import ParameterSource
 
 from quadmpc.cli import options as opts
 from quadmpc.cli.configfile import merge_config
-from quadmpc.engine.codegen import CompilerError
-from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
-from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
-from quadmpc.quadrotor.references import REFERENCE_NAMES
+from quadmpc.experiments.names import TRACK_CONTROLLER_NAMES
+from quadmpc.quadrotor.names import DISTURBANCE_MODES, GUST_PRESET_NAMES, REFERENCE_NAMES
 
 __all__ = ["track"]
 
@@ -90,8 +88,6 @@ def track(ctx: click.Context, **options: Any) -> None:
     files are kept. The exit status is 1 if a run did not reach its end,
     130 on Ctrl-C (nothing written).
     """
-    from quadmpc.experiments.track import preflight, run_label, run_track, track_summary, track_table, write_track
-
     extras, explicit = merge_config(ctx, options, options.pop("config_path"))
     explicit |= {name for name in ("trajectory", "reference_csv")
                  if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
@@ -102,6 +98,12 @@ def track(ctx: click.Context, **options: Any) -> None:
     opts.check_rotorpy_options(options)
     out = opts.out_dir(options["out"], "track")
     json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
+    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it,
+    # so that --help and those refusals stay fast.
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.config import SettingError, TrackSettings
+    from quadmpc.experiments.track import preflight, run_label, run_track, track_summary, track_table, write_track
+
     try:
         settings = TrackSettings.from_keys(
             trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
