@@ -4,8 +4,11 @@ The command line is thin: each command (one module of this package) parses
 and checks its options, calls the library (:mod:`quadmpc.experiments.track`,
 :mod:`quadmpc.experiments.bench`, :mod:`quadmpc.experiments.compare`, :mod:`quadmpc.experiments.sweep`,
 :mod:`quadmpc.quadrotor.kernels`) and prints a short summary. A command's module is
-imported only when that command runs (or shows its help), so ``quadmpc
---help`` imports neither CasADi nor numpy nor matplotlib.
+imported only when that command runs (or shows its help), and takes its
+choices from the light ``names`` modules, so ``quadmpc --help``, every
+command's ``--help`` and every option refused before the settings are built
+import neither CasADi nor scipy, matplotlib or Dask (tests/test_cli_speed.py);
+a command loads them where its work starts.
 
 * Bad input exits with status 2 and a one-line ``Error: ...`` naming the
   option (or the configuration key), before anything is built or written;
