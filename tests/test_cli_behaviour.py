@@ -278,7 +278,8 @@ def test_track_figures_have_titles_distinct_styles_and_settled_input_range():
     # The 30 N spike of the first 0.3 s does not set the range: the settled inputs (±0.1 N) do.
     low, high = ax.get_ylim()
     assert high - low < 1.0
-    assert any("clipped" in text.get_text() for text in ax.texts)
+    # Said above the axes, not over the data.
+    assert not ax.texts and any("clipped" in text.get_text() for text in fig.texts)
 
 
 def test_a_diverged_run_does_not_set_the_scale():

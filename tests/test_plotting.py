@@ -89,7 +89,7 @@ def _one_line(ax, label):
 
 def _assert_time_figure(fig, title, ylabels, n_cols=1):
     assert fig.get_suptitle() == title
-    axes = np.asarray(fig.axes).reshape(3, n_cols)
+    axes = np.asarray(fig.axes).reshape(len(ylabels), n_cols)
     assert [[ax.get_ylabel() for ax in row] for row in axes] == ylabels
     assert all(ax.get_xlabel() == "t [s]" for ax in axes[-1])
     legend_labels = [t.get_text() for t in fig.legends[0].get_texts()]
@@ -103,8 +103,20 @@ def _gust_spans(ax):
 
 def test_position_errors_show_each_runs_error_per_axis():
     fig = plot_position_errors(RUNS, title="Position error")
-    axes, legend = _assert_time_figure(fig, "Position error", [["e_x [m]"], ["e_y [m]"], ["e_z [m]"]])
+    axes, legend = _assert_time_figure(fig, "Position error",
+                                       [["e_x [m]"], ["e_y [m]"], ["e_z [m]"], ["‖e‖ [mm]"]])
     assert legend[:2] == ["improved", "mC/GMRES"] and "gust" in legend
+    # The norm on a log scale, mm: the millimetre differences after the start-up stay visible.
+    log_ax = axes[3, 0]
+    assert log_ax.get_yscale() == "log"
+    for label, res in RUNS.items():
+        np.testing.assert_allclose(_one_line(log_ax, label).get_ydata(),
+                                   1e3 * np.linalg.norm(res.position_error, axis=1), rtol=1e-15)
+    # The RMS after 5 s of each run is written above the axes, as the summary computes it.
+    (note,) = [t.get_text() for t in fig.texts if "RMS" in t.get_text()]
+    for label, res in RUNS.items():
+        rms = 1e3 * res.metrics()["rmse_after_5s_m"]
+        assert f"{label} {rms:.2f} mm" in note.replace("\n", " ")
     for j in range(3):
         for label, res in RUNS.items():
             line = _one_line(axes[j, 0], label)
@@ -120,7 +132,10 @@ def test_position_errors_show_each_runs_error_per_axis():
 def test_inputs_are_staircases_with_the_bounds():
     fig = plot_inputs(RUNS, title="Inputs")
     axes, legend = _assert_time_figure(fig, "Inputs", [["u_x [N]"], ["u_y [N]"], ["u_z [N]"]])
-    assert "bounds" in legend
+    # The bounds (±8 N, 2 and 22 N) lie outside the y ranges of these inputs: noted, not in the legend.
+    assert "bounds" not in legend
+    (note,) = [t.get_text() for t in fig.texts if "bounds" in t.get_text()]
+    assert "u_x -8" in note and "u_z 22" in note
     res = RUNS["improved"]
     for j in range(3):
         line = _one_line(axes[j, 0], "improved")
@@ -175,7 +190,9 @@ def test_trajectory_3d_draws_the_paths_reference_and_waypoints():
     np.testing.assert_array_equal(np.column_stack([xs, ys, zs]), RUNS["improved"].ref_p)
     (marks,) = [c for c in ax.collections if c.get_label() == "waypoints"]
     np.testing.assert_array_equal(np.column_stack(marks._offsets3d), waypoints)
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["improved", "mC/GMRES", "reference", "waypoints"]
+    # The legend sits above the axes, outside them.
+    assert ax.get_legend() is None
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["improved", "mC/GMRES", "reference", "waypoints"]
 
 
 def test_update_times_histogram_counts_every_update():
@@ -194,10 +211,17 @@ def test_update_times_histogram_counts_every_update():
 
 
 def test_inputs_show_bounds_and_sequence_input(tmp_path):
-    fig = plot_inputs([make_result(), make_result(seed=2)])  # same labels: both kept
+    res = make_result()
+    # u_z's upper bound just above the thrust: inside the y range, so drawn and named in the legend.
+    near = SimResult(t=res.t, x=res.x, u=res.u, ref_p=res.ref_p, ref_v=res.ref_v, ref_a=res.ref_a,
+                     u_min=res.u_min, u_max=np.array([8.0, 8.0, 11.0]), info=res.info)
+    fig = plot_inputs([near, make_result(seed=2)])  # same labels: both kept
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
-    assert "bounds" in labels
     assert "improved" in labels and "improved (1)" in labels
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "bounds" in legend
+    (bound,) = [ln for ln in fig.axes[2].get_lines() if ln.get_label() == "bounds"]
+    assert float(bound.get_ydata()[0]) == 11.0
 
 
 def test_save_figure_format_by_extension(tmp_path):

@@ -10,6 +10,7 @@ Figures are plain ``Figure`` objects on an Agg canvas, never ``pyplot``.
 
 from __future__ import annotations
 
+import textwrap
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence, Union
 
@@ -32,6 +33,7 @@ __all__ = [
     "finish_time_axes",
     "gust_intervals",
     "label_of",
+    "mark_ends",
     "new_figure",
     "padded_limits",
     "run_color",
@@ -177,30 +179,104 @@ def few_ticks(*axes: Any) -> None:
         axis.set_major_locator(MaxNLocator(6))
 
 
-def finish_time_axes(axes: np.ndarray, title: str | None) -> None:
+def finish_time_axes(axes: np.ndarray, title: str | None, note: str | None = None) -> None:
+    """Time labels, grids, few ticks, and the title, legend and ``note`` above the axes."""
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-        few_ticks(ax.xaxis, ax.yaxis)
-    figure_legend(axes.flat[0], title)
+        # A log axis keeps its decade ticks.
+        few_ticks(ax.xaxis, *(() if ax.get_yscale() == "log" else (ax.yaxis,)))
+    figure_legend(axes.flat[0], title, note)
 
 
-def figure_legend(ax: Axes, title: str | None) -> None:
-    """Title and legend (of ``ax``'s lines) above the axes, the axes shrunk to make room."""
+def figure_legend(ax: Axes, title: str | None, note: str | None = None) -> None:
+    """Title, legend (of ``ax``'s lines) and an optional note line above the axes, the axes shrunk to make room.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes whose labelled artists make the legend (the first of a grid).
+    title : str or None
+        The figure's title (top line).
+    note : str or None
+        One line of small grey text under the legend: what the axes do not
+        show (zoomed ranges, bounds off the axes, the sampling). Kept above
+        the axes so that it never covers data.
+    """
     fig = ax.figure
     height = fig.get_figheight()
     handles, labels = ax.get_legend_handles_labels()
+    # Labelled artists of the other axes too (a bound or a stop drawn only there), each label once.
+    for other in fig.axes:
+        if other is not ax:
+            for handle, label in zip(*other.get_legend_handles_labels()):
+                if label not in labels:
+                    handles.append(handle)
+                    labels.append(label)
     # As many columns as fit the width (small font: ~4.6 pt per character, ~35 pt handle and gap).
     longest = max((len(label) for label in labels), default=1)
     fit = int(fig.get_figwidth() * 72 * 0.95 // (4.6 * longest + 35))
     ncol = max(1, min(len(handles), 4, fit))
-    rows = -(-len(handles) // ncol)
-    title_in = 0.4 if title else 0.1
+    renderer = fig.canvas.get_renderer()
+    scale = fig.dpi * height  # display units per figure height
+    top = 1.0 - 0.1 / height
+    if title:
+        # Large text, ~6.6 pt per character: wrapped to the figure's width, then measured.
+        width = max(20, int(fig.get_figwidth() * 72 * 0.95 // 6.6))
+        heading = fig.suptitle(textwrap.fill(title, width), y=1.0 - 0.08 / height, va="top")
+        top = 1.0 - 0.08 / height - heading.get_window_extent(renderer).height / scale - 0.1 / height
     if handles:
         # Above the axes: never over the data, and no costly "best" placement.
-        fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,
-                   bbox_to_anchor=(0.5, 1.0 - title_in / height))
-    if title:
-        fig.suptitle(title, y=1.0 - 0.08 / height, va="top")
-    fig.subplots_adjust(top=1.0 - (title_in + 0.22 * rows + 0.12) / height)
+        legend = fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,
+                            bbox_to_anchor=(0.5, top))
+        # The drawn height, not an estimate per row: long or many labels still clear the axes.
+        top -= legend.get_window_extent(renderer).height / scale
+    if note:
+        # x-small grey text, ~4.3 pt per character: wrapped to the figure's width.
+        width = max(20, int(fig.get_figwidth() * 72 * 0.92 // 4.3))
+        text = fig.text(0.5, top - 0.02 / height, textwrap.fill(note, width), ha="center", va="top",
+                        fontsize="x-small", color="0.3")
+        top -= text.get_window_extent(renderer).height / scale + 0.02 / height
+    # The grid specs' own top (time_grid sets one, which fig.subplots_adjust would not move), then
+    # every axes placed anew from it.
+    placed = [a for a in fig.axes if a.get_subplotspec() is not None]
+    for spec in {id(a.get_subplotspec().get_gridspec()): a.get_subplotspec().get_gridspec() for a in placed}.values():
+        spec.update(top=top - 0.12 / height)
+    for a in placed:
+        a.set_position(a.get_subplotspec().get_position(fig))
+
+
+def mark_ends(ax: Axes, runs: Mapping[str, SimResult], values: Any, column: int | None = None,
+              label: bool = False) -> None:
+    """Mark with a cross where each run that did not reach its end stopped (its last finite sample).
+
+    Call it after the y range is set: a stop outside the range is marked on
+    the nearer edge of the axes, so that the cross is always seen.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    runs : mapping label -> SimResult
+    values : callable
+        ``values(result)`` -> array, shape (K,) or (K, n): what the axes plots.
+    column : int, optional
+        Column of ``values(result)`` plotted in ``ax`` (None: 1-D values).
+    label : bool, default False
+        Give the first cross a legend label (the run's status, e.g. "diverged"); once per figure.
+    """
+    labelled = False
+    lo, hi = sorted(ax.get_ylim())
+    for i, res in enumerate(runs.values()):
+        if res.status is ExitStatus.OK or not len(res):
+            continue
+        y = np.asarray(values(res), dtype=float)
+        y = y if column is None else y[:, column]
+        finite = np.flatnonzero(np.isfinite(y))
+        if not finite.size:
+            continue
+        k = int(finite[-1])
+        ax.plot([res.t[k]], [min(max(y[k], lo), hi)], linestyle="none", marker="X", markersize=9, color=run_color(i),
+                markeredgecolor="black", zorder=5, clip_on=False,
+                label=f"run stopped ({res.status.value})" if label and not labelled else None)
+        labelled = True

@@ -38,12 +38,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from quadmpc.engine.io import atomic_path
-from quadmpc.engine.validation import Int
+from quadmpc.engine.validation import Int, Real
 from quadmpc.experiments.figure_style import (
     AXIS_NAMES, EULER_NAMES, REFERENCE_STYLE, Results, as_mapping, few_ticks, figure_legend, finish_time_axes,
-    new_figure, padded_limits, run_color, run_style, scale_runs, set_ylim, shade_gusts, time_grid,
+    mark_ends, new_figure, padded_limits, run_color, run_style, scale_runs, set_ylim, shade_gusts, time_grid,
 )
-from quadmpc.quadrotor.results import SimResult
+from quadmpc.quadrotor.results import ExitStatus, SimResult
 
 __all__ = [
     "FIGURES",
@@ -89,9 +89,10 @@ def plot_trajectory_3d(
     fig = new_figure((7.0, 6.0))
     ax = fig.add_subplot(projection="3d")
     fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.9)
+    paths = []
     for i, (label, res) in enumerate(runs.items()):
         p = res.p
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **run_style(i))
+        paths.append(ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **run_style(i))[0])
         if len(res):
             ax.scatter(p[:1, 0], p[:1, 1], p[:1, 2], color=run_color(i), marker="o", s=20)
     first = next(iter(runs.values()))
@@ -116,9 +117,23 @@ def plot_trajectory_3d(
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     few_ticks(ax.xaxis, ax.yaxis, ax.zaxis)
-    ax.legend(loc="upper left", fontsize="small")
-    if title:
-        fig.suptitle(title)
+    stopped = [(i, res) for i, res in enumerate(runs.values()) if res.status is not ExitStatus.OK and len(res)]
+    box = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
+    labelled = False
+    for i, res in stopped:
+        # 3-D axes do not clip: the part of the path outside the box is left out, and the cross marks
+        # where the run stopped (on the box's face when it stopped outside).
+        p = res.p.copy()
+        p[np.any((p < box[:, 0]) | (p > box[:, 1]), axis=1)] = np.nan
+        paths[i].set_data_3d(p[:, 0], p[:, 1], p[:, 2])
+        finite = res.p[np.all(np.isfinite(res.p), axis=1)]
+        if not len(finite):
+            continue
+        end = np.clip(finite[-1], box[:, 0], box[:, 1])
+        ax.scatter(end[:1], end[1:2], end[2:], color=run_color(i), marker="X", s=70, edgecolors="black",
+                   depthshade=False, label=None if labelled else f"run stopped ({res.status.value})")
+        labelled = True
+    figure_legend(ax, title)
     return fig
 
 
@@ -129,28 +144,68 @@ def _time_series(runs: Mapping[str, SimResult], values: Any) -> list[list[tuple[
     return [[(t, v[:, j]) for t, v in data] for j in range(3)]
 
 
-def plot_position_errors(results: Results, *, title: str | None = None) -> Figure:
-    """Position errors ``e = p − p_r`` per axis against time (paper Figs. 5 and 8).
+def plot_position_errors(results: Results, *, title: str | None = None, after: float = 5.0) -> Figure:
+    """Position errors ``e = p − p_r`` per axis and ``‖e‖`` on a log scale against time (Figs. 5 and 8).
+
+    The start offset (tenths of a metre) sets the linear axes, so the
+    millimetre differences after the start-up only show on the log panel;
+    the RMS of ``‖e‖`` over ``t >= after`` of each run is noted under the legend.
+
+    Parameters
+    ----------
+    results : SimResult, sequence or mapping label -> SimResult
+    title : str, optional
+    after : float, default 5
+        Start of the after-start-up window, s (marked on the log panel): the
+        window of the summary's ``rmse_after_5s_m``.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Three stacked axes (e_x, e_y, e_z in m, t in s).
+        Four stacked axes: e_x, e_y, e_z in m and ‖e‖ in mm (log), t in s.
     """
+    after = Real(lo=0.0, unit="s").check("after", after)
     runs = as_mapping(results)
-    fig, axes = time_grid(3)
+    fig, axes = time_grid(4)
     for i, (label, res) in enumerate(runs.items()):
         err = res.position_error
         for j in range(3):
             axes[j, 0].plot(res.t, err[:, j], label=label, **run_style(i))
+        axes[3, 0].plot(res.t, 1e3 * np.linalg.norm(err, axis=1), label=label, **run_style(i))
     series = _time_series(runs, lambda r: r.position_error)
     for j, name in enumerate(AXIS_NAMES):
         axes[j, 0].axhline(0.0, color="black", linewidth=0.6)
         axes[j, 0].set_ylabel(f"e_{name} [m]")
         set_ylim(axes[j, 0], series[j], extra=(0.0,))
+        mark_ends(axes[j, 0], runs, lambda r: r.position_error, j, label=j == 0)
+    log_ax = axes[3, 0]
+    log_ax.set_yscale("log")
+    log_ax.set_ylabel("‖e‖ [mm]")
+    norms = [1e3 * np.linalg.norm(r.position_error, axis=1) for r in scale_runs(runs)]
+    positive = [n[np.isfinite(n) & (n > 0)] for n in norms]
+    positive = [n for n in positive if n.size]
+    if positive:
+        # Four decades below the largest error at most: exact zeros and round-off would squash the rest.
+        hi = max(float(n.max()) for n in positive)
+        lo = max(min(float(n.min()) for n in positive), hi * 1e-4)
+        log_ax.set_ylim(lo / 1.5, hi * 1.5)
+    mark_ends(log_ax, runs, lambda r: 1e3 * np.linalg.norm(r.position_error, axis=1))
     shade_gusts(axes[:, 0], runs)
-    finish_time_axes(axes, title)
+    rms = {label: _rms_after(res, after) for label, res in runs.items()}
+    note = None
+    if any(np.isfinite(v) for v in rms.values()):
+        log_ax.axvline(after, color="0.3", linestyle=":", linewidth=1.0)
+        note = f"RMS of ‖e‖ over t ≥ {after:g} s (dotted line): " + ", ".join(
+            f"{label} {value:.2f} mm" for label, value in rms.items() if np.isfinite(value))
+    finish_time_axes(axes, title, note=note)
     return fig
+
+
+def _rms_after(res: SimResult, after: float) -> float:
+    """RMS of ``‖p − p_r‖`` over the finite samples at ``t >= after``, mm (as the summary's, NaN if none)."""
+    norm = np.linalg.norm(res.position_error, axis=1)
+    late = np.isfinite(norm) & (res.t >= after - 1e-9)
+    return float(1e3 * np.sqrt(np.mean(norm[late] ** 2))) if late.any() else float("nan")
 
 
 def plot_inputs(results: Results, *, title: str | None = None, settle: float | None = 2.0) -> Figure:
@@ -175,25 +230,41 @@ def plot_inputs(results: Results, *, title: str | None = None, settle: float | N
     """
     runs = as_mapping(results)
     fig, axes = time_grid(3)
-    bounds_drawn: set[tuple[int, float]] = set()
+    bound_lines: dict[tuple[int, float], Any] = {}
     for i, (label, res) in enumerate(runs.items()):
         for j in range(3):
             ax = axes[j, 0]
             ax.step(res.t, res.u[:, j], where="post", label=label, **run_style(i))
             for bound in (res.u_min, res.u_max):
                 # Draw each distinct bound once, in grey, however many runs share it.
-                if bound is not None and (j, float(bound[j])) not in bounds_drawn:
-                    bounds_drawn.add((j, float(bound[j])))
-                    ax.axhline(bound[j], color="0.4", linestyle="--", linewidth=1.0,
-                               label="bounds" if j == 0 and len(bounds_drawn) == 1 else None)
+                if bound is not None and (j, float(bound[j])) not in bound_lines:
+                    bound_lines[(j, float(bound[j]))] = ax.axhline(bound[j], color="0.4", linestyle="--",
+                                                                   linewidth=1.0)
     series = _time_series(runs, lambda r: r.u)
+    zoomed = []
     for j, name in enumerate(AXIS_NAMES):
         axes[j, 0].set_ylabel(f"u_{name} [N]")
         if set_ylim(axes[j, 0], series[j], settle=settle):
-            axes[j, 0].text(0.01, 0.96, f"y range of t ≥ {settle:g} s; start-up spikes clipped",
-                            transform=axes[j, 0].transAxes, fontsize="x-small", va="top", color="0.3")
+            zoomed.append(f"u_{name}")
+        mark_ends(axes[j, 0], runs, lambda r: r.u, j, label=j == 0)
+    # Only bounds inside the y range shown are named in the legend; the others are noted.
+    hidden = []
+    labelled = False
+    for (j, level), line in bound_lines.items():
+        lo, hi = sorted(axes[j, 0].get_ylim())
+        if lo <= level <= hi:
+            if not labelled:
+                line.set_label("bounds")
+                labelled = True
+        else:
+            hidden.append(f"u_{AXIS_NAMES[j]} {level:g}")
+    notes = []
+    if zoomed:
+        notes.append(f"{', '.join(zoomed)}: y range of t ≥ {settle:g} s, start-up spikes clipped")
+    if hidden:
+        notes.append(f"bounds off the axes [N]: {', '.join(hidden)}")
     shade_gusts(axes[:, 0], runs)
-    finish_time_axes(axes, title)
+    finish_time_axes(axes, title, note="; ".join(notes) or None)
     return fig
 
 
@@ -217,6 +288,7 @@ def plot_velocities(results: Results, *, title: str | None = None) -> Figure:
     for j, name in enumerate(AXIS_NAMES):
         axes[j, 0].set_ylabel(f"v_{name} [m/s]")
         set_ylim(axes[j, 0], series[j] + [(first.t, first.ref_v[:, j])])
+        mark_ends(axes[j, 0], runs, lambda r: r.v, j, label=j == 0)
     shade_gusts(axes[:, 0], runs)
     finish_time_axes(axes, title)
     return fig
@@ -256,9 +328,26 @@ def plot_attitude(
         axes[j, 1].set_ylabel(f"d{name}/dt [{unit}/s]")
         set_ylim(axes[j, 0], errors[j], extra=(0.0,))
         set_ylim(axes[j, 1], rates[j], extra=(0.0,))
+        mark_ends(axes[j, 0], runs, lambda r: r.attitude_error * scale, j, label=j == 0)
+        mark_ends(axes[j, 1], runs, lambda r: r.euler_rate * scale, j)
     shade_gusts(axes.ravel(), runs)
-    finish_time_axes(axes, title)
+    finish_time_axes(axes, title, note=_sampling_note(next(iter(runs.values()))))
     return fig
+
+
+def _sampling_note(res: SimResult) -> str:
+    """How the attitude is sampled: at the controller instants only (the inner loop's samples are not kept)."""
+    dt = res.info.get("dt")
+    if not isinstance(dt, (int, float)) or isinstance(dt, bool) or not dt > 0:
+        steps = np.diff(res.t)
+        dt = float(np.median(steps)) if steps.size else float("nan")
+    plant = res.info.get("plant")
+    inner = plant.get("inner_dt") if isinstance(plant, Mapping) else None
+    inner_text = (f" by the inner loop at {1.0 / inner:g} Hz" if isinstance(inner, (int, float))
+                  and not isinstance(inner, bool) and inner > 0 else "")
+    rate = f" ({1.0 / dt:g} Hz)" if np.isfinite(dt) and dt > 0 else ""
+    return (f"sampled at the controller instants, every {dt:g} s{rate}: transients damped{inner_text} "
+            "within a period are not shown")
 
 
 def plot_update_times(
