@@ -160,22 +160,26 @@ def figure(results, settings: CartPoleSettings | None = None):
 
     s = settings if settings is not None else CartPoleSettings()
     results = results if isinstance(results, (list, tuple)) else [results]
-    fig = Figure(figsize=(8, 7), constrained_layout=True)
+    fig = Figure(figsize=(8, 7.4), constrained_layout=True)
     ax = fig.subplots(3, 1, sharex=True)
     for r in results:
         label = f"{r.solver} (cost {r.cost:.3f})"
         ax[0].plot(r.t, r.x[:, 1], label=label)
         ax[1].plot(r.t, r.x[:, 0], label=label)
         ax[2].step(r.t[:-1], r.u[:, 0], where="post", label=label)
-    ax[0].axhline(math.pi, color="k", lw=0.8, ls="--")
+    ax[0].axhline(math.pi, color="k", lw=0.8, ls="--", label="goal (upright, cart at s_goal)")
     ax[0].set_ylabel("θ [rad] (π upright)")
     ax[1].axhline(s.s_goal, color="k", lw=0.8, ls="--")
     ax[1].set_ylabel("cart s [m]")
-    for b in (-s.force_max, s.force_max):
-        ax[2].axhline(b, color="r", lw=0.8, ls=":")
+    for i, b in enumerate((-s.force_max, s.force_max)):
+        ax[2].axhline(b, color="r", lw=0.8, ls=":", label=f"force bounds ±{s.force_max:g} N" if i == 0 else None)
     ax[2].set_ylabel("force F [N]")
     ax[2].set_xlabel("t [s]")
-    ax[0].legend(loc="lower right")
+    handles, labels = ax[0].get_legend_handles_labels()
+    bound_handles, bound_labels = ax[2].get_legend_handles_labels()
+    # Outside the axes (constrained layout makes room above them): never over the data.
+    fig.legend(handles + bound_handles[len(results):], labels + bound_labels[len(results):],
+               loc="outside upper center", ncol=2, fontsize="small", frameon=False)
     ax[0].set_title(f"cart-pole swing-up, |F| ≤ {s.force_max:g} N, N = {s.horizon}, δ = {s.step:g} s")
     return fig
 

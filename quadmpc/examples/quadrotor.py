@@ -224,28 +224,38 @@ def figure(results, settings: QuadrotorSettings | None = None):
 
     s = settings if settings is not None else QuadrotorSettings()
     results = results if isinstance(results, (list, tuple)) else [results]
-    fig = Figure(figsize=(10, 8), constrained_layout=True)
+    from matplotlib.lines import Line2D
+
+    fig = Figure(figsize=(10, 8.6), constrained_layout=True)
     ax = fig.subplots(3, 1, sharex=True)
     t_end = max(r.t[-1] for r in results)
     tr = np.linspace(0.0, t_end, 400)
     ref = stage_parameters(s, tr)
-    for j, c in enumerate("xyz"):
-        ax[0].plot(tr, ref[:, j], "k:", lw=1)
-    for r in results:
-        for j, c in enumerate("xyz"):
-            ax[0].plot(r.t, r.x[:, j], label=f"{r.solver} {c}")
-        for j, c in enumerate("φθψ"):
-            ax[1].plot(r.t, r.x[:, 6 + j], label=f"{r.solver} {c}")
+    # One colour per component (axis, angle, rotor), one line style per solver: 2 × 4 thrusts told apart.
+    styles = ("-", "--", "-.", ":")
+    for j in range(3):
+        ax[0].plot(tr, ref[:, j], color=f"C{j}", ls=":", lw=1.0)
+    for i, r in enumerate(results):
+        ls = styles[i % len(styles)]
+        for j in range(3):
+            ax[0].plot(r.t, r.x[:, j], color=f"C{j}", ls=ls, label=f"{r.solver} {'xyz'[j]}")
+            ax[1].plot(r.t, r.x[:, 6 + j], color=f"C{j}", ls=ls, label=f"{r.solver} {'φθψ'[j]}")
         for j in range(4):
-            ax[2].step(r.t[:-1], r.u[:, j], where="post", label=f"{r.solver} f{j + 1}")
-    ax[0].set_ylabel("position [m] (dotted: reference)")
+            ax[2].step(r.t[:-1], r.u[:, j], where="post", color=f"C{j}", ls=ls, label=f"{r.solver} f{j + 1}")
+    ax[0].set_ylabel("position [m]")
     ax[1].set_ylabel("attitude [rad]")
     ax[2].axhline(0.0, color="r", lw=0.8, ls=":")
     ax[2].axhline(s.thrust_max, color="r", lw=0.8, ls=":")
     ax[2].set_ylabel("rotor thrust [N]")
     ax[2].set_xlabel("t [s]")
-    for a in ax:
-        a.legend(loc="upper right", fontsize="x-small", ncol=4)
+    # Colours per panel, right of its axes; solvers' line styles, the reference and the bounds above them.
+    for a, names in zip(ax, ("xyz", "φθψ", ("f1", "f2", "f3", "f4"))):
+        a.legend([Line2D([], [], color=f"C{j}") for j in range(len(names))], list(names),
+                 loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small", frameon=False)
+    keys = [Line2D([], [], color="0.2", ls=styles[i % len(styles)]) for i in range(len(results))]
+    keys += [Line2D([], [], color="0.2", ls=":", lw=1.0), Line2D([], [], color="r", ls=":", lw=0.8)]
+    names = [r.solver for r in results] + ["reference (dotted, per axis)", f"thrust bounds 0, {s.thrust_max:g} N"]
+    fig.legend(keys, names, loc="outside upper center", ncol=len(names), fontsize="small", frameon=False)
     grid = f"δ = {s.step:g} s" if s.horizon_growth is None else f"T(t) = {s.horizon * s.step:g} s (1 − e^(−{s.horizon_growth:g} t))"
     ax[0].set_title(f"12-state quadrotor, rotor thrusts in [0, {s.thrust_max:g}] N, N = {s.horizon}, {grid}")
     return fig

@@ -217,20 +217,24 @@ def figure(results, settings: UnicycleSettings | None = None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="upper left", fontsize="small")
     ax.set_title(f"unicycle around a circular obstacle (h ≤ 0 through the barrier), N = {s.horizon}, δ = {s.step:g} s")
     av = fig.add_subplot(gs[1])
     aw = fig.add_subplot(gs[2], sharex=av)
     for r in results:
         av.step(r.t[:-1], r.u[:, 0], where="post", label=r.solver)
         aw.step(r.t[:-1], r.u[:, 1], where="post", label=r.solver)
-    for b in (s.v_min, s.v_max):
-        av.axhline(b, color="r", lw=0.8, ls=":")
+    for i, b in enumerate((s.v_min, s.v_max)):
+        av.axhline(b, color="r", lw=0.8, ls=":", label="input bounds" if i == 0 else None)
     for b in (-s.omega_max, s.omega_max):
         aw.axhline(b, color="r", lw=0.8, ls=":")
     av.set_ylabel("v [m/s]")
     aw.set_ylabel("ω [rad/s]")
     aw.set_xlabel("t [s]")
+    handles, labels = ax.get_legend_handles_labels()
+    bound_handles, bound_labels = av.get_legend_handles_labels()
+    # Outside the axes (constrained layout makes room above them): never over the path or the obstacle.
+    fig.legend(handles + bound_handles[len(results):], labels + bound_labels[len(results):],
+               loc="outside upper center", ncol=3, fontsize="small", frameon=False)
     return fig
 
 
