@@ -136,6 +136,11 @@ def test_example_command_writes_figure_and_json(tmp_path):
     res = CliRunner().invoke(cli, ["example", "unicycle", "--duration", "0.1", "--out", str(out), "--json", str(js)])
     assert res.exit_code == 0, res.output
     assert (out / "unicycle.png").stat().st_size > 0
+    # A table, one row per solver with the example's metrics as columns, not a Python dict.
+    header, rule, *rows = res.output.splitlines()[:4]
+    assert header.split()[:4] == ["solver", "status", "cost", "median[us]"] and "clearance_m" in header
+    assert set(rule) <= {"-", " "} and [row.split()[:2] for row in rows] == [["cgmres", "ok"], ["ipopt", "ok"]]
+    assert "{" not in res.output
     data = json.loads(js.read_text())
     for solver in ("cgmres", "ipopt"):
         run = data["runs"][solver]

@@ -50,9 +50,7 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
         raise click.BadParameter(one_line(exc), param_hint="'--duration' / '--N'") from None
     paths = write_example(report, out_path)
     to_stdout = json_file == STDOUT
-    for solver, r in report.results.items():
-        click.echo(f"{name} {solver:<7} {r.status.value:<10} closed-loop cost {r.cost:.6g}  "
-                   f"median update {r.summary()['median_update_us']:.1f} µs  {report.metrics[solver]}", err=to_stdout)
+    click.echo(_table(report), err=to_stdout)
     for solver, ratio in report.cost_ratios().items():
         click.echo(f"{name} {solver} cost / ipopt cost = {ratio:.5f}", err=to_stdout)
     click.echo(f"wrote {paths[0]} and {paths[1]}", err=to_stdout)
@@ -66,3 +64,26 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
             if not r.ok:
                 click.echo(f"{name} {solver}: {r.status.value}: {r.message}", err=True)
         raise SystemExit(1)
+
+
+def _cell(value) -> str:
+    """A metric as a table cell: yes/no, 4 significant digits, or – for none."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return f"{value:.4g}"
+    return "–" if value is None else str(value)
+
+
+def _table(report) -> str:
+    """One row per solver: status, closed-loop cost, median update time and the example's own metrics."""
+    metric_names = list(dict.fromkeys(k for m in report.metrics.values() for k in m))
+    header = ["solver", "status", "cost", "median[us]", *metric_names]
+    rows = []
+    for solver, r in report.results.items():
+        median = r.summary()["median_update_us"]
+        rows.append([solver, r.status.value, f"{r.cost:.6g}", "–" if median is None else f"{median:.1f}",
+                     *(_cell(report.metrics[solver].get(k)) for k in metric_names)])
+    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
+    lines = [header, ["-" * w for w in widths], *rows]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in lines)
