@@ -3,8 +3,10 @@
 Each run gets its own colour *and* line style (the first one widest), so runs
 that overlap stay visible; the y range of a time plot is set by the runs that
 reached their end when some did not; gust intervals found in
-``info["disturbance"]["gusts"]`` are shaded; title and legend sit above the
-axes (a fixed layout: constrained layout cost most of the rendering time).
+``info["disturbance"]["gusts"]`` are shaded; title, legend and notes sit above
+the axes, never over the data (a fixed layout from their drawn sizes:
+constrained layout cost most of the rendering time); a run that stopped early
+ends with a cross.
 Figures are plain ``Figure`` objects on an Agg canvas, never ``pyplot``.
 """
 

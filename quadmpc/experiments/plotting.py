@@ -12,7 +12,7 @@ function                   paper
 =========================  ================================================
 plot_trajectory_3d         Figs. 3 and 6: 3-D paths, reference in black
 plot_inputs                Figs. 4 and 7: u_x, u_y, u_z with bounds dashed
-plot_position_errors       Figs. 5 and 8: e_x, e_y, e_z
+plot_position_errors       Figs. 5 and 8: e_x, e_y, e_z and ‖e‖ on a log scale
 plot_velocities            Fig. 9: velocities against the reference
 plot_attitude              Figs. 10-12: Θ_d − Θ and Euler rates
 plot_update_times          Table 1: distribution of the update wall time
@@ -21,10 +21,10 @@ plot_update_times          Table 1: distribution of the update wall time
 The video (an animated 3-D flight, GIF) is
 :func:`quadmpc.experiments.animation.animate_trajectory`; what the figures
 share (colours and line styles per run, gust shading, y ranges set by the
-runs that reached their end, the legend above the axes) is
-:mod:`quadmpc.experiments.figure_style`. ``plot_inputs`` zooms on the
-settled part (after ``settle`` s) when the first seconds' spikes would
-otherwise hide it.
+runs that reached their end, the legend and notes above the axes, a
+cross where a run stopped early) is :mod:`quadmpc.experiments.figure_style`.
+``plot_inputs`` zooms on the settled part (after ``settle`` s) when the first
+seconds' spikes would otherwise hide it, and says so above the axes.
 """
 
 from __future__ import annotations
