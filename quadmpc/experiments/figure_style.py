@@ -193,16 +193,17 @@ def finish_time_axes(axes: np.ndarray, title: str | None, note: str | None = Non
 
 
 def figure_legend(ax: Axes, title: str | None, note: str | None = None) -> None:
-    """Title, legend (of ``ax``'s lines) and an optional note line above the axes, the axes shrunk to make room.
+    """Title, legend and an optional note above the axes, the axes shrunk to their drawn height.
 
     Parameters
     ----------
     ax : matplotlib.axes.Axes
-        The axes whose labelled artists make the legend (the first of a grid).
+        The axes whose labelled artists lead the legend (the first of a
+        grid); labels found only in the figure's other axes follow, each once.
     title : str or None
-        The figure's title (top line).
+        The figure's title, wrapped to the figure's width.
     note : str or None
-        One line of small grey text under the legend: what the axes do not
+        Small grey text under the legend, wrapped: what the axes do not
         show (zoomed ranges, bounds off the axes, the sampling). Kept above
         the axes so that it never covers data.
     """
