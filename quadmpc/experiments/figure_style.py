@@ -169,7 +169,8 @@ def time_grid(n_rows: int, n_cols: int = 1, height: float = 2.0) -> tuple[Figure
     fig = new_figure((7.0 * n_cols, total))
     axes = np.asarray(fig.subplots(
         n_rows, n_cols, sharex=True, squeeze=False,
-        gridspec_kw={"left": 0.12 / n_cols, "right": 1.0 - 0.03 / n_cols, "bottom": 0.5 / total,
+        # 1 in left of the axes: room for tick labels such as "−0.00005" and the y label.
+        gridspec_kw={"left": 1.0 / (7.0 * n_cols), "right": 1.0 - 0.03 / n_cols, "bottom": 0.5 / total,
                      "top": 1.0 - _TOP_INCHES / total, "hspace": 0.12, "wspace": 0.3},
     ))
     return fig, axes
