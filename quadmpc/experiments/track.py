@@ -33,7 +33,9 @@ from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT, simulate
 __all__ = [
     "TRACK_FIGURES",
     "TRACK_OUTPUTS",
+    "PREFLIGHT_POINTS",
     "TrackRun",
+    "check_track_memory",
     "fly",
     "preflight",
     "run_label",
@@ -118,10 +120,52 @@ def _vector(values: Any) -> str:
     return "(" + ", ".join(f"{float(v):.4g}" for v in values) + ")"
 
 
+#: Most controller instants :func:`preflight` samples the reference at: a longer flight is checked at this many
+#: instants spread evenly over it (the first and the last among them), so the check stays well under a second.
+PREFLIGHT_POINTS = 100_000
+
+
+def _preflight_times(settings: TrackSettings) -> Any:
+    """The controller instants ``k·Δt`` that :func:`preflight` checks, s: all, or :data:`PREFLIGHT_POINTS` of them."""
+    import numpy as np
+
+    from quadmpc.engine.memory import updates_of
+
+    period = settings.flight.update_period
+    K = updates_of(settings.flight.duration, period)
+    if K + 1 <= PREFLIGHT_POINTS:
+        return period * np.arange(K + 1)
+    return period * np.unique(np.round(np.linspace(0.0, K, PREFLIGHT_POINTS)))
+
+
+def check_track_memory(settings: TrackSettings) -> None:
+    """Refuse a ``track`` whose flights would not fit in memory (:mod:`quadmpc.experiments.footprint`).
+
+    Raises
+    ------
+    quadmpc.experiments.config.SettingError
+        Key ``duration``: the estimate, the limit and what to lower (or a malformed
+        ``QUADMPC_MEMORY_LIMIT``).
+    """
+    from quadmpc.engine.memory import check_memory, updates_of
+    from quadmpc.experiments.config import SettingError
+    from quadmpc.experiments.footprint import track_bytes
+
+    updates = updates_of(settings.flight.duration, settings.flight.update_period)
+    flights = len(settings.controllers)
+    what = f"track ({flights} flight{'s' if flights > 1 else ''} of {updates:,} updates)"
+    try:
+        check_memory(track_bytes(settings), what, "--duration or --rate")
+    except ValueError as exc:
+        raise SettingError("duration", str(exc)) from None
+
+
 def preflight(settings: TrackSettings, reference: Reference) -> None:
     """Reject a scenario that cannot be flown, before anything is compiled.
 
-    Checks, at every controller instant ``k·Δt`` of the flight (Δt the update period): the
+    Checks that the flights fit in memory (:func:`check_track_memory`), then at every
+    controller instant ``k·Δt`` of the flight (Δt the update period; at
+    :data:`PREFLIGHT_POINTS` instants spread over a longer one): the
     reference is finite; the feed-forward force ``m (a_r + g e3)`` that the
     reference needs (true mass, paper §4.1) lies inside every controller's
     input box; and the start ``x0`` is within
@@ -137,19 +181,18 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     Raises
     ------
     quadmpc.experiments.config.SettingError
-        Key ``x0``, ``reference_csv`` or ``trajectory``, saying what would be
-        needed.
+        Key ``duration`` (:func:`check_track_memory`), ``x0``, ``reference_csv`` or
+        ``trajectory``, saying what would be needed.
     """
     import numpy as np
 
     from quadmpc.experiments.config import SettingError
 
+    check_track_memory(settings)
     key = "reference_csv" if settings.reference_csv is not None else "trajectory"
     source = f"the reference {settings.reference_csv}" if settings.reference_csv is not None else (
         f"the {settings.trajectory} reference")
-    period = settings.flight.update_period
-    K = max(int(math.ceil(settings.flight.duration / period - 1e-9)), 1)
-    times = period * np.arange(K + 1)
+    times = _preflight_times(settings)
     with np.errstate(all="ignore"):
         try:
             sample = reference.evaluate(times)
