@@ -11,7 +11,9 @@ Conventions
   option given twice (``--N 5 --N 10`` on a single-value option, or
   ``--progress --no-progress``) is rejected instead of silently taking one.
 * Output paths (``--out``, ``--json``, ``--markdown``) are checked before any
-  work (:func:`out_dir`, :func:`out_file`); ``--json -`` means standard output.
+  work (:func:`out_dir`, :func:`out_file`); ``--json -`` means standard output
+  (``-`` is refused elsewhere), ``/dev/null`` is written in place, and an empty
+  path or a name too long for the file system is refused.
 """
 
 from __future__ import annotations
@@ -262,7 +264,11 @@ def out_dir(value: str | None, prefix: str, option: str = "--out") -> Path:
     """
     from quadmpc.engine.io import OutputPathError, check_output_dir
 
-    path = Path(value) if value is not None else timestamped(prefix)
+    if value == STDOUT:
+        raise click.BadParameter(f"'{STDOUT}' (standard output) is not a folder; for a folder named '{STDOUT}' "
+                                 f"give ./{STDOUT}", param_hint=f"'{option}'")
+    # The value as typed, not Path(value): Path("") is ".", the current folder.
+    path = value if value is not None else timestamped(prefix)
     try:
         return check_output_dir(path)
     except OutputPathError as exc:
@@ -283,6 +289,9 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
         return None
     if value == STDOUT and stdout_ok:
         return STDOUT
+    if value == STDOUT:
+        raise click.BadParameter(f"'{STDOUT}' (standard output) is not accepted here; for a file named '{STDOUT}' "
+                                 f"give ./{STDOUT}", param_hint=f"'{option}'")
     try:
         return check_output_file(value)
     except OutputPathError as exc:

@@ -11,9 +11,14 @@ previous version of the target (if any) is left untouched.
 
 A folder of results is built in a hidden sibling (:func:`staged_directory`)
 that replaces the target only when complete. :func:`check_output_file` and
-:func:`check_output_dir` find an unusable destination (``/proc/x``, a path
-under a regular file, a read-only folder) *before* a long run, by creating and
-removing a probe file where the output will go; they leave nothing behind.
+:func:`check_output_dir` find an unusable destination (an empty path,
+``/proc/x``, a path under a regular file, a read-only folder, a name too long
+for the file system once the temporary sibling's prefix and suffix are added)
+*before* a long run, by creating and removing a probe file where the output
+will go; they leave nothing behind.
+
+An existing character device or FIFO (``/dev/null``, ``/dev/stdout``) is
+written in place: it cannot be replaced by a rename, and must not be.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import contextlib
 import math
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -45,6 +51,25 @@ PathLike = Union[str, "os.PathLike[str]"]
 # Permission bits a newly created file gets before the umask is applied
 # (the same default that open() uses).
 _DEFAULT_FILE_MODE = 0o666
+# Length of the random part of a tempfile name (tempfile._RandomNameSequence), characters.
+_RANDOM_NAME_LENGTH = 8
+# Longest name of a file that a folder of results holds, with its temporary sibling's
+# prefix and suffix (".improved-python.summary.json.XXXXXXXX.tmp.json"), characters.
+_LONGEST_INNER_NAME = 64
+
+
+def _is_stream(path: Path) -> bool:
+    """Whether ``path`` exists as a character device or FIFO (``/dev/null``): written in place, never replaced."""
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)
+
+
+def _temp_name(target: Path, suffix: str) -> str:
+    """The longest name ``tempfile`` gives the hidden sibling of ``target`` (prefix ``.<name>.``, then ``suffix``)."""
+    return f".{target.name}." + "X" * _RANDOM_NAME_LENGTH + suffix
 
 
 def current_umask() -> int:
@@ -124,6 +149,8 @@ def atomic_path(path: PathLike, *, fsync: bool = True) -> Iterator[Path]:
         Temporary file in the same directory as ``path``, already created
         (empty). Its name keeps the extension of ``path`` (``.npz``, ``.png``...)
         because some writers choose the format, or append a suffix, from it.
+        ``path`` itself when it is a character device or FIFO (``/dev/null``),
+        which is written in place.
 
     Raises
     ------
@@ -132,6 +159,10 @@ def atomic_path(path: PathLike, *, fsync: bool = True) -> Iterator[Path]:
         (the writer deleted or renamed it).
     """
     target = Path(path)
+    if _is_stream(target):
+        # /dev/null and the like: write straight into it (a rename would replace the device).
+        yield target
+        return
     target.parent.mkdir(parents=True, exist_ok=True)
     mode = _target_mode(target)
     # A hidden, unique sibling: same directory => same file system => atomic
@@ -320,11 +351,58 @@ def _probe_directory(directory: Path, target: Path) -> None:
         os.unlink(name)
 
 
+def _limit(directory: Path, name: str, default: int) -> int:
+    """``os.pathconf(directory, name)``, else ``default`` (no such limit, or not POSIX)."""
+    try:
+        value = os.pathconf(directory, name)
+    except (AttributeError, ValueError, OSError):
+        return default
+    return value if value is not None and value > 0 else default
+
+
+def _check_path(raw: PathLike, target: Path, last_name: str, inner: int) -> None:
+    """OutputPathError for an empty ``raw`` path or a name too long for the file system.
+
+    ``last_name`` is the longest name the writer gives the last component (its
+    temporary sibling, made whether the target exists or not); ``inner`` the
+    length of the longest path it writes below it.
+    """
+    if os.fspath(raw) == "":
+        raise OutputPathError("the path is empty (for the current folder give .)")
+    existing = _nearest_existing(target)
+    folder = existing if existing.is_dir() else existing.parent
+    name_max = _limit(folder, "PC_NAME_MAX", 255)
+    missing = []
+    for candidate in target.parents:  # the parents the writer would create
+        if os.path.lexists(candidate):
+            break
+        missing.append(candidate.name)
+    overhead = len(os.fsencode(last_name)) - len(os.fsencode(target.name))
+    for part, room in [(p, name_max) for p in reversed(missing)] + [(target.name, name_max - overhead)]:
+        size = len(os.fsencode(part))
+        if size > room:
+            spare = "" if room == name_max else f" ({name_max} less {overhead} for the temporary copy's prefix and suffix)"
+            raise OutputPathError(f"cannot write {_short(target)}: the name {_short(Path(part))} is {size} bytes "
+                                  f"long, at most {room} fit here{spare}")
+    path_max = _limit(folder, "PC_PATH_MAX", 4096)
+    length = len(os.fsencode(os.path.abspath(target))) + overhead + inner
+    if length >= path_max:
+        raise OutputPathError(f"cannot write {_short(target)}: the path is too long ({length} bytes with what is "
+                              f"written there, the limit is {path_max})")
+
+
+def _short(path: Path, keep: int = 60) -> str:
+    """``path`` for a one-line message: the first and last characters of a long one."""
+    text = str(path)
+    return text if len(text) <= keep else f"{text[:keep // 2]}...{text[-keep // 2:]}"
+
+
 def check_output_file(path: PathLike) -> Path:
     """Check, before any work, that a file can be written at ``path``.
 
     The path need not exist; its missing parents would be created by the
-    writer. Nothing is left behind.
+    writer. An existing character device or FIFO (``/dev/null``) is accepted
+    when writable. Nothing is left behind.
 
     Parameters
     ----------
@@ -337,10 +415,16 @@ def check_output_file(path: PathLike) -> Path:
     Raises
     ------
     OutputPathError
-        ``path`` is a directory, a parent is not a directory, or the nearest
-        existing folder cannot hold a new file (read-only, ``/proc``...).
+        ``path`` is empty or a directory, a parent is not a directory, a name
+        is too long for the file system, or the nearest existing folder cannot
+        hold a new file (read-only, ``/proc``...).
     """
     target = Path(path)
+    if os.fspath(path) != "" and _is_stream(target):
+        if not os.access(target, os.W_OK):
+            raise OutputPathError(f"cannot write {target}: permission denied")
+        return target
+    _check_path(path, target, _temp_name(target, ".tmp" + target.suffix), 0)
     if target.is_dir():
         raise OutputPathError(f"{target} is a directory")
     if os.path.lexists(target) and not target.is_file():
@@ -359,10 +443,13 @@ def check_output_dir(path: PathLike) -> Path:
     Raises
     ------
     OutputPathError
-        ``path`` (or a parent) exists and is not a directory, or the folder
-        (or its nearest existing parent) cannot hold a new file.
+        ``path`` is empty, ``path`` (or a parent) exists and is not a
+        directory, a name is too long for the file system (with the staged
+        folder's prefix and suffix), or the folder (or its nearest existing
+        parent) cannot hold a new file.
     """
     target = Path(path)
+    _check_path(path, target, _temp_name(target, ".tmp"), 1 + _LONGEST_INNER_NAME)
     if os.path.lexists(target) and not target.is_dir():
         raise OutputPathError(f"{target} exists and is not a directory")
     _probe_directory(_nearest_existing(target), target)
