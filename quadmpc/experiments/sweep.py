@@ -30,19 +30,24 @@ import dataclasses
 import json
 import math
 import os
+import socket
 import time
 import traceback
 from pathlib import Path
-from typing import Callable, Optional, Union
+from typing import Any, Callable, Optional, Union
+from urllib.parse import urlsplit
 
 from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.engine.memory import check_memory, updates_of
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
+from quadmpc.experiments.footprint import sweep_bytes
 from quadmpc.experiments.sweep_report import SweepResult, aggregate
 from quadmpc.experiments.sweep_spec import RunSpec, SweepSpec, expand
 from quadmpc.quadrotor.params import VehicleParams
 
-__all__ = ["RECORD_KEYS", "prebuild", "run_one", "run_sweep"]
+__all__ = ["RECORD_KEYS", "SCHEDULER_TIMEOUT", "SchedulerUnreachable", "check_sweep_memory", "connect_scheduler",
+           "prebuild", "run_one", "run_sweep"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -60,7 +65,12 @@ _IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", 
                   "rotorpy_wind", "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth",
                   "rotorpy", "preset")
 
-# Largest runs per controller: far above any campaign; keeps file names and
+#: Seconds to wait for an external Dask scheduler before giving up (distributed's own default is 30 s).
+SCHEDULER_TIMEOUT = 5.0
+
+
+class SchedulerUnreachable(ConnectionError):
+    """The Dask scheduler of a sweep cannot be reached; the message names its address and why."""
 
 
 # ------------------------------------------------------------------------ a run
@@ -151,6 +161,65 @@ def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
         run.flight.make_plant(params, seed=run.seed).compile(build_dir=build_dir)
 
 
+# ------------------------------------------------------------ before the sweep
+def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``, or :class:`SchedulerUnreachable` within ``timeout`` s.
+
+    A TCP address is first probed with a plain socket, so that a closed port is
+    refused at once (``distributed`` would retry it until its timeout).
+
+    Raises
+    ------
+    SchedulerUnreachable
+        Naming the address and the reason (refused, timed out, no such host).
+    """
+    from distributed import Client
+
+    timeout = Real(lo=0.0, lo_open=True, unit="s").check("timeout", timeout)
+    parts = urlsplit(address)
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:  # a port that is not a number
+        raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    if parts.scheme in ("tcp", "tls", "ws", "wss") and host and port:
+        try:
+            with socket.create_connection((host, port), timeout=timeout):
+                pass
+        except OSError as exc:
+            reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+            raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {reason} "
+                                       f"(waited up to {timeout:g} s)") from None
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+
+
+def check_sweep_memory(spec: SweepSpec, workers: Optional[int]) -> None:
+    """Refuse a sweep whose runs flying at once on this machine would not fit in memory.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    workers : int or None
+        Runs flying at once here (1: serial); None: none (an external scheduler's workers).
+
+    Raises
+    ------
+    quadmpc.engine.memory.MemoryLimitError
+        With the estimate, the limit and what to lower.
+    """
+    if workers is None:
+        return
+    duration = spec.flight.duration
+    if duration is None:
+        duration = fault_scenario(spec.scenario, seed=0).duration
+    updates = updates_of(duration, spec.flight.update_period)
+    at_once = f"{workers} runs at once" if workers > 1 else "one run at a time"
+    check_memory(sweep_bytes(spec, workers), f"sweep ({at_once} of {updates:,} updates)",
+                 "--duration" + (" or --workers" if workers > 1 else ""))
+
+
 # --------------------------------------------------------------------- the sweep
 def _load_existing(path: Path, run: RunSpec) -> Optional[dict]:
     """The record at ``path`` if it exists and is readable; ValueError if it is another run's."""
@@ -227,11 +296,15 @@ def run_sweep(
     ------
     ValueError
         Bad arguments, or ``out_dir`` holding another sweep's records.
+    quadmpc.engine.memory.MemoryLimitError
+        If the runs flying at once on this machine (``workers``; one with
+        ``serial``; none on an external scheduler) would not fit in memory,
+        before anything is created.
+    SchedulerUnreachable
+        If ``scheduler`` cannot be reached within :data:`SCHEDULER_TIMEOUT`, before anything is created.
     TimeoutError
         If ``timeout`` expires (the records finished so far are on disk).
     """
-    from quadmpc.engine import native
-
     InstanceOf(SweepSpec).check("spec", spec)
     if workers is not None:
         workers = Int(lo=1, hi=4096).check("workers", workers)
@@ -239,7 +312,22 @@ def run_sweep(
         raise ValueError(f"scheduler must be an address string such as 'tcp://HOST:PORT', got {scheduler!r}")
     timeout = OrNone(Real(lo=0.0, lo_open=True, unit="s")).check("timeout", timeout)
     t_start = time.perf_counter()
-    out = Path(out_dir)
+    # Before anything is created: the memory of the runs flying here, and the scheduler.
+    check_sweep_memory(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
+    client = connect_scheduler(scheduler) if scheduler is not None and not serial else None
+    try:
+        return _sweep(spec, Path(out_dir), client, workers, progress, serial, build_dir, timeout, write, t_start)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
+           progress: Optional[Callable[[int, int, dict], None]], serial: bool, build_dir: Optional[PathLike],
+           timeout: Optional[float], write: bool, t_start: float) -> SweepResult:
+    """:func:`run_sweep` once its arguments are checked (``client``: of the external scheduler, or None)."""
+    from quadmpc.engine import native
+
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     build = Path(build_dir) if build_dir is not None else native.default_build_dir()
@@ -268,7 +356,7 @@ def run_sweep(
         for i in todo:
             finish(i, run_one(runs[i], build_dir=build))
     elif todo:
-        _run_on_dask(runs, todo, finish, scheduler, workers, spec, build, timeout)
+        _run_on_dask(runs, todo, finish, client, workers, spec, build, timeout)
 
     records = tuple(done[i] for i in range(total))
     result = SweepResult(spec=spec, records=records, aggregate=aggregate(records),
@@ -279,9 +367,12 @@ def run_sweep(
 
 
 def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, dict], None],
-                 scheduler: Optional[str], workers: Optional[int], spec: SweepSpec, build: Path,
+                 scheduler: Any, workers: Optional[int], spec: SweepSpec, build: Path,
                  timeout: Optional[float]) -> None:
-    """Submit ``runs[todo]`` to a cluster and hand each record to ``finish`` as it completes."""
+    """Submit ``runs[todo]`` to a cluster and hand each record to ``finish`` as it completes.
+
+    ``scheduler`` is the client of an external scheduler (closed by the caller), or None for a local cluster.
+    """
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -307,7 +398,7 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             client = Client(cluster)
             build_arg: Optional[str] = str(build)
         else:
-            client = Client(scheduler)
+            client = scheduler
             # A remote worker resolves its own cache ($QUADMPC_BUILD_DIR there).
             build_arg = None
         # pure=False: a rerun is a new computation, never a cached key.
@@ -323,7 +414,7 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             # Release the finished task's result on the cluster.
             future.release()
     finally:
-        if client is not None:
+        if client is not None and client is not scheduler:
             client.close()
         if cluster is not None:
             cluster.close()
