@@ -55,6 +55,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     run measured, peer timings quoted from quadmpc's design reference (not measured here).
     """
     from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
+    from quadmpc.experiments.footprint import check_bench
     from quadmpc.experiments.scenario import Scenario
 
     opts.check_rotorpy_options(rotorpy)
@@ -68,6 +69,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
         flight = Scenario(plant=plant, kmax=kmax, duration=duration, dt=dt, rotorpy=opts.rotorpy_settings(rotorpy))
         settings = BenchSettings(horizons=horizons, controllers=controllers, repeat=repeat, updates=updates,
                                  deadline_us=deadline_us, flight=flight)
+        check_bench(settings)  # the runs fit in memory (a MemoryLimitError names --duration or --updates)
     except ValueError as exc:
         # FieldError names the field ("BenchSettings.horizons[1]", "Scenario.plant"); other messages start with it.
         hint = opts.settings_error_hint(exc, _BENCH_OPTIONS, "BenchSettings")

@@ -48,6 +48,7 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     another run failed, 130 on Ctrl-C (nothing written).
     """
     from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
+    from quadmpc.experiments.footprint import check_compare
     from quadmpc.experiments.scenario import Scenario
 
     opts.check_rotorpy_options(rotorpy)
@@ -56,6 +57,7 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     try:
         flight = Scenario(plant=plant, duration=duration, rotorpy=opts.rotorpy_settings(rotorpy))
         settings = CompareSettings(quick=quick, wind_model=wind_model, experiments=only, flight=flight)
+        check_compare(settings)  # every run fits in memory (a MemoryLimitError names --duration)
     except ValueError as exc:
         # FieldError names the field ("CompareSettings.flight.duration", "Scenario.plant").
         hint = opts.settings_error_hint(exc, _COMPARE_OPTIONS, "CompareSettings")

@@ -36,6 +36,7 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     """
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.examples.report import run_example, write_example
+    from quadmpc.experiments.footprint import check_example
     from quadmpc.engine.io import atomic_write_text
     from quadmpc.experiments.track import summary_json
 
@@ -43,6 +44,7 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     json_file = out_file(json_path, "--json", stdout_ok=True)
     changes = {k: v for k, v in (("duration", duration), ("horizon", horizon)) if v is not None}
     try:
+        check_example(name, solvers or None, **changes)  # the runs fit in memory (names --duration)
         report = run_example(name, solvers=solvers or None, **changes)
     except CompilerError as exc:
         raise click.ClickException(one_line(exc)) from None

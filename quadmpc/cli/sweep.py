@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from typing import Any
 
@@ -58,6 +59,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     ipopt and smc fly without them, at the same --rate. With --plant rotorpy
     and --rotorpy-wind dryden, each run's gust is seeded from the run's seed.
     """
+    from quadmpc.experiments.footprint import check_sweep
     from quadmpc.experiments.scenario import Scenario
     from quadmpc.experiments.sweep import run_sweep
     from quadmpc.experiments.sweep_spec import SweepSpec
@@ -81,6 +83,8 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
                           estimator=estimator, estimator_bandwidth=estimator_bandwidth, preset=preset,
                           rotorpy=opts.rotorpy_settings(rotorpy))
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, flight=flight)
+        # The runs flying here at once fit in memory (a MemoryLimitError names --duration).
+        check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
     except ValueError as exc:
         raise click.BadParameter(opts.one_line(exc),
                                  param_hint=opts.settings_error_hint(exc, _SWEEP_OPTIONS, "SweepSpec")) from None

@@ -25,7 +25,7 @@ import re
 from dataclasses import dataclass
 from typing import Mapping, Optional
 
-from quadmpc.engine.validation import Int, OrNone, Real
+from quadmpc.engine.validation import FieldError, Int, OrNone, Real
 
 __all__ = [
     "DEFAULT_MEMORY_SHARE",
@@ -58,18 +58,22 @@ _SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]*)\s*$
 _SHARE = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*%\s*$")
 
 
-class MemoryLimitError(ValueError):
+class MemoryLimitError(FieldError):
     """A run whose estimated memory exceeds the limit; the message gives both and what sets the size.
 
-    Attributes
+    Parameters
     ----------
+    field : str
+        The setting that sets the size most directly (``"duration"``), as a
+        :class:`~quadmpc.engine.validation.FieldError` names it.
+    message : str
     needed : int
         Estimated bytes.
     limit : MemoryLimit
     """
 
-    def __init__(self, message: str, needed: int, limit: "MemoryLimit") -> None:
-        super().__init__(message)
+    def __init__(self, field: str, message: str, needed: int, limit: "MemoryLimit") -> None:
+        super().__init__(field, message)
         self.needed = needed
         self.limit = limit
 
@@ -216,7 +220,8 @@ def run_bytes(updates: int, per_update: float, *, inner_steps: int = 0, per_inne
     return int(math.ceil(fixed + updates * (per_update + inner_steps * per_inner_step)))
 
 
-def check_memory(needed: int, what: str, options: str, limit: Optional[MemoryLimit] = None) -> None:
+def check_memory(needed: int, what: str, options: str, limit: Optional[MemoryLimit] = None, *,
+                 field: str = "duration") -> None:
     """Refuse a run of ``needed`` bytes over the limit, before any work.
 
     Parameters
@@ -229,6 +234,8 @@ def check_memory(needed: int, what: str, options: str, limit: Optional[MemoryLim
         What sets the size, for the message's advice (``"--duration or --rate"``).
     limit : MemoryLimit, optional
         Default :func:`memory_limit`.
+    field : str
+        The setting the error names (:attr:`~quadmpc.engine.validation.FieldError.field`), default ``"duration"``.
 
     Raises
     ------
@@ -241,5 +248,5 @@ def check_memory(needed: int, what: str, options: str, limit: Optional[MemoryLim
     if limit.bytes is None or needed <= limit.bytes:
         return
     raise MemoryLimitError(
-        f"{what} needs ~{format_bytes(needed)} of memory, the limit is {format_bytes(limit.bytes)} "
+        field, f"{what} needs ~{format_bytes(needed)} of memory, the limit is {format_bytes(limit.bytes)} "
         f"({limit.source}); lower {options}", needed, limit)

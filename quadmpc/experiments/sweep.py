@@ -38,15 +38,14 @@ from typing import Any, Callable, Optional, Union
 from urllib.parse import urlsplit
 
 from quadmpc.engine.io import atomic_write_text, strict_json
-from quadmpc.engine.memory import check_memory, updates_of
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
-from quadmpc.experiments.footprint import sweep_bytes
+from quadmpc.experiments.footprint import check_sweep
 from quadmpc.experiments.sweep_report import SweepResult, aggregate
 from quadmpc.experiments.sweep_spec import RunSpec, SweepSpec, expand
 from quadmpc.quadrotor.params import VehicleParams
 
-__all__ = ["RECORD_KEYS", "SCHEDULER_TIMEOUT", "SchedulerUnreachable", "check_sweep_memory", "connect_scheduler",
+__all__ = ["RECORD_KEYS", "SCHEDULER_TIMEOUT", "SchedulerUnreachable", "connect_scheduler",
            "prebuild", "run_one", "run_sweep"]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -195,31 +194,6 @@ def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
         raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
 
 
-def check_sweep_memory(spec: SweepSpec, workers: Optional[int]) -> None:
-    """Refuse a sweep whose runs flying at once on this machine would not fit in memory.
-
-    Parameters
-    ----------
-    spec : SweepSpec
-    workers : int or None
-        Runs flying at once here (1: serial); None: none (an external scheduler's workers).
-
-    Raises
-    ------
-    quadmpc.engine.memory.MemoryLimitError
-        With the estimate, the limit and what to lower.
-    """
-    if workers is None:
-        return
-    duration = spec.flight.duration
-    if duration is None:
-        duration = fault_scenario(spec.scenario, seed=0).duration
-    updates = updates_of(duration, spec.flight.update_period)
-    at_once = f"{workers} runs at once" if workers > 1 else "one run at a time"
-    check_memory(sweep_bytes(spec, workers), f"sweep ({at_once} of {updates:,} updates)",
-                 "--duration" + (" or --workers" if workers > 1 else ""))
-
-
 # --------------------------------------------------------------------- the sweep
 def _load_existing(path: Path, run: RunSpec) -> Optional[dict]:
     """The record at ``path`` if it exists and is readable; ValueError if it is another run's."""
@@ -313,7 +287,7 @@ def run_sweep(
     timeout = OrNone(Real(lo=0.0, lo_open=True, unit="s")).check("timeout", timeout)
     t_start = time.perf_counter()
     # Before anything is created: the memory of the runs flying here, and the scheduler.
-    check_sweep_memory(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
+    check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
     client = connect_scheduler(scheduler) if scheduler is not None and not serial else None
     try:
         return _sweep(spec, Path(out_dir), client, workers, progress, serial, build_dir, timeout, write, t_start)

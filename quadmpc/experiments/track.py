@@ -139,7 +139,7 @@ def _preflight_times(settings: TrackSettings) -> Any:
 
 
 def check_track_memory(settings: TrackSettings) -> None:
-    """Refuse a ``track`` whose flights would not fit in memory (:mod:`quadmpc.experiments.footprint`).
+    """Refuse a ``track`` whose flights would not fit in memory (:func:`quadmpc.experiments.footprint.check_track`).
 
     Raises
     ------
@@ -147,15 +147,11 @@ def check_track_memory(settings: TrackSettings) -> None:
         Key ``duration``: the estimate, the limit and what to lower (or a malformed
         ``QUADMPC_MEMORY_LIMIT``).
     """
-    from quadmpc.engine.memory import check_memory, updates_of
     from quadmpc.experiments.config import SettingError
-    from quadmpc.experiments.footprint import track_bytes
+    from quadmpc.experiments.footprint import check_track
 
-    updates = updates_of(settings.flight.duration, settings.flight.update_period)
-    flights = len(settings.controllers)
-    what = f"track ({flights} flight{'s' if flights > 1 else ''} of {updates:,} updates)"
     try:
-        check_memory(track_bytes(settings), what, "--duration or --rate")
+        check_track(settings)
     except ValueError as exc:
         raise SettingError("duration", str(exc)) from None
 
