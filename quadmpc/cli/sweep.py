@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from typing import Any
 
@@ -72,6 +73,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     # The numerical library (CasADi, scipy, Dask) loads only now, after the checks that need none of it.
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.experiments.scenario import Scenario
+    from quadmpc.experiments.footprint import check_sweep
     from quadmpc.experiments.sweep import run_sweep
     from quadmpc.experiments.sweep_spec import SweepSpec
     from quadmpc.experiments.track import summary_json
@@ -82,6 +84,8 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
                           estimator=estimator, estimator_bandwidth=estimator_bandwidth, preset=preset,
                           rotorpy=opts.rotorpy_settings(rotorpy))
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, flight=flight)
+        # The runs flying here at once fit in memory (a MemoryLimitError names --duration).
+        check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
     except ValueError as exc:
         raise click.BadParameter(opts.one_line(exc),
                                  param_hint=opts.settings_error_hint(exc, _SWEEP_OPTIONS, "SweepSpec")) from None
