@@ -21,6 +21,19 @@ __all__ = ["SPLINE_BOUNDARIES", "CsvReference"]
 SPLINE_BOUNDARIES = ("clamped", "natural")
 
 
+def _check_file_times(name: str, times: np.ndarray, where: list[str]) -> None:
+    """The rules of :class:`CsvReference` on the times of a file, naming its rows (``where``) in the message."""
+    for k in range(1, times.shape[0]):
+        if not times[k] - times[k - 1] >= MIN_KNOT_SPACING:
+            raise ValueError(
+                f"{name}: {where[k]}: t = {float(times[k]):g} follows t = {float(times[k - 1]):g} of "
+                f"{where[k - 1]}; times must be strictly increasing by at least {MIN_KNOT_SPACING} s"
+            )
+    for k in range(times.shape[0]):
+        if abs(times[k]) > MAX_MAGNITUDE:
+            raise ValueError(f"{name}: {where[k]}: t = {float(times[k]):g} s is outside [-1e6, 1e6] s")
+
+
 @dataclass(frozen=True)
 class CsvReference(Reference):
     """Timed waypoints interpolated by a C² cubic spline.
@@ -125,14 +138,20 @@ class CsvReference(Reference):
         try:
             # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column's name.
             with open(name, newline="", encoding="utf-8-sig") as handle:
+                # (file line number, text): messages name the line an editor shows.
                 lines = [
-                    line for line in handle if line.strip() and not line.lstrip().startswith("#")
+                    (number, line) for number, line in enumerate(handle, start=1)
+                    if line.strip() and not line.lstrip().startswith("#")
                 ]
         except OSError as exc:
             raise ValueError(f"{name}: cannot read reference CSV ({exc.strerror or exc})") from None
+        except UnicodeDecodeError as exc:
+            raise ValueError(
+                f"{name}: not a text CSV file (byte {exc.start} is not UTF-8); expected a header with t,x,y,z"
+            ) from None
         if not lines:
             raise ValueError(f"{name}: empty reference CSV, expected a header with t,x,y,z")
-        reader = csv.reader(lines)
+        reader = csv.reader(line for _, line in lines)
         header = [column.strip().lower() for column in next(reader)]
         missing = [column for column in ("t", "x", "y", "z") if column not in header]
         if missing:
@@ -143,22 +162,24 @@ class CsvReference(Reference):
         wanted = ["t", "x", "y", "z"] + (["yaw"] if "yaw" in header else [])
         index = {column: header.index(column) for column in wanted}
         rows: list[list[float]] = []
-        for line_number, row in enumerate(reader, start=2):
+        where: list[str] = []  # "data row 2 (line 3)" of each row
+        for (line_number, _), row in zip(lines[1:], reader):
+            at = f"data row {len(rows) + 1} (line {line_number})"
             values = []
             for column in wanted:
                 try:
                     values.append(float(row[index[column]]))
                 except (IndexError, ValueError):
                     cell = row[index[column]] if index[column] < len(row) else "<missing>"
-                    raise ValueError(
-                        f"{name}: data row {line_number - 1}: column {column} is not a number: {cell!r}"
-                    ) from None
+                    raise ValueError(f"{name}: {at}: column {column} is not a number: {cell!r}") from None
             if not all(math.isfinite(v) for v in values):
-                raise ValueError(f"{name}: data row {line_number - 1}: NaN or infinite value")
+                raise ValueError(f"{name}: {at}: NaN or infinite value")
             rows.append(values)
+            where.append(at)
         if len(rows) < 2:
             raise ValueError(f"{name}: need at least 2 waypoint rows, got {len(rows)}")
         data = np.asarray(rows)
+        _check_file_times(name, data[:, 0], where)
         try:
             return cls(
                 times=tuple(data[:, 0].tolist()),
