@@ -262,7 +262,7 @@ def test_config_track_table_and_out_key(runner, tmp_path):
         ("kmax = 2.5\n", "'kmax'"),
         ('plant = "submarine"\n', "'plant'"),
         ('adaptive = "yes"\n', "'adaptive'"),
-        ("N = 5\nkmax = 40\n", "--kmax"),
+        ("N = 5\nkmax = 40\n", "'kmax' in config"),
         ("[track]\nN = 5\n[other]\nx = 1\n", "other"),
         ('[trajectory_params]\nradius = "big"\n', "trajectory_params"),
     ],

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import click
+from click.core import ParameterSource
 
 from quadmpc.cli import options as opts
+from quadmpc.cli.messages import command_options, error_field, kmax_default_error, settings_error
 from quadmpc.engine.codegen import CompilerError
 
 __all__ = ["bench"]
-
-# BenchSettings and Scenario field -> option.
-_BENCH_OPTIONS: Mapping[str, str] = MappingProxyType({"horizons": "--N", "horizon": "--N", "N": "--N"})
 
 
 def _fmt(value: float | None) -> str:
@@ -22,7 +20,8 @@ def _fmt(value: float | None) -> str:
 
 @click.command(cls=opts.MultiValueCommand)
 @opts.horizon_option("Horizons to time.", multiple=True, default=(5, 10, 15))
-@opts.kmax_option("GMRES iterations per update of the C/GMRES controllers, at most 3N.")
+@opts.kmax_option("GMRES iterations per update of the C/GMRES controllers, at most 3N for the smallest --N "
+                  "(with --N 1: pass --kmax 3 or less).")
 @opts.controllers_option(("improved", "improved-python", "mcgmres", "ipopt"), "Controllers to time (ratios need ipopt).")
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0, show_default=True,
               help="Flight time of one run, s.")
@@ -70,8 +69,10 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
                                  deadline_us=deadline_us, flight=flight)
     except ValueError as exc:
         # FieldError names the field ("BenchSettings.horizons[1]", "Scenario.plant"); other messages start with it.
-        hint = opts.settings_error_hint(exc, _BENCH_OPTIONS, "BenchSettings")
-        raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
+        if error_field(exc) == "kmax" and ctx.get_parameter_source("kmax") == ParameterSource.DEFAULT:
+            # One k_max for every N (the paper's table): the default cannot shrink for the smallest N alone.
+            raise kmax_default_error(kmax, min(horizons)) from None
+        raise settings_error(exc, command_options(ctx)) from None
     to_stdout = json_file == opts.STDOUT
 
     def on_row(row: dict) -> None:

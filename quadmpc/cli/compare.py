@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import click
 
 from quadmpc.cli import options as opts
+from quadmpc.cli.messages import command_options, settings_error
 from quadmpc.engine.codegen import CompilerError
 from quadmpc.experiments.compare import EXPERIMENT_KEYS
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES
 
 __all__ = ["compare"]
-
-# CompareSettings and Scenario field -> option (the others are spelled --<field>).
-_COMPARE_OPTIONS: Mapping[str, str] = MappingProxyType({"experiments": "--only"})
 
 
 @click.command(cls=opts.MultiValueCommand)
@@ -58,8 +55,7 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
         settings = CompareSettings(quick=quick, wind_model=wind_model, experiments=only, flight=flight)
     except ValueError as exc:
         # FieldError names the field ("CompareSettings.flight.duration", "Scenario.plant").
-        hint = opts.settings_error_hint(exc, _COMPARE_OPTIONS, "CompareSettings")
-        raise click.BadParameter(opts.one_line(exc), param_hint=hint) from None
+        raise settings_error(exc, command_options(ctx)) from None
     to_stdout = json_file == opts.STDOUT
 
     bar = opts.ProgressBar(opts.default_progress(progress))

@@ -79,25 +79,33 @@ def merge_config(ctx: click.Context, options: dict[str, Any], config_path: str |
     -------
     extras : dict
         Keys without an option (``trajectory_params``).
-    explicit : set of str
-        Parameter names set by the file (for conflicts between explicit options).
+    from_file : set of str
+        Parameter names set by the file (for conflicts between explicit options, and for
+        naming the key and the file in an error of its value).
 
     Raises
     ------
     click.BadParameter
-        Naming ``--config`` or the key in the file.
+        Naming ``--config`` (the file itself) or the key in the file (``'kmax' in config c.toml``).
     """
     from quadmpc.experiments.config import SettingError
     from quadmpc.experiments.config_file import load_config
 
     extras: dict[str, Any] = {}
-    explicit: set = set()
+    from_file: set = set()
     if config_path is None:
-        return extras, explicit
+        return extras, from_file
+    from quadmpc.cli.messages import config_words
+
     try:
         data = load_config(config_path)
     except SettingError as exc:
-        raise click.BadParameter(str(exc), param_hint="'--config'") from None
+        if exc.key == "config":  # the file itself: unreadable, not TOML, an unknown key
+            raise click.BadParameter(str(exc), param_hint="'--config'") from None
+        # A value of the file: named by its key and the file, as the checks of _from_config do.
+        text = str(exc).removeprefix(f"config {config_path}: ")
+        raise click.BadParameter(config_words(text, exc.written),
+                                 param_hint=f"'{exc.written}' in config {config_path}") from None
     params = {p.name: p for p in ctx.command.params}
     folder = Path(config_path).parent
     for key, value in data.items():
@@ -114,5 +122,5 @@ def merge_config(ctx: click.Context, options: dict[str, Any], config_path: str |
             path = Path(value).expanduser()
             value = str(path if path.is_absolute() else folder / path)
         options[name] = _from_config(ctx, params[name], key, value, config_path)
-        explicit.add(name)
-    return extras, explicit
+        from_file.add(name)
+    return extras, from_file

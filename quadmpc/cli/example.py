@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from quadmpc.cli.messages import settings_error
 from quadmpc.cli.options import STDOUT, MultiValueCommand, MultiValueOption, one_line, out_dir, out_file
 
 __all__ = ["example"]
@@ -20,7 +21,8 @@ _NAMES = ("cartpole", "quadrotor", "unicycle")  # quadmpc.examples.EXAMPLE_NAMES
 @click.option("--duration", type=click.FloatRange(min=0, max=1e4, min_open=True), default=None,
               help="Run length, s [default: the example's].")
 @click.option("--N", "horizon", type=click.IntRange(1, 500), default=None,
-              help="Horizon N [default: the example's].")
+              help="Horizon N [default: the example's]; with a C/GMRES solver N·nu (nu inputs) must be at least "
+                   "the example's GMRES iterations per update k_max (a shorter N is refused, naming the least).")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Output folder for NAME.png and NAME.json [default: a new results/example-NAME-YYYYmmdd-HHMMSS].")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
@@ -41,13 +43,11 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
 
     out_path = out_dir(out, f"example-{name}")
     json_file = out_file(json_path, "--json", stdout_ok=True)
-    changes = {k: v for k, v in (("duration", duration), ("horizon", horizon)) if v is not None}
+    settings = _settings(name, duration, horizon, solvers)
     try:
-        report = run_example(name, solvers=solvers or None, **changes)
+        report = run_example(name, solvers=solvers or None, settings=settings)
     except CompilerError as exc:
         raise click.ClickException(one_line(exc)) from None
-    except ValueError as exc:
-        raise click.BadParameter(one_line(exc), param_hint="'--duration' / '--N'") from None
     paths = write_example(report, out_path)
     to_stdout = json_file == STDOUT
     for solver, r in report.results.items():
@@ -66,3 +66,38 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
             if not r.ok:
                 click.echo(f"{name} {solver}: {r.status.value}: {r.message}", err=True)
         raise SystemExit(1)
+
+
+def _settings(name: str, duration: float | None, horizon: int | None, solvers: tuple) -> object:
+    """The example's settings with ``--duration`` and ``--N``, checked before anything is built.
+
+    Raises
+    ------
+    click.BadParameter
+        Naming ``--duration`` or ``--N``: a value the example's settings refuse, or
+        an N too short for the engine's k_max GMRES iterations (at most N·nu).
+    """
+    import math
+
+    from quadmpc.examples import load
+
+    module = load(name)
+    settings = module.default_settings()
+    for field, option, value in (("duration", "--duration", duration), ("horizon", "--N", horizon)):
+        if value is None:
+            continue
+        try:
+            settings = settings.replace(**{field: value})
+        except ValueError as exc:
+            raise settings_error(exc, {field: option}, field=field) from None
+    engine = set(solvers or ("cgmres",)) & {"cgmres", "cgmres-python"}
+    if engine and hasattr(module, "engine_settings"):
+        kmax, nu = module.engine_settings(settings).kmax, module.description(settings).nu
+        if kmax > settings.horizon * nu:
+            # GMRES on the N·nu unknowns takes at most N·nu iterations; the example's k_max is fixed.
+            need = math.ceil(kmax / nu)
+            raise click.BadParameter(
+                f"--N {settings.horizon} is too short for example {name}'s C/GMRES solver: its k_max = {kmax} "
+                f"GMRES iterations per update need N·nu >= {kmax} (nu = {nu} input{'s' if nu > 1 else ''}); "
+                f"pass --N {need} or more (or --solver ipopt)", param_hint="'--N'")
+    return settings

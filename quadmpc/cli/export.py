@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from quadmpc.cli.options import MAX_HORIZON, STDOUT, one_line, out_file
+from quadmpc.cli.messages import command_options, settings_error
+from quadmpc.cli.options import MAX_HORIZON, STDOUT, default_kmax, one_line, out_file
 
 __all__ = ["export"]
 
@@ -15,7 +16,8 @@ _EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.quadrotor.export.EXPO
 @click.option("--controller", type=click.Choice(_EXPORTABLE), default="improved", show_default=True,
               help="Configuration of the registry to export.")
 @click.option("--N", "horizon", type=click.IntRange(1, MAX_HORIZON), default=10, show_default=True, help="Horizon N.")
-@click.option("--kmax", type=click.IntRange(1, 300), default=5, show_default=True, help="GMRES iterations per update.")
+@click.option("--kmax", type=click.IntRange(1, 300), default=None,
+              help="GMRES iterations per update, at most 3N [default: min(5, 3N), so that a small N just works].")
 @click.option("--float32", "float32", is_flag=True, default=False,
               help="Single precision (qmpc_real is float; products by exact forward-mode AD).")
 @click.option("--prefix", default="qmpc", show_default=True, help="Prefix of the C names and files.")
@@ -24,7 +26,7 @@ _EXPORTABLE = ("improved", "cgmres", "mcgmres")  # quadmpc.quadrotor.export.EXPO
               help="Folder to write: must not exist, be empty, or (with --force) hold a previous export.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
               help="Write the manifest (sizes, configuration, file digests) as JSON ('-': stdout).")
-def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str, force: bool, out: str,
+def export(controller: str, horizon: int, kmax: int | None, float32: bool, prefix: str, force: bool, out: str,
            json_path: str | None) -> None:
     """Write the controller as one .c, one .h, an example main.c and a README.md.
 
@@ -40,14 +42,17 @@ def export(controller: str, horizon: int, kmax: int, float32: bool, prefix: str,
     from quadmpc.engine.io import atomic_write_text
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
+    options = command_options(click.get_current_context())
     try:
-        config = ControllerConfig(name=controller, horizon=horizon, kmax=kmax)
+        config = ControllerConfig(name=controller, horizon=horizon, kmax=default_kmax(horizon) if kmax is None else kmax)
         settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
+    except ValueError as exc:
+        # "CgmresSettings.engine.kmax ...", "ExportSettings.prefix ...": the option of the field.
+        raise settings_error(exc, options) from None
+    try:
         check_target_folder(out, overwrite=force)
     except ExportError as exc:
-        raise click.BadParameter(one_line(exc), param_hint="'--out' / '--prefix'") from None
-    except ValueError as exc:
-        raise click.BadParameter(one_line(exc), param_hint="'--N' / '--kmax'") from None
+        raise click.BadParameter(one_line(exc), param_hint="'--out'") from None
     try:
         result = export_controller(config, out, settings)
     except ExportError as exc:

@@ -21,7 +21,7 @@ import logging
 import re
 import sys
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Sequence
 
 import click
 
@@ -31,7 +31,9 @@ __all__ = [
     "MultiValueCommand",
     "MultiValueOption",
     "ProgressBar",
+    "DEFAULT_KMAX",
     "configure_logging",
+    "default_kmax",
     "default_progress",
     "one_line",
     "out_dir",
@@ -46,9 +48,7 @@ __all__ = [
     "plant_option",
     "progress_option",
     "rotorpy_options",
-    "rotorpy_param_hint",
     "rotorpy_settings",
-    "settings_error_hint",
     "timestamped",
 ]
 
@@ -353,12 +353,6 @@ def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
             for key, value in options.items() if key.startswith("rotorpy_")}
 
 
-def rotorpy_param_hint(message: str) -> str | None:
-    """The option named by a settings error on a rotorpy field (``"Scenario.rotorpy_wind ..."``), else None."""
-    match = re.search(r"\.(rotorpy_[a-z_]+)", message)
-    return None if match is None else "'--" + match.group(1).replace("_", "-") + "'"
-
-
 # ---------------------------------------------------- update rate and estimator options
 def preset_option(command: Any) -> Any:
     """Decorator adding ``--preset`` (track and sweep): a named configuration of :mod:`quadmpc.quadrotor.presets`."""
@@ -423,9 +417,28 @@ def horizon_option(help: str, *, multiple: bool = False, default: Any = 10) -> A
                         help=help)
 
 
-def kmax_option(help: str) -> Any:
-    """``--kmax``: GMRES iterations per update (track, bench, sweep)."""
-    return click.option("--kmax", type=click.IntRange(min=1), default=5, show_default=True, help=help)
+#: The GMRES iterations per update when ``--kmax`` is not given (the paper's d_max = 5); track and sweep
+#: take at most 3N of them (:func:`default_kmax`), so that a small horizon just works.
+DEFAULT_KMAX = 5
+
+
+def default_kmax(horizon: int) -> int:
+    """``--kmax`` when not given: ``min(5, 3N)`` (GMRES on 3N unknowns takes at most 3N iterations)."""
+    return min(DEFAULT_KMAX, 3 * int(horizon))
+
+
+def kmax_option(help: str, *, per_horizon: bool = False) -> Any:
+    """``--kmax``: GMRES iterations per update (track, bench, sweep).
+
+    With ``per_horizon`` (track, sweep: one N) the option's default is None,
+    resolved to :func:`default_kmax` of the command's N; else (bench, several
+    N) it is :data:`DEFAULT_KMAX`.
+    """
+    if per_horizon:
+        return click.option("--kmax", type=click.IntRange(min=1), default=None,
+                            help=f"{help.rstrip('.')} [default: min({DEFAULT_KMAX}, 3N), so that a small N "
+                                 "just works].")
+    return click.option("--kmax", type=click.IntRange(min=1), default=DEFAULT_KMAX, show_default=True, help=help)
 
 
 def controllers_option(default: Sequence[str], help: str) -> Any:
@@ -455,20 +468,3 @@ def progress_option(what: str) -> Any:
     """``--progress/--no-progress`` (default: whether stderr is a terminal, :func:`default_progress`)."""
     return click.option("--progress/--no-progress", default=None,
                         help=f"{what} [default: on when stderr is a terminal].")
-
-
-def settings_error_hint(exc: BaseException, options: Mapping[str, str], owner: str) -> str:
-    """The option (``"'--N'"``) named by a settings error of ``owner`` (``"SweepSpec"``).
-
-    The field is the error's ``field`` (a :class:`~quadmpc.engine.validation.FieldError`)
-    or the message's first word (``SweepSpec.flight.kmax must ...``); its last
-    component is mapped through ``options`` (field -> option), else spelled
-    ``--<field>``. A rotorpy field names its own option.
-    """
-    text = str(exc)
-    rotorpy = rotorpy_param_hint(text)
-    if rotorpy is not None:
-        return rotorpy
-    field = getattr(exc, "field", None) or text.split(" ", 1)[0].rstrip(":")
-    field = field.split("[", 1)[0].removeprefix(f"{owner}.").removeprefix("flight.").removeprefix("Scenario.")
-    return "'" + options.get(field, "--" + field.replace("_", "-")) + "'"

@@ -8,13 +8,11 @@ from typing import Any
 import click
 
 from quadmpc.cli import options as opts
+from quadmpc.cli.messages import command_options, settings_error
 from quadmpc.engine.codegen import CompilerError
 from quadmpc.experiments.faults import FAULT_NAMES, RANDOM_FAULT_NAMES
 
 __all__ = ["sweep"]
-
-# SweepSpec / Scenario field -> option.
-_SWEEP_OPTIONS = {"horizon": "--N"}
 
 
 @click.command(cls=opts.MultiValueCommand)
@@ -27,7 +25,7 @@ _SWEEP_OPTIONS = {"horizon": "--N"}
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=None,
               help="Simulated seconds per run [default: the scenario's own, 30 s].")
 @opts.horizon_option("Prediction horizon of the NMPC controllers.")
-@opts.kmax_option("GMRES iterations per update (d_max).")
+@opts.kmax_option("GMRES iterations per update (d_max), at most 3N.", per_horizon=True)
 @opts.plant_option()
 @opts.estimator_options
 @opts.preset_option
@@ -46,7 +44,7 @@ _SWEEP_OPTIONS = {"horizon": "--N"}
 @opts.progress_option("Progress bar")
 @click.pass_context
 def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, duration: float | None, horizon: int,
-          kmax: int, plant: str, rate: float | None, discretization: str, offset_free: bool, estimator: bool,
+          kmax: int | None, plant: str, rate: float | None, discretization: str, offset_free: bool, estimator: bool,
           estimator_bandwidth: float, first_interval: str, preset: str | None, seed: int, workers: int | None, scheduler: str | None,
           serial: bool, out: str | None, json_path: str | None, progress: bool | None, **rotorpy: Any) -> None:
     """Monte-Carlo campaign: many seeded closed-loop runs of a fault scenario, on Dask.
@@ -76,14 +74,14 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     out_path = opts.out_dir(out, "sweep")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     try:
+        kmax = opts.default_kmax(horizon) if kmax is None else kmax
         flight = Scenario(plant=plant, horizon=horizon, kmax=kmax, duration=duration, rate=rate,
                           discretization=discretization, first_interval=first_interval, offset_free=offset_free,
                           estimator=estimator, estimator_bandwidth=estimator_bandwidth, preset=preset,
                           rotorpy=opts.rotorpy_settings(rotorpy))
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, flight=flight)
     except ValueError as exc:
-        raise click.BadParameter(opts.one_line(exc),
-                                 param_hint=opts.settings_error_hint(exc, _SWEEP_OPTIONS, "SweepSpec")) from None
+        raise settings_error(exc, command_options(ctx)) from None
     if runs > 1 and scenario not in RANDOM_FAULT_NAMES:
         click.echo(f"Warning: scenario {scenario} is deterministic: its {runs} runs per controller are identical "
                    f"(randomised scenarios: {', '.join(RANDOM_FAULT_NAMES)})", err=True)

@@ -13,24 +13,14 @@ import click
 from click.core import ParameterSource
 
 from quadmpc.cli import options as opts
-from quadmpc.cli.configfile import merge_config
+from quadmpc.cli.configfile import TRACK_PARAMS, merge_config
+from quadmpc.cli.messages import track_error
 from quadmpc.engine.codegen import CompilerError
 from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, SettingError, TrackSettings
 from quadmpc.quadrotor.disturbances import DISTURBANCE_MODES, GUST_PRESET_NAMES
 from quadmpc.quadrotor.references import REFERENCE_NAMES
 
 __all__ = ["track"]
-
-# Setting (TrackSettings field or SettingError key) -> the option named in error messages.
-_SETTING_OPTIONS = {
-    "horizon": "--N", "trajectory_params": "trajectory_params (config)", "controller": "--controller",
-    "config": "--config",
-}
-
-
-def _option_of(key: str) -> str:
-    return _SETTING_OPTIONS.get(key, "--" + key.replace("_", "-"))
-
 
 @click.command(cls=opts.MultiValueCommand)
 @click.option("--trajectory", type=click.Choice(REFERENCE_NAMES), default="lissajous", show_default=True,
@@ -42,7 +32,7 @@ def _option_of(key: str) -> str:
 @opts.plant_option(help="Rigid body under the attitude PID, the point mass, or rotorpy's multirotor "
                         "(needs pip install 'quadmpc[rotorpy]').")
 @opts.horizon_option("Prediction horizon N (shooting intervals).")
-@opts.kmax_option("GMRES iterations per update (the paper's d_max), at most 3N.")
+@opts.kmax_option("GMRES iterations per update (the paper's d_max), at most 3N.", per_horizon=True)
 @click.option("--duration", type=click.FloatRange(min=0, max=1e6, min_open=True), default=30.0,
               show_default=True, help="Flight time, s.")
 @click.option("--dt", type=click.FloatRange(min=0, max=10, min_open=True), default=0.1, show_default=True,
@@ -92,9 +82,10 @@ def track(ctx: click.Context, **options: Any) -> None:
     """
     from quadmpc.experiments.track import preflight, run_label, run_track, track_summary, track_table, write_track
 
-    extras, explicit = merge_config(ctx, options, options.pop("config_path"))
-    explicit |= {name for name in ("trajectory", "reference_csv")
-                 if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+    config_path = options.pop("config_path")
+    extras, from_file = merge_config(ctx, options, config_path)
+    explicit = from_file | {name for name in ("trajectory", "reference_csv")
+                            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
     if options["reference_csv"] is not None and "trajectory" in explicit:
         raise click.UsageError("--trajectory and --reference-csv are mutually exclusive")
     if len(options["x0"]) != 3:
@@ -102,6 +93,9 @@ def track(ctx: click.Context, **options: Any) -> None:
     opts.check_rotorpy_options(options)
     out = opts.out_dir(options["out"], "track")
     json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
+    if options["kmax"] is None:
+        options["kmax"] = opts.default_kmax(options["horizon"])
+    settings = reference = None
     try:
         settings = TrackSettings.from_keys(
             trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
@@ -119,7 +113,8 @@ def track(ctx: click.Context, **options: Any) -> None:
         reference = settings.validate()
         preflight(settings, reference)
     except SettingError as exc:
-        raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
+        raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, config=config_path,
+                          from_file=frozenset(from_file)) from None
 
     to_stdout = json_path == opts.STDOUT
     bar = opts.ProgressBar(opts.default_progress(options["progress"]))
@@ -136,7 +131,7 @@ def track(ctx: click.Context, **options: Any) -> None:
     except CompilerError as exc:
         raise click.ClickException(opts.one_line(exc)) from None
     except SettingError as exc:
-        raise click.BadParameter(str(exc), param_hint=f"'{_option_of(exc.key)}'") from None
+        raise track_error(ctx, exc, TRACK_PARAMS, config=config_path, from_file=frozenset(from_file)) from None
     if run.interrupted is not None:
         # Ctrl-C during a flight: the run is partial, so nothing is written.
         click.echo(f"{run.interrupted}: interrupted; nothing written", err=True)

@@ -88,11 +88,15 @@ class SettingError(FieldError):
         Setting at fault, e.g. ``"kmax"``.
     message : str
         One-line explanation including the valid range.
+    written : str, optional
+        The key as a configuration file spells it (``"n"``, ``"mass-scale"``), for an
+        error of that file's value; default ``key``.
     """
 
-    def __init__(self, key: str, message: str) -> None:
+    def __init__(self, key: str, message: str, *, written: str | None = None) -> None:
         super().__init__(key, message)
         self.key = key
+        self.written = key if written is None else written
 
 
 #: Valid values of every setting (TrackSettings fields, its scenario's and configuration-file

@@ -102,6 +102,6 @@ def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: st
             try:
                 TRACK_SPECS[key].check(repr(raw_key), value)
             except FieldError as exc:
-                raise SettingError(key, f"config {where}: {exc}") from None
+                raise SettingError(key, f"config {where}: {exc}", written=raw_key) from None
         out[key] = value
     return out
