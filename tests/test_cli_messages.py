@@ -19,8 +19,8 @@ from quadmpc.cli.messages import FIELD_OPTIONS, config_words, option_words
 
 FAST = ["--plant", "pointmass", "--no-progress"]
 # What a message in the user's words never holds: a settings class or spec (BenchSettings.horizons,
-# SweepSpec.flight.kmax, Scenario.rate) or None offered as a value.
-_INTERNAL = re.compile(r"[A-Z][A-Za-z]*(Settings|Spec)\b|\bScenario\.|None or|at None")
+# SweepSpec.flight.kmax, Scenario.rate, RigidBodyPlant.inner_dt) or None offered as a value.
+_INTERNAL = re.compile(r"[A-Z][A-Za-z]*(Settings|Spec|Plant)\b|\bScenario\.|None or|at None")
 
 
 @pytest.fixture
@@ -132,6 +132,9 @@ def test_example_with_a_short_horizon_names_n_before_any_build(runner, sandbox):
         ('preset = "offset-free"\nrate = 100\n', "'rate' in config c.toml", "sets it itself (leave it out)"),
         ("mass_scale = 50\n", "'mass_scale' in config c.toml", "choose a smaller mass_scale"),
         ('[trajectory_params]\nradius = 2\n', "'trajectory_params' in config c.toml", "unknown parameter"),
+        ('x0 = [1, "a", 0]\n', "'x0' in config c.toml", "value 2 must be a finite number"),
+        ("dt = 0.0013\n", "'dt' in config c.toml", "must be a whole number of the plant's inner steps of 0.001 s"),
+        ("mass-scale = 0\n", "'mass-scale' in config c.toml", "must be a finite number in (0, 100], got 0"),
     ],
 )
 def test_a_bad_value_of_a_config_file_names_its_key_and_the_file(runner, sandbox, text, hint, fragment):
@@ -161,6 +164,12 @@ def test_the_command_line_value_is_named_by_its_option_despite_a_config(runner, 
         (["track", *FAST, "--rotorpy-wind", "dryden"], "'--rotorpy-wind': applies to --plant rotorpy only"),
         (["track", *FAST, "--x0", "nan", "0", "0"], "'--x0': --x0 (value 1) must be a finite number"),
         (["track", "--no-progress", "--mass-scale", "50"], "'--mass-scale': at --mass-scale 50, the lissajous"),
+        (["track", *FAST, "--preset", "offset-free", "--estimator"], "'--estimator': the preset 'offset-free' "
+                                                                     "sets it itself (leave it out)"),
+        (["track", *FAST, "--dt", "0.0013"], "'--dt': must be a whole number of the plant's inner steps of 0.001 s, "
+                                             "got 0.0013 s = 1.3 steps"),
+        (["bench", "--plant", "rigid", "--dt", "0.0013"], "'--dt': must be a whole number of the plant's inner"),
+        (["bench", "--dt", "0.0005"], "'--dt': must be at least the plant's inner step 0.001 s, got 0.0005 s"),
         (["bench", "--N", "5", "5"], "'--N': must be a sequence of 1 or more distinct items"),
         (["bench", "--controllers", "smc", "smc"], "'--controllers': must be a sequence"),
         (["bench", "--rotorpy-wind", "dryden"], "'--rotorpy-wind': applies to --plant rotorpy only, not 'pointmass'"),

@@ -73,6 +73,10 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
             # One k_max for every N (the paper's table): the default cannot shrink for the smallest N alone.
             raise kmax_default_error(kmax, min(horizons)) from None
         raise settings_error(exc, command_options(ctx)) from None
+    try:
+        flight.make_plant()  # its inner step must divide --dt (the plant's settings only: nothing is built)
+    except ValueError as exc:
+        raise settings_error(exc, command_options(ctx), field="dt") from None
     to_stdout = json_file == opts.STDOUT
 
     def on_row(row: dict) -> None:

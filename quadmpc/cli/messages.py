@@ -54,6 +54,19 @@ _SNAKE = re.compile(r"(?<![\w.'-])([a-z][a-z0-9]*(?:_[a-z0-9]+)+)\b(?!')")
 _ASSIGNED = re.compile(r"(--[A-Za-z][\w-]*) = '?([\w.-]+)'?")
 # "plant rotorpy" in prose ("applies to plant rotorpy only"): the --plant option and its value.
 _PLANT_VALUE = re.compile(r"(?<![\w-])plant (?:= )?'?(rigid|pointmass|rotorpy)\b'?")
+# The plant's inner step against the update period (quadmpc.quadrotor.plants.base.inner_steps), said of
+# the period the user set (--dt, or dt in a file) rather than of the plant's fields.
+_PHRASES: tuple[tuple[re.Pattern, Any], ...] = (
+    (re.compile(r"\b\w+Plant\.inner_dt \((?P<inner>\S+) s\) must divide outer_dt \((?P<outer>\S+) s\) into an "
+                r"integer number of steps, got outer_dt/inner_dt = (?P<ratio>\S+)"),
+     lambda m: (f"must be a whole number of the plant's inner steps of {float(m['inner']):g} s, got "
+                f"{float(m['outer']):g} s = {float(m['ratio']):.6g} steps")),
+    (re.compile(r"\b\w+Plant\.inner_dt must be in \(0, outer_dt\] = \(0, (?P<outer>\S+)\] s, got (?P<inner>\S+)"),
+     lambda m: f"must be at least the plant's inner step {float(m['inner']):g} s, got {float(m['outer']):g} s"),
+    (re.compile(r"\b\w+Plant\.inner_dt gives (?P<n>\d+) inner steps per outer period; at most (?P<max>\d+) "
+                r"are allowed"),
+     lambda m: f"gives {m['n']} inner steps of the plant per update; at most {m['max']} are allowed"),
+)
 # Verbs after which a message's subject is the option click names already ("Invalid value for '--kmax':").
 _SUBJECT_VERBS = ("must ", "applies ")
 
@@ -97,9 +110,12 @@ def _index_words(index: str | None) -> str:
 
 
 def _without_none(text: str) -> str:
-    """``None`` is an option left out, not a value to type."""
+    """``None`` is an option left out, not a value to type; a field kept at its default is an option left out."""
     text = text.replace("must be None or ", "must be ")
-    return re.sub(r"\(leave it at None\)", "(leave it out)", text)
+    text = re.sub(r"\(leave it at [^()]*\)", "(leave it out)", text)
+    for pattern, words in _PHRASES:
+        text = pattern.sub(words, text)
+    return text
 
 
 def _drop_subject(text: str, subject: str) -> str:
@@ -149,6 +165,9 @@ def config_words(text: str, key: str) -> str:
     text = _without_none(text)
     text = _QUALIFIED.sub(lambda m: m.group("field") + (f"[{m.group('index')}]" if m.group("index") else ""), text)
     text = re.sub(r"\bhorizon\b", "N", text) if key == "N" else text
+    # "'x0'[1] must be ..." (a list of the file): its value by position.
+    text = re.sub(rf"^(?:{re.escape(key)}|{re.escape(repr(key))})\[(\d+)\] ",
+                  lambda m: f"value {int(m.group(1)) + 1} ", text)
     return _drop_subject(_drop_subject(text, key), repr(key))
 
 
