@@ -14,6 +14,10 @@ command typed options (``--N``, ``--rate``, ``--offset-free``) or keys of a
   ``--offset-free``, ``plant = rotorpy`` -> ``--plant rotorpy``), and
   ``None`` (an option left out) not offered as a value.
 
+:func:`track_error` adds what only ``track`` knows: which options were typed,
+which values came from its ``--config`` file, and so which of them a
+pre-flight refusal (a far start, a force outside the input box) should blame.
+
 Nothing here imports the numerical library, so ``--help`` stays fast.
 """
 
@@ -109,8 +113,9 @@ def _index_words(index: str | None) -> str:
     return "" if index is None else f" (value {int(index) + 1})"
 
 
-def _without_none(text: str) -> str:
-    """``None`` is an option left out, not a value to type; a field kept at its default is an option left out."""
+def _plain_words(text: str) -> str:
+    """Internal phrasings in plain words: ``None`` and a default to keep are an option left out, not a
+    value to type; the plant's inner step is said of the update period (:data:`_PHRASES`)."""
     text = text.replace("must be None or ", "must be ")
     text = re.sub(r"\(leave it at [^()]*\)", "(leave it out)", text)
     for pattern, words in _PHRASES:
@@ -141,7 +146,7 @@ def option_words(text: str, options: Mapping[str, str], hint: str | None = None)
         The option the message is about (``"--kmax"``); a leading subject
         naming it is dropped (click names it already).
     """
-    text = _without_none(text)
+    text = _plain_words(text)
     text = _QUALIFIED.sub(lambda m: _option(m.group("owner"), m.group("field"), options)
                           + _index_words(m.group("index")), text)
     text = _SNAKE.sub(lambda m: options.get(m.group(1), m.group(1)), text)
@@ -162,7 +167,7 @@ def option_words(text: str, options: Mapping[str, str], hint: str | None = None)
 
 def config_words(text: str, key: str) -> str:
     """A settings message about configuration key ``key``: owner prefixes dropped, the keys kept."""
-    text = _without_none(text)
+    text = _plain_words(text)
     text = _QUALIFIED.sub(lambda m: m.group("field") + (f"[{m.group('index')}]" if m.group("index") else ""), text)
     text = re.sub(r"\bhorizon\b", "N", text) if key == "N" else text
     # "'x0'[1] must be ..." (a list of the file): its value by position.
