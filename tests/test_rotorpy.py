@@ -343,7 +343,7 @@ def test_cli_rejects_bad_rotorpy_options_before_any_work(tmp_path, track_cli, mo
     for args, needle in ((["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind"),
                          (["--plant", "rotorpy", "--rotorpy-vehicle", "blimp"], "--rotorpy-vehicle"),
                          (["--plant", "rotorpy", "--rotorpy-wind-mean", "1", "2"], "--rotorpy-wind-mean"),
-                         (["--rotorpy-wind", "constant"], "plant = rotorpy only")):
+                         (["--rotorpy-wind", "constant"], "--plant rotorpy only")):
         track_cli.usage_error(*args, needle=needle)
     hide_rotorpy(monkeypatch)
     runner = CliRunner()

@@ -170,7 +170,7 @@ def test_cli_track_with_rotorpy_inner_quadmpc(track_cli):
     assert summary["status"] == "ok" and summary["settings"]["rotorpy_inner"] == "quadmpc"
     assert 0.0 <= summary["rotor_saturation_share"] <= 1.0
     for args, needle in ((["--plant", "rotorpy", "--rotorpy-inner", "px4"], "--rotorpy-inner"),
-                         (["--rotorpy-inner", "quadmpc"], "plant = rotorpy only")):
+                         (["--rotorpy-inner", "quadmpc"], "--plant rotorpy only")):
         track_cli.usage_error(*args, needle=needle)
 
 
