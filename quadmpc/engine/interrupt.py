@@ -1,13 +1,31 @@
-"""Ctrl-C inside native solvers that swallow it (IPOPT through CasADi).
+"""Ctrl-C inside native code that swallows it (CasADi, IPOPT through CasADi).
 
-CasADi checks for a pending SIGINT while IPOPT runs; when it finds one it
-runs Python's handler (which raises ``KeyboardInterrupt``), catches that
-exception itself, prints a ``KeyboardInterruptException`` warning and returns
-from the solve with the status ``NonIpopt_Exception_Thrown``, so Python never
-sees the interrupt and a closed loop would fly on. :func:`sigint_guard` notes
-a SIGINT that arrives while its block runs and raises ``KeyboardInterrupt``
-when the block ends, so the interrupt reaches the caller (e.g. the simulator,
-which then returns an ``INTERRUPTED`` result).
+CasADi checks for a pending SIGINT while it computes (IPOPT's iterations,
+long Function evaluations); when it finds one it runs Python's handler (which
+raises ``KeyboardInterrupt``) and then, depending on where it was, catches
+that exception itself and returns normally (IPOPT: status
+``NonIpopt_Exception_Thrown``), turns it into a ``RuntimeError`` or returns
+with the exception set (a ``SystemError``). Python code around such a call
+would then fly on, or fail with an unrelated error.
+
+The cure is to note the signal when it arrives, in the handler itself, so
+that it cannot be lost whatever the native code does with the exception:
+
+* :class:`SigintLatch` is such a handler: it records the signal, then runs
+  the handler it replaced.
+* :func:`sigint_guard` installs one around a block that calls native code and
+  raises ``KeyboardInterrupt`` when the block ends (normally or with an
+  exception) if the signal arrived during it.
+* :func:`interrupt_pending` tells whether any latch installed in this process
+  (the guard's, or the command line's for the whole command) has seen a
+  SIGINT; :func:`raise_if_interrupted` raises then. Long loops (the
+  simulator's) and code about to write results call them, which closes the
+  window of a signal swallowed by a native call outside any guard.
+
+A latch is found through ``signal.getsignal(SIGINT)`` and the ``previous``
+attribute of each latch: the process's handler table is the only state, so
+this module keeps none of its own. A handler of another layer takes part by
+having the two attributes ``hit`` (bool) and ``previous``.
 """
 
 from __future__ import annotations
@@ -17,22 +35,88 @@ import signal
 import threading
 from typing import Any, Iterator
 
-__all__ = ["sigint_guard"]
+__all__ = ["SigintLatch", "interrupt_pending", "raise_if_interrupted", "sigint_guard"]
+
+#: How many handlers deep :func:`interrupt_pending` looks (latches chain through ``previous``).
+_MAX_CHAIN = 32
 
 
-@contextlib.contextmanager
-def sigint_guard() -> Iterator[None]:
-    """Re-raise, after the block, a SIGINT that the block swallowed.
+class SigintLatch:
+    """A SIGINT handler that records the signal, then runs the handler it replaced.
 
-    The previous handler still runs when the signal arrives (so a solver
-    that checks for interrupts aborts as it would). Outside the main thread
-    (where signal handlers cannot be set) and when SIGINT is ignored or has
-    its default action, the block runs unguarded.
+    Parameters
+    ----------
+    previous : callable or int or None
+        The handler replaced (``signal.getsignal(SIGINT)``); called with the
+        signal when it is callable.
+
+    Attributes
+    ----------
+    hit : bool
+        True once a SIGINT arrived.
+    """
+
+    __slots__ = ("hit", "previous")
+
+    def __init__(self, previous: Any) -> None:
+        self.previous = previous
+        self.hit = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        # Recorded first: whatever the previous handler raises may be swallowed.
+        self.hit = True
+        if callable(self.previous):
+            self.previous(signum, frame)
+
+
+def interrupt_pending() -> bool:
+    """Whether a SIGINT reached a latch that is installed now.
+
+    Returns
+    -------
+    bool
+        True if the current SIGINT handler, or a handler it chains to, is a
+        latch (``hit`` and ``previous`` attributes) that has seen a SIGINT.
+    """
+    handler: Any = signal.getsignal(signal.SIGINT)
+    for _ in range(_MAX_CHAIN):
+        if not hasattr(handler, "previous"):
+            return False
+        if getattr(handler, "hit", False):
+            return True
+        handler = handler.previous
+    return False
+
+
+def raise_if_interrupted(message: str = "interrupted") -> None:
+    """Raise ``KeyboardInterrupt(message)`` if :func:`interrupt_pending`.
 
     Raises
     ------
     KeyboardInterrupt
-        After the block, if SIGINT arrived during it.
+        If a latch has seen a SIGINT (e.g. one a native call swallowed).
+    """
+    if interrupt_pending():
+        raise KeyboardInterrupt(message)
+
+
+@contextlib.contextmanager
+def sigint_guard() -> Iterator[None]:
+    """Raise, when the block ends, a SIGINT that arrived during it.
+
+    The previous handler still runs when the signal arrives (so a solver
+    that checks for interrupts aborts as it would). If the block raises an
+    exception after the signal (CasADi may turn the interrupt into a
+    ``RuntimeError`` or a ``SystemError``), ``KeyboardInterrupt`` replaces it,
+    so that a caller's ``except RuntimeError`` cannot take the interrupt for
+    a failed solve. Outside the main thread (where signal handlers cannot be
+    set) and when SIGINT is ignored or has its default action, the block runs
+    unguarded.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When the block ends, if SIGINT arrived during it.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -41,17 +125,16 @@ def sigint_guard() -> Iterator[None]:
     if not callable(previous):
         yield
         return
-    hit = False
-
-    def handler(signum: int, frame: Any) -> None:
-        nonlocal hit
-        hit = True
-        previous(signum, frame)
-
-    signal.signal(signal.SIGINT, handler)
+    latch = SigintLatch(previous)
+    signal.signal(signal.SIGINT, latch)
     try:
         yield
+    except Exception as exc:
+        if latch.hit:
+            raise KeyboardInterrupt("interrupted during a native solve") from exc
+        raise
     finally:
         signal.signal(signal.SIGINT, previous)
-    if hit:
+    if latch.hit:
         raise KeyboardInterrupt("interrupted during a native solve")
+

@@ -30,6 +30,7 @@ from typing import Any, Callable, Mapping, Sequence, Union
 import numpy as np
 
 from quadmpc.engine.description import HORIZON_RANGE
+from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text
 from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
 from quadmpc.experiments.rotorpy_options import describe_rotorpy
@@ -511,9 +512,11 @@ def report_json(report: BenchReport) -> str:
 
 def write_json(report: BenchReport, path: PathLike) -> None:
     """Write :func:`report_json`, atomically."""
+    raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     atomic_write_text(path, report_json(report))
 
 
 def write_markdown(report: BenchReport, path: PathLike) -> None:
     """Write :func:`render_markdown`, atomically."""
+    raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     atomic_write_text(path, render_markdown(report))

@@ -34,6 +34,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
+from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, Seq, Spec, check_fields
 from quadmpc.experiments.config import SettingError, TrackSettings
@@ -463,6 +464,7 @@ def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike |
     list of pathlib.Path
         The files written, inside ``out``.
     """
+    raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     out = Path(out)
     names = {exp.key: exp.figures for exp in report.experiments}
     text = compare_json(report)
@@ -473,6 +475,8 @@ def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike |
                                      subtitle=exp.title)
         written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
         written.append(atomic_write_text(stage / "compare.json", text))
+        # Last chance before the staged folder replaces ``out``: a Ctrl-C during the writing.
+        raise_if_interrupted()
         if json_path is not None:
             atomic_write_text(json_path, text)
     return [out / p.relative_to(stage) for p in written]

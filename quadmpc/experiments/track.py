@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping, Sequence, Union
 from quadmpc.experiments.config import TRACK_CONTROLLER_NAMES, TrackSettings
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, PLANT_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
+from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.quadrotor.references import Reference
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
@@ -111,6 +112,8 @@ def stop_if_interrupted(result: SimResult) -> SimResult:
     """
     if result.status is ExitStatus.INTERRUPTED:
         raise KeyboardInterrupt(result.message)
+    # A Ctrl-C that native code swallowed after the flight's last update.
+    raise_if_interrupted()
     return result
 
 
@@ -388,6 +391,7 @@ def write_track(
     from quadmpc.experiments.plotting import write_figures
     from quadmpc.quadrotor.results import save_csv, save_npz, save_summary_json
 
+    raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     out = Path(out)
     text = summary_json(summary)
     main = run.settings.controller
@@ -401,6 +405,8 @@ def write_track(
         if animate:
             animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
         atomic_write_text(stage / "summary.json", text)
+        # Last chance before the staged folder replaces ``out``: a Ctrl-C during the writing.
+        raise_if_interrupted()
         if json_path is not None:
             atomic_write_text(json_path, text)
     return out

@@ -32,6 +32,7 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
+from quadmpc.engine.interrupt import interrupt_pending
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.params import DEFAULT_X0
@@ -243,9 +244,14 @@ def simulate(
     t_reset = time.perf_counter()
     try:
         controller.reset(float(t0), x[:6].copy())
+    except KeyboardInterrupt:
+        status, message = ExitStatus.INTERRUPTED, f"interrupted before the first of {K} controller updates"
     except Exception as exc:  # any controller failure is reported, not raised
         status = ExitStatus.CONTROLLER_ERROR
         message = f"controller.reset raised {type(exc).__name__}: {exc}"
+    if interrupt_pending():
+        # Ctrl-C swallowed by native code (CasADi) while preparing or resetting.
+        status, message = ExitStatus.INTERRUPTED, f"interrupted before the first of {K} controller updates"
     reset_wall_s = time.perf_counter() - t_reset
 
     def stop_reason(k: int, state: np.ndarray, max_pitch: float) -> tuple[Optional[ExitStatus], str]:
@@ -301,6 +307,9 @@ def simulate(
                 if u.shape != (3,) or not np.all(np.isfinite(u)):
                     raise ValueError(f"controller returned u = {u_raw!r}; expected 3 finite numbers (N)")
             except Exception as exc:  # reported as a status, with the state kept
+                if interrupt_pending():
+                    # The controller's native code turned Ctrl-C into another error.
+                    raise KeyboardInterrupt from exc
                 status = ExitStatus.CONTROLLER_ERROR
                 message = f"controller.step raised {type(exc).__name__} at t = {t_k:.6g} s: {exc}"
                 n_rows = record_terminal(k, x)
@@ -327,7 +336,14 @@ def simulate(
                 break
             if progress is not None:
                 progress(k, K)
+            if interrupt_pending():
+                # Ctrl-C that native code (CasADi) swallowed during this update.
+                raise KeyboardInterrupt
     except KeyboardInterrupt:
+        status = ExitStatus.INTERRUPTED
+        message = f"interrupted after {k} of {K} controller updates"
+    if status is not ExitStatus.INTERRUPTED and interrupt_pending():
+        # Ctrl-C swallowed during the last update, or one that ended the run otherwise.
         status = ExitStatus.INTERRUPTED
         message = f"interrupted after {k} of {K} controller updates"
     sim_wall_s = time.perf_counter() - t_loop
