@@ -138,3 +138,4 @@ def sigint_guard() -> Iterator[None]:
     if latch.hit:
         raise KeyboardInterrupt("interrupted during a native solve")
 
+

@@ -33,8 +33,9 @@ import os
 import time
 import traceback
 from pathlib import Path
-from typing import Callable, Optional, Union
+from typing import Any, Callable, Optional, Union
 
+from quadmpc.engine.interrupt import interrupt_pending
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -127,6 +128,9 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         )
         return strict_json({k: record[k] for k in RECORD_KEYS})
     except Exception as exc:  # noqa: BLE001 - a failed run is data, never dropped
+        if interrupt_pending():
+            # Native code turned a Ctrl-C into this error: no record (a resume reruns the run).
+            raise KeyboardInterrupt from exc
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _error_record(run, tb, time.perf_counter() - t0)
 
@@ -305,6 +309,9 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
                      "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
             )
             client = Client(cluster)
+            # The workers share this terminal's process group: a Ctrl-C reaches them too,
+            # and each would print a traceback. This process stops them itself.
+            client.run(_ignore_sigint)
             build_arg: Optional[str] = str(build)
         else:
             client = Client(scheduler)
@@ -318,12 +325,35 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             try:
                 record = future.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
+                if interrupt_pending():
+                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record, rerun on resume
                 record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
             finish(i, record)
             # Release the finished task's result on the cluster.
             future.release()
     finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        _close(client, cluster)
+
+
+def _ignore_sigint() -> None:
+    """In a local worker: ignore SIGINT (the driver closes the cluster on Ctrl-C)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _close(client: Any, cluster: Any) -> None:
+    """Close the client and the local cluster; after a Ctrl-C, quietly.
+
+    After a Ctrl-C a worker may be mid-task or mid-start, and Dask's shutdown
+    then raises (e.g. ``AssertionError: Status.init``): the interrupt is what
+    the user is told about, not that.
+    """
+    for closable in (client, cluster):
+        if closable is None:
+            continue
+        try:
+            closable.close()
+        except Exception:  # noqa: BLE001 - see the docstring
+            if not interrupt_pending():
+                raise
