@@ -1,14 +1,19 @@
 """Ctrl-C stops a command with exit status 130 and writes nothing, IPOPT runs included.
 
 CasADi catches a SIGINT that arrives while IPOPT solves and returns normally
-(status ``NonIpopt_Exception_Thrown``); :func:`quadmpc.engine.interrupt.sigint_guard`
-re-raises it. The flight is long (3000 updates of ~1-2 ms, almost all inside
-IPOPT), the signal is sent once the progress bar shows the flight running.
+(status ``NonIpopt_Exception_Thrown``) or raises another error;
+:mod:`quadmpc.engine.interrupt` notes the signal in its handler so that it is
+never lost. The tests cannot pass by the signal missing what they test: a
+flight is signalled only once its progress bar shows it running (and must
+still be running), the IPOPT tests repeat at random moments until CasADi
+reports that the signal landed inside IPOPT, and the pre-flight test checks
+that the flight had not started.
 """
 
 from __future__ import annotations
 
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -17,7 +22,10 @@ import time
 
 import pytest
 
-from quadmpc.engine.interrupt import sigint_guard
+import click
+
+from quadmpc.cli import QuadmpcGroup
+from quadmpc.engine.interrupt import SigintLatch, interrupt_pending, raise_if_interrupted, sigint_guard
 
 
 @pytest.fixture(autouse=True)
@@ -38,12 +46,19 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _interrupt_when_flying(args, tmp_path):
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "quadmpc", "track", *args, "--out", str(out), "--json", str(tmp_path / "s.json"),
-           "--progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path,
-                            preexec_fn=_default_sigint)
+#: CasADi's warning when a SIGINT lands inside IPOPT (the swallowed interrupt).
+IPOPT_HIT = "KeyboardInterruptException"
+
+
+def _interrupt(cmd, tmp_path, *, marker=b"upd", delay=0.5, before=None):
+    """Run ``quadmpc CMD``, send SIGINT ``delay`` s after ``marker`` appears on stderr; (code, stderr).
+
+    With ``before``, the signal must come before that text appears (e.g. the
+    flight's first line), else the test fails rather than measure the wrong
+    moment.
+    """
+    proc = subprocess.Popen([sys.executable, "-m", "quadmpc", *cmd], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=tmp_path, preexec_fn=_default_sigint)
     seen = threading.Event()
     chunks = []
 
@@ -53,16 +68,20 @@ def _interrupt_when_flying(args, tmp_path):
             if not data:
                 return
             chunks.append(data)
-            if b"upd" in data:
+            if marker is None or marker in b"".join(chunks):
                 seen.set()
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
+    if marker is None:
+        seen.set()
     assert seen.wait(120), b"".join(chunks).decode(errors="replace")
-    time.sleep(0.5)
-    # The flight must still be running when the signal is sent; otherwise the
-    # test would measure nothing (an exit 0 of a finished flight).
-    assert proc.poll() is None, "the flight ended before Ctrl-C was sent: lengthen it"
+    time.sleep(delay)
+    # The command must still be running when the signal is sent; otherwise the
+    # test would measure nothing (an exit 0 of a finished run).
+    assert proc.poll() is None, "the command ended before Ctrl-C was sent: lengthen it"
+    if before is not None:
+        assert before not in b"".join(chunks), "Ctrl-C came too late for the moment this test is about"
     proc.send_signal(signal.SIGINT)
     try:
         proc.wait(60)
@@ -70,16 +89,131 @@ def _interrupt_when_flying(args, tmp_path):
         if proc.poll() is None:
             proc.kill()
     reader.join(5)
-    return proc.returncode, out, b"".join(chunks).decode(errors="replace")
+    stdout = proc.stdout.read().decode(errors="replace")
+    return proc.returncode, b"".join(chunks).decode(errors="replace") + stdout
+
+
+def _assert_interrupted(code, err, tmp_path):
+    assert code == 130, err[-2000:]
+    assert "Traceback" not in err and "Error" not in err, err[-2000:]
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
+def _interrupt_when_flying(args, tmp_path, delay=0.5):
+    out = tmp_path / "out"
+    code, err = _interrupt(["track", *args, "--out", str(out), "--json", str(tmp_path / "s.json"), "--progress"],
+                           tmp_path, delay=delay)
+    return code, out, err
 
 
 def test_ctrl_c_during_ipopt_exits_130_and_writes_nothing(tmp_path):
-    code, out, err = _interrupt_when_flying(
-        ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "2000"], tmp_path)
-    assert code == 130, err[-2000:]
-    assert "interrupted" in err
-    assert not out.exists() and not (tmp_path / "s.json").exists()
-    assert [p.name for p in tmp_path.iterdir()] == []
+    # Random moments of a flight that spends most of its time inside IPOPT,
+    # until one lands inside it (CasADi says so): every try must stop cleanly.
+    rng = random.Random(7)
+    landed = 0
+    for attempt in range(4):
+        folder = tmp_path / f"try{attempt}"
+        folder.mkdir()
+        code, out, err = _interrupt_when_flying(
+            ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "2000"], folder,
+            delay=rng.uniform(0.2, 0.8))
+        assert "interrupted" in err or "Aborted!" in err, err[-2000:]
+        _assert_interrupted(code, err.replace(IPOPT_HIT, ""), folder)
+        landed += IPOPT_HIT in err
+        if landed:
+            break
+    assert landed, "no Ctrl-C landed inside IPOPT in 4 tries"
+
+
+def test_ctrl_c_during_the_preflight_exits_130_and_writes_nothing(tmp_path, capsys):
+    # In this (warm) process everything before the pre-flight check takes
+    # milliseconds, and the check samples a 30000 s reference inside CasADi for
+    # about a second: the signal, sent at 0.3 s, lands inside it.
+    from quadmpc.cli import cli
+
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(SystemExit) as exc:
+            cli.main(["track", "--controller", "smc", "--plant", "pointmass", "--duration", "30000",
+                      "--out", str(tmp_path / "out")], prog_name="quadmpc")
+    finally:
+        timer.join()
+    err = capsys.readouterr().err
+    assert exc.value.code == 130, err
+    assert "flying" not in err, "Ctrl-C came after the pre-flight check"
+    assert "Traceback" not in err and "Error" not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_during_bench_exits_130_and_writes_nothing(tmp_path):
+    code, err = _interrupt(["bench", "--N", "5", "--controllers", "improved", "--duration", "600",
+                            "--out", str(tmp_path / "out"), "--progress"], tmp_path,
+                           delay=random.uniform(0.1, 0.6))
+    _assert_interrupted(code, err, tmp_path)
+
+
+def _group_with(callback):
+    """A ``quadmpc`` group with one extra command ``go`` running ``callback``."""
+    group = QuadmpcGroup(name="quadmpc")
+    group.add_command(click.Command("go", callback=callback))
+    return group
+
+
+def _swallowed_sigint():
+    """Deliver a SIGINT to this process and swallow the KeyboardInterrupt, as CasADi does."""
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1)
+    except KeyboardInterrupt:
+        pass
+
+
+@pytest.mark.parametrize("then", ["return", "system_error", "usage_error", "write"])
+def test_cli_exits_130_after_a_swallowed_ctrl_c(then, tmp_path, capsys):
+    target = tmp_path / "written.txt"
+
+    def go():
+        _swallowed_sigint()
+        if then == "system_error":
+            raise SystemError("<built-in function Function_call> returned a result with an exception set")
+        if then == "usage_error":
+            raise click.BadParameter("not finite", param_hint="'--x0'")
+        if then == "write":
+            raise_if_interrupted()
+            target.write_text("late")
+
+    with pytest.raises(SystemExit) as exc:
+        _group_with(go).main(["go"])
+    assert exc.value.code == 130
+    err = capsys.readouterr().err
+    assert err.strip().endswith("Aborted!") and "Error" not in err and "Traceback" not in err
+    assert not target.exists()
+
+
+def test_cli_second_ctrl_c_does_not_break_the_clean_up(capsys):
+    cleaned = []
+
+    def go():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        finally:
+            os.kill(os.getpid(), signal.SIGINT)  # pressed again during the clean-up
+            time.sleep(0.05)
+            cleaned.append(True)
+
+    with pytest.raises(SystemExit) as exc:
+        _group_with(go).main(["go"])
+    assert exc.value.code == 130 and cleaned == [True]
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_cli_without_ctrl_c_restores_the_handler():
+    with pytest.raises(SystemExit) as exc:
+        _group_with(lambda: None).main(["go"])
+    assert exc.value.code == 0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_sigint_guard_reraises_a_swallowed_interrupt():
@@ -143,3 +277,72 @@ def test_engine_ipopt_solver_raises_the_interrupt_its_solver_swallowed():
     P = unicycle.reference(s, s.step * np.arange(5))
     with pytest.raises(KeyboardInterrupt):
         solver.solve(s.x0, P, s.obstacle, np.array([s.speed, 0.0]), s.step)
+
+
+def test_sigint_guard_raises_the_interrupt_instead_of_the_error_it_caused():
+    with pytest.raises(KeyboardInterrupt) as exc:
+        with sigint_guard():
+            _swallowed_sigint()
+            raise RuntimeError("Error in Function::call for 'solver'")  # CasADi's own error after the signal
+    assert isinstance(exc.value.__cause__, RuntimeError)
+
+
+def test_sigint_guard_keeps_an_error_without_a_signal():
+    with pytest.raises(RuntimeError):
+        with sigint_guard():
+            raise RuntimeError("a real failure")
+
+
+def test_interrupt_pending_sees_a_latch_down_the_chain():
+    outer = SigintLatch(signal.default_int_handler)
+    signal.signal(signal.SIGINT, outer)
+    try:
+        with sigint_guard():  # the guard's latch chains to the outer one
+            assert not interrupt_pending()
+            outer.hit = True
+            assert interrupt_pending()
+            with pytest.raises(KeyboardInterrupt):
+                raise_if_interrupted()
+            outer.hit = False
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    assert not interrupt_pending()
+
+
+def test_simulator_stops_on_a_ctrl_c_at_random_moments_of_ipopt_updates(capfd):
+    """In-process: SIGINT at random moments of IPOPT updates; every flight ends INTERRUPTED at once.
+
+    Repeated until CasADi reports a signal inside IPOPT (it is there most of
+    the time), so the test cannot pass by always missing the solver.
+    """
+    from quadmpc.experiments.config import TrackSettings
+    from quadmpc.quadrotor.results import ExitStatus
+    from quadmpc.quadrotor.sim import simulate
+
+    settings = TrackSettings.from_keys(controller="ipopt", plant="pointmass", N=40, duration=60.0)
+    reference = settings.validate()
+    controller = settings.make_controller("ipopt", reference)
+    plant = settings.make_plant("ipopt")
+    rng = random.Random(3)
+    latch = SigintLatch(signal.default_int_handler)  # as the command line's handler
+    signal.signal(signal.SIGINT, latch)
+    landed = 0
+    try:
+        for _ in range(12):
+            latch.hit = False
+            start = rng.randint(2, 10)
+
+            def progress(k, K, start=start):
+                if k == start:
+                    threading.Timer(rng.uniform(0.0, 0.01), os.kill, (os.getpid(), signal.SIGINT)).start()
+
+            result = simulate(controller, reference, plant, settings.flight.duration,
+                              x0=settings.initial_state(), progress=progress)
+            assert result.status is ExitStatus.INTERRUPTED, (result.status, result.message)
+            assert len(result.t) < start + 50, "the flight went on after Ctrl-C"
+            landed += IPOPT_HIT in capfd.readouterr().err
+            if landed >= 2:
+                break
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    assert landed, "no Ctrl-C landed inside IPOPT"

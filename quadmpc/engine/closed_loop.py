@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
+from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 from quadmpc.engine.validation import check_start_time
@@ -271,6 +272,7 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     try:
         controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev)
         for k in range(K):
+            raise_if_interrupted()  # a Ctrl-C that CasADi swallowed in the previous step
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)
@@ -301,7 +303,9 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
                 status, message = ExitStatus.DIVERGED, f"a state exceeded {DIVERGENCE_LIMIT:g} at t = {t[k + 1]:.3f} s"
                 break
     except (RuntimeError, ValueError, ArithmeticError) as exc:
+        raise_if_interrupted()  # CasADi may turn a Ctrl-C into a RuntimeError: not a controller error
         status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__}: {exc}"
+    raise_if_interrupted()
     wall = time.perf_counter() - wall0
     n = k_done
     return ExampleResult(
