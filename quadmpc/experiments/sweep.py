@@ -326,7 +326,7 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
                 record = future.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
                 if interrupt_pending():
-                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record, rerun on resume
+                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
                 record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
             finish(i, record)
             # Release the finished task's result on the cluster.
