@@ -13,8 +13,8 @@ imported only when that command runs (or shows its help), so ``quadmpc
 * Ctrl-C stops any command with status 130, one line on stderr and no file
   written, wherever it lands: the command runs under a SIGINT handler that
   notes the signal (so native code that swallows it cannot lose it, see
-:mod:`quadmpc.engine.interrupt`), and whatever error follows a Ctrl-C is taken
-  for the interrupt.
+  :mod:`quadmpc.engine.interrupt`), and whatever error follows a Ctrl-C is
+  taken for the interrupt.
 * Messages of the ``quadmpc`` logger (e.g. "building native kernel ...") are
   shown on stderr at INFO (``--verbose``: DEBUG, ``--quiet``: warnings only).
 """
@@ -160,6 +160,7 @@ def _exit_interrupted(sigint: _CommandSigint | None) -> None:
         _CommandSigint.uninstall(sigint)
     click.echo("Aborted!", err=True)
     sys.exit(130)
+
 
 @click.group(cls=QuadmpcGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("-v", "--verbose", is_flag=True, help="Show debug messages of the quadmpc logger.")
