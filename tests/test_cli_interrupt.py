@@ -346,3 +346,16 @@ def test_simulator_stops_on_a_ctrl_c_at_random_moments_of_ipopt_updates(capfd):
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     assert landed, "no Ctrl-C landed inside IPOPT"
+
+
+def test_sigint_deferred_holds_the_signal_until_the_block_ends():
+    from quadmpc.engine.interrupt import sigint_deferred
+
+    finished = []
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)  # the handler runs here, and raises nothing
+            finished.append(True)
+    assert finished == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -35,7 +35,7 @@ import signal
 import threading
 from typing import Any, Iterator
 
-__all__ = ["SigintLatch", "interrupt_pending", "raise_if_interrupted", "sigint_guard"]
+__all__ = ["SigintLatch", "interrupt_pending", "raise_if_interrupted", "sigint_deferred", "sigint_guard"]
 
 #: How many handlers deep :func:`interrupt_pending` looks (latches chain through ``previous``).
 _MAX_CHAIN = 32
@@ -139,3 +139,30 @@ def sigint_guard() -> Iterator[None]:
         raise KeyboardInterrupt("interrupted during a native solve")
 
 
+
+
+@contextlib.contextmanager
+def sigint_deferred() -> Iterator[None]:
+    """Hold a SIGINT that arrives during the block until the block ends, then handle it.
+
+    For a block that must not stop half-way (starting a cluster that only a
+    finished constructor can close again): the signal is noted, not acted
+    on, and the previous handler runs with it when the block ends (Python's
+    own handler then raises ``KeyboardInterrupt`` there). Outside the main
+    thread and when SIGINT is ignored or default, the block runs as is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if not callable(previous):
+        yield
+        return
+    latch = SigintLatch(None)  # notes the signal, runs nothing
+    signal.signal(signal.SIGINT, latch)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if latch.hit:
+        previous(signal.SIGINT, None)

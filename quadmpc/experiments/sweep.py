@@ -35,7 +35,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable, Optional, Union
 
-from quadmpc.engine.interrupt import interrupt_pending
+from quadmpc.engine.interrupt import interrupt_pending, sigint_deferred
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -294,24 +294,27 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
         if scheduler is None:
             # Compile shared kernels once here rather than in every worker at once.
             prebuild(spec, build_dir=build)
-            cluster = LocalCluster(
-                n_workers=workers or os.cpu_count() or 1,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                # No dashboard; its HTTP server (health, metrics) on a free
-                # port, so that concurrent clusters never collide on 8787.
-                dashboard_address=None,
-                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                # Workers inherit this environment: the same kernel cache as
-                # the driver, and single-threaded BLAS (one run per process).
-                env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
-                     "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-            )
-            client = Client(cluster)
-            # The workers share this terminal's process group: a Ctrl-C reaches them too,
-            # and each would print a traceback. This process stops them itself.
-            client.run(_ignore_sigint)
+            # A Ctrl-C while the cluster starts waits for its end: a half-built cluster
+            # cannot be closed, and Dask's exit handler would fail on it with a traceback.
+            with sigint_deferred():
+                cluster = LocalCluster(
+                    n_workers=workers or os.cpu_count() or 1,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    # No dashboard; its HTTP server (health, metrics) on a free
+                    # port, so that concurrent clusters never collide on 8787.
+                    dashboard_address=None,
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    # Workers inherit this environment: the same kernel cache as
+                    # the driver, and single-threaded BLAS (one run per process).
+                    env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
+                         "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+                )
+                client = Client(cluster)
+                # The workers share this terminal's process group: a Ctrl-C reaches them too,
+                # and each would print a traceback. This process stops them itself.
+                client.run(_ignore_sigint)
             build_arg: Optional[str] = str(build)
         else:
             client = Client(scheduler)
