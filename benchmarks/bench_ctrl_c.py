@@ -41,7 +41,10 @@ from typing import Any, Optional
 COMMANDS: dict[str, list[str]] = {
     **{f"track-{c}": ["track", "--controller", c, "--plant", "pointmass", "--duration", "3000",
                       "--out", "OUT", "--json", "JSON"]
-       for c in ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc", "se3")},
+       for c in ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")},
+    # se3 (rotorpy's controller) flies on the rotorpy plant only.
+    "track-se3": ["track", "--controller", "se3", "--plant", "rotorpy", "--duration", "3000",
+                  "--out", "OUT", "--json", "JSON"],
     "track-preflight": ["track", "--controller", "smc", "--plant", "pointmass", "--duration", "30000",
                         "--out", "OUT", "--json", "JSON"],
     "bench": ["bench", "--N", "5", "--duration", "600", "--out", "OUT"],
