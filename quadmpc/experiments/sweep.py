@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Union
 from urllib.parse import urlsplit
 
+from quadmpc.engine.interrupt import interrupt_pending, sigint_deferred
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -136,6 +137,9 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         )
         return strict_json({k: record[k] for k in RECORD_KEYS})
     except Exception as exc:  # noqa: BLE001 - a failed run is data, never dropped
+        if interrupt_pending():
+            # Native code turned a Ctrl-C into this error: no record (a resume reruns the run).
+            raise KeyboardInterrupt from exc
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _error_record(run, tb, time.perf_counter() - t0)
 
@@ -355,21 +359,27 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
         if scheduler is None:
             # Compile shared kernels once here rather than in every worker at once.
             prebuild(spec, build_dir=build)
-            cluster = LocalCluster(
-                n_workers=workers or os.cpu_count() or 1,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                # No dashboard; its HTTP server (health, metrics) on a free
-                # port, so that concurrent clusters never collide on 8787.
-                dashboard_address=None,
-                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                # Workers inherit this environment: the same kernel cache as
-                # the driver, and single-threaded BLAS (one run per process).
-                env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
-                     "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-            )
-            client = Client(cluster)
+            # A Ctrl-C while the cluster starts waits for its end: a half-built cluster
+            # cannot be closed, and Dask's exit handler would fail on it with a traceback.
+            with sigint_deferred():
+                cluster = LocalCluster(
+                    n_workers=workers or os.cpu_count() or 1,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    # No dashboard; its HTTP server (health, metrics) on a free
+                    # port, so that concurrent clusters never collide on 8787.
+                    dashboard_address=None,
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    # Workers inherit this environment: the same kernel cache as
+                    # the driver, and single-threaded BLAS (one run per process).
+                    env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
+                         "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+                )
+                client = Client(cluster)
+                # The workers share this terminal's process group: a Ctrl-C reaches them too,
+                # and each would print a traceback. This process stops them itself.
+                client.run(_ignore_sigint)
             build_arg: Optional[str] = str(build)
         else:
             client = scheduler
@@ -383,12 +393,36 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             try:
                 record = future.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
+                if interrupt_pending():
+                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
                 record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
             finish(i, record)
             # Release the finished task's result on the cluster.
             future.release()
     finally:
-        if client is not None and client is not scheduler:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        # An external scheduler's client is the caller's to close.
+        _close(None if client is scheduler else client, cluster)
+
+
+def _ignore_sigint() -> None:
+    """In a local worker: ignore SIGINT (the driver closes the cluster on Ctrl-C)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _close(client: Any, cluster: Any) -> None:
+    """Close the client and the local cluster; after a Ctrl-C, quietly.
+
+    After a Ctrl-C a worker may be mid-task or mid-start, and Dask's shutdown
+    then raises (e.g. ``AssertionError: Status.init``): the interrupt is what
+    the user is told about, not that.
+    """
+    for closable in (client, cluster):
+        if closable is None:
+            continue
+        try:
+            closable.close()
+        except Exception:  # noqa: BLE001 - see the docstring
+            if not interrupt_pending():
+                raise
