@@ -125,21 +125,32 @@ def test_ctrl_c_during_ipopt_exits_130_and_writes_nothing(tmp_path):
     assert landed, "no Ctrl-C landed inside IPOPT in 4 tries"
 
 
-def test_ctrl_c_during_the_preflight_exits_130_and_writes_nothing(tmp_path, capsys):
-    # In this (warm) process everything before the pre-flight check takes
-    # milliseconds, and the check samples a 30000 s reference inside CasADi for
-    # about a second: the signal, sent at 0.3 s, lands inside it.
+def test_ctrl_c_during_the_preflight_exits_130_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    # The signal is armed when the pre-flight check starts and fires 20 ms into it: the check samples a
+    # 30000 s reference inside CasADi for well over that (~0.2 s here), so it lands inside the check
+    # whatever the machine's load before it ("flying" is printed only after the check).
+    import quadmpc.experiments.track as track_module
     from quadmpc.cli import cli
 
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
+    real_preflight = track_module.preflight
+    timers = []
+
+    def preflight_with_signal(*args, **kwargs):
+        timer = threading.Timer(0.02, os.kill, (os.getpid(), signal.SIGINT))
+        timers.append(timer)
+        timer.start()
+        return real_preflight(*args, **kwargs)
+
+    monkeypatch.setattr(track_module, "preflight", preflight_with_signal)
     try:
         with pytest.raises(SystemExit) as exc:
             cli.main(["track", "--controller", "smc", "--plant", "pointmass", "--duration", "30000",
                       "--out", str(tmp_path / "out")], prog_name="quadmpc")
     finally:
-        timer.join()
+        for timer in timers:
+            timer.join()
     err = capsys.readouterr().err
+    assert len(timers) == 1, "the pre-flight check ran once"
     assert exc.value.code == 130, err
     assert "flying" not in err, "Ctrl-C came after the pre-flight check"
     assert "Traceback" not in err and "Error" not in err, err
