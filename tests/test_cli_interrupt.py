@@ -320,6 +320,25 @@ def test_interrupt_pending_sees_a_latch_down_the_chain():
     assert not interrupt_pending()
 
 
+def test_interrupt_probe_sees_a_signal_through_a_guard_installed_later():
+    """Reference: interrupt_pending(). The probe taken before a guard sees a SIGINT that reaches the guard."""
+    from quadmpc.engine.interrupt import interrupt_probe
+
+    assert interrupt_probe()() is False  # no latch: nothing can be swallowed unnoticed
+    outer = SigintLatch(signal.default_int_handler)
+    signal.signal(signal.SIGINT, outer)
+    try:
+        probe = interrupt_probe()
+        assert probe() is False
+        with pytest.raises(KeyboardInterrupt):
+            with sigint_guard():  # chains to the outer latch
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # the handler runs at the next bytecode boundary
+        assert probe() is True and interrupt_pending() is True
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def test_simulator_stops_on_a_ctrl_c_at_random_moments_of_ipopt_updates(capfd):
     """In-process: SIGINT at random moments of IPOPT updates; every flight ends INTERRUPTED at once.
 

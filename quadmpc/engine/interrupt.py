@@ -33,9 +33,9 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
-__all__ = ["SigintLatch", "interrupt_pending", "raise_if_interrupted", "sigint_deferred", "sigint_guard"]
+__all__ = ["SigintLatch", "interrupt_pending", "interrupt_probe", "raise_if_interrupted", "sigint_deferred", "sigint_guard"]
 
 #: How many handlers deep :func:`interrupt_pending` looks (latches chain through ``previous``).
 _MAX_CHAIN = 32
@@ -86,6 +86,28 @@ def interrupt_pending() -> bool:
             return True
         handler = handler.previous
     return False
+
+
+def interrupt_probe() -> Callable[[], bool]:
+    """A cheap stand-in for :func:`interrupt_pending` in a hot loop (the simulator checks once per update).
+
+    A latch installed when the loop starts (the command line's, for the whole
+    command) sees every SIGINT of the loop: a guard installed inside it chains
+    to it. So the probe reads that latch's ``hit``, one attribute, instead of
+    walking the handler table at every update. With no latch installed there
+    is nothing a native call could have swallowed unnoticed (Python's own
+    handler raises where the signal lands, and :func:`sigint_guard` re-raises),
+    and the probe is always False.
+
+    Returns
+    -------
+    callable
+        ``probe() -> bool``, True once that latch has seen a SIGINT.
+    """
+    handler: Any = signal.getsignal(signal.SIGINT)
+    if hasattr(handler, "hit") and hasattr(handler, "previous"):
+        return lambda: handler.hit
+    return lambda: False
 
 
 def raise_if_interrupted(message: str = "interrupted") -> None:

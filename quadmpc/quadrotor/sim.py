@@ -32,7 +32,7 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
-from quadmpc.engine.interrupt import interrupt_pending
+from quadmpc.engine.interrupt import interrupt_pending, interrupt_probe
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.params import DEFAULT_X0
@@ -292,6 +292,7 @@ def simulate(
         return n_rows + 1
 
     # ------------------------------------------------------------ closed loop
+    interrupted = interrupt_probe()  # once per update: one attribute read
     t_loop = time.perf_counter()
     k = 0
     if status is ExitStatus.OK:
@@ -336,7 +337,7 @@ def simulate(
                 break
             if progress is not None:
                 progress(k, K)
-            if interrupt_pending():
+            if interrupted():
                 # Ctrl-C that native code (CasADi) swallowed during this update.
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
