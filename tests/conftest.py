@@ -281,3 +281,24 @@ def _find_history(text: str, readme_sections: bool = False) -> list:
 def find_history():
     """The finder of lab-notebook references: ``find_history(text, readme_sections=False) -> [(why, match)]``."""
     return _find_history
+
+
+@pytest.fixture
+def runner():
+    """A click test runner (the CLI tests invoke the commands in-process)."""
+    from click.testing import CliRunner
+
+    return CliRunner()
+
+
+def _one_line_error(result) -> str:
+    text = result.stderr.strip()
+    assert len(text.splitlines()) == 1, text
+    assert text.startswith("Error: ")
+    return text
+
+
+@pytest.fixture(scope="session")
+def one_line_error():
+    """``one_line_error(result) -> str``: the refusal of a CLI run is one line starting "Error: " (returned)."""
+    return _one_line_error

@@ -14,7 +14,6 @@ from pathlib import Path
 import click
 import matplotlib
 import pytest
-from click.testing import CliRunner
 
 matplotlib.use("Agg")
 
@@ -28,11 +27,6 @@ SUMMARY_FIELDS = (
     "fallback_rate", "median_update_us", "p99_update_us", "max_update_us", "sim_wall_s",
 )  # fmt: skip
 FAST = ["--plant", "pointmass", "--no-progress"]
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
 
 
 def _error_line(result) -> str:

@@ -7,7 +7,6 @@ and a fresh ``QUADMPC_BUILD_DIR`` shows that a rejected command built nothing.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import subprocess
@@ -16,7 +15,6 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 matplotlib.use("Agg")
 
@@ -25,18 +23,6 @@ from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords  # no
 
 FAST = ["--plant", "pointmass", "--no-progress"]
 CHECKOUT = Path(__file__).resolve().parent.parent
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
-
-
-def _one_line_error(result) -> str:
-    text = result.stderr.strip()
-    assert len(text.splitlines()) == 1, text
-    assert text.startswith("Error: ")
-    return text
 
 
 # -------------------------------------------------------------- output paths, before any work
@@ -57,13 +43,13 @@ def _one_line_error(result) -> str:
         (["codegen", "--N", "5", "--out", "/proc/quadmpc-x"], "--out"),
     ],
 )
-def test_unwritable_output_fails_in_one_line_before_any_work(runner, tmp_path, monkeypatch, args, option):
+def test_unwritable_output_fails_in_one_line_before_any_work(runner, tmp_path, monkeypatch, args, option, one_line_error):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("QUADMPC_BUILD_DIR", str(tmp_path / "build"))
     Path("afile").write_text("a regular file")
     result = runner.invoke(cli, args)
     assert result.exit_code == 2, result.output
-    assert option in _one_line_error(result)
+    assert option in one_line_error(result)
     # Nothing built, nothing written (the regular file is the only entry).
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
@@ -121,14 +107,14 @@ def test_reused_out_drops_the_files_of_an_earlier_compare(runner, tmp_path):
         (["--reference-csv", "far.csv"], "--reference-csv", "outside the input box"),
     ],
 )
-def test_hopeless_inputs_are_rejected_before_any_build(runner, tmp_path, monkeypatch, args, option, fragment):
+def test_hopeless_inputs_are_rejected_before_any_build(runner, tmp_path, monkeypatch, args, option, fragment, one_line_error):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("QUADMPC_BUILD_DIR", str(tmp_path / "build"))
     Path("big.csv").write_text("t,x,y,z\n0,0,0,0.4\n5,1e308,0,0.4\n10,-1e308,0,0.4\n")
     Path("far.csv").write_text("t,x,y,z\n0,0,0,0.4\n5,1e6,0,0.4\n10,0,0,0.4\n")
     result = runner.invoke(cli, ["track", *FAST, "--duration", "10", *args, "--out", "o"])
     assert result.exit_code == 2, result.output
-    line = _one_line_error(result)
+    line = one_line_error(result)
     assert option in line and fragment in line
     assert not (tmp_path / "build").exists() and not (tmp_path / "o").exists()
 
@@ -141,12 +127,12 @@ def test_csv_with_byte_order_mark_is_accepted(runner, tmp_path):
     assert result.exit_code == 0, result.output
 
 
-def test_csv_error_names_the_file_once_with_plain_numbers(runner, tmp_path):
+def test_csv_error_names_the_file_once_with_plain_numbers(runner, tmp_path, one_line_error):
     csv = tmp_path / "dup.csv"
     csv.write_text("t,x,y,z\n0,0,0,1\n3,0,0,1\n3,1,0,1\n")
     result = runner.invoke(cli, ["track", *FAST, "--reference-csv", str(csv), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2
-    line = _one_line_error(result)
+    line = one_line_error(result)
     assert line.count("dup.csv") == 1, line
     assert "np.float64" not in line and "= 3 follows" in line
 
@@ -178,11 +164,11 @@ def test_relative_reference_csv_in_a_config_resolves_against_its_folder(runner, 
         (["sweep", "--serial", "--scheduler", "tcp://127.0.0.1:1"], "--serial and --scheduler"),
     ],
 )
-def test_conflicting_and_repeated_options_are_rejected(runner, tmp_path, monkeypatch, args, fragment):
+def test_conflicting_and_repeated_options_are_rejected(runner, tmp_path, monkeypatch, args, fragment, one_line_error):
     monkeypatch.chdir(tmp_path)
     result = runner.invoke(cli, args)
     assert result.exit_code == 2, result.output
-    assert fragment in _one_line_error(result)
+    assert fragment in one_line_error(result)
     assert list(tmp_path.iterdir()) == []
 
 

@@ -12,7 +12,6 @@ import re
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 
 from quadmpc.cli import cli
 from quadmpc.cli.messages import FIELD_OPTIONS, config_words, option_words
@@ -21,11 +20,6 @@ FAST = ["--plant", "pointmass", "--no-progress"]
 # What a message in the user's words never holds: a settings class or spec (BenchSettings.horizons,
 # SweepSpec.flight.kmax, Scenario.rate, RigidBodyPlant.inner_dt) or None offered as a value.
 _INTERNAL = re.compile(r"[A-Z][A-Za-z]*(Settings|Spec|Plant)\b|\bScenario\.|None or|at None")
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
 
 
 @pytest.fixture

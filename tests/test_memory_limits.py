@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from quadmpc.cli import cli
 from quadmpc.engine.memory import (
@@ -34,18 +33,6 @@ from quadmpc.experiments.scenario import Scenario
 from quadmpc.experiments.sweep import SchedulerUnreachable, connect_scheduler, run_sweep
 from quadmpc.experiments.sweep_spec import SweepSpec
 from quadmpc.experiments.track import PREFLIGHT_POINTS, _preflight_times, preflight
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
-
-
-def _one_line_error(result) -> str:
-    text = result.stderr.strip()
-    assert len(text.splitlines()) == 1, text
-    assert text.startswith("Error: ")
-    return text
 
 
 def _closed_port() -> int:
@@ -150,14 +137,14 @@ def test_the_sweep_counts_the_runs_flying_at_once():
     (["sweep", "--duration", "1000000", "--serial", "--out", "o"], "--duration"),
     (["example", "cartpole", "--duration", "10000", "--out", "o"], "--duration"),
 ])
-def test_a_run_too_large_for_memory_is_refused_before_any_work(runner, tmp_path, monkeypatch, args, option):
+def test_a_run_too_large_for_memory_is_refused_before_any_work(runner, tmp_path, monkeypatch, args, option, one_line_error):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("QUADMPC_BUILD_DIR", str(tmp_path / "build"))
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "4M")
     t0 = time.perf_counter()
     result = runner.invoke(cli, args)
     assert result.exit_code == 2, result.output
-    message = _one_line_error(result)
+    message = one_line_error(result)
     assert option in message and "needs ~" in message and "the limit is 4 MiB (QUADMPC_MEMORY_LIMIT)" in message
     assert time.perf_counter() - t0 < 10.0  # no flight, no build (generous: the CI machine is shared)
     assert list(tmp_path.iterdir()) == []  # nothing built, nothing written
@@ -172,12 +159,12 @@ def test_a_default_run_fits_a_modest_limit(runner, tmp_path, monkeypatch):
     assert (tmp_path / "o" / "summary.json").is_file()
 
 
-def test_a_malformed_limit_is_named(runner, tmp_path, monkeypatch):
+def test_a_malformed_limit_is_named(runner, tmp_path, monkeypatch, one_line_error):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "lots")
     result = runner.invoke(cli, ["track", "--out", "o"])
     assert result.exit_code == 2
-    assert MEMORY_LIMIT_ENV in _one_line_error(result)
+    assert MEMORY_LIMIT_ENV in one_line_error(result)
 
 
 # ---------------------------------------------------------------- the pre-flight
@@ -216,11 +203,11 @@ def test_an_unreachable_scheduler_is_refused_at_once_and_nothing_is_created(tmp_
         connect_scheduler("tcp://127.0.0.1:not-a-port", timeout=1.0)
 
 
-def test_the_cli_refuses_an_unreachable_scheduler_in_one_line(runner, tmp_path, monkeypatch):
+def test_the_cli_refuses_an_unreachable_scheduler_in_one_line(runner, tmp_path, monkeypatch, one_line_error):
     monkeypatch.chdir(tmp_path)
     result = runner.invoke(cli, ["sweep", "--scheduler", f"tcp://127.0.0.1:{_closed_port()}", "--out", "o"])
     assert result.exit_code == 1
-    assert "cannot reach the Dask scheduler" in _one_line_error(result)
+    assert "cannot reach the Dask scheduler" in one_line_error(result)
     assert list(tmp_path.iterdir()) == []
 
 

@@ -7,7 +7,6 @@ import stat
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 
 from quadmpc.cli import cli
 from quadmpc.engine.io import (
@@ -25,18 +24,6 @@ SIBLING = 1 + 1 + 8 + 4
 
 needs_dev_null = pytest.mark.skipif(not (os.path.exists("/dev/null") and stat.S_ISCHR(os.stat("/dev/null").st_mode)),
                                     reason="no /dev/null character device")
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
-
-
-def _one_line_error(result) -> str:
-    text = result.stderr.strip()
-    assert len(text.splitlines()) == 1, text
-    assert text.startswith("Error: ")
-    return text
 
 
 # ------------------------------------------------------------------ the checks
@@ -87,13 +74,13 @@ def test_dev_null_is_accepted_and_written_in_place():
     (["track", *FAST, "--out", "x" * 300], "--out", "300 bytes long"),
     (["track", *FAST, "--out", "d/" + "x" * 300 + "/e"], "--out", "300 bytes long"),
 ])
-def test_unusable_output_paths_are_refused_before_any_work(runner, tmp_path, monkeypatch, args, option, fragment):
+def test_unusable_output_paths_are_refused_before_any_work(runner, tmp_path, monkeypatch, args, option, fragment, one_line_error):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("QUADMPC_BUILD_DIR", str(tmp_path / "build"))
     (tmp_path / "earlier.txt").write_text("kept")
     result = runner.invoke(cli, args)
     assert result.exit_code == 2, result.output
-    message = _one_line_error(result)
+    message = one_line_error(result)
     assert option in message and fragment in message
     assert sorted(p.name for p in tmp_path.iterdir()) == ["earlier.txt"]  # nothing built or written
 

@@ -122,6 +122,18 @@ def raise_if_interrupted(message: str = "interrupted") -> None:
         raise KeyboardInterrupt(message)
 
 
+def _replaceable_handler() -> Any:
+    """The SIGINT handler a latch may replace now, or None.
+
+    None outside the main thread (where handlers cannot be set) and when SIGINT
+    is ignored or has its default action: a block then runs unguarded.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGINT)
+    return previous if callable(previous) else None
+
+
 @contextlib.contextmanager
 def sigint_guard() -> Iterator[None]:
     """Raise, when the block ends, a SIGINT that arrived during it.
@@ -140,11 +152,8 @@ def sigint_guard() -> Iterator[None]:
     KeyboardInterrupt
         When the block ends, if SIGINT arrived during it.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if not callable(previous):
+    previous = _replaceable_handler()
+    if previous is None:
         yield
         return
     latch = SigintLatch(previous)
@@ -161,8 +170,6 @@ def sigint_guard() -> Iterator[None]:
         raise KeyboardInterrupt("interrupted during a native solve")
 
 
-
-
 @contextlib.contextmanager
 def sigint_deferred() -> Iterator[None]:
     """Hold a SIGINT that arrives during the block until the block ends, then handle it.
@@ -173,11 +180,8 @@ def sigint_deferred() -> Iterator[None]:
     own handler then raises ``KeyboardInterrupt`` there). Outside the main
     thread and when SIGINT is ignored or default, the block runs as is.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if not callable(previous):
+    previous = _replaceable_handler()
+    if previous is None:
         yield
         return
     latch = SigintLatch(None)  # notes the signal, runs nothing
