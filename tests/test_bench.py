@@ -13,6 +13,7 @@ from quadmpc.experiments.bench import (
     BenchSettings,
     machine_info,
     render_markdown,
+    report_json,
     run_bench,
     write_json,
     write_markdown,
@@ -176,3 +177,35 @@ def test_settings_hold_the_scenario_each_run_flies_with_its_n():
     assert fast.flight_time == pytest.approx(0.4)  # updates x the update period 1/rate
     assert {k: fast.to_dict()[k] for k in ("rate", "discretization")} == {"rate": 100.0, "discretization": "rk4"}
     assert "preset" not in fast.to_dict()
+
+
+def _row(controller, N, median_us):
+    return {"controller": controller, "N": N, "median_us": median_us}
+
+
+def test_timing_warnings_name_a_loaded_machine_and_an_inconsistent_controller():
+    """Reference: the rule of timing_warnings (load > CPUs − 1 + slack; a median halving as N grows)."""
+    from quadmpc.experiments.bench import LOAD_SLACK, MONOTONE_SHARE, timing_warnings
+
+    quiet = {"cores_available": 2, "load_average": {"start": 0.4, "end": 1.2}}
+    rows = [_row("improved", 5, 2.0), _row("improved", 10, 2.7), _row("improved", 15, 3.4), _row("ipopt", 5, None)]
+    assert timing_warnings(quiet, rows) == ()
+    loaded = {"cores_available": 2, "load_average": {"start": 0.4, "end": 1 + LOAD_SLACK + 0.01}}
+    (warning,) = timing_warnings(loaded, rows)
+    assert "loaded" in warning and "2 CPU(s)" in warning
+    # The issue's case: improved-python 5938 µs at N = 5, 1180 µs at N = 15 in one run.
+    odd = [_row("improved-python", 5, 5938.0), _row("improved-python", 15, 1180.0)]
+    assert 1180.0 < MONOTONE_SHARE * 5938.0
+    (warning,) = timing_warnings(quiet, odd)
+    assert "improved-python" in warning and "N = 5" in warning and "N = 15" in warning
+    assert timing_warnings({"cores": 1, "load_average": {"start": None, "end": None}}, rows) == ()
+
+
+def test_report_carries_the_load_and_its_warnings(report):
+    """The run records the load at its start and end; JSON and Markdown carry the warnings (reference: the report)."""
+    load = report.machine["load_average"]
+    assert set(load) == {"start", "end"}
+    data = json.loads(report_json(report))
+    assert data["warnings"] == list(report.warnings) and data["machine"]["load_average"] == load
+    for w in report.warnings:
+        assert w in render_markdown(report)

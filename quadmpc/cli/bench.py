@@ -100,6 +100,8 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
     elif json_file is not None:
         write_json(report, json_file)
     click.echo(render_markdown(report), err=to_stdout)
+    for warning in report.warnings:
+        click.echo(f"warning: {warning}", err=True)
     bad = [r for r in report.rows if r["status"] != "ok"]
     for r in bad:
         click.echo(f"{r['controller']} N={r['N']}: {r['status']}: {r['message']}", err=True)

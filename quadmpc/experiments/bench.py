@@ -254,11 +254,15 @@ class BenchReport:
         one), ``fallback_rate``, ``status`` (``"ok"`` or the first bad
         status among the runs), ``paper_us`` (the paper's Table 1 figure for
         this controller and N, or None).
+    warnings : tuple of str
+        What makes this run's timings suspect (:func:`timing_warnings`):
+        a loaded machine, a controller slower at a shorter horizon.
     """
 
     settings: BenchSettings
     machine: dict
     rows: tuple
+    warnings: tuple = ()
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document: ``machine``, ``settings``, ``rows`` (measured by this run), and apart
@@ -267,6 +271,7 @@ class BenchReport:
             "machine": self.machine,
             "settings": self.settings.to_dict(),
             "rows": [dict(r) for r in self.rows],
+            "warnings": list(self.warnings),
             "paper_us": _quoted_json(PAPER_TABLE1_US),
             "peers_us": _quoted_json(PEERS_US),
             "quoted_sources": {"paper_us": dict(PAPER_SOURCE), "peers_us": dict(PEERS_SOURCE)},
@@ -285,6 +290,59 @@ def _cpu_model() -> str | None:
     return platform.processor() or None
 
 
+def _load_average() -> float | None:
+    """The 1-minute load average (runnable processes), None where the system does not tell."""
+    try:
+        return float(os.getloadavg()[0])
+    except (AttributeError, OSError):
+        return None
+
+
+#: A 1-minute load average above the CPUs this process may use, less the one the bench keeps busy itself,
+#: plus this slack: other work competed with the timed updates.
+LOAD_SLACK = 0.5
+#: A controller's median update at a longer horizon below this share of its median at a shorter one: the
+#: shorter horizon's runs were slowed by something else (an update's work grows with N).
+MONOTONE_SHARE = 0.5
+
+
+def timing_warnings(machine: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    """Why the timings of a bench run are suspect, in words for its report (empty: nothing seen).
+
+    Parameters
+    ----------
+    machine : mapping
+        :func:`machine_info` with ``load_average`` (``start``/``end``, 1-minute, None if unknown).
+    rows : sequence of mapping
+        The rows of :class:`BenchReport` (``controller``, ``N``, ``median_us``).
+
+    Returns
+    -------
+    tuple of str
+        A loaded machine (load above the available CPUs less the bench's own, plus :data:`LOAD_SLACK`), and
+        each controller whose median at a longer horizon is below :data:`MONOTONE_SHARE` of a shorter one's.
+    """
+    out = []
+    cores = machine.get("cores_available") or machine.get("cores") or 1
+    loads = [v for v in (machine.get("load_average") or {}).values() if v is not None]
+    if loads and max(loads) > cores - 1 + LOAD_SLACK:
+        out.append(f"the machine was loaded: 1-minute load average up to {max(loads):.2f} on {cores} CPU(s), "
+                   f"one of them this bench's; other work competed with the timed updates: compare ratios "
+                   f"within this run, and run it again on a quiet machine for absolute numbers")
+    by_controller: dict[str, list] = {}
+    for r in rows:
+        if r.get("median_us") is not None:
+            by_controller.setdefault(r["controller"], []).append(r)
+    for name, rs in by_controller.items():
+        rs.sort(key=lambda r: r["N"])
+        for short, long in zip(rs, rs[1:]):
+            if long["median_us"] < MONOTONE_SHARE * short["median_us"]:
+                out.append(f"{name}: median {short['median_us']:.1f} µs at N = {short['N']} but "
+                           f"{long['median_us']:.1f} µs at N = {long['N']} (an update's work grows with N): the "
+                           f"N = {short['N']} runs were slowed by something else")
+    return tuple(out)
+
+
 def machine_info() -> dict[str, Any]:
     """Identity of the machine and software the timings were taken on.
 
@@ -294,7 +352,9 @@ def machine_info() -> dict[str, Any]:
         ``cpu`` (model name from /proc/cpuinfo), ``cores`` (logical CPUs),
         ``cores_available`` (CPU affinity of this process), ``platform``,
         ``python``, ``casadi``, ``numpy``, ``compiler`` (the native-kernel
-        toolchain identity, None if no compiler), ``date`` (ISO 8601, UTC).
+        toolchain identity, None if no compiler), ``date`` (ISO 8601, UTC),
+        ``load_average`` (``start``: the 1-minute load average now; :func:`run_bench`
+        adds ``end``).
     """
     import casadi
 
@@ -318,6 +378,7 @@ def machine_info() -> dict[str, Any]:
         "numpy": np.__version__,
         "compiler": compiler,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "load_average": {"start": _load_average()},
     }
 
 
@@ -420,7 +481,9 @@ def run_bench(
         for key, value in r.items():
             if isinstance(value, float):
                 r[key] = _finite_or_none(value)
-    return BenchReport(settings=settings, machine=machine, rows=tuple(rows))
+    machine["load_average"]["end"] = _load_average()
+    return BenchReport(settings=settings, machine=machine, rows=tuple(rows),
+                       warnings=timing_warnings(machine, rows))
 
 
 # ---------------------------------------------------------------------------- output
@@ -468,6 +531,7 @@ def render_markdown(report: BenchReport) -> str:
         f"{s.repeat} run(s) per row, update times pooled; k_max = {s.flight.kmax} for the C/GMRES controllers.",
         "",
     ]
+    lines += [f"**Warning:** {w}." for w in report.warnings] + ([""] if report.warnings else [])
     deadline = s.deadline_us is not None
     head = ["controller", "N", "kmax", "median µs", "p95 µs", "p99 µs", "p99.9 µs", "max µs",
             "kernel median µs", "updates", "RMSE > 5 s [mm]", "× ipopt", "paper µs (quoted)"]
