@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from quadmpc.engine.description import OcpDescription
-from quadmpc.engine.interrupt import raise_if_interrupted
+from quadmpc.engine.interrupt import interrupt_probe, raise_if_interrupted
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 from quadmpc.engine.validation import check_start_time
@@ -269,10 +269,12 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
 
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
+    interrupted = interrupt_probe()  # once per step: one attribute read (sim.simulate does the same)
     try:
         controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev)
         for k in range(K):
-            raise_if_interrupted()  # a Ctrl-C that CasADi swallowed in the previous step
+            if interrupted():
+                raise KeyboardInterrupt("interrupted")  # a Ctrl-C that CasADi swallowed in the previous step
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)

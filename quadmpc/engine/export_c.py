@@ -17,6 +17,7 @@ import os
 import re
 import tempfile
 from pathlib import Path
+from types import MappingProxyType
 
 from quadmpc.engine.codegen import template_text
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
@@ -28,7 +29,7 @@ _MARKER = re.compile(r"@([A-Za-z_][A-Za-z0-9_]*)@")
 _NOTE = re.compile(r"\A(?://@[^\n]*\n)+")
 
 #: C real type and printf format of each precision of an export.
-REAL_FMT = {"double": ("double", "%.17g"), "float32": ("float", "%.9g")}
+REAL_FMT = MappingProxyType({"double": ("double", "%.17g"), "float32": ("float", "%.9g")})
 
 
 def fill(name: str, **values) -> str:

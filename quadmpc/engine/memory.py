@@ -23,6 +23,7 @@ import math
 import os
 import re
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Mapping, Optional
 
 from quadmpc.engine.validation import FieldError, Int, OrNone, Real
@@ -51,9 +52,9 @@ DEFAULT_MEMORY_SHARE = 0.5
 # (the simulator's rule, quadmpc.quadrotor.sim).
 _PERIOD_RTOL = 1e-9
 
-_UNITS = {"": 1, "b": 1, "k": 1024, "m": 1024**2, "g": 1024**3, "t": 1024**4,
-          "kib": 1024, "mib": 1024**2, "gib": 1024**3, "tib": 1024**4,
-          "kb": 1000, "mb": 1000**2, "gb": 1000**3, "tb": 1000**4}
+_UNITS = MappingProxyType({"": 1, "b": 1, "k": 1024, "m": 1024**2, "g": 1024**3, "t": 1024**4,
+                           "kib": 1024, "mib": 1024**2, "gib": 1024**3, "tib": 1024**4,
+                           "kb": 1000, "mb": 1000**2, "gb": 1000**3, "tb": 1000**4})
 _SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]*)\s*$")
 _SHARE = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*%\s*$")
 

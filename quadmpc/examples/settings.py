@@ -9,6 +9,7 @@ rule ``dt <= step`` are stated once.
 from __future__ import annotations
 
 import dataclasses
+from types import MappingProxyType
 from typing import Any
 
 from quadmpc.engine.validation import Int, OneOf, Real, Spec, Vector, check_fields
@@ -16,7 +17,7 @@ from quadmpc.engine.validation import Int, OneOf, Real, Spec, Vector, check_fiel
 __all__ = ["POSITIVE", "ExampleSettings", "timing_specs"]
 
 #: Keyword arguments of :class:`~quadmpc.engine.validation.Real` for a strictly positive number.
-POSITIVE = {"lo": 0.0, "lo_open": True}
+POSITIVE = MappingProxyType({"lo": 0.0, "lo_open": True})
 
 
 def timing_specs(nx: int) -> dict[str, Spec]:
