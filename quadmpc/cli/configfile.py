@@ -30,7 +30,7 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "inertia_scale": "inertia_scale", "x0": "x0", "compare": "compare", "out": "out",
     "json": "json_path", "animate": "animate", "progress": "progress",
     "rotorpy_wind": "rotorpy_wind", "rotorpy_wind_mean": "rotorpy_wind_mean",
-    "rotorpy_gust_sigma": "rotorpy_gust_sigma", "rotorpy_vehicle": "rotorpy_vehicle", "rotorpy_seed": "rotorpy_seed",
+    "rotorpy_gust_sigma": "rotorpy_gust_sigma", "vehicle": "vehicle", "rotorpy_seed": "rotorpy_seed",
     "rotorpy_inner": "rotorpy_inner", "preset": "preset",
 })  # fmt: skip
 

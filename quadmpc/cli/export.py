@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from quadmpc.cli.messages import command_options, settings_error
-from quadmpc.cli.options import MAX_HORIZON, STDOUT, default_kmax, one_line, out_file
+from quadmpc.cli.options import MAX_HORIZON, STDOUT, default_kmax, one_line, out_file, vehicle_option
 from quadmpc.quadrotor.names import EXPORTABLE
 
 __all__ = ["export"]
@@ -25,8 +25,9 @@ __all__ = ["export"]
               help="Folder to write: must not exist, be empty, or (with --force) hold a previous export.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True), default=None,
               help="Write the manifest (sizes, configuration, file digests) as JSON ('-': stdout).")
+@vehicle_option
 def export(controller: str, horizon: int, kmax: int | None, float32: bool, prefix: str, force: bool, out: str,
-           json_path: str | None) -> None:
+           json_path: str | None, vehicle: str) -> None:
     """Write the controller as one .c, one .h, an example main.c and a README.md.
 
     \b
@@ -41,10 +42,12 @@ def export(controller: str, horizon: int, kmax: int | None, float32: bool, prefi
     from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
     from quadmpc.quadrotor.export import export_controller
     from quadmpc.engine.io import atomic_write_text
+    from quadmpc.quadrotor.vehicle import vehicle_from_name_or_file
 
     options = command_options(click.get_current_context())
     try:
-        config = ControllerConfig(name=controller, horizon=horizon, kmax=default_kmax(horizon) if kmax is None else kmax)
+        config = ControllerConfig(name=controller, horizon=horizon, kmax=default_kmax(horizon) if kmax is None else kmax,
+                                  vehicle=vehicle_from_name_or_file(vehicle))
         settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
     except ValueError as exc:
         # "CgmresSettings.engine.kmax ...", "ExportSettings.prefix ...": the option of the field.

@@ -37,7 +37,8 @@ from quadmpc.quadrotor.names import (
     PLANT_NAMES,
     PRESET_NAMES,
     ROTORPY_INNER_LOOPS,
-    ROTORPY_VEHICLES,
+    VEHICLE_ALIASES,
+    VEHICLE_NAMES,
     ROTORPY_WIND_KINDS,
 )
 
@@ -64,6 +65,7 @@ __all__ = [
     "plant_option",
     "progress_option",
     "rotorpy_options",
+    "vehicle_option",
     "rotorpy_settings",
     "timestamped",
 ]
@@ -308,8 +310,19 @@ def out_file(value: str | None, option: str, *, stdout_ok: bool = False) -> Path
 ROTORPY_PER_RUN = ("rotorpy_seed",)
 
 
+def vehicle_option(command: Any) -> Any:
+    """Decorator adding ``--vehicle NAME|FILE`` (old spelling ``--rotorpy-vehicle``), checked before any work."""
+    return click.option(
+        "--vehicle", "--rotorpy-vehicle", "vehicle", type=str, default="paper", show_default=True,
+        callback=_check_vehicle, metavar="NAME|FILE",
+        help=f"The vehicle flown and modelled: {', '.join(VEHICLE_NAMES)} (the paper's 1.12 kg on rotorpy's "
+             "hummingbird rotors; rotorpy's stock hummingbird and crazyflie) or a TOML vehicle file "
+             "(docs/vehicle.md). Old names: paper-hummingbird, paper-hummingbird-noaero (rotorpy's "
+             "aerodynamics off).")(command)
+
+
 def rotorpy_options(command: Any = None, *, seed: bool = True) -> Any:
-    """Decorator adding the rotorpy plant's options (wind, gusts, vehicle, seed, inner loop) to a command.
+    """Decorator adding the plant's options (the vehicle; rotorpy's wind, gusts, seed, inner loop) to a command.
 
     The one definition of these options for track, bench, compare and sweep:
     ``@rotorpy_options``, or ``@rotorpy_options(seed=False)`` for a command
@@ -329,10 +342,7 @@ def rotorpy_options(command: Any = None, *, seed: bool = True) -> Any:
             "--rotorpy-gust-sigma", cls=MultiValueOption, type=float, default=(1.0, 1.0, 0.5),
             show_default=True, metavar="X Y Z",
             help="Standard deviation of the Dryden gust per axis, m/s (--rotorpy-wind dryden).")),
-        ("rotorpy_vehicle", click.option(
-            "--rotorpy-vehicle", type=click.Choice(ROTORPY_VEHICLES), default="paper-hummingbird",
-            show_default=True, help="Vehicle of --plant rotorpy (rotorpy's hummingbird with the paper's "
-                                    "mass and inertia; -noaero: rotorpy's aerodynamics off).")),
+        ("vehicle", vehicle_option),
         ("rotorpy_seed", click.option(
             "--rotorpy-seed", type=click.IntRange(min=0), default=0, show_default=True,
             help="Seed of the Dryden gust of --plant rotorpy.")),
@@ -348,6 +358,24 @@ def rotorpy_options(command: Any = None, *, seed: bool = True) -> Any:
     return command
 
 
+def _check_vehicle(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """--vehicle: a vehicle name, or a TOML vehicle file read and validated now (before any build or flight)."""
+    if value is None or value in VEHICLE_NAMES + VEHICLE_ALIASES:
+        return value
+    from pathlib import Path
+
+    if not (value.endswith(".toml") or Path(value).is_file()):
+        raise click.BadParameter(f"must be one of {', '.join(VEHICLE_NAMES + VEHICLE_ALIASES)} or a TOML vehicle "
+                                 f"file (*.toml), got {value!r}", ctx=ctx, param=param)
+    from quadmpc.quadrotor.vehicle import load_vehicle
+
+    try:
+        load_vehicle(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc).splitlines()[0], ctx=ctx, param=param) from None
+    return value
+
+
 def check_rotorpy_options(options: dict[str, Any]) -> None:
     """click.BadParameter for a rotorpy vector option without exactly 3 values (before any work)."""
     for name in ("rotorpy_wind_mean", "rotorpy_gust_sigma"):
@@ -357,14 +385,14 @@ def check_rotorpy_options(options: dict[str, Any]) -> None:
 
 
 def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
-    """The rotorpy options among the parsed ``options`` (every ``rotorpy_*`` key; lists as tuples).
+    """The plant options among the parsed ``options`` (``vehicle`` and every ``rotorpy_*`` key; lists as tuples).
 
     The keys are those of :data:`quadmpc.experiments.rotorpy_options.ROTORPY_DEFAULTS`, the
     ``rotorpy`` mapping of :class:`quadmpc.experiments.scenario.Scenario` (and of the bench and
     compare settings).
     """
     return {key: tuple(value) if isinstance(value, (list, tuple)) else value
-            for key, value in options.items() if key.startswith("rotorpy_")}
+            for key, value in options.items() if key.startswith("rotorpy_") or key == "vehicle"}
 
 
 # ---------------------------------------------------- update rate and estimator options

@@ -56,7 +56,7 @@ TRACK_KEYS: tuple[str, ...] = (
     "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free",
     "estimator", "estimator_bandwidth", "first_interval", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
-    "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "rotorpy_vehicle", "rotorpy_seed",
+    "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "vehicle", "rotorpy_seed",
     "rotorpy_inner", "preset",
 )  # fmt: skip
 
@@ -351,13 +351,18 @@ class TrackSettings:
             raise SettingError("trajectory_params", f"trajectory_params: {one_line(exc)}") from None
 
     def plant_params(self) -> VehicleParams:
-        """The true vehicle: the nominal one scaled by ``mass_scale``/``inertia_scale``."""
-        return VehicleParams().scaled(self.mass_scale, self.inertia_scale)
+        """The true vehicle's mass, gravity and inertia: the nominal vehicle's scaled by ``mass_scale``/``inertia_scale``."""
+        return self.flight.nominal_vehicle().params.scaled(self.mass_scale, self.inertia_scale)
+
+    def plant_vehicle(self) -> Any:
+        """The true :class:`~quadmpc.quadrotor.vehicle.Vehicle`: the nominal one (``vehicle``) scaled by
+        ``mass_scale``/``inertia_scale`` (the controllers model the nominal one: the only model mismatch)."""
+        return self.flight.nominal_vehicle().scaled(self.mass_scale, self.inertia_scale)
 
     def make_plant(self, controller: str | None = None) -> Union[RigidBodyPlant, PointMassPlant, RotorpyPlant]:
         """The plant settings (not compiled) that ``controller`` flies on: the true vehicle
-        (:meth:`plant_params`; see :meth:`Scenario.make_plant <quadmpc.experiments.scenario.Scenario.make_plant>`)."""
-        return self.flight.make_plant(self.plant_params(), controller=controller)
+        (:meth:`plant_vehicle`; see :meth:`Scenario.make_plant <quadmpc.experiments.scenario.Scenario.make_plant>`)."""
+        return self.flight.make_plant(self.plant_vehicle(), controller=controller)
 
     def make_controller(self, name: str, reference: Reference | None = None) -> Any:
         """The controller object of ``name``, ready for :func:`quadmpc.quadrotor.sim.simulate`.

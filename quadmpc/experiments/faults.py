@@ -37,6 +37,7 @@ from quadmpc.quadrotor.controller import Controller
 from quadmpc.quadrotor.disturbances import Disturbance, GustEvent, gust_preset, random_gust_storm
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.results import SimResult
+from quadmpc.quadrotor.vehicle import vehicle_of
 
 __all__ = [
     "DEFAULT_DURATION",
@@ -355,7 +356,7 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         Wind of the rotorpy plant (default none).
     plant_kwargs : mapping, optional
         Further keyword arguments of :func:`quadmpc.quadrotor.plant_factory.make_plant`
-        (``rotorpy_wind``, ``rotorpy_vehicle``, ...;
+        (``rotorpy_wind``, ``rotorpy_inner``, ...;
         :func:`quadmpc.experiments.config.rotorpy_plant_kwargs`); not together with
         ``rotorpy_wind``.
 
@@ -386,8 +387,9 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         if "rotorpy_wind" in kwargs:
             raise ValueError("give the rotorpy wind once: rotorpy_wind or plant_kwargs['rotorpy_wind']")
         kwargs["rotorpy_wind"] = rotorpy_wind
-    plant_obj = make_plant(plant, model.scaled(scenario.mass_scale, scenario.inertia_scale),
-                           controller_config.update_period, **kwargs)
+    nominal = controller_config.vehicle if controller_config.vehicle is not None else vehicle_of(model)
+    plant_obj = make_plant(plant, nominal.scaled(scenario.mass_scale, scenario.inertia_scale),
+                           controller_config.update_period, tuned_for=nominal, **kwargs)
     controller = scenario.wrap(make_controller(controller_config, build_dir=build_dir), model.hover_force)
     x0 = scenario.initial_state(controller_config.reference)
     result = simulate(

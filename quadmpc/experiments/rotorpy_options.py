@@ -1,4 +1,4 @@
-"""The rotorpy plant's options (wind, gusts, vehicle, seed, inner loop), one definition for every command.
+"""The plant's options (the vehicle; rotorpy's wind, gusts, seed, inner loop), one definition for every command.
 
 :data:`ROTORPY_DEFAULTS` are the options and their defaults, :data:`ROTORPY_SPECS`
 their valid values (the ``rotorpy_*`` keys of ``quadmpc track`` and of its
@@ -13,26 +13,58 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
+from dataclasses import dataclass
+
 from quadmpc.engine.validation import FieldError, Int, OneOf, Real, Spec, Vector
+from quadmpc.quadrotor.names import VEHICLE_ALIASES, VEHICLE_NAMES
 from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS
-from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES
 from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS, WindSpec
+from quadmpc.quadrotor.vehicle import vehicle_from_name_or_file
 
-__all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "describe_rotorpy", "rotorpy_fields", "rotorpy_plant_kwargs"]
+__all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "VehicleRef", "describe_rotorpy", "rotorpy_fields",
+           "rotorpy_plant_kwargs"]
 
-#: Defaults of the rotorpy plant's options (no wind, the ``paper-hummingbird`` vehicle, rotorpy's attitude loop); any other
-#: value needs ``plant = "rotorpy"``.
+
+@dataclass(frozen=True)
+class VehicleRef(Spec):
+    """A vehicle by name (:data:`~quadmpc.quadrotor.names.VEHICLE_NAMES` and the old names) or a TOML vehicle file.
+
+    The value is kept as given (a string); a file is read and validated at the check, so that a bad vehicle is
+    refused before any build or flight (the message names the file and the key).
+    """
+
+    def describe(self) -> str:
+        return f"one of {', '.join(VEHICLE_NAMES + VEHICLE_ALIASES)} or a TOML vehicle file (*.toml)"
+
+    def check(self, name: str, value: Any) -> str:
+        if not isinstance(value, str) or not value:
+            raise self.fail(name, value)
+        if value in VEHICLE_NAMES + VEHICLE_ALIASES and value not in ("hummingbird", "crazyflie"):
+            return value
+        try:
+            vehicle_from_name_or_file(value)
+        except FieldError as exc:
+            raise FieldError(name, f"{name}: {exc}") from None
+        except ImportError as exc:  # rotorpy's own vehicles need rotorpy: one line saying how to install it
+            raise FieldError(name, f"{name}: {exc}") from None
+        return value
+
+
+#: Defaults of the plant's options: the ``paper`` vehicle (any plant), and rotorpy's (no wind, rotorpy's attitude
+#: loop), whose other values need ``plant = "rotorpy"``.
 ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
     "rotorpy_wind": "none", "rotorpy_wind_mean": (2.0, 0.0, 0.0), "rotorpy_gust_sigma": (1.0, 1.0, 0.5),
-    "rotorpy_vehicle": "paper-hummingbird", "rotorpy_seed": 0, "rotorpy_inner": "rotorpy",
+    "vehicle": "paper", "rotorpy_seed": 0, "rotorpy_inner": "rotorpy",
 })
+#: Options that apply to every plant.
+_ANY_PLANT: tuple[str, ...] = ("vehicle",)
 
 #: Valid values of each option (see :mod:`quadmpc.engine.validation`).
 ROTORPY_SPECS: Mapping[str, Spec] = MappingProxyType({
     "rotorpy_wind": OneOf(WIND_KINDS),
     "rotorpy_wind_mean": Vector(Real(lo=-100.0, hi=100.0, unit="m/s"), 3),
     "rotorpy_gust_sigma": Vector(Real(lo=0.0, hi=100.0, unit="m/s"), 3),
-    "rotorpy_vehicle": OneOf(VEHICLE_NAMES),
+    "vehicle": VehicleRef(),
     "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
     "rotorpy_inner": OneOf(INNER_LOOPS),
 })
@@ -86,7 +118,7 @@ def rotorpy_fields(owner: str, plant: str, values: Any = None, *, fixed: Sequenc
         if key in fixed and value != default:
             raise FieldError(f"{owner}.{key}", f"{owner}.{key} is set by {owner} itself (default {default!r}), "
                              f"got {value!r}")
-        if value != default and plant != "rotorpy":
+        if value != default and plant != "rotorpy" and key not in _ANY_PLANT:
             raise FieldError(f"{owner}.{key}", f"{owner}.{key} applies to plant rotorpy only, not {plant!r}")
         out.append((key, value))
     return tuple(out)
@@ -107,10 +139,11 @@ def rotorpy_plant_kwargs(fields: Any, seed: int | None = None) -> dict[str, Any]
     -------
     dict
         ``rotorpy_wind`` (a :class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec`) and the
-        other options (``rotorpy_vehicle``, ...) as given.
+        other rotorpy options (``rotorpy_inner``) as given; not the vehicle.
     """
     values = dict(ROTORPY_DEFAULTS)
     values.update(fields.items() if isinstance(fields, Mapping) else fields)
+    values.pop("vehicle")  # the scenario's vehicle, passed on its own
     wind = {name: values.pop(key) for key, name in _ROTORPY_WIND_FIELDS.items()}
     if seed is not None:
         wind["seed"] = int(seed)

@@ -37,6 +37,7 @@ from quadmpc.quadrotor.plant_factory import make_plant, require_plant
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.presets import PRESET_SETS, preset_config, preset_fields
 from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.vehicle import Vehicle, vehicle_from_name_or_file
 
 __all__ = [
     "ADAPTIVE_CONTROLLERS",
@@ -143,11 +144,13 @@ class Scenario:
         fly at its rate. The settings it sets itself
         (:data:`~quadmpc.quadrotor.presets.PRESET_SETS`) must keep their defaults.
     rotorpy : mapping or sequence of (key, value) pairs, default none given
-        Options of the rotorpy plant (:data:`~quadmpc.experiments.rotorpy_options.ROTORPY_DEFAULTS`:
-        wind, gusts, vehicle, gust seed, inner loop; valid values
+        Options of the plant (:data:`~quadmpc.experiments.rotorpy_options.ROTORPY_DEFAULTS`:
+        the ``vehicle``, a name or a TOML vehicle file, for every plant; rotorpy's
+        wind, gusts, gust seed, inner loop; valid values
         :data:`~quadmpc.experiments.rotorpy_options.ROTORPY_SPECS`); a
-        non-default value needs ``plant = "rotorpy"``. Stored as (key, value)
-        pairs of every option.
+        non-default rotorpy value needs ``plant = "rotorpy"``. Stored as (key, value)
+        pairs of every option. The vehicle is the *nominal* one
+        (:meth:`nominal_vehicle`): the plant's and the controllers' model.
 
     Raises
     ------
@@ -197,6 +200,13 @@ class Scenario:
                 check_rate(self.rate, _PLANT_INNER_DT.get(self.plant, RigidBodyPlant.inner_dt))
             except ValueError as exc:
                 raise FieldError("Scenario.rate", f"Scenario.rate: {_one_line(exc)}") from None
+        vehicle = self.nominal_vehicle()
+        if self.plant == "rotorpy" and vehicle.rotors is None:
+            raise FieldError("Scenario.vehicle", f"Scenario.vehicle: {vehicle.name!r} states no [rotors]: the rotorpy "
+                                                 "plant needs the rotor layout (docs/vehicle.md)")
+        if self.plant == "rigid" and vehicle.has_inertia_products:
+            raise FieldError("Scenario.vehicle", f"Scenario.vehicle: {vehicle.name!r} has products of inertia; the "
+                                                 "rigid plant takes principal axes: fly it on --plant rotorpy")
         if self.estimator and self.offset_free:
             raise FieldError("Scenario.estimator", "Scenario.estimator: estimator and offset_free are two "
                                                    "estimators of the same bias: choose one")
@@ -228,6 +238,11 @@ class Scenario:
         return {key: getattr(self, key) for key, default in self.defaults(*keys).items()
                 if getattr(self, key) != default}
 
+    def nominal_vehicle(self) -> Vehicle:
+        """The scenario's vehicle (option ``vehicle``: a name or a TOML file), which the plant flies and the
+        controllers model unless a run scales it (``mass_scale``)."""
+        return vehicle_from_name_or_file(self.rotorpy_option("vehicle"))
+
     def rotorpy_option(self, key: str) -> Any:
         """The value of the rotorpy option ``key`` (a ``rotorpy_*`` key)."""
         return dict(self.rotorpy)[key]
@@ -241,14 +256,15 @@ class Scenario:
             return {}
         return rotorpy_plant_kwargs(self.rotorpy, seed=seed)
 
-    def make_plant(self, params: VehicleParams | None = None, *, controller: str | None = None,
+    def make_plant(self, vehicle: Vehicle | None = None, *, controller: str | None = None,
                    seed: int | None = None) -> Any:
         """The plant settings (not compiled) of the scenario.
 
         Parameters
         ----------
-        params : VehicleParams, optional
-            The vehicle that flies; default the nominal one (the controller's knowledge).
+        vehicle : Vehicle, optional
+            The vehicle that flies; default the nominal one (the controller's knowledge). The
+            rigid plant's attitude PID is tuned for the nominal one.
         controller : str, optional
             For ``"se3"`` (:data:`PLANT_CONTROLLERS`) the rotorpy plant updates at
             its inner rate (``outer_dt = inner_dt``, 1 ms) with the thrust projected
@@ -257,8 +273,12 @@ class Scenario:
         seed : int, optional
             Seed of the rotorpy Dryden gust instead of the scenario's.
         """
-        params = VehicleParams() if params is None else params
-        plant = make_plant(self.plant, params, self.update_period, **self.plant_kwargs(seed))
+        nominal = self.nominal_vehicle()
+        vehicle = nominal if vehicle is None else vehicle
+        if isinstance(vehicle, VehicleParams):
+            raise ValueError("Scenario.make_plant takes a Vehicle (e.g. scenario.nominal_vehicle().scaled(1.3)), "
+                             "not VehicleParams")
+        plant = make_plant(self.plant, vehicle, self.update_period, tuned_for=nominal, **self.plant_kwargs(seed))
         if controller in PLANT_CONTROLLERS:
             plant = dataclasses.replace(plant, outer_dt=plant.inner_dt, thrust="projected")
         return plant
@@ -299,7 +319,7 @@ def controller_config(scenario: Scenario, name: str, reference: Any = None, *, j
                          "use build_controller")
     cgmres = name in CGMRES_CONTROLLERS
     common: dict[str, Any] = dict(name=name, horizon=scenario.horizon, kmax=scenario.kmax, dt=scenario.dt,
-                                  params=VehicleParams(), jvp=jvp, lyapunov=lyapunov,
+                                  vehicle=scenario.nominal_vehicle(), jvp=jvp, lyapunov=lyapunov,
                                   adaptive=adaptive and name in ADAPTIVE_CONTROLLERS)
     if reference is not None:
         common["reference"] = reference
@@ -332,9 +352,11 @@ def build_controller(scenario: Scenario, name: str, reference: Any = None, *, bu
     if name == "se3":
         from quadmpc.quadrotor.references import make_reference
         from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
-        from quadmpc.quadrotor.rotorpy.vehicle import vehicle_preset
 
-        return RotorpySE3(reference if reference is not None else make_reference("lissajous"),
-                          params=VehicleParams(), vehicle=vehicle_preset(scenario.rotorpy_option("rotorpy_vehicle")),
-                          dt=scenario.make_plant(controller=name).outer_dt)
+        nominal = scenario.nominal_vehicle()
+        se3 = RotorpySE3(reference if reference is not None else make_reference("lissajous"),
+                         params=nominal.params, vehicle=nominal.require_rotors(),
+                         dt=scenario.make_plant(controller=name).outer_dt)
+        se3.model_vehicle = nominal
+        return se3
     return make_controller(controller_config(scenario, name, reference, **options), build_dir=build_dir)

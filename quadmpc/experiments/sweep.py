@@ -44,7 +44,6 @@ from quadmpc.experiments.faults import fault_scenario, run_scenario
 from quadmpc.experiments.footprint import check_sweep
 from quadmpc.experiments.sweep_report import SweepResult, aggregate
 from quadmpc.experiments.sweep_spec import RunSpec, SweepSpec, expand
-from quadmpc.quadrotor.params import VehicleParams
 
 __all__ = ["RECORD_KEYS", "SCHEDULER_TIMEOUT", "SchedulerUnreachable", "connect_scheduler",
            "prebuild", "run_one", "run_sweep"]
@@ -159,9 +158,9 @@ def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
     for run in firsts.values():
         make_controller(run.controller_config(), build_dir=build_dir)
     if spec.scenario != "mass-mismatch":
-        params = VehicleParams().scaled(scenario.mass_scale, scenario.inertia_scale)
         run = next(iter(firsts.values()))
-        run.flight.make_plant(params, seed=run.seed).compile(build_dir=build_dir)
+        vehicle = run.flight.nominal_vehicle().scaled(scenario.mass_scale, scenario.inertia_scale)
+        run.flight.make_plant(vehicle, seed=run.seed).compile(build_dir=build_dir)
 
 
 # ------------------------------------------------------------ before the sweep

@@ -69,6 +69,10 @@ class Controller(abc.ABC):
         Control period in s.
     u_min, u_max : (3,) arrays
         Box of the applied world force in N.
+    model_vehicle : quadmpc.quadrotor.vehicle.Vehicle or None
+        The vehicle the controller was built for (set by
+        :func:`quadmpc.quadrotor.controllers.make_controller`; recorded in
+        results as ``model_vehicle``); None when not known.
 
     Notes
     -----
@@ -80,6 +84,7 @@ class Controller(abc.ABC):
     """
 
     name: str = "controller"
+    model_vehicle = None
 
     def __init__(self) -> None:
         self._records = RecordBuffer()

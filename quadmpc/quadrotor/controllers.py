@@ -31,7 +31,7 @@ from quadmpc.quadrotor.controller import Controller
 from quadmpc.quadrotor.names import CONTROLLER_NAMES, FIRST_INTERVALS
 from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
 from quadmpc.quadrotor.ocp import Ocp
-from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.params import PAPER_U_MAX, PAPER_U_MIN, VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
 from quadmpc.engine.settings import EngineSettings
 from quadmpc.engine.validation import Flag, InstanceOf, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
@@ -40,6 +40,7 @@ from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, p
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
+from quadmpc.quadrotor.vehicle import Vehicle, force_box
 
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
 #: the last period's prediction error each update (settles in a few periods
@@ -79,10 +80,17 @@ class ControllerConfig:
         the paper; identical to ``step`` when Δt = δ).
     reference : Reference
         Trajectory, default the paper's lissajous.
-    params : VehicleParams
-        Vehicle of the prediction model.
-    u_min, u_max : tuple of 3 float
-        Force box in N, default (−8, −8, 2) and (8, 8, 22).
+    params : VehicleParams or None
+        Vehicle of the prediction model (mass, gravity, inertia); None
+        (default) = ``vehicle.params``, or the paper's without ``vehicle``.
+        With ``vehicle`` it must be ``vehicle.params``.
+    u_min, u_max : tuple of 3 float or None
+        Force box in N; None (default) = the box of ``vehicle``
+        (:func:`~quadmpc.quadrotor.vehicle.force_box`), or the paper's
+        (−8, −8, 2) and (8, 8, 22) without ``vehicle``.
+    vehicle : quadmpc.quadrotor.vehicle.Vehicle or None
+        The whole model vehicle (its description goes into results as
+        ``model_vehicle``); default None (the paper's ``params`` and box).
     discretization : {"euler", "rk4"}
         Prediction model, default ``euler``.
     jvp : {"fd", "ad"} or None
@@ -136,9 +144,9 @@ class ControllerConfig:
     rate: float | None = None
     first_interval: str = "step"
     reference: Reference = dataclasses.field(default_factory=Lissajous)
-    params: VehicleParams = dataclasses.field(default_factory=VehicleParams)
-    u_min: tuple = (-8.0, -8.0, 2.0)
-    u_max: tuple = (8.0, 8.0, 22.0)
+    params: VehicleParams | None = None
+    u_min: tuple | None = None
+    u_max: tuple | None = None
     discretization: str = "euler"
     jvp: str | None = None
     lyapunov: str | None = None
@@ -151,6 +159,7 @@ class ControllerConfig:
     smc_gains: SmcSettings | None = None
     precond_refresh: int = 0
     shift_stages: int = 0
+    vehicle: Vehicle | None = None
 
     #: Valid values of the fields checked here on their own (messages name the bare field); the OCP's and
     #: the solver's fields are checked by Ocp and the controller's settings (:meth:`settings`).
@@ -165,6 +174,8 @@ class ControllerConfig:
         "estimator": OrNone(InstanceOf(EstimatorSettings)),
         "model_drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
         "smc_gains": OrNone(InstanceOf(SmcSettings)),
+        "vehicle": OrNone(InstanceOf(Vehicle)),
+        "params": OrNone(InstanceOf(VehicleParams)),
         # Integers here; EngineSettings states their ranges.
         "precond_refresh": Int(),
         "shift_stages": Int(),
@@ -172,6 +183,7 @@ class ControllerConfig:
 
     def __post_init__(self):
         check_fields(self, owner="", **self.FIELD_SPECS)
+        self._resolve_vehicle()
         if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
         if self.offset_free and self.name in ("ipopt", "smc"):
@@ -198,6 +210,26 @@ class ControllerConfig:
         # Validate everything now (the OCP, then the controller's own settings such
         # as kmax in [1, 3N]), with their own messages, rather than at make_controller.
         self.settings()
+
+    def _resolve_vehicle(self) -> None:
+        """Fill ``params`` and the force box from ``vehicle`` (or the paper's), and check they agree with it."""
+        set_ = lambda key, value: object.__setattr__(self, key, value)  # noqa: E731
+        if self.vehicle is None:
+            if self.params is None:
+                set_("params", VehicleParams())
+            box = (PAPER_U_MIN, PAPER_U_MAX)
+        else:
+            if self.params is None:
+                set_("params", self.vehicle.params)
+            elif self.params != self.vehicle.params:
+                raise ValueError(f"params and vehicle must describe the same model vehicle: vehicle "
+                                 f"{self.vehicle.name!r} has {self.vehicle.params}, params is {self.params} "
+                                 "(leave params out, or pass the vehicle scaled as wanted)")
+            box = force_box(self.vehicle)
+        if self.u_min is None:
+            set_("u_min", tuple(box[0]))
+        if self.u_max is None:
+            set_("u_max", tuple(box[1]))
 
     @property
     def update_period(self) -> float:
@@ -316,11 +348,13 @@ def make_controller(config: ControllerConfig, build_dir=None) -> Controller:
     """Build the controller of ``config`` (compiling or reusing its native kernels)."""
     settings = config.settings()
     if config.name == "ipopt":
-        return IpoptController(settings)
-    if config.name == "smc":
-        return SmcController(settings, build_dir=build_dir)
-    controller = CgmresController(settings, build_dir=build_dir)
-    controller.set_drag(config.model_drag)
-    if config.estimator is not None:
-        return OffsetFreeController(controller, config.estimator, config.params)
+        controller = IpoptController(settings)
+    elif config.name == "smc":
+        controller = SmcController(settings, build_dir=build_dir)
+    else:
+        controller = CgmresController(settings, build_dir=build_dir)
+        controller.set_drag(config.model_drag)
+        if config.estimator is not None:
+            controller = OffsetFreeController(controller, config.estimator, config.params)
+    controller.model_vehicle = config.vehicle
     return controller

@@ -396,8 +396,9 @@ def rotor_drag_coefficients(params: VehicleParams, vehicle: Any) -> tuple:
         Linear drag D = 4 ω_hover (k_d, k_d, k_z), N·s/m (body axes ≈ world
         axes near hover): (0.2495, 0.2495, 0.4864) for the issue-10 vehicle.
     """
-    w = 4.0 * math.sqrt(params.mass * params.gravity / (4.0 * vehicle.k_eta))
-    return (w * vehicle.k_d, w * vehicle.k_d, w * vehicle.k_z)
+    from quadmpc.quadrotor.vehicle import linear_rotor_drag
+
+    return linear_rotor_drag(params.mass, params.gravity, vehicle)
 
 
 def rotor_thrust_limit(vehicle: Any) -> float:

@@ -20,6 +20,8 @@ __all__ = [
     "ROTORPY_INNER_LOOPS",
     "ROTORPY_VEHICLES",
     "ROTORPY_WIND_KINDS",
+    "VEHICLE_ALIASES",
+    "VEHICLE_NAMES",
 ]
 
 #: Controllers of the registry (:func:`quadmpc.quadrotor.controllers.make_controller`).
@@ -41,7 +43,12 @@ DISTURBANCE_MODES: tuple[str, ...] = ("acceleration", "drag")
 GUST_PRESET_NAMES: tuple[str, ...] = ("none", "small", "strong")
 #: Wind models of the rotorpy plant (:data:`quadmpc.quadrotor.rotorpy.wind.WIND_KINDS`).
 ROTORPY_WIND_KINDS: tuple[str, ...] = ("none", "constant", "dryden")
-#: Vehicles of the rotorpy plant (:func:`quadmpc.quadrotor.rotorpy.vehicle.vehicle_preset`).
+#: Vehicles of the rotorpy plant under their old names (:func:`quadmpc.quadrotor.rotorpy.vehicle.vehicle_preset`).
 ROTORPY_VEHICLES: tuple[str, ...] = ("paper-hummingbird", "paper-hummingbird-noaero")
+#: Named vehicles (:func:`quadmpc.quadrotor.vehicle.vehicle_from_name`): the paper's, rotorpy's hummingbird and
+#: crazyflie. ``--vehicle`` takes one of these or a TOML vehicle file.
+VEHICLE_NAMES: tuple[str, ...] = ("paper", "hummingbird", "crazyflie")
+#: Older names that ``--vehicle`` also takes: the paper vehicle, and the paper vehicle without rotorpy's aerodynamics.
+VEHICLE_ALIASES: tuple[str, ...] = ROTORPY_VEHICLES
 #: Attitude loops of the rotorpy plant (:data:`quadmpc.quadrotor.rotorpy.plant.INNER_LOOPS`).
 ROTORPY_INNER_LOOPS: tuple[str, ...] = ("rotorpy", "quadmpc")

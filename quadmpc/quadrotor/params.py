@@ -8,7 +8,7 @@ from typing import ClassVar, Mapping
 
 from quadmpc.engine.validation import Real, Spec, Vector, check_fields
 
-__all__ = ["DEFAULT_X0", "PAPER_Q", "PAPER_R", "VehicleParams"]
+__all__ = ["DEFAULT_X0", "PAPER_Q", "PAPER_R", "PAPER_U_MAX", "PAPER_U_MIN", "VehicleParams"]
 
 #: The paper's initial state ``[p; v]`` (paper §4.1): position (0.1, 0.01, 0.01) m, at rest
 #: (m, m/s). The one default of the simulator, the scenarios and the command line.
@@ -19,6 +19,10 @@ DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
 PAPER_Q: tuple[float, ...] = (100.0, 100.0, 320.0, 300.0, 340.0, 160.0)
 #: Diagonal of the paper's input weight R (paper §4.1).
 PAPER_R: tuple[float, ...] = (1.0, 1.0, 1.0)
+#: The paper's input box on the world-frame force (paper §4.1), N: the ``paper`` vehicle's force box
+#: (:func:`quadmpc.quadrotor.vehicle.force_box`).
+PAPER_U_MIN: tuple[float, float, float] = (-8.0, -8.0, 2.0)
+PAPER_U_MAX: tuple[float, float, float] = (8.0, 8.0, 22.0)
 
 
 # Physical ceilings: far above any multirotor, low enough that m·g and the

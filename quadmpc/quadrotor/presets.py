@@ -28,12 +28,13 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from quadmpc.engine.validation import OneOf
+from quadmpc.engine.validation import InstanceOf, OneOf
 from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.names import PRESET_NAMES
 from quadmpc.quadrotor.params import PAPER_Q
 from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.vehicle import Vehicle
 
 __all__ = ["OFFSET_FREE", "PRESET_SETS", "preset_config"]
 
@@ -55,20 +56,25 @@ PRESET_SETS = {"rate": None, "discretization": "euler", "first_interval": "step"
                "estimator_bandwidth": 1.5, "offset_free": False}
 
 
-def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any) -> ControllerConfig:
-    """The :class:`ControllerConfig` of a named preset for a plant.
+def preset_config(preset: str, plant: Any, name: str = "cgmres", *, model_vehicle: Vehicle | None = None,
+                  **changes: Any) -> ControllerConfig:
+    """The :class:`ControllerConfig` of a named preset for a plant, built for the plant's vehicle.
 
     Parameters
     ----------
     preset : str
         One of :data:`PRESET_NAMES`.
     plant : RigidBodyPlant, PointMassPlant or quadmpc.quadrotor.rotorpy.plant.RotorpyPlant
-        The *nominal* plant the model describes (its force lag, linear rotor
-        drag and thrust limit go into the filter, its drag into the
-        prediction; for a mass-mismatch run pass the nominal plant, not the
-        perturbed one).
+        The plant the controller flies. The model is its vehicle
+        (:attr:`~quadmpc.quadrotor.plants.Plant.flown_vehicle`): mass and
+        inertia in the prediction, the filter and ζ_aux; its force lag,
+        linear rotor drag and thrust limit in the filter, its drag in the
+        prediction; the force box :func:`~quadmpc.quadrotor.vehicle.force_box`.
     name : str
         Controller name, a C/GMRES controller (``cgmres``, ``improved``, ...).
+    model_vehicle : quadmpc.quadrotor.vehicle.Vehicle, optional
+        A model vehicle other than the plant's: an explicit model mismatch
+        (the filter then knows the plant's loop flying this vehicle).
     **changes
         Further :class:`ControllerConfig` fields (e.g. ``reference``,
         ``horizon``), applied last.
@@ -79,8 +85,13 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any)
         Unknown ``preset`` (naming the valid names), or invalid fields.
     """
     _PRESET.check("preset", preset)
-    estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
-    fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag))
+    if model_vehicle is None:
+        vehicle, nominal = plant.flown_vehicle, plant
+    else:
+        vehicle = InstanceOf(Vehicle).check("model_vehicle", model_vehicle)
+        nominal = plant.with_vehicle(vehicle)
+    estimator = estimator_for_plant(nominal, OFFSET_FREE_BANDWIDTH)
+    fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag), vehicle=vehicle)
     fields.update(changes)
     return ControllerConfig(**fields)
 

@@ -99,7 +99,11 @@ def _describe(controller: Any) -> dict:
     desc = describe()
     if not isinstance(desc, Mapping):
         raise ValueError(f"controller.describe() must return a dict, got {type(desc).__name__}")
-    return dict(desc)
+    desc = dict(desc)
+    vehicle = getattr(controller, "model_vehicle", None)
+    if vehicle is not None:
+        desc.setdefault("model_vehicle", vehicle.to_dict())
+    return desc
 
 
 def simulate(
@@ -360,9 +364,11 @@ def simulate(
     if not isinstance(records, UpdateRecords):
         records = UpdateRecords.empty()
     run_info: dict[str, Any] = _describe(controller)
+    plant_description = settings.to_dict()
     run_info.update(
         {
-            "plant": settings.to_dict(),
+            "plant": plant_description,
+            "plant_vehicle": plant_description.get("vehicle_description"),
             "plant_name": settings.name,
             "trajectory": reference.key(),
             "duration": duration,

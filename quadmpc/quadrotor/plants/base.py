@@ -14,6 +14,7 @@ Also here: RK4 under the gust force with its quadrature (:func:`rk4_gust`), the 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -24,7 +25,7 @@ import numpy as np
 
 from quadmpc.engine import native
 from quadmpc.engine.codegen import KernelSpec
-from quadmpc.engine.validation import Real, Spec, check_fields
+from quadmpc.engine.validation import FieldError, Real, Spec, check_fields
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.stepper import KernelLayout, PlantStepper, WindSource
 
@@ -210,6 +211,32 @@ class Plant(ABC):
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
         inner_steps(self.outer_dt, self.inner_dt, type(self).__name__)
+        airframe = getattr(self, "airframe", None)
+        if airframe is not None and airframe.params != self.params:
+            raise FieldError(f"{type(self).__name__}.airframe",
+                             f"{type(self).__name__}.airframe ({airframe.name}) and params must describe the same "
+                             f"vehicle: airframe.params is {airframe.params}, params {self.params}")
+
+    @property
+    def flown_vehicle(self) -> Any:
+        """The :class:`~quadmpc.quadrotor.vehicle.Vehicle` this plant flies.
+
+        Its ``airframe`` when the plant was built from one (:func:`quadmpc.quadrotor.plant_factory.make_plant`);
+        otherwise the ``paper`` vehicle when ``params`` are the paper's, else a vehicle named ``custom`` of
+        ``params`` on the paper vehicle's rotors (what such a plant flies; its force box derived).
+        """
+        from quadmpc.quadrotor.vehicle import vehicle_of
+
+        airframe = getattr(self, "airframe", None)
+        if airframe is not None:
+            return airframe
+        return vehicle_of(self.params, getattr(self, "vehicle", None))
+
+    def with_vehicle(self, vehicle: Any) -> "Plant":
+        """The same plant flying another :class:`~quadmpc.quadrotor.vehicle.Vehicle` (``params`` and ``airframe``
+        replaced; on rotorpy also its rotors, and quadmpc's attitude PID re-placed on the new inertia when it was the
+        default one)."""
+        return dataclasses.replace(self, params=vehicle.params, airframe=vehicle)
 
     # ------------------------------------------------------------- the contract
     @abstractmethod
@@ -240,7 +267,8 @@ class Plant(ABC):
     def _description(self, before_params: Mapping[str, Any], after_params: Mapping[str, Any]) -> dict[str, Any]:
         """What every :meth:`to_dict` starts with (name, steps), the plant's own entries around ``params``."""
         return {"name": self.name, "inner_dt": self.inner_dt, "outer_dt": self.outer_dt, "n_inner": self.n_inner,
-                **before_params, "params": params_dict(self.params), **after_params}
+                **before_params, "params": params_dict(self.params), **after_params,
+                **({} if getattr(self, "airframe", None) is None else {"vehicle_description": self.airframe.to_dict()})}
 
     @property
     def n_inner(self) -> int:

@@ -10,14 +10,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Mapping, Optional
 
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.validation import InstanceOf, Spec
+from quadmpc.engine.validation import InstanceOf, OrNone, Spec
 from quadmpc.quadrotor.model import point_mass_rhs
 from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.vehicle import Vehicle
 from quadmpc.quadrotor.plants.base import (
     INNER_DT, OUTER_DT, Plant, check_initial_state, gust_inputs, gust_symbols, rk4_gust,
 )
@@ -43,6 +44,10 @@ class PointMassPlant(Plant):
     outer_dt : float
         Outer (controller) period Δt, s. Default 0.1. Valid: finite, in
         (0, 10].
+    airframe : quadmpc.quadrotor.vehicle.Vehicle or None
+        The whole vehicle description the plant was built from
+        (:func:`quadmpc.quadrotor.plant_factory.make_plant`); its ``params``
+        must be ``params``. Recorded in results; default None.
 
     Raises
     ------
@@ -53,6 +58,7 @@ class PointMassPlant(Plant):
     params: VehicleParams = field(default_factory=VehicleParams)
     inner_dt: float = 1e-3
     outer_dt: float = 0.1
+    airframe: Optional[Vehicle] = None
 
     #: Plant name used in results.
     name = "point_mass"
@@ -63,7 +69,8 @@ class PointMassPlant(Plant):
 
     #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType(
-        {"params": InstanceOf(VehicleParams), "outer_dt": OUTER_DT, "inner_dt": INNER_DT}
+        {"params": InstanceOf(VehicleParams), "outer_dt": OUTER_DT, "inner_dt": INNER_DT,
+         "airframe": OrNone(InstanceOf(Vehicle))}
     )
 
     def initial_state(self, x0: Any) -> np.ndarray:

@@ -14,15 +14,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Mapping, Optional
 
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.validation import InstanceOf, Real, Spec
+from quadmpc.engine.validation import InstanceOf, OrNone, Real, Spec
 from quadmpc.quadrotor.inner import PidGains, decouple_casadi, pid_torque_casadi, wrap_angle_casadi
 from quadmpc.quadrotor.model import rigid_body_rhs
 from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.vehicle import Vehicle
 from quadmpc.quadrotor.plants.base import (
     INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12, rk4_gust,
 )
@@ -54,6 +55,10 @@ class RigidBodyPlant(Plant):
         ``|θ|`` (rad) at which the kernel stops integrating and holds the
         state, keeping it finite near the Euler singularity ``θ = ±π/2``.
         Default 1.5. Valid: in (0, π/2).
+    airframe : quadmpc.quadrotor.vehicle.Vehicle or None
+        The whole vehicle description the plant was built from
+        (:func:`quadmpc.quadrotor.plant_factory.make_plant`); its ``params``
+        must be ``params``. Recorded in results; default None.
 
     Raises
     ------
@@ -66,6 +71,7 @@ class RigidBodyPlant(Plant):
     gains: PidGains = field(default_factory=PidGains)
     outer_dt: float = 0.1
     hold_pitch: float = 1.5
+    airframe: Optional[Vehicle] = None
 
     #: Plant name used in results.
     name = "rigid_body"
@@ -81,6 +87,7 @@ class RigidBodyPlant(Plant):
         "outer_dt": OUTER_DT,
         "inner_dt": INNER_DT,
         "hold_pitch": Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad"),
+        "airframe": OrNone(InstanceOf(Vehicle)),
     })
 
     def initial_state(self, x0: Any) -> np.ndarray:

@@ -21,9 +21,23 @@ from quadmpc.quadrotor.inner import PidGains, pid_torque_casadi
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.base import gust_force
 from quadmpc.quadrotor.rotorpy.rotations import euler_view, quat_to_rot
-from quadmpc.quadrotor.rotorpy.vehicle import ROTOR_DIRECTIONS, RotorpyVehicle, allocation_matrix
+from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, allocation_matrix
 
-__all__ = ["ctatt_moment", "motor_speeds", "multirotor_rhs", "pid_moment"]
+__all__ = ["ctatt_moment", "inertia_matrices", "motor_speeds", "multirotor_rhs", "pid_moment"]
+
+
+def inertia_matrices(vehicle: RotorpyVehicle, params: VehicleParams) -> tuple[ca.DM, ca.DM]:
+    """The inertia matrix (3, 3) kg·m² (diagonal ``params.inertia``, products ``vehicle.inertia_products``) and its
+    inverse.
+
+    Without products of inertia both are the diagonal matrices of the moments and their reciprocals (so that
+    the kernel of a vehicle without products is the same expression as before products were allowed).
+    """
+    if not any(vehicle.inertia_products):
+        return ca.DM(np.diag(params.inertia)), ca.DM(np.diag(1.0 / np.asarray(params.inertia)))
+    (ixx, iyy, izz), (ixy, iyz, ixz) = params.inertia, vehicle.inertia_products
+    full = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    return ca.DM(full), ca.DM(np.linalg.inv(full))
 
 
 def multirotor_rhs(vehicle: RotorpyVehicle, params: VehicleParams, s: ca.SX, cmd: ca.SX, wind: ca.SX, fc: ca.SX,
@@ -46,8 +60,7 @@ def multirotor_rhs(vehicle: RotorpyVehicle, params: VehicleParams, s: ca.SX, cmd
     veh, par = vehicle, params
     v, q, w, rotors = s[3:6], s[6:10], s[10:13], s[13:17]
     R = quat_to_rot(q)
-    inertia = ca.DM(np.diag(par.inertia))
-    inv_inertia = ca.DM(np.diag(1.0 / np.asarray(par.inertia)))
+    inertia, inv_inertia = inertia_matrices(veh, par)
     geometry = veh.rotor_positions()
     e3 = ca.DM([0.0, 0.0, 1.0])
     v_air = R.T @ (v - wind)
@@ -67,7 +80,7 @@ def multirotor_rhs(vehicle: RotorpyVehicle, params: VehicleParams, s: ca.SX, cmd
             if veh.k_flap != 0.0:
                 moment_b = moment_b - veh.k_flap * rotors[i] * ca.cross(v_i, e3)
         force_b = force_b + f_i
-        moment_b = moment_b + ca.cross(r_i, f_i) + ROTOR_DIRECTIONS[i] * veh.k_m * rotors[i] ** 2 * e3
+        moment_b = moment_b + ca.cross(r_i, f_i) + veh.rotor_directions[i] * veh.k_m * rotors[i] ** 2 * e3
     if veh.aero:
         drag = -ca.norm_2(v_air) * ca.vertcat(veh.c_d[0] * v_air[0], veh.c_d[1] * v_air[1], veh.c_d[2] * v_air[2])
         force_b = force_b + drag
@@ -84,7 +97,7 @@ def multirotor_rhs(vehicle: RotorpyVehicle, params: VehicleParams, s: ca.SX, cmd
 
 def ctatt_moment(vehicle: RotorpyVehicle, params: VehicleParams, x: ca.SX, R_d: ca.SX) -> ca.SX:
     """rotorpy's ``cmd_ctatt`` attitude law: body moment (3,1) N·m at rotorpy state ``x`` (17,1) toward ``R_d``."""
-    inertia = ca.DM(np.diag(params.inertia))
+    inertia, _ = inertia_matrices(vehicle, params)
     R = quat_to_rot(x[6:10])
     w = x[10:13]
     S = 0.5 * (R_d.T @ R - R.T @ R_d)

@@ -67,6 +67,7 @@ through rotorpy's ``Multirotor.step`` and this kernel and compares.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, ClassVar, Mapping, Optional
@@ -74,7 +75,7 @@ from typing import Any, ClassVar, Mapping, Optional
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.validation import InstanceOf, Int, OneOf, OrNone, Spec
+from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, OrNone, Spec
 from quadmpc.quadrotor.inner import PidGains, decouple_casadi, wrap_angle_casadi
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS
@@ -85,6 +86,7 @@ from quadmpc.quadrotor.rotorpy.rotations import (
     body_rates, desired_rotation, euler_to_quat, euler_view, quat_pitch, quat_to_rot,
 )
 from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle, hover_rotor_speed
+from quadmpc.quadrotor.vehicle import Vehicle
 from quadmpc.quadrotor.rotorpy.wind import WindSpec, WindStream
 
 __all__ = ["INNER_LOOPS", "ROTORPY_PID_BANDWIDTH", "THRUST_MODES", "RotorpyPlant", "rotorpy_pid_gains"]
@@ -158,6 +160,11 @@ class RotorpyPlant(Plant):
         None: :func:`rotorpy_pid_gains` of :attr:`params` (ω = 60 rad/s,
         ζ = 0.9, integral pole 1 rad/s; the rigid plant's 120 rad/s saturates
         rotorpy's rotors).
+    airframe : quadmpc.quadrotor.vehicle.Vehicle or None
+        The whole vehicle description the plant was built from
+        (:func:`quadmpc.quadrotor.plant_factory.make_plant`); its ``params``
+        must be ``params`` and its ``rotors``
+        ``vehicle``. Recorded in results; default None.
 
     Raises
     ------
@@ -174,6 +181,7 @@ class RotorpyPlant(Plant):
     thrust: str = "norm"
     inner: str = "rotorpy"
     gains: Optional[PidGains] = None
+    airframe: Optional[Vehicle] = None
 
     #: Plant name used in results.
     name = "rotorpy"
@@ -196,14 +204,24 @@ class RotorpyPlant(Plant):
         "thrust": OneOf(THRUST_MODES, bare=True),
         "inner": OneOf(INNER_LOOPS, bare=True),
         "gains": OrNone(InstanceOf(PidGains)),
+        "airframe": OrNone(InstanceOf(Vehicle)),
     })
     #: rotorpy's mixer clips rotor speeds, which would turn a NaN command into a finite one: reject it.
     requires_finite_command = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.airframe is not None and self.airframe.rotors != self.vehicle:
+            raise FieldError("RotorpyPlant.airframe", f"RotorpyPlant.airframe ({self.airframe.name}) and vehicle "
+                                                      "must describe the same rotors: vehicle must be airframe.rotors")
         if self.gains is None:
             object.__setattr__(self, "gains", rotorpy_pid_gains(self.params))
+
+    def with_vehicle(self, vehicle: Vehicle) -> "RotorpyPlant":
+        """The same plant flying ``vehicle`` (its params, rotors and airframe; default PID gains re-placed)."""
+        default_gains = self.gains == rotorpy_pid_gains(self.params)
+        return dataclasses.replace(self, params=vehicle.params, vehicle=vehicle.require_rotors(), airframe=vehicle,
+                                   gains=None if default_gains else self.gains)
 
     # --------------------------------------------------------------- states
     def initial_state(self, x0: Any) -> np.ndarray:

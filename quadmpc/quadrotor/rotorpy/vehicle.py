@@ -1,7 +1,10 @@
-"""The rotorpy vehicle: quadmpc's :class:`~quadmpc.quadrotor.params.VehicleParams` plus rotor, arm and drag values.
+"""The rotor part of a vehicle: rotor layout, rotor and frame aerodynamics, motors, attitude gains.
 
 :class:`RotorpyVehicle` holds what rotorpy's ``Multirotor`` needs beyond mass
-and inertia. Its defaults (``paper-hummingbird``) are rotorpy's
+and the diagonal of the inertia; it is the ``rotors`` part of the one vehicle
+description, :class:`quadmpc.quadrotor.vehicle.Vehicle` (which builds it from
+rotorpy's ``quad_params`` and from TOML files). Its defaults (the ``paper``
+vehicle's rotors) are rotorpy's
 *hummingbird* parameter dictionary (``rotorpy.vehicles.hummingbird_params``)
 with the paper's mass and inertia (1.12 kg; 0.01, 0.0082, 0.0148 kg·m², from
 ``VehicleParams``), an X frame with 0.225 m arms, 0.127 m rotors,
@@ -26,14 +29,21 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, Real, Spec, Vector, check_fields
+from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, OrNone, Real, Spec, Vector, check_fields
 from quadmpc.quadrotor.names import ROTORPY_VEHICLES
 from quadmpc.quadrotor.params import VehicleParams
 
 __all__ = ["VEHICLE_NAMES", "RotorpyVehicle", "allocation_matrix", "hover_rotor_speed", "quad_params", "vehicle_preset"]
 
-#: Names accepted by :func:`vehicle_preset` (``--rotorpy-vehicle`` on the command line).
+#: Names accepted by :func:`vehicle_preset`: the paper vehicle's rotors under their old names.
 VEHICLE_NAMES: tuple[str, ...] = ROTORPY_VEHICLES
+#: Rotor spin directions of rotorpy's X frames (front-left, front-right, back-right, back-left).
+ROTOR_DIRECTIONS: tuple[int, int, int, int] = (1, -1, 1, -1)
+# Physical ceilings of a hub position (m) and of a product of inertia (kg·m²).
+_MAX_ARM = 10.0
+_MAX_INERTIA = 1e4
+# Relative agreement asked of an arm length given beside explicit hub positions.
+_ARM_RTOL = 1e-6
 
 
 def _positive(hi: float) -> Real:
@@ -48,18 +58,34 @@ def _nonneg(hi: float) -> Real:
 class RotorpyVehicle:
     """Rotor, arm, drag, motor and attitude-loop values of a rotorpy quadrotor (X frame, 4 rotors).
 
-    Rotor i sits at ``arm_length × (±1/√2, ±1/√2, 0)`` in the body frame in
-    rotorpy's order (front-left ``(+,+)``, front-right ``(+,−)``, back-right
-    ``(−,−)``, back-left ``(−,+)``), spinning in directions ``(+1, −1, +1, −1)``.
+    Without ``rotor_pos``, rotor i sits at ``arm_length × (±1/√2, ±1/√2, 0)``
+    in the body frame in rotorpy's order (front-left ``(+,+)``, front-right
+    ``(+,−)``, back-right ``(−,−)``, back-left ``(−,+)``), spinning in
+    directions ``(+1, −1, +1, −1)``.
 
     Parameters
     ----------
-    arm_length : float
+    arm_length : float or None
         Distance from the centre of mass to each rotor hub, m. Default 0.225.
-        Valid: (0, 10].
-    rotor_radius : float
-        Rotor radius, m (descriptive; rotorpy's dynamics do not use it).
-        Default 0.127. Valid: (0, 10].
+        Valid: (0, 10]; None only with ``rotor_pos``. Beside ``rotor_pos`` it
+        must agree with the largest hub distance (relative 1e-6).
+    rotor_radius : float or None
+        Rotor radius, m (descriptive; rotorpy's dynamics do not use it, and
+        rotorpy's crazyflie does not state it). Default 0.127. Valid: (0, 10]
+        or None.
+    rotor_pos : tuple of 4 (x, y, z) or None
+        Rotor hub positions in the body frame, m (rotorpy's ``rotor_pos``
+        ``r1`` … ``r4``), each coordinate in [−10, 10]. Default None: the X
+        frame of ``arm_length``.
+    rotor_directions : tuple of 4 int
+        Spin direction of each rotor, +1 or −1 (rotorpy's
+        ``rotor_directions``). Default ``(1, −1, 1, −1)``.
+    inertia_products : tuple of 3 float
+        Products of inertia ``(Ixy, Iyz, Ixz)``, kg·m², of the full inertia
+        matrix rotorpy's rigid body uses (the diagonal is
+        ``VehicleParams.inertia``). Default (0, 0, 0). Valid: each in
+        [−1e4, 1e4] (the matrix is checked positive definite by
+        :class:`~quadmpc.quadrotor.vehicle.Vehicle`).
     k_eta : float
         Thrust coefficient, rotor thrust ``k_eta ω²``, N/(rad/s)². Default
         1.0e-5. Valid: (0, 1].
@@ -95,6 +121,11 @@ class RotorpyVehicle:
     aero : bool
         Whether rotorpy's aerodynamic forces (frame drag, rotor drag,
         translational lift, flapping) act. Default True.
+    k_w, k_v : float
+        rotorpy's body-rate gain (``cmd_ctbr``, 1/s) and world-velocity gain
+        (``cmd_vel``, 1/s), carried for rotorpy's other control abstractions
+        (quadmpc's plant flies ``cmd_ctatt``). Defaults 1 and 10
+        (hummingbird). Valid: each in [0, 1e6].
 
     Raises
     ------
@@ -102,8 +133,8 @@ class RotorpyVehicle:
         If a field is outside its valid range; the message names the field.
     """
 
-    arm_length: float = 0.225
-    rotor_radius: float = 0.127
+    arm_length: float | None = 0.225
+    rotor_radius: float | None = 0.127
     k_eta: float = 1.0e-5
     k_m: float = 2.44e-7
     rotor_speed_min: float = 0.0
@@ -117,11 +148,16 @@ class RotorpyVehicle:
     kp_att: float = 544.0
     kd_att: float = 46.64
     aero: bool = True
+    k_w: float = 1.0
+    k_v: float = 10.0
+    rotor_pos: tuple | None = None
+    rotor_directions: tuple = ROTOR_DIRECTIONS
+    inertia_products: tuple = (0.0, 0.0, 0.0)
 
     #: Valid values of each field (see :mod:`quadmpc.engine.validation`); rotor_speed_min < rotor_speed_max besides.
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
-        "arm_length": _positive(10.0),
-        "rotor_radius": _positive(10.0),
+        "arm_length": OrNone(_positive(_MAX_ARM)),
+        "rotor_radius": OrNone(_positive(10.0)),
         "k_eta": _positive(1.0),
         "k_m": _positive(1.0),
         "tau_m": _positive(1.0),
@@ -135,6 +171,11 @@ class RotorpyVehicle:
         "rotor_speed_max": _nonneg(1e5),
         "c_d": Vector(_nonneg(10.0), 3),
         "aero": Flag(),
+        "k_w": _nonneg(1e6),
+        "k_v": _nonneg(1e6),
+        "rotor_pos": OrNone(Vector(Vector(Real(lo=-_MAX_ARM, hi=_MAX_ARM, unit="m"), 3), 4)),
+        "rotor_directions": Vector(OneOf((1, -1)), 4),
+        "inertia_products": Vector(Real(lo=-_MAX_INERTIA, hi=_MAX_INERTIA, unit="kg·m²"), 3),
     })
 
     def __post_init__(self) -> None:
@@ -145,6 +186,21 @@ class RotorpyVehicle:
                 f"RotorpyVehicle.rotor_speed_min ({self.rotor_speed_min:g}) must be < rotor_speed_max "
                 f"({self.rotor_speed_max:g}) rad/s",
             )
+        if self.rotor_pos is None:
+            if self.arm_length is None:
+                raise FieldError("RotorpyVehicle.arm_length", "RotorpyVehicle.arm_length must be a finite number "
+                                 "in (0, 10] m when rotor_pos is not given, got None")
+        elif self.arm_length is not None:
+            hub = max(math.hypot(*p) for p in self.rotor_pos)
+            if abs(hub - self.arm_length) > _ARM_RTOL * self.arm_length:
+                raise FieldError("RotorpyVehicle.arm_length",
+                                 f"RotorpyVehicle.arm_length ({self.arm_length:g} m) must agree with rotor_pos "
+                                 f"(largest hub distance {hub:g} m), or be None")
+
+    @property
+    def hub_distance(self) -> float:
+        """Largest distance of a rotor hub from the centre of mass, m (``arm_length`` of an X frame)."""
+        return float(max(np.linalg.norm(self.rotor_positions(), axis=1)))
 
     @property
     def max_thrust(self) -> float:
@@ -153,6 +209,8 @@ class RotorpyVehicle:
 
     def rotor_positions(self) -> np.ndarray:
         """Rotor hub positions in the body frame, m, shape (4, 3) (rotorpy's order)."""
+        if self.rotor_pos is not None:
+            return np.array(self.rotor_pos, dtype=float)
         s = self.arm_length * 0.70710678118
         return np.array([[s, s, 0.0], [s, -s, 0.0], [-s, -s, 0.0], [-s, s, 0.0]])
 
@@ -162,12 +220,10 @@ class RotorpyVehicle:
             "arm_length": self.arm_length, "rotor_radius": self.rotor_radius, "k_eta": self.k_eta, "k_m": self.k_m,
             "rotor_speed_min": self.rotor_speed_min, "rotor_speed_max": self.rotor_speed_max, "c_d": list(self.c_d),
             "k_d": self.k_d, "k_z": self.k_z, "k_h": self.k_h, "k_flap": self.k_flap, "tau_m": self.tau_m,
-            "kp_att": self.kp_att, "kd_att": self.kd_att, "aero": self.aero,
+            "kp_att": self.kp_att, "kd_att": self.kd_att, "aero": self.aero, "k_w": self.k_w, "k_v": self.k_v,
+            "rotor_pos": None if self.rotor_pos is None else [list(p) for p in self.rotor_pos],
+            "rotor_directions": list(self.rotor_directions), "inertia_products": list(self.inertia_products),
         }
-
-
-#: Rotor spin directions (rotorpy's hummingbird order).
-ROTOR_DIRECTIONS: tuple[int, int, int, int] = (1, -1, 1, -1)
 
 
 def vehicle_preset(name: str) -> RotorpyVehicle:
@@ -190,13 +246,13 @@ def allocation_matrix(vehicle: RotorpyVehicle) -> np.ndarray:
 
     The inverse of ``f_to_TM = [1 1 1 1; (r_i × e3)_xy; (k_m/k_eta) dir_i]``
     with the rotor positions :meth:`RotorpyVehicle.rotor_positions` and spin
-    directions :data:`ROTOR_DIRECTIONS`.
+    directions ``RotorpyVehicle.rotor_directions``.
     """
     pos = vehicle.rotor_positions()
     f_to_tm = np.vstack([
         np.ones((1, 4)),
         np.hstack([np.cross(pos[i], np.array([0, 0, 1])).reshape(-1, 1)[0:2] for i in range(4)]),
-        (vehicle.k_m / vehicle.k_eta * np.asarray(ROTOR_DIRECTIONS, dtype=float)).reshape(1, -1),
+        (vehicle.k_m / vehicle.k_eta * np.asarray(vehicle.rotor_directions, dtype=float)).reshape(1, -1),
     ])
     return np.linalg.inv(f_to_tm)
 
@@ -212,9 +268,9 @@ def quad_params(params: VehicleParams, vehicle: RotorpyVehicle) -> dict[str, Any
     Parameters
     ----------
     params : VehicleParams
-        Mass (kg) and principal inertia (kg·m²; no products of inertia).
+        Mass (kg) and the diagonal of the inertia (kg·m²).
     vehicle : RotorpyVehicle
-        Rotor, arm, drag, motor and attitude-gain values.
+        Rotor, arm, drag, motor and attitude-gain values, and the products of inertia.
 
     Returns
     -------
@@ -231,14 +287,16 @@ def quad_params(params: VehicleParams, vehicle: RotorpyVehicle) -> dict[str, Any
     InstanceOf(RotorpyVehicle).check("vehicle", vehicle)
     pos = vehicle.rotor_positions()
     ixx, iyy, izz = params.inertia
+    ixy, iyz, ixz = vehicle.inertia_products
+    radius = {} if vehicle.rotor_radius is None else {"rotor_radius": vehicle.rotor_radius}
     return {
-        "mass": params.mass, "Ixx": ixx, "Iyy": iyy, "Izz": izz, "Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0,
-        "num_rotors": 4, "rotor_radius": vehicle.rotor_radius,
+        "mass": params.mass, "Ixx": ixx, "Iyy": iyy, "Izz": izz, "Ixy": ixy, "Iyz": iyz, "Ixz": ixz,
+        "num_rotors": 4, **radius,
         "rotor_pos": {f"r{i + 1}": pos[i].copy() for i in range(4)},
-        "rotor_directions": np.array(ROTOR_DIRECTIONS), "rI": np.zeros(3),
+        "rotor_directions": np.array(vehicle.rotor_directions), "rI": np.zeros(3),
         "c_Dx": vehicle.c_d[0], "c_Dy": vehicle.c_d[1], "c_Dz": vehicle.c_d[2],
         "k_eta": vehicle.k_eta, "k_m": vehicle.k_m, "k_d": vehicle.k_d, "k_z": vehicle.k_z, "k_h": vehicle.k_h,
         "k_flap": vehicle.k_flap, "tau_m": vehicle.tau_m,
         "rotor_speed_min": vehicle.rotor_speed_min, "rotor_speed_max": vehicle.rotor_speed_max,
-        "motor_noise_std": 0.0, "k_w": 1, "k_v": 10, "kp_att": vehicle.kp_att, "kd_att": vehicle.kd_att,
+        "motor_noise_std": 0.0, "k_w": vehicle.k_w, "k_v": vehicle.k_v, "kp_att": vehicle.kp_att, "kd_att": vehicle.kd_att,
     }
