@@ -12,6 +12,7 @@ nav:
   - Home: index.md
   - The engine: engine.md
   - rotorpy: rotorpy.md
+  - Vehicles: vehicle.md
   - Export: export.md
   - Experiments: experiments.md
   - Interpretations of the paper: interpretations.md

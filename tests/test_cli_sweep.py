@@ -78,7 +78,7 @@ def test_sweep_rejects_bad_rate_estimator_and_rotorpy_options_before_any_work(tm
         (["--estimator", "--offset-free"], "--estimator", "choose one"),
         (["--estimator", "--controllers", "smc", "ipopt"], "--estimator", "C/GMRES controllers"),
         (["--rotorpy-wind", "dryden"], "--rotorpy-wind", "plant rotorpy only"),
-        (["--rotorpy-vehicle", "paper-hummingbird-noaero"], "--rotorpy-vehicle", "plant rotorpy only"),
+        (["--vehicle", "blimp"], "--vehicle", "must be one of paper, hummingbird, crazyflie"),
         (["--plant", "rotorpy", "--rotorpy-wind", "gale"], "--rotorpy-wind", "'gale' is not one of"),
         (["--plant", "rotorpy", "--rotorpy-wind-mean", "1", "2"], "--rotorpy-wind-mean", "expected 3 values"),
         (["--plant", "rotorpy", "--rotorpy-gust-sigma", "1", "1", "-1"], "--rotorpy-gust-sigma", "[0, 100] m/s"),
@@ -120,8 +120,8 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
     class Stop(Exception):
         pass
 
-    def capture_plant(name, params, outer_dt, **kwargs):
-        seen["bench"] = (name, kwargs)
+    def capture_plant(name, vehicle, outer_dt, **kwargs):
+        seen["bench"] = (name, {**kwargs, "vehicle": vehicle})
         raise Stop
 
     def capture_fly(settings, *args, **kwargs):
@@ -137,7 +137,7 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
     res = runner.invoke(cli, ["bench", *wind, "--controllers", "smc", "--N", "5", "--no-progress"])
     assert isinstance(res.exception, Stop), res.output
     assert seen["bench"][0] == "rotorpy" and seen["bench"][1]["rotorpy_wind"] == expected
-    assert seen["bench"][1]["rotorpy_vehicle"] == "paper-hummingbird"
+    assert seen["bench"][1]["vehicle"].name == "paper"  # the vehicle, default the paper's, goes to every plant
     res = runner.invoke(cli, ["compare", *wind, "--quick", "--only", "nominal", "--out", str(tmp_path / "c2"),
                               "--no-progress"])
     assert isinstance(res.exception, Stop), res.output

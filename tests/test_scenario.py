@@ -92,7 +92,7 @@ def test_scenario_validation_names_the_field():
         with pytest.raises(FieldError) as info:
             Scenario(**kwargs)
         assert info.value.field == field and str(info.value).startswith(field), (kwargs, str(info.value))
-    assert dict(Scenario().rotorpy)["rotorpy_vehicle"] == "paper-hummingbird"
+    assert dict(Scenario().rotorpy)["vehicle"] == "paper"
     assert Scenario(rate=100.0).update_period == 0.01 and Scenario(preset="offset-free").update_period == 0.01
 
 

@@ -248,7 +248,7 @@ class TrackSettings:
         plant = flight.get("plant", "rigid")
         for key, value in rotorpy.items():
             # Scenario checks this too; here in the words of the command line (--plant rotorpy).
-            if plant != "rotorpy" and value != ROTORPY_DEFAULTS[key]:
+            if plant != "rotorpy" and value != ROTORPY_DEFAULTS[key] and key != "vehicle":  # the vehicle: any plant
                 raise SettingError(key, f"{key} applies to plant = rotorpy only, not {plant!r}")
         try:
             scenario = Scenario(**flight, rotorpy=rotorpy)

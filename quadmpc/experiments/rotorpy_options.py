@@ -10,10 +10,10 @@ arguments of :func:`~quadmpc.quadrotor.plant_factory.make_plant` and
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
-
-from dataclasses import dataclass
 
 from quadmpc.engine.validation import FieldError, Int, OneOf, Real, Spec, Vector
 from quadmpc.quadrotor.names import VEHICLE_ALIASES, VEHICLE_NAMES
@@ -26,28 +26,36 @@ __all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "VehicleRef", "describe_rotorpy"
 
 
 @dataclass(frozen=True)
-class VehicleRef(Spec):
+class VehicleRef(OneOf):
     """A vehicle by name (:data:`~quadmpc.quadrotor.names.VEHICLE_NAMES` and the old names) or a TOML vehicle file.
 
-    The value is kept as given (a string); a file is read and validated at the check, so that a bad vehicle is
-    refused before any build or flight (the message names the file and the key).
+    The value is kept as given (a string); a file (a name ending in ``.toml``, or an existing file) is read and
+    validated at the check, so that a bad vehicle is refused before any build or flight (the message names the
+    file and the key).
     """
 
+    options: tuple = VEHICLE_NAMES + VEHICLE_ALIASES
+    bare: bool = True
+
     def describe(self) -> str:
-        return f"one of {', '.join(VEHICLE_NAMES + VEHICLE_ALIASES)} or a TOML vehicle file (*.toml)"
+        return super().describe() + " or a TOML vehicle file (*.toml)"
 
     def check(self, name: str, value: Any) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(name, value)
-        if value in VEHICLE_NAMES + VEHICLE_ALIASES and value not in ("hummingbird", "crazyflie"):
+        if isinstance(value, str) and value in self.options:
+            if value in ("hummingbird", "crazyflie"):
+                self._load(name, value)  # rotorpy's own: rotorpy must be installed
             return value
+        if not isinstance(value, str) or not (value.endswith(".toml") or Path(value).is_file()):
+            raise self.fail(name, value)
+        self._load(name, value)
+        return value
+
+    @staticmethod
+    def _load(name: str, value: str) -> None:
         try:
             vehicle_from_name_or_file(value)
         except FieldError as exc:
             raise FieldError(name, f"{name}: {exc}") from None
-        except ImportError as exc:  # rotorpy's own vehicles need rotorpy: one line saying how to install it
-            raise FieldError(name, f"{name}: {exc}") from None
-        return value
 
 
 #: Defaults of the plant's options: the ``paper`` vehicle (any plant), and rotorpy's (no wind, rotorpy's attitude

@@ -4,7 +4,7 @@ A :class:`Vehicle` states a quadrotor once: mass, gravity, the inertia matrix
 (products of inertia allowed), the thrust range, the linear rotor drag, the
 motor time constant, the attitude loop's gains and, for rotorpy's multirotor,
 the rotor layout and aerodynamics (:class:`~quadmpc.quadrotor.rotorpy.vehicle.RotorpyVehicle`,
-field ``rotors``). Where rotors are given, the thrust range, the drag, the
+field ``rotors``, :class:`quadmpc.quadrotor.rotors.RotorpyVehicle`). Where rotors are given, the thrust range, the drag, the
 motor time constant and the attitude gains are *derived* from them (a value
 given beside them must agree), so there is one source of each number.
 
@@ -40,7 +40,7 @@ import numpy as np
 from quadmpc.engine.validation import FieldError, InstanceOf, OrNone, Real, Spec, Text, Vector, check_fields
 from quadmpc.quadrotor.names import VEHICLE_ALIASES, VEHICLE_NAMES
 from quadmpc.quadrotor.params import MAX_GRAVITY, MAX_INERTIA, MAX_MASS, PAPER_U_MAX, PAPER_U_MIN, VehicleParams
-from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+from quadmpc.quadrotor.rotors import RotorpyVehicle, quad_params
 
 __all__ = [
     "FORCE_BOX_MIN_THRUST",
@@ -156,6 +156,12 @@ class Vehicle:
         each in [−1e6, 1e6]; the box must be one the rotors can produce:
         ``thrust_min <= u_min[2] < m g < u_max[2]`` and ``u_min[2] <
         thrust_max``.
+    scaled_from : str or None
+        The name of the vehicle this one is a scaled copy of
+        (:meth:`scaled`: a model-mismatch plant); default None. Such a copy
+        need not hover nor fit its force box (a plant 50 times too heavy is
+        an experiment, refused by what it cannot fly), so the thrust and box
+        rules above are not applied to it.
 
     Raises
     ------
@@ -176,6 +182,7 @@ class Vehicle:
     kd_att: Optional[float] = None
     u_min: Optional[tuple] = None
     u_max: Optional[tuple] = None
+    scaled_from: Optional[str] = None
 
     #: Valid values of the fields checked on their own (``inertia`` and the derived values are checked after).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -191,6 +198,7 @@ class Vehicle:
         "kd_att": OrNone(_GAIN_D),
         "u_min": OrNone(Vector(_FORCE, 3)),
         "u_max": OrNone(Vector(_FORCE, 3)),
+        "scaled_from": OrNone(Text()),
     })
 
     def __post_init__(self) -> None:
@@ -231,6 +239,8 @@ class Vehicle:
             set_("drag", (0.0, 0.0, 0.0) if self.drag is None else self.drag)
             set_("motor_time_constant", 0.0 if self.motor_time_constant is None else self.motor_time_constant)
         weight = self.hover_force
+        if self.scaled_from is not None:
+            return
         if not self.thrust_max >= weight:
             raise FieldError("Vehicle.thrust_max", f"Vehicle.thrust_max must be >= the weight m g = {weight:g} N "
                              f"(a vehicle that can hover), got {self.thrust_max:g} N")
@@ -309,7 +319,7 @@ class Vehicle:
         -------
         Vehicle
             Rotors, thrust range and force box unchanged; the derived drag follows the new hover speed. The
-            name says the factors unless both are 1.
+            name says the factors unless both are 1; ``scaled_from`` names the original.
         """
         mass = _SCALE.check("mass", mass)
         inertia = _SCALE.check("inertia", inertia)
@@ -318,6 +328,7 @@ class Vehicle:
         derived = self.rotors is not None
         return dataclasses.replace(
             self, name=f"{self.name} (mass x{mass:g}, inertia x{inertia:g})", mass=self.mass * mass,
+            scaled_from=self.scaled_from or self.name,
             inertia=tuple(tuple(v * inertia for v in row) for row in self.inertia),
             **({"thrust_max": None, "thrust_min": None, "drag": None, "motor_time_constant": None,
                 "kp_att": None, "kd_att": None} if derived else {}),
@@ -385,8 +396,6 @@ class Vehicle:
         ValueError
             If the vehicle has no rotors (:meth:`require_rotors`).
         """
-        from quadmpc.quadrotor.rotorpy.vehicle import quad_params
-
         return quad_params(self.params, self.require_rotors("rotorpy's parameter dictionary"))
 
     # ------------------------------------------------------------------ records and files
@@ -409,7 +418,7 @@ class Vehicle:
         """The vehicle as a TOML vehicle file (read back by :func:`load_vehicle` to the same vehicle)."""
         from quadmpc.quadrotor.vehicle_file import vehicle_toml
 
-        return vehicle_toml(self)
+        return vehicle_toml(self, Vehicle)
 
     @classmethod
     def from_toml(cls, path: Any) -> "Vehicle":
@@ -447,12 +456,14 @@ def _paper(aero: bool = True) -> Vehicle:
 
 
 def _rotorpy_stock(name: str) -> Vehicle:
-    from quadmpc.quadrotor.rotorpy import require_rotorpy
-
-    require_rotorpy()
+    """rotorpy's own vehicle ``name`` (its ``rotorpy.vehicles.<name>_params.quad_params``)."""
     import importlib
 
-    module = importlib.import_module(f"rotorpy.vehicles.{name}_params")
+    try:
+        module = importlib.import_module(f"rotorpy.vehicles.{name}_params")
+    except ImportError:
+        raise FieldError("vehicle", f"vehicle {name!r} is rotorpy's own, and rotorpy is not installed: "
+                                    "pip install 'quadmpc[rotorpy]'") from None
     return Vehicle.from_quad_params(module.quad_params, name=name)
 
 
@@ -521,4 +532,4 @@ def load_vehicle(path: Any) -> Vehicle:
     """
     from quadmpc.quadrotor.vehicle_file import read_vehicle_file
 
-    return read_vehicle_file(path)
+    return read_vehicle_file(path, Vehicle)

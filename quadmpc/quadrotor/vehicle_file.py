@@ -19,8 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadmpc.engine.validation import FieldError
-from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
-from quadmpc.quadrotor.vehicle import Vehicle
+from quadmpc.quadrotor.rotors import RotorpyVehicle
 
 try:  # Python >= 3.11
     import tomllib
@@ -29,8 +28,10 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 __all__ = ["read_vehicle_file", "vehicle_toml"]
 
-#: Keys of the top level (the Vehicle's fields but ``rotors``) and of ``[rotors]``.
-TOP_KEYS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Vehicle) if f.name != "rotors")
+#: Keys of the top level (the fields of :class:`~quadmpc.quadrotor.vehicle.Vehicle` but ``rotors``) and of
+#: ``[rotors]``.
+TOP_KEYS: tuple[str, ...] = ("name", "mass", "inertia", "gravity", "thrust_max", "thrust_min", "drag",
+                             "motor_time_constant", "kp_att", "kd_att", "u_min", "u_max")
 ROTOR_KEYS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(RotorpyVehicle) if f.name != "inertia_products")
 # Top-level keys a file must state, and the [rotors] keys (rotorpy's multirotor has no default for them).
 _REQUIRED = ("mass", "inertia")
@@ -55,8 +56,9 @@ def _error(path: Path, key: str, text: str) -> FieldError:
     return FieldError(key, f"vehicle file {path.name}, key {key!r}: {text}")
 
 
-def read_vehicle_file(path: Any) -> Vehicle:
-    """The vehicle of the TOML file ``path`` (module docstring).
+def read_vehicle_file(path: Any, vehicle_cls: type) -> Any:
+    """The vehicle of the TOML file ``path`` (module docstring), an instance of ``vehicle_cls``
+    (:class:`~quadmpc.quadrotor.vehicle.Vehicle`, which calls this: the file format knows no vehicle class).
 
     Raises
     ------
@@ -106,7 +108,7 @@ def read_vehicle_file(path: Any) -> Vehicle:
                                          "collective thrust, a finite number >= m g N")
     top.setdefault("name", path.stem)
     try:
-        return Vehicle(**top, rotors=rotors)
+        return vehicle_cls(**top, rotors=rotors)
     except FieldError as exc:
         raise _error(path, _key_of(exc.field), str(exc)) from None
 
@@ -131,9 +133,10 @@ def _lines(pairs: dict[str, Any]) -> list[str]:
     return [f"{key} = {_value(value)}" for key, value in pairs.items() if value is not None]
 
 
-def vehicle_toml(vehicle: Vehicle) -> str:
-    """The TOML text of ``vehicle``: read back by :func:`read_vehicle_file`, it gives an equal vehicle."""
-    top = {f.name: getattr(vehicle, f.name) for f in dataclasses.fields(Vehicle) if f.name != "rotors"}
+def vehicle_toml(vehicle: Any, vehicle_cls: type) -> str:
+    """The TOML text of ``vehicle`` (a ``vehicle_cls``): read back by :func:`read_vehicle_file`, an equal vehicle."""
+    top = {f.name: getattr(vehicle, f.name) for f in dataclasses.fields(vehicle_cls)
+           if f.name not in ("rotors", "scaled_from")}  # a written copy is a vehicle of its own, checked as one
     if vehicle.rotors is not None:
         for key in _DERIVED:
             top.pop(key)
