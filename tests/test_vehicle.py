@@ -209,3 +209,23 @@ def test_products_of_inertia_reach_rotorpys_rigid_body_and_are_refused_by_the_ri
     make_plant("rotorpy", tilted, 0.1)
     with pytest.raises(ValueError, match="products of inertia"):
         make_plant("rigid", tilted, 0.1)
+
+
+def test_a_config_files_vehicle_file_is_read_beside_it(tmp_path, runner, one_line_error):
+    """A relative vehicle file in a --config file is the config's folder's; a bad one names the config key."""
+    from quadmpc.cli import cli
+    from quadmpc.experiments.config_file import load_config
+
+    folder = tmp_path / "cfg"
+    folder.mkdir()
+    (folder / "mine.toml").write_text(_GOOD, encoding="utf-8")
+    (folder / "c.toml").write_text('vehicle = "mine.toml"\n', encoding="utf-8")
+    assert load_config(folder / "c.toml") == {"vehicle": str(folder / "mine.toml")}
+    (folder / "old.toml").write_text('rotorpy_vehicle = "paper-hummingbird"\n', encoding="utf-8")
+    assert load_config(folder / "old.toml") == {"vehicle": "paper-hummingbird"}  # the old key
+    (folder / "mine.toml").write_text(_GOOD.replace("mass = 0.25", "mass = 0"), encoding="utf-8")
+    res = runner.invoke(cli, ["track", "--config", str(folder / "c.toml"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    line = one_line_error(res)
+    assert "'vehicle' in config" in line and "key 'mass'" in line, line
+    assert not (tmp_path / "o").exists()

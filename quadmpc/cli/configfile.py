@@ -34,7 +34,8 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "rotorpy_inner": "rotorpy_inner", "preset": "preset",
 })  # fmt: skip
 
-#: Keys holding a path to read, resolved against the configuration file's folder when relative.
+#: Keys holding a path to read, resolved against the configuration file's folder when relative (a ``vehicle``
+#: file is resolved by :func:`quadmpc.experiments.config_file.load_config`, which reads it to check it).
 _RELATIVE_TO_FILE: tuple[str, ...] = ("reference_csv",)
 
 _GIVEN = (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT, ParameterSource.PROMPT)

@@ -39,7 +39,7 @@ __all__ = ["load_config"]
 PathLike = Union[str, "os.PathLike[str]"]
 
 # Alternative spellings accepted in files, mapped to the canonical key.
-_KEY_ALIASES: tuple[tuple[str, str], ...] = (("n", "N"), ("horizon", "N"))
+_KEY_ALIASES: tuple[tuple[str, str], ...] = (("n", "N"), ("horizon", "N"), ("rotorpy_vehicle", "vehicle"))
 
 
 def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: str = "track") -> dict[str, Any]:
@@ -97,6 +97,10 @@ def load_config(path: PathLike, allowed: Sequence[str] = TRACK_KEYS, section: st
             raise SettingError("config", f"config {where}: key {raw_key!r} given twice")
         if key == "compare" and isinstance(value, str):
             value = [value]
+        if key == "vehicle" and isinstance(value, str) and value.endswith(".toml"):
+            # A vehicle file named in a configuration file is read relative to that file's folder.
+            file = Path(value).expanduser()
+            value = str(file if file.is_absolute() else Path(path).parent / file)
         if key in TRACK_SPECS:
             # The same specs as TrackSettings: a file's "20" is not the number 20.
             try:

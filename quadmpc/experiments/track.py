@@ -320,12 +320,14 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
 
     The main controller's metrics (:func:`~quadmpc.quadrotor.results.compute_metrics`) sit at the top level, every run's
     (with its status and message) under ``runs``; ``status`` is the first
-    failed run's status, else ``ok``; ``main_status`` the main controller's.
+    failed run's status, else ``ok``; ``main_status`` the main controller's. Every run's ``vehicles`` are the
+    plant's and the controller's model vehicle (:class:`~quadmpc.quadrotor.vehicle.Vehicle` descriptions).
     """
     runs = {}
     for name, r in run.results.items():
         runs[name] = {"controller": name, "status": r.status.value, "message": r.message, **{
-            k: v for k, v in compute_metrics(r).items() if k != "status"}}
+            k: v for k, v in compute_metrics(r).items() if k != "status"},
+            "vehicles": {"plant": r.info.get("plant_vehicle"), "model": r.info.get("model_vehicle")}}
     main = runs[run.settings.controller]
     bad = [r for r in runs.values() if r["status"] != "ok"]
     return {

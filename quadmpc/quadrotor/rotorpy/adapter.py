@@ -243,7 +243,7 @@ class RotorpyController:
             "cmd_thrust": thrust, "cmd_q": q, "cmd_moment": np.zeros(3), "cmd_w": np.zeros(3),
             "cmd_v": np.asarray(state["v"], dtype=float).copy() if np.all(np.isfinite(xv)) else np.zeros(3),
             "cmd_acc": self._u / self.params.mass, "cmd_motor_thrusts": np.full(4, per_rotor),
-            "cmd_motor_speeds": np.full(4, math.sqrt(per_rotor / RotorpyVehicle().k_eta)),
+            "cmd_motor_speeds": np.full(4, math.sqrt(per_rotor / self.vehicle.k_eta)),
         }
 
     def _motor_command(self, state: dict, yaw: float, updated: bool) -> dict[str, Any]:
