@@ -229,3 +229,55 @@ def test_a_config_files_vehicle_file_is_read_beside_it(tmp_path, runner, one_lin
     line = one_line_error(res)
     assert "'vehicle' in config" in line and "key 'mass'" in line, line
     assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_vehicle_file_is_refused_without_loading_the_numerical_libraries(tmp_path):
+    """The refusal reads the file with numpy only: no CasADi, scipy, matplotlib, Dask or rotorpy (a fresh process)."""
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(_GOOD.replace("thrust_max = 6.0", "thrust_max = 1.0"), encoding="utf-8")
+    code = ("import sys\nfrom click.testing import CliRunner\nfrom quadmpc.cli import cli\n"
+            f"r = CliRunner().invoke(cli, ['track', '--vehicle', {str(bad)!r}])\n"
+            "print(r.exit_code, sorted(m for m in ('casadi', 'scipy', 'matplotlib', 'dask', 'rotorpy') "
+            "if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    assert out.split(maxsplit=1) == ["2", "[]\n"], out
+
+
+def test_the_scenarios_vehicle_reaches_plant_and_every_controller():
+    """--vehicle crazyflie: the plant flies rotorpy's crazyflie; the preset's, smc's and se3's model is it too."""
+    pytest.importorskip("rotorpy")
+    from quadmpc.experiments.config import TrackSettings
+    from quadmpc.experiments.scenario import Scenario
+
+    flight = Scenario(plant="rotorpy", preset="offset-free", rotorpy={"vehicle": "crazyflie"})
+    settings = TrackSettings(controller="cgmres", compare=("smc",), flight=flight)
+    crazyflie = vehicle_from_name("crazyflie")
+    assert settings.make_plant().flown_vehicle == crazyflie
+    for name in ("cgmres", "smc"):
+        config = settings.controller_config(name)
+        assert config.vehicle == crazyflie and config.params.mass == 0.03
+        assert (config.u_min, config.u_max) == force_box(crazyflie)
+    assert settings.controller_config("cgmres").estimator.max_thrust == crazyflie.thrust_max
+    with_se3 = TrackSettings(controller="se3", flight=Scenario(plant="rotorpy", rotorpy={"vehicle": "crazyflie"}))
+    assert with_se3.make_controller("se3").model_vehicle == crazyflie
+
+
+def test_track_on_rotorpys_hummingbird_records_both_vehicles(tmp_path, runner):
+    """A 0.5 s flight of `quadmpc track --plant rotorpy --vehicle hummingbird`: the summary holds both vehicles."""
+    pytest.importorskip("rotorpy")
+    import json
+
+    from quadmpc.cli import cli
+
+    summary = tmp_path / "s.json"
+    res = runner.invoke(cli, ["track", "--plant", "rotorpy", "--vehicle", "hummingbird", "--preset", "offset-free",
+                              "--controller", "cgmres", "--duration", "0.5", "--out", str(tmp_path / "o"),
+                              "--json", str(summary), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    vehicles = json.loads(summary.read_text(encoding="utf-8"))["runs"]["cgmres"]["vehicles"]
+    assert vehicles["plant"]["name"] == vehicles["model"]["name"] == "hummingbird"
+    assert vehicles["plant"]["mass"] == vehicles["model"]["mass"] == 0.5
+    assert vehicles["model"]["force_box"]["u_max"][2] == vehicle_from_name("hummingbird").thrust_max
