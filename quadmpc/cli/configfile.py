@@ -30,11 +30,12 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "inertia_scale": "inertia_scale", "x0": "x0", "compare": "compare", "out": "out",
     "json": "json_path", "animate": "animate", "progress": "progress",
     "rotorpy_wind": "rotorpy_wind", "rotorpy_wind_mean": "rotorpy_wind_mean",
-    "rotorpy_gust_sigma": "rotorpy_gust_sigma", "rotorpy_vehicle": "rotorpy_vehicle", "rotorpy_seed": "rotorpy_seed",
+    "rotorpy_gust_sigma": "rotorpy_gust_sigma", "vehicle": "vehicle", "rotorpy_seed": "rotorpy_seed",
     "rotorpy_inner": "rotorpy_inner", "preset": "preset",
 })  # fmt: skip
 
-#: Keys holding a path to read, resolved against the configuration file's folder when relative.
+#: Keys holding a path to read, resolved against the configuration file's folder when relative (a ``vehicle``
+#: file is resolved by :func:`quadmpc.experiments.config_file.load_config`, which reads it to check it).
 _RELATIVE_TO_FILE: tuple[str, ...] = ("reference_csv",)
 
 _GIVEN = (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT, ParameterSource.PROMPT)
