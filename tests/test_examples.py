@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from matplotlib.figure import Figure
 
 from quadmpc.cli import cli
+from quadmpc.engine.records import ExitStatus
 from quadmpc.examples import EXAMPLE_NAMES, cartpole, load, quadrotor, unicycle
 from quadmpc.examples.report import run_example
 
@@ -48,9 +49,16 @@ def cartpole_pair():
 def test_unicycle_engine_within_1pct_of_ipopt_and_clear_of_the_obstacle(unicycle_pair):
     """C/GMRES (fused, k_max = 5, ζ = 0.2/Δt) vs IPOPT (hard constraints, tol 1e-10) on the same OCP and run:
     closed-loop cost within COST_TOLERANCE = 1 %; the engine's vehicle never touches the real obstacle (distance
-    > r at every plant substep) and gets past it."""
+    > r at every plant substep) and gets past it. The engine's soft barrier lets the vehicle more than the
+    example's tolerance (1 mm, unicycle.closed_loop_settings) into the OCP's 5 cm margin: its status says so
+    (constraint_violated, naming h[0]), and its largest h stays below that of the real obstacle's boundary,
+    1 − r²/(r + margin)². IPOPT (h hard at the stages) stays within the tolerance between them and is ok."""
     s, eng, ip = unicycle_pair
-    assert eng.ok and ip.ok and eng.fallback_count == 0 and ip.fallback_count == 0
+    tol = unicycle.closed_loop_settings(s).violation_tolerance
+    assert ip.ok and eng.fallback_count == 0 and ip.fallback_count == 0
+    assert eng.status is ExitStatus.CONSTRAINT_VIOLATED and "h[0]" in eng.message and eng.violation_tolerance == tol
+    assert tol < eng.violations["h[0]"] < 1.0 - (s.radius / (s.radius + s.margin)) ** 2
+    assert ip.violations["h[0]"] <= tol
     assert abs(eng.cost / ip.cost - 1.0) <= COST_TOLERANCE
     for r in (eng, ip):
         assert unicycle.metrics(r, s)["clearance_substeps_m"] > 0.0

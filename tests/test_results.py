@@ -309,7 +309,8 @@ def test_defaults_and_views():
     assert res.p.shape == (K, 3) and res.attitude_error.shape == (K, 3)
     assert str(ExitStatus.ATTITUDE_SINGULAR) == "attitude_singular"
     assert {s.value for s in ExitStatus} == {
-        "ok", "diverged", "attitude_singular", "non_finite_state", "controller_error", "interrupted"}
+        "ok", "diverged", "attitude_singular", "non_finite_state", "controller_error", "interrupted",
+        "constraint_violated"}
     with pytest.raises(ValueError):
         res.x[0, 0] = 1.0  # read-only storage: the result is immutable
 

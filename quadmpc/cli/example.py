@@ -34,6 +34,10 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     cartpole   swing-up with a bounded force
     quadrotor  12-state quadrotor, the four rotor thrusts as bounded inputs (paper's vehicle)
     unicycle   path tracking past a circular obstacle (state constraint h <= 0)
+    double_integrator  a speed limit h = v - v_max <= 0 on the way to a far target
+
+    A run that exceeds a constraint (input bound or h) by more than 1e-3 (its unit) has the status
+    constraint_violated, and its cost ratio to IPOPT is marked as not comparable.
     """
     out_path = out_dir(out, f"example-{name}")
     json_file = out_file(json_path, "--json", stdout_ok=True)
@@ -56,19 +60,21 @@ def example(name: str, solvers: tuple, duration: float | None, horizon: int | No
     paths = write_example(report, out_path)
     to_stdout = json_file == STDOUT
     click.echo(_table(report), err=to_stdout)
+    notes = report.cost_ratio_notes()
     for solver, ratio in report.cost_ratios().items():
-        click.echo(f"{name} {solver} cost / ipopt cost = {ratio:.5f}", err=to_stdout)
+        note = f" ({notes[solver]})" if solver in notes else ""
+        click.echo(f"{name} {solver} cost / ipopt cost = {ratio:.5f}{note}", err=to_stdout)
     click.echo(f"wrote {paths[0]} and {paths[1]}", err=to_stdout)
     text = summary_json(report.summary())
     if to_stdout:
         click.echo(text, nl=False)
     elif json_file is not None:
         atomic_write_text(json_file, text)
-    if not report.ok:
-        for solver, r in report.results.items():
-            if not r.ok:
-                click.echo(f"{name} {solver}: {r.status.value}: {r.message}", err=True)
-        raise SystemExit(1)
+    for solver, r in report.results.items():
+        if not r.ok:
+            click.echo(f"{name} {solver}: {r.status.value}: {r.message}", err=True)
+    if any(r.status.value not in ("ok", "constraint_violated") for r in report.results.values()):
+        raise SystemExit(1)  # a run that stopped early; one that reached its end past a constraint is reported only
 
 
 def _cell(value) -> str:
@@ -83,11 +89,13 @@ def _cell(value) -> str:
 def _table(report) -> str:
     """One row per solver: status, closed-loop cost, median update time and the example's own metrics."""
     metric_names = list(dict.fromkeys(k for m in report.metrics.values() for k in m))
-    header = ["solver", "status", "cost", "median[us]", *metric_names]
+    header = ["solver", "status", "cost", "median[us]", "max_violation", *metric_names]
     rows = []
     for solver, r in report.results.items():
-        median = r.summary()["median_update_us"]
-        rows.append([solver, r.status.value, f"{r.cost:.6g}", "–" if median is None else f"{median:.1f}",
+        summary = r.summary()
+        median, worst = summary["median_update_us"], summary["worst_constraint"]
+        violation = "–" if worst is None else f"{r.max_violation:.3g} ({worst})"
+        rows.append([solver, r.status.value, f"{r.cost:.6g}", "–" if median is None else f"{median:.1f}", violation,
                      *(_cell(report.metrics[solver].get(k)) for k in metric_names)])
     widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
     lines = [header, ["-" * w for w in widths], *rows]

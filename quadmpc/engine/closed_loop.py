@@ -26,14 +26,17 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine.closed_loop_result import INPUT_TIMINGS, ClosedLoopSettings, ExampleResult
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.interrupt import interrupt_probe, raise_if_interrupted
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 from quadmpc.engine.validation import check_start_time
+from quadmpc.engine.violations import ViolationTracker, bound_names
 
-__all__ = ["SOLVERS", "ClosedLoopProblem", "ExampleResult", "run_closed_loop", "closed_loop_cost_function",
-           "make_controller", "simulate", "EngineController", "EngineStep", "settings_dict"]
+__all__ = ["SOLVERS", "INPUT_TIMINGS", "ClosedLoopProblem", "ClosedLoopSettings", "ExampleResult", "run_closed_loop",
+           "closed_loop_cost_function", "make_controller", "simulate", "EngineController", "EngineStep",
+           "settings_dict"]
 
 #: Solvers an example can be flown with: the C/GMRES engine (fused native update, or its numpy twin) and
 #: IPOPT on the same OCP, solved to convergence at every update.
@@ -42,8 +45,6 @@ SOLVERS = ("cgmres", "cgmres-python", "ipopt")
 DEFAULT_SOLVERS = ("cgmres", "ipopt")
 #: A run is stopped as diverged when a state exceeds this magnitude (units of the state).
 DIVERGENCE_LIMIT = 1e6
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class ClosedLoopProblem:
     """A closed-loop run of an example OCP (no solver in it).
@@ -114,138 +115,87 @@ class ClosedLoopProblem:
         return max(1, int(round(self.duration / self.dt)))
 
     def parameters_at(self, times) -> np.ndarray:
-        """Per-stage parameters at ``times`` (n,) s, checked to be (n, n_ps) and finite."""
+        """Stage rows at ``times`` (n,) s, (n, n_ps): ``stage_parameters(times)``, checked to be
+        (n, p_stage's size) and finite, then the times themselves when the description has a time symbol."""
         times = np.asarray(times, dtype=float).reshape(-1)
         P = np.asarray(self.stage_parameters(times), dtype=float)
-        n_ps = self.description.n_ps
+        n_ps = self.description.p_stage.numel()
         if n_ps == 0 and P.size == 0:
             P = np.zeros((times.size, 0))
         if P.shape != (times.size, n_ps) or not np.all(np.isfinite(P)):
             raise ValueError(f"stage_parameters must return a finite ({times.size}, {n_ps}) array, got {P.shape}")
+        if self.description.time_index is not None:
+            P = np.column_stack([P, times])
         return P
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class ExampleResult:
-    """One closed-loop run of an example.
-
-    Attributes
-    ----------
-    example : str
-        Example name.
-    solver : str
-        ``"cgmres"`` (the engine) or ``"ipopt"``.
-    t : ndarray, shape (K + 1,)
-        Controller instants and the end time, s.
-    x : ndarray, shape (K + 1, nx)
-        Plant state at ``t`` (units of the description's x).
-    u : ndarray, shape (K, nu)
-        Input applied over [t_k, t_{k+1}).
-    stage_cost : ndarray, shape (K,)
-        ``Δt · L(x_k, u_k, ps(t_k), pg)``.
-    cost : float
-        Closed-loop cost, the sum of ``stage_cost``.
-    h_max : ndarray, shape (K,) or None
-        Largest value of any inequality ``h`` over the plant's RK4 substeps of
-        period k (≤ 0: satisfied); None for an OCP without ``h``.
-    records : UpdateRecords
-        Per-update controller records (residual, iterations, fallback, time).
-    status : ExitStatus
-        Why the run stopped.
-    message : str
-        Detail of the status.
-    info : dict
-        Description of the run (solver settings, N, δ, Δt, …), JSON-ready.
-    wall_s : float
-        Wall time of the whole run, s.
-    """
-
-    example: str
-    solver: str
-    t: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    stage_cost: np.ndarray
-    cost: float
-    h_max: np.ndarray | None
-    records: UpdateRecords
-    status: ExitStatus
-    message: str
-    info: dict
-    wall_s: float
-
-    @property
-    def ok(self) -> bool:
-        """The run reached its planned duration."""
-        return self.status is ExitStatus.OK
-
-    @property
-    def fallback_count(self) -> int:
-        """Updates that applied a fallback input (record code ≠ 0)."""
-        return int(np.count_nonzero(self.records.fallback))
-
-    def summary(self) -> dict:
-        """Scalars of the run (JSON-ready)."""
-        upd = self.records.update_us
-        out = {
-            "example": self.example, "solver": self.solver, "status": self.status.value, "message": self.message,
-            "closed_loop_cost": self.cost, "updates": int(len(self.records)),
-            "fallbacks": self.fallback_count,
-            "median_update_us": float(np.median(upd)) if upd.size else None,
-            "max_update_us": float(np.max(upd)) if upd.size else None,
-            "final_state": self.x[-1].tolist(), "wall_s": self.wall_s,
-        }
-        if self.h_max is not None:
-            out["max_h"] = float(np.max(self.h_max)) if self.h_max.size else None
-        return out
-
-    def to_dict(self) -> dict:
-        """The whole run as plain JSON types (arrays as lists)."""
-        out = self.summary()
-        out.update({"info": self.info, "t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(),
-                    "stage_cost": self.stage_cost.tolist(),
-                    "records": {k: v.tolist() for k, v in self.records.as_dict().items()}})
-        if self.h_max is not None:
-            out["h_max"] = self.h_max.tolist()
-        return out
 
 
 def closed_loop_cost_function(description: OcpDescription) -> ca.Function:
     """``L(x, u, p_stage, p_global)`` of the description, the closed-loop cost's integrand."""
     d = description
-    return ca.Function("L", [d.x, d.u, d.p_stage, d.p_global], [d.stage_cost])
+    return ca.Function("L", [d.x, d.u, d.stage_symbols, d.p_global], [d.stage_cost])
 
 
-def _rk4(f: ca.Function, x: np.ndarray, u: np.ndarray, ps: np.ndarray, pg: np.ndarray, h: float) -> np.ndarray:
-    k1 = np.asarray(f(x, u, ps, pg)).reshape(-1)
-    k2 = np.asarray(f(x + 0.5 * h * k1, u, ps, pg)).reshape(-1)
-    k3 = np.asarray(f(x + 0.5 * h * k2, u, ps, pg)).reshape(-1)
-    k4 = np.asarray(f(x + h * k3, u, ps, pg)).reshape(-1)
+def _rk4(f: ca.Function, x: np.ndarray, u: np.ndarray, ps: np.ndarray, pg: np.ndarray, h: float,
+         time_index: int | None = None, t: float = 0.0) -> np.ndarray:
+    """One classic RK4 step; with ``time_index`` the stage row's time entry follows the step (t, t + h/2, t + h)."""
+    if time_index is None:
+        k1 = np.asarray(f(x, u, ps, pg)).reshape(-1)
+        k2 = np.asarray(f(x + 0.5 * h * k1, u, ps, pg)).reshape(-1)
+        k3 = np.asarray(f(x + 0.5 * h * k2, u, ps, pg)).reshape(-1)
+        k4 = np.asarray(f(x + h * k3, u, ps, pg)).reshape(-1)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    p0, pm, p1 = (np.array(ps, dtype=float) for _ in range(3))
+    p0[time_index], pm[time_index], p1[time_index] = t, t + 0.5 * h, t + h
+    k1 = np.asarray(f(x, u, p0, pg)).reshape(-1)
+    k2 = np.asarray(f(x + 0.5 * h * k1, u, pm, pg)).reshape(-1)
+    k3 = np.asarray(f(x + 0.5 * h * k2, u, pm, pg)).reshape(-1)
+    k4 = np.asarray(f(x + h * k3, u, p1, pg)).reshape(-1)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def _checked_input(u, nu: int, what: str) -> np.ndarray:
+    uk = np.asarray(u, dtype=float).reshape(-1)
+    if uk.shape != (nu,) or not np.all(np.isfinite(uk)):
+        raise RuntimeError(f"the controller returned a non-finite or mis-sized {what} {uk.tolist()}")
+    return uk
+
+
 def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, solver: str,
-                    info: dict | None = None) -> ExampleResult:
+                    info: dict | None = None, settings: ClosedLoopSettings | None = None) -> ExampleResult:
     """Fly ``problem`` with ``controller`` (engine calls, see the module docstring).
 
     The plant integrates the description's own ``f`` (with the run's global
-    parameters, the per-stage parameters held at their value at t_k) by RK4,
+    parameters, the per-stage parameters held at their value at t_k; a
+    description's time symbol follows the substep) by RK4,
     ``problem.substeps`` steps per period. The per-stage parameters handed to
     the controller at t_k are sampled at its stage times
     ``t_k + i δ(t_k)``, i = 0 … N.
 
+    Parameters
+    ----------
+    settings : ClosedLoopSettings, optional
+        The violation tolerance, the applied-input timing and the reset's
+        Newton initialisation; default ``ClosedLoopSettings()``.
+
     Returns
     -------
     ExampleResult
-        Status ``ok``, ``diverged`` (a state beyond :data:`DIVERGENCE_LIMIT`),
-        ``non_finite_state`` or ``controller_error`` (the controller raised;
-        the message says what).
+        Status ``ok``, ``constraint_violated`` (the run reached its end, but a
+        constraint was exceeded by more than ``settings.violation_tolerance``;
+        the message names it and when), ``diverged`` (a state beyond
+        :data:`DIVERGENCE_LIMIT`), ``non_finite_state`` or ``controller_error``
+        (the controller raised; the message says what). The largest violation
+        of every constraint is in ``violations`` whatever the status.
     """
+    cl = settings if settings is not None else ClosedLoopSettings()
+    if not isinstance(cl, ClosedLoopSettings):
+        raise ValueError(f"settings must be a ClosedLoopSettings, got {type(cl).__name__}")
     d = problem.description
     pg = np.asarray(problem.p_global, dtype=float)
-    f = ca.Function("f", [d.x, d.u, d.p_stage, d.p_global], [d.f])
+    f = ca.Function("f", [d.x, d.u, d.stage_symbols, d.p_global], [d.f])
     Lf = closed_loop_cost_function(d)
-    hf = ca.Function("h", [d.x, d.u, d.p_stage, d.p_global], [d.h]) if d.h is not None else None
+    hf = ca.Function("h", [d.x, d.u, d.stage_symbols, d.p_global], [d.h]) if d.h is not None else None
+    ti = d.time_index
     N, K, dt = d.horizon, problem.steps, problem.dt
     t = np.zeros(K + 1)
     x = np.zeros((K + 1, d.nx))
@@ -253,6 +203,10 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     stage = np.zeros(K)
     h_max = np.zeros(K) if hf is not None else None
     x[0] = problem.x0
+    bounds = tuple(zip(d.u_min, d.u_max))
+    b_names = bound_names(d.u_min, d.u_max)
+    h_names = tuple(f"h[{k}]" for k in range(d.nh))
+    tracker = ViolationTracker(b_names + h_names)
     status, message = ExitStatus.OK, ""
     wall0 = time.perf_counter()
 
@@ -267,11 +221,33 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         h = 1e-6
         return (stage_params(tk + h) - stage_params(max(tk - h, 0.0))) / (tk + h - max(tk - h, 0.0))
 
+    def note_input(uk: np.ndarray, tk: float) -> None:
+        vals = []
+        for j, (lo, hi) in enumerate(bounds):
+            if math.isfinite(lo):
+                vals.append(lo - uk[j])
+            if math.isfinite(hi):
+                vals.append(uk[j] - hi)
+        tracker.add_many(b_names, vals, tk)
+
+    def h_rows(xs: np.ndarray, uk: np.ndarray, ps: np.ndarray, ts: float) -> np.ndarray:
+        if ti is not None:
+            ps = np.array(ps, dtype=float)
+            ps[ti] = ts
+        hv = np.asarray(hf(xs, uk, ps, pg), dtype=float).reshape(-1)
+        tracker.add_many(h_names, hv, ts)
+        return hv
+
+    before = cl.input_timing == "before_update"
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
     interrupted = interrupt_probe()  # once per step: one attribute read (sim.simulate does the same)
     try:
-        controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev)
+        reset_kw = {} if cl.reset_newton else {"newton": False}
+        controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev, **reset_kw)
+        pending = None
+        if before and hasattr(controller, "initial_input"):
+            pending = _checked_input(controller.initial_input(), d.nu, "initial input")
         for k in range(K):
             if interrupted():
                 raise KeyboardInterrupt("interrupted")  # a Ctrl-C that CasADi swallowed in the previous step
@@ -282,17 +258,22 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
                 step = controller.update(tk, x[k], P, pg, p_stage_rate=stage_rate(tk))
             else:
                 step = controller.update(tk, x[k], P, pg)
-            uk = np.asarray(step.u, dtype=float).reshape(-1)
-            if uk.shape != (d.nu,) or not np.all(np.isfinite(uk)):
-                raise RuntimeError(f"the controller returned a non-finite or mis-sized input {uk.tolist()}")
+            un = _checked_input(step.u, d.nu, "input")
+            if before:
+                uk, pending = (un if pending is None else pending), un
+            else:
+                uk = un
             u[k] = uk
+            note_input(uk, tk)
             stage[k] = dt * float(Lf(x[k], uk, P[0], pg))
             xs, hs = x[k].copy(), dt / problem.substeps
             hk = -math.inf
-            for _ in range(problem.substeps):
-                xs = _rk4(f, xs, uk, P[0], pg, hs)
+            if hf is not None and k == 0:
+                h_rows(xs, uk, P[0], tk)  # the initial state: infeasible there is a violation at t_0
+            for i in range(problem.substeps):
+                xs = _rk4(f, xs, uk, P[0], pg, hs, ti, tk + i * hs)
                 if hf is not None:
-                    hk = max(hk, float(np.max(np.asarray(hf(xs, uk, P[0], pg)))))
+                    hk = max(hk, float(np.max(h_rows(xs, uk, P[0], tk + (i + 1) * hs))))
             if h_max is not None:
                 h_max[k] = hk
             x[k + 1] = xs
@@ -308,12 +289,19 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         raise_if_interrupted()  # CasADi may turn a Ctrl-C into a RuntimeError: not a controller error
         status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__}: {exc}"
     raise_if_interrupted()
+    violated = tracker.message(cl.violation_tolerance)
+    if violated:
+        if status is ExitStatus.OK:
+            status, message = ExitStatus.CONSTRAINT_VIOLATED, violated
+        else:
+            message = f"{message}; {violated}"
     wall = time.perf_counter() - wall0
     n = k_done
     return ExampleResult(
         example=example, solver=solver, t=t[: n + 1], x=x[: n + 1], u=u[:n], stage_cost=stage[:n],
         cost=float(np.sum(stage[:n])), h_max=None if h_max is None else h_max[:n], records=controller.records(),
-        status=status, message=message, info=dict(info or {}), wall_s=wall,
+        status=status, message=message, info=dict(info or {}), wall_s=wall, violations=dict(tracker.worst),
+        violation_tolerance=cl.violation_tolerance,
     )
 
 
@@ -358,12 +346,19 @@ class EngineController:
                 "N": self.engine.N, "dt": self.engine.dt, "zeta": self.engine.zeta,
                 **{f.name: getattr(s, f.name) for f in dataclasses.fields(s) if f.name not in ("dt", "zeta")}}
 
-    def reset(self, t0: float, x0, p_stage, p_global, U0=None, u_prev=None) -> None:
-        """Newton along the ε sequence at (t0, x0) (see :meth:`Engine.reset`); clears the records."""
+    def reset(self, t0: float, x0, p_stage, p_global, U0=None, u_prev=None, newton: bool = True) -> None:
+        """Newton along the ε sequence at (t0, x0), or with ``newton=False`` the guess as it is (see
+        :meth:`Engine.reset`); clears the records."""
         t0 = check_start_time(t0)  # before U0: a swapped call names t0
         U0 = None if U0 is None else np.asarray(U0, dtype=float).reshape(-1)
-        self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev)
+        self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev, newton=newton)
         self._records.clear()
+
+    def initial_input(self) -> np.ndarray:
+        """The first input of the plan the reset made, clipped into the box (nu,), for a run that applies
+        an update's input one period late (:attr:`ClosedLoopSettings.input_timing`)."""
+        e = self.engine
+        return np.clip(e.U[: e.nu], e._lo, e._hi)
 
     def update(self, t: float, x, p_stage, p_global, p_stage_rate=None):
         """One update at (t, x); a step with ``u`` (nu,), ``fallback``, ``residual_norm``, ``iterations``.
@@ -443,22 +438,28 @@ def make_controller(problem: ClosedLoopProblem, solver: str, ipopt=None, engine=
     return ctl
 
 
-def simulate(module, settings=None, solver: str = "cgmres", ipopt=None, engine=None, library=None) -> ExampleResult:
+def simulate(module, settings=None, solver: str = "cgmres", ipopt=None, engine=None, library=None,
+             closed_loop: ClosedLoopSettings | None = None) -> ExampleResult:
     """Fly an example module (see :mod:`quadmpc.examples`) with ``solver``; its :class:`ExampleResult`.
 
-    ``engine`` defaults to the module's ``engine_settings(settings)`` when it has one. ``info`` records the
-    example's settings, the solver's description, N, δ and Δt.
+    ``engine`` defaults to the module's ``engine_settings(settings)`` when it has one, ``closed_loop`` to
+    its ``closed_loop_settings(settings)`` (else ``ClosedLoopSettings()``). ``info`` records the
+    example's settings, the solver's description, N, δ, Δt and the violation tolerance.
     """
     s = settings if settings is not None else module.default_settings()
     pr = module.problem(s)
     if engine is None and hasattr(module, "engine_settings"):
         engine = module.engine_settings(s)
+    if closed_loop is None:
+        closed_loop = (module.closed_loop_settings(s) if hasattr(module, "closed_loop_settings")
+                       else ClosedLoopSettings())
     ctl = make_controller(pr, solver, ipopt=ipopt, engine=engine, library=library)
     d = pr.description
     info = {"example": module.NAME, "settings": settings_dict(s), "solver": ctl.describe(), "N": d.horizon,
             "step": d.step, "dt": pr.dt, "duration": pr.duration, "discretization": d.discretization,
-            "nx": d.nx, "nu": d.nu, "nh": d.nh}
-    return run_closed_loop(pr, ctl, module.NAME, solver, info=info)
+            "nx": d.nx, "nu": d.nu, "nh": d.nh, "violation_tolerance": closed_loop.violation_tolerance,
+            "input_timing": closed_loop.input_timing}
+    return run_closed_loop(pr, ctl, module.NAME, solver, info=info, settings=closed_loop)
 
 
 def settings_dict(settings) -> dict:

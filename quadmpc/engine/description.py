@@ -135,8 +135,16 @@ class OcpDescription:
     u_min, u_max : tuple of nu float
         Input box; ±inf for an unbounded entry; u_min < u_max entry-wise.
     h : SX (nh, 1) or None
-        Inequalities h(x, u, p_stage, p_global) ≤ 0 through the same ε barrier
-        (relaxed log), at stages 0..N−1. Default None.
+        Inequalities h(x, u, p_stage, p_global, t) ≤ 0 at stages 0..N−1,
+        default None. **Soft by design**: they enter the cost through the
+        same ε barrier as a relaxed logarithm (``h_relaxation``), which stays
+        defined outside the feasible set, so the engine's solution may exceed
+        them — by more as ``EngineSettings.eps_min`` shrinks (the double
+        integrator example: v ≤ 0.6 m/s exceeded by 10 % at the default ε, by
+        126 % at ε = 1e-5). A closed-loop run reports the largest violation of
+        every h_k and says ``constraint_violated`` past its tolerance
+        (:class:`quadmpc.engine.closed_loop.ClosedLoopSettings`); IPOPT on the
+        same description holds them as hard constraints.
     discretization : {"euler", "rk4"}
         One-step model Φ, default ``"euler"``.
     horizon : int
@@ -159,6 +167,12 @@ class OcpDescription:
         True); when False they are enforced only by clipping the applied input.
     h_relaxation : float
         r of the relaxed log barrier of ``h``, default 1e-3, in (0, 1].
+    constraint_formulation : str
+        How the input bounds and ``h`` are enforced, one of
+        :data:`quadmpc.engine.names.CONSTRAINT_FORMULATIONS`; default
+        ``"barrier"``: the ε log barrier on the finite bounds (held: the iterate
+        stays inside the box by the fraction-to-boundary rule, the applied
+        input is clipped) and the relaxed log on ``h`` (soft by design, see ``h``).
     lyapunov : LyapunovCheck or None
         Contraction check and auxiliary law, default None.
     tracking_error : SX scalar or None
@@ -175,6 +189,17 @@ class OcpDescription:
         Initial guess u_init(p_stage, p_global) of every stage for the Newton
         initialisation (evaluated by the C reset at each stage's parameters,
         pulled inside the box); default None = the safe input.
+    t : SX scalar symbol or None
+        The time, s: f, stage_cost, terminal_cost, h, tracking_error and
+        initial_input may depend on it (e.g. a reference written in the cost).
+        The engine passes it as the last entry of every stage row (``n_ps``
+        counts it, :attr:`time_index` is its column), written by the engine
+        itself at each stage's time t + iδ before every reset and update, its
+        rate ∂t_i/∂t for the predictor with it; a caller fills only the other
+        columns (:class:`~quadmpc.engine.closed_loop.ClosedLoopProblem`'s
+        ``stage_parameters`` returns them; a stage program writes all n_ps
+        columns, the time among them). Default None (no time dependence but
+        through p_stage).
     derived_globals : SX (n_d, 1) or None
         The last n_d entries of ``p_global`` as expressions of the first
         n_pg − n_d (1 ≤ n_d ≤ n_pg), e.g. ``1/m`` so that the per-stage
@@ -205,12 +230,14 @@ class OcpDescription:
     rho: float = 0.0
     barrier: bool = True
     h_relaxation: float = 1e-3
+    constraint_formulation: str = "barrier"
     lyapunov: LyapunovCheck | None = None
     tracking_error: ca.SX | None = None
     safe_input: ca.SX | None = None
     first_step: float | None = None
     initial_input: ca.SX | None = None
     derived_globals: ca.SX | None = None
+    t: ca.SX | None = None
 
     def __post_init__(self):
         check_description(self)
@@ -244,7 +271,17 @@ class OcpDescription:
     @property
     def n_ps(self) -> int:
         """Per-stage parameter size."""
-        return self.p_stage.numel()
+        return self.stage_symbols.numel()
+
+    @property
+    def stage_symbols(self) -> ca.SX:
+        """The symbols of one stage row, (n_ps, 1): ``p_stage``, then the time ``t`` when the description has it."""
+        return self.p_stage if self.t is None else ca.vertcat(self.p_stage, self.t)
+
+    @property
+    def time_index(self) -> int | None:
+        """Column of the time in a stage row (the last), or None without a time symbol."""
+        return None if self.t is None else self.p_stage.numel()
 
     @property
     def n_pg(self) -> int:
@@ -313,7 +350,7 @@ class OcpDescription:
 
     def model_step(self, x, u, ps, pg, delta) -> ca.SX:
         """Φ(x, u, ps, pg; δ): Euler ``x + δ f`` or classic RK4 with u, p held."""
-        fun = ca.Function("f", [self.x, self.u, self.p_stage, self.p_global], [self.f])
+        fun = ca.Function("f", [self.x, self.u, self.stage_symbols, self.p_global], [self.f])
         if self.discretization == "euler":
             return x + delta * fun(x, u, ps, pg)
         k1 = fun(x, u, ps, pg)
@@ -331,11 +368,11 @@ class OcpDescription:
 
     def hamiltonian(self, s: dict) -> ca.SX:
         """Discrete Hamiltonian H = δ (L + ½ρ‖u − u_prev‖² + ε B(u) + ε B_h) + λᵀ Φ on the symbols ``s``."""
-        L = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])
+        L = ca.Function("L", [self.x, self.u, self.stage_symbols, self.p_global], [self.stage_cost])
         du = s["u"] - s["up"]
         cost = L(s["x"], s["u"], s["ps"], s["pg"]) + 0.5 * self.rho * ca.dot(du, du) + s["eps"] * self.barrier_expr(s["u"])
         if self.h is not None:
-            hf = ca.Function("h", [self.x, self.u, self.p_stage, self.p_global], [self.h])
+            hf = ca.Function("h", [self.x, self.u, self.stage_symbols, self.p_global], [self.h])
             hv = hf(s["x"], s["u"], s["ps"], s["pg"])
             cost = cost - s["eps"] * ca.sum1(relaxed_log(-hv, self.h_relaxation))
         return s["delta"] * cost + ca.dot(s["lam"], self.model_step(s["x"], s["u"], s["ps"], s["pg"], s["delta"]))
@@ -358,7 +395,7 @@ class OcpDescription:
             except RuntimeError as exc:
                 raise ValueError(f"OcpDescription.{field} is not differentiable by CasADi: {exc}") from exc
 
-        phi = ca.Function("phi", [self.x, self.p_stage, self.p_global], [self.terminal_cost])(x, ps, pg)
+        phi = ca.Function("phi", [self.x, self.stage_symbols, self.p_global], [self.terminal_cost])(x, ps, pg)
         d_in = delta
         xn = self.model_step(x, u, ps, pg, d_in)
         H = self.hamiltonian(dict(s, delta=d_in))
@@ -389,21 +426,21 @@ class OcpDescription:
         out["qe_phix_jvp"] = ca.Function(
             "qe_phix_jvp", [x, ps, pg, dx, dps], [jtimes(phix, ca.vertcat(x, ps), ca.vertcat(dx, dps), "terminal_cost")],
             ["x", "p_stage", "p_global", "dx", "dp_stage"], ["dphi_x"])
-        fx = ca.Function("f", [self.x, self.u, self.p_stage, self.p_global], [self.f])
+        fx = ca.Function("f", [self.x, self.u, self.stage_symbols, self.p_global], [self.f])
         out["qe_xdot"] = ca.Function("qe_xdot", [x, u, ps, pg], [fx(x, u, ps, pg)],
                                      ["x", "u", "p_stage", "p_global"], ["xdot"])
         # Inequalities (for the fraction-to-boundary rule along the predicted states).
-        hval = (ca.Function("h", [self.x, self.u, self.p_stage, self.p_global], [self.h])(x, u, ps, pg)
+        hval = (ca.Function("h", [self.x, self.u, self.stage_symbols, self.p_global], [self.h])(x, u, ps, pg)
                 if self.h is not None else ca.SX(0, 1))
         out["qe_h"] = ca.Function("qe_h", [x, u, ps, pg], [hval], ["x", "u", "p_stage", "p_global"], ["h"])
-        err = (ca.Function("e", [self.x, self.p_stage, self.p_global], [self.tracking_error])(x, ps, pg)
+        err = (ca.Function("e", [self.x, self.stage_symbols, self.p_global], [self.tracking_error])(x, ps, pg)
                if self.tracking_error is not None else ca.SX(math.nan))
         if self.safe_input is not None:
             usafe = ca.Function("s", [self.p_global], [self.safe_input])(pg)
         else:
             usafe = ca.SX.zeros(self.nu, 1)
         usafe = ca.fmin(ca.fmax(usafe, ca.DM(self.u_min)), ca.DM(self.u_max))
-        uinit = (ca.Function("ui", [self.p_stage, self.p_global], [self.initial_input])(ps, pg)
+        uinit = (ca.Function("ui", [self.stage_symbols, self.p_global], [self.initial_input])(ps, pg)
                  if self.initial_input is not None else usafe)
         out["qe_uinit"] = ca.Function("qe_uinit", [ps, pg], [uinit], ["p_stage", "p_global"], ["u"])
         out["qe_misc"] = ca.Function("qe_misc", [x, ps, pg], [err, usafe], ["x", "p_stage", "p_global"],
@@ -411,11 +448,11 @@ class OcpDescription:
         z = ca.SX.sym("z", self.nz)
         if self.lyapunov is not None:
             ly = self.lyapunov
-            args = [self.x, ly.z, self.p_stage, self.p_global]
+            args = [self.x, ly.z, self.stage_symbols, self.p_global]
             V = ca.Function("V", args, [ly.V])(x, z, ps, pg)
             ua = ca.Function("ua", args, [ly.u_aux])(x, z, ps, pg)
             zd = ca.Function("zd", args, [ly.z_dot])(x, z, ps, pg) if self.nz else ca.SX(0, 1)
-            zi = ca.Function("zi", [self.x, self.p_stage, self.p_global], [ly.z_init])(x, ps, pg)
+            zi = ca.Function("zi", [self.x, self.stage_symbols, self.p_global], [ly.z_init])(x, ps, pg)
             if ly.V_dot is not None:
                 vd = ca.Function("vd", args + [self.u], [ly.V_dot])(x, z, ps, pg, u)
             else:
@@ -447,7 +484,7 @@ class OcpDescription:
             ["x", "z", "u", "p_stage", "p_global"], ["u_aux", "z_dot", "V", "V_dot", "V_dot_aux"])
         # The cost of one stage and of the end (numeric evaluation and tests; not in the C engine).
         du_ = u - up
-        Lval = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])(x, u, ps, pg)
+        Lval = ca.Function("L", [self.x, self.u, self.stage_symbols, self.p_global], [self.stage_cost])(x, u, ps, pg)
         out["qe_stage_cost"] = ca.Function(
             "qe_stage_cost", [x, u, up, ps, pg, eps, delta],
             [d_in * (Lval + 0.5 * self.rho * ca.dot(du_, du_) + eps * self.barrier_expr(u)

@@ -15,7 +15,7 @@ import re
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.names import DISCRETIZATIONS, HORIZON_RANGE
+from quadmpc.engine.names import CONSTRAINT_FORMULATIONS, DISCRETIZATIONS, HORIZON_RANGE
 
 __all__ = ["check_description", "check_lyapunov"]
 
@@ -96,17 +96,26 @@ def check_description(desc) -> None:
     u = _symbol(desc.u, "u", False)
     ps = _symbol(desc.p_stage, "p_stage", True)
     pg = _symbol(desc.p_global, "p_global", True)
-    allsym = ca.vertcat(x, u, ps, pg)
+    tt = ca.SX(0, 1)
+    if desc.t is not None:
+        tt = _symbol(desc.t, "t", False)
+        if tt.numel() != 1:
+            raise ValueError(f"OcpDescription.t must be one scalar symbol (the time, s), got {tt.numel()} entries")
+        object.__setattr__(desc, "t", tt)
+    allsym = ca.vertcat(x, u, ps, pg, tt)
     if len(ca.symvar(allsym)) != allsym.numel():
-        raise ValueError("OcpDescription.x, u, p_stage and p_global must be distinct symbols")
+        raise ValueError("OcpDescription.x, u, p_stage, p_global and t must be distinct symbols")
     for k, v in (("x", x), ("u", u), ("p_stage", ps), ("p_global", pg)):
         object.__setattr__(desc, k, v)
     nx, nu = x.numel(), u.numel()
-    xups = "x, u, p_stage, p_global"
+    ts = ", t" if desc.t is not None else ""
+    ps = ca.vertcat(ps, tt)  # the stage row: what every per-stage expression may depend on
+    xups = f"x, u, p_stage, p_global{ts}"
     object.__setattr__(desc, "f", _expr(desc.f, "f", (nx, 1), allsym, xups))
     object.__setattr__(desc, "stage_cost", _expr(desc.stage_cost, "stage_cost", (1, 1), allsym, xups))
     object.__setattr__(desc, "terminal_cost",
-                       _expr(desc.terminal_cost, "terminal_cost", (1, 1), ca.vertcat(x, ps, pg), "x, p_stage, p_global"))
+                       _expr(desc.terminal_cost, "terminal_cost", (1, 1), ca.vertcat(x, ps, pg),
+                             f"x, p_stage, p_global{ts}"))
     lo = _bounds(desc.u_min, nu, "u_min")
     hi = _bounds(desc.u_max, nu, "u_max")
     for j, (a, b) in enumerate(zip(lo, hi)):
@@ -163,10 +172,13 @@ def check_description(desc) -> None:
     if not isinstance(desc.barrier, (bool, np.bool_)):
         raise ValueError(f"OcpDescription.barrier must be True or False, got {desc.barrier!r}")
     object.__setattr__(desc, "barrier", bool(desc.barrier))
+    if not (isinstance(desc.constraint_formulation, str) and desc.constraint_formulation in CONSTRAINT_FORMULATIONS):
+        raise ValueError(f"OcpDescription.constraint_formulation must be one of {CONSTRAINT_FORMULATIONS}, got "
+                         f"{desc.constraint_formulation!r}")
     if not (_is_real(desc.h_relaxation) and 0.0 < desc.h_relaxation <= 1.0):
         raise ValueError(f"OcpDescription.h_relaxation must be in (0, 1], got {desc.h_relaxation!r}")
     object.__setattr__(desc, "h_relaxation", float(desc.h_relaxation))
-    xpp = "x, p_stage, p_global"
+    xpp = f"x, p_stage, p_global{ts}"
     if desc.tracking_error is not None:
         object.__setattr__(desc, "tracking_error", _expr(desc.tracking_error, "tracking_error", (1, 1),
                                                          ca.vertcat(x, ps, pg), xpp))
@@ -174,7 +186,7 @@ def check_description(desc) -> None:
         object.__setattr__(desc, "safe_input", _expr(desc.safe_input, "safe_input", (nu, 1), pg, "p_global"))
     if desc.initial_input is not None:
         object.__setattr__(desc, "initial_input", _expr(desc.initial_input, "initial_input", (nu, 1),
-                                                        ca.vertcat(ps, pg), "p_stage, p_global"))
+                                                        ca.vertcat(ps, pg), f"p_stage, p_global{ts}"))
     if desc.derived_globals is not None:
         _check_derived_globals(desc)
 
@@ -210,7 +222,7 @@ def check_lyapunov(desc) -> dict:
     ly = desc.lyapunov
     z = _symbol(ly.z, "lyapunov.z", True)
     nz = z.numel()
-    x, ps, pg, u = desc.x, desc.p_stage, desc.p_global, desc.u
+    x, ps, pg, u = desc.x, desc.stage_symbols, desc.p_global, desc.u
     xz = ca.vertcat(x, z, ps, pg)
     if nz and len(ca.symvar(ca.vertcat(xz, u))) != xz.numel() + u.numel():
         raise ValueError("OcpDescription.lyapunov.z must be symbols distinct from x, u, p_stage, p_global")

@@ -7,9 +7,12 @@ loads nothing numerical.
 
 from __future__ import annotations
 
-__all__ = ["DISCRETIZATIONS", "HORIZON_RANGE"]
+__all__ = ["CONSTRAINT_FORMULATIONS", "DISCRETIZATIONS", "HORIZON_RANGE"]
 
 #: Prediction models of :class:`~quadmpc.engine.description.OcpDescription` (``discretization``).
 DISCRETIZATIONS: tuple[str, ...] = ("euler", "rk4")
 #: Valid range of the horizon N and of its buffer size N_max (inclusive).
 HORIZON_RANGE: tuple[int, int] = (1, 500)
+#: How :class:`~quadmpc.engine.description.OcpDescription` enforces its input bounds and inequalities
+#: (``constraint_formulation``): ``barrier``, the ε log barrier (relaxed logarithm for h: soft by design).
+CONSTRAINT_FORMULATIONS: tuple[str, ...] = ("barrier",)

@@ -62,6 +62,9 @@ class ExitStatus(str, enum.Enum):
     CONTROLLER_ERROR = "controller_error"
     #: The run was interrupted (e.g. KeyboardInterrupt) before its end.
     INTERRUPTED = "interrupted"
+    #: The run reached its end, but a constraint (an input bound, an inequality h_k of the OCP, the
+    #: quadrotor's force box) was exceeded by more than the run's stated tolerance; the message names it.
+    CONSTRAINT_VIOLATED = "constraint_violated"
 
     def __str__(self) -> str:  # "ok" rather than "ExitStatus.OK" in messages
         return self.value

@@ -113,7 +113,8 @@ class Engine(NumpyTwin):
         self.inp = np.zeros(1 + d.nx)
         self.p_stage = np.zeros((nm + 1, d.n_ps))
         self.p_stage_rate = np.zeros((nm + 1, d.n_ps))
-        self.p_global = np.zeros(d.n_pg)
+        # NaN until the caller writes them: a reset without the description's global parameters is refused.
+        self.p_global = np.full(d.n_pg, math.nan)
         self.state = np.zeros(lay(2))
         self.out = np.zeros(lay(3))
         self.work = np.zeros(lay(4))
@@ -164,6 +165,10 @@ class Engine(NumpyTwin):
         self._lo = np.asarray(d.u_min)
         self._hi = np.asarray(d.u_max)
         self._N = d.horizon
+        self._time = d.time_index
+        if self._time is not None:
+            self._binding = None  # the time column is written before every update: the general path does it
+            self.step_entry = "ctypes (the description's time symbol is written by Python)"
         self._write_settings()
         self.set_horizon(d.horizon)
 
@@ -314,6 +319,22 @@ class Engine(NumpyTwin):
         self._ctx.pconst = program.consts.ctypes.data
         self._ctx.pwork = work.ctypes.data
 
+    def write_time(self, t: float) -> None:
+        """Write the stage times t + iδ into the time column of :attr:`p_stage` and their rates ∂t_i/∂t
+        (1, or 1 + i dδ/dt with the growing horizon) into :attr:`p_stage_rate`; nothing without a time symbol.
+        Every reset and update calls it (a stage program, run after it, writes all columns itself)."""
+        c = self._time
+        if c is None or not math.isfinite(t):
+            return
+        d, N = self.description, self._N
+        self.p_stage[: N + 1, c] = t + d.stage_offsets(t, N)
+        rate = 1.0
+        if d.growing and d.horizon_length * (1.0 - math.exp(-d.alpha * t)) > 1e-6 * d.horizon_length:
+            rate = d.horizon_length * d.alpha * math.exp(-d.alpha * t) / N  # dδ/dt
+            self.p_stage_rate[: N + 1, c] = 1.0 + np.arange(N + 1) * rate
+        else:
+            self.p_stage_rate[: N + 1, c] = rate
+
     def sample_stages(self, t: float) -> None:
         """Fill :attr:`p_stage` from the stage program at time t (the fused update does this itself)."""
         self._sample(self._ctxp, t)
@@ -326,7 +347,16 @@ class Engine(NumpyTwin):
         self.inp[1:] = x
 
     # ------------------------------------------------------------------ reset / update
-    def reset(self, t0: float, x0, p_stage=None, p_global=None, U0=None, u_prev=None) -> ResetInfo:
+    def _require_globals(self) -> None:
+        d = self.description
+        lead = self.p_global[: d.n_pg - d.n_derived]
+        if not np.all(np.isfinite(lead)):
+            raise ValueError(f"p_global is required: the description {d.name!r} has n_pg = {d.n_pg} global parameters "
+                             f"({d.n_pg - d.n_derived} to give) and they are not all finite numbers "
+                             f"(got {lead.tolist()}); pass p_global= or write Engine.p_global before the reset")
+
+    def reset(self, t0: float, x0, p_stage=None, p_global=None, U0=None, u_prev=None,
+              newton: bool = True) -> ResetInfo:
         """Solve F(U; x0, t0) = 0 along the ε sequence and prepare U̇ (Algorithm 2, lines 1–4).
 
         Parameters
@@ -343,12 +373,29 @@ class Engine(NumpyTwin):
             description's initial input at every stage (evaluated in C).
         u_prev : (nu,) array_like, optional
             The input applied before t0, default the safe input.
+        newton : bool
+            True (default): Newton's method along the ε sequence. False: the
+            given guess (``U0``, or the description's initial input) is kept as
+            it is, no Newton iteration (ε is set to eps_min; ``ResetInfo``
+            reports 0 iterations and the guess's ‖F‖); the first updates then
+            converge it by continuation.
+
+        Raises
+        ------
+        ValueError
+            Naming t0, x0, U0 or u_prev when invalid, or ``p_global`` when the
+            description has global parameters and none were given (here or
+            written into :attr:`p_global` before).
         """
         t0 = check_start_time(t0)
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be {self.nx} finite numbers, got {x0.tolist()}")
+        if not isinstance(newton, (bool, np.bool_)):
+            raise ValueError(f"newton must be True or False, got {newton!r}")
         self.set_parameters(p_stage, p_global)
+        self._require_globals()
+        self.write_time(t0)
         self.state[:] = 0.0
         usafe = self.safe_input()
         n = self._N * self.nu
@@ -360,7 +407,16 @@ class Engine(NumpyTwin):
             self.U[:] = self.project_inside(U0) if self.barrier_active else U0
         self.u_prev[:] = usafe if u_prev is None else np.asarray(u_prev, dtype=float).reshape(self.nu)
         self._state_input(t0, x0, "x0")
-        singular = bool(self._reset(self._ctxp))
+        if newton:
+            singular = bool(self._reset(self._ctxp))
+        else:
+            # The C reset with no Newton iteration per ε (the ε loop then only sets eps_min).
+            i = SETTINGS_INDEX["newton_max"]
+            self.set[i] = 0.0
+            try:
+                singular = bool(self._reset(self._ctxp))
+            finally:
+                self.set[i] = self.settings.newton_max_iter
         oi = self.oi
         return ResetInfo(int(self.out[oi["newton_iterations"]]), float(self.out[oi["newton_residual"]]),
                          bool(self.out[oi["newton_converged"]]), singular)
@@ -374,6 +430,7 @@ class Engine(NumpyTwin):
     def refine(self, t: float, x, max_iter: int) -> None:
         """At most ``max_iter`` Newton iterations at the current ε (after a change of N), then diag(F_U)."""
         self._state_input(t, x, "x")
+        self.write_time(t)
         self._refine(self._ctxp, int(max_iter))
         if self.settings.preconditioner == "jacobi":
             self._precond(self._ctxp)
@@ -402,6 +459,8 @@ class Engine(NumpyTwin):
                 raise ValueError(f"x must have nx = {self.nx} entries, got {xa.size}") from None
             self.inp[0] = float(t)
             self.inp[1:] = xa
+        if self._time is not None:
+            self.write_time(t)
         self._update(self._ctxp)
         return self.out
 

@@ -71,6 +71,7 @@ class NumpyTwin:
         dt, zeta, h = self.dt, self.zeta, s.fd_step
         delta = d.delta(t, N) if math.isfinite(t) else math.nan
         out[oi["delta"]] = delta
+        self.write_time(t)  # the description's time column (nothing without one)
         if self._program is not None and math.isfinite(t):
             self.sample_stages(t)
         ps = self.p_stage[: N + 1]

@@ -1,13 +1,15 @@
 """Examples that ship: one OCP each, flown in closed loop by the C/GMRES engine or by IPOPT on the same OCP.
 
-=============  ==================================================================
-name           idea
-=============  ==================================================================
-cartpole       swing-up from hanging to upright with a bounded force (log barrier)
-quadrotor      12-state rigid body, the four rotor thrusts as bounded inputs,
-               the paper's vehicle on the paper's lissajous
-unicycle       path tracking past a circular obstacle (a state constraint h ≤ 0)
-=============  ==================================================================
+=================  ================================================================
+name               idea
+=================  ================================================================
+cartpole           swing-up from hanging to upright with a bounded force (log barrier)
+quadrotor          12-state rigid body, the four rotor thrusts as bounded inputs,
+                   the paper's vehicle on the paper's lissajous
+unicycle           path tracking past a circular obstacle (a state constraint h ≤ 0)
+double_integrator  a speed limit h = v − v_max ≤ 0 on the way to a far target (how
+                   far the soft barrier exceeds it, reported in the result)
+=================  ================================================================
 
 Each module has a frozen ``*Settings`` dataclass, ``description(settings)``
 (an :class:`~quadmpc.engine.description.OcpDescription`, compiles nothing),
@@ -29,6 +31,7 @@ EXAMPLES = MappingProxyType({
     "cartpole": "quadmpc.examples.cartpole",
     "quadrotor": "quadmpc.examples.quadrotor",
     "unicycle": "quadmpc.examples.unicycle",
+    "double_integrator": "quadmpc.examples.double_integrator",
 })
 EXAMPLE_NAMES = tuple(EXAMPLES)
 

@@ -44,12 +44,29 @@ class ExampleReport:
         ref = self.results["ipopt"].cost
         return {k: (r.cost / ref if ref else math.nan) for k, r in self.results.items() if k != "ipopt"}
 
+    def cost_ratio_notes(self) -> dict:
+        """Why a cost ratio is no win, by solver: a run (or IPOPT's) that exceeded a constraint past its
+        tolerance bought its cost with the violation, e.g. ``{"cgmres": "violates h[0] by 0.149"}``."""
+        if "ipopt" not in self.results:
+            return {}
+        ref = self.results["ipopt"]
+        notes = {}
+        for k, r in self.results.items():
+            if k == "ipopt":
+                continue
+            parts = [f"{who} {run.summary()['worst_constraint']} by {run.max_violation:.4g}"
+                     for who, run in (("violates", r), ("ipopt violates", ref)) if run.violates]
+            if parts:
+                notes[k] = "; ".join(parts) + ": not comparable"
+        return notes
+
     def summary(self) -> dict:
-        """JSON-ready summary: per solver the run's scalars and the example's metrics, the cost ratios."""
+        """JSON-ready summary: per solver the run's scalars and the example's metrics, the cost ratios (and
+        :meth:`cost_ratio_notes` for the ratios of runs that violate a constraint)."""
         return {"example": self.name, "settings": settings_dict(self.settings),
                 "runs": {k: {**r.summary(), "metrics": self.metrics[k], "info": r.info}
                          for k, r in self.results.items()},
-                "cost_ratio_to_ipopt": self.cost_ratios()}
+                "cost_ratio_to_ipopt": self.cost_ratios(), "cost_ratio_notes": self.cost_ratio_notes()}
 
 
 def run_example(name: str, solvers=None, settings=None, ipopt=None, engine=None, **changes) -> ExampleReport:

@@ -34,10 +34,13 @@ from quadmpc.engine.validation import Real, Vector
 
 __all__ = [
     "NAME", "UnicycleSettings", "description", "problem", "reference", "clearance", "figure",
-    "default_settings", "engine_settings", "metrics", "simulate", "min_clearance_substeps",
+    "default_settings", "engine_settings", "metrics", "simulate", "min_clearance_substeps", "closed_loop_settings",
+    "PENETRATION_TOLERANCE",
 ]
 
 NAME = "unicycle"
+#: How far a run may enter the OCP's margin (distance below r + margin) and still be ``ok``, m.
+PENETRATION_TOLERANCE = 1e-3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -267,3 +270,14 @@ def engine_settings(settings: UnicycleSettings | None = None):
 
     s = settings if settings is not None else UnicycleSettings()
     return EngineSettings(dt=s.dt, zeta=0.2 / s.dt, kmax=5, predictor=True)
+
+
+def closed_loop_settings(settings: UnicycleSettings | None = None):
+    """The run's violation tolerance in h's unit (h = 1 − d²/(r + margin)² is dimensionless): the h of a vehicle
+    :data:`PENETRATION_TOLERANCE` = 1 mm inside the margin's circle, ``1 − ((r + margin − 1 mm)/(r + margin))²``
+    (3.6e-3 at the defaults)."""
+    from quadmpc.engine.closed_loop import ClosedLoopSettings
+
+    s = settings if settings is not None else UnicycleSettings()
+    rm = s.radius + s.margin
+    return ClosedLoopSettings(violation_tolerance=1.0 - (max(rm - PENETRATION_TOLERANCE, 0.0) / rm) ** 2)
