@@ -238,7 +238,7 @@ def test_metrics_are_plain_json():
     assert_plain_json(m)
     json.dumps(m)
     s = make_result().summary()
-    assert set(s) == {"status", "message", "metrics", "info"}
+    assert set(s) == {"status", "message", "metrics", "violations", "info"}
     assert_plain_json(s)
 
 

@@ -292,3 +292,23 @@ def test_validation(point_mass):
         simulate(ctrl, ref, point_mass, disturbance="strong")
     with pytest.raises(ValueError, match="progress"):
         simulate(ctrl, ref, point_mass, progress=3)
+
+
+def test_a_force_outside_the_box_is_constraint_violated(point_mass):
+    """A controller that commands 0.5 N above u_max[2] = 22 N from t = 0.3 s: the run reaches its end with status
+    CONSTRAINT_VIOLATED naming u_max[2] and the time; SimResult.violations holds the excess (0.5 N, to 1e-12,
+    the float difference 22.5 − 22) and 0 for every other bound. Under the tolerance (1 N here) it is OK with the
+    same violations; a forces-inside run is OK with all zeros."""
+    over = lambda t: np.array([0.0, 0.0, 22.5 if t >= 0.3 - 1e-9 else PARAMS.hover_force])  # noqa: E731
+    res = simulate(ScriptedController(over), Hover(), point_mass, duration=1.0)
+    assert res.status is ExitStatus.CONSTRAINT_VIOLATED and len(res) == 10  # every update of the 1 s run
+    assert "u_max[2]" in res.message and "t = 0.300 s" in res.message
+    assert res.violations["u_max[2]"] == pytest.approx(0.5, abs=1e-12)
+    assert all(v == 0.0 for k, v in res.violations.items() if k != "u_max[2]") and len(res.violations) == 6
+    assert res.summary()["violations"]["u_max[2]"] == pytest.approx(0.5, abs=1e-12)
+    loose = simulate(ScriptedController(over), Hover(), point_mass, duration=1.0, constraint_tolerance=1.0)
+    assert loose.status is ExitStatus.OK and loose.violations == res.violations
+    inside = simulate(ScriptedController(hover_force), Hover(), point_mass, duration=1.0)
+    assert inside.status is ExitStatus.OK and all(v == 0.0 for v in inside.violations.values())
+    with pytest.raises(ValueError, match="constraint_tolerance"):
+        simulate(ScriptedController(hover_force), Hover(), point_mass, duration=1.0, constraint_tolerance=-1.0)

@@ -52,6 +52,8 @@ ATTITUDE_LIMIT = 1.45
 
 #: Default ``divergence_limit`` of :func:`simulate`: a run stops as diverged beyond this position error, m.
 DIVERGENCE_LIMIT = 5.0
+#: Default largest violation of the force box (N) a run may show and still be ``ok``.
+CONSTRAINT_TOLERANCE = 1e-3
 
 # Relative tolerance when matching the plant's outer period to controller.dt
 # and when rounding duration/dt to a whole number of periods.
@@ -102,6 +104,24 @@ def _describe(controller: Any) -> dict:
     return dict(desc)
 
 
+def _box_violation(t: np.ndarray, u: np.ndarray, u_min, u_max, tolerance: float) -> str:
+    """The message of the force box's worst violation past ``tolerance`` (N), or "" when none is."""
+    worst, name, when = 0.0, "", math.nan
+    for side, bound, sign in (("u_min", u_min, -1.0), ("u_max", u_max, 1.0)):
+        if bound is None or not len(u):
+            continue
+        with np.errstate(invalid="ignore"):
+            excess = sign * (u - bound)  # (K, 3); > 0: beyond the bound
+        for j in range(3):
+            col = np.where(np.isfinite(excess[:, j]), excess[:, j], -np.inf)
+            k = int(np.argmax(col))
+            if col[k] > worst:
+                worst, name, when = float(col[k]), f"{side}[{j}]", float(t[k])
+    if worst <= tolerance:
+        return ""
+    return f"force box {name} exceeded by {worst:.4g} N (tolerance {tolerance:g} N) at t = {when:.3f} s"
+
+
 def simulate(
     controller: Any,
     reference: Reference,
@@ -113,6 +133,7 @@ def simulate(
     progress: Optional[Callable[[int, int], Any]] = None,
     divergence_limit: float = DIVERGENCE_LIMIT,
     info: Optional[Mapping[str, Any]] = None,
+    constraint_tolerance: float = CONSTRAINT_TOLERANCE,
 ) -> SimResult:
     """Run a closed-loop simulation.
 
@@ -150,11 +171,17 @@ def simulate(
         instant, m; finite, > 0. Default 5.
     info : mapping, optional
         Extra entries for ``SimResult.info`` (override the simulator's).
+    constraint_tolerance : float
+        Largest violation of the controller's force box (``u_min``/``u_max``,
+        N) that a run may show and still be ``OK``; past it a run that reached
+        its end is ``CONSTRAINT_VIOLATED``, the message naming the bound
+        (``SimResult.violations`` has every bound's largest violation).
+        Default 1e-3 N, range [0, 1e6].
 
     Returns
     -------
     SimResult
-        ``status`` is ``OK``, ``DIVERGED``, ``ATTITUDE_SINGULAR``
+        ``status`` is ``OK``, ``CONSTRAINT_VIOLATED`` (see ``constraint_tolerance``), ``DIVERGED``, ``ATTITUDE_SINGULAR``
         (``|θ| > 1.45 rad`` at an inner step), ``NON_FINITE_STATE``,
         ``CONTROLLER_ERROR`` (the controller raised, or returned a force that
         is not 3 finite numbers) or ``INTERRUPTED`` (KeyboardInterrupt; the
@@ -191,6 +218,7 @@ def simulate(
     duration = Real(lo=0.0, lo_open=True, unit="s").check("duration", duration)
     t0 = Real(unit="s").check("t0", t0)
     divergence_limit = Real(lo=0.0, lo_open=True, unit="m").check("divergence_limit", divergence_limit)
+    constraint_tolerance = Real(lo=0.0, hi=1e6, unit="N").check("constraint_tolerance", constraint_tolerance)
     if disturbance is not None and not isinstance(disturbance, Disturbance):
         raise ValueError(f"disturbance must be a Disturbance or None, got {type(disturbance).__name__}")
     if progress is not None and not callable(progress):
@@ -384,6 +412,10 @@ def simulate(
     if info is not None:
         run_info.update(info)
     n = n_rows
+    if status is ExitStatus.OK:
+        why = _box_violation(t_out[:n], u_out[:n], u_min, u_max, constraint_tolerance)
+        if why:
+            status, message = ExitStatus.CONSTRAINT_VIOLATED, why
     return SimResult(
         t=t_out[:n],
         x=x_out[:n],

@@ -12,6 +12,7 @@ import numpy as np
 from quadmpc.engine._arrays import _float_array, _to_jsonable
 from quadmpc.quadrotor.results.metrics import compute_metrics
 from quadmpc.engine.records import ExitStatus, UpdateRecords
+from quadmpc.engine.violations import input_bound_violations
 
 __all__ = ["SAMPLE_FIELDS", "ExitStatus", "SimResult"]
 
@@ -200,20 +201,34 @@ class SimResult:
         """Shortcut for :func:`compute_metrics` ``(self, **kwargs)``."""
         return compute_metrics(self, **kwargs)
 
+    @property
+    def violations(self) -> dict[str, float]:
+        """Largest violation of each finite side of the force box over the commanded forces, N (≥ 0), by
+        name: ``u_min[j]`` (u_j ≥ u_min,j), ``u_max[j]`` (u_j ≤ u_max,j); empty without a box. Past the
+        simulator's ``constraint_tolerance`` the status is ``constraint_violated``."""
+        if self.u_min is None and self.u_max is None:
+            return {}
+        inf = np.full(3, np.inf)
+        lo = -inf if self.u_min is None else self.u_min
+        hi = inf if self.u_max is None else self.u_max
+        finite = np.all(np.isfinite(self.u), axis=1)
+        return input_bound_violations(self.u[finite], lo.tolist(), hi.tolist())
+
     def summary(self, **metric_kwargs: Any) -> dict[str, Any]:
         """JSON-serialisable summary.
 
         Returns
         -------
         dict
-            ``{"status": str, "message": str, "metrics": dict, "info": dict}``
+            ``{"status": str, "message": str, "metrics": dict, "violations": dict, "info": dict}``
             with the metrics of :func:`compute_metrics` (``metric_kwargs`` are
-            passed on).
+            passed on) and the force box's largest violations (:attr:`violations`, N).
         """
         return {
             "status": self.status.value,
             "message": self.message,
             "metrics": compute_metrics(self, **metric_kwargs),
+            "violations": self.violations,
             "info": self.info,
         }
 
