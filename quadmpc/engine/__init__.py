@@ -10,7 +10,9 @@ The three steps, each its own object:
 - :class:`Engine` with :class:`EngineSettings`: one controller instance on
   that library (``reset``, then one ``update`` per control period);
   :class:`EngineController`, :class:`ClosedLoopProblem` and
-  :func:`run_closed_loop` fly it against a plant; :class:`IpoptOcpController`
+  :func:`run_closed_loop` (with :class:`ClosedLoopSettings`: the violation
+  tolerance, the applied-input timing, the reset's Newton) fly it against a
+  plant into an :class:`ExampleResult`; :class:`IpoptOcpController`
   (:class:`IpoptOcpSettings`) solves the same description to convergence.
 
 Every name but :data:`HORIZON_RANGE` is loaded on first use, so that importing
@@ -35,6 +37,8 @@ _LAZY = MappingProxyType({
     "build_engine": "quadmpc.engine.solver",
     "EngineSettings": "quadmpc.engine.settings",
     "ClosedLoopProblem": "quadmpc.engine.closed_loop",
+    "ClosedLoopSettings": "quadmpc.engine.closed_loop",
+    "ExampleResult": "quadmpc.engine.closed_loop",
     "EngineController": "quadmpc.engine.closed_loop",
     "run_closed_loop": "quadmpc.engine.closed_loop",
     "IpoptOcpController": "quadmpc.engine.ipopt",

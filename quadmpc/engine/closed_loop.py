@@ -238,6 +238,7 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         tracker.add_many(h_names, hv, ts)
         return hv
 
+    h0 = np.zeros(0)
     before = cl.input_timing == "before_update"
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
@@ -269,7 +270,7 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
             xs, hs = x[k].copy(), dt / problem.substeps
             hk = -math.inf
             if hf is not None and k == 0:
-                h_rows(xs, uk, P[0], tk)  # the initial state: infeasible there is a violation at t_0
+                h0 = h_rows(xs, uk, P[0], tk)  # the initial state: infeasible there is a violation at t_0
             for i in range(problem.substeps):
                 xs = _rk4(f, xs, uk, P[0], pg, hs, ti, tk + i * hs)
                 if hf is not None:
@@ -290,6 +291,9 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__}: {exc}"
     raise_if_interrupted()
     violated = tracker.message(cl.violation_tolerance)
+    infeasible = [f"{name} = {v:.4g}" for name, v in zip(h_names, h0) if v > cl.violation_tolerance]
+    if infeasible:
+        violated += f"; infeasible at the initial state: {', '.join(infeasible)} > 0"
     if violated:
         if status is ExitStatus.OK:
             status, message = ExitStatus.CONSTRAINT_VIOLATED, violated

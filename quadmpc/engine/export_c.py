@@ -186,7 +186,7 @@ def generic_main(prefix: str, precision: str, desc, problem, view: EngineView, t
     from quadmpc.engine.embed import embeddable
 
     fmt = REAL_FMT[precision][1]
-    f = ca.Function("example_f", [desc.x, desc.u, desc.p_stage, desc.p_global], [desc.f])
+    f = ca.Function("example_f", [desc.x, desc.u, desc.stage_symbols, desc.p_global], [desc.f])
     nx, nu, n_ps = desc.nx, desc.nu, desc.n_ps
     steps = table.shape[0]
     flat = [float(v) for v in table.reshape(-1)] or [0.0]
