@@ -139,15 +139,22 @@ def render_summary(data: Path) -> str:
 def render_examples(data: Path) -> str:
     """The engine's examples (``quadmpc example NAME --json docs/data/example_NAME.json``)."""
     rows = []
-    for name in ("cartpole", "quadrotor", "unicycle"):
+
+    def violation(run):
+        worst = run["worst_constraint"]
+        return "–" if worst is None else f"{run['max_violation']:.3g} ({worst})"
+
+    for name in ("cartpole", "quadrotor", "unicycle", "double_integrator"):
         doc = load(f"example_{name}", data)
         s, c, i = doc["settings"], doc["runs"]["cgmres"], doc["runs"]["ipopt"]
+        ratio = f"{doc['cost_ratio_to_ipopt']['cgmres']:.5f}"
+        if "cgmres" in doc["cost_ratio_notes"]:
+            ratio += " (not comparable: violates)"
         rows.append([f"`{name}`", str(s["horizon"]), f"{s['step']:g}", f"{s['dt']:g}", f"{s['duration']:g}",
-                     c["status"], f"{c['closed_loop_cost']:.6g}", f"{i['closed_loop_cost']:.6g}",
-                     f"{doc['cost_ratio_to_ipopt']['cgmres']:.5f}", us(c["median_update_us"]),
-                     us(i["median_update_us"])])
-    return table(["example", "N", "δ [s]", "Δt [s]", "run [s]", "status", "cost C/GMRES", "cost IPOPT", "ratio",
-                  "C/GMRES µs", "IPOPT µs"], rows)
+                     c["status"], violation(c), violation(i), f"{c['closed_loop_cost']:.6g}",
+                     f"{i['closed_loop_cost']:.6g}", ratio, us(c["median_update_us"]), us(i["median_update_us"])])
+    return table(["example", "N", "δ [s]", "Δt [s]", "run [s]", "status C/GMRES", "largest violation C/GMRES",
+                  "largest violation IPOPT", "cost C/GMRES", "cost IPOPT", "ratio", "C/GMRES µs", "IPOPT µs"], rows)
 
 
 def render_cgmres(data: Path) -> str:

@@ -161,6 +161,9 @@ def _example_runs(name: str, settings) -> list:
         x[:, 6:9] = 0.1 * np.exp(-3.0 * t)[:, None] * np.sin(8.0 * t)[:, None]
         u = np.clip(2.75 + 3.0 * np.exp(-5.0 * t[:-1])[:, None] * np.cos([[0.0, 1.0, 2.0, 3.0]]), 0.0,
                     settings.thrust_max)
+    elif name == "double_integrator":  # speed up to past the limit, then braking
+        x = np.column_stack([0.5 * t, settings.v_max * 1.1 * grow * np.exp(-0.3 * t)])
+        u = np.clip(np.cos(2.0 * t[:-1]), -settings.a_max, settings.a_max)[:, None]
     else:
         x = np.zeros((len(t), 3))
         x[:, 0] = -2.0 + 4.0 * t / t[-1]

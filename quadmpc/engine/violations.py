@@ -61,11 +61,14 @@ def input_bound_violations(u, u_min, u_max) -> dict:
 
 
 def verdict(violations: Mapping[str, float], tolerance: float) -> tuple:
-    """The worst constraint and whether it is past ``tolerance``: ``(name or None, value, violated)``."""
+    """The worst constraint and whether it is past ``tolerance``: ``(name, value, violated)``; the name is None
+    when every constraint held (value 0)."""
     if not violations:
         return None, 0.0, False
     name = max(violations, key=lambda k: violations[k])
     value = float(violations[name])
+    if not value > 0.0:
+        return None, 0.0, False
     return name, value, bool(value > tolerance or not math.isfinite(value))
 
 
