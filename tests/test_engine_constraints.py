@@ -136,6 +136,21 @@ def test_input_timing_before_update_applies_the_previous_updates_input():
                                                                                  reset_newton=False))
     np.testing.assert_array_equal(before.u[:, 0], [-0.5, 0.1, 0.2, 0.30000000000000004, 0.4])
     assert ctl.calls == [("reset", False)]
+    # A controller without a plan (no initial_input) and without the reset option: the first update's input over
+    # the first period, a plain reset.
+    ctl = _NoPlan()
+    late = run_closed_loop(pr, ctl, "di", "count", settings=ClosedLoopSettings(input_timing="before_update",
+                                                                               reset_newton=False))
+    np.testing.assert_array_equal(late.u[:, 0], [0.1, 0.1, 0.2, 0.30000000000000004, 0.4])
+    assert ctl.calls == [("reset", None)] and late.ok
+
+
+class _NoPlan(_Counting):
+    initial_input = None
+
+    def reset(self, t0, x0, p_stage, p_global, U0=None, u_prev=None):
+        self.calls.append(("reset", None))
+        self.k = 0
 
 
 # ------------------------------------------------------------------ reset and p_global

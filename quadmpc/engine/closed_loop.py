@@ -244,10 +244,11 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     k_done = 0
     interrupted = interrupt_probe()  # once per step: one attribute read (sim.simulate does the same)
     try:
-        reset_kw = {} if cl.reset_newton else {"newton": False}
+        takes_newton = "newton" in inspect.signature(controller.reset).parameters
+        reset_kw = {} if cl.reset_newton or not takes_newton else {"newton": False}
         controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev, **reset_kw)
         pending = None
-        if before and hasattr(controller, "initial_input"):
+        if before and callable(getattr(controller, "initial_input", None)):
             pending = _checked_input(controller.initial_input(), d.nu, "initial input")
         for k in range(K):
             if interrupted():

@@ -43,12 +43,14 @@ class ClosedLoopSettings:
         input held before the update at t_k is applied (the update's own
         result is applied from t_{k+1}, one period of computation delay, as
         a real-time loop or autogenu's simulator does); over the first period
-        the first input of the plan that ``reset`` made (a controller without
-        ``initial_input()`` makes one update at t_0 for it, recorded).
+        the first input of the plan that ``reset`` made (``initial_input()``;
+        for a controller without one, the input of its first update).
     reset_newton : bool
         Run the controller's Newton initialisation at reset (default True);
         False starts from the controller's initial guess as it is (no forced
-        Newton iteration; the engine's ``reset(newton=False)``).
+        Newton iteration; the engine's ``reset(newton=False)``); a controller
+        whose reset has no ``newton`` option (IPOPT, which solves every update
+        to convergence) is reset as usual.
     """
 
     violation_tolerance: float = 1e-3
