@@ -424,3 +424,19 @@ def test_save_npz_failure_keeps_previous_file(tmp_path, monkeypatch):
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["run.npz"]
     assert load_npz(path).equals(res)
+
+
+def test_a_constraint_violated_run_reached_its_end():
+    """constraint_violated is a run flown to its end (past a bound): not marked as stopped in the figures, not a
+    failed run of track; every other status but ok is one that stopped early."""
+    ends = {s for s in ExitStatus if s.reached_end}
+    assert ends == {ExitStatus.OK, ExitStatus.CONSTRAINT_VIOLATED}
+    from quadmpc.experiments.figure_style import scale_runs
+
+    K = 4
+    z3 = np.zeros((K, 3))
+    done = SimResult(t=np.arange(K) * 0.1, x=np.zeros((K, 12)), u=z3 + [0.0, 0.0, 9.0], ref_p=z3, ref_v=z3,
+                     ref_a=z3, status=ExitStatus.CONSTRAINT_VIOLATED)
+    stopped = SimResult(t=np.arange(2) * 0.1, x=np.zeros((2, 12)), u=z3[:2], ref_p=z3[:2], ref_v=z3[:2],
+                        ref_a=z3[:2], status=ExitStatus.DIVERGED)
+    assert scale_runs({"a": done, "b": stopped}) == [done]

@@ -69,6 +69,11 @@ class ExitStatus(str, enum.Enum):
     def __str__(self) -> str:  # "ok" rather than "ExitStatus.OK" in messages
         return self.value
 
+    @property
+    def reached_end(self) -> bool:
+        """The run flew its planned duration (``ok``, or ``constraint_violated``: to the end, but past a bound)."""
+        return self in (ExitStatus.OK, ExitStatus.CONSTRAINT_VIOLATED)
+
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from quadmpc.quadrotor.results import ExitStatus, SimResult
+from quadmpc.quadrotor.results import SimResult
 
 __all__ = [
     "AXIS_NAMES",
@@ -109,7 +109,7 @@ def run_style(i: int) -> dict[str, Any]:
 
 def scale_runs(runs: Mapping[str, SimResult]) -> list[SimResult]:
     """The runs whose data set the axis ranges: those that reached their end, if some did not."""
-    ok = [r for r in runs.values() if r.status is ExitStatus.OK]
+    ok = [r for r in runs.values() if r.status.reached_end]
     return ok if ok and len(ok) < len(runs) else list(runs.values())
 
 
@@ -272,7 +272,7 @@ def mark_ends(ax: Axes, runs: Mapping[str, SimResult], values: Any, column: int 
     labelled = False
     lo, hi = sorted(ax.get_ylim())
     for i, res in enumerate(runs.values()):
-        if res.status is ExitStatus.OK or not len(res):
+        if res.status.reached_end or not len(res):
             continue
         y = np.asarray(values(res), dtype=float)
         y = y if column is None else y[:, column]

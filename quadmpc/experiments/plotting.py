@@ -43,7 +43,7 @@ from quadmpc.experiments.figure_style import (
     AXIS_NAMES, EULER_NAMES, REFERENCE_STYLE, Results, as_mapping, few_ticks, figure_legend, finish_time_axes,
     mark_ends, new_figure, padded_limits, run_color, run_style, scale_runs, set_ylim, shade_gusts, time_grid,
 )
-from quadmpc.quadrotor.results import ExitStatus, SimResult
+from quadmpc.quadrotor.results import SimResult
 
 __all__ = [
     "FIGURES",
@@ -117,7 +117,7 @@ def plot_trajectory_3d(
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     few_ticks(ax.xaxis, ax.yaxis, ax.zaxis)
-    stopped = [(i, res) for i, res in enumerate(runs.values()) if res.status is not ExitStatus.OK and len(res)]
+    stopped = [(i, res) for i, res in enumerate(runs.values()) if not res.status.reached_end and len(res)]
     box = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
     labelled = False
     for i, res in stopped:

@@ -272,8 +272,8 @@ class TrackRun:
 
     @property
     def failed(self) -> dict[str, SimResult]:
-        """The runs that did not reach their end (status other than ``ok``)."""
-        return {name: r for name, r in self.results.items() if r.status is not ExitStatus.OK}
+        """The runs that did not reach their end (status other than ``ok`` and ``constraint_violated``)."""
+        return {name: r for name, r in self.results.items() if not r.status.reached_end}
 
 
 def run_track(
@@ -325,7 +325,8 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
     runs = {}
     for name, r in run.results.items():
         runs[name] = {"controller": name, "status": r.status.value, "message": r.message, **{
-            k: v for k, v in compute_metrics(r).items() if k != "status"}}
+            k: v for k, v in compute_metrics(r).items() if k != "status"},
+            "max_force_box_violation_N": max(r.violations.values(), default=0.0)}
     main = runs[run.settings.controller]
     bad = [r for r in runs.values() if r["status"] != "ok"]
     return {
@@ -378,9 +379,10 @@ def track_table(summary: Mapping[str, Any]) -> str:
             _fmt(m["closed_loop_cost"], 1.0, 3), _fmt(m["fallback_rate"], 100.0, 1),
             _fmt(m["median_update_us"], 1.0, 1), _fmt(m["p99_update_us"], 1.0, 1),
             _fmt(m["max_update_us"], 1.0, 1), str(m["bound_violations"]),
+            f"{m.get('max_force_box_violation_N', 0.0):.3g}",
         ])
     header = ["controller", "status", "RMSE[mm]", "RMSE>5s[mm]", "cost", "fallback[%]",
-              "median[us]", "p99[us]", "max[us]", "violations"]
+              "median[us]", "p99[us]", "max[us]", "violations", "max violation[N]"]
     return _table(rows, header)
 
 
