@@ -75,11 +75,14 @@ class Engine(NumpyTwin):
     ----------
     p_stage : (N_max+1, n_ps) array
         Stage parameters read by the next reset/update (row i = stage i); write in place.
+        With the description's time symbol, its column (``time_index``) is
+        written by the engine (:meth:`write_time`).
     p_stage_rate : (N_max+1, n_ps) array
-        Their time rates (predictor only), default zeros.
+        Their time rates (predictor only), default zeros (the time column's: the engine's).
     p_global : (n_pg,) array
         Global parameters read by the next reset/update (the description's
-        derived entries, the last ``n_derived``, are recomputed by each call).
+        derived entries, the last ``n_derived``, are recomputed by each call);
+        NaN until written, and a reset without them is refused.
     out : array
         Outputs of the last update (see :func:`output_index`).
     step_entry : str

@@ -265,7 +265,9 @@ def simulate(settings: UnicycleSettings | None = None, solver: str = "cgmres", i
 def engine_settings(settings: UnicycleSettings | None = None):
     """The C/GMRES settings of the example: predictor on (the reference moves), k_max = 5, and a continuation
     gain ζ = 0.2/Δt — below the usual 1/Δt, which overshoots when the obstacle enters the horizon (measured:
-    ζ = 1/Δt loses the solution there, ζ = 0.2/Δt tracks IPOPT's closed-loop cost to 0.01 %)."""
+    ζ = 1/Δt loses the solution there, ζ = 0.2/Δt tracks IPOPT's closed-loop cost to 0.01 %, by entering the
+    OCP's margin 1.2 mm deep where IPOPT enters it 0.4 mm between its stages: ``quadmpc example unicycle``, whose
+    C/GMRES run is therefore ``constraint_violated`` at the 1 mm of :func:`closed_loop_settings`)."""
     from quadmpc.engine.settings import EngineSettings
 
     s = settings if settings is not None else UnicycleSettings()
