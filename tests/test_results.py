@@ -238,7 +238,7 @@ def test_metrics_are_plain_json():
     assert_plain_json(m)
     json.dumps(m)
     s = make_result().summary()
-    assert set(s) == {"status", "message", "metrics", "info"}
+    assert set(s) == {"status", "message", "metrics", "violations", "info"}
     assert_plain_json(s)
 
 
@@ -309,7 +309,8 @@ def test_defaults_and_views():
     assert res.p.shape == (K, 3) and res.attitude_error.shape == (K, 3)
     assert str(ExitStatus.ATTITUDE_SINGULAR) == "attitude_singular"
     assert {s.value for s in ExitStatus} == {
-        "ok", "diverged", "attitude_singular", "non_finite_state", "controller_error", "interrupted"}
+        "ok", "diverged", "attitude_singular", "non_finite_state", "controller_error", "interrupted",
+        "constraint_violated"}
     with pytest.raises(ValueError):
         res.x[0, 0] = 1.0  # read-only storage: the result is immutable
 
@@ -423,3 +424,19 @@ def test_save_npz_failure_keeps_previous_file(tmp_path, monkeypatch):
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["run.npz"]
     assert load_npz(path).equals(res)
+
+
+def test_a_constraint_violated_run_reached_its_end():
+    """constraint_violated is a run flown to its end (past a bound): not marked as stopped in the figures, not a
+    failed run of track; every other status but ok is one that stopped early."""
+    ends = {s for s in ExitStatus if s.reached_end}
+    assert ends == {ExitStatus.OK, ExitStatus.CONSTRAINT_VIOLATED}
+    from quadmpc.experiments.figure_style import scale_runs
+
+    K = 4
+    z3 = np.zeros((K, 3))
+    done = SimResult(t=np.arange(K) * 0.1, x=np.zeros((K, 12)), u=z3 + [0.0, 0.0, 9.0], ref_p=z3, ref_v=z3,
+                     ref_a=z3, status=ExitStatus.CONSTRAINT_VIOLATED)
+    stopped = SimResult(t=np.arange(2) * 0.1, x=np.zeros((2, 12)), u=z3[:2], ref_p=z3[:2], ref_v=z3[:2],
+                        ref_a=z3[:2], status=ExitStatus.DIVERGED)
+    assert scale_runs({"a": done, "b": stopped}) == [done]

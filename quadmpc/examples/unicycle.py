@@ -34,10 +34,13 @@ from quadmpc.engine.validation import Real, Vector
 
 __all__ = [
     "NAME", "UnicycleSettings", "description", "problem", "reference", "clearance", "figure",
-    "default_settings", "engine_settings", "metrics", "simulate", "min_clearance_substeps",
+    "default_settings", "engine_settings", "metrics", "simulate", "min_clearance_substeps", "closed_loop_settings",
+    "PENETRATION_TOLERANCE",
 ]
 
 NAME = "unicycle"
+#: How far a run may enter the OCP's margin (distance below r + margin) and still be ``ok``, m.
+PENETRATION_TOLERANCE = 1e-3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -262,8 +265,21 @@ def simulate(settings: UnicycleSettings | None = None, solver: str = "cgmres", i
 def engine_settings(settings: UnicycleSettings | None = None):
     """The C/GMRES settings of the example: predictor on (the reference moves), k_max = 5, and a continuation
     gain ζ = 0.2/Δt — below the usual 1/Δt, which overshoots when the obstacle enters the horizon (measured:
-    ζ = 1/Δt loses the solution there, ζ = 0.2/Δt tracks IPOPT's closed-loop cost to 0.01 %)."""
+    ζ = 1/Δt loses the solution there, ζ = 0.2/Δt tracks IPOPT's closed-loop cost to 0.01 %, by entering the
+    OCP's margin 1.2 mm deep where IPOPT enters it 0.4 mm between its stages: ``quadmpc example unicycle``, whose
+    C/GMRES run is therefore ``constraint_violated`` at the 1 mm of :func:`closed_loop_settings`)."""
     from quadmpc.engine.settings import EngineSettings
 
     s = settings if settings is not None else UnicycleSettings()
     return EngineSettings(dt=s.dt, zeta=0.2 / s.dt, kmax=5, predictor=True)
+
+
+def closed_loop_settings(settings: UnicycleSettings | None = None):
+    """The run's violation tolerance in h's unit (h = 1 − d²/(r + margin)² is dimensionless): the h of a vehicle
+    :data:`PENETRATION_TOLERANCE` = 1 mm inside the margin's circle, ``1 − ((r + margin − 1 mm)/(r + margin))²``
+    (3.6e-3 at the defaults)."""
+    from quadmpc.engine.closed_loop import ClosedLoopSettings
+
+    s = settings if settings is not None else UnicycleSettings()
+    rm = s.radius + s.margin
+    return ClosedLoopSettings(violation_tolerance=1.0 - (max(rm - PENETRATION_TOLERANCE, 0.0) / rm) ** 2)
