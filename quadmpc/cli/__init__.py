@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import importlib
 import logging
-import signal
 import sys
-import threading
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NoReturn, Sequence
 
 import click
+
+from quadmpc.engine.interrupt import CommandSigint, exit_interrupted
 
 from quadmpc.cli.options import MultiValueCommand, MultiValueOption, configure_logging, one_line
 from quadmpc.cli.options import _expand_multi_values  # noqa: F401 - importable from quadmpc.cli (tests)
@@ -79,90 +79,54 @@ class QuadmpcGroup(click.Group):
              standalone_mode: bool = True, **extra: Any) -> Any:
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        sigint = _CommandSigint.install()
+        # The entry point (quadmpc.__main__) installs the handler before click is imported; a caller
+        # of this method in a process that goes on gets one for the command, removed at its end.
+        sigint = CommandSigint.current()
+        owned = sigint is None
+        if owned:
+            sigint = CommandSigint.install()
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.ClickException as exc:
             if sigint is not None and sigint.hit:
-                _exit_interrupted(sigint)  # e.g. a CasADi error that the swallowed Ctrl-C caused
+                _exit_interrupted()  # e.g. a CasADi error that the swallowed Ctrl-C caused
             message = one_line(exc.format_message())
             ctx = getattr(exc, "ctx", None)
             if isinstance(exc, click.UsageError) and ctx is not None:
                 message += f" (see '{ctx.command_path} --help')"
             click.echo(f"Error: {message}", err=True)
-            _CommandSigint.uninstall(sigint)
+            if owned:
+                CommandSigint.uninstall(sigint)
             sys.exit(exc.exit_code)
         except (click.Abort, KeyboardInterrupt):
-            _exit_interrupted(sigint)
+            if owned and sigint is not None and not sigint.hit:
+                CommandSigint.uninstall(sigint)  # no signal (an end of input at a prompt): nothing to hold
+            _exit_interrupted()
         except Exception:
             if sigint is not None and sigint.hit:
                 # CasADi may turn a Ctrl-C into a SystemError or RuntimeError: not a failure to show.
-                _exit_interrupted(sigint)
-            _CommandSigint.uninstall(sigint)
+                _exit_interrupted()
+            if owned:
+                CommandSigint.uninstall(sigint)
             raise
         if sigint is not None and sigint.hit:
-            # A Ctrl-C that native code swallowed, noticed only now: the exit status says so.
-            if code != 130:
-                _exit_interrupted(sigint)
-            sys.exit(130)
-        _CommandSigint.uninstall(sigint)
+            # A Ctrl-C that native code swallowed, noticed only now, or a flight that stopped on one
+            # (exit code 130, already reported): the exit status says so.
+            _exit_interrupted(announce=code != 130)
+        if owned:
+            CommandSigint.uninstall(sigint)
         sys.exit(code if isinstance(code, int) else 0)
 
 
-class _CommandSigint:
-    """The SIGINT handler of a running command.
+def _exit_interrupted(announce: bool = True) -> NoReturn:
+    """Exit with status 130 after a Ctrl-C: the one way out of a command after one.
 
-    The first SIGINT raises ``KeyboardInterrupt`` (as Python's own handler
-    does) and is noted in ``hit``, so that the interrupt is not lost when
-    native code swallows that exception; :func:`quadmpc.engine.interrupt.interrupt_pending`
-    finds it through the two attributes ``hit`` and ``previous``. Later
-    SIGINTs are only noted: the clean-up of the first (staged folders
-    removed, Dask's cluster closed) then runs to its end without a traceback.
-    Defined here rather than imported from the engine so that ``quadmpc --help``
-    loads no CasADi.
+    The handler stays, so that a second Ctrl-C cannot interrupt the exit
+    (and print a traceback from an exit handler).
     """
-
-    __slots__ = ("hit", "previous")
-
-    def __init__(self, previous: Any) -> None:
-        self.previous = previous
-        self.hit = False
-
-    def __call__(self, signum: int, frame: Any) -> None:
-        if self.hit:
-            return
-        self.hit = True
-        raise KeyboardInterrupt
-
-    @classmethod
-    def install(cls) -> "_CommandSigint | None":
-        """Install the handler in place of Python's; None where SIGINT is ignored, default or not ours to set."""
-        if threading.current_thread() is not threading.main_thread():
-            return None
-        previous = signal.getsignal(signal.SIGINT)
-        if not callable(previous):
-            return None  # ignored (a background job) or default: keep it so
-        handler = cls(previous)
-        signal.signal(signal.SIGINT, handler)
-        return handler
-
-    @staticmethod
-    def uninstall(handler: "_CommandSigint | None") -> None:
-        """Put back the handler that ``handler`` replaced (for callers of :func:`main` in a process that goes on)."""
-        if handler is not None and signal.getsignal(signal.SIGINT) is handler:
-            signal.signal(signal.SIGINT, handler.previous)
-
-
-def _exit_interrupted(sigint: _CommandSigint | None) -> None:
-    """Exit with status 130 after a Ctrl-C.
-
-    After a real SIGINT the handler stays, so that a second Ctrl-C cannot
-    interrupt the exit (and print a traceback from an exit handler).
-    """
-    if sigint is not None and not sigint.hit:
-        _CommandSigint.uninstall(sigint)
-    click.echo("Aborted!", err=True)
-    sys.exit(130)
+    if announce:
+        click.echo("Aborted!", err=True)
+    exit_interrupted()
 
 
 @click.group(cls=QuadmpcGroup, context_settings={"help_option_names": ["-h", "--help"]})

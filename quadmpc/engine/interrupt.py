@@ -26,6 +26,13 @@ A latch is found through ``signal.getsignal(SIGINT)`` and the ``previous``
 attribute of each latch: the process's handler table is the only state, so
 this module keeps none of its own. A handler of another layer takes part by
 having the two attributes ``hit`` (bool) and ``previous``.
+
+A command-line process runs under one :class:`CommandSigint` from its first
+statement to its exit, and leaves through :func:`exit_interrupted` after a
+Ctrl-C: that also clears CPython's record of a ``KeyboardInterrupt`` that
+ended a string ``exec``/``eval`` (dataclasses and scipy's imports run such
+code), which would otherwise make ``python -m`` kill itself with SIGINT at
+exit even though the interrupt was caught.
 """
 
 from __future__ import annotations
@@ -33,9 +40,13 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, NoReturn
 
-__all__ = ["SigintLatch", "interrupt_pending", "interrupt_probe", "raise_if_interrupted", "sigint_deferred", "sigint_guard"]
+__all__ = ["CommandSigint", "SigintLatch", "exit_interrupted", "interrupt_pending", "interrupt_probe",
+           "raise_if_interrupted", "sigint_deferred", "sigint_guard"]
+
+#: The exit status of a process stopped by Ctrl-C (128 + SIGINT, the shells' convention).
+EXIT_INTERRUPTED = 130
 
 #: How many handlers deep :func:`interrupt_pending` looks (latches chain through ``previous``).
 _MAX_CHAIN = 32
@@ -67,6 +78,93 @@ class SigintLatch:
         self.hit = True
         if callable(self.previous):
             self.previous(signum, frame)
+
+
+class CommandSigint:
+    """The SIGINT handler of a command-line process, from its first statement to its exit.
+
+    The first SIGINT raises ``KeyboardInterrupt`` (as Python's own handler
+    does) and is noted in ``hit``, so that the interrupt is not lost when
+    native code swallows that exception (:func:`interrupt_pending` finds it
+    through ``hit`` and ``previous``). Later SIGINTs are only noted: the
+    clean-up of the first (staged folders removed, Dask's cluster closed) then
+    runs to its end without a traceback. Once :meth:`disarm` ed (the command
+    has ended, the interpreter is closing), a SIGINT is only noted too, so
+    that none can raise inside an exit handler.
+
+    Parameters
+    ----------
+    previous : callable or int or None
+        The handler replaced, put back by :meth:`uninstall`.
+
+    Attributes
+    ----------
+    hit : bool
+        True once a SIGINT arrived.
+    armed : bool
+        Whether the first SIGINT raises ``KeyboardInterrupt``.
+    """
+
+    __slots__ = ("armed", "hit", "previous")
+
+    def __init__(self, previous: Any) -> None:
+        self.previous = previous
+        self.hit = False
+        self.armed = True
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if self.hit or not self.armed:
+            self.hit = True
+            return
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def disarm(self) -> None:
+        """From now on, note a SIGINT without raising."""
+        self.armed = False
+
+    @staticmethod
+    def current() -> "CommandSigint | None":
+        """The handler installed now, if it is a :class:`CommandSigint`."""
+        handler = signal.getsignal(signal.SIGINT)
+        return handler if isinstance(handler, CommandSigint) else None
+
+    @classmethod
+    def install(cls) -> "CommandSigint | None":
+        """Install a new handler in place of Python's; None where SIGINT is ignored, default or not ours to set."""
+        previous = _replaceable_handler()
+        if previous is None:
+            return None  # ignored (a background job), default, or not the main thread: keep it so
+        handler = cls(previous)
+        signal.signal(signal.SIGINT, handler)
+        return handler
+
+    @staticmethod
+    def uninstall(handler: "CommandSigint | None") -> None:
+        """Put back the handler that ``handler`` replaced (for a caller in a process that goes on)."""
+        if handler is not None and signal.getsignal(signal.SIGINT) is handler:
+            signal.signal(signal.SIGINT, handler.previous)
+
+
+def exit_interrupted() -> NoReturn:
+    """Leave the process with status 130 after a Ctrl-C (the caller has told the user).
+
+    CPython notes a ``KeyboardInterrupt`` that ends code run by ``exec`` or
+    ``eval`` of a string, even when a caller catches it, and ``python -m``
+    then ends by killing itself with SIGINT instead of exiting with the
+    status asked for. Such code runs wherever a dataclass or a named tuple
+    is created (and in scipy's imports), so a Ctrl-C during an import lands
+    in it now and then. Each string ``exec`` starts by clearing that note,
+    so an empty one here, after the last ``KeyboardInterrupt`` (the command's
+    handler raises only once), clears the note of any earlier one.
+
+    Raises
+    ------
+    SystemExit
+        Always, with code 130.
+    """
+    exec("", {})  # noqa: S102 - a constant empty string: clears the note, see above
+    raise SystemExit(EXIT_INTERRUPTED)
 
 
 def interrupt_pending() -> bool:
@@ -176,9 +274,11 @@ def sigint_deferred() -> Iterator[None]:
 
     For a block that must not stop half-way (starting a cluster that only a
     finished constructor can close again): the signal is noted, not acted
-    on, and the previous handler runs with it when the block ends (Python's
-    own handler then raises ``KeyboardInterrupt`` there). Outside the main
-    thread and when SIGINT is ignored or default, the block runs as is.
+    on, and the previous handler runs with it when the block ends, normally
+    or not (Python's own handler, or the command's, then raises
+    ``KeyboardInterrupt`` there, in place of any error the block raised:
+    an error that follows a Ctrl-C is taken for it). Outside the main thread
+    and when SIGINT is ignored or default, the block runs as is.
     """
     previous = _replaceable_handler()
     if previous is None:
@@ -190,5 +290,5 @@ def sigint_deferred() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-    if latch.hit:
-        previous(signal.SIGINT, None)
+        if latch.hit:
+            previous(signal.SIGINT, None)
