@@ -9,7 +9,8 @@ which master seed and on which flight :class:`~quadmpc.experiments.scenario.Scen
 so the controllers are compared on identical gust storms and mass draws.
 
 :func:`run_sweep` executes the runs on a ``distributed`` cluster (a
-``LocalCluster`` it starts and stops itself, or an existing scheduler), or
+local one it starts and stops itself, :class:`~quadmpc.experiments.sweep_cluster.LocalWorkers`,
+or an existing scheduler), or
 in-process with ``serial=True``. Each worker builds its own controller and
 plant from the RunSpec: ctypes handles do not pickle, and the native kernels
 come from the content-hash cache (rebuilt from the hash where absent). Every
@@ -37,7 +38,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Union
 from urllib.parse import urlsplit
 
-from quadmpc.engine.interrupt import interrupt_pending, sigint_deferred
+from quadmpc.engine.interrupt import interrupt_pending
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -247,7 +248,7 @@ def run_sweep(
         different run under the same name is a ValueError.
     scheduler : str, optional
         Address of a running Dask scheduler (``"tcp://HOST:PORT"``). None:
-        start a ``distributed.LocalCluster`` of ``workers`` single-threaded
+        start a local cluster (:class:`~quadmpc.experiments.sweep_cluster.LocalWorkers`) of ``workers`` single-threaded
         worker processes and stop it at the end.
     workers : int, optional
         Local worker processes, >= 1; default ``os.cpu_count()``. Ignored with
@@ -351,35 +352,22 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
 
     ``scheduler`` is the client of an external scheduler (closed by the caller), or None for a local cluster.
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
-    cluster = None
+    from quadmpc.experiments.sweep_cluster import LocalWorkers
+
+    workers_here = None
     client = None
     try:
         if scheduler is None:
             # Compile shared kernels once here rather than in every worker at once.
             prebuild(spec, build_dir=build)
-            # A Ctrl-C while the cluster starts waits for its end: a half-built cluster
-            # cannot be closed, and Dask's exit handler would fail on it with a traceback.
-            with sigint_deferred():
-                cluster = LocalCluster(
-                    n_workers=workers or os.cpu_count() or 1,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    # No dashboard; its HTTP server (health, metrics) on a free
-                    # port, so that concurrent clusters never collide on 8787.
-                    dashboard_address=None,
-                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                    # Workers inherit this environment: the same kernel cache as
-                    # the driver, and single-threaded BLAS (one run per process).
-                    env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
-                         "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-                )
-                client = Client(cluster)
-                # The workers share this terminal's process group: a Ctrl-C reaches them too,
-                # and each would print a traceback. This process stops them itself.
-                client.run(_ignore_sigint)
+            # Workers in sessions of their own, so that a Ctrl-C reaches only this process, which stops
+            # them; they share the driver's kernel cache and use single-threaded BLAS (one run each).
+            workers_here = LocalWorkers(workers or os.cpu_count() or 1, env={
+                "QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                "MKL_NUM_THREADS": "1"})
+            client = workers_here.start()
             build_arg: Optional[str] = str(build)
         else:
             client = scheduler
@@ -401,28 +389,5 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             future.release()
     finally:
         # An external scheduler's client is the caller's to close.
-        _close(None if client is scheduler else client, cluster)
-
-
-def _ignore_sigint() -> None:
-    """In a local worker: ignore SIGINT (the driver closes the cluster on Ctrl-C)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _close(client: Any, cluster: Any) -> None:
-    """Close the client and the local cluster; after a Ctrl-C, quietly.
-
-    After a Ctrl-C a worker may be mid-task or mid-start, and Dask's shutdown
-    then raises (e.g. ``AssertionError: Status.init``): the interrupt is what
-    the user is told about, not that.
-    """
-    for closable in (client, cluster):
-        if closable is None:
-            continue
-        try:
-            closable.close()
-        except Exception:  # noqa: BLE001 - see the docstring
-            if not interrupt_pending():
-                raise
+        if workers_here is not None:
+            workers_here.close()
