@@ -1,30 +1,41 @@
 """Ctrl-C at random moments of every command (a script, not a test).
 
-Starts ``quadmpc COMMAND`` in a session of its own, sends SIGINT to its whole
-process group (as a terminal's Ctrl-C does, Dask's local workers included)
-at a moment drawn uniformly from ``[0.05 s, --window]`` after the start
-(start-up, settings, pre-flight check, compilation, flight) and checks the
-promise of the README: exit status 130, no traceback on stdout or stderr,
-nothing written (the command's folder and ``--json`` file absent). A try
-whose command had already ended when the signal was due is drawn again
-(it measures nothing). ``sweep`` keeps the records of finished runs by
-design (a rerun resumes them): for it "nothing written" means no
-``sweep.json`` and no ``--json`` file.
+Starts ``python -m quadmpc COMMAND`` in a session of its own, sends SIGINT to
+its whole process group (as a terminal's Ctrl-C does, a local sweep's
+workers included if they were in it) at a moment drawn uniformly from
+``[0.05 s, --window]`` after the start (start-up and imports, settings, the
+pre-flight check, compilation, the flight) and checks the promise of the
+README: exit status 130, nothing written (the command's ``--out`` folder
+and ``--json`` file absent), and neither "Traceback" nor "KeyboardInterrupt"
+on stdout or stderr. The one line CasADi prints when the signal lands inside
+IPOPT (``WARNING("KeyboardInterruptException")``) is not a traceback: it is
+counted as the proof that the try signalled IPOPT, and left out of the
+"KeyboardInterrupt" check. A try whose command had already ended when the
+signal was due is drawn again (it measures nothing). ``sweep`` keeps the
+records of runs that finished before the Ctrl-C by design (a rerun resumes
+them): for it "nothing written" means no ``sweep.json``, no ``--json`` file
+and no folder unless a run finished; the records kept are counted apart.
+
+For each try the phase the signal hit is read from the output: before the
+flight (``track`` had not printed its "flying ..." line: start-up, imports,
+settings, pre-flight check), in IPOPT (CasADi's line), or later.
 
 Target: every try of every command passes (the issue's 20 of 20).
 
 Usage::
 
     .venv/bin/python benchmarks/bench_ctrl_c.py [--tries 20] [--window 8]
-        [--only track-ipopt bench ...] [--scheduler] [--json ctrl_c.json]
+        [--only track-ipopt bench ...] [--json ctrl_c.json]
 
-``--scheduler`` adds ``sweep-scheduler``: the sweep on a Dask cluster that
-this script starts (its workers outside the command's process group).
+``sweep-scheduler`` is the sweep on a Dask scheduler and worker processes
+that this script starts (``distributed.cli.dask_scheduler`` and
+``dask_worker``, outside the command's process group) and stops at the end.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import random
@@ -37,28 +48,39 @@ import time
 from pathlib import Path
 from typing import Any, Optional
 
-#: Command name -> quadmpc arguments (OUT: the output folder, JSON: the --json file).
+#: Command name -> quadmpc arguments (OUT: the output folder, JSON: the --json file, SCHEDULER: its address).
 COMMANDS: dict[str, list[str]] = {
     **{f"track-{c}": ["track", "--controller", c, "--plant", "pointmass", "--duration", "3000",
                       "--out", "OUT", "--json", "JSON"]
-       for c in ("improved", "improved-python", "cgmres", "mcgmres", "ipopt", "smc")},
-    # se3 (rotorpy's controller) flies on the rotorpy plant only.
+       for c in ("improved", "cgmres", "mcgmres", "ipopt", "smc")},
+    "bench": ["bench", "--N", "5", "--duration", "600", "--out", "OUT"],
+    "compare": ["compare", "--duration", "600", "--out", "OUT", "--json", "JSON"],
+    "sweep": ["sweep", "--runs", "4", "--workers", "2", "--duration", "600", "--out", "OUT", "--json", "JSON"],
+    "sweep-scheduler": ["sweep", "--runs", "4", "--duration", "600", "--scheduler", "SCHEDULER",
+                        "--out", "OUT", "--json", "JSON"],
+    "example": ["example", "cartpole", "--duration", "10000", "--out", "OUT", "--json", "JSON"],
+}
+
+#: Further commands, run with --only: the Python twin, rotorpy's SE3 controller (rotorpy plant only)
+#: and a pre-flight check that samples a long reference.
+EXTRA: dict[str, list[str]] = {
+    "track-improved-python": ["track", "--controller", "improved-python", "--plant", "pointmass",
+                              "--duration", "3000", "--out", "OUT", "--json", "JSON"],
     "track-se3": ["track", "--controller", "se3", "--plant", "rotorpy", "--duration", "3000",
                   "--out", "OUT", "--json", "JSON"],
     "track-preflight": ["track", "--controller", "smc", "--plant", "pointmass", "--duration", "30000",
                         "--out", "OUT", "--json", "JSON"],
-    "bench": ["bench", "--N", "5", "--duration", "600", "--out", "OUT"],
-    "compare": ["compare", "--duration", "600", "--out", "OUT", "--json", "JSON"],
-    "sweep": ["sweep", "--runs", "4", "--workers", "2", "--duration", "600", "--out", "OUT", "--json", "JSON"],
-    "example": ["example", "cartpole", "--duration", "10000", "--out", "OUT", "--json", "JSON"],
 }
 
+#: CasADi's one line when a SIGINT lands inside IPOPT.
+IPOPT_HIT = 'WARNING("KeyboardInterruptException")'
 
-def one_try(args: list[str], delay: float, folder: Path) -> Optional[dict[str, Any]]:
+
+def one_try(args: list[str], delay: float, folder: Path, scheduler: Optional[str]) -> Optional[dict[str, Any]]:
     """One interrupted run; None if the command ended before ``delay``."""
     out, js = folder / "out", folder / "summary.json"
-    cmd = [sys.executable, "-m", "quadmpc", *[str(out) if a == "OUT" else str(js) if a == "JSON" else a
-                                             for a in args]]
+    names = {"OUT": str(out), "JSON": str(js), "SCHEDULER": scheduler or ""}
+    cmd = [sys.executable, "-m", "quadmpc", *[names.get(a, a) for a in args]]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=folder,
                             start_new_session=True)
     time.sleep(delay)
@@ -74,43 +96,69 @@ def one_try(args: list[str], delay: float, folder: Path) -> Optional[dict[str, A
         stdout, stderr = proc.communicate()
     exit_s = time.perf_counter() - t_signal
     text = (stdout + stderr).decode(errors="replace")
-    sweep_written = out.exists() and (out / "sweep.json").exists()
-    written = js.exists() or (out.exists() if args[0] != "sweep" else sweep_written)
-    ok = proc.returncode == 130 and "Traceback" not in text and not written
-    return {"delay_s": round(delay, 3), "code": proc.returncode, "traceback": "Traceback" in text,
-            "written": written, "exit_after_signal_s": round(exit_s, 3), "ok": ok,
-            "tail": "" if ok else text[-1500:]}
+    records = len(list((out / "runs").glob("*.json"))) if (out / "runs").is_dir() else 0
+    if args[0] == "sweep":
+        written = js.exists() or (out / "sweep.json").exists() or (out.exists() and records == 0)
+    else:
+        written = js.exists() or out.exists()
+    traceback = "Traceback" in text
+    keyboard = "KeyboardInterrupt" in text.replace(IPOPT_HIT, "")
+    phase = ("in IPOPT" if IPOPT_HIT in text
+             else "before the flight" if args[0] == "track" and "flying" not in text else "later")
+    ok = proc.returncode == 130 and not traceback and not keyboard and not written
+    return {"delay_s": round(delay, 3), "code": proc.returncode, "traceback": traceback,
+            "keyboard_interrupt": keyboard, "written": written, "records_kept": records, "phase": phase,
+            "exit_after_signal_s": round(exit_s, 3), "ok": ok, "tail": "" if ok else text[-1500:]}
+
+
+def start_scheduler(folder: Path, workers: int = 2) -> tuple[str, list[subprocess.Popen]]:
+    """A Dask scheduler and ``workers`` single-threaded workers on this machine; (address, processes)."""
+    info = folder / "scheduler.json"
+    quiet = {**os.environ, "DASK_LOGGING__DISTRIBUTED": "error"}
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                               "--port", "0", "--no-dashboard", "--scheduler-file", str(info)],
+                              env=quiet, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    deadline = time.monotonic() + 60
+    while not info.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(0.2)  # the file is written whole, but give the scheduler its first loop
+    address = json.loads(info.read_text())["address"]
+    procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                   "--nworkers", str(workers), "--no-dashboard"],
+                                  env=quiet, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True))
+    from distributed import Client
+
+    with Client(address, timeout=60) as client:
+        client.wait_for_workers(workers, timeout=120)
+    return address, procs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tries", type=int, default=20)
     parser.add_argument("--window", type=float, default=8.0, help="Latest moment of the signal, s.")
-    parser.add_argument("--only", nargs="+", choices=[*COMMANDS, "sweep-scheduler"])
-    parser.add_argument("--scheduler", action="store_true", help="Also the sweep on a scheduler started here.")
+    parser.add_argument("--only", nargs="+", choices=[*COMMANDS, *EXTRA])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", dest="json_path", help="Write the tries as JSON here.")
     args = parser.parse_args()
 
-    commands = dict(COMMANDS)
-    cluster = None
-    if args.scheduler or (args.only and "sweep-scheduler" in args.only):
-        from distributed import LocalCluster
-
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None)
-        commands["sweep-scheduler"] = ["sweep", "--runs", "4", "--duration", "600", "--scheduler",
-                                       cluster.scheduler_address, "--out", "OUT", "--json", "JSON"]
-    names = args.only or list(commands)
+    commands = {**COMMANDS, **EXTRA}
+    names = args.only or list(COMMANDS)
     rng = random.Random(args.seed)
     report: dict[str, Any] = {}
+    scheduler, helpers = None, []
+    home = Path(tempfile.mkdtemp(prefix="ctrl-c-"))
     try:
+        if "sweep-scheduler" in names:
+            scheduler, helpers = start_scheduler(home)
         for name in names:
             tries: list[dict[str, Any]] = []
             while len(tries) < args.tries:
-                folder = Path(tempfile.mkdtemp(prefix=f"ctrl-c-{name}-"))
+                folder = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=home))
                 try:
-                    result = one_try(commands[name], rng.uniform(0.05, args.window), folder)
+                    result = one_try(commands[name], rng.uniform(0.05, args.window), folder, scheduler)
                 finally:
                     shutil.rmtree(folder, ignore_errors=True)
                 if result is not None:
@@ -118,16 +166,30 @@ def main() -> None:
                     if not result["ok"]:
                         print(f"  {name} FAILED at {result['delay_s']} s: {result}", file=sys.stderr)
             passed = sum(t["ok"] for t in tries)
-            worst = max(t["exit_after_signal_s"] for t in tries)
-            print(f"{name:>22}: {passed} of {len(tries)} tries exit 130, no traceback, nothing written "
-                  f"(slowest exit {worst:.2f} s after the signal)")
-            report[name] = {"passed": passed, "tries": tries}
+            codes = dict(collections.Counter(t["code"] for t in tries))
+            phases = dict(collections.Counter(t["phase"] for t in tries))
+            row = {"passed": passed, "tries": len(tries), "exit_codes": codes,
+                   "written": sum(t["written"] for t in tries),
+                   "tracebacks": sum(t["traceback"] for t in tries),
+                   "keyboard_interrupt": sum(t["keyboard_interrupt"] for t in tries),
+                   "records_kept": sum(t["records_kept"] > 0 for t in tries), "phases": phases,
+                   "delay_s": [min(t["delay_s"] for t in tries), max(t["delay_s"] for t in tries)],
+                   "slowest_exit_s": max(t["exit_after_signal_s"] for t in tries)}
+            print(f"{name:>16}: {passed}/{len(tries)} ok; exit codes {codes}; written {row['written']}; "
+                  f"tracebacks {row['tracebacks']}; KeyboardInterrupt {row['keyboard_interrupt']}; "
+                  f"phases {phases}; slowest exit {row['slowest_exit_s']:.2f} s", flush=True)
+            report[name] = {**row, "all": tries}
     finally:
-        if cluster is not None:
-            cluster.close()
+        for proc in reversed(helpers):
+            proc.terminate()
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        shutil.rmtree(home, ignore_errors=True)
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(report, indent=1) + "\n")
-    sys.exit(0 if all(r["passed"] == len(r["tries"]) for r in report.values()) else 1)
+    sys.exit(0 if all(r["passed"] == r["tries"] for r in report.values()) else 1)
 
 
 if __name__ == "__main__":

@@ -294,8 +294,18 @@ def run_sweep(
     # Before anything is created: the memory of the runs flying here, and the scheduler.
     check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
     client = connect_scheduler(scheduler) if scheduler is not None and not serial else None
+    out = Path(out_dir)
+    created = [folder for folder in (out, out / "runs") if not folder.exists()]
     try:
-        return _sweep(spec, Path(out_dir), client, workers, progress, serial, build_dir, timeout, write, t_start)
+        return _sweep(spec, out, client, workers, progress, serial, build_dir, timeout, write, t_start)
+    except BaseException:
+        # A sweep stopped (Ctrl-C) or failed before any run finished leaves no empty folder behind.
+        for folder in reversed(created):
+            try:
+                folder.rmdir()  # only if empty: finished runs' records stay for a resume
+            except OSError:
+                pass
+        raise
     finally:
         if client is not None:
             client.close()
