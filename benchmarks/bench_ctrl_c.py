@@ -4,7 +4,8 @@ Starts ``python -m quadmpc COMMAND`` in a session of its own, sends SIGINT to
 its whole process group (as a terminal's Ctrl-C does, a local sweep's
 workers included if they were in it) at a moment drawn uniformly from
 ``[0.05 s, --window]`` after the start (start-up and imports, settings, the
-pre-flight check, compilation, the flight) and checks the promise of the
+pre-flight check, compilation, the flight) for half the tries and from
+``[0.05 s, --early]`` for the other half and checks the promise of the
 README: exit status 130, nothing written (the command's ``--out`` folder
 and ``--json`` file absent), and neither "Traceback" nor "KeyboardInterrupt"
 on stdout or stderr. The one line CasADi prints when the signal lands inside
@@ -25,7 +26,7 @@ Target: every try of every command passes (the issue's 20 of 20).
 Usage::
 
     .venv/bin/python benchmarks/bench_ctrl_c.py [--tries 20] [--window 8]
-        [--only track-ipopt bench ...] [--json ctrl_c.json]
+        [--early 2] [--only track-ipopt bench ...] [--json ctrl_c.json]
 
 ``sweep-scheduler`` is the sweep on a Dask scheduler and worker processes
 that this script starts (``distributed.cli.dask_scheduler`` and
@@ -139,10 +140,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tries", type=int, default=20)
     parser.add_argument("--window", type=float, default=8.0, help="Latest moment of the signal, s.")
+    parser.add_argument("--early", type=float, default=2.0,
+                        help="Half the tries signal within this many s of the start, s.")
     parser.add_argument("--only", nargs="+", choices=[*COMMANDS, *EXTRA])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", dest="json_path", help="Write the tries as JSON here.")
     args = parser.parse_args()
+    # Started in the background without job control (nohup, `&` in a script), this process and every
+    # command it starts would inherit SIGINT ignored, and Python keeps it so: the tries would measure that.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     commands = {**COMMANDS, **EXTRA}
     names = args.only or list(COMMANDS)
@@ -158,7 +164,11 @@ def main() -> None:
             while len(tries) < args.tries:
                 folder = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=home))
                 try:
-                    result = one_try(commands[name], rng.uniform(0.05, args.window), folder, scheduler)
+                    # Half the tries early (start-up, imports, settings, pre-flight: the first
+                    # --early s), so that uniform draws do not leave those moments to chance.
+                    late = len(tries) % 2 == 1
+                    delay = rng.uniform(0.05, args.window if late else min(args.early, args.window))
+                    result = one_try(commands[name], delay, folder, scheduler)
                 finally:
                     shutil.rmtree(folder, ignore_errors=True)
                 if result is not None:

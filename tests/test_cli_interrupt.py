@@ -389,3 +389,41 @@ def test_sigint_deferred_holds_the_signal_until_the_block_ends():
             finished.append(True)
     assert finished == [True]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_exit_interrupted_is_status_130_after_an_interrupt_caught_in_a_string_exec(tmp_path):
+    """Reference: the exit status a caller asks for (130), under ``python -m``.
+
+    CPython notes a KeyboardInterrupt that ends a string exec (as in a
+    dataclass's creation) even when it is caught, and ``python -m`` then ends
+    killed by SIGINT (status -2) instead of exiting as asked.
+    """
+    (tmp_path / "caught.py").write_text(
+        "import sys\nfrom quadmpc.engine.interrupt import exit_interrupted\n"
+        "try:\n    exec('raise KeyboardInterrupt')\nexcept KeyboardInterrupt:\n"
+        "    exit_interrupted() if sys.argv[1] == 'ours' else sys.exit(130)\n")
+    codes = {how: subprocess.run([sys.executable, "-m", "caught", how], cwd=tmp_path).returncode
+             for how in ("plain", "ours")}
+    assert codes["ours"] == 130, codes
+
+
+def test_command_sigint_raises_once_and_never_once_disarmed():
+    from quadmpc.engine.interrupt import CommandSigint
+
+    handler = CommandSigint.install()
+    try:
+        assert CommandSigint.current() is handler and interrupt_pending() is False
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        os.kill(os.getpid(), signal.SIGINT)  # a second one: noted only
+        time.sleep(0.05)
+        assert handler.hit and interrupt_pending()
+        handler.hit = False
+        handler.disarm()
+        os.kill(os.getpid(), signal.SIGINT)  # the command has ended: noted only
+        time.sleep(0.05)
+        assert handler.hit
+    finally:
+        CommandSigint.uninstall(handler)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

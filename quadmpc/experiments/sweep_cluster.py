@@ -30,7 +30,10 @@ START_TIMEOUT = 120.0
 #: Seconds a worker that has lost its scheduler waits for it before exiting.
 DEATH_TIMEOUT = 30.0
 
-#: Seconds the workers have to exit once closed, before they are terminated, then killed.
+#: Seconds the retired workers have to exit, before they are terminated.
+_RETIRE_TIMEOUT = 3.0
+
+#: Seconds terminated workers have to exit, before they are killed.
 _STOP_TIMEOUT = 10.0
 
 
@@ -126,14 +129,16 @@ class LocalWorkers:
         """
         client, cluster, procs, logs = self.client, self._cluster, self._procs, self._logs
         self.client, self._cluster, self._procs, self._logs = None, None, [], []
+        # After a Ctrl-C no run is waited for: the workers are terminated at once.
+        graceful = client is not None and bool(procs) and not interrupt_pending()
         try:
-            if client is not None and procs:
+            if graceful:
                 try:
                     # Closed by the scheduler, each worker's process exits by itself.
                     client.retire_workers(list(client.scheduler_info()["workers"]), close_workers=True)
                 except Exception:  # noqa: BLE001 - the workers are terminated below in any case
                     pass
-            _stop(procs)
+            _stop(procs, _RETIRE_TIMEOUT if graceful else 0.0)
             for closable in (client, cluster):
                 if closable is None:
                     continue
@@ -147,9 +152,9 @@ class LocalWorkers:
                 log.close()
 
 
-def _stop(procs: list[subprocess.Popen]) -> None:
-    """Wait for ``procs`` to exit; terminate, then kill, those that do not."""
-    deadline = time.monotonic() + _STOP_TIMEOUT
+def _stop(procs: list[subprocess.Popen], grace: float) -> None:
+    """Wait up to ``grace`` s for ``procs`` to exit (retired workers exit by themselves); terminate, then kill, the rest."""
+    deadline = time.monotonic() + grace
     for proc in procs:
         try:
             proc.wait(max(0.0, deadline - time.monotonic()))
