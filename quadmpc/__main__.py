@@ -5,28 +5,31 @@ is installed before click and the command line are imported, so that a
 Ctrl-C while they load is the command's interrupt (exit status 130, one
 line on stderr) rather than a traceback, and it stays until the
 interpreter has closed, so that no Ctrl-C can raise inside an exit handler.
-Only what runs before this module (the interpreter's start-up, ``site``
+Only what runs before this function (the interpreter's start-up, ``site``
 and the import of this package) is out of its reach.
 """
 
 import sys
 from typing import NoReturn, Sequence
 
-from quadmpc.engine.interrupt import CommandSigint, exit_interrupted
-
 __all__ = ["main"]
 
 
 def main(argv: Sequence[str] | None = None) -> NoReturn:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and exit with its status."""
-    sigint = CommandSigint.install()
+    sigint = None
     try:
+        from quadmpc.engine.interrupt import CommandSigint
+
+        sigint = CommandSigint.install()
         from quadmpc.cli import main as run_command_line
 
         run_command_line(argv)
     except KeyboardInterrupt:
         # A Ctrl-C before click's group took over (while the command line was imported).
         sys.stderr.write("\nAborted!\n")
+        from quadmpc.engine.interrupt import exit_interrupted
+
         exit_interrupted()
     finally:
         if sigint is not None:
