@@ -9,8 +9,14 @@ Only what runs before this function (the interpreter's start-up, ``site``
 and the import of this package) is out of its reach.
 """
 
+from __future__ import annotations
+
 import sys
-from typing import NoReturn, Sequence
+
+# Not typing's TYPE_CHECKING: importing typing (tens of ms) would come before the handler.
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from typing import NoReturn, Sequence
 
 __all__ = ["main"]
 

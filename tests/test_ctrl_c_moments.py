@@ -37,8 +37,11 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _ctrl_c_at(moment: str, marker: str, args: list[str], tmp_path: Path) -> tuple[int, str]:
-    """Run ``python -m quadmpc ARGS`` at ``moment``; SIGINT once ``marker`` is on stderr; (status, stdout + stderr)."""
+def _ctrl_c_at(moment: str, marker: str, args: list[str], tmp_path: Path, send: bool = True) -> tuple[int, str]:
+    """Run ``python -m quadmpc ARGS`` at ``moment``; SIGINT once ``marker`` is on stderr; (status, stdout + stderr).
+
+    With ``send=False`` the moment signals the child itself (``swallow:``): the marker is only waited for.
+    """
     env = {**os.environ, "QUADMPC_TEST_CTRL_C": moment,
            "PYTHONPATH": os.pathsep.join(filter(None, [str(HOOKS), os.environ.get("PYTHONPATH")]))}
     proc = subprocess.Popen([sys.executable, "-m", "quadmpc", *args], cwd=tmp_path, env=env,
@@ -59,7 +62,8 @@ def _ctrl_c_at(moment: str, marker: str, args: list[str], tmp_path: Path) -> tup
         reached = seen.wait(REACH_S)
         assert reached, f"the child never reached {moment}: {b''.join(chunks).decode(errors='replace')[-2000:]}"
         assert proc.poll() is None, "the child ended at its moment"
-        os.killpg(proc.pid, signal.SIGINT)
+        if send:
+            os.killpg(proc.pid, signal.SIGINT)
         proc.wait(EXIT_S)
     finally:
         if proc.poll() is None:
@@ -130,4 +134,19 @@ def test_ctrl_c_while_a_sweeps_workers_start(tmp_path):
 def test_ctrl_c_during_an_example(tmp_path):
     code, text = _ctrl_c_at("ipopt", "@@ctrl-c inside IPOPT",
                             ["example", "unicycle", "--solver", "ipopt", "--out", "out", "--json", "s.json"], tmp_path)
+    _assert_clean(code, text, tmp_path)
+
+
+def test_ctrl_c_swallowed_before_a_sweep_on_a_scheduler(tmp_path):
+    # The runs fly on the scheduler's worker, so no flight here can notice the swallowed signal: the
+    # driver must ask the command's handler, and write no sweep.json (without it: a whole sweep, exit 0).
+    distributed = pytest.importorskip("distributed")
+    # The worker a thread of this process (a 2 s run), reached over TCP like any scheduler.
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None,
+                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
+        code, text = _ctrl_c_at("swallow:quadmpc.experiments.sweep:connect_scheduler", "@@ctrl-c swallowed",
+                                ["sweep", "--runs", "1", "--controllers", "smc", "--duration", "2",
+                                 "--scheduler", cluster.scheduler_address, "--out", "out", "--json", "s.json"],
+                                tmp_path, send=False)
     _assert_clean(code, text, tmp_path)

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Union
 from urllib.parse import urlsplit
 
-from quadmpc.engine.interrupt import interrupt_pending
+from quadmpc.engine.interrupt import interrupt_pending, raise_if_interrupted, sigint_deferred
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -193,10 +193,19 @@ def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
             reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
             raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {reason} "
                                        f"(waited up to {timeout:g} s)") from None
+    client = None
     try:
-        return Client(address, timeout=timeout)
+        # A Client half-built when a Ctrl-C lands cannot be closed (its finaliser fails with a traceback
+        # at exit): the signal waits for the constructor, and the finished client is closed.
+        with sigint_deferred():
+            client = Client(address, timeout=timeout)
     except (OSError, TimeoutError) as exc:
         raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
+    return client
 
 
 # --------------------------------------------------------------------- the sweep
@@ -351,6 +360,7 @@ def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
     result = SweepResult(spec=spec, records=records, aggregate=aggregate(records),
                          wall_s=time.perf_counter() - t_start, resumed=resumed)
     if write:
+        raise_if_interrupted()  # last chance before the sweep's own files: a swallowed Ctrl-C writes none
         result.write(out)
     return result
 
@@ -386,17 +396,29 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
         # pure=False: a rerun is a new computation, never a cached key.
         futures = client.map(run_one, [runs[i] for i in todo], build_dir=build_arg, pure=False)
         index_of = {f.key: i for f, i in zip(futures, todo)}
-        for future in as_completed(futures, timeout=timeout):
-            i = index_of[future.key]
-            try:
-                record = future.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
-                if interrupt_pending():
-                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
-                record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
-            finish(i, record)
-            # Release the finished task's result on the cluster.
-            future.release()
+        pending = as_completed(futures)
+        deadline = math.inf if timeout is None else time.monotonic() + timeout
+        while not pending.is_empty():
+            # The runs fly elsewhere: a Ctrl-C that a library here swallowed (CasADi does, while the
+            # command loads) is noticed only by asking the command's handler.
+            raise_if_interrupted()
+            if not pending.has_ready():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the sweep's runs did not finish within {timeout:g} s "
+                                       "(the finished ones are on disk)")
+                time.sleep(0.05)
+                continue
+            for future in pending.next_batch(block=False):
+                i = index_of[future.key]
+                try:
+                    record = future.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
+                    if interrupt_pending():
+                        raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
+                    record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
+                finish(i, record)
+                # Release the finished task's result on the cluster.
+                future.release()
     finally:
         # An external scheduler's client is the caller's to close.
         if workers_here is not None:

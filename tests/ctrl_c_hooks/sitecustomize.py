@@ -15,6 +15,10 @@ names the moment in ``$QUADMPC_TEST_CTRL_C``:
 ``block:MODULE:FUNCTION``
     When FUNCTION starts, print ``@@ctrl-c block`` and wait for a SIGINT
     there, in its frame (e.g. a writer, with the staged folder half full).
+``swallow:MODULE:FUNCTION``
+    When FUNCTION starts, send this process a SIGINT and swallow the
+    ``KeyboardInterrupt``, as CasADi does, print ``@@ctrl-c swallowed``
+    and go on: only the command's handler still knows of the signal.
 ``ipopt``
     Give every IPOPT an iteration callback that, at its first call, prints
     ``@@ctrl-c inside IPOPT`` and waits for a SIGINT there: inside IPOPT,
@@ -76,8 +80,22 @@ class _OnImport(importlib.abc.MetaPathFinder):
         return spec
 
 
+def _swallow():
+    import signal
+
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        _wait_for_sigint()
+    except KeyboardInterrupt:
+        pass
+    _say("swallowed")
+
+
 def _wrap(function, kind):
     def wrapper(*args, **kwargs):
+        if kind == "swallow":
+            _swallow()
+            return function(*args, **kwargs)
         if kind == "block":
             _say("block")
             _wait_for_sigint()
@@ -151,7 +169,7 @@ def _install(moment):
     kind, _, rest = moment.partition(":")
     if kind == "import":
         sys.meta_path.insert(0, _OnImport(rest, before=lambda: (_say(f"import {rest}"), _wait_for_sigint())))
-    elif kind in ("call", "block"):
+    elif kind in ("call", "block", "swallow"):
         module, _, attribute = rest.rpartition(":")
         sys.meta_path.insert(0, _OnImport(module, action=_patch(attribute, kind)))
     elif kind == "ipopt":
