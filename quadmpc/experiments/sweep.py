@@ -9,7 +9,8 @@ which master seed and on which flight :class:`~quadmpc.experiments.scenario.Scen
 so the controllers are compared on identical gust storms and mass draws.
 
 :func:`run_sweep` executes the runs on a ``distributed`` cluster (a
-``LocalCluster`` it starts and stops itself, or an existing scheduler), or
+local one it starts and stops itself, :class:`~quadmpc.experiments.sweep_cluster.LocalWorkers`,
+or an existing scheduler), or
 in-process with ``serial=True``. Each worker builds its own controller and
 plant from the RunSpec: ctypes handles do not pickle, and the native kernels
 come from the content-hash cache (rebuilt from the hash where absent). Every
@@ -37,7 +38,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Union
 from urllib.parse import urlsplit
 
-from quadmpc.engine.interrupt import interrupt_pending, sigint_deferred
+from quadmpc.engine.interrupt import interrupt_pending, raise_if_interrupted, sigint_deferred
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
@@ -191,10 +192,19 @@ def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
             reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
             raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {reason} "
                                        f"(waited up to {timeout:g} s)") from None
+    client = None
     try:
-        return Client(address, timeout=timeout)
+        # A Client half-built when a Ctrl-C lands cannot be closed (its finaliser fails with a traceback
+        # at exit): the signal waits for the constructor, and the finished client is closed.
+        with sigint_deferred():
+            client = Client(address, timeout=timeout)
     except (OSError, TimeoutError) as exc:
         raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
+    return client
 
 
 # --------------------------------------------------------------------- the sweep
@@ -246,7 +256,7 @@ def run_sweep(
         different run under the same name is a ValueError.
     scheduler : str, optional
         Address of a running Dask scheduler (``"tcp://HOST:PORT"``). None:
-        start a ``distributed.LocalCluster`` of ``workers`` single-threaded
+        start a local cluster (:class:`~quadmpc.experiments.sweep_cluster.LocalWorkers`) of ``workers`` single-threaded
         worker processes and stop it at the end.
     workers : int, optional
         Local worker processes, >= 1; default ``os.cpu_count()``. Ignored with
@@ -292,8 +302,18 @@ def run_sweep(
     # Before anything is created: the memory of the runs flying here, and the scheduler.
     check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
     client = connect_scheduler(scheduler) if scheduler is not None and not serial else None
+    out = Path(out_dir)
+    created = [folder for folder in (out, out / "runs") if not folder.exists()]
     try:
-        return _sweep(spec, Path(out_dir), client, workers, progress, serial, build_dir, timeout, write, t_start)
+        return _sweep(spec, out, client, workers, progress, serial, build_dir, timeout, write, t_start)
+    except BaseException:
+        # A sweep stopped (Ctrl-C) or failed before any run finished leaves no empty folder behind.
+        for folder in reversed(created):
+            try:
+                folder.rmdir()  # only if empty: finished runs' records stay for a resume
+            except OSError:
+                pass
+        raise
     finally:
         if client is not None:
             client.close()
@@ -339,6 +359,7 @@ def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
     result = SweepResult(spec=spec, records=records, aggregate=aggregate(records),
                          wall_s=time.perf_counter() - t_start, resumed=resumed)
     if write:
+        raise_if_interrupted()  # last chance before the sweep's own files: a swallowed Ctrl-C writes none
         result.write(out)
     return result
 
@@ -350,35 +371,22 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
 
     ``scheduler`` is the client of an external scheduler (closed by the caller), or None for a local cluster.
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
-    cluster = None
+    from quadmpc.experiments.sweep_cluster import LocalWorkers
+
+    workers_here = None
     client = None
     try:
         if scheduler is None:
             # Compile shared kernels once here rather than in every worker at once.
             prebuild(spec, build_dir=build)
-            # A Ctrl-C while the cluster starts waits for its end: a half-built cluster
-            # cannot be closed, and Dask's exit handler would fail on it with a traceback.
-            with sigint_deferred():
-                cluster = LocalCluster(
-                    n_workers=workers or os.cpu_count() or 1,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    # No dashboard; its HTTP server (health, metrics) on a free
-                    # port, so that concurrent clusters never collide on 8787.
-                    dashboard_address=None,
-                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                    # Workers inherit this environment: the same kernel cache as
-                    # the driver, and single-threaded BLAS (one run per process).
-                    env={"QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1",
-                         "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-                )
-                client = Client(cluster)
-                # The workers share this terminal's process group: a Ctrl-C reaches them too,
-                # and each would print a traceback. This process stops them itself.
-                client.run(_ignore_sigint)
+            # Workers in sessions of their own, so that a Ctrl-C reaches only this process, which stops
+            # them; they share the driver's kernel cache and use single-threaded BLAS (one run each).
+            workers_here = LocalWorkers(workers or os.cpu_count() or 1, env={
+                "QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                "MKL_NUM_THREADS": "1"})
+            client = workers_here.start()
             build_arg: Optional[str] = str(build)
         else:
             client = scheduler
@@ -387,41 +395,30 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
         # pure=False: a rerun is a new computation, never a cached key.
         futures = client.map(run_one, [runs[i] for i in todo], build_dir=build_arg, pure=False)
         index_of = {f.key: i for f, i in zip(futures, todo)}
-        for future in as_completed(futures, timeout=timeout):
-            i = index_of[future.key]
-            try:
-                record = future.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
-                if interrupt_pending():
-                    raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
-                record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
-            finish(i, record)
-            # Release the finished task's result on the cluster.
-            future.release()
+        pending = as_completed(futures)
+        deadline = math.inf if timeout is None else time.monotonic() + timeout
+        while not pending.is_empty():
+            # The runs fly elsewhere: a Ctrl-C that a library here swallowed (CasADi does, while the
+            # command loads) is noticed only by asking the command's handler.
+            raise_if_interrupted()
+            if not pending.has_ready():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the sweep's runs did not finish within {timeout:g} s "
+                                       "(the finished ones are on disk)")
+                time.sleep(0.05)
+                continue
+            for future in pending.next_batch(block=False):
+                i = index_of[future.key]
+                try:
+                    record = future.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record it, never drop the run
+                    if interrupt_pending():
+                        raise KeyboardInterrupt from exc  # a worker lost to the Ctrl-C: no record (a resume reruns it)
+                    record = _error_record(runs[i], f"{type(exc).__name__}: {exc}", math.nan)
+                finish(i, record)
+                # Release the finished task's result on the cluster.
+                future.release()
     finally:
         # An external scheduler's client is the caller's to close.
-        _close(None if client is scheduler else client, cluster)
-
-
-def _ignore_sigint() -> None:
-    """In a local worker: ignore SIGINT (the driver closes the cluster on Ctrl-C)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _close(client: Any, cluster: Any) -> None:
-    """Close the client and the local cluster; after a Ctrl-C, quietly.
-
-    After a Ctrl-C a worker may be mid-task or mid-start, and Dask's shutdown
-    then raises (e.g. ``AssertionError: Status.init``): the interrupt is what
-    the user is told about, not that.
-    """
-    for closable in (client, cluster):
-        if closable is None:
-            continue
-        try:
-            closable.close()
-        except Exception:  # noqa: BLE001 - see the docstring
-            if not interrupt_pending():
-                raise
+        if workers_here is not None:
+            workers_here.close()
