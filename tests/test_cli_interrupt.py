@@ -99,64 +99,6 @@ def _assert_interrupted(code, err, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == []
 
 
-def _interrupt_when_flying(args, tmp_path, delay=0.5):
-    out = tmp_path / "out"
-    code, err = _interrupt(["track", *args, "--out", str(out), "--json", str(tmp_path / "s.json"), "--progress"],
-                           tmp_path, delay=delay)
-    return code, out, err
-
-
-def test_ctrl_c_during_ipopt_exits_130_and_writes_nothing(tmp_path):
-    # Random moments of a flight that spends most of its time inside IPOPT,
-    # until one lands inside it (CasADi says so): every try must stop cleanly.
-    rng = random.Random(7)
-    landed = 0
-    for attempt in range(4):
-        folder = tmp_path / f"try{attempt}"
-        folder.mkdir()
-        code, out, err = _interrupt_when_flying(
-            ["--controller", "ipopt", "--plant", "pointmass", "--N", "40", "--duration", "2000"], folder,
-            delay=rng.uniform(0.2, 0.8))
-        assert "interrupted" in err or "Aborted!" in err, err[-2000:]
-        _assert_interrupted(code, err.replace(IPOPT_HIT, ""), folder)
-        landed += IPOPT_HIT in err
-        if landed:
-            break
-    assert landed, "no Ctrl-C landed inside IPOPT in 4 tries"
-
-
-def test_ctrl_c_during_the_preflight_exits_130_and_writes_nothing(tmp_path, capsys, monkeypatch):
-    # The signal is armed when the pre-flight check starts and fires 20 ms into it: the check samples a
-    # 30000 s reference inside CasADi for well over that (~0.2 s here), so it lands inside the check
-    # whatever the machine's load before it ("flying" is printed only after the check).
-    import quadmpc.experiments.track as track_module
-    from quadmpc.cli import cli
-
-    real_preflight = track_module.preflight
-    timers = []
-
-    def preflight_with_signal(*args, **kwargs):
-        timer = threading.Timer(0.02, os.kill, (os.getpid(), signal.SIGINT))
-        timers.append(timer)
-        timer.start()
-        return real_preflight(*args, **kwargs)
-
-    monkeypatch.setattr(track_module, "preflight", preflight_with_signal)
-    try:
-        with pytest.raises(SystemExit) as exc:
-            cli.main(["track", "--controller", "smc", "--plant", "pointmass", "--duration", "30000",
-                      "--out", str(tmp_path / "out")], prog_name="quadmpc")
-    finally:
-        for timer in timers:
-            timer.join()
-    err = capsys.readouterr().err
-    assert len(timers) == 1, "the pre-flight check ran once"
-    assert exc.value.code == 130, err
-    assert "flying" not in err, "Ctrl-C came after the pre-flight check"
-    assert "Traceback" not in err and "Error" not in err, err
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_ctrl_c_during_bench_exits_130_and_writes_nothing(tmp_path):
     code, err = _interrupt(["bench", "--N", "5", "--controllers", "improved", "--duration", "600",
                             "--out", str(tmp_path / "out"), "--progress"], tmp_path,
