@@ -384,7 +384,7 @@ class EngineController:
             raise ValueError(f"p_global must have n_pg = {e.p_global.size} entries, got shape {np.shape(p_global)}")
         e.p_global[:] = p_global
         out = e.update_python(t, x) if self.python else e.update(t, x)
-        u = out[oi["u"]].copy()
+        u = out[e._u_slice].copy()  # the input; the fb multipliers follow it in the engine's output
         update_ns = time.perf_counter_ns() - t_start
         kernel_ns = update_ns if self.python else int(out[oi["kernel_ns"]])
         step = EngineStep(u=u, fallback=int(out[oi["fallback"]]), residual_norm=float(out[oi["residual_norm"]]),

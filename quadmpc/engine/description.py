@@ -24,6 +24,11 @@ Hamiltonian of stage i is ``H_i = δ (L + ½ρ‖u − u_prev‖² + ε B + ε B
 ``z ≥ r`` and its quadratic extension ``ln r + (z − r)/r − ½((z − r)/r)²``
 below, with ``r`` = :attr:`OcpDescription.h_relaxation`; the state constraints
 thereby stay defined (no NaN) when a predicted state leaves the feasible set.
+
+That is the default ``constraint_formulation="barrier"``. With ``"fb"`` the
+barrier terms are replaced by a multiplier per inequality and the smoothed
+Fischer–Burmeister condition, the multipliers unknowns of the engine beside
+u (:mod:`quadmpc.engine.fb`).
 """
 
 from __future__ import annotations
@@ -36,10 +41,12 @@ import math
 import casadi as ca
 import numpy as np
 
+from quadmpc.engine import fb
 from quadmpc.engine.description_checks import check_description, check_lyapunov
 from quadmpc.engine.hoist import split_invariant
+from quadmpc.engine.names import CONSTRAINT_FORMULATIONS
 
-__all__ = ["LyapunovCheck", "OcpDescription", "box_barrier", "relaxed_log"]
+__all__ = ["CONSTRAINT_FORMULATIONS", "LyapunovCheck", "OcpDescription", "box_barrier", "relaxed_log"]
 
 
 def relaxed_log(z, r: float):
@@ -183,6 +190,16 @@ class OcpDescription:
         The engine recomputes them from the other entries once per call,
         overwriting what the caller wrote there; :meth:`complete_globals` does
         the same in numpy. Default None.
+    constraint_formulation : {"barrier", "fb"}
+        How the input bounds and ``h`` enter (:data:`CONSTRAINT_FORMULATIONS`).
+        ``"barrier"`` (default): the ε log barrier above; an interior method
+        whose bounds hold (the iterate is kept inside the box) but whose ``h``
+        is soft by design (the relaxed log lets a predicted state leave the
+        set, and the continuation may lag behind a state constraint).
+        ``"fb"``: a multiplier per inequality and the smoothed Fischer–Burmeister
+        condition (:mod:`quadmpc.engine.fb`), the multipliers unknowns of the
+        engine beside u; with ``barrier`` True the finite input bounds get
+        multipliers too. No ``lyapunov`` check with ``"fb"``.
     """
 
     name: str
@@ -211,6 +228,7 @@ class OcpDescription:
     first_step: float | None = None
     initial_input: ca.SX | None = None
     derived_globals: ca.SX | None = None
+    constraint_formulation: str = "barrier"
 
     def __post_init__(self):
         check_description(self)
@@ -266,6 +284,23 @@ class OcpDescription:
     def nh(self) -> int:
         """Number of inequalities h."""
         return 0 if self.h is None else self.h.numel()
+
+    @property
+    def n_mult(self) -> int:
+        """Number of multipliers per stage: 0 with the barrier, the inequalities of :func:`fb.constraint_rows` with fb."""
+        return len(fb.constraint_rows(self)) if self.constraint_formulation == "fb" else 0
+
+    @property
+    def n_unknown(self) -> int:
+        """The engine's unknowns per stage, ``nu + n_mult`` (the input, then the multipliers)."""
+        return self.nu + self.n_mult
+
+    @property
+    def unknown_bounds(self) -> tuple:
+        """(lo, hi), tuples of :attr:`n_unknown` float: the input box, then ±inf for the multipliers."""
+        if self.constraint_formulation == "fb":
+            return fb.unknown_bounds(self)
+        return self.u_min, self.u_max
 
     @property
     def nz(self) -> int:
@@ -342,6 +377,20 @@ class OcpDescription:
 
     @functools.cached_property
     def _functions(self) -> dict:
+        if self.constraint_formulation == "fb":
+            out = fb.stage_functions(self, OcpDescription._base_functions)
+        else:
+            out = self._base_functions()
+        out = {k: _cse(f) for k, f in out.items()}
+        # qe_grad cut where its values stop depending on the stage's parameters, ε and δ alone (the same
+        # in all k_max + 2 sweeps of an update): the engine computes qe_grad_pre once per stage and update
+        # and hands its values to qe_grad_c in every sweep (the same operations, hence the same bits).
+        sp = split_invariant(out["qe_grad"], ("p_stage", "p_global", "eps", "delta"), "qe_grad_pre", "qe_grad_c")
+        out["qe_grad_pre"], out["qe_grad_c"] = sp.pre, sp.main
+        return out
+
+    def _base_functions(self) -> dict:
+        """The per-stage functions of the barrier formulation, before CSE and hoisting."""
         s = self._stage_symbols()
         x, u, up, lam, ps, pg, eps, delta = (s[k] for k in ("x", "u", "up", "lam", "ps", "pg", "eps", "delta"))
         out = {}
@@ -455,12 +504,6 @@ class OcpDescription:
             ["x", "u", "u_prev", "p_stage", "p_global", "eps", "delta"], ["cost"])
         out["qe_terminal_cost"] = ca.Function("qe_terminal_cost", [x, ps, pg], [phi], ["x", "p_stage", "p_global"],
                                               ["cost"])
-        out = {k: _cse(f) for k, f in out.items()}
-        # qe_grad cut where its values stop depending on the stage's parameters, ε and δ alone (the same
-        # in all k_max + 2 sweeps of an update): the engine computes qe_grad_pre once per stage and update
-        # and hands its values to qe_grad_c in every sweep (the same operations, hence the same bits).
-        sp = split_invariant(out["qe_grad"], ("p_stage", "p_global", "eps", "delta"), "qe_grad_pre", "qe_grad_c")
-        out["qe_grad_pre"], out["qe_grad_c"] = sp.pre, sp.main
         return out
 
     def functions(self) -> dict:
@@ -498,4 +541,6 @@ class OcpDescription:
             h.update(f.serialize().encode())
         h.update(repr((self.name, self.nx, self.nu, self.n_ps, self.n_pg, self.n_derived, self.nh, self.nz, self.u_min, self.u_max,
                        self.discretization, self.rho, self.barrier, self.h_relaxation, self.growing)).encode())
+        if self.constraint_formulation != "barrier":  # the barrier's key as it always was
+            h.update(repr(("constraint_formulation", self.constraint_formulation)).encode())
         return f"OcpDescription({self.name}, {h.hexdigest()[:32]})"

@@ -15,7 +15,7 @@ import re
 import casadi as ca
 import numpy as np
 
-from quadmpc.engine.names import DISCRETIZATIONS, HORIZON_RANGE
+from quadmpc.engine.names import CONSTRAINT_FORMULATIONS, DISCRETIZATIONS, HORIZON_RANGE
 
 __all__ = ["check_description", "check_lyapunov"]
 
@@ -177,6 +177,12 @@ def check_description(desc) -> None:
                                                         ca.vertcat(ps, pg), "p_stage, p_global"))
     if desc.derived_globals is not None:
         _check_derived_globals(desc)
+    if not isinstance(desc.constraint_formulation, str) or desc.constraint_formulation not in CONSTRAINT_FORMULATIONS:
+        raise ValueError(f"OcpDescription.constraint_formulation must be one of {CONSTRAINT_FORMULATIONS}, got "
+                         f"{desc.constraint_formulation!r}")
+    if desc.constraint_formulation == "fb" and desc.lyapunov is not None:
+        raise ValueError("OcpDescription.lyapunov is not supported with constraint_formulation='fb' (the "
+                         "contraction check compares inputs, the fb unknowns hold multipliers too); use 'barrier'")
 
 
 def _check_derived_globals(desc) -> None:

@@ -371,6 +371,9 @@ def export_problem(problem, engine_settings, out_dir: PathLike, settings: Union[
         raise ExportError(f"problem must be a quadmpc.engine.closed_loop.ClosedLoopProblem, got {type(problem).__name__}")
     if not isinstance(engine_settings, EngineSettings):
         raise ExportError(f"engine_settings must be an EngineSettings, got {type(engine_settings).__name__}")
+    if problem.description.constraint_formulation != "barrier":
+        raise ExportError("the export supports constraint_formulation='barrier' only (its C interface has no "
+                          f"multipliers), got {problem.description.constraint_formulation!r}")
     out = check_target_folder(out_dir, overwrite=settings.overwrite)
     desc = problem.description
     engine = Engine(desc, engine_settings.replace(dt=problem.dt) if engine_settings.dt is None else engine_settings)

@@ -44,10 +44,11 @@ def _c_array(values) -> str:
 
 
 def interior_margins(desc: OcpDescription) -> tuple:
-    """Distance kept from each input bound by the iterate, (nu,): 1e-6 of the box width,
-    or 1e-6·max(1, |bound|) for a one-sided entry (the unit of the input)."""
+    """Distance kept from each bound by the iterate, (n_unknown,): 1e-6 of the box width,
+    or 1e-6·max(1, |bound|) for a one-sided entry (the unit of the input); 0 for an unbounded entry
+    (the fb multipliers among them)."""
     out = []
-    for lo, hi in zip(desc.u_min, desc.u_max):
+    for lo, hi in zip(*desc.unknown_bounds):
         if math.isfinite(lo) and math.isfinite(hi):
             out.append(1e-6 * (hi - lo))
         elif math.isfinite(lo) or math.isfinite(hi):
@@ -67,10 +68,10 @@ def engine_defines(desc: OcpDescription, functions, with_clock: bool = True, hoi
         sz["QE_IW"] = max(sz["QE_IW"], int(f.sz_iw()))
         sz["QE_W"] = max(sz["QE_W"], int(f.sz_w()))
     defines = [
-        ("QE_NX", str(desc.nx)), ("QE_NU", str(desc.nu)), ("QE_NPS", str(desc.n_ps)), ("QE_NPG", str(desc.n_pg)),
+        ("QE_NX", str(desc.nx)), ("QE_NU", str(desc.n_unknown)), ("QE_NPS", str(desc.n_ps)), ("QE_NPG", str(desc.n_pg)),
         ("QE_NPD", str(desc.n_derived)), ("QE_NZ", str(desc.nz)), ("QE_NC", str(desc.n_grad_invariant)), ("QE_HAS_AUX", "1" if desc.lyapunov is not None else "0"),
         *((k, str(v)) for k, v in sz.items()),
-        ("QE_UMIN_INIT", _c_array(desc.u_min)), ("QE_UMAX_INIT", _c_array(desc.u_max)),
+        ("QE_UMIN_INIT", _c_array(desc.unknown_bounds[0])), ("QE_UMAX_INIT", _c_array(desc.unknown_bounds[1])),
         ("QE_MARGIN_INIT", _c_array(interior_margins(desc))),
     ]
     if with_clock:

@@ -151,6 +151,9 @@ class IpoptOcpSolver:
         self.settings = settings if settings is not None else IpoptOcpSettings()
         if not isinstance(self.settings, IpoptOcpSettings):
             raise ValueError("settings must be an IpoptOcpSettings")
+        if description.constraint_formulation != "barrier":
+            # The same OCP: IPOPT takes the bounds and h as constraints whatever the engine's formulation.
+            description = description.replace(constraint_formulation="barrier")
         self.description = desc = description
         s = self.settings
         self.nx, self.nu, self.n_ps, self.n_pg, self.nh = desc.nx, desc.nu, desc.n_ps, desc.n_pg, desc.nh

@@ -84,6 +84,11 @@ class Engine(NumpyTwin):
         Outputs of the last update (see :func:`output_index`).
     step_entry : str
         How :meth:`update_input` calls the update: "compiled" or "ctypes (<why>)".
+    nu : int
+        The engine's unknowns per stage: the description's ``nu``, plus its
+        ``n_mult`` multipliers with ``constraint_formulation="fb"`` (``U``,
+        ``W`` and the ``u`` slots of ``out`` have this width; the applied input
+        is the first ``description.nu`` entries, what :meth:`update_input` returns).
     """
 
     def __init__(self, description: OcpDescription, settings: EngineSettings | None = None, library=None,
@@ -106,9 +111,10 @@ class Engine(NumpyTwin):
         self.kcap = int(kmax_capacity if kmax_capacity is not None else s.kmax)
         nm, kc = self.nmax, self.kcap
         lay = lambda i: int(raw.qe_layout(i, nm, kc))  # noqa: E731
-        if lay(0) != SETTINGS_SIZE or lay(1) != 1 + d.nx or lay(3) != output_size(d.nu) or lay(12) != ctypes.sizeof(_Ctx):
+        if lay(0) != SETTINGS_SIZE or lay(1) != 1 + d.nx or lay(3) != output_size(d.n_unknown) or lay(12) != ctypes.sizeof(_Ctx):
             raise RuntimeError(f"native engine {self.lib.path.name} does not match this quadmpc version")
-        self.nu, self.nx = d.nu, d.nx
+        # The engine's unknowns per stage: the input, then (fb formulation) the multipliers.
+        self.nu, self.nx = d.n_unknown, d.nx
         self.set = np.zeros(SETTINGS_SIZE)
         self.inp = np.zeros(1 + d.nx)
         self.p_stage = np.zeros((nm + 1, d.n_ps))
@@ -119,7 +125,7 @@ class Engine(NumpyTwin):
         self.work = np.zeros(lay(4))
         self.iwork = np.zeros(lay(5), dtype=np.int64)
         self._off = dict(W=lay(6), uprev=lay(7), z=lay(8), eps=lay(9), count=lay(10), D0=lay(11))
-        self.oi = output_index(d.nu)
+        self.oi = output_index(d.n_unknown)
         # The update's input written through memoryviews: half the cost of numpy's item and slice
         # assignment, a sizeable part of an update at small N (numpy is the fallback for other inputs).
         self._inp_mv = memoryview(self.inp)
@@ -144,7 +150,7 @@ class Engine(NumpyTwin):
         self._sample.restype, self._sample.argtypes = ctypes.c_int, [vp, ctypes.c_double]
         self._jvp = raw.qe_eval_jvp
         self._jvp.restype, self._jvp.argtypes = ctypes.c_int, [vp, ctypes.c_double] + [vp] * 4 + [ctypes.c_double] + [vp] * 5
-        self._u_slice = self.oi["u"]
+        self._u_slice = slice(self.oi["u"].start, self.oi["u"].start + d.nu)  # the input (not the multipliers)
         self._binding = None
         self.step_entry = "ctypes (compiled_step=False)"
         if compiled_step:
@@ -161,8 +167,8 @@ class Engine(NumpyTwin):
         self.dt = float(s.dt if s.dt is not None else d.step)
         self.zeta = float(s.zeta if s.zeta is not None else 1.0 / self.dt)
         self._margin = np.asarray(interior_margins(d))
-        self._lo = np.asarray(d.u_min)
-        self._hi = np.asarray(d.u_max)
+        self._lo = np.asarray(d.unknown_bounds[0])
+        self._hi = np.asarray(d.unknown_bounds[1])
         self._N = d.horizon
         self._write_settings()
         self.set_horizon(d.horizon)
@@ -185,7 +191,8 @@ class Engine(NumpyTwin):
         v[i["step"]] = 0.0 if d.growing else d.step
         v[i["tf"]] = d.horizon_length if d.growing else 0.0
         v[i["alpha"]] = d.alpha if d.growing else 0.0
-        v[i["barrier"]] = 1.0 if d.barrier and any(math.isfinite(b) for b in d.u_min + d.u_max) else 0.0
+        v[i["barrier"]] = 1.0 if (d.barrier and d.constraint_formulation == "barrier"
+                                  and any(math.isfinite(b) for b in d.u_min + d.u_max)) else 0.0
         v[i["newton_tol"]] = s.newton_tol
         v[i["newton_max"]] = s.newton_max_iter
         v[i["eps0"]] = s.eps0
@@ -338,13 +345,15 @@ class Engine(NumpyTwin):
             State (finite).
         p_stage, p_global : arrays, optional
             Parameters (see :meth:`set_parameters`); default the buffers' contents.
-        U0 : (N nu,) array_like, optional
-            Initial guess; pulled strictly inside the box. Default the
+        U0 : (N n_unknown,) array_like, optional
+            Initial guess (per stage the input, then the fb multipliers); pulled strictly inside the box
+            with the barrier. Default the
             description's initial input at every stage (evaluated in C).
         u_prev : (nu,) array_like, optional
-            The input applied before t0, default the safe input.
+            The input applied before t0, default the safe input (the fb multipliers' entries 0).
         """
         t0 = check_start_time(t0)
+        d = self.description
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be {self.nx} finite numbers, got {x0.tolist()}")
@@ -358,7 +367,14 @@ class Engine(NumpyTwin):
             if U0.shape != (n,):
                 raise ValueError(f"U0 must have N nu = {n} entries, got {U0.size}")
             self.U[:] = self.project_inside(U0) if self.barrier_active else U0
-        self.u_prev[:] = usafe if u_prev is None else np.asarray(u_prev, dtype=float).reshape(self.nu)
+        if u_prev is None:
+            self.u_prev[:] = usafe
+        else:
+            up = np.asarray(u_prev, dtype=float).reshape(-1)
+            if up.shape != (d.nu,) and up.shape != (self.nu,):
+                raise ValueError(f"u_prev must have nu = {d.nu} entries, got {up.size}")
+            self.u_prev[:] = 0.0  # the multipliers of the fb formulation enter no term of u_prev
+            self.u_prev[: up.size] = up
         self._state_input(t0, x0, "x0")
         singular = bool(self._reset(self._ctxp))
         oi = self.oi
