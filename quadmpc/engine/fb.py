@@ -35,7 +35,7 @@ import math
 
 import casadi as ca
 
-__all__ = ["FB_FLOOR", "constraint_rows", "stage_functions", "unknown_bounds"]
+__all__ = ["FB_FLOOR", "constraint_rows", "fb_residual", "stage_functions", "state_only_rows", "unknown_bounds"]
 
 #: ε_0 of φ_ε, in the constraint's unit squared: keeps sqrt's derivative finite at ε = 0, a = b = 0.
 FB_FLOOR = 1e-12
@@ -57,10 +57,29 @@ def unknown_bounds(desc) -> tuple:
     return tuple(desc.u_min) + tuple(-v for v in pad), tuple(desc.u_max) + pad
 
 
-def _constraints(desc, x, u, ps, pg) -> ca.SX:
-    """g(x, u, ps, pg) (n_mult, 1): the rows of :func:`constraint_rows`, each ≤ 0 when satisfied."""
-    hv = (ca.Function("h", [desc.x, desc.u, desc.p_stage, desc.p_global], [desc.h])(x, u, ps, pg)
-          if desc.h is not None else None)
+def state_only_rows(desc) -> tuple:
+    """The rows of ``h`` that do not depend on u (structurally): fb imposes them on the next state."""
+    if desc.h is None:
+        return ()
+    jac = ca.jacobian(desc.h, desc.u)
+    return tuple(r for r in range(desc.nh) if jac[r, :].nnz() == 0)
+
+
+def _constraints(desc, x, u, ps, pg, delta) -> ca.SX:
+    """g (n_mult, 1) of stage i: the rows of :func:`constraint_rows`, each ≤ 0 when satisfied.
+
+    A row of h that depends on u is ``h(x_i, u_i)``; a state-only row is ``h(x_{i+1})`` with
+    ``x_{i+1} = Φ(x_i, u_i)`` (stage i's parameters): x_0 is the measured state, which no input
+    changes, so a state-only row there would have no solution once the plant is outside the set.
+    The state constraints thereby hold at x_1 … x_N.
+    """
+    if desc.h is not None:
+        hf = ca.Function("h", [desc.x, desc.u, desc.p_stage, desc.p_global], [desc.h])
+        hv = hf(x, u, ps, pg)
+        later = state_only_rows(desc)
+        if later:
+            hn = hf(desc.model_step(x, u, ps, pg, delta), u, ps, pg)
+            hv = ca.vertcat(*[hn[r] if r in later else hv[r] for r in range(desc.nh)])
     out = []
     for kind, j in constraint_rows(desc):
         if kind == "u_max":
@@ -112,7 +131,7 @@ def stage_functions(desc, base_functions) -> dict:
     u, mu, up = w[:nu], w[nu:], wp[:nu]
     L = ca.Function("L", [desc.x, desc.u, desc.p_stage, desc.p_global], [desc.stage_cost])(x, u, ps, pg)
     du = u - up
-    g = _constraints(desc, x, u, ps, pg)
+    g = _constraints(desc, x, u, ps, pg, delta)
     run = L + 0.5 * desc.rho * ca.dot(du, du)
     H = delta * (run + ca.dot(mu, g)) + ca.dot(lam, desc.model_step(x, u, ps, pg, delta))
     Hx = ca.gradient(H, x)

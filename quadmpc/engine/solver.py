@@ -377,6 +377,7 @@ class Engine(NumpyTwin):
             self.u_prev[: up.size] = up
         self._state_input(t0, x0, "x0")
         singular = bool(self._reset(self._ctxp))
+        self._multiplier_diagonal(t0)
         oi = self.oi
         return ResetInfo(int(self.out[oi["newton_iterations"]]), float(self.out[oi["newton_residual"]]),
                          bool(self.out[oi["newton_converged"]]), singular)
@@ -393,6 +394,27 @@ class Engine(NumpyTwin):
         self._refine(self._ctxp, int(max_iter))
         if self.settings.preconditioner == "jacobi":
             self._precond(self._ctxp)
+            self._multiplier_diagonal(t)
+
+    def _multiplier_diagonal(self, t: float) -> None:
+        """The Jacobi base diagonal of the fb multipliers' rows set to that of an inactive constraint.
+
+        Their exact diagonal δ (1 − μ/√(μ² + g² + 2ε)) falls towards 0 on an active constraint, and
+        diag(F_U) is taken at reset only (``precond_refresh`` 0): a constraint active then would have its
+        column scaled by ~μ²/ε for the rest of the run. δ (1 with the growing horizon, whose residual is
+        scaled by 1/δ) is the exact value with the constraint inactive and within a factor 2 of it
+        otherwise. (The native refresh of ``precond_refresh`` > 0 takes the exact diagonal.)
+        """
+        d = self.description
+        if not d.n_mult:
+            return
+        N = self._N
+        D = self.D0.reshape(N, self.nu)
+        if d.growing:
+            D[:, d.nu:] = 1.0
+        else:
+            D[:, d.nu:] = d.step
+            D[0, d.nu:] = d.first_step if d.first_step is not None else d.step
 
     def update(self, t: float, x, p_stage=None, p_global=None) -> np.ndarray:
         """One fused native update at time t (s) with the measured state x (nx,).
