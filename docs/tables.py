@@ -150,6 +150,20 @@ def render_examples(data: Path) -> str:
                   "C/GMRES µs", "IPOPT µs"], rows)
 
 
+def render_constraints(data: Path) -> str:
+    """Barrier and fb against IPOPT (``benchmarks/bench_constraints.py --ipopt --json``)."""
+    rows = []
+    for r in load("bench_constraints", data)["rows"]:
+        held = (f"{r['speed_excess_m_s']:.3g} m/s" if "speed_excess_m_s" in r
+                else ("yes" if r.get("swung_up") else "no"))
+        ratio = r.get("cost_ratio_ipopt")
+        excess = r.get("iterate_bound_excess")
+        rows.append([r["case"], r["solver"], r["status"], f"{r['cost']:.5g}", "–" if ratio is None else f"{ratio:.4f}",
+                     held, "–" if excess is None else f"{excess:.3g}", us(r.get("median_update_us"))])
+    return table(["case", "solver", "status", "cost", "ratio to IPOPT", "swung up / speed excess",
+                  "iterate past the box", "µs per update"], rows)
+
+
 def render_cgmres(data: Path) -> str:
     """The pure NMPC (check off) on the point mass (``benchmarks/bench_cgmres.py --N 5 10 15 --json``)."""
     rows = [[str(r["N"]), str(r["kmax"]), r["jvp"], us(r["kernel_us"]), us(r["step_us"]), us(r["python_us"]),
@@ -339,6 +353,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "track": render_track,
     "summary": render_summary,
     "examples": render_examples,
+    "constraints": render_constraints,
     "cgmres": render_cgmres,
     "export": render_export,
     "cortex-m7": render_cortex_m7,
