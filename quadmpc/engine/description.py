@@ -365,7 +365,8 @@ class OcpDescription:
         )
 
     def hamiltonian(self, s: dict) -> ca.SX:
-        """Discrete Hamiltonian H = δ (L + ½ρ‖u − u_prev‖² + ε B(u) + ε B_h) + λᵀ Φ on the symbols ``s``."""
+        """Discrete Hamiltonian H = δ (L + ½ρ‖u − u_prev‖² + ε B(u) + ε B_h) + λᵀ Φ on the symbols ``s``
+        (the barrier formulation's; fb's Lagrangian and residual are :func:`quadmpc.engine.fb.stage_functions`)."""
         L = ca.Function("L", [self.x, self.u, self.p_stage, self.p_global], [self.stage_cost])
         du = s["u"] - s["up"]
         cost = L(s["x"], s["u"], s["ps"], s["pg"]) + 0.5 * self.rho * ca.dot(du, du) + s["eps"] * self.barrier_expr(s["u"])
