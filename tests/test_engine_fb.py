@@ -128,6 +128,7 @@ def test_barrier_default_generates_the_same_source_as_before():
 
 
 def test_bad_formulation_and_unsupported_combinations_are_refused():
+    """A formulation that does not exist, fb with a Lyapunov check, a model that does not exist: named errors."""
     with pytest.raises(ValueError, match="OcpDescription.constraint_formulation must be one of"):
         _pendulum(constraint_formulation="penalty")
     from quadmpc.engine.description import LyapunovCheck
@@ -137,6 +138,16 @@ def test_bad_formulation_and_unsupported_combinations_are_refused():
         _pendulum(lyapunov=LyapunovCheck(V=x[1] ** 2, u_aux=ca.vertcat(-x[1])))
     with pytest.raises(ValueError, match="AutogenuCartPoleSettings.model must be one of"):
         autogenu_cartpole.AutogenuCartPoleSettings(model="typo")
+
+
+
+def test_export_refuses_fb_before_writing(tmp_path):
+    from quadmpc.engine.export import ExportError, export_problem
+
+    out = tmp_path / "exp"
+    with pytest.raises(ExportError, match="constraint_formulation='barrier' only"):
+        export_problem(double_integrator.problem(), EngineSettings(), out)
+    assert not out.exists()
 
 
 def test_double_integrator_speed_limit_holds_and_matches_ipopt():
