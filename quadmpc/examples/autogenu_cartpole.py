@@ -4,7 +4,8 @@ The OCP of the cart-pole notebook of autogenu-jupyter (the Ohtsuka lab's
 C/GMRES code generator): m_c = 2 kg, m_p = 0.2 kg, l = 0.5 m,
 g = 9.80665 m/s², |F| ≤ 15 N, ``L = ½‖x − x_ref‖²_Q + ½ r F²`` and
 ``φ = ½‖x_N − x_ref‖²_{Q_f}`` with Q = Q_f = diag(2.5, 10, 0.01, 0.01),
-r = 1, x_ref = [0, π, 0, 0]; horizon T = 2 s in N = 100 Euler steps,
+r = 1, x_ref = [0, π, 0, 0]; N = 100 Euler steps over the notebook's growing
+horizon ``T(t) = 2 (1 − e^{−t})`` s (``horizon_alpha = 0``: the fixed T = 2 s),
 Δt = 1 ms, ζ = 1000, k_max = 5, from rest hanging down for 10 s. State
 ``x = [s, θ, ṡ, θ̇]`` (m, rad, m/s, rad/s), input ``u = [F]`` (N).
 
