@@ -15,6 +15,12 @@ Each module has a frozen ``*Settings`` dataclass, ``description(settings)``
 ``metrics(result, settings)`` (its own success measures) and
 ``figure(results, settings)`` (a matplotlib Figure). :func:`simulate` flies
 one with a solver. ``quadmpc example NAME`` is the command line.
+
+Two more modules of the same shape stand outside the registry (no command;
+``benchmarks/bench_constraints.py`` flies them against IPOPT):
+``autogenu_cartpole`` (autogenu-jupyter's cart-pole, both of its models, the
+force bound active) and ``double_integrator`` (a speed limit as a state
+constraint), the cases of the two constraint formulations.
 """
 
 from __future__ import annotations
