@@ -158,8 +158,8 @@ def render_constraints(data: Path) -> str:
                 else ("yes" if r.get("swung_up") else "no"))
         ratio = r.get("cost_ratio_ipopt")
         excess = r.get("iterate_bound_excess")
-        rows.append([r["case"], r["solver"], r["status"], f"{r['cost']:.5g}", "–" if ratio is None else f"{ratio:.4f}",
-                     held, "–" if excess is None else f"{excess:.3g}", us(r.get("median_update_us"))])
+        rows.append([r["case"], r["solver"], r["status"], f"{r['cost']:.5g}",
+                     "–" if ratio is None else f"{ratio:.4f}", held, "–" if excess is None else f"{excess:.3g}", us(r.get("median_update_us"))])
     return table(["case", "solver", "status", "cost", "ratio to IPOPT", "swung up / speed excess",
                   "iterate past the box", "µs per update"], rows)
 

@@ -287,7 +287,7 @@ class OcpDescription:
 
     @property
     def n_mult(self) -> int:
-        """Number of multipliers per stage: 0 with the barrier, the inequalities of :func:`fb.constraint_rows` with fb."""
+        """Multipliers per stage: 0 with the barrier, the inequalities of :func:`fb.constraint_rows` with fb."""
         return len(fb.constraint_rows(self)) if self.constraint_formulation == "fb" else 0
 
     @property

@@ -140,7 +140,8 @@ def stage_functions(desc, base_functions) -> dict:
     sin_h = [x, w, wp, lam, ps, pg, eps, delta]
     n_h = ["x", "u", "u_prev", "lam", "p_stage", "p_global", "eps", "delta"]
     out["qe_grad"] = ca.Function("qe_grad", sin_h, [Hx, Hw, Hwp], n_h, ["H_x", "H_u", "H_up"])
-    dx, dw, dwp, dlam = ca.SX.sym("dx", desc.nx), ca.SX.sym("du", nw), ca.SX.sym("du_prev", nw), ca.SX.sym("dlam", desc.nx)
+    dx, dlam = ca.SX.sym("dx", desc.nx), ca.SX.sym("dlam", desc.nx)
+    dw, dwp = ca.SX.sym("du", nw), ca.SX.sym("du_prev", nw)
     dps, ddelta = ca.SX.sym("dp_stage", desc.n_ps), ca.SX.sym("ddelta")
     wrt, seed = ca.vertcat(x, w, wp, lam, ps, delta), ca.vertcat(dx, dw, dwp, dlam, dps, ddelta)
     out["qe_grad_jvp"] = ca.Function(
