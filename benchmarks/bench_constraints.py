@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_constraints.py --json constraints.json            # engine runs only
     .venv/bin/python benchmarks/bench_constraints.py --ipopt --json constraints.json    # and IPOPT (minutes)
+    .venv/bin/python benchmarks/bench_constraints.py --examples --json examples.json    # the fragile examples
 
 Flies, each for the example's full run (autogenu's cart-pole: 10 s at Δt = 1 ms, 10 000 updates):
 
@@ -11,6 +12,9 @@ Flies, each for the example's full run (autogenu's cart-pole: 10 s at Δt = 1 ms
   with ``--ipopt`` by IPOPT on the same OCP at the same Δt (``--ipopt-dt`` to coarsen it);
 - the double integrator (:mod:`quadmpc.examples.double_integrator`, |a| ≤ 1, v ≤ 0.6) by the engine's
   defaults and at k_max = 20, barrier (ε = 1e-3 and 1e-5) and fb, and IPOPT.
+
+``--examples`` flies instead the shipped cart-pole at F_max = 12 and 14 N and l = 0.5 m, and the
+unicycle from x = −1.5 m, with each example's own engine settings, both formulations, and IPOPT.
 
 Each row: closed-loop cost (Σ Δt L), swung up / largest constraint excess, the largest excess of the
 iterate's first input over the bound (the applied input is clipped into the box), the median time of
@@ -105,14 +109,47 @@ def double_integrator_rows(ipopt: bool) -> list:
     return rows
 
 
+def example_rows() -> list:
+    """The shipped cart-pole and unicycle where the issue's record says the continuation loses the solution
+    (F_max = 12 and 14 N, l = 0.5 m, the unicycle from x = -1.5 m), each example's own engine settings, both
+    formulations, against IPOPT."""
+    from quadmpc.engine.closed_loop import ClosedLoopProblem
+    from quadmpc.examples import cartpole, unicycle
+
+    cases = (("cartpole F_max=12", cartpole, cartpole.CartPoleSettings(force_max=12.0)),
+             ("cartpole F_max=14", cartpole, cartpole.CartPoleSettings(force_max=14.0)),
+             ("cartpole l=0.5", cartpole, cartpole.CartPoleSettings(pole_length=0.5)),
+             ("unicycle x0=-1.5", unicycle, unicycle.UnicycleSettings(x0=(-1.5, 0.0, 0.0))))
+    def excess(r):
+        return {"h_excess": max(float(np.max(r.h_max)), 0.0)} if r.h_max is not None and r.h_max.size else {}
+
+    rows = []
+    for name, module, s in cases:
+        pr = module.problem(s)
+        ref = _ipopt_row(name, pr, excess)
+        rows.append({"case": name, "solver": "ipopt", **ref})
+        for form in ("barrier", "fb"):
+            p = ClosedLoopProblem(description=pr.description.replace(constraint_formulation=form), x0=pr.x0,
+                                  duration=pr.duration, dt=pr.dt, stage_parameters=pr.stage_parameters,
+                                  p_global=pr.p_global, substeps=pr.substeps, u_prev=pr.u_prev)
+            row = _engine_row(name, p, module.engine_settings(s), excess)
+            rows.append({"case": name, "solver": f"cgmres {form}", **row, "cost_ratio_ipopt": row["cost"] / ref["cost"]})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ipopt", action="store_true", help="also fly IPOPT on every OCP (minutes)")
     ap.add_argument("--ipopt-dt", type=float, default=None, help="IPOPT's control period on the cart-pole, s")
+    ap.add_argument("--examples", action="store_true",
+                    help="instead: the shipped cart-pole and unicycle in their fragile variants (IPOPT always)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     a = ap.parse_args()
-    rows = double_integrator_rows(a.ipopt) + cartpole_rows(a.ipopt, a.ipopt_dt)
-    keys = ("case", "solver", "status", "cost", "cost_ratio_ipopt", "swung_up", "speed_excess_m_s",
+    if a.examples:
+        rows = example_rows()
+    else:
+        rows = double_integrator_rows(a.ipopt) + cartpole_rows(a.ipopt, a.ipopt_dt)
+    keys = ("case", "solver", "status", "cost", "cost_ratio_ipopt", "swung_up", "speed_excess_m_s", "h_excess",
             "iterate_bound_excess", "median_update_us")
     print("| " + " | ".join(keys) + " |")
     print("|" + "---|" * len(keys))

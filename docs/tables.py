@@ -164,6 +164,17 @@ def render_constraints(data: Path) -> str:
                   "iterate past the box", "µs per update"], rows)
 
 
+def render_constraints_examples(data: Path) -> str:
+    """The fragile variants of the shipped examples (``benchmarks/bench_constraints.py --examples --json``)."""
+    rows = []
+    for r in load("bench_constraints_examples", data)["rows"]:
+        ratio, h = r.get("cost_ratio_ipopt"), r.get("h_excess")
+        rows.append([r["case"], r["solver"], r["status"], f"{r['cost']:.5g}",
+                     "–" if ratio is None else f"{ratio:.4f}", "–" if h is None else f"{h:.3g}",
+                     us(r.get("median_update_us"))])
+    return table(["case", "solver", "status", "cost", "ratio to IPOPT", "largest h", "µs per update"], rows)
+
+
 def render_cgmres(data: Path) -> str:
     """The pure NMPC (check off) on the point mass (``benchmarks/bench_cgmres.py --N 5 10 15 --json``)."""
     rows = [[str(r["N"]), str(r["kmax"]), r["jvp"], us(r["kernel_us"]), us(r["step_us"]), us(r["python_us"]),
@@ -354,6 +365,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "summary": render_summary,
     "examples": render_examples,
     "constraints": render_constraints,
+    "constraints-examples": render_constraints_examples,
     "cgmres": render_cgmres,
     "export": render_export,
     "cortex-m7": render_cortex_m7,
