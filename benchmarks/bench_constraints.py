@@ -110,7 +110,7 @@ def double_integrator_rows(ipopt: bool) -> list:
 
 
 def example_rows() -> list:
-    """The shipped cart-pole and unicycle where the issue's record says the continuation loses the solution
+    """The shipped cart-pole and unicycle where the barrier's continuation is known to lose the solution
     (F_max = 12 and 14 N, l = 0.5 m, the unicycle from x = -1.5 m), each example's own engine settings, both
     formulations, against IPOPT."""
     from quadmpc.engine.closed_loop import ClosedLoopProblem
