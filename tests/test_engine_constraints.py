@@ -277,6 +277,6 @@ def test_bad_constraints_and_formulations_are_refused_naming_the_field():
     with pytest.raises(ValueError, match="x, u, p_stage, p_global and t must be distinct symbols"):
         _tracking(True, x=x, t=x[0], f=ca.vertcat(x[1], 0), stage_cost=x[0] ** 2, terminal_cost=x[0] ** 2,
                   h=None)
-    with pytest.raises(ValueError, match=r"OcpDescription.constraint_formulation must be one of \('barrier',\)"):
+    with pytest.raises(ValueError, match=r"OcpDescription.constraint_formulation must be one of \('barrier', 'fb'\)"):
         _tracking(True, constraint_formulation="fischer-burmeister-typo")
     assert _tracking(True).constraint_formulation == "barrier"

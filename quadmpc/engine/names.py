@@ -13,6 +13,6 @@ __all__ = ["CONSTRAINT_FORMULATIONS", "DISCRETIZATIONS", "HORIZON_RANGE"]
 DISCRETIZATIONS: tuple[str, ...] = ("euler", "rk4")
 #: Valid range of the horizon N and of its buffer size N_max (inclusive).
 HORIZON_RANGE: tuple[int, int] = (1, 500)
-#: How :class:`~quadmpc.engine.description.OcpDescription` enforces its input bounds and inequalities
-#: (``constraint_formulation``): ``barrier``, the ε log barrier (relaxed logarithm for h: soft by design).
-CONSTRAINT_FORMULATIONS: tuple[str, ...] = ("barrier",)
+#: How an :class:`~quadmpc.engine.description.OcpDescription` enforces its inequalities
+#: (``constraint_formulation``): the ε log barrier, or multipliers with the Fischer–Burmeister condition.
+CONSTRAINT_FORMULATIONS: tuple[str, ...] = ("barrier", "fb")

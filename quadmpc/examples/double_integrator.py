@@ -12,6 +12,9 @@ shows how far the engine's soft constraint (the relaxed-log barrier of
 ``h``, soft by design) lets the speed exceed it. The closed-loop result
 reports the largest violation of ``h`` and says ``constraint_violated``
 past the run's tolerance (:class:`quadmpc.engine.closed_loop.ClosedLoopSettings`).
+With ``constraint_formulation="fb"`` the speed limit gets a multiplier and the
+Fischer–Burmeister condition (:mod:`quadmpc.engine.fb`), which holds it given
+GMRES iterations enough for the larger system (benchmarks/bench_constraints.py).
 """
 
 from __future__ import annotations
@@ -24,12 +27,13 @@ import numpy as np
 
 from quadmpc.engine.closed_loop import ClosedLoopProblem
 from quadmpc.engine.description import OcpDescription
-from quadmpc.engine.validation import Real, Vector
+from quadmpc.engine.names import CONSTRAINT_FORMULATIONS
+from quadmpc.engine.validation import OneOf, Real, Vector
 from quadmpc.examples.settings import POSITIVE, ExampleSettings
 
 __all__ = [
-    "NAME", "DoubleIntegratorSettings", "description", "problem", "figure", "default_settings", "metrics",
-    "simulate", "speed_excess",
+    "NAME", "DoubleIntegratorSettings", "description", "problem", "figure", "default_settings", "engine_settings",
+    "metrics", "simulate", "speed_excess",
 ]
 
 NAME = "double_integrator"
@@ -65,6 +69,9 @@ class DoubleIntegratorSettings(ExampleSettings):
         One-step model, default ``rk4``.
     x0 : tuple of 2 float
         Initial state, default at rest at the origin (0, 0).
+    constraint_formulation : {"barrier", "fb"}
+        How the bound and h enter the engine's OCP
+        (:attr:`OcpDescription.constraint_formulation`), default ``barrier``.
     """
 
     p_goal: float = 3.0
@@ -79,6 +86,7 @@ class DoubleIntegratorSettings(ExampleSettings):
     duration: float = 8.0
     discretization: str = "rk4"
     x0: tuple = (0.0, 0.0)
+    constraint_formulation: str = "barrier"
 
     def __post_init__(self):
         self.check(
@@ -89,6 +97,7 @@ class DoubleIntegratorSettings(ExampleSettings):
             Q=Vector(Real(lo=0.0, hi=1e6), 2),
             R=Real(hi=1e6, **POSITIVE),
             P=Vector(Real(lo=0.0, hi=1e6), 2),
+            constraint_formulation=OneOf(CONSTRAINT_FORMULATIONS),
         )
         if self.x0[1] > self.v_max:
             raise ValueError(f"DoubleIntegratorSettings.x0 must start within the speed limit: v0 = {self.x0[1]} "
@@ -108,6 +117,7 @@ def description(settings: DoubleIntegratorSettings | None = None) -> OcpDescript
         name=NAME, x=x, u=u, p_stage=ca.SX(0, 1), p_global=goal, f=ca.vertcat(x[1], u[0]), stage_cost=L,
         terminal_cost=phi, u_min=(-s.a_max,), u_max=(s.a_max,), h=x[1] - s.v_max, discretization=s.discretization,
         horizon=s.horizon, step=s.step, tracking_error=ca.fabs(x[0] - goal), safe_input=ca.SX.zeros(1, 1),
+        constraint_formulation=s.constraint_formulation,
     )
 
 
@@ -154,6 +164,14 @@ def figure(results, settings: DoubleIntegratorSettings | None = None):
 def default_settings() -> DoubleIntegratorSettings:
     """The example's defaults."""
     return DoubleIntegratorSettings()
+
+
+def engine_settings(settings: DoubleIntegratorSettings | None = None):
+    """The engine's defaults at the example's Δt (no tuning)."""
+    from quadmpc.engine.settings import EngineSettings
+
+    s = settings if settings is not None else DoubleIntegratorSettings()
+    return EngineSettings(dt=s.dt)
 
 
 def metrics(result, settings: DoubleIntegratorSettings | None = None) -> dict:
