@@ -98,6 +98,10 @@ class ControllerConfig:
     Q : tuple of 6 float or None
         Stage weights on the [p; v] error (``Ocp.Q``); None = the paper's
         ``diag(100, 100, 320, 300, 340, 160)``.
+    R : tuple of 3 float or None
+        Input weights (``Ocp.R``), 1/(N² s); None = the paper's (1, 1, 1).
+    P : tuple of 6 float or None
+        Terminal weights (``Ocp.P``); None = the paper's.
     rho : float or None
         Smoothing weight ρ (``Ocp.rho``); None = the configuration's own (1,
         0 for ``mcgmres``).
@@ -145,6 +149,8 @@ class ControllerConfig:
     adaptive: bool = False
     offset_free: bool = False
     Q: tuple | None = None
+    R: tuple | None = None
+    P: tuple | None = None
     rho: float | None = None
     estimator: EstimatorSettings | None = None
     model_drag: tuple = (0.0, 0.0, 0.0)
@@ -211,7 +217,7 @@ class ControllerConfig:
             step=self.dt,
             first_step=self.update_period if self.first_interval == "update" else None,
             rho=(0.0 if self.name == "mcgmres" else 1.0) if self.rho is None else self.rho,
-            **({} if self.Q is None else {"Q": self.Q}),
+            **{k: v for k, v in (("Q", self.Q), ("R", self.R), ("P", self.P)) if v is not None},
             u_min=self.u_min,
             u_max=self.u_max,
             discretization=self.discretization,

@@ -1,0 +1,279 @@
+"""Controller settings derived from the vehicle: weights, ζ_aux gains, force box and force lag.
+
+Why scaling by mass makes one preset mean one behaviour. The prediction model
+is ``v̇ = u/m − g e3 + d − D∘v/m``: in the commanded *acceleration*
+``a = u/m`` it does not depend on the mass. The OCP's cost (paper P1) on
+``u`` then reads ``½ R m² ‖a − a_r‖² + ½ ρ m² ‖Δa‖² + ε B(m a)``, and
+``B(m a) = B_a(a) + const`` for a box that scales with ``m`` (the log
+barrier is invariant), so with
+
+    R = R_ref (m_ref/m)²,   ρ = ρ_ref (m_ref/m)²,   box = box_ref · m g/(m_ref g_ref),
+    ε, Q, P unchanged
+
+the OCP in ``a`` is exactly the reference vehicle's (m_ref = 1.12 kg, the
+paper's): the same accelerations, the same closed loop on a point mass. Q
+alone scaled by ``(m/m_ref)²`` would be the same up to ε, which stays absolute:
+the barrier then dominates (the reason a Q-only scaling flew worse). ζ_aux's
+nominal force ``u_nom = −k1 sig(e1) − … − k2 sig(e2) …`` is in newtons; its
+reaching law is already multiplied by ``m``, so ``k1, k2 ∝ m`` make the law
+the same acceleration law on every vehicle (the paper's k1 = k2 = 4 N/m on
+a 27 g vehicle are ~41 × too stiff).
+
+What mass scaling cannot carry is the attitude loop: the force follows the
+command through the vehicle's attitude loop and motors. rotorpy's ``cmd_ctatt``
+law ``M = I (−kp e_R − kd ω)`` with first-order motors ``τ_m`` gives, per tilt
+axis, ``θ/θ_d = kp / (τ_m s³ + s² + kd s + kp)``. The horizontal force
+``≈ m g θ`` follows the command with the slowest pole of that loop:
+:func:`force_lag` is its time constant (0.0557 s for rotorpy's hummingbird
+gains kp = 544, kd = 46.64, τ_m = 5 ms, where the hand-tuned constant was
+0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms).
+
+Every function takes a small :class:`VehicleLike` (mass, gravity, inertia,
+thrust_max, drag, motor_time_constant, kp_att, kd_att) or plain numbers;
+:func:`rotorpy_terms` builds one from quadmpc's rotorpy vehicle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Optional, Protocol
+
+import numpy as np
+
+from quadmpc.engine.validation import OrNone, Real, Spec, Vector, check_fields
+from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.params import PAPER_R, VehicleParams
+
+__all__ = [
+    "REFERENCE_MASS", "REFERENCE_BOX", "PRESET_SMC", "VehicleLike", "VehicleTerms", "attitude_poles",
+    "derived_weights", "force_box", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
+]
+
+#: Mass (kg) and gravity (m/s²) of the vehicle the paper's and the preset's numbers were tuned for.
+REFERENCE_MASS = 1.12
+REFERENCE_GRAVITY = 9.81
+#: The paper's force box (N) on the reference vehicle: its hover force is 10.9872 N, so the box is
+#: ±0.728 m g sideways (a tilt limit of 36.1° at hover thrust) and 0.182 to 2.002 m g along z.
+REFERENCE_BOX: tuple[tuple[float, float, float], tuple[float, float, float]] = ((-8.0, -8.0, 2.0), (8.0, 8.0, 22.0))
+#: ζ_aux gains of the preset on the reference vehicle (N/m^p, N/(m/s)^p).
+PRESET_SMC = SmcSettings(k1=6.0, k2=7.0)
+#: Share of the thrust limit the box's z bound may use when the limit is below the scaled box.
+THRUST_MARGIN = 1.0
+
+
+class VehicleLike(Protocol):
+    """What the derivations read of a vehicle (SI units)."""
+
+    mass: float                     # kg
+    gravity: float                  # m/s²
+    inertia: Any                    # (3,) principal or (3, 3), kg·m² (read by no derivation yet)
+    thrust_max: Optional[float]     # N, None = unlimited
+    drag: Any                       # (3,) linear drag D, N·s/m
+    motor_time_constant: float      # s, 0 = instant
+    kp_att: Optional[float]         # 1/s², None = no attitude-loop model (quadmpc's own plants)
+    kd_att: Optional[float]         # 1/s
+
+
+def _pos(unit: str, hi: float = 1e6) -> Real:
+    return Real(lo=0.0, hi=hi, lo_open=True, unit=unit)
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleTerms:
+    """The numbers of a vehicle the derivations need (a plain :class:`VehicleLike`).
+
+    Parameters
+    ----------
+    mass : float
+        kg, in (0, 1e4]. Default 1.12 (the paper's).
+    gravity : float
+        m/s², in (0, 100]. Default 9.81.
+    inertia : tuple of 3 float
+        Principal inertia, kg·m², each in (0, 1e4]. Default the paper's.
+    thrust_max : float or None
+        Largest collective thrust, N, in (0, 1e6], or None (no limit, the default: quadmpc's own plants).
+    drag : tuple of 3 float
+        Linear drag D, N·s/m, each in [0, 100]. Default 0.
+    motor_time_constant : float
+        s, in [0, 1]. Default 0.
+    kp_att, kd_att : float or None
+        Attitude-loop gains ``M = I (−kp e_R − kd ω)``, 1/s² in (0, 1e6] and 1/s in (0, 1e4]; None
+        (default) = no attitude loop known.
+
+    Raises
+    ------
+    ValueError
+        A field outside its range (the message names it), or only one of kp_att, kd_att given.
+    """
+
+    mass: float = REFERENCE_MASS
+    gravity: float = REFERENCE_GRAVITY
+    inertia: tuple = (0.01, 0.0082, 0.0148)
+    thrust_max: Optional[float] = None
+    drag: tuple = (0.0, 0.0, 0.0)
+    motor_time_constant: float = 0.0
+    kp_att: Optional[float] = None
+    kd_att: Optional[float] = None
+
+    FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
+        "mass": VehicleParams.FIELD_SPECS["mass"],
+        "gravity": VehicleParams.FIELD_SPECS["gravity"],
+        "inertia": VehicleParams.FIELD_SPECS["inertia"],
+        "thrust_max": OrNone(_pos("N")),
+        "drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
+        "motor_time_constant": Real(lo=0.0, hi=1.0, unit="s"),
+        "kp_att": OrNone(_pos("1/s²")),
+        "kd_att": OrNone(_pos("1/s", 1e4)),
+    })
+
+    def __post_init__(self) -> None:
+        check_fields(self, **self.FIELD_SPECS)
+        if (self.kp_att is None) != (self.kd_att is None):
+            raise ValueError("VehicleTerms.kp_att and kd_att must be given together (or both None)")
+
+
+def rotorpy_terms(params: VehicleParams, vehicle: Any, drag: Any = (0.0, 0.0, 0.0)) -> VehicleTerms:
+    """The :class:`VehicleTerms` of a rotorpy vehicle.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        Mass (kg), gravity (m/s²), principal inertia (kg·m²).
+    vehicle : quadmpc.quadrotor.rotorpy.vehicle.RotorpyVehicle
+        Read for ``max_thrust`` (N), ``tau_m`` (s), ``kp_att``, ``kd_att``.
+    drag : (3,) linear drag D, N·s/m (e.g. :func:`quadmpc.quadrotor.estimation.rotor_drag_coefficients`).
+    """
+    return VehicleTerms(mass=params.mass, gravity=params.gravity, inertia=tuple(params.inertia),
+                        thrust_max=float(vehicle.max_thrust), drag=tuple(float(d) for d in drag),
+                        motor_time_constant=float(vehicle.tau_m), kp_att=float(vehicle.kp_att),
+                        kd_att=float(vehicle.kd_att))
+
+
+def mass_ratio(vehicle: VehicleLike) -> float:
+    """``m / m_ref`` (dimensionless), the factor every force-valued setting scales with."""
+    return float(vehicle.mass) / REFERENCE_MASS
+
+
+def derived_weights(vehicle: VehicleLike, R: tuple = PAPER_R, rho: float = 1.0) -> dict:
+    """The input weights that make a reference vehicle's OCP the same OCP in accelerations (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleLike
+        Read for ``mass`` (kg).
+    R : tuple of 3 float
+        Input weights on the reference vehicle, 1/(N² s). Default the paper's (1, 1, 1).
+    rho : float
+        Smoothing weight ρ on the reference vehicle, 1/(N² s). Default 1 (the paper's and the preset's).
+
+    Returns
+    -------
+    dict
+        ``R`` (tuple of 3) and ``rho`` scaled by ``(m_ref/m)²``; Q, P and the barrier's ε need no scaling
+        (they are not in newtons, or invariant) and are not returned. The reference vehicle gets ``R`` and
+        ``rho`` back unchanged, bit for bit.
+    """
+    k = mass_ratio(vehicle)
+    if k == 1.0:
+        return {"R": tuple(float(r) for r in R), "rho": float(rho)}
+    return {"R": tuple(float(r) / (k * k) for r in R), "rho": float(rho) / (k * k)}
+
+
+def smc_gains(vehicle: VehicleLike, base: SmcSettings = PRESET_SMC) -> SmcSettings:
+    """ζ_aux's gains for a vehicle: ``base``'s k1, k2 (tuned at 1.12 kg) times ``m/m_ref``, the rest unchanged.
+
+    Parameters
+    ----------
+    vehicle : VehicleLike
+        Read for ``mass`` (kg).
+    base : SmcSettings
+        Gains on the reference vehicle; default the preset's (k1 = 6, k2 = 7). ``SmcSettings()`` (the
+        paper's k1 = k2 = 4) for the paper's standalone law.
+    """
+    k = mass_ratio(vehicle)
+    return dataclasses.replace(base, k1=base.k1 * k, k2=base.k2 * k)
+
+
+def force_box(vehicle: VehicleLike, min_thrust_fraction: Optional[float] = None,
+              tilt_limit: Optional[float] = None) -> tuple[tuple, tuple]:
+    """The force box (N) of a vehicle: the paper's box in units of the hover force, within the thrust limit.
+
+    Parameters
+    ----------
+    vehicle : VehicleLike
+        Read for ``mass`` (kg), ``gravity`` (m/s²) and ``thrust_max`` (N or None).
+    min_thrust_fraction : float or None
+        Least z force as a fraction of the hover force m g, in (0, 1); None = the paper's 2/10.9872 = 0.182.
+    tilt_limit : float or None
+        Largest tilt at hover thrust, rad, in (0, π/2): the xy bound is ``m g tan(tilt_limit)``; None = the
+        paper's ±8 N at 10.9872 N (36.1°).
+
+    Returns
+    -------
+    (u_min, u_max) : two tuples of 3 float, N
+        The paper's box times ``m g / (m_ref g_ref)`` (the reference vehicle gets exactly
+        (−8, −8, 2)–(8, 8, 22)); then the z bound capped at ``thrust_max`` and the xy bound at
+        ``sqrt(thrust_max² − (m g)²)`` (the side force that still holds the weight), so that the box asks
+        for no force the rotors cannot give along its axes. On rotorpy's paper vehicle (19.99 N) that caps
+        today's 22 N at 19.99 N.
+
+    Raises
+    ------
+    ValueError
+        ``thrust_max`` at or below the hover force, or a fraction or tilt outside its range.
+    """
+    hover = float(vehicle.mass) * float(vehicle.gravity)
+    k = hover / (REFERENCE_MASS * REFERENCE_GRAVITY)
+    lo = [v * k for v in REFERENCE_BOX[0]]
+    hi = [v * k for v in REFERENCE_BOX[1]]
+    if min_thrust_fraction is not None:
+        lo[2] = Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True).check("min_thrust_fraction",
+                                                                      min_thrust_fraction) * hover
+    if tilt_limit is not None:
+        tilt = Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad").check("tilt_limit", tilt_limit)
+        side = hover * math.tan(tilt)
+        lo[0:2], hi[0:2] = [-side, -side], [side, side]
+    t_max = getattr(vehicle, "thrust_max", None)
+    if t_max is not None:
+        t_max = float(t_max) * THRUST_MARGIN
+        if not t_max > hover:
+            raise ValueError(f"thrust_max ({t_max:g} N) must exceed the hover force m g = {hover:g} N")
+        hi[2] = min(hi[2], t_max)
+        side = math.sqrt(t_max * t_max - hover * hover)
+        hi[0:2] = [min(h, side) for h in hi[0:2]]
+        lo[0:2] = [max(v, -side) for v in lo[0:2]]
+    return tuple(lo), tuple(hi)
+
+
+def attitude_poles(kp_att: float, kd_att: float, motor_time_constant: float) -> np.ndarray:
+    """Poles (1/s, complex) of one tilt axis under ``M = I (−kp e_R − kd ω)`` and first-order motors.
+
+    ``θ/θ_d = kp / (τ_m s³ + s² + kd s + kp)``, or ``kp / (s² + kd s + kp)`` for ``τ_m = 0``.
+    """
+    if motor_time_constant > 0.0:
+        return np.roots([motor_time_constant, 1.0, kd_att, kp_att])
+    return np.roots([1.0, kd_att, kp_att])
+
+
+def force_lag(vehicle: VehicleLike) -> float:
+    """Time constant (s) of the applied horizontal force's response to the command.
+
+    The slowest pole of the tilt loop (:func:`attitude_poles`): ``1/min |Re p|``. For a vehicle without
+    attitude gains (``kp_att`` None: quadmpc's own plants) the motor time constant alone.
+
+    Returns
+    -------
+    float
+        s; 0.0557 for rotorpy's hummingbird gains (τ_m 5 ms), 0.173 for the crazyflie's.
+    """
+    tau_m = float(getattr(vehicle, "motor_time_constant", 0.0) or 0.0)
+    if getattr(vehicle, "kp_att", None) is None:
+        return tau_m
+    poles = attitude_poles(float(vehicle.kp_att), float(vehicle.kd_att), tau_m)
+    slowest = float(np.min(np.abs(poles.real)))
+    if not slowest > 0.0:
+        raise ValueError(f"the attitude loop (kp_att {vehicle.kp_att:g}, kd_att {vehicle.kd_att:g}, "
+                         f"motor_time_constant {tau_m:g} s) is not stable")
+    return 1.0 / slowest
