@@ -44,11 +44,14 @@ import numpy as np
 
 from quadmpc.engine.validation import OrNone, Real, Spec, Vector, check_fields
 from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.controllers import ControllerConfig
+from quadmpc.quadrotor.estimation import EstimatorSettings
 from quadmpc.quadrotor.params import PAPER_R, VehicleParams
+from quadmpc.quadrotor.presets import OFFSET_FREE, OFFSET_FREE_BANDWIDTH
 
 __all__ = [
     "REFERENCE_MASS", "REFERENCE_BOX", "PRESET_SMC", "VehicleLike", "VehicleTerms", "attitude_poles",
-    "derived_weights", "force_box", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
+    "attitude_ratio", "derived_config", "derived_weights", "force_box", "thrust_lag", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
 ]
 
 #: Mass (kg) and gravity (m/s²) of the vehicle the paper's and the preset's numbers were tuned for.
@@ -61,6 +64,9 @@ REFERENCE_BOX: tuple[tuple[float, float, float], tuple[float, float, float]] = (
 PRESET_SMC = SmcSettings(k1=6.0, k2=7.0)
 #: Share of the thrust limit the box's z bound may use when the limit is below the scaled box.
 THRUST_MARGIN = 1.0
+#: Attitude gain kp_att (1/s²) of the vehicle ζ_aux's gains were tuned on (rotorpy's hummingbird law,
+#: the paper vehicle's on rotorpy): its tilt loop's natural frequency is sqrt(544) = 23.3 rad/s.
+REFERENCE_KP_ATT = 544.0
 
 
 class VehicleLike(Protocol):
@@ -181,19 +187,34 @@ def derived_weights(vehicle: VehicleLike, R: tuple = PAPER_R, rho: float = 1.0) 
     return {"R": tuple(float(r) / (k * k) for r in R), "rho": float(rho) / (k * k)}
 
 
+def attitude_ratio(vehicle: VehicleLike) -> float:
+    """``sqrt(kp_att / kp_ref)``: the tilt loop's natural frequency relative to the reference vehicle's (1 without gains)."""
+    kp = getattr(vehicle, "kp_att", None)
+    return 1.0 if kp is None else math.sqrt(float(kp) / REFERENCE_KP_ATT)
+
+
 def smc_gains(vehicle: VehicleLike, base: SmcSettings = PRESET_SMC) -> SmcSettings:
-    """ζ_aux's gains for a vehicle: ``base``'s k1, k2 (tuned at 1.12 kg) times ``m/m_ref``, the rest unchanged.
+    """ζ_aux's gains for a vehicle: ``base``'s k1, k2 in the vehicle's mass and attitude time scale.
+
+    ``k1 = k1_ref (m/m_ref) r``, ``k2 = k2_ref (m/m_ref) √r`` with ``r`` = :func:`attitude_ratio`. The mass
+    factor makes the law the same acceleration law (exact). The factor in ``r`` slows the law's
+    position loop ``λ² + k2 λ + k1`` (per unit mass) on a vehicle whose tilt loop is slower: full time
+    scaling would be ``r²`` and ``r``; half its exponent is a fit (on the crazyflie, a 5 kg and a 2 kg
+    scaled vehicle, benchmarks/bench_vehicles.py): full scaling made the crazyflie's law the weaker one,
+    none made the 5 kg vehicle's limit-cycle. The other fields are ``base``'s.
 
     Parameters
     ----------
     vehicle : VehicleLike
-        Read for ``mass`` (kg).
+        Read for ``mass`` (kg) and ``kp_att`` (1/s², or None: r = 1).
     base : SmcSettings
         Gains on the reference vehicle; default the preset's (k1 = 6, k2 = 7). ``SmcSettings()`` (the
         paper's k1 = k2 = 4) for the paper's standalone law.
     """
-    k = mass_ratio(vehicle)
-    return dataclasses.replace(base, k1=base.k1 * k, k2=base.k2 * k)
+    k, r = mass_ratio(vehicle), attitude_ratio(vehicle)
+    if k == 1.0 and r == 1.0:
+        return base
+    return dataclasses.replace(base, k1=base.k1 * k * r, k2=base.k2 * k * math.sqrt(r))
 
 
 def force_box(vehicle: VehicleLike, min_thrust_fraction: Optional[float] = None,
@@ -257,6 +278,11 @@ def attitude_poles(kp_att: float, kd_att: float, motor_time_constant: float) -> 
     return np.roots([1.0, kd_att, kp_att])
 
 
+def thrust_lag(vehicle: VehicleLike) -> float:
+    """Time constant (s) of the collective thrust's response: the motors' (world z near hover)."""
+    return float(getattr(vehicle, "motor_time_constant", 0.0) or 0.0)
+
+
 def force_lag(vehicle: VehicleLike) -> float:
     """Time constant (s) of the applied horizontal force's response to the command.
 
@@ -277,3 +303,51 @@ def force_lag(vehicle: VehicleLike) -> float:
         raise ValueError(f"the attitude loop (kp_att {vehicle.kp_att:g}, kd_att {vehicle.kd_att:g}, "
                          f"motor_time_constant {tau_m:g} s) is not stable")
     return 1.0 / slowest
+
+
+def derived_config(vehicle: VehicleLike, params: VehicleParams, name: str = "cgmres",
+                   estimator: Optional[EstimatorSettings] = None, **changes: Any) -> ControllerConfig:
+    """The ``offset-free`` preset with every vehicle-dependent setting derived from ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleLike
+        The vehicle flown (mass, gravity, thrust limit, drag, motor time constant, attitude gains).
+    params : VehicleParams
+        The prediction model's vehicle (normally the same mass and gravity as ``vehicle``; another
+        one only for a model-mismatch study).
+    name : str
+        A C/GMRES controller (``cgmres``, ``improved``, ...) or ``smc`` (ζ_aux alone at the preset's
+        100 Hz, the paper's k1 = k2 = 4 scaled by ``m/m_ref``, the derived box).
+    estimator : EstimatorSettings or None
+        The filter of the plant (e.g. :func:`quadmpc.quadrotor.estimation.estimator_for_plant`, which
+        knows the plant's drag, thrust limit and, for quadmpc's own inner loops, the lag); its lag is
+        replaced when ``vehicle`` has attitude gains: :func:`force_lag` on x and y, :func:`thrust_lag`
+        on z. None: a filter at the preset's bandwidth with ``vehicle``'s drag and thrust limit (and
+        those lags).
+    **changes
+        Further :class:`ControllerConfig` fields, applied last.
+
+    Returns
+    -------
+    ControllerConfig
+        The preset's rate, discretisation, first interval and Q; R and ρ of :func:`derived_weights`;
+        ζ_aux of :func:`smc_gains`; the box of :func:`force_box`; the filter as above. On the paper's
+        own rigid plant (``VehicleTerms()`` with the plant's filter) it is the preset exactly.
+    """
+    lo, hi = force_box(vehicle)
+    if name == "smc":
+        fields = dict(name="smc", rate=OFFSET_FREE["rate"], params=params, u_min=lo, u_max=hi,
+                      smc_gains=smc_gains(vehicle, SmcSettings()))
+        fields.update(changes)
+        return ControllerConfig(**fields)
+    if estimator is None:
+        estimator = EstimatorSettings(bandwidth=OFFSET_FREE_BANDWIDTH, drag=tuple(vehicle.drag),
+                                      max_thrust=vehicle.thrust_max)
+    if getattr(vehicle, "kp_att", None) is not None:
+        lag_z = thrust_lag(vehicle)
+        estimator = dataclasses.replace(estimator, lag=force_lag(vehicle), lag_z=lag_z if lag_z > 0.0 else None)
+    fields = dict(OFFSET_FREE, name=name, params=params, estimator=estimator, model_drag=tuple(estimator.drag),
+                  u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
+    fields.update(changes)
+    return ControllerConfig(**fields)

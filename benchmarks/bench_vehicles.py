@@ -1,0 +1,213 @@
+"""The derived settings (quadmpc.quadrotor.derive) on several vehicles on rotorpy (a script, not a test).
+
+Flies the paper's lissajous on the rotorpy plant (rotorpy's ``cmd_ctatt``
+attitude loop, aerodynamics on, no wind) with these vehicles:
+
+================  =============================================================  ==========
+vehicle           what                                                           role
+================  =============================================================  ==========
+paper             the issue-10 vehicle (``RotorpyVehicle()``, 1.12 kg)             reference
+hummingbird       rotorpy's stock ``hummingbird_params.quad_params`` (0.5 kg)    fitted on
+crazyflie         rotorpy's stock ``crazyflie_params.quad_params`` (30 g,        fitted on
+                  τ_m = 72 ms)
+scaled-5kg        the stock hummingbird scaled physically (length λ, Froude       fitted on
+                  time λ^½) to 5 kg                                              (ζ_aux rule)
+crazyflie-2kg     the stock crazyflie scaled the same way to 2 kg (τ_m 145 ms)   fitted on
+                                                                                 (ζ_aux rule)
+scaled-250g       the stock hummingbird scaled to 0.25 kg                        held out
+crazyflie-300g    the stock crazyflie scaled to 0.3 kg                           held out
+================  =============================================================  ==========
+
+and these controllers (N = 10, k_max = 5):
+
+=================  ===========================================================
+label              configuration
+=================  ===========================================================
+cgmres derived     ``derive.derived_config(terms, params, "cgmres", estimator)``
+improved derived   the same with the strict Lyapunov check
+smc derived        ζ_aux alone at 100 Hz, paper gains × m/1.12, derived box
+cgmres today       ``preset_config("offset-free", plant, params=params)``: the
+                   preset as it stands (absolute R, ρ, ζ_aux gains, box, lag
+                   0.05 s); skipped where its box excludes hover
+improved today     the same with the strict Lyapunov check
+rotorpy-se3        rotorpy's SE3 controller at 1 kHz (its default gains)
+=================  ===========================================================
+
+Per run: status, RMSE and max error after 5 s (mm), whether it diverged, the
+share of inner steps after 5 s with a rotor command clipped to a speed limit,
+ζ_aux's share of updates. ``--json`` writes the numbers.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_vehicles.py [--duration 30] [--vehicles paper hummingbird ...]
+        [--controllers "cgmres derived" ...] [--json build/reports/bench_vehicles.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import numpy as np
+
+from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.quadrotor import derive
+from quadmpc.quadrotor.controllers import make_controller
+from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
+from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.sim import simulate
+
+VEHICLES = ("paper", "hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg", "scaled-250g", "crazyflie-300g")
+CONTROLLERS = ("cgmres derived", "improved derived", "smc derived", "cgmres today", "improved today", "rotorpy-se3")
+#: The errors are taken after this time, s.
+SETTLE = 5.0
+
+
+def from_quad_params(qp: dict):
+    """(VehicleParams, RotorpyVehicle) of a rotorpy ``quad_params`` dict (no products of inertia)."""
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+
+    arm = float(np.linalg.norm(qp["rotor_pos"]["r1"]))
+    params = VehicleParams(mass=qp["mass"], inertia=(qp["Ixx"], qp["Iyy"], qp["Izz"]))
+    vehicle = RotorpyVehicle(
+        arm_length=arm, rotor_radius=qp.get("rotor_radius", 0.4 * arm), k_eta=qp["k_eta"], k_m=qp["k_m"],
+        rotor_speed_min=float(qp["rotor_speed_min"]), rotor_speed_max=float(qp["rotor_speed_max"]),
+        c_d=(qp["c_Dx"], qp["c_Dy"], qp["c_Dz"]), k_d=qp["k_d"], k_z=qp["k_z"], k_h=qp["k_h"],
+        k_flap=qp["k_flap"], tau_m=qp["tau_m"], kp_att=float(qp["kp_att"]), kd_att=float(qp["kd_att"]))
+    return params, vehicle
+
+
+def scaled(params: VehicleParams, vehicle, mass: float):
+    """A vehicle geometrically similar to ``(params, vehicle)`` of another mass (kg).
+
+    Length λ = (m/m0)^(1/3); Froude similarity (the same thrust-to-weight, time ∝ λ^½): inertia ∝ m L²
+    (λ⁵), rotor speeds ∝ λ^(−½), thrust coefficient ∝ m/ω² (λ⁴), yaw-moment coefficient ∝ k_eta L (λ⁵),
+    rotor drag coefficients ∝ m/ω (λ^3.5, the same drag acceleration), frame drag and translational lift
+    ∝ area (λ²), motor time constant ∝ λ^½, attitude gains kp ∝ 1/λ, kd ∝ λ^(−½).
+    """
+    lam = (mass / params.mass) ** (1.0 / 3.0)
+    new_params = VehicleParams(mass=mass, gravity=params.gravity, inertia=tuple(i * lam**5 for i in params.inertia))
+    new_vehicle = dataclasses.replace(
+        vehicle, arm_length=vehicle.arm_length * lam, rotor_radius=vehicle.rotor_radius * lam,
+        k_eta=vehicle.k_eta * lam**4, k_m=vehicle.k_m * lam**5,
+        rotor_speed_min=vehicle.rotor_speed_min * lam**-0.5, rotor_speed_max=vehicle.rotor_speed_max * lam**-0.5,
+        c_d=tuple(c * lam**2 for c in vehicle.c_d), k_d=vehicle.k_d * lam**3.5, k_z=vehicle.k_z * lam**3.5,
+        k_h=vehicle.k_h * lam**2, tau_m=vehicle.tau_m * lam**0.5, kp_att=vehicle.kp_att / lam,
+        kd_att=vehicle.kd_att * lam**-0.5)
+    return new_params, new_vehicle
+
+
+def vehicle(name: str):
+    """(VehicleParams, RotorpyVehicle) of a vehicle of :data:`VEHICLES`."""
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+
+    if name == "paper":
+        return VehicleParams(), RotorpyVehicle()
+    if name == "crazyflie":
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        return from_quad_params(quad_params)
+    if name in ("crazyflie-2kg", "crazyflie-300g"):
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        return scaled(*from_quad_params(quad_params), 2.0 if name == "crazyflie-2kg" else 0.3)
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    base = from_quad_params(quad_params)
+    return {"hummingbird": base, "scaled-250g": scaled(*base, 0.25), "scaled-5kg": scaled(*base, 5.0)}[name]
+
+
+def controller(label: str, params: VehicleParams, plant):
+    """The controller of ``label`` for the nominal rotorpy ``plant``, or None where it cannot be built."""
+    from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
+
+    if label == "rotorpy-se3":
+        return RotorpySE3(Lissajous(), params=params, vehicle=plant.vehicle, dt=1e-3)
+    estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
+    name = label.split()[0]
+    if label.endswith("today"):
+        try:
+            config = preset_config("offset-free", plant, name=name, params=params)
+        except ValueError:  # the absolute box excludes this vehicle's hover force
+            return None
+    else:
+        terms = derive.rotorpy_terms(params, plant.vehicle, estimator.drag)
+        config = derive.derived_config(terms, params, name, estimator=estimator if name != "smc" else None)
+    return make_controller(config)
+
+
+def fly(ctrl, stepper, duration: float) -> dict:
+    """One flight: errors after :data:`SETTLE` (mm), divergence, rotor-limit share after it, ζ_aux share."""
+    early: dict = {}
+
+    def progress(k: int, _K: int) -> None:
+        if not early and k * ctrl.dt >= SETTLE - 1e-9:
+            early.update(stepper.run_info())
+
+    result = simulate(ctrl, Lissajous(), stepper, duration=duration, progress=progress)
+    late = result.t >= SETTLE
+    err = np.linalg.norm(result.x[late, 0:3] - result.ref_p[late], axis=1)
+    total = result.info.get("plant_run") or {}
+    n_all, n_early = total.get("inner_steps", 0), early.get("inner_steps", 0)
+    share = float("nan")
+    if early and n_all > n_early:
+        share = (total["rotor_saturation_share"] * n_all - early["rotor_saturation_share"] * n_early) / (n_all - n_early)
+    diverged = result.status.value != "ok" or err.size == 0 or not np.all(np.isfinite(err))
+    return {
+        "status": result.status.value,
+        "diverged": bool(diverged),
+        "t_end_s": float(result.t[-1]),
+        "rmse_after_5s_mm": float(1e3 * np.sqrt(np.mean(err**2))) if err.size and not diverged else float("nan"),
+        "max_after_5s_mm": float(1e3 * err.max()) if err.size and not diverged else float("nan"),
+        "rotor_limit_share_after_5s": share,
+        "fallback_rate": float(result.metrics()["fallback_rate"]),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--vehicles", nargs="+", default=list(VEHICLES), choices=VEHICLES)
+    parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    parser.add_argument("--json", default=None, help="write the numbers here")
+    args = parser.parse_args()
+
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+
+    report: dict = {"duration_s": args.duration, "settle_s": SETTLE, "vehicles": {}, "results": {}}
+    t0 = time.perf_counter()
+    for vname in args.vehicles:
+        params, veh = vehicle(vname)
+        plant = RotorpyPlant(params=params, vehicle=veh, outer_dt=0.01)
+        est = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
+        terms = derive.rotorpy_terms(params, veh, est.drag)
+        box = derive.force_box(terms)
+        report["vehicles"][vname] = {
+            "params": {"mass": params.mass, "inertia": list(params.inertia)}, "rotorpy": veh.to_dict(),
+            "thrust_max_N": terms.thrust_max, "hover_N": params.hover_force, "force_lag_s": derive.force_lag(terms),
+            "u_min_N": list(box[0]), "u_max_N": list(box[1]), "drag_Ns_per_m": list(est.drag),
+            **derive.derived_weights(terms), "smc_k1_k2": [derive.smc_gains(terms).k1, derive.smc_gains(terms).k2],
+        }
+        steppers = {0.01: plant.compile()}
+        report["results"][vname] = {}
+        for label in args.controllers:
+            ctrl = controller(label, params, plant)
+            if ctrl is None:
+                print(f"{vname:12s} {label:18s} not built (the absolute box excludes hover)", flush=True)
+                continue
+            dt = round(ctrl.dt, 12)
+            if dt not in steppers:
+                steppers[dt] = dataclasses.replace(plant, outer_dt=dt, thrust="projected").compile()
+            row = fly(ctrl, steppers[dt], args.duration)
+            report["results"][vname][label] = row
+            print(f"{vname:12s} {label:18s} {row['status']:>9s} {row['rmse_after_5s_mm']:8.2f} "
+                  f"({row['max_after_5s_mm']:.1f}) mm  rotor limit {100 * row['rotor_limit_share_after_5s']:.2f} %  "
+                  f"ζ_aux {100 * row['fallback_rate']:.0f} %  t_end {row['t_end_s']:.2f} s", flush=True)
+    print(f"{time.perf_counter() - t0:.0f} s wall")
+    if args.json:
+        atomic_write_text(args.json, json.dumps(strict_json(report), indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
