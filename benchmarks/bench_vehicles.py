@@ -63,6 +63,8 @@ from quadmpc.quadrotor.sim import simulate
 
 VEHICLES = ("paper", "hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg", "scaled-250g", "crazyflie-300g")
 CONTROLLERS = ("cgmres derived", "improved derived", "smc derived", "cgmres today", "improved today", "rotorpy-se3")
+#: The vehicles the derivation's one fitted rule (ζ_aux's attitude factor) was chosen on; the others are held out.
+FITTED = ("hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg")
 #: The errors are taken after this time, s.
 SETTLE = 5.0
 
@@ -170,12 +172,22 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--vehicles", nargs="+", default=list(VEHICLES), choices=VEHICLES)
     parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    parser.add_argument("--wind", default="none", choices=("none", "constant", "dryden"),
+                        help="rotorpy's wind: none, constant 2 m/s along x, or Dryden (mean 2 m/s, σ (1, 1, 0.5) m/s)")
+    parser.add_argument("--seed", type=int, default=0, help="the Dryden seed")
+    parser.add_argument("--mass-scale", type=float, default=1.0,
+                        help="the flown vehicle's mass and inertia × this; the controllers keep the nominal model")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
 
     from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+    from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
-    report: dict = {"duration_s": args.duration, "settle_s": SETTLE, "vehicles": {}, "results": {}}
+    wind = {"none": WindSpec(), "constant": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
+            "dryden": WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=args.seed)}[args.wind]
+
+    report: dict = {"duration_s": args.duration, "settle_s": SETTLE, "wind": wind.to_dict(),
+                    "mass_scale": args.mass_scale, "fitted_on": list(FITTED), "vehicles": {}, "results": {}}
     t0 = time.perf_counter()
     for vname in args.vehicles:
         params, veh = vehicle(vname)
@@ -189,7 +201,8 @@ def main() -> None:
             "u_min_N": list(box[0]), "u_max_N": list(box[1]), "drag_Ns_per_m": list(est.drag),
             **derive.derived_weights(terms), "smc_k1_k2": [derive.smc_gains(terms).k1, derive.smc_gains(terms).k2],
         }
-        steppers = {0.01: plant.compile()}
+        flown = dataclasses.replace(plant, params=params.scaled(args.mass_scale, args.mass_scale), wind=wind)
+        steppers = {0.01: flown.compile()}
         report["results"][vname] = {}
         for label in args.controllers:
             ctrl = controller(label, params, plant)
@@ -198,7 +211,7 @@ def main() -> None:
                 continue
             dt = round(ctrl.dt, 12)
             if dt not in steppers:
-                steppers[dt] = dataclasses.replace(plant, outer_dt=dt, thrust="projected").compile()
+                steppers[dt] = dataclasses.replace(flown, outer_dt=dt, thrust="projected").compile()
             row = fly(ctrl, steppers[dt], args.duration)
             report["results"][vname][label] = row
             print(f"{vname:12s} {label:18s} {row['status']:>9s} {row['rmse_after_5s_mm']:8.2f} "

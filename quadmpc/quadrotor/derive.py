@@ -23,10 +23,17 @@ What mass scaling cannot carry is the attitude loop: the force follows the
 command through the vehicle's attitude loop and motors. rotorpy's ``cmd_ctatt``
 law ``M = I (−kp e_R − kd ω)`` with first-order motors ``τ_m`` gives, per tilt
 axis, ``θ/θ_d = kp / (τ_m s³ + s² + kd s + kp)``. The horizontal force
-``≈ m g θ`` follows the command with the slowest pole of that loop:
+``≈ m g θ`` follows the command with the slowest real pole of that loop:
 :func:`force_lag` is its time constant (0.0557 s for rotorpy's hummingbird
 gains kp = 544, kd = 46.64, τ_m = 5 ms, where the hand-tuned constant was
-0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms).
+0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms); the
+collective thrust, the vertical force near hover, follows the motors
+(:func:`thrust_lag`, τ_m). Both go into the filter's model per axis
+(``EstimatorSettings.lag``, ``lag_z``), which is what lets the NMPC fly a
+slow attitude loop: with the preset's one 0.05 s lag the crazyflie
+limit-cycles at ~100 mm, with these it tracks within 1 mm
+(benchmarks/bench_vehicles.py). ζ_aux's gains also follow the attitude
+loop's time scale (:func:`smc_gains`; the one fitted rule here).
 
 Every function takes a small :class:`VehicleLike` (mass, gravity, inertia,
 thrust_max, drag, motor_time_constant, kp_att, kd_att) or plain numbers;
@@ -196,12 +203,14 @@ def attitude_ratio(vehicle: VehicleLike) -> float:
 def smc_gains(vehicle: VehicleLike, base: SmcSettings = PRESET_SMC) -> SmcSettings:
     """ζ_aux's gains for a vehicle: ``base``'s k1, k2 in the vehicle's mass and attitude time scale.
 
-    ``k1 = k1_ref (m/m_ref) r``, ``k2 = k2_ref (m/m_ref) √r`` with ``r`` = :func:`attitude_ratio`. The mass
-    factor makes the law the same acceleration law (exact). The factor in ``r`` slows the law's
-    position loop ``λ² + k2 λ + k1`` (per unit mass) on a vehicle whose tilt loop is slower: full time
-    scaling would be ``r²`` and ``r``; half its exponent is a fit (on the crazyflie, a 5 kg and a 2 kg
-    scaled vehicle, benchmarks/bench_vehicles.py): full scaling made the crazyflie's law the weaker one,
-    none made the 5 kg vehicle's limit-cycle. The other fields are ``base``'s.
+    ``k1 = k1_ref (m/m_ref) r``, ``k2 = k2_ref (m/m_ref)`` with ``r`` = :func:`attitude_ratio`. The mass
+    factor makes the law the same acceleration law (exact, what the 0.5 kg and 30 g vehicles need
+    first). The factor ``r`` softens the position gain only on a vehicle whose tilt loop is slower,
+    so that the law's position loop ``λ² + (k2/m) λ + k1/m`` is better damped (ζ ∝ r^(−½)) against the
+    longer force lag. That exponent is a fit, not a derivation (on the crazyflie and on a 5 kg and a
+    2 kg scaled vehicle, benchmarks/bench_vehicles.py): the full time scaling (r² and r) made the law
+    the weaker one on the crazyflie and the 2 kg vehicle, mass alone left the 5 kg vehicle's
+    ``improved`` 6 × worse than ``cgmres``. The other fields are ``base``'s.
 
     Parameters
     ----------
@@ -214,7 +223,7 @@ def smc_gains(vehicle: VehicleLike, base: SmcSettings = PRESET_SMC) -> SmcSettin
     k, r = mass_ratio(vehicle), attitude_ratio(vehicle)
     if k == 1.0 and r == 1.0:
         return base
-    return dataclasses.replace(base, k1=base.k1 * k * r, k2=base.k2 * k * math.sqrt(r))
+    return dataclasses.replace(base, k1=base.k1 * k * r, k2=base.k2 * k)
 
 
 def force_box(vehicle: VehicleLike, min_thrust_fraction: Optional[float] = None,
@@ -286,23 +295,34 @@ def thrust_lag(vehicle: VehicleLike) -> float:
 def force_lag(vehicle: VehicleLike) -> float:
     """Time constant (s) of the applied horizontal force's response to the command.
 
-    The slowest pole of the tilt loop (:func:`attitude_poles`): ``1/min |Re p|``. For a vehicle without
-    attitude gains (``kp_att`` None: quadmpc's own plants) the motor time constant alone.
+    The time constant of the tilt loop's slowest *real* pole (:func:`attitude_poles`): the loop's
+    dominant first-order response; a complex pair is the faster loop's ringing, which a first-order
+    model cannot carry. A loop without a real pole (``τ_m = 0`` and underdamped) gives its mean
+    delay ``kd/kp``. Without attitude gains (``kp_att`` None: quadmpc's own plants) the motor time
+    constant alone.
 
     Returns
     -------
     float
         s; 0.0557 for rotorpy's hummingbird gains (τ_m 5 ms), 0.173 for the crazyflie's.
+
+    Raises
+    ------
+    ValueError
+        An unstable attitude loop (a pole with a non-negative real part).
     """
-    tau_m = float(getattr(vehicle, "motor_time_constant", 0.0) or 0.0)
+    tau_m = thrust_lag(vehicle)
     if getattr(vehicle, "kp_att", None) is None:
         return tau_m
-    poles = attitude_poles(float(vehicle.kp_att), float(vehicle.kd_att), tau_m)
-    slowest = float(np.min(np.abs(poles.real)))
-    if not slowest > 0.0:
-        raise ValueError(f"the attitude loop (kp_att {vehicle.kp_att:g}, kd_att {vehicle.kd_att:g}, "
-                         f"motor_time_constant {tau_m:g} s) is not stable")
-    return 1.0 / slowest
+    kp, kd = float(vehicle.kp_att), float(vehicle.kd_att)
+    poles = attitude_poles(kp, kd, tau_m)
+    if not np.all(poles.real < 0.0):
+        raise ValueError(f"the attitude loop (kp_att {kp:g} 1/s², kd_att {kd:g} 1/s, motor_time_constant "
+                         f"{tau_m:g} s) is not stable: it needs kd_att > motor_time_constant × kp_att")
+    real = poles.real[np.abs(poles.imag) <= 1e-9 * np.abs(poles)]
+    if real.size == 0:
+        return kd / kp
+    return 1.0 / float(np.min(np.abs(real)))
 
 
 def derived_config(vehicle: VehicleLike, params: VehicleParams, name: str = "cgmres",
