@@ -16,7 +16,7 @@ import pytest
 from quadmpc.quadrotor import derive
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, estimator_for_plant
+from quadmpc.quadrotor.estimation import EstimatorSettings, estimator_for_plant
 from quadmpc.quadrotor.params import PAPER_R, VehicleParams
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
 from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
@@ -122,7 +122,6 @@ def test_the_force_lag_is_the_tilt_loops_slowest_real_pole():
         tm, kp, kd = terms.motor_time_constant, terms.kp_att, terms.kd_att
         assert abs(tm * s**3 + s**2 + kd * s + kp) < 1e-9 * kp
         assert lag == pytest.approx(expected, abs=5e-4)
-    assert derive.thrust_lag(CRAZYFLIE) == 0.072
     # Without motors, underdamped: no real pole, the mean delay kd/kp.
     assert derive.force_lag(derive.VehicleTerms(kp_att=400.0, kd_att=10.0)) == pytest.approx(10.0 / 400.0, rel=1e-12)
     assert derive.force_lag(derive.VehicleTerms(motor_time_constant=0.01)) == 0.01  # no attitude model
@@ -154,33 +153,13 @@ def test_derived_config_on_the_crazyflie():
     params = VehicleParams(mass=0.03, inertia=CRAZYFLIE.inertia)
     config = derive.derived_config(CRAZYFLIE, params, "improved")
     assert config.estimator.lag == derive.force_lag(CRAZYFLIE)
-    assert config.estimator.lag_z == 0.072 and config.estimator.max_thrust == CRAZYFLIE.thrust_max
+    assert config.estimator.max_thrust == CRAZYFLIE.thrust_max
     assert config.smc_gains == derive.smc_gains(CRAZYFLIE)
     assert (config.u_min, config.u_max) == derive.force_box(CRAZYFLIE)
+    # The plant's filter keeps its drag and thrust limit, takes the derived lag.
+    given = EstimatorSettings(bandwidth=4.0, lag=0.05, drag=(0.1, 0.1, 0.2), max_thrust=0.575)
+    config = derive.derived_config(CRAZYFLIE, params, "cgmres", estimator=given)
+    assert config.estimator == dataclasses.replace(given, lag=derive.force_lag(CRAZYFLIE))
+    assert config.model_drag == (0.1, 0.1, 0.2)
     smc = derive.derived_config(CRAZYFLIE, params, "smc")
     assert smc.smc_gains == derive.smc_gains(CRAZYFLIE, SmcSettings()) and smc.rate == 100.0
-
-
-def test_the_vertical_lag_changes_only_the_z_filter():
-    # Reference: EstimatorSettings.lag_z: None is the one-lag filter (bit for bit); another value changes
-    # the z axis's model only: after the same input step and measurements, x and y estimates are equal
-    # bit for bit and z's differs (the commanded z acceleration reaches the model faster).
-    def run(settings):
-        obs = DisturbanceObserver(settings, VehicleParams(), 0.01)
-        obs.reset(np.zeros(6))
-        u = np.array([0.5, -0.5, VehicleParams().hover_force + 0.5])
-        for _ in range(20):
-            obs.update(np.zeros(6), u)
-        return obs.state
-
-    one = run(EstimatorSettings(bandwidth=4.0, lag=0.05))
-    same = run(EstimatorSettings(bandwidth=4.0, lag=0.05, lag_z=0.05))
-    two = run(EstimatorSettings(bandwidth=4.0, lag=0.05, lag_z=0.005))
-    np.testing.assert_array_equal(one, same)
-    np.testing.assert_array_equal(two[0:2], one[0:2])
-    assert abs(two[2, -1] - one[2, -1]) > 1e-3
-    assert "lag_z" not in EstimatorSettings(lag=0.05).to_dict()
-    with pytest.raises(ValueError, match="lag_z"):
-        EstimatorSettings(lag_z=0.01)
-    with pytest.raises(ValueError, match="lag_z"):
-        EstimatorSettings(lag=0.05, lag_z=0.0)

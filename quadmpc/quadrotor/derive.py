@@ -26,14 +26,12 @@ axis, ``θ/θ_d = kp / (τ_m s³ + s² + kd s + kp)``. The horizontal force
 ``≈ m g θ`` follows the command with the slowest real pole of that loop:
 :func:`force_lag` is its time constant (0.0557 s for rotorpy's hummingbird
 gains kp = 544, kd = 46.64, τ_m = 5 ms, where the hand-tuned constant was
-0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms); the
-collective thrust, the vertical force near hover, follows the motors
-(:func:`thrust_lag`, τ_m). Both go into the filter's model per axis
-(``EstimatorSettings.lag``, ``lag_z``), which is what lets the NMPC fly a
-slow attitude loop: with the preset's one 0.05 s lag the crazyflie
-limit-cycles at ~100 mm, with these it tracks within 1 mm
-(benchmarks/bench_vehicles.py). ζ_aux's gains also follow the attitude
-loop's time scale (:func:`smc_gains`; the one fitted rule here).
+0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms). It is
+the filter's lag (``EstimatorSettings.lag``), which is what lets the NMPC fly
+a slow attitude loop without a lag state in its prediction: with the preset's
+0.05 s the crazyflie limit-cycles at 95 mm, with its own 0.173 s it tracks
+within 1 mm (benchmarks/bench_vehicles.py). ζ_aux's gains also follow the
+attitude loop's time scale (:func:`smc_gains`; the one fitted rule here).
 
 Every function takes a small :class:`VehicleLike` (mass, gravity, inertia,
 thrust_max, drag, motor_time_constant, kp_att, kd_att) or plain numbers;
@@ -58,7 +56,7 @@ from quadmpc.quadrotor.presets import OFFSET_FREE, OFFSET_FREE_BANDWIDTH
 
 __all__ = [
     "REFERENCE_MASS", "REFERENCE_BOX", "PRESET_SMC", "VehicleLike", "VehicleTerms", "attitude_poles",
-    "attitude_ratio", "derived_config", "derived_weights", "force_box", "thrust_lag", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
+    "attitude_ratio", "derived_config", "derived_weights", "force_box", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
 ]
 
 #: Mass (kg) and gravity (m/s²) of the vehicle the paper's and the preset's numbers were tuned for.
@@ -287,11 +285,6 @@ def attitude_poles(kp_att: float, kd_att: float, motor_time_constant: float) -> 
     return np.roots([1.0, kd_att, kp_att])
 
 
-def thrust_lag(vehicle: VehicleLike) -> float:
-    """Time constant (s) of the collective thrust's response: the motors' (world z near hover)."""
-    return float(getattr(vehicle, "motor_time_constant", 0.0) or 0.0)
-
-
 def force_lag(vehicle: VehicleLike) -> float:
     """Time constant (s) of the applied horizontal force's response to the command.
 
@@ -311,7 +304,7 @@ def force_lag(vehicle: VehicleLike) -> float:
     ValueError
         An unstable attitude loop (a pole with a non-negative real part).
     """
-    tau_m = thrust_lag(vehicle)
+    tau_m = float(getattr(vehicle, "motor_time_constant", 0.0) or 0.0)
     if getattr(vehicle, "kp_att", None) is None:
         return tau_m
     kp, kd = float(vehicle.kp_att), float(vehicle.kd_att)
@@ -342,9 +335,8 @@ def derived_config(vehicle: VehicleLike, params: VehicleParams, name: str = "cgm
     estimator : EstimatorSettings or None
         The filter of the plant (e.g. :func:`quadmpc.quadrotor.estimation.estimator_for_plant`, which
         knows the plant's drag, thrust limit and, for quadmpc's own inner loops, the lag); its lag is
-        replaced when ``vehicle`` has attitude gains: :func:`force_lag` on x and y, :func:`thrust_lag`
-        on z. None: a filter at the preset's bandwidth with ``vehicle``'s drag and thrust limit (and
-        those lags).
+        replaced by :func:`force_lag` when ``vehicle`` has attitude gains. None: a filter at the
+        preset's bandwidth with ``vehicle``'s drag and thrust limit (and that lag).
     **changes
         Further :class:`ControllerConfig` fields, applied last.
 
@@ -363,10 +355,9 @@ def derived_config(vehicle: VehicleLike, params: VehicleParams, name: str = "cgm
         return ControllerConfig(**fields)
     if estimator is None:
         estimator = EstimatorSettings(bandwidth=OFFSET_FREE_BANDWIDTH, drag=tuple(vehicle.drag),
-                                      max_thrust=vehicle.thrust_max)
-    if getattr(vehicle, "kp_att", None) is not None:
-        lag_z = thrust_lag(vehicle)
-        estimator = dataclasses.replace(estimator, lag=force_lag(vehicle), lag_z=lag_z if lag_z > 0.0 else None)
+                                      lag=force_lag(vehicle), max_thrust=vehicle.thrust_max)
+    elif getattr(vehicle, "kp_att", None) is not None:
+        estimator = dataclasses.replace(estimator, lag=force_lag(vehicle))
     fields = dict(OFFSET_FREE, name=name, params=params, estimator=estimator, model_drag=tuple(estimator.drag),
                   u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
     fields.update(changes)

@@ -103,11 +103,6 @@ class EstimatorSettings:
     lag : float
         Time constant τ of the applied force's first-order response to the
         command, s; 0 (default) = the force applies at once. In [0, 1].
-    lag_z : float or None
-        Time constant of the vertical (world z) force alone, s, when it differs
-        from the horizontal one (the thrust follows the motors, the tilt the
-        attitude loop); None (default) = ``lag`` on every axis. In (0, 1];
-        only with ``lag`` > 0.
     max_thrust : float or None
         Largest collective thrust the vehicle can produce, N (rotorpy's
         issue-10 vehicle: 4 k_η ω_max² = 19.99 N). The filter's input is the
@@ -125,7 +120,6 @@ class EstimatorSettings:
     velocity_noise: float = 1e-2
     drag: tuple = (0.0, 0.0, 0.0)
     lag: float = 0.0
-    lag_z: float | None = None
     max_thrust: float | None = None
     max_disturbance: float = 5.0
 
@@ -137,23 +131,14 @@ class EstimatorSettings:
             velocity_noise=Real(lo=0.0, lo_open=True, hi=10.0, unit="m/s"),
             drag=Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
             lag=Real(lo=0.0, hi=1.0, unit="s"),
-            lag_z=OrNone(Real(lo=0.0, hi=1.0, lo_open=True, unit="s")),
             max_thrust=OrNone(Real(lo=0.0, lo_open=True, hi=1e4, unit="N")),
             max_disturbance=Real(lo=0.0, lo_open=True, hi=100.0, unit="m/s²"),
         )
-        if self.lag_z is not None and self.lag == 0.0:
-            raise ValueError("EstimatorSettings.lag_z needs lag > 0 (a lag on the horizontal axes), got lag = 0")
-
-    def axis_lags(self) -> tuple:
-        """The lag of each world axis (x, y, z), s."""
-        return (self.lag, self.lag, self.lag if self.lag_z is None else self.lag_z)
 
     def to_dict(self) -> dict:
         """JSON-serialisable fields."""
         out = dataclasses.asdict(self)
         out["drag"] = list(self.drag)
-        if self.lag_z is None:  # the one-lag filter's description as before
-            del out["lag_z"]
         return out
 
 
@@ -225,7 +210,7 @@ class DisturbanceObserver:
         A_all, B_all, L_all = [], [], []
         radius = 0.0
         for j in range(3):
-            A, B, i_d = _axis_model(float(self._c[j]), settings.axis_lags()[j], dt)
+            A, B, i_d = _axis_model(float(self._c[j]), settings.lag, dt)
             n = A.shape[0]
             C = np.zeros((2, n))
             C[0, 0] = C[1, 1] = 1.0
