@@ -6,7 +6,7 @@ attitude loop, aerodynamics on, no wind) with these vehicles:
 ================  =============================================================  ==========
 vehicle           what                                                           role
 ================  =============================================================  ==========
-paper             the issue-10 vehicle (``RotorpyVehicle()``, 1.12 kg)             reference
+paper             the paper vehicle on rotorpy (``RotorpyVehicle()``, 1.12 kg)     reference
 hummingbird       rotorpy's stock ``hummingbird_params.quad_params`` (0.5 kg)    fitted on
 crazyflie         rotorpy's stock ``crazyflie_params.quad_params`` (30 g,        fitted on
                   τ_m = 72 ms)
