@@ -163,3 +163,20 @@ def test_derived_config_on_the_crazyflie():
     assert config.model_drag == (0.1, 0.1, 0.2)
     smc = derive.derived_config(CRAZYFLIE, params, "smc")
     assert smc.smc_gains == derive.smc_gains(CRAZYFLIE, SmcSettings()) and smc.rate == 100.0
+
+
+def test_rotorpy_terms_read_the_rotorpy_vehicle():
+    # Reference: RotorpyVehicle()'s documented values: 4 × 1e-5 × 707² = 19.99 N, τ_m 5 ms, kp 544, kd 46.64.
+    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+
+    terms = derive.rotorpy_terms(VehicleParams(), RotorpyVehicle(), drag=(0.25, 0.25, 0.49))
+    assert terms == dataclasses.replace(PAPER_ROTORPY, drag=(0.25, 0.25, 0.49))
+
+
+def test_controller_config_takes_R_and_P():
+    # Reference: Ocp's R and P fields; None keeps the paper's (Ocp's defaults).
+    config = ControllerConfig(name="cgmres", R=(0.5, 0.5, 0.25), P=(1.0, 2.0, 3.0, 4.0, 5.0, 6.0))
+    assert config.ocp().R == (0.5, 0.5, 0.25) and config.ocp().P == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert ControllerConfig(name="cgmres").ocp() == ControllerConfig(name="cgmres", R=None, P=None).ocp()
+    with pytest.raises(ValueError, match="R"):
+        ControllerConfig(name="cgmres", R=(0.0, 1.0, 1.0))
