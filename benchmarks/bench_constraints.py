@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from quadmpc.engine.closed_loop import make_controller, run_closed_loop
+from quadmpc.engine.io import atomic_write_text
 from quadmpc.examples import autogenu_cartpole as ac
 from quadmpc.examples import double_integrator as di
 
@@ -157,8 +158,7 @@ def main() -> None:
         cells = [r.get(k, "") for k in keys]
         print("| " + " | ".join(f"{c:.4g}" if isinstance(c, float) else str(c) for c in cells) + " |")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump({"rows": rows}, fh, indent=1)
+        atomic_write_text(a.json, json.dumps({"rows": rows}, indent=1) + "\n")
 
 
 if __name__ == "__main__":
