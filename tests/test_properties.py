@@ -303,7 +303,8 @@ def test_compare_flight_duration_inside_and_outside_its_range():
 TRACK_FIELD = {"N": "horizon"}
 # Keys of the file that are not TrackSettings fields, or whose valid values
 # depend on other fields (tested in test_kmax_at_most_3n... and test_cli).
-TRACK_SKIP = {"out", "json", "animate", "progress", "N", "kmax", "duration", "rate", "compare", "reference_csv"}
+TRACK_SKIP = {"out", "json", "animate", "progress", "N", "kmax", "duration", "rate", "compare", "reference_csv",
+              "latency", "compensate_latency"}  # below N·δ: tests/test_measurement.py
 TRACK_CASES = sorted(k for k in TRACK_SPECS if k not in TRACK_SKIP)
 
 

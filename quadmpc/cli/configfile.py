@@ -31,7 +31,8 @@ TRACK_PARAMS: Mapping[str, str] = MappingProxyType({
     "json": "json_path", "animate": "animate", "progress": "progress",
     "rotorpy_wind": "rotorpy_wind", "rotorpy_wind_mean": "rotorpy_wind_mean",
     "rotorpy_gust_sigma": "rotorpy_gust_sigma", "vehicle": "vehicle", "rotorpy_seed": "rotorpy_seed",
-    "rotorpy_inner": "rotorpy_inner", "preset": "preset",
+    "rotorpy_inner": "rotorpy_inner", "preset": "preset", "mocap_noise": "mocap_noise", "latency": "latency",
+    "compensate_latency": "compensate_latency", "seed": "measurement_seed",
 })  # fmt: skip
 
 #: Keys holding a path to read, resolved against the configuration file's folder when relative (a ``vehicle``

@@ -40,6 +40,7 @@ from quadmpc.quadrotor.names import (
     VEHICLE_ALIASES,
     VEHICLE_NAMES,
     ROTORPY_WIND_KINDS,
+    latency_problem,
 )
 
 __all__ = [
@@ -56,7 +57,10 @@ __all__ = [
     "out_dir",
     "out_file",
     "out_option",
+    "check_measurement_options",
     "check_rotorpy_options",
+    "measurement_options",
+    "measurement_settings",
     "controllers_option",
     "estimator_options",
     "horizon_option",
@@ -393,6 +397,56 @@ def rotorpy_settings(options: dict[str, Any]) -> dict[str, Any]:
     """
     return {key: tuple(value) if isinstance(value, (list, tuple)) else value
             for key, value in options.items() if key.startswith("rotorpy_") or key == "vehicle"}
+
+
+# ------------------------------------------------------------- the measurement's options
+def measurement_options(command: Any = None, *, seed: bool = True) -> Any:
+    """Decorator adding the sensor's options (track, compare, sweep): mocap noise, latency, its compensation.
+
+    ``--mocap-noise SIGMA_P SIGMA_V``, ``--latency``, ``--compensate-latency``
+    and (unless ``seed=False``: sweep seeds each run itself) ``--seed``; the
+    model is :mod:`quadmpc.quadrotor.measurement`.
+    """
+    if command is None:
+        return lambda cmd: measurement_options(cmd, seed=seed)
+    opts = [
+        click.option("--mocap-noise", cls=MultiValueOption, type=click.FloatRange(min=0, max=1), default=(0.0, 0.0),
+                     show_default=True, metavar="SIGMA_P SIGMA_V",
+                     help="Gaussian noise on what every controller measures: σ of each position axis (m) and of "
+                          "each velocity axis (m/s); with noise the Kalman filter of --estimator/--preset takes "
+                          "them as its measurement noise and hands the NMPC its estimate."),
+        click.option("--latency", type=click.FloatRange(min=0, max=10), default=0.0, show_default=True,
+                     metavar="SECONDS",
+                     help="Delay of the measurement, s, shorter than the horizon N·δ (a whole number of update "
+                          "periods is exact, otherwise interpolated)."),
+        click.option("--compensate-latency", type=click.FloatRange(min=0, max=10), default=None, metavar="SECONDS",
+                     help="Latency the controllers predict the measured state forward over with the forces "
+                          "already sent, s (0: none) [default: --latency]."),
+    ]
+    if seed:
+        opts.append(click.option("--seed", "measurement_seed", type=click.IntRange(min=0, max=2 ** 32 - 1),
+                                 default=0, show_default=True, help="Seed of the measurement noise."))
+    for opt in reversed(opts):
+        command = opt(command)
+    return command
+
+
+def check_measurement_options(options: dict[str, Any], horizon: int, step: float) -> None:
+    """click.BadParameter before any work: ``--mocap-noise`` without 2 values, a latency not in [0, N·δ)."""
+    if len(options["mocap_noise"]) != 2:
+        raise click.BadParameter(f"expected 2 values (SIGMA_P SIGMA_V), got {len(options['mocap_noise'])}",
+                                 param_hint="'--mocap-noise'")
+    for name in ("latency", "compensate_latency"):
+        value = options.get(name)
+        problem = None if value is None else latency_problem(value, horizon, step)
+        if problem is not None:
+            raise click.BadParameter(problem, param_hint=f"'--{name.replace('_', '-')}'")
+
+
+def measurement_settings(options: dict[str, Any]) -> dict[str, Any]:
+    """The sensor's options among the parsed ``options``, as the keys of the scenario (lists as tuples)."""
+    keys = ("mocap_noise", "latency", "compensate_latency", "measurement_seed")
+    return {key: tuple(options[key]) if key == "mocap_noise" else options[key] for key in keys if key in options}
 
 
 # ---------------------------------------------------- update rate and estimator options

@@ -20,6 +20,13 @@ from quadmpc.quadrotor.names import DISTURBANCE_MODES, GUST_PRESET_NAMES, REFERE
 
 __all__ = ["track"]
 
+
+def _measurement_keys(options: dict[str, Any]) -> dict[str, Any]:
+    """The sensor's options as the keys of a track configuration (``measurement_seed`` is ``seed`` there)."""
+    keys = opts.measurement_settings(options)
+    keys["seed"] = keys.pop("measurement_seed")
+    return keys
+
 @click.command(cls=opts.MultiValueCommand)
 @click.option("--trajectory", type=click.Choice(REFERENCE_NAMES), default="lissajous", show_default=True,
               help="Reference trajectory (lissajous is the paper's).")
@@ -54,6 +61,7 @@ __all__ = ["track"]
 @click.option("--x0", cls=opts.MultiValueOption, type=float, default=(0.1, 0.01, 0.01), show_default=True,
               metavar="X Y Z", help="Initial position, m (at rest, level).")
 @opts.rotorpy_options
+@opts.measurement_options
 @click.option("--compare", cls=opts.MultiValueOption, type=click.Choice(TRACK_CONTROLLER_NAMES), default=(),
               metavar="NAME...", help="Further controllers flown on the same scenario, drawn in the same figures.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, readable=True),
@@ -87,6 +95,7 @@ def track(ctx: click.Context, **options: Any) -> None:
     if len(options["x0"]) != 3:
         raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options['x0'])}", param_hint="'--x0'")
     opts.check_rotorpy_options(options)
+    opts.check_measurement_options(options, options["horizon"], options["dt"])
     out = opts.out_dir(options["out"], "track")
     json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
     if options["kmax"] is None:
@@ -110,7 +119,7 @@ def track(ctx: click.Context, **options: Any) -> None:
             first_interval=options["first_interval"], preset=options["preset"],
             wind_model=options["wind_model"],
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
-            **opts.rotorpy_settings(options),
+            **opts.rotorpy_settings(options), **_measurement_keys(options),
         )
         reference = settings.validate()
         preflight(settings, reference)

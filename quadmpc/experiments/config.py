@@ -57,7 +57,7 @@ TRACK_KEYS: tuple[str, ...] = (
     "estimator", "estimator_bandwidth", "first_interval", "wind", "wind_model",
     "mass_scale", "inertia_scale", "x0", "compare", "out", "json", "animate", "progress",
     "rotorpy_wind", "rotorpy_wind_mean", "rotorpy_gust_sigma", "vehicle", "rotorpy_seed",
-    "rotorpy_inner", "preset",
+    "rotorpy_inner", "preset", "mocap_noise", "latency", "compensate_latency", "seed",
 )  # fmt: skip
 
 # Keys of the scenario (TrackSettings.flight), each with its Scenario field; the rotorpy_* keys go
@@ -66,13 +66,15 @@ _SCENARIO_FIELDS: Mapping[str, str] = MappingProxyType({
     "plant": "plant", "N": "horizon", "kmax": "kmax", "duration": "duration", "dt": "dt", "rate": "rate",
     "discretization": "discretization", "first_interval": "first_interval", "offset_free": "offset_free",
     "estimator": "estimator", "estimator_bandwidth": "estimator_bandwidth", "preset": "preset",
+    "mocap_noise": "mocap_noise", "latency": "latency", "compensate_latency": "compensate_latency",
+    "seed": "measurement_seed",
 })
 # The settings in the order of to_dict (the former flat fields; N last).
 _DICT_KEYS: tuple[str, ...] = (
     "trajectory", "trajectory_params", "reference_csv", "controller", "compare", "plant", "kmax",
     "duration", "dt", "rate", "discretization", "jvp", "lyapunov", "adaptive", "offset_free", "estimator",
     "estimator_bandwidth", "first_interval", "preset", "wind", "wind_model", "mass_scale", "inertia_scale", "x0",
-    *ROTORPY_DEFAULTS, "N",
+    *ROTORPY_DEFAULTS, "mocap_noise", "latency", "compensate_latency", "seed", "N",
 )  # fmt: skip
 
 

@@ -26,11 +26,13 @@ from types import MappingProxyType
 from typing import Any, ClassVar, Mapping, Optional
 
 from quadmpc.engine.names import HORIZON_RANGE
-from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, check_fields
+from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, Vector, check_fields
 from quadmpc.experiments.names import PLANT_CONTROLLERS
 from quadmpc.experiments.rotorpy_options import rotorpy_fields, rotorpy_plant_kwargs
 from quadmpc.quadrotor.controllers import ControllerConfig, check_rate, make_controller, update_period
-from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.estimation import EstimatorSettings, estimator_for_plant
+from quadmpc.quadrotor.latency import LATENCY, LatencyCompensator, check_latency
+from quadmpc.quadrotor.measurement import MEASUREMENT_SPECS, MeasurementSettings
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.names import FIRST_INTERVALS, PLANT_NAMES, PRESET_NAMES
 from quadmpc.quadrotor.plant_factory import make_plant, require_plant
@@ -151,6 +153,21 @@ class Scenario:
         non-default rotorpy value needs ``plant = "rotorpy"``. Stored as (key, value)
         pairs of every option. The vehicle is the *nominal* one
         (:meth:`nominal_vehicle`): the plant's and the controllers' model.
+    mocap_noise : tuple of 2 float, default (0, 0)
+        σ_p (m) and σ_v (m/s) of the Gaussian noise on every position and
+        velocity axis of what every controller sees
+        (:mod:`quadmpc.quadrotor.measurement`), each in [0, 1]. With noise,
+        the Kalman filter of the estimator and of a preset takes σ_p, σ_v as
+        its measurement noise and hands the NMPC its estimate
+        (``EstimatorSettings.feedback = "filtered"``).
+    latency : float, default 0
+        Delay of the measurement, s, in [0, N·δ) (shorter than the horizon).
+    compensate_latency : float or None, default None
+        The latency every controller compensates (predicts the late state
+        forward over, :mod:`quadmpc.quadrotor.latency`), s, in [0, N·δ);
+        None = ``latency`` (the sensor's delay is known), 0 = none.
+    measurement_seed : int, default 0
+        Seed of the measurement noise, in [0, 2³² − 1].
 
     Raises
     ------
@@ -172,6 +189,10 @@ class Scenario:
     estimator_bandwidth: float = 1.5
     preset: Optional[str] = None
     rotorpy: Any = ()
+    mocap_noise: tuple = (0.0, 0.0)
+    latency: float = 0.0
+    compensate_latency: Optional[float] = None
+    measurement_seed: int = 0
 
     #: Valid values of each field (see :mod:`quadmpc.engine.validation`).
     FIELD_SPECS: ClassVar[Mapping[str, Spec]] = MappingProxyType({
@@ -187,10 +208,20 @@ class Scenario:
         "estimator": Flag(),
         "estimator_bandwidth": Real(lo=0.0, lo_open=True, hi=1e4, unit="rad/s"),
         "preset": OrNone(OneOf(PRESET_NAMES)),
+        "mocap_noise": Vector(Real(lo=0.0, hi=1.0, unit="(σ_p m, σ_v m/s)"), 2),
+        "latency": LATENCY,
+        "compensate_latency": OrNone(LATENCY),
+        "measurement_seed": MEASUREMENT_SPECS["seed"],
     })
 
     def __post_init__(self) -> None:
         check_fields(self, **self.FIELD_SPECS)
+        for key in ("latency", "compensate_latency"):
+            if getattr(self, key) is not None:
+                try:
+                    check_latency(f"Scenario.{key}", getattr(self, key), self.horizon, self.dt)
+                except ValueError as exc:
+                    raise FieldError(f"Scenario.{key}", str(exc)) from None
         object.__setattr__(self, "rotorpy", rotorpy_fields("Scenario", self.plant, self.rotorpy))
         if self.preset is not None:
             require_defaults(self, "Scenario", PRESET_SETS, f"the preset {self.preset!r} sets it itself")
@@ -237,6 +268,36 @@ class Scenario:
         """The fields named in ``keys`` whose values differ from their defaults, with those values."""
         return {key: getattr(self, key) for key, default in self.defaults(*keys).items()
                 if getattr(self, key) != default}
+
+    @property
+    def compensated_latency(self) -> float:
+        """The latency the controllers compensate, s: ``compensate_latency``, or the sensor's ``latency``."""
+        return self.latency if self.compensate_latency is None else self.compensate_latency
+
+    def force_lag(self) -> float:
+        """The force lag (s) of the latency compensation's model: the nominal plant's, as the filter's
+        (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`); 0 without a compensated latency."""
+        return estimator_for_plant(self.make_plant()).lag if self.compensated_latency else 0.0
+
+    def measurement(self, seed: int | None = None) -> MeasurementSettings | None:
+        """The sensor of the scenario (None: the true state); ``seed`` replaces ``measurement_seed``."""
+        sigma_p, sigma_v = self.mocap_noise
+        if not (sigma_p or sigma_v or self.latency):
+            return None
+        return MeasurementSettings(position_noise=sigma_p, velocity_noise=sigma_v, latency=self.latency,
+                                   seed=self.measurement_seed if seed is None else seed)
+
+    def tuned_estimator(self, estimator: EstimatorSettings | None) -> EstimatorSettings | None:
+        """A filter with the scenario's mocap noise as its measurement noise, handing on its estimate.
+
+        Unchanged without noise (or without a filter). A σ of 0 keeps the
+        filter's own value for that axis (its covariance must be positive).
+        """
+        sigma_p, sigma_v = self.mocap_noise
+        if estimator is None or not (sigma_p or sigma_v):
+            return estimator
+        return dataclasses.replace(estimator, position_noise=sigma_p or estimator.position_noise,
+                                   velocity_noise=sigma_v or estimator.velocity_noise, feedback="filtered")
 
     def nominal_vehicle(self) -> Vehicle:
         """The scenario's vehicle (option ``vehicle``: a name or a TOML file), which the plant flies and the
@@ -320,12 +381,14 @@ def controller_config(scenario: Scenario, name: str, reference: Any = None, *, j
     cgmres = name in CGMRES_CONTROLLERS
     common: dict[str, Any] = dict(name=name, horizon=scenario.horizon, kmax=scenario.kmax, dt=scenario.dt,
                                   vehicle=scenario.nominal_vehicle(), jvp=jvp, lyapunov=lyapunov,
-                                  adaptive=adaptive and name in ADAPTIVE_CONTROLLERS)
+                                  adaptive=adaptive and name in ADAPTIVE_CONTROLLERS,
+                                  latency=scenario.compensated_latency, latency_lag=scenario.force_lag())
     if reference is not None:
         common["reference"] = reference
     if scenario.preset is not None and cgmres:
-        return preset_config(scenario.preset, scenario.make_plant(), **common)
-    estimator = (estimator_for_plant(scenario.make_plant(), scenario.estimator_bandwidth)
+        config = preset_config(scenario.preset, scenario.make_plant(), **common)
+        return dataclasses.replace(config, estimator=scenario.tuned_estimator(config.estimator))
+    estimator = (scenario.tuned_estimator(estimator_for_plant(scenario.make_plant(), scenario.estimator_bandwidth))
                  if scenario.estimator and cgmres else None)
     return ControllerConfig(**common, rate=scenario.update_rate, discretization=scenario.discretization,
                             offset_free=scenario.offset_free and cgmres, first_interval=scenario.first_interval,
@@ -358,5 +421,7 @@ def build_controller(scenario: Scenario, name: str, reference: Any = None, *, bu
                          params=nominal.params, vehicle=nominal.require_rotors(),
                          dt=scenario.make_plant(controller=name).outer_dt)
         se3.model_vehicle = nominal
+        if scenario.compensated_latency:
+            se3 = LatencyCompensator(se3, scenario.compensated_latency, nominal.params, lag=scenario.force_lag())
         return se3
     return make_controller(controller_config(scenario, name, reference, **options), build_dir=build_dir)

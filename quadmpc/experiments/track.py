@@ -104,6 +104,7 @@ def fly(
         x0=settings.initial_state(),
         disturbance=disturbance if disturbance is not None else settings.disturbance(),
         progress=progress,
+        measurement=settings.flight.measurement(),
     )
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from quadmpc.quadrotor.controller import Controller
 from quadmpc.quadrotor.names import CONTROLLER_NAMES, FIRST_INTERVALS
 from quadmpc.quadrotor.estimation import DisturbanceObserver, EstimatorSettings, OffsetFreeController
+from quadmpc.quadrotor.latency import LAG, LatencyCompensator, check_latency
 from quadmpc.quadrotor.ocp import Ocp
 from quadmpc.quadrotor.params import PAPER_U_MAX, PAPER_U_MIN, VehicleParams
 from quadmpc.quadrotor.references import Lissajous, Reference
@@ -139,6 +140,16 @@ class ControllerConfig:
         Move the iterate on by this many stages before every update
         (``EngineSettings.shift_stages``); default 0 (no shift); C/GMRES
         controllers only.
+    latency : float
+        The measurement latency L the controller compensates, s: the late
+        state is predicted forward over L with the model and the forces
+        already sent (:mod:`quadmpc.quadrotor.latency`; with ``estimator``
+        inside the filter). Default 0 (none); in [0, N·δ), shorter than the
+        prediction horizon.
+    latency_lag : float
+        Time constant τ of the applied force's response to the command in
+        the compensation's model, s (without ``estimator``; the filter has
+        its own ``EstimatorSettings.lag``). Default 0; in [0, 1].
     """
 
     name: str = "improved"
@@ -166,6 +177,8 @@ class ControllerConfig:
     precond_refresh: int = 0
     shift_stages: int = 0
     vehicle: Vehicle | None = None
+    latency: float = 0.0
+    latency_lag: float = 0.0
 
     #: Valid values of the fields checked here on their own (messages name the bare field); the OCP's and
     #: the solver's fields are checked by Ocp and the controller's settings (:meth:`settings`).
@@ -181,6 +194,7 @@ class ControllerConfig:
         "model_drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
         "smc_gains": OrNone(InstanceOf(SmcSettings)),
         "vehicle": OrNone(InstanceOf(Vehicle)),
+        "latency_lag": LAG,
         "params": OrNone(InstanceOf(VehicleParams)),
         # Integers here; EngineSettings states their ranges.
         "precond_refresh": Int(),
@@ -189,6 +203,7 @@ class ControllerConfig:
 
     def __post_init__(self):
         check_fields(self, owner="", **self.FIELD_SPECS)
+        object.__setattr__(self, "latency", check_latency("latency", self.latency, self.horizon, self.dt))
         self._resolve_vehicle()
         if self.adaptive and self.name not in ("improved", "improved-python", "cgmres"):
             raise ValueError(f"adaptive horizon is available for improved, improved-python and cgmres, not {self.name!r}")
@@ -361,6 +376,9 @@ def make_controller(config: ControllerConfig, build_dir=None) -> Controller:
         controller = CgmresController(settings, build_dir=build_dir)
         controller.set_drag(config.model_drag)
         if config.estimator is not None:
-            controller = OffsetFreeController(controller, config.estimator, config.params)
+            controller = OffsetFreeController(controller, config.estimator, config.params, latency=config.latency)
+    if config.latency and not isinstance(controller, OffsetFreeController):
+        controller = LatencyCompensator(controller, config.latency, config.params, lag=config.latency_lag,
+                                        drag=config.model_drag if config.name not in ("ipopt", "smc") else (0.0,) * 3)
     controller.model_vehicle = config.vehicle
     return controller

@@ -58,13 +58,15 @@ import scipy.linalg
 
 from quadmpc.quadrotor.controller import Controller, validate_reset, validate_state
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.engine.validation import InstanceOf, OrNone, Real, Vector, check_fields
+from quadmpc.engine.validation import InstanceOf, OneOf, OrNone, Real, Vector, check_fields
+from quadmpc.quadrotor.latency import LATENCY, InputBuffer, LinearAxisModel
 
 __all__ = [
     "MAX_BANDWIDTH_PERIODS",
     "ROTORPY_LAG",
     "DisturbanceObserver",
     "EstimatorSettings",
+    "FEEDBACKS",
     "OffsetFreeController",
     "estimator_for_plant",
     "rotor_drag_coefficients",
@@ -74,6 +76,9 @@ __all__ = [
 #: ω_d Δt must not exceed this: a random-walk estimate faster than a fifth of
 #: the update rate (in rad per update) has no separation from the loop itself.
 MAX_BANDWIDTH_PERIODS = 0.2
+
+#: What :class:`OffsetFreeController` hands its controller (``EstimatorSettings.feedback``).
+FEEDBACKS: tuple[str, ...] = ("measured", "filtered")
 
 #: Force lag (s) of rotorpy's ``cmd_ctatt`` attitude loop (kp 544, kd 46.64, ~23 rad/s)
 #: in the filter's model: the better of 0.05 and kd/kp = 0.086 in a scan of the lag.
@@ -113,6 +118,12 @@ class EstimatorSettings:
         The estimate is clipped to ``|d̂_j| ≤`` this, m/s² (a safety bound, so
         that a wild transient never reaches the prediction). Default 5, in
         (0, 100].
+    feedback : {"measured", "filtered"}
+        The state the controller is handed: ``measured`` (default) the
+        measurement (predicted over the latency when one is compensated),
+        ``filtered`` the filter's estimate [p̂; v̂], so that measurement noise
+        is filtered, not passed into the NMPC (for a noisy sensor, with
+        ``position_noise`` and ``velocity_noise`` its σ).
     """
 
     bandwidth: float = 1.5
@@ -122,6 +133,7 @@ class EstimatorSettings:
     lag: float = 0.0
     max_thrust: float | None = None
     max_disturbance: float = 5.0
+    feedback: str = "measured"
 
     def __post_init__(self) -> None:
         check_fields(
@@ -133,6 +145,7 @@ class EstimatorSettings:
             lag=Real(lo=0.0, hi=1.0, unit="s"),
             max_thrust=OrNone(Real(lo=0.0, lo_open=True, hi=1e4, unit="N")),
             max_disturbance=Real(lo=0.0, lo_open=True, hi=100.0, unit="m/s²"),
+            feedback=OneOf(FEEDBACKS),
         )
 
     def to_dict(self) -> dict:
@@ -142,8 +155,8 @@ class EstimatorSettings:
         return out
 
 
-def _axis_model(c: float, lag: float, dt: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Exact ZOH discretisation (A, B) of one axis; returns (A, B, index of d)."""
+def _axis_continuous(c: float, lag: float) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time (A, B) of one axis; the state [p, v, (f,) d], the input a (commanded acceleration)."""
     if lag > 0.0:
         # states p, v, f, d; input a (commanded acceleration)
         Ac = np.array([[0.0, 1.0, 0.0, 0.0],
@@ -156,6 +169,12 @@ def _axis_model(c: float, lag: float, dt: float) -> tuple[np.ndarray, np.ndarray
                        [0.0, -c, 1.0],
                        [0.0, 0.0, 0.0]])
         Bc = np.array([0.0, 1.0, 0.0])
+    return Ac, Bc
+
+
+def _axis_model(c: float, lag: float, dt: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Exact ZOH discretisation (A, B) of one axis; returns (A, B, index of d)."""
+    Ac, Bc = _axis_continuous(c, lag)
     n = Ac.shape[0]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = Ac
@@ -234,6 +253,23 @@ class DisturbanceObserver:
         self._i_d = self._n - 1
         self._xi = np.zeros((3, self._n))
         self._ready = False
+        continuous = [_axis_continuous(float(c_j), settings.lag) for c_j in self._c]
+        self.forward = LinearAxisModel([a for a, _ in continuous], [b for _, b in continuous])
+
+    def _accel(self, u: Any) -> np.ndarray:
+        """The filter's input a = u/m − g e3 (3,) m/s² of a force (3,) N, scaled to the thrust limit."""
+        u = np.asarray(u, dtype=float)
+        limit = self.settings.max_thrust
+        if limit is not None:
+            norm = math.sqrt(float(u @ u)) if u.shape == (3,) else math.nan
+            if norm > limit:
+                u = u * (limit / norm)
+        a = u / self._m - self._g
+        return a if np.all(np.isfinite(a)) else np.zeros(3)
+
+    def predicted(self, pieces: list) -> np.ndarray:
+        """The filter state (3, n) predicted over input pieces ((duration s, force (3,) N), ...), d̂ held."""
+        return self.forward.propagate(self._xi, pieces, self._accel)
 
     @property
     def estimate(self) -> np.ndarray:
@@ -271,15 +307,7 @@ class DisturbanceObserver:
         """
         if not self._ready:
             raise RuntimeError("call reset(x0) before update()")
-        u = np.asarray(u_prev, dtype=float)
-        limit = self.settings.max_thrust
-        if limit is not None:
-            norm = math.sqrt(float(u @ u)) if u.shape == (3,) else math.nan
-            if norm > limit:
-                u = u * (limit / norm)
-        a = u / self._m - self._g
-        if not np.all(np.isfinite(a)):
-            a = np.zeros(3)
+        a = self._accel(u_prev)
         xi = np.einsum("jab,jb->ja", self._A, self._xi) + self._B * a[:, None]
         y = np.asarray(x, dtype=float)
         if y.shape == (6,) and np.all(np.isfinite(y)):
@@ -321,6 +349,13 @@ class OffsetFreeController(Controller):
     controller's own update runs. Records, bounds and the update period are
     the controller's; :meth:`estimates` gives d̂ per update.
 
+    With a latency L the measurement arriving at ``t`` is of ``t − L``: the
+    observer runs at ``t − L`` (with the inputs that acted then, from a buffer
+    of the forces sent), and its state, d̂ and the force lag included, is
+    predicted to ``t`` with the forces sent since (:mod:`quadmpc.quadrotor.latency`).
+    The controller is handed the measurement moved by that prediction
+    (``feedback="measured"``) or the predicted estimate itself (``"filtered"``).
+
     Parameters
     ----------
     controller : Controller
@@ -328,10 +363,12 @@ class OffsetFreeController(Controller):
     settings : EstimatorSettings
     params : VehicleParams
         The model vehicle (mass, gravity).
+    latency : float
+        The measurement's latency L compensated, s, in [0, 10]; default 0.
     """
 
     def __init__(self, controller: Controller, settings: EstimatorSettings | None = None,
-                 params: VehicleParams | None = None) -> None:
+                 params: VehicleParams | None = None, latency: float = 0.0) -> None:
         super().__init__()
         if not isinstance(controller, Controller) or not callable(getattr(controller, "set_disturbance", None)):
             raise ValueError(f"controller must be a quadmpc Controller with set_disturbance(d), "
@@ -344,6 +381,8 @@ class OffsetFreeController(Controller):
         self._configure(controller.dt, controller.u_min, controller.u_max, controller.hover_input[2])
         self._u_prev = self._hover.copy()
         self._history: list[np.ndarray] = []
+        self.latency = LATENCY.check("latency", latency)
+        self._sent = InputBuffer(self.latency + controller.dt, self._hover)
 
     def reset(self, t0: float, x0) -> None:
         """Reset the observer at ``x0`` (6,) (d̂ = 0), then the controller at ``(t0, x0)``."""
@@ -353,15 +392,32 @@ class OffsetFreeController(Controller):
         self.controller.reset(t0, x0)
         self._u_prev = self.controller.hover_input.copy()
         self._history = []
+        self._sent.clear()
+
+    def _handed(self, t: float, y: np.ndarray) -> np.ndarray:
+        """The state (6,) handed to the controller at ``t`` from the measurement ``y`` of ``t − L``."""
+        filtered = self.settings.feedback == "filtered"
+        if not (y.shape == (6,) and np.all(np.isfinite(y))) or (self.latency == 0.0 and not filtered):
+            return y  # a lost measurement reaches the controller's safe law as it is
+        now = self.observer.predicted(self._sent.pieces(t - self.latency, t)) if self.latency else self.observer.state
+        if filtered:
+            return np.concatenate([now[:, 0], now[:, 1]])
+        then = self.observer.state
+        return y + np.concatenate([now[:, 0] - then[:, 0], now[:, 1] - then[:, 1]])
 
     def step(self, t: float, x) -> np.ndarray:
         """Observer update, then the controller's update with the new bias; returns the (3,) force, N."""
+        y = np.asarray(x, dtype=float)
         if self._history:  # the first update of a run measures the state the observer was reset at
-            self.observer.update(x, self._u_prev)
-        bias = self.observer.prediction_bias(x, getattr(self.controller, "drag", None))
+            late = self.latency > 0.0
+            u_then = self._sent.mean(t - self.latency - self.dt, t - self.latency) if late else self._u_prev
+            self.observer.update(y, u_then)
+        x_hat = self._handed(t, y)
+        bias = self.observer.prediction_bias(x_hat, getattr(self.controller, "drag", None))
         self.controller.set_disturbance(bias)
-        u = self.controller.step(t, x)
+        u = self.controller.step(t, x_hat)
         self._u_prev = np.asarray(u, dtype=float).copy()
+        self._sent.push(t, self._u_prev)
         self._history.append(self.observer.estimate)
         return u
 
@@ -377,6 +433,8 @@ class OffsetFreeController(Controller):
         out = dict(self.controller.describe())
         out["estimator"] = self.settings.to_dict()
         out["estimator_spectral_radius"] = self.observer.spectral_radius
+        if self.latency:
+            out["latency_compensation"] = {"latency_s": self.latency}
         return out
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "ROTORPY_WIND_KINDS",
     "VEHICLE_ALIASES",
     "VEHICLE_NAMES",
+    "latency_problem",
 ]
 
 #: Controllers of the registry (:func:`quadmpc.quadrotor.controllers.make_controller`).
@@ -52,3 +53,16 @@ VEHICLE_NAMES: tuple[str, ...] = ("paper", "hummingbird", "crazyflie")
 VEHICLE_ALIASES: tuple[str, ...] = ROTORPY_VEHICLES
 #: Attitude loops of the rotorpy plant (:data:`quadmpc.quadrotor.rotorpy.plant.INNER_LOOPS`).
 ROTORPY_INNER_LOOPS: tuple[str, ...] = ("rotorpy", "quadmpc")
+
+
+def latency_problem(latency: float, horizon: int, step: float) -> str | None:
+    """Why ``latency`` (s) is not a valid measurement delay for a horizon of N intervals of δ (s), or None.
+
+    The one statement of the rule (a delay in [0, N·δ): the controller's
+    prediction must reach past it), for the settings and the command line.
+    """
+    span = horizon * step
+    if isinstance(latency, bool) or not isinstance(latency, (int, float)) or not 0.0 <= latency < span:
+        return f"must be a number of seconds in [0, N·δ) = [0, {span:g}) (shorter than the prediction horizon), " \
+               f"got {latency!r}"
+    return None

@@ -35,6 +35,7 @@ import numpy as np
 from quadmpc.engine.interrupt import interrupt_pending, interrupt_probe
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
+from quadmpc.quadrotor.measurement import Measurement, MeasurementSettings
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.plants import DisturbanceInputs, Plant, PlantStepper
 from quadmpc.quadrotor.references import Reference
@@ -138,6 +139,7 @@ def simulate(
     divergence_limit: float = DIVERGENCE_LIMIT,
     info: Optional[Mapping[str, Any]] = None,
     constraint_tolerance: float = CONSTRAINT_TOLERANCE,
+    measurement: Optional[MeasurementSettings] = None,
 ) -> SimResult:
     """Run a closed-loop simulation.
 
@@ -181,6 +183,11 @@ def simulate(
         its end is ``CONSTRAINT_VIOLATED``, the message naming the bound
         (``SimResult.violations`` has every bound's largest violation).
         Default 1e-3 N, range [0, 1e6].
+    measurement : MeasurementSettings, optional
+        Noise and delay of what the controller sees
+        (:mod:`quadmpc.quadrotor.measurement`); default None = the true
+        state. The controller is reset at the true start state; the result
+        keeps the true states.
 
     Returns
     -------
@@ -229,6 +236,8 @@ def simulate(
         raise ValueError(f"progress must be callable(k, K) or None, got {type(progress).__name__}")
     if info is not None and not isinstance(info, Mapping):
         raise ValueError(f"info must be a mapping or None, got {type(info).__name__}")
+    if measurement is not None and not isinstance(measurement, MeasurementSettings):
+        raise ValueError(f"measurement must be a MeasurementSettings or None, got {type(measurement).__name__}")
     x0_arr = np.asarray(DEFAULT_X0 if x0 is None else x0, dtype=float)
     if x0_arr.shape not in ((6,), (12,)):
         raise ValueError(f"x0 must have shape (6,) or (12,), got {x0_arr.shape}")
@@ -244,6 +253,9 @@ def simulate(
     K = max(K, 1)
     x = settings.initial_state(x0_arr)  # ValueError naming x0 for a bad point-mass x0
     u_min, u_max = _bounds(controller)
+    sensor = Measurement(measurement, dt) if measurement is not None and measurement.active else None
+    if sensor is not None:
+        sensor.reset(x[:6])
 
     # -------------------------------------------------- preparation (untimed)
     stepper = plant if isinstance(plant, PlantStepper) else plant.compile()
@@ -335,7 +347,7 @@ def simulate(
         while status is ExitStatus.OK and k < K:
             t_k = float(times[k])
             try:
-                u_raw = controller.step(t_k, x[:6].copy())
+                u_raw = controller.step(t_k, x[:6].copy() if sensor is None else sensor.measure(x[:6]))
                 u = np.asarray(u_raw, dtype=float)
                 if u.shape != (3,) or not np.all(np.isfinite(u)):
                     raise ValueError(f"controller returned u = {u_raw!r}; expected 3 finite numbers (N)")
@@ -412,6 +424,8 @@ def simulate(
             "reset_wall_s": reset_wall_s,
         }
     )
+    if measurement is not None:
+        run_info["measurement"] = measurement.to_dict()
     plant_run = stepper.run_info()
     if plant_run is not None:  # plants with run statistics (rotorpy: rotor saturation, wind flown)
         run_info["plant_run"] = plant_run
