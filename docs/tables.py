@@ -340,6 +340,25 @@ def render_deadline(data: Path) -> str:
                          f"share over {s['deadline_us']:g} µs"], rows)
 
 
+def render_latency(data: Path) -> str:
+    """Noisy, late measurements on rotorpy, compensated and not (``benchmarks/bench_latency.py --json``)."""
+    doc = load("bench_latency", data)
+    seeds = sorted({r["seed"] for r in doc["rows"]})
+    rows = []
+    for name in doc["controllers"]:
+        row = [name]
+        for compensated in (True, False):
+            cells = []
+            for seed in seeds:
+                run = next(r["runs"][name] for r in doc["rows"] if r["seed"] == seed and r["compensated"] is compensated)
+                cells.append(mm(run["rmse_after_5s_m"]) + ("" if run["status"] == "ok" else f" **{run['status']}**"))
+            row.append(" / ".join(cells))
+        rows.append(row)
+    seed_text = ", ".join(str(s) for s in seeds)
+    return table(["controller", f"compensated, seeds {seed_text} [mm]", f"not compensated, seeds {seed_text} [mm]"],
+                 rows)
+
+
 RENDERERS: dict[str, Callable[[Path], str]] = {
     "machine": render_machine,
     "bench": render_bench,
@@ -359,6 +378,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "rotorpy": render_rotorpy,
     "deadline": render_deadline,
     "sweeps-rotorpy": render_sweeps_rotorpy,
+    "latency": render_latency,
 }
 
 

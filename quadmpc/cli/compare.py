@@ -26,6 +26,7 @@ __all__ = ["compare"]
               show_default=True, metavar="EXPERIMENT...", help="Fly only these experiments.")
 @opts.json_option("Also write compare.json to this file ('-': standard output, the tables then go to stderr).")
 @opts.rotorpy_options
+@opts.measurement_options
 @opts.progress_option("Progress bar per run")
 @click.pass_context
 def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wind_model: str, quick: bool,
@@ -43,7 +44,10 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     experiment expects (mcgmres with d_max = 1: reported as a result), 1 when
     another run failed, 130 on Ctrl-C (nothing written).
     """
+    sensor = {key: rotorpy.pop(key) for key in opts.MEASUREMENT_KEYS}
     opts.check_rotorpy_options(rotorpy)
+    # The horizon of compare's scenario is its default N = 10 at δ = 0.1 s (each run checks its own N later).
+    opts.check_measurement_options(sensor, 10, 0.1)
     out_path = opts.out_dir(out, "compare")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     # The numerical library (CasADi, scipy, matplotlib) loads only now, after the checks that need none of it.
@@ -53,7 +57,8 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     from quadmpc.experiments.scenario import Scenario
 
     try:
-        flight = Scenario(plant=plant, duration=duration, rotorpy=opts.rotorpy_settings(rotorpy))
+        flight = Scenario(plant=plant, duration=duration, rotorpy=opts.rotorpy_settings(rotorpy),
+                          **opts.measurement_settings(sensor))
         settings = CompareSettings(quick=quick, wind_model=wind_model, experiments=only, flight=flight)
         check_compare(settings)  # every run fits in memory (a MemoryLimitError names --duration)
     except ValueError as exc:

@@ -57,6 +57,7 @@ __all__ = [
     "out_dir",
     "out_file",
     "out_option",
+    "MEASUREMENT_KEYS",
     "check_measurement_options",
     "check_rotorpy_options",
     "measurement_options",
@@ -443,10 +444,14 @@ def check_measurement_options(options: dict[str, Any], horizon: int, step: float
             raise click.BadParameter(problem, param_hint=f"'--{name.replace('_', '-')}'")
 
 
+#: The parameters :func:`measurement_options` adds (the fields of the scenario of the same names).
+MEASUREMENT_KEYS: tuple[str, ...] = ("mocap_noise", "latency", "compensate_latency", "measurement_seed")
+
+
 def measurement_settings(options: dict[str, Any]) -> dict[str, Any]:
     """The sensor's options among the parsed ``options``, as the keys of the scenario (lists as tuples)."""
-    keys = ("mocap_noise", "latency", "compensate_latency", "measurement_seed")
-    return {key: tuple(options[key]) if key == "mocap_noise" else options[key] for key in keys if key in options}
+    return {key: tuple(options[key]) if key == "mocap_noise" else options[key]
+            for key in MEASUREMENT_KEYS if key in options}
 
 
 # ---------------------------------------------------- update rate and estimator options

@@ -30,6 +30,7 @@ __all__ = ["sweep"]
 @opts.estimator_options
 @opts.preset_option
 @opts.rotorpy_options(seed=False)
+@opts.measurement_options(seed=False)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Master seed: run i gets a seed derived from it (reproducible).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -65,7 +66,9 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     if scheduler is not None and not re.match(r"^(tcp|tls|inproc|ws|wss)://", scheduler):
         raise click.BadParameter(f"{scheduler!r} is not a scheduler address like tcp://HOST:PORT",
                                  param_hint="'--scheduler'")
+    sensor = {key: rotorpy.pop(key) for key in opts.MEASUREMENT_KEYS if key in rotorpy}
     opts.check_rotorpy_options(rotorpy)
+    opts.check_measurement_options(sensor, horizon, 0.1)  # the sweep flies at δ = 0.1 s
     out_path = opts.out_dir(out, "sweep")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     # The numerical library (CasADi, scipy, Dask) loads only now, after the checks that need none of it.
@@ -81,7 +84,7 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
         flight = Scenario(plant=plant, horizon=horizon, kmax=kmax, duration=duration, rate=rate,
                           discretization=discretization, first_interval=first_interval, offset_free=offset_free,
                           estimator=estimator, estimator_bandwidth=estimator_bandwidth, preset=preset,
-                          rotorpy=opts.rotorpy_settings(rotorpy))
+                          rotorpy=opts.rotorpy_settings(rotorpy), **opts.measurement_settings(sensor))
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, flight=flight)
         # The runs flying here at once fit in memory (a MemoryLimitError names --duration).
         check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)

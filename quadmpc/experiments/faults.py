@@ -335,7 +335,8 @@ def _mass_mismatch(make: Callable[..., FaultScenario], seed: int) -> FaultScenar
 
 # --------------------------------------------------------------------------- run
 def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid", build_dir=None,
-                 progress: Any = None, rotorpy_wind: Any = None, plant_kwargs: Any = None) -> SimResult:
+                 progress: Any = None, rotorpy_wind: Any = None, plant_kwargs: Any = None,
+                 measurement: Any = None) -> SimResult:
     """Run ``scenario`` with the controller of ``controller_config``.
 
     The controller is built by :func:`quadmpc.quadrotor.controllers.make_controller`
@@ -359,6 +360,8 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         (``rotorpy_wind``, ``rotorpy_inner``, ...;
         :func:`quadmpc.experiments.config.rotorpy_plant_kwargs`); not together with
         ``rotorpy_wind``.
+    measurement : quadmpc.quadrotor.measurement.MeasurementSettings, optional
+        Noise and delay of what the controller sees; default None (the true state).
 
     Returns
     -------
@@ -401,5 +404,6 @@ def run_scenario(scenario: FaultScenario, controller_config, plant: str = "rigid
         disturbance=scenario.disturbance,
         progress=progress,
         info={"scenario": scenario.to_dict(), "plant_choice": plant},
+        measurement=measurement,
     )
     return result

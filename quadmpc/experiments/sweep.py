@@ -113,7 +113,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
 
         scenario = fault_scenario(run.scenario, seed=run.seed, duration=run.flight.duration)
         result = run_scenario(scenario, run.controller_config(), plant=run.flight.plant, build_dir=build_dir,
-                              plant_kwargs=run.plant_kwargs())
+                              plant_kwargs=run.plant_kwargs(), measurement=run.flight.measurement(seed=run.seed))
         if result.status is ExitStatus.INTERRUPTED:
             # The simulator turns Ctrl-C into a status; for a sweep it must
             # stop the campaign and leave no record, so a resume reruns it.

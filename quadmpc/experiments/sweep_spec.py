@@ -199,7 +199,10 @@ class RunSpec:
     def identity(self) -> dict:
         """The fields that identify the run, as stored in its record."""
         flight = self.flight
-        return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
+        # The sensor's settings only where set, so that the records of a sweep without them stay valid.
+        sensor = {k: list(v) if isinstance(v, tuple) else v
+                  for k, v in flight.changed("mocap_noise", "latency", "compensate_latency").items()}
+        return {**sensor, "controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
                 "horizon": flight.horizon, "kmax": flight.kmax, "duration": flight.duration, "plant": flight.plant,
                 "offset_free": flight.offset_free, "rotorpy_wind": flight.rotorpy_option("rotorpy_wind"), "rate": flight.rate,
                 "discretization": flight.discretization, "first_interval": flight.first_interval,

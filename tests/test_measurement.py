@@ -1,0 +1,199 @@
+"""The sensor (mocap noise, delay) every controller sees, and the delay compensation of the controllers.
+
+References and tolerances:
+
+- noise: the sample standard deviation of n = 20000 draws is within 3 % of the set σ (its own sampling
+  error is σ/√(2n) = 0.5 %), the sample mean within 4 σ/√n of zero;
+- delay: a whole number of periods gives the true state L earlier exactly (==); a fractional delay the
+  linear interpolation, exact for a state linear in time (1e-12);
+- compensation: with noise off and the plant equal to the model (the point-mass plant, RK4 exact for a
+  piecewise-constant force), the compensated state equals the true current state to 1e-9 m, 1e-9 m/s;
+- bad input: a latency negative or not shorter than the horizon N·δ refused, naming the field or option
+  and the range, before any numerical library is imported.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from quadmpc.experiments.scenario import Scenario
+from quadmpc.quadrotor.controller import Controller, validate_reset
+from quadmpc.quadrotor.controllers import ControllerConfig
+from quadmpc.quadrotor.estimation import EstimatorSettings, OffsetFreeController
+from quadmpc.quadrotor.latency import LatencyCompensator, check_latency
+from quadmpc.quadrotor.measurement import Measurement, MeasurementSettings
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.plants import PointMassPlant
+from quadmpc.quadrotor.references import Hover
+from quadmpc.quadrotor.sim import simulate
+
+DT = 0.01
+
+
+class _Probe(Controller):
+    """Records the states it is handed and sends a known, time-varying force (N); optional bias input."""
+
+    name = "probe"
+
+    def __init__(self, params: VehicleParams = VehicleParams()) -> None:
+        super().__init__()
+        self._configure(DT, (-30.0,) * 3, (30.0,) * 3, params.hover_force)
+        self.seen: list[np.ndarray] = []
+        self.drag = None
+
+    def set_disturbance(self, d) -> None:
+        self.bias = np.asarray(d, dtype=float)
+
+    def reset(self, t0, x0) -> None:
+        validate_reset(t0, x0)
+        self.seen = []
+
+    def step(self, t, x) -> np.ndarray:
+        self.seen.append(np.array(x, dtype=float))
+        return self.hover_input + np.array([0.6 * np.sin(3.0 * t), 0.4 * np.cos(2.0 * t), 0.5 * np.sin(5.0 * t)])
+
+
+# --------------------------------------------------------------------------------------------- noise
+def test_noise_has_the_stated_sigma_and_is_reproducible():
+    settings = MeasurementSettings(position_noise=1e-3, velocity_noise=2e-2, seed=7)
+    sensor = Measurement(settings, DT)
+    x = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -0.5])
+    sensor.reset(x)
+    n = 20000
+    draws = np.array([sensor.measure(x) for _ in range(n)]) - x
+    sigma = np.array([1e-3] * 3 + [2e-2] * 3)
+    np.testing.assert_allclose(draws.std(axis=0, ddof=1), sigma, rtol=0.03)
+    assert np.all(np.abs(draws.mean(axis=0)) < 4.0 * sigma / np.sqrt(n))
+    sensor.reset(x)
+    again = np.array([sensor.measure(x) for _ in range(5)]) - x
+    np.testing.assert_array_equal(again, draws[:5])  # the seed restarts at reset
+    other = Measurement(MeasurementSettings(position_noise=1e-3, velocity_noise=2e-2, seed=8), DT)
+    other.reset(x)
+    assert not np.array_equal(other.measure(x) - x, draws[0])
+
+
+# --------------------------------------------------------------------------------------------- delay
+def _states(k: int) -> np.ndarray:
+    t = k * DT
+    return np.array([t, 2.0 * t, -t, 1.0, 2.0, -1.0]) + np.array([np.sin(7 * t), 0, 0, 0, np.cos(3 * t), 0])
+
+
+def test_a_whole_number_of_periods_is_the_true_state_that_long_ago():
+    sensor = Measurement(MeasurementSettings(latency=0.03), DT)
+    assert (sensor.periods, sensor.fraction) == (3, 0.0)
+    sensor.reset(_states(0))
+    for k in range(40):
+        y = sensor.measure(_states(k))
+        np.testing.assert_array_equal(y, _states(max(k - 3, 0)))  # before t0 + L: the start state
+
+
+def test_a_fractional_delay_interpolates_linearly():
+    sensor = Measurement(MeasurementSettings(latency=0.025), DT)
+    assert sensor.periods == 2 and sensor.fraction == pytest.approx(0.5, abs=1e-9)
+    line = lambda k: np.array([k * DT, 1.0, 0.0, 2.0, 0.0, -k * DT])  # noqa: E731 - linear in time
+    sensor.reset(line(0))
+    for k in range(20):
+        y = sensor.measure(line(k))
+        if k >= 3:  # both neighbours of t_k − L are measured instants
+            np.testing.assert_allclose(y, line(k - 2.5), rtol=0, atol=1e-12)
+
+
+def test_the_simulator_hands_every_controller_the_late_state_and_keeps_the_true_one():
+    probe = _Probe()
+    result = simulate(probe, Hover(), PointMassPlant(outer_dt=DT), duration=0.5,
+                      measurement=MeasurementSettings(latency=0.02))
+    seen = np.array(probe.seen)
+    np.testing.assert_array_equal(seen[2:], result.x[:-2, :6])
+    np.testing.assert_array_equal(seen[:2], np.repeat(result.x[:1, :6], 2, axis=0))
+    assert result.info["measurement"]["latency"] == 0.02
+
+
+# --------------------------------------------------------------------------------------- compensation
+@pytest.mark.parametrize("latency", [0.03, 0.025])
+def test_compensation_recovers_the_current_state_with_a_known_model(latency):
+    probe = _Probe()
+    wrapped = LatencyCompensator(probe, latency, VehicleParams())
+    result = simulate(wrapped, Hover(), PointMassPlant(outer_dt=DT), duration=0.6,
+                      measurement=MeasurementSettings(latency=latency))
+    seen = np.array(probe.seen)
+    if latency == 0.03:  # exact delay, exact model: the true state now
+        np.testing.assert_allclose(seen[3:], result.x[3:, :6], rtol=0, atol=1e-9)
+    else:  # the interpolated measurement's error (second order in Δt) carries over, nothing else
+        assert np.max(np.abs(seen[3:] - result.x[3:, :6])) < 1e-4
+    uncompensated = np.max(np.abs(result.x[:-3, :6] - result.x[3:, :6]))
+    assert uncompensated > 1e-3  # the test would notice a compensation that did nothing
+
+
+def test_the_filter_compensates_inside_itself():
+    probe = _Probe()
+    wrapped = OffsetFreeController(probe, EstimatorSettings(), VehicleParams(), latency=0.03)
+    result = simulate(wrapped, Hover(), PointMassPlant(outer_dt=DT), duration=0.6,
+                      measurement=MeasurementSettings(latency=0.03))
+    np.testing.assert_allclose(np.array(probe.seen)[3:], result.x[3:, :6], rtol=0, atol=1e-9)
+    assert result.info["latency_compensation"]["latency_s"] == 0.03
+
+
+def test_the_filter_tuned_for_noise_passes_less_noise_than_the_measurement():
+    """σ of the handed position about the true one: the filter's below the sensor's 1 mm (reference: σ_p)."""
+    noise = MeasurementSettings(position_noise=1e-3, velocity_noise=2e-2, seed=3)
+    tuned = Scenario(mocap_noise=(1e-3, 2e-2)).tuned_estimator(EstimatorSettings(bandwidth=4.0))
+    assert (tuned.position_noise, tuned.velocity_noise, tuned.feedback) == (1e-3, 2e-2, "filtered")
+    probe = _Probe()
+    wrapped = OffsetFreeController(probe, tuned, VehicleParams())
+    result = simulate(wrapped, Hover(), PointMassPlant(outer_dt=DT), duration=3.0, measurement=noise)
+    err = np.array(probe.seen)[100:, :3] - result.x[100:, :3]
+    assert err.std() < 0.7e-3
+
+
+# ---------------------------------------------------------------------------------------- bad input
+def test_latency_outside_the_horizon_is_refused_naming_the_field_and_range():
+    with pytest.raises(ValueError, match=r"^Scenario\.latency must be .*\[0, N·δ\) = \[0, 1\)"):
+        Scenario(latency=1.0)
+    with pytest.raises(ValueError, match=r"^Scenario\.compensate_latency must be .*\[0, 0\.5\)"):
+        Scenario(horizon=5, compensate_latency=0.6)
+    with pytest.raises(ValueError, match=r"^Scenario\.latency must be .*\[0, 10\] s, got -0\.01"):
+        Scenario(latency=-0.01)
+    with pytest.raises(ValueError, match=r"^latency must be .*\[0, N·δ\) = \[0, 1\)"):
+        ControllerConfig(name="smc", latency=1.0)
+    with pytest.raises(ValueError, match=r"^lat must be"):
+        check_latency("lat", float("nan"), 10, 0.1)
+    assert Scenario(latency=0.99).latency == 0.99
+
+
+_PROBE = """
+import json, sys
+from quadmpc.cli import main
+try:
+    main(sys.argv[2:])
+    code = 0
+except SystemExit as exc:
+    code = exc.code
+with open(sys.argv[1], "w", encoding="utf-8") as f:
+    json.dump({"code": code, "modules": sorted(sys.modules)}, f)
+"""
+_HEAVY = ("casadi", "scipy", "matplotlib", "dask", "distributed", "rotorpy")
+
+
+@pytest.mark.parametrize("args, option", [
+    (("track", "--latency", "1"), "--latency"),
+    (("track", "--latency", "-0.01"), "--latency"),
+    (("track", "--N", "5", "--latency", "0.5"), "--latency"),
+    (("track", "--compensate-latency", "2"), "--compensate-latency"),
+    (("track", "--mocap-noise", "0.001"), "--mocap-noise"),
+    (("compare", "--latency", "1"), "--latency"),
+    (("sweep", "--latency", "1"), "--latency"),
+])
+def test_cli_refuses_a_bad_latency_fast_naming_the_option(tmp_path, args, option):
+    report = tmp_path / "modules.json"
+    proc = subprocess.run([sys.executable, "-c", _PROBE, str(report), *args], capture_output=True, text=True,
+                          timeout=120, check=False, cwd=tmp_path)
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["code"] == 2, proc.stderr
+    assert proc.stderr.startswith("Error: ") and f"'{option}'" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not {m.split(".")[0] for m in data["modules"]} & set(_HEAVY)
