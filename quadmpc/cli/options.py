@@ -432,16 +432,24 @@ def measurement_options(command: Any = None, *, seed: bool = True) -> Any:
     return command
 
 
-def check_measurement_options(options: dict[str, Any], horizon: int, step: float) -> None:
-    """click.BadParameter before any work: ``--mocap-noise`` without 2 values, a latency not in [0, N·δ)."""
+def check_measurement_options(options: dict[str, Any], horizon: int, step: float, *,
+                              from_file: Iterable[str] = (), config: Any = None) -> None:
+    """click.BadParameter before any work: ``--mocap-noise`` without 2 values, a latency not in [0, N·δ).
+
+    A value read from the configuration file ``config`` (its parameter in
+    ``from_file``) is named as the file's key.
+    """
+    def hint(name: str) -> str:
+        return f"'{name}' in config {config}" if name in set(from_file) else f"'--{name.replace('_', '-')}'"
+
     if len(options["mocap_noise"]) != 2:
         raise click.BadParameter(f"expected 2 values (SIGMA_P SIGMA_V), got {len(options['mocap_noise'])}",
-                                 param_hint="'--mocap-noise'")
+                                 param_hint=hint("mocap_noise"))
     for name in ("latency", "compensate_latency"):
         value = options.get(name)
         problem = None if value is None else latency_problem(value, horizon, step)
         if problem is not None:
-            raise click.BadParameter(problem, param_hint=f"'--{name.replace('_', '-')}'")
+            raise click.BadParameter(problem, param_hint=hint(name))
 
 
 #: The parameters :func:`measurement_options` adds (the fields of the scenario of the same names).

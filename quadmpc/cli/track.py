@@ -95,7 +95,7 @@ def track(ctx: click.Context, **options: Any) -> None:
     if len(options["x0"]) != 3:
         raise click.BadParameter(f"expected 3 values (X Y Z), got {len(options['x0'])}", param_hint="'--x0'")
     opts.check_rotorpy_options(options)
-    opts.check_measurement_options(options, options["horizon"], options["dt"])
+    opts.check_measurement_options(options, options["horizon"], options["dt"], from_file=from_file, config=config_path)
     out = opts.out_dir(options["out"], "track")
     json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
     if options["kmax"] is None:
