@@ -56,13 +56,13 @@ RECORD_KEYS: tuple[str, ...] = (
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
     "bound_violations", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
     "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth", "rotorpy", "mass_scale",
-    "preset",
+    "preset", "mocap_noise", "latency", "compensate_latency",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
 _IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
                   "rotorpy_wind", "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth",
-                  "rotorpy", "preset")
+                  "rotorpy", "preset", "mocap_noise", "latency", "compensate_latency")
 
 #: Seconds to wait for an external Dask scheduler before giving up (distributed's own default is 30 s).
 SCHEDULER_TIMEOUT = 5.0

@@ -199,16 +199,14 @@ class RunSpec:
     def identity(self) -> dict:
         """The fields that identify the run, as stored in its record."""
         flight = self.flight
-        # The sensor's settings only where set, so that the records of a sweep without them stay valid.
-        sensor = {k: list(v) if isinstance(v, tuple) else v
-                  for k, v in flight.changed("mocap_noise", "latency", "compensate_latency").items()}
-        return {**sensor, "controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
+        return {"controller": self.controller, "index": self.index, "scenario": self.scenario, "seed": self.seed,
                 "horizon": flight.horizon, "kmax": flight.kmax, "duration": flight.duration, "plant": flight.plant,
                 "offset_free": flight.offset_free, "rotorpy_wind": flight.rotorpy_option("rotorpy_wind"), "rate": flight.rate,
                 "discretization": flight.discretization, "first_interval": flight.first_interval,
                 "estimator": flight.estimator, "estimator_bandwidth": flight.estimator_bandwidth,
                 "rotorpy": {k: list(v) if isinstance(v, tuple) else v for k, v in flight.rotorpy},
-                "preset": flight.preset}
+                "preset": flight.preset, "mocap_noise": list(flight.mocap_noise), "latency": flight.latency,
+                "compensate_latency": flight.compensate_latency}
 
     def plant_kwargs(self) -> dict:
         """The rotorpy keyword arguments of :func:`~quadmpc.quadrotor.plant_factory.make_plant` for this run (gust seeded by
