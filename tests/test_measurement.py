@@ -14,6 +14,7 @@ References and tolerances:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -139,15 +140,21 @@ def test_the_filter_compensates_inside_itself():
 
 
 def test_the_filter_tuned_for_noise_passes_less_noise_than_the_measurement():
-    """σ of the handed position about the true one: the filter's below the sensor's 1 mm (reference: σ_p)."""
+    """σ of the handed state about the true one (point mass, 3 s, after 1 s): the tuned filter's below half the
+    sensor's σ_p = 1 mm and σ_v = 20 mm/s (measured: 0.36 mm, 5.2 mm/s), the raw measurement's at σ (±10 %)."""
     noise = MeasurementSettings(position_noise=1e-3, velocity_noise=2e-2, seed=3)
     tuned = Scenario(mocap_noise=(1e-3, 2e-2)).tuned_estimator(EstimatorSettings(bandwidth=4.0))
     assert (tuned.position_noise, tuned.velocity_noise, tuned.feedback) == (1e-3, 2e-2, "filtered")
-    probe = _Probe()
-    wrapped = OffsetFreeController(probe, tuned, VehicleParams())
-    result = simulate(wrapped, Hover(), PointMassPlant(outer_dt=DT), duration=3.0, measurement=noise)
-    err = np.array(probe.seen)[100:, :3] - result.x[100:, :3]
-    assert err.std() < 0.7e-3
+    assert Scenario().tuned_estimator(EstimatorSettings()) == EstimatorSettings()  # no noise: unchanged
+    spread = {}
+    for feedback in ("filtered", "measured"):
+        probe = _Probe()
+        wrapped = OffsetFreeController(probe, dataclasses.replace(tuned, feedback=feedback), VehicleParams())
+        result = simulate(wrapped, Hover(), PointMassPlant(outer_dt=DT), duration=3.0, measurement=noise)
+        err = np.array(probe.seen)[100:] - result.x[100:, :6]
+        spread[feedback] = (err[:, :3].std(), err[:, 3:].std())
+    assert spread["filtered"][0] < 0.5e-3 and spread["filtered"][1] < 10e-3
+    np.testing.assert_allclose(spread["measured"], (1e-3, 2e-2), rtol=0.1)
 
 
 # ---------------------------------------------------------------------------------------- bad input
@@ -197,3 +204,26 @@ def test_cli_refuses_a_bad_latency_fast_naming_the_option(tmp_path, args, option
     assert proc.stderr.startswith("Error: ") and f"'{option}'" in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not {m.split(".")[0] for m in data["modules"]} & set(_HEAVY)
+
+
+# ------------------------------------------------------------------------------- the commands' flights
+def test_track_and_sweep_fly_the_scenarios_sensor():
+    """track's flight and a sweep run see the sensor (a sweep run's noise seeded by the run's seed)."""
+    from quadmpc.experiments.config import TrackSettings
+    from quadmpc.experiments.sweep import run_one
+    from quadmpc.experiments.sweep_spec import SweepSpec, expand
+    from quadmpc.experiments.track import fly
+
+    settings = TrackSettings.from_keys(controller="smc", plant="pointmass", duration=0.5, latency=0.2,
+                                       mocap_noise=(1e-3, 0.0), seed=5)
+    result = fly(settings, "smc")
+    assert result.info["measurement"] == {"position_noise": 1e-3, "velocity_noise": 0.0, "latency": 0.2, "seed": 5}
+    assert result.info["latency_compensation"]["latency_s"] == 0.2
+    flight = Scenario(plant="pointmass", duration=1.0, latency=0.2, mocap_noise=(1e-3, 0.0))
+    run = expand(SweepSpec(controllers=("smc",), scenario="nominal", runs=1, flight=flight))[0]
+    assert run.flight.measurement(seed=run.seed).seed == run.seed
+    quiet = expand(SweepSpec(controllers=("smc",), scenario="nominal", runs=1,
+                             flight=Scenario(plant="pointmass", duration=1.0)))[0]
+    noisy, clean = run_one(run), run_one(quiet)
+    assert (noisy["latency"], noisy["mocap_noise"], clean["latency"]) == (0.2, [1e-3, 0.0], 0.0)
+    assert noisy["status"] == clean["status"] == "ok" and noisy["rmse_m"] != clean["rmse_m"]
