@@ -227,3 +227,30 @@ def test_track_and_sweep_fly_the_scenarios_sensor():
     noisy, clean = run_one(run), run_one(quiet)
     assert (noisy["latency"], noisy["mocap_noise"], clean["latency"]) == (0.2, [1e-3, 0.0], 0.0)
     assert noisy["status"] == clean["status"] == "ok" and noisy["rmse_m"] != clean["rmse_m"]
+
+
+def test_compensation_with_a_force_lag_matches_the_lagged_model():
+    """A plant whose acceleration follows the command through ḟ = (a − f)/τ (τ = 50 ms), integrated here by RK4 at
+    0.1 ms: the compensated state equals its state now to 1e-9 m, 1e-9 m/s."""
+    tau, latency, params = 0.05, 0.03, VehicleParams()
+    g = np.array([0.0, 0.0, params.gravity])
+    probe = _Probe()
+    wrapped = LatencyCompensator(probe, latency, params, lag=tau)
+    wrapped.reset(0.0, np.zeros(6))
+
+    def rhs(s, a):
+        return np.concatenate([s[3:6], s[6:9], (a - s[6:9]) / tau])
+
+    state, true, sub = np.zeros(9), [], 100  # [p, v, f]; f = 0 at hover
+    for k in range(60):
+        true.append(state[:6].copy())
+        y = true[max(k - 3, 0)] if k >= 3 else true[0]
+        u = wrapped.step(k * DT, y)
+        a, h = u / params.mass - g, DT / sub
+        for _ in range(sub):
+            k1 = rhs(state, a)
+            k2 = rhs(state + h / 2 * k1, a)
+            k3 = rhs(state + h / 2 * k2, a)
+            k4 = rhs(state + h * k3, a)
+            state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(np.array(probe.seen)[3:], np.array(true)[3:], rtol=0, atol=1e-9)
