@@ -57,13 +57,13 @@ RECORD_KEYS: tuple[str, ...] = (
     "status", "message", "rmse_m", "rmse_after_5s_m", "max_error_m", "fallbacks", "fallback_rate",
     "bound_violations", "degraded", "rotor_saturation_share", "wall_s", "rotorpy_wind",
     "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth", "rotorpy", "mass_scale",
-    "preset",
+    "preset", "mocap_noise", "latency", "compensate_latency",
 )  # fmt: skip
 
 # Record fields that identify a run (checked when resuming from files).
 _IDENTITY_KEYS = ("controller", "index", "scenario", "seed", "horizon", "kmax", "duration", "plant", "offset_free",
                   "rotorpy_wind", "rate", "discretization", "first_interval", "estimator", "estimator_bandwidth",
-                  "rotorpy", "preset")
+                  "rotorpy", "preset", "mocap_noise", "latency", "compensate_latency")
 
 #: Seconds to wait for an external Dask scheduler before giving up (distributed's own default is 30 s).
 SCHEDULER_TIMEOUT = 5.0
@@ -114,7 +114,7 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
 
         scenario = fault_scenario(run.scenario, seed=run.seed, duration=run.flight.duration)
         result = run_scenario(scenario, run.controller_config(), plant=run.flight.plant, build_dir=build_dir,
-                              plant_kwargs=run.plant_kwargs())
+                              plant_kwargs=run.plant_kwargs(), measurement=run.flight.measurement(seed=run.seed))
         if result.status is ExitStatus.INTERRUPTED:
             # The simulator turns Ctrl-C into a status; for a sweep it must
             # stop the campaign and leave no record, so a resume reruns it.

@@ -205,7 +205,8 @@ class RunSpec:
                 "discretization": flight.discretization, "first_interval": flight.first_interval,
                 "estimator": flight.estimator, "estimator_bandwidth": flight.estimator_bandwidth,
                 "rotorpy": {k: list(v) if isinstance(v, tuple) else v for k, v in flight.rotorpy},
-                "preset": flight.preset}
+                "preset": flight.preset, "mocap_noise": list(flight.mocap_noise), "latency": flight.latency,
+                "compensate_latency": flight.compensate_latency}
 
     def plant_kwargs(self) -> dict:
         """The rotorpy keyword arguments of :func:`~quadmpc.quadrotor.plant_factory.make_plant` for this run (gust seeded by
