@@ -84,7 +84,45 @@ _EARLY_REFUSALS = (
 )
 
 
-@pytest.mark.parametrize("args", _REFUSALS + _EARLY_REFUSALS, ids=" ".join)
+# Refused by the settings classes (TrackSettings, Scenario, BenchSettings, CompareSettings, SweepSpec): their
+# checks run before the references, plants and controllers are built, so they too load nothing heavy.
+_SETTINGS_REFUSALS = (
+    ("track", "--N", "1", "--kmax", "9"),
+    ("track", "--rate", "7"),
+    ("track", "--rate", "300"),
+    ("track", "--dt", "0.0013"),
+    ("track", "--duration", "0.01"),
+    ("track", "--estimator", "--offset-free"),
+    ("track", "--offset-free", "--controller", "ipopt"),
+    ("track", "--estimator", "--estimator-bandwidth", "100"),
+    ("track", "--estimator-bandwidth", "100"),
+    ("track", "--preset", "offset-free", "--rate", "100"),
+    ("track", "--rotorpy-wind", "dryden"),
+    ("track", "--x0", "nan", "0", "0"),
+    ("track", "--adaptive", "--N", "7"),
+    ("track", "--adaptive", "--controller", "mcgmres"),
+    ("track", "--controller", "se3"),
+    ("track", "--compare", "improved"),
+    ("track", "--duration", "1000000", "--rate", "1000"),
+    ("bench", "--N", "1"),
+    ("bench", "--dt", "0.0013"),
+    ("bench", "--N", "5", "5"),
+    ("bench", "--controllers", "smc", "smc"),
+    ("bench", "--rotorpy-wind", "dryden"),
+    ("bench", "--duration", "10000000"),
+    ("compare", "--plant", "rotorpy", "--rotorpy-gust-sigma", "-1", "0", "0"),
+    ("compare", "--rotorpy-wind", "dryden"),
+    ("sweep", "--rate", "7"),
+    ("sweep", "--N", "1", "--kmax", "9"),
+    ("sweep", "--offset-free", "--controllers", "ipopt"),
+    ("sweep", "--estimator", "--estimator-bandwidth", "100"),
+    ("sweep", "--preset", "offset-free", "--rate", "100"),
+    ("sweep", "--controllers", "ipopt", "ipopt"),
+    ("sweep", "--duration", "1000000"),
+)
+
+
+@pytest.mark.parametrize("args", _REFUSALS + _EARLY_REFUSALS + _SETTINGS_REFUSALS, ids=" ".join)
 def test_refused_option_imports_nothing_numerical(tmp_path, args):
     existing = tmp_path / "a-file"
     existing.write_text("", encoding="utf-8")

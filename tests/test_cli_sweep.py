@@ -99,6 +99,7 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
     handed to the plant. Reference: quadmpc.experiments.rotorpy_options.rotorpy_plant_kwargs (the WindSpec of the options)."""
     import quadmpc.experiments.compare
     import quadmpc.experiments.scenario
+    import quadmpc.quadrotor.plant_factory
     from quadmpc.experiments.bench import BenchSettings
     from quadmpc.experiments.compare import CompareSettings
     from quadmpc.quadrotor.rotorpy.wind import WindSpec
@@ -128,8 +129,8 @@ def test_bench_and_compare_take_the_shared_rotorpy_options(tmp_path, monkeypatch
         seen["compare"] = settings
         raise Stop
 
-    # The bench plant is its scenario's (Scenario.make_plant).
-    monkeypatch.setattr(quadmpc.experiments.scenario, "make_plant", capture_plant)
+    # The bench plant is its scenario's (Scenario.make_plant, through the plant factory).
+    monkeypatch.setattr(quadmpc.quadrotor.plant_factory, "make_plant", capture_plant)
     monkeypatch.setattr(quadmpc.experiments.compare, "fly", capture_fly)
     wind = ["--plant", "rotorpy", "--rotorpy-wind", "dryden", "--rotorpy-wind-mean", "1", "0", "0",
             "--rotorpy-gust-sigma", "0.5", "0.5", "0.2", "--rotorpy-seed", "7"]

@@ -59,8 +59,7 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
         markdown_path = markdown_path if markdown_path is not None else str(folder / "bench.md")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
     md_file = opts.out_file(markdown_path, "--markdown")
-    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
-    from quadmpc.engine.codegen import CompilerError
+    # The settings check light (numpy at most); CasADi and scipy load where the runs start.
     from quadmpc.experiments.bench import BenchSettings, render_markdown, report_json, run_bench, write_json, write_markdown
     from quadmpc.experiments.footprint import check_bench
     from quadmpc.experiments.scenario import Scenario
@@ -76,10 +75,8 @@ def bench(ctx: click.Context, horizons: tuple, kmax: int, controllers: tuple, du
             # One k_max for every N (the paper's table): the default cannot shrink for the smallest N alone.
             raise kmax_default_error(kmax, min(horizons)) from None
         raise settings_error(exc, command_options(ctx)) from None
-    try:
-        flight.make_plant()  # its inner step must divide --dt (the plant's settings only: nothing is built)
-    except ValueError as exc:
-        raise settings_error(exc, command_options(ctx), field="dt") from None
+    from quadmpc.engine.codegen import CompilerError
+
     to_stdout = json_file == opts.STDOUT
 
     def on_row(row: dict) -> None:

@@ -46,8 +46,7 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     opts.check_rotorpy_options(rotorpy)
     out_path = opts.out_dir(out, "compare")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
-    # The numerical library (CasADi, scipy, matplotlib) loads only now, after the checks that need none of it.
-    from quadmpc.engine.codegen import CompilerError
+    # The settings check light (numpy at most); CasADi, scipy and matplotlib load where the runs start.
     from quadmpc.experiments.compare import CompareSettings, compare_json, metrics_table, run_compare, write_compare
     from quadmpc.experiments.footprint import check_compare
     from quadmpc.experiments.scenario import Scenario
@@ -59,6 +58,8 @@ def compare(ctx: click.Context, out: str | None, duration: float, plant: str, wi
     except ValueError as exc:
         # FieldError names the field ("CompareSettings.flight.duration", "Scenario.plant").
         raise settings_error(exc, command_options(ctx)) from None
+    from quadmpc.engine.codegen import CompilerError
+
     to_stdout = json_file == opts.STDOUT
 
     bar = opts.ProgressBar(opts.default_progress(progress))

@@ -68,11 +68,9 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
     opts.check_rotorpy_options(rotorpy)
     out_path = opts.out_dir(out, "sweep")
     json_file = opts.out_file(json_path, "--json", stdout_ok=True)
-    # The numerical library (CasADi, scipy, Dask) loads only now, after the checks that need none of it.
-    from quadmpc.engine.codegen import CompilerError
+    # The settings check light (numpy at most); CasADi, scipy and Dask load where the runs start.
     from quadmpc.experiments.scenario import Scenario
     from quadmpc.experiments.footprint import check_sweep
-    from quadmpc.experiments.sweep import run_sweep
     from quadmpc.experiments.sweep_spec import SweepSpec
     from quadmpc.experiments.track import summary_json
 
@@ -85,8 +83,12 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
         spec = SweepSpec(controllers=controllers, scenario=scenario, runs=runs, seed=seed, flight=flight)
         # The runs flying here at once fit in memory (a MemoryLimitError names --duration).
         check_sweep(spec, 1 if serial else None if scheduler is not None else workers or os.cpu_count() or 1)
+        spec.check_controllers()  # last: it loads CasADi and scipy
     except ValueError as exc:
         raise settings_error(exc, command_options(ctx)) from None
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.sweep import run_sweep
+
     if runs > 1 and scenario not in RANDOM_FAULT_NAMES:
         click.echo(f"Warning: scenario {scenario} is deterministic: its {runs} runs per controller are identical "
                    f"(randomised scenarios: {', '.join(RANDOM_FAULT_NAMES)})", err=True)

@@ -91,11 +91,9 @@ def track(ctx: click.Context, **options: Any) -> None:
     json_path = opts.out_file(options["json_path"], "--json", stdout_ok=True)
     if options["kmax"] is None:
         options["kmax"] = opts.default_kmax(options["horizon"])
-    # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it,
-    # so that --help and those refusals stay fast.
-    from quadmpc.engine.codegen import CompilerError
+    # The settings check light (numpy at most); the numerical library (CasADi, scipy) loads only after
+    # them, where the reference and the controllers are built, so that --help and a refusal stay fast.
     from quadmpc.experiments.config import SettingError, TrackSettings
-    from quadmpc.experiments.track import preflight, run_label, run_track, track_summary, track_table, write_track
 
     settings = reference = None
     try:
@@ -112,11 +110,16 @@ def track(ctx: click.Context, **options: Any) -> None:
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
             **opts.rotorpy_settings(options),
         )
+        from quadmpc.experiments.track import check_track_memory, preflight
+
+        check_track_memory(settings)  # before the reference is built: a refused --duration loads no CasADi
         reference = settings.validate()
         preflight(settings, reference)
     except SettingError as exc:
         raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, config=config_path,
                           from_file=frozenset(from_file)) from None
+    from quadmpc.engine.codegen import CompilerError
+    from quadmpc.experiments.track import run_label, run_track, track_summary, track_table, write_track
 
     to_stdout = json_path == opts.STDOUT
     bar = opts.ProgressBar(opts.default_progress(options["progress"]))

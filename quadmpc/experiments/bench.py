@@ -35,12 +35,9 @@ from quadmpc.engine.io import atomic_write_text
 from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, OrNone, Real, Seq, check_fields, check_kmax
 from quadmpc.experiments.rotorpy_options import describe_rotorpy
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, build_controller, require_defaults
-from quadmpc.experiments.track import stop_if_interrupted
 from quadmpc.quadrotor.names import CONTROLLER_NAMES
 from quadmpc.quadrotor.params import DEFAULT_X0
-from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.results import SimResult, compute_metrics
-from quadmpc.quadrotor.sim import simulate
 
 __all__ = [
     "BENCH_CONTROLLERS",
@@ -393,6 +390,11 @@ def _finite_or_none(value: float) -> float | None:
 
 def _one_run(settings: BenchSettings, name: str, horizon: int, plant: Any, progress: Any) -> SimResult:
     """One closed-loop lissajous flight with a freshly built controller."""
+    # The simulator and the reference load CasADi: where the runs start, not where BenchSettings check.
+    from quadmpc.experiments.track import stop_if_interrupted
+    from quadmpc.quadrotor.references import Lissajous
+    from quadmpc.quadrotor.sim import simulate
+
     reference = Lissajous()
     controller = build_controller(settings.scenario(horizon), name, reference)
     return stop_if_interrupted(simulate(controller, reference, plant, settings.flight_time, x0=DEFAULT_X0,

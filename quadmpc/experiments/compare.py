@@ -39,7 +39,6 @@ from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
 from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, Seq, Spec, check_fields
 from quadmpc.experiments.config import SettingError, TrackSettings
 from quadmpc.experiments.names import EXPERIMENT_KEYS
-from quadmpc.experiments.plotting import write_figures
 from quadmpc.experiments.rotorpy_options import describe_rotorpy
 from quadmpc.experiments.scenario import Scenario, require_defaults
 from quadmpc.experiments.track import fly, stop_if_interrupted
@@ -463,6 +462,8 @@ def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike |
     list of pathlib.Path
         The files written, inside ``out``.
     """
+    from quadmpc.experiments.plotting import write_figures  # matplotlib: only where figures are drawn
+
     raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     out = Path(out)
     names = {exp.key: exp.figures for exp in report.experiments}

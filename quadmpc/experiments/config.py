@@ -18,25 +18,24 @@ from __future__ import annotations
 import dataclasses
 import os
 from types import MappingProxyType
-from typing import Any, Mapping, Union
+from typing import TYPE_CHECKING, Any, Mapping, Union
 
 from quadmpc.engine.validation import FieldError, Flag, InstanceOf, OneOf, OrNone, Real, Seq, Spec, Text, Vector, check_kmax
 from quadmpc.experiments.names import PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES
 from quadmpc.experiments.rotorpy_options import ROTORPY_DEFAULTS, ROTORPY_SPECS
-from quadmpc.experiments.scenario import (
-    ADAPTIVE_CONTROLLERS,
-    CGMRES_CONTROLLERS,
-    Scenario,
-    build_controller,
-    controller_config,
-)
-from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-from quadmpc.quadrotor.disturbances import Disturbance, gust_preset
+from quadmpc.experiments.scenario import ADAPTIVE_CONTROLLERS, CGMRES_CONTROLLERS, Scenario
 from quadmpc.quadrotor.names import DISTURBANCE_MODES, GUST_PRESET_NAMES, REFERENCE_NAMES
 from quadmpc.quadrotor.params import DEFAULT_X0, VehicleParams
-from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.references import CsvReference, Reference, make_reference
-from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.controllers import ControllerConfig
+    from quadmpc.quadrotor.disturbances import Disturbance
+    from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
+    from quadmpc.quadrotor.references import Reference
+    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+
+# The settings' own checks need only the light modules above (a refused option loads no CasADi or
+# scipy, tests/test_cli_speed.py); the factories below load the references, plants and controllers.
 
 __all__ = [
     "TRACK_DURATION",
@@ -339,6 +338,8 @@ class TrackSettings:
         SettingError
             ``reference_csv`` unreadable or invalid, or bad ``trajectory_params``.
         """
+        from quadmpc.quadrotor.references import CsvReference, make_reference
+
         if self.reference_csv is not None:
             try:
                 return CsvReference.from_file(self.reference_csv)
@@ -367,6 +368,9 @@ class TrackSettings:
         their kernels); ``"se3"`` through :func:`~quadmpc.experiments.scenario.build_controller`.
         Both know the nominal vehicle only.
         """
+        from quadmpc.experiments.scenario import build_controller
+        from quadmpc.quadrotor.controllers import make_controller
+
         reference = reference if reference is not None else self.reference()
         if name in PLANT_CONTROLLERS:
             return build_controller(self.flight, name, reference)
@@ -374,6 +378,8 @@ class TrackSettings:
 
     def disturbance(self) -> Disturbance:
         """The gust scenario of ``wind`` and ``wind_model``."""
+        from quadmpc.quadrotor.disturbances import gust_preset
+
         return gust_preset(self.wind, mode=self.wind_model)
 
     def initial_state(self) -> tuple[float, ...]:
@@ -400,6 +406,8 @@ class TrackSettings:
             ``estimator_bandwidth``), or for a controller outside the registry
             (``se3``: see :meth:`make_controller`).
         """
+        from quadmpc.experiments.scenario import controller_config
+
         if name in PLANT_CONTROLLERS:
             raise SettingError("controller", f"controller {name} is not a registry controller (no ControllerConfig); "
                                              "use TrackSettings.make_controller")

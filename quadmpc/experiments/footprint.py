@@ -26,11 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Iterable, Optional, Sequence
 
-from quadmpc.engine.closed_loop import DEFAULT_SOLVERS
 from quadmpc.engine.memory import check_memory, run_bytes, updates_of
 from quadmpc.experiments.faults import fault_scenario
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, PLANT_CONTROLLERS, Scenario
-from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.timing import PLANT_INNER_DT
 
 __all__ = [
     "ESTIMATE_PER_UPDATE",
@@ -95,14 +94,14 @@ def flight_bytes(flight: Scenario, controller: str, duration: float) -> FlightBy
     ``se3`` updates at the plant's inner rate (1 kHz); the other controllers at
     ``flight.update_period``.
     """
-    period = RotorpyPlant.inner_dt if controller in PLANT_CONTROLLERS else flight.update_period
+    period = PLANT_INNER_DT["rotorpy"] if controller in PLANT_CONTROLLERS else flight.update_period
     updates = updates_of(duration, period)
     per_update = KEPT_PER_UPDATE
     estimated = (flight.estimator or flight.preset is not None) and controller in CGMRES_CONTROLLERS
     if estimated:
         per_update += ESTIMATE_PER_UPDATE
     gust = flight.plant == "rotorpy" and flight.rotorpy_option("rotorpy_wind") == "dryden"
-    inner_steps = max(int(round(period / RotorpyPlant.inner_dt)), 1) if gust else 0
+    inner_steps = max(int(round(period / PLANT_INNER_DT["rotorpy"])), 1) if gust else 0
     flying = run_bytes(updates, FLYING_PER_UPDATE, inner_steps=inner_steps, per_inner_step=GUST_PER_INNER_STEP)
     return FlightBytes(updates, run_bytes(updates, per_update), flying)
 
@@ -251,6 +250,7 @@ def check_example(name: str, solvers: Optional[Sequence[str]] = None, **changes:
     ValueError
         For changes the example's settings refuse.
     """
+    from quadmpc.engine.closed_loop import DEFAULT_SOLVERS
     from quadmpc.examples import load
 
     settings = load(name).default_settings()

@@ -14,9 +14,7 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 from quadmpc.engine.validation import FieldError, Int, OneOf, Real, Spec, Vector
-from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS
-from quadmpc.quadrotor.rotorpy.vehicle import VEHICLE_NAMES
-from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS, WindSpec
+from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS, ROTORPY_VEHICLES, ROTORPY_WIND_KINDS
 
 __all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "describe_rotorpy", "rotorpy_fields", "rotorpy_plant_kwargs"]
 
@@ -29,12 +27,12 @@ ROTORPY_DEFAULTS: Mapping[str, Any] = MappingProxyType({
 
 #: Valid values of each option (see :mod:`quadmpc.engine.validation`).
 ROTORPY_SPECS: Mapping[str, Spec] = MappingProxyType({
-    "rotorpy_wind": OneOf(WIND_KINDS),
+    "rotorpy_wind": OneOf(ROTORPY_WIND_KINDS),
     "rotorpy_wind_mean": Vector(Real(lo=-100.0, hi=100.0, unit="m/s"), 3),
     "rotorpy_gust_sigma": Vector(Real(lo=0.0, hi=100.0, unit="m/s"), 3),
-    "rotorpy_vehicle": OneOf(VEHICLE_NAMES),
+    "rotorpy_vehicle": OneOf(ROTORPY_VEHICLES),
     "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
-    "rotorpy_inner": OneOf(INNER_LOOPS),
+    "rotorpy_inner": OneOf(ROTORPY_INNER_LOOPS),
 })
 
 #: ROTORPY_DEFAULTS keys that make up the rotorpy wind (:class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec` field of
@@ -109,6 +107,8 @@ def rotorpy_plant_kwargs(fields: Any, seed: int | None = None) -> dict[str, Any]
         ``rotorpy_wind`` (a :class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec`) and the
         other options (``rotorpy_vehicle``, ...) as given.
     """
+    from quadmpc.quadrotor.rotorpy.wind import WindSpec  # numpy: loaded where a plant is built, not to validate
+
     values = dict(ROTORPY_DEFAULTS)
     values.update(fields.items() if isinstance(fields, Mapping) else fields)
     wind = {name: values.pop(key) for key, name in _ROTORPY_WIND_FIELDS.items()}

@@ -23,20 +23,23 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping, Optional
+from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Optional
 
 from quadmpc.engine.names import HORIZON_RANGE
 from quadmpc.engine.validation import FieldError, Flag, Int, OneOf, OrNone, Real, Spec, check_fields
 from quadmpc.experiments.names import PLANT_CONTROLLERS
 from quadmpc.experiments.rotorpy_options import rotorpy_fields, rotorpy_plant_kwargs
-from quadmpc.quadrotor.controllers import ControllerConfig, check_rate, make_controller, update_period
-from quadmpc.quadrotor.estimation import estimator_for_plant
-from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.estimation import MAX_BANDWIDTH_PERIODS
 from quadmpc.quadrotor.names import FIRST_INTERVALS, PLANT_NAMES, PRESET_NAMES
-from quadmpc.quadrotor.plant_factory import make_plant, require_plant
-from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.presets import PRESET_SETS, preset_config, preset_fields
-from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
+from quadmpc.quadrotor.params import VehicleParams
+from quadmpc.quadrotor.presets import PRESET_SETS, preset_fields
+from quadmpc.quadrotor.timing import PLANT_INNER_DT, check_rate, inner_steps, update_period
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.controllers import ControllerConfig
+
+# The scenario's checks need only the light modules above: a refused option loads no CasADi or scipy
+# (tests/test_cli_speed.py). The controllers, plants and rotorpy load where a scenario is flown.
 
 __all__ = [
     "ADAPTIVE_CONTROLLERS",
@@ -53,9 +56,9 @@ CGMRES_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres", 
 #: Controllers that accept the adaptive horizon.
 ADAPTIVE_CONTROLLERS: tuple[str, ...] = ("improved", "improved-python", "cgmres")
 
-# Inner-loop step (s) of each plant: the update rate must divide its rate.
-_PLANT_INNER_DT = {"rigid": RigidBodyPlant.inner_dt, "pointmass": PointMassPlant.inner_dt,
-                   "rotorpy": RotorpyPlant.inner_dt}
+# The plant class of each plant name, as the plants' own messages name it (their inner step).
+_PLANT_CLASSES: Mapping[str, str] = MappingProxyType({"rigid": "RigidBodyPlant", "pointmass": "PointMassPlant",
+                                                      "rotorpy": "RotorpyPlant"})
 
 
 def require_defaults(obj: Any, owner: str, defaults: Mapping[str, Any], why: str) -> None:
@@ -191,19 +194,47 @@ class Scenario:
         object.__setattr__(self, "rotorpy", rotorpy_fields("Scenario", self.plant, self.rotorpy))
         if self.preset is not None:
             require_defaults(self, "Scenario", PRESET_SETS, f"the preset {self.preset!r} sets it itself")
+        inner_dt = PLANT_INNER_DT[self.plant]
         if self.rate is not None:
             try:
                 update_period(self.rate, self.dt)
-                check_rate(self.rate, _PLANT_INNER_DT.get(self.plant, RigidBodyPlant.inner_dt))
+                check_rate(self.rate, inner_dt)
             except ValueError as exc:
                 raise FieldError("Scenario.rate", f"Scenario.rate: {_one_line(exc)}") from None
+        else:
+            try:
+                inner_steps(self.dt, inner_dt, _PLANT_CLASSES[self.plant])  # the plant's own rule, before it is built
+            except ValueError as exc:
+                raise FieldError("Scenario.dt", f"Scenario.dt: {_one_line(exc)}") from None
         if self.estimator and self.offset_free:
             raise FieldError("Scenario.estimator", "Scenario.estimator: estimator and offset_free are two "
                                                    "estimators of the same bias: choose one")
+        self._check_bandwidth()
         try:
-            require_plant(self.plant)
+            from quadmpc.quadrotor.rotorpy import require_rotorpy
+
+            if self.plant == "rotorpy":
+                require_rotorpy()
         except ImportError as exc:  # quadmpc.quadrotor.rotorpy.RotorpyMissing: one line saying how to install it
             raise FieldError("Scenario.plant", f"Scenario.plant: {exc}") from None
+
+    def _check_bandwidth(self) -> None:
+        """ω_d of the filter: (0, 0.2/Δt] where the filter runs (the discrete filter's rule,
+        :data:`~quadmpc.quadrotor.estimation.MAX_BANDWIDTH_PERIODS`); a value given without the filter is refused."""
+        default = self.defaults("estimator_bandwidth")["estimator_bandwidth"]
+        if not self.estimator:
+            if self.estimator_bandwidth != default and self.preset is None:
+                raise FieldError("Scenario.estimator_bandwidth", "Scenario.estimator_bandwidth applies with "
+                                 f"Scenario.estimator only (the Kalman filter), got {self.estimator_bandwidth!r} "
+                                 "without it")
+            return
+        period = self.update_period
+        limit = MAX_BANDWIDTH_PERIODS / period
+        if self.estimator_bandwidth > limit:
+            raise FieldError("Scenario.estimator_bandwidth", (
+                f"Scenario.estimator_bandwidth must be in (0, {MAX_BANDWIDTH_PERIODS:g}/Δt] = (0, {limit:g}] rad/s at "
+                f"the update period Δt = {period:g} s (the discrete filter's disturbance estimate must stay well "
+                f"inside the update rate), got {self.estimator_bandwidth!r}"))
 
     # ------------------------------------------------------------------ derived values
     @property
@@ -257,6 +288,8 @@ class Scenario:
         seed : int, optional
             Seed of the rotorpy Dryden gust instead of the scenario's.
         """
+        from quadmpc.quadrotor.plant_factory import make_plant
+
         params = VehicleParams() if params is None else params
         plant = make_plant(self.plant, params, self.update_period, **self.plant_kwargs(seed))
         if controller in PLANT_CONTROLLERS:
@@ -294,6 +327,10 @@ def controller_config(scenario: Scenario, name: str, reference: Any = None, *, j
         For a controller outside the registry, or an invalid combination
         (from :class:`~quadmpc.quadrotor.controllers.ControllerConfig`).
     """
+    from quadmpc.quadrotor.controllers import ControllerConfig
+    from quadmpc.quadrotor.estimation import estimator_for_plant
+    from quadmpc.quadrotor.presets import preset_config
+
     if name in PLANT_CONTROLLERS:
         raise ValueError(f"controller {name} is not a registry controller (no ControllerConfig); "
                          "use build_controller")
@@ -337,4 +374,6 @@ def build_controller(scenario: Scenario, name: str, reference: Any = None, *, bu
         return RotorpySE3(reference if reference is not None else make_reference("lissajous"),
                           params=VehicleParams(), vehicle=vehicle_preset(scenario.rotorpy_option("rotorpy_vehicle")),
                           dt=scenario.make_plant(controller=name).outer_dt)
+    from quadmpc.quadrotor.controllers import make_controller
+
     return make_controller(controller_config(scenario, name, reference, **options), build_dir=build_dir)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 
 import numpy as np
 
@@ -21,8 +21,10 @@ from quadmpc.engine.validation import FieldError, InstanceOf, Int, OneOf, Seq, S
 from quadmpc.experiments.names import FAULT_NAMES
 from quadmpc.experiments.rotorpy_options import ROTORPY_DEFAULTS
 from quadmpc.experiments.scenario import CGMRES_CONTROLLERS, Scenario, controller_config
-from quadmpc.quadrotor.controllers import ControllerConfig
 from quadmpc.quadrotor.names import CONTROLLER_NAMES
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.controllers import ControllerConfig
 
 __all__ = ["RunSpec", "SweepSpec", "expand", "run_seed"]
 
@@ -42,9 +44,10 @@ def _check_flight(owner: str, flight: Any) -> None:
     configuration's δ = 0.1 s) and seeds the rotorpy gust itself.
     """
     InstanceOf(Scenario).check(f"{owner}.flight", flight)
-    if flight.dt != ControllerConfig.dt:
+    dt = Scenario.defaults("dt")["dt"]  # the configuration's δ (ControllerConfig.dt), without loading the solvers
+    if flight.dt != dt:
         raise FieldError(f"{owner}.flight.dt", f"{owner}.flight.dt: a sweep flies the shooting interval "
-                                               f"δ = {ControllerConfig.dt:g} s, got {flight.dt!r}")
+                                               f"δ = {dt:g} s, got {flight.dt!r}")
     for key in _ROTORPY_PER_RUN:
         if flight.rotorpy_option(key) != ROTORPY_DEFAULTS[key]:
             raise FieldError(f"{owner}.flight.{key}", f"{owner}.flight.{key} is set by {owner} itself (each run's "
@@ -79,7 +82,8 @@ class SweepSpec:
     Raises
     ------
     ValueError
-        Naming the invalid field (``SweepSpec.<field>``, ``SweepSpec.flight.<field>``), before any work.
+        Naming the invalid field (``SweepSpec.<field>``, ``SweepSpec.flight.<field>``), before any work;
+        :meth:`check_controllers` builds the controllers' configurations.
     """
 
     controllers: tuple = ("improved", "smc")
@@ -105,8 +109,21 @@ class SweepSpec:
             if getattr(flight, flag) not in (False, None) and not any(c in CGMRES_CONTROLLERS for c in self.controllers):
                 raise ValueError(f"SweepSpec.flight.{flag} applies to the C/GMRES controllers "
                                  f"({', '.join(CGMRES_CONTROLLERS)}); none of {list(self.controllers)} is one")
-        # Every controller's configuration now (the filter's bandwidth against
-        # the update period, ...), before any run.
+
+    def check_controllers(self) -> None:
+        """Build every controller's configuration, before any run (:func:`expand` calls it).
+
+        Apart from the constructor's checks, which need nothing numerical (so
+        that a refused option stays fast): this one builds the controllers'
+        settings and loads CasADi and scipy.
+
+        Raises
+        ------
+        ValueError
+            Naming ``SweepSpec.controllers``, ``SweepSpec.flight.rate`` or
+            ``SweepSpec.flight.estimator_bandwidth``.
+        """
+        flight = self.flight
         for name in self.controllers:
             try:
                 controller_config(flight, name)
@@ -234,6 +251,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
     controller (paired comparison).
     """
     InstanceOf(SweepSpec).check("spec", spec)
+    spec.check_controllers()
     seeds = [run_seed(spec.seed, i) for i in range(spec.runs)]
     return [
         RunSpec(controller=c, index=i, scenario=spec.scenario, seed=seeds[i], flight=spec.flight)

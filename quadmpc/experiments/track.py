@@ -20,7 +20,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence, Union
 
 from quadmpc.experiments.config import TrackSettings
 from quadmpc.experiments.names import PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES
@@ -28,9 +28,13 @@ from quadmpc.experiments.scenario import CGMRES_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
-from quadmpc.quadrotor.references import Reference
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
-from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT, simulate
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.references import Reference
+
+# Nothing numerical beyond numpy at import: compare's and bench's settings import this module, and a
+# refused option loads no CasADi (tests/test_cli_speed.py); the simulator loads where a run flies.
 
 __all__ = [
     "TRACK_FIGURES",
@@ -96,6 +100,8 @@ def fly(
     """
     reference = reference if reference is not None else settings.reference()
     controller = settings.make_controller(name, reference)
+    from quadmpc.quadrotor.sim import simulate
+
     return simulate(
         controller,
         reference,
@@ -187,6 +193,7 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     import numpy as np
 
     from quadmpc.experiments.config import SettingError
+    from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT
 
     check_track_memory(settings)
     key = "reference_csv" if settings.reference_csv is not None else "trajectory"

@@ -25,8 +25,6 @@ import dataclasses
 from types import MappingProxyType
 from typing import ClassVar, Mapping
 
-import casadi as ca
-
 from quadmpc.engine.validation import Int, Real, Spec, check_fields
 
 __all__ = ["AuxLaw", "SmcSettings", "aux_law", "sig"]
@@ -34,6 +32,9 @@ __all__ = ["AuxLaw", "SmcSettings", "aux_law", "sig"]
 
 def sig(z, a):
     """``sig^a(z) = sign(z) |z|^a`` element-wise (CasADi), the law's signed power."""
+    # CasADi loads where the law is built: SmcSettings alone is checked by commands before any work.
+    import casadi as ca
+
     return ca.sign(z) * ca.fabs(z) ** a
 
 
@@ -156,6 +157,8 @@ def aux_law(gains: SmcSettings, x, c, p_r, v_r, a_r, mass, gravity: float, bias=
         and its pieces. The terms are summed in this order whatever is given,
         so that the law without bias and drag has the same bits everywhere.
     """
+    import casadi as ca
+
     k = gains
     e1 = x[0:3] - p_r
     e2 = x[3:6] - v_r

@@ -21,11 +21,9 @@ smc                ζ_aux (fixed-time integral sliding mode) alone
 from __future__ import annotations
 
 import dataclasses
-import math
 from types import MappingProxyType
 from typing import ClassVar, Mapping
 
-import numpy as np
 
 from quadmpc.quadrotor.controller import Controller
 from quadmpc.quadrotor.names import CONTROLLER_NAMES, FIRST_INTERVALS
@@ -40,13 +38,12 @@ from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, p
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
+from quadmpc.quadrotor.timing import check_rate, update_period  # noqa: F401 - importable from here too
 
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
 #: the last period's prediction error each update (settles in a few periods
 #: without passing the measurement noise straight into the model).
 OFFSET_FREE_GAIN = 0.5
-# Relative tolerance of the rate checks (1/rate against δ and the inner step).
-_RATE_RTOL = 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -253,63 +250,6 @@ class ControllerConfig:
         elif self.name == "cgmres":
             knobs["lyapunov"] = "off"  # the pure NMPC
         return paper_engine_settings(**knobs)
-
-
-def update_period(rate, shooting_interval: float) -> float:
-    """Update period Δt = 1/rate (s) of an update rate in Hz, validated against δ.
-
-    Parameters
-    ----------
-    rate : float
-        Update rate, Hz; finite, > 0, with 1/rate ≤ ``shooting_interval``
-        (relative tolerance 1e-9).
-    shooting_interval : float
-        δ, s.
-
-    Raises
-    ------
-    ValueError
-        Naming ``rate`` and its valid range.
-    """
-    valid = f"a finite number of Hz >= 1/δ = {1.0 / shooting_interval:g} Hz (not slower than the shooting interval δ = {shooting_interval:g} s)"
-    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
-        raise ValueError(f"rate must be {valid}, got {rate!r}")
-    r = float(rate)
-    if not (math.isfinite(r) and r > 0.0) or 1.0 / r > shooting_interval * (1.0 + _RATE_RTOL):
-        raise ValueError(f"rate must be {valid}, got {rate!r}")
-    return 1.0 / r
-
-
-def check_rate(rate, inner_dt: float) -> int:
-    """Inner steps per update, ``1/(rate·inner_dt)``: ValueError unless a whole number ≥ 1.
-
-    Parameters
-    ----------
-    rate : float
-        Update rate, Hz (> 0).
-    inner_dt : float
-        Inner-loop step of the plant, s (> 0).
-
-    Returns
-    -------
-    int
-        Inner steps per update (the controller is called every that many inner steps).
-
-    Raises
-    ------
-    ValueError
-        Naming ``rate`` when it does not divide the inner-loop rate 1/inner_dt
-        into a whole number of steps (or is faster than it).
-    """
-    inner_rate = 1.0 / float(inner_dt)
-    ratio = inner_rate / float(rate)
-    n = int(round(ratio))
-    if n < 1 or abs(ratio - n) > _RATE_RTOL * max(1.0, ratio):
-        raise ValueError(
-            f"rate ({float(rate):g} Hz) must divide the inner-loop rate ({inner_rate:g} Hz) into a whole number "
-            f"of inner steps and be at most that rate; got inner rate / rate = {ratio:g}"
-        )
-    return n
 
 
 def make_controller(config: ControllerConfig, build_dir=None) -> Controller:

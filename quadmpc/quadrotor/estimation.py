@@ -54,7 +54,6 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from quadmpc.quadrotor.controller import Controller, validate_reset, validate_state
 from quadmpc.quadrotor.params import VehicleParams
@@ -160,6 +159,8 @@ def _axis_model(c: float, lag: float, dt: float) -> tuple[np.ndarray, np.ndarray
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = Ac
     M[:n, n] = Bc
+    import scipy.linalg  # the filter's design only: the settings (and a command's checks) load no scipy
+
     E = scipy.linalg.expm(M * dt)
     return E[:n, :n], E[:n, n], n - 1
 
@@ -205,6 +206,8 @@ class DisturbanceObserver:
         self._m = params.mass
         self._g = np.array([0.0, 0.0, params.gravity])
         self._c = np.asarray(settings.drag, dtype=float) / params.mass
+        import scipy.linalg as scipy_linalg  # the filter's design only: the settings load no scipy
+
         r = np.diag([settings.position_noise ** 2, settings.velocity_noise ** 2])
         q_d = settings.bandwidth ** 4 * settings.velocity_noise ** 2
         A_all, B_all, L_all = [], [], []
@@ -217,7 +220,7 @@ class DisturbanceObserver:
             Q = np.zeros((n, n))
             Q[i_d, i_d] = q_d * dt
             Q[1, 1] = 1e-6 * q_d * dt  # a trace of velocity noise keeps the Riccati equation well posed
-            P = scipy.linalg.solve_discrete_are(A.T, C.T, Q, r)
+            P = scipy_linalg.solve_discrete_are(A.T, C.T, Q, r)
             L = P @ C.T @ np.linalg.inv(C @ P @ C.T + r)
             radius = max(radius, float(np.max(np.abs(np.linalg.eigvals((np.eye(n) - L @ C) @ A)))))
             A_all.append(A)

@@ -26,14 +26,15 @@ model drag        the same linear rotor drag D in the prediction model
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadmpc.engine.validation import OneOf
-from quadmpc.quadrotor.controllers import ControllerConfig
-from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.names import PRESET_NAMES
 from quadmpc.quadrotor.params import PAPER_Q
 from quadmpc.quadrotor.aux_law import SmcSettings
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.controllers import ControllerConfig
 
 __all__ = ["OFFSET_FREE", "PRESET_SETS", "preset_config"]
 
@@ -78,6 +79,10 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", **changes: Any)
     ValueError
         Unknown ``preset`` (naming the valid names), or invalid fields.
     """
+    # The registry loads the solvers (CasADi, scipy): only here, so that a preset's settings check light.
+    from quadmpc.quadrotor.controllers import ControllerConfig
+    from quadmpc.quadrotor.estimation import estimator_for_plant
+
     _PRESET.check("preset", preset)
     estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
     fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag))

@@ -9,7 +9,7 @@ says) into the one stepper, :class:`~quadmpc.quadrotor.plants.stepper.PlantStepp
 Every plant (point mass, rigid body, rotorpy) is a :class:`Plant`.
 
 Also here: RK4 under the gust force with its quadrature (:func:`rk4_gust`), the inner-step rule
-(:func:`inner_steps`) and the initial-state check of the 12-state plants.
+(:func:`inner_steps`, from :mod:`quadmpc.quadrotor.timing`) and the initial-state check of the 12-state plants.
 """
 
 from __future__ import annotations
@@ -27,44 +27,15 @@ from quadmpc.engine.codegen import KernelSpec
 from quadmpc.engine.validation import Real, Spec, check_fields
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plants.stepper import KernelLayout, PlantStepper, WindSource
+from quadmpc.quadrotor.timing import MAX_INNER_STEPS, inner_steps
 
 __all__ = ["INNER_DT", "MAX_INNER_STEPS", "OUTER_DT", "Plant", "check_initial_state", "gust_force", "gust_inputs",
            "gust_symbols", "initial_state_12", "inner_steps", "params_dict", "rk4_gust", "rk4_pair"]
-
-#: Largest number of inner steps per outer period (the kernel loops over
-#: them; the bound only keeps buffers and compile inputs reasonable).
-MAX_INNER_STEPS = 100_000
 
 #: Valid outer (controller) period, s.
 OUTER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
 #: Valid inner step before the check that it divides the outer period, s.
 INNER_DT = Real(lo=0.0, hi=10.0, lo_open=True, unit="s")
-
-
-def inner_steps(outer_dt: float, inner_dt: float, owner: str) -> int:
-    """Number of inner steps per outer period; ValueError unless it is a whole number in [1, MAX_INNER_STEPS].
-
-    Parameters
-    ----------
-    outer_dt, inner_dt : float
-        Outer period and inner step, s (each already checked to be > 0).
-    owner : str
-        Class name for the message (``"RigidBodyPlant"``).
-    """
-    ratio = outer_dt / inner_dt
-    n = int(round(ratio))
-    if inner_dt > outer_dt:
-        raise ValueError(f"{owner}.inner_dt must be in (0, outer_dt] = (0, {outer_dt:g}] s, got {inner_dt!r}")
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise ValueError(
-            f"{owner}.inner_dt ({inner_dt!r} s) must divide outer_dt ({outer_dt!r} s) into an "
-            f"integer number of steps, got outer_dt/inner_dt = {ratio!r}"
-        )
-    if n > MAX_INNER_STEPS:
-        raise ValueError(
-            f"{owner}.inner_dt gives {n} inner steps per outer period; at most {MAX_INNER_STEPS} are allowed"
-        )
-    return n
 
 
 def rk4_pair(rhs: Callable[[Any], Any], force: Callable[[Any], Any], x: Any, h: float) -> tuple[Any, Any]:

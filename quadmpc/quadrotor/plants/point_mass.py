@@ -22,6 +22,7 @@ from quadmpc.quadrotor.plants.base import (
     INNER_DT, OUTER_DT, Plant, check_initial_state, gust_inputs, gust_symbols, rk4_gust,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
+from quadmpc.quadrotor.timing import PLANT_INNER_DT
 
 __all__ = ["PointMassPlant"]
 
@@ -51,7 +52,7 @@ class PointMassPlant(Plant):
     """
 
     params: VehicleParams = field(default_factory=VehicleParams)
-    inner_dt: float = 1e-3
+    inner_dt: float = PLANT_INNER_DT["pointmass"]
     outer_dt: float = 0.1
 
     #: Plant name used in results.

@@ -27,6 +27,7 @@ from quadmpc.quadrotor.plants.base import (
     INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12, rk4_gust,
 )
 from quadmpc.quadrotor.plants.stepper import KernelLayout
+from quadmpc.quadrotor.timing import PLANT_INNER_DT
 
 __all__ = ["RigidBodyPlant"]
 
@@ -62,7 +63,7 @@ class RigidBodyPlant(Plant):
     """
 
     params: VehicleParams = field(default_factory=VehicleParams)
-    inner_dt: float = 1e-3
+    inner_dt: float = PLANT_INNER_DT["rigid"]
     gains: PidGains = field(default_factory=PidGains)
     outer_dt: float = 0.1
     hold_pitch: float = 1.5

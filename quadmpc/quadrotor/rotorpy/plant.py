@@ -80,6 +80,7 @@ from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS
 from quadmpc.quadrotor.plants.base import INNER_DT, OUTER_DT, Plant, gust_inputs, gust_symbols, initial_state_12
 from quadmpc.quadrotor.plants.stepper import KernelLayout
+from quadmpc.quadrotor.timing import PLANT_INNER_DT
 from quadmpc.quadrotor.rotorpy.dynamics import ctatt_moment, motor_speeds, multirotor_rhs, pid_moment
 from quadmpc.quadrotor.rotorpy.rotations import (
     body_rates, desired_rotation, euler_to_quat, euler_view, quat_pitch, quat_to_rot,
@@ -168,7 +169,7 @@ class RotorpyPlant(Plant):
     params: VehicleParams = field(default_factory=VehicleParams)
     vehicle: RotorpyVehicle = field(default_factory=RotorpyVehicle)
     wind: WindSpec = field(default_factory=WindSpec)
-    inner_dt: float = 1e-3
+    inner_dt: float = PLANT_INNER_DT["rotorpy"]
     outer_dt: float = 0.1
     substeps: int = 2
     thrust: str = "norm"
