@@ -260,7 +260,7 @@ def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
     def first_input(x):
         c = CgmresController(st, libraries=kernels_n10)
         c.reset(0.0, X0)
-        return c.step(0.01, x), c
+        return c.step(0.1, x), c
 
     ref, _ = first_input(X0)
     assert np.array_equal(first_input(X0.tolist())[0], ref)
@@ -268,7 +268,7 @@ def test_step_takes_any_real_state_and_rejects_a_wrong_size(kernels_n10):
     assert np.array_equal(first_input(x32)[0], ref32)
     assert not np.array_equal(ref32, ref)  # the float32 state is another state: the comparison can fail
     with pytest.raises(ValueError, match="x must have nx = 6 entries, got 5"):
-        c.step(0.02, X0[:5])
+        c.step(0.2, X0[:5])
 
 
 # ----------------------------------------------------------------------------- ζ_aux and the check

@@ -152,3 +152,72 @@ def test_check_start_time():
         check_start_time([0.0, 1.0], name="start")
     with pytest.raises(FieldError, match=r"the time first"):
         check_start_time([[0.0], [1.0, 2.0]])  # ragged: still array-like, not a time
+
+
+# ------------------------------------------------------------------- the update grid of step(t, x)
+GRID_CONTROLLERS = tuple(n for n in QUADROTOR if n != "rotorpy-adapter")  # the adapter speaks rotorpy's update()
+
+
+@pytest.mark.parametrize("quadrotor_controller", GRID_CONTROLLERS, indirect=True)
+def test_step_refuses_a_time_before_the_last_update_naming_both(quadrotor_controller):
+    c = quadrotor_controller
+    dt = c.dt
+    c.reset(1.0, X0)
+    c.step(1.0 + 2 * dt, X0)
+    with pytest.raises(ValueError, match=rf"step at t = {1.0 + dt:.10g} s is before its last update at t = "
+                                         rf"{1.0 + 2 * dt:.10g} s: time must not run backwards"):
+        c.step(1.0 + dt, X0)
+    with pytest.raises(ValueError, match=r"before its reset at t0 = 1 s"):
+        c.reset(1.0, X0)
+        c.step(1.0 - dt, X0)
+
+
+@pytest.mark.parametrize("quadrotor_controller", GRID_CONTROLLERS, indirect=True)
+def test_step_refuses_a_time_off_the_grid_naming_the_grid(quadrotor_controller):
+    c = quadrotor_controller
+    dt = c.dt
+    c.reset(0.5, X0)
+    with pytest.raises(ValueError, match=rf"off its update grid t0 \+ k·Δt = 0.5 \+ k·{dt:.10g} s \(k = 1.5\)"):
+        c.step(0.5 + 1.5 * dt, X0)
+    assert len(c.records().fallback) == 0  # refused before anything was computed
+
+
+@pytest.mark.parametrize("quadrotor_controller", GRID_CONTROLLERS, indirect=True)
+def test_step_takes_repeated_skipped_and_rounded_grid_times_and_a_new_grid_after_reset(quadrotor_controller):
+    c = quadrotor_controller
+    dt = c.dt
+    c.reset(0.0, X0)
+    times = [0.0, 0.0, 3 * dt, sum([dt] * 7)]  # a repeat, a skip, and k·Δt summed in floats (rounding ~1e-16)
+    for t in times:
+        assert np.all(np.isfinite(c.step(t, X0)))
+    c.reset(0.25 * dt, X0)  # a new run starts a new grid: earlier and off the old one
+    assert np.all(np.isfinite(c.step(0.25 * dt, X0)))
+    assert np.all(np.isfinite(c.step(1.25 * dt, X0)))
+
+
+def test_a_non_finite_time_is_a_bad_measurement_not_a_refusal(cgmres):
+    """NaN for t is answered by the fallback as before (the grid checks finite times only)."""
+    from quadmpc.engine.records import FALLBACK_NONFINITE
+
+    cgmres.reset(0.0, X0)
+    cgmres.step(0.1, X0)
+    cgmres.step(math.nan, X0)
+    assert cgmres.records().fallback[-1] == FALLBACK_NONFINITE
+    cgmres.step(0.2, X0)
+
+
+def test_engine_controllers_of_the_examples_check_the_grid(cgmres):
+    p_stage, p_global = _quadrotor_parameters(cgmres)
+    ctl = EngineController(cgmres.engine.description, cgmres.engine.settings, library=cgmres.engine.lib)
+    ctl.reset(0.0, X0, p_stage, p_global)
+    ctl.update(0.1, X0, p_stage, p_global)
+    with pytest.raises(ValueError, match=r"EngineController.update at t = 0.05 s is before its last update at t = 0.1"):
+        ctl.update(0.05, X0, p_stage, p_global)
+    with pytest.raises(ValueError, match=r"off its update grid t0 \+ k·Δt = 0 \+ k·0.1 s \(k = 2.5\)"):
+        ctl.update(0.25, X0, p_stage, p_global)
+    s = cartpole.CartPoleSettings(horizon=5)
+    ipopt = IpoptOcpController(cartpole.description(s))
+    P, x0 = np.zeros((6, 0)), np.zeros(4)
+    ipopt.reset(0.0, x0, P, (0.0,))
+    with pytest.raises(ValueError, match=rf"IpoptOcpController.update at t = {0.5 * ipopt.dt:.10g} s is off its update grid"):
+        ipopt.update(0.5 * ipopt.dt, x0, P, (0.0,))

@@ -289,9 +289,10 @@ def test_ipopt_is_silent_and_describe_is_complete(capfd):
     json.dumps(d)  # JSON-serialisable
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="CasADi's shell JIT compiler needs gcc")
-def test_jit_gives_the_same_inputs():
+def test_jit_gives_the_same_inputs(toolchain_missing):
     """jit=True (CasADi compiles f, ∇f, ∇²L with gcc, ~1.6 s at N = 5): same inputs to 1e-9 N."""
+    if shutil.which("gcc") is None:
+        toolchain_missing("CasADi's shell JIT compiler needs gcc")  # fails instead where toolchains are required
     ocp = Ocp(horizon=5)
     jit = IpoptController(IpoptSettings(ocp=ocp, jit=True))
     ref = IpoptController(IpoptSettings(ocp=ocp))

@@ -322,7 +322,8 @@ def test_track_setting_inside_and_outside_its_range(key):
         except SettingError as exc:  # only a cross-field rule may refuse a value in range
             # (a plant-specific controller such as se3 needs its plant: PLANT_CONTROLLERS)
             plant_rule = exc.key == "controller" and value in PLANT_CONTROLLERS
-            assert exc.key in ("adaptive", "offset_free") or plant_rule, str(exc)
+            # dt: a whole number of the plant's inner steps; estimator_bandwidth: with the estimator only.
+            assert exc.key in ("adaptive", "offset_free", "dt", "estimator_bandwidth") or plant_rule, str(exc)
             return
         stored = settings_.setting(field)
         assert stored == (tuple(value) if isinstance(value, list) else value)
@@ -510,7 +511,8 @@ state_entry = st.one_of(
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(x=st.lists(state_entry, min_size=6, max_size=6), t=st.one_of(st.floats(0, 100), st.just(float("nan"))))
+@given(x=st.lists(state_entry, min_size=6, max_size=6),
+       t=st.one_of(st.integers(0, 1000).map(lambda k: 0.1 * k), st.just(float("nan"))))  # its grid k·Δt, or NaN
 @pytest.mark.parametrize("path", ["fused", "python"])
 def test_cgmres_never_returns_bad_input(kernels_n10, path, x, t):
     """Whatever the measurement, the applied input is finite and inside the box."""

@@ -31,7 +31,7 @@ def step_headers(toolchain_missing):
 def _fly(engine_of, n=60):
     """Inputs of n closed-loop updates of the point mass (exact discretisation of the double integrator)."""
     c = engine_of()
-    us, x, dt = [], X0.copy(), 0.01
+    us, x, dt = [], X0.copy(), c.dt  # at the controller's own updates (its grid t0 + k·Δt)
     c.reset(0.0, x)
     for i in range(n):
         u = c.step(i * dt, x)

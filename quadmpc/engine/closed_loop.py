@@ -28,6 +28,7 @@ import numpy as np
 
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.interrupt import interrupt_probe, raise_if_interrupted
+from quadmpc.engine.clock import UpdateClock
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 from quadmpc.engine.validation import check_start_time
@@ -349,6 +350,7 @@ class EngineController:
         self.python = bool(python)
         self._oi = self.engine.oi
         self._records = RecordBuffer()
+        self._clock = UpdateClock(f"{type(self).__name__}.update")
         self.reset_info = None
 
     def describe(self) -> dict:
@@ -364,13 +366,17 @@ class EngineController:
         U0 = None if U0 is None else np.asarray(U0, dtype=float).reshape(-1)
         self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev)
         self._records.clear()
+        self._clock.start(t0, self.engine.dt)
 
     def update(self, t: float, x, p_stage, p_global, p_stage_rate=None):
         """One update at (t, x); a step with ``u`` (nu,), ``fallback``, ``residual_norm``, ``iterations``.
 
         ``p_stage_rate`` (N + 1, n_ps): time rates of the stage parameters, used by the engine's predictor
         (``EngineSettings.predictor``); default None leaves the previous rates (zeros after construction).
+        ``t`` must lie on the grid ``t0 + k·dt``, not before the last update's
+        (:class:`~quadmpc.engine.clock.UpdateClock`: a ValueError otherwise).
         """
+        self._clock.check(t)
         t_start = time.perf_counter_ns()
         e, oi = self.engine, self._oi
         n = e.N + 1

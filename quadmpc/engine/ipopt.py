@@ -57,6 +57,7 @@ import numpy as np
 
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.interrupt import sigint_guard
+from quadmpc.engine.clock import UpdateClock
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import UpdateRecords
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_NONE, FALLBACK_NONFINITE
@@ -406,6 +407,7 @@ class IpoptOcpController:
         self._k_shift = int(self.settings.shift and fixed
                             and abs(self.dt - float(description.step)) <= 1e-9 * max(1.0, self.dt))
         self._records = RecordBuffer()
+        self._clock = UpdateClock(f"{type(self).__name__}.update")
         self._warm = None
         self._U0 = None
         self._u_prev = np.zeros(self.solver.nu)
@@ -439,7 +441,7 @@ class IpoptOcpController:
         the first :meth:`update`.
         """
         s = self.solver
-        check_start_time(t0)
+        t0 = check_start_time(t0)
         s._vector(x0, s.nx, "x0")
         P, q = s.check_parameters(p_stage, p_global)
         up = s.safe_input(P[0], q) if u_prev is None else s._vector(u_prev, s.nu, "u_prev")
@@ -452,12 +454,18 @@ class IpoptOcpController:
         self._records.clear()
         self._warm = None
         self.last_solution = None
+        self._clock.start(t0, self.dt)
         self._ready = True
 
     def update(self, t: float, x, p_stage, p_global) -> IpoptStep:
-        """Solve at ``(t, x)``; the first input of the solution, clipped to the box."""
+        """Solve at ``(t, x)``; the first input of the solution, clipped to the box.
+
+        ``t`` on the grid ``t0 + k·dt``, not before the last update's
+        (:class:`~quadmpc.engine.clock.UpdateClock`: a ValueError otherwise).
+        """
         if not self._ready:
             raise RuntimeError("call reset(t0, x0, p_stage, p_global) before update()")
+        self._clock.check(t)
         s = self.solver
         t_start = time.perf_counter_ns()
         P, q = s.check_parameters(p_stage, p_global)

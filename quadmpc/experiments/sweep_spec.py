@@ -70,8 +70,8 @@ class SweepSpec:
     seed : int, default 0
         Master seed, ``>= 0``.
     flight : Scenario, default all defaults
-        Plant, N, k_max (here in [1, 3N]), duration (None = the fault
-        scenario's, :data:`quadmpc.experiments.faults.DEFAULT_DURATION`),
+        Plant, N, k_max (here in [1, 3N]), duration (at least one update
+        period; None = the fault scenario's, :data:`quadmpc.experiments.faults.DEFAULT_DURATION`),
         update rate (every controller flies at it), prediction model,
         offset-free options or preset (for the C/GMRES controllers: at least
         one must fly; ipopt and smc fly without them) and rotorpy options
@@ -105,6 +105,10 @@ class SweepSpec:
         _check_flight("SweepSpec", self.flight)
         flight = self.flight
         check_kmax("SweepSpec.flight.kmax", flight.kmax, 3 * flight.horizon)
+        if flight.duration is not None and flight.duration < flight.update_period - 1e-12:
+            # As track: a flight shorter than one update period has no update to judge.
+            raise FieldError("SweepSpec.flight.duration", f"SweepSpec.flight.duration must be at least one control "
+                             f"period {flight.update_period:g} s, got {flight.duration:g}")
         for flag in ("estimator", "offset_free", "preset"):
             if getattr(flight, flag) not in (False, None) and not any(c in CGMRES_CONTROLLERS for c in self.controllers):
                 raise ValueError(f"SweepSpec.flight.{flag} applies to the C/GMRES controllers "

@@ -6,15 +6,19 @@ Every update leaves a record (‖F‖, iterations, fallback code, horizon,
 update time) that the simulator collects through ``records()``. A controller
 never returns a non-finite input or one outside its box; when it cannot
 compute one it falls back to a safe law and says so in the record's
-``fallback`` code (see :mod:`quadmpc.quadrotor.results`).
+``fallback`` code (see :mod:`quadmpc.quadrotor.results`). An update at a time
+before the last one, or off the grid ``t0 + k·Δt`` of the reset time and
+the control period, is refused with a ValueError (:mod:`quadmpc.engine.clock`).
 """
 
 from __future__ import annotations
 
 import abc
+import functools
 
 import numpy as np
 
+from quadmpc.engine.clock import UpdateClock
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.validation import check_start_time
 from quadmpc.quadrotor.results import UpdateRecords
@@ -81,6 +85,14 @@ class Controller(abc.ABC):
 
     name: str = "controller"
 
+    def __init_subclass__(cls, **kwargs) -> None:
+        # Every controller's reset and step check the update grid here, once, outside the timed update.
+        super().__init_subclass__(**kwargs)
+        if "reset" in cls.__dict__ and not getattr(cls.__dict__["reset"], "__isabstractmethod__", False):
+            cls.reset = _starts_clock(cls.__dict__["reset"])
+        if "step" in cls.__dict__ and not getattr(cls.__dict__["step"], "__isabstractmethod__", False):
+            cls.step = _checks_clock(cls.__dict__["step"])
+
     def __init__(self) -> None:
         self._records = RecordBuffer()
 
@@ -129,6 +141,12 @@ class Controller(abc.ABC):
     def step(self, t: float, x) -> np.ndarray:
         """One control update at time ``t`` (s) and measured state ``x`` (6,).
 
+        ``t`` is a time of the grid ``t0 + k·Δt`` (``t0`` of the last reset,
+        Δt = :attr:`dt`), not before the last update's; it may repeat or skip
+        grid times. Otherwise a ValueError names ``t``, the last time and the
+        grid, before anything is computed. A non-finite ``t`` is a bad
+        measurement: the fallback answers it.
+
         Returns
         -------
         u : (3,) array
@@ -142,3 +160,33 @@ class Controller(abc.ABC):
     def describe(self) -> dict:
         """JSON-serialisable description (name, settings) for result files."""
         return {"controller": self.name}
+
+
+def _clock(controller: Controller) -> UpdateClock:
+    clock = controller.__dict__.get("_clock")
+    if clock is None:
+        clock = controller.__dict__["_clock"] = UpdateClock(f"{type(controller).__name__}.step")
+    return clock
+
+
+def _starts_clock(reset):
+    """``reset(t0, x0, ...)`` that starts the controller's update grid at ``t0`` once the reset succeeded."""
+
+    @functools.wraps(reset)
+    def wrapped(self, t0, x0, *args, **kwargs):
+        out = reset(self, t0, x0, *args, **kwargs)
+        _clock(self).start(check_start_time(t0), getattr(self, "dt", None))
+        return out
+
+    return wrapped
+
+
+def _checks_clock(step):
+    """``step(t, x)`` refused before the last update or off the grid (:class:`~quadmpc.engine.clock.UpdateClock`)."""
+
+    @functools.wraps(step)
+    def wrapped(self, t, x, *args, **kwargs):
+        _clock(self).check(t)
+        return step(self, t, x, *args, **kwargs)
+
+    return wrapped
