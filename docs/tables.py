@@ -333,6 +333,20 @@ def render_deadline(data: Path) -> str:
                          f"share over {s['deadline_us']:g} µs"], rows)
 
 
+def render_zeta_share(data: Path) -> str:
+    """How often ``improved`` flies ζ_aux, by reference and phase (``benchmarks/bench_zeta_share.py --json``)."""
+    doc = load("zeta_share", data)
+    rows = []
+    for r in doc["rows"]:
+        phases = [f"{pct(r[f'share_{p}'], 0)} at {mm(r[f'median_error_{p}_m'], 2)} mm"
+                  for p in ("approach", "settling", "after_5s")]
+        rows.append([r["trajectory"], pct(r["share"]), *phases, num(r["ref_speed_after_5s_max_m_s"], 3)])
+    head = (f"`{doc['controller']}`, {doc['plant']} plant, N = {doc['N']}, k_max = {doc['kmax']}, "
+            f"{doc['duration_s']:g} s; each phase: the ζ_aux share at the phase's median position error.\n\n")
+    return head + table(["reference", "ζ_aux share", "approach (t < 2 s)", "settling (2–5 s)", "after 5 s",
+                         "reference speed after 5 s, max [m/s]"], rows)
+
+
 RENDERERS: dict[str, Callable[[Path], str]] = {
     "machine": render_machine,
     "bench": render_bench,
@@ -352,6 +366,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "rotorpy": render_rotorpy,
     "deadline": render_deadline,
     "sweeps-rotorpy": render_sweeps_rotorpy,
+    "zeta-share": render_zeta_share,
 }
 
 
