@@ -36,6 +36,7 @@ from typing import Any, Callable, ClassVar, Mapping, Sequence, Union
 
 from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
+from quadmpc.engine.progress import during
 from quadmpc.engine.validation import Flag, InstanceOf, OneOf, Real, Seq, Spec, check_fields
 from quadmpc.experiments.config import SettingError, TrackSettings
 from quadmpc.experiments.names import EXPERIMENT_KEYS
@@ -467,13 +468,19 @@ def write_compare(report: CompareReport, out: PathLike, *, json_path: PathLike |
     raise_if_interrupted()  # nothing is written after a Ctrl-C, even one native code swallowed
     out = Path(out)
     names = {exp.key: exp.figures for exp in report.experiments}
-    text = compare_json(report)
+    runs = sum(len(r) for r in report.results.values())
+    # A long comparison's metrics and figures take seconds: a line a second on stderr (nothing for a short one).
+    with during(f"computing the metrics of {runs} runs"):
+        text = compare_json(report)
     with staged_directory(out, clean=COMPARE_OUTPUTS) as stage:
         written = []
         for exp in report.experiments:
-            written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_",
-                                     subtitle=exp.title)
-        written.append(atomic_write_text(stage / "report.md", _report_markdown(report, names)))
+            with during(f"drawing the figures of {exp.key}"):
+                written += write_figures(report.results[exp.key], stage, exp.figures, prefix=f"{exp.key}_",
+                                         subtitle=exp.title)
+        with during("writing report.md"):
+            markdown = _report_markdown(report, names)
+        written.append(atomic_write_text(stage / "report.md", markdown))
         written.append(atomic_write_text(stage / "compare.json", text))
         # Last chance before the staged folder replaces ``out``: a Ctrl-C during the writing.
         raise_if_interrupted()

@@ -28,6 +28,7 @@ from quadmpc.experiments.scenario import CGMRES_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
+from quadmpc.engine.progress import during
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
 
 if TYPE_CHECKING:
@@ -331,8 +332,10 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
     """
     runs = {}
     for name, r in run.results.items():
+        with during(f"computing the metrics of {name} ({len(r):,} samples)"):
+            metrics = compute_metrics(r)
         runs[name] = {"controller": name, "status": r.status.value, "message": r.message, **{
-            k: v for k, v in compute_metrics(r).items() if k != "status"}}
+            k: v for k, v in metrics.items() if k != "status"}}
     main = runs[run.settings.controller]
     bad = [r for r in runs.values() if r["status"] != "ok"]
     return {
@@ -444,11 +447,15 @@ def write_track(
     main = run.settings.controller
     with staged_directory(out, clean=TRACK_OUTPUTS) as stage:
         for name, result in run.results.items():
-            save_npz(result, stage / f"{name}.npz")
-            save_csv(result, stage / f"{name}.csv")
+            # A long run's files take seconds each: a line a second on stderr (nothing for a short one).
+            with during(f"writing {name}.npz ({len(result):,} samples)"):
+                save_npz(result, stage / f"{name}.npz")
+            with during(f"writing {name}.csv ({len(result):,} rows)"):
+                save_csv(result, stage / f"{name}.csv")
             save_summary_json(result, stage / f"{name}.summary.json")
-        write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
-                      waypoints=run.waypoints)
+        with during(f"drawing the figures of {len(run.results)} run(s)"):
+            write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
+                          waypoints=run.waypoints)
         if animate:
             animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
         atomic_write_text(stage / "summary.json", text)

@@ -33,11 +33,12 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from quadmpc.engine.interrupt import interrupt_pending, interrupt_probe
+from quadmpc.engine.progress import Heartbeat, chunks
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.plants import DisturbanceInputs, Plant, PlantStepper
-from quadmpc.quadrotor.references import Reference
+from quadmpc.quadrotor.references import Reference, ReferenceSample
 from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords
 
 __all__ = [
@@ -100,6 +101,25 @@ def _describe(controller: Any) -> dict:
     if not isinstance(desc, Mapping):
         raise ValueError(f"controller.describe() must return a dict, got {type(desc).__name__}")
     return dict(desc)
+
+
+# Instants of the reference sampled per call before the loop: a long run samples in pieces and says how far
+# it is (quadmpc.engine.progress), a run of up to this many updates in one call as before.
+_SAMPLE_CHUNK = 100_000
+
+
+def _sample_reference(reference: Reference, times: np.ndarray) -> ReferenceSample:
+    """``reference.evaluate(times)`` (times (n,), s), in pieces of :data:`_SAMPLE_CHUNK` with a heartbeat."""
+    n = times.shape[0]
+    if n <= _SAMPLE_CHUNK:
+        return reference.evaluate(times)
+    beat = Heartbeat(f"sampling the reference at {n:,} instants")
+    parts = []
+    for lo, hi in chunks(n, _SAMPLE_CHUNK):
+        parts.append(reference.evaluate(times[lo:hi]))
+        beat(hi, n)
+    return ReferenceSample(t=times, **{name: np.concatenate([getattr(s, name) for s in parts])
+                                       for name in ("p", "v", "a", "yaw")})
 
 
 def simulate(
@@ -217,16 +237,19 @@ def simulate(
     stepper = plant if isinstance(plant, PlantStepper) else plant.compile()
     inner = stepper.initial_inner_state(x)
     times = t0 + dt * np.arange(K + 1)
-    ref = reference.evaluate(times)
+    ref = _sample_reference(reference, times)
     mass = settings.params.mass
     # Disturbance inputs of the periods a gust overlaps, computed up front so
     # the loop only looks them up.
     schedule: dict[int, DisturbanceInputs] = {}
     if disturbance is not None:
+        beat = Heartbeat(f"scheduling the gusts over {K:,} periods")
         for k in range(K):
             d = stepper.disturbance_inputs(disturbance, float(times[k]))
             if d is not None:
                 schedule[k] = d
+            if not k % _SAMPLE_CHUNK:
+                beat(k, K)
     rows = K + 1  # room for a terminal row
     t_out = np.zeros(rows)
     x_out = np.zeros((rows, 12))
