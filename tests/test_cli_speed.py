@@ -119,6 +119,8 @@ _SETTINGS_REFUSALS = (
     ("sweep", "--preset", "offset-free", "--rate", "100"),
     ("sweep", "--controllers", "ipopt", "ipopt"),
     ("sweep", "--duration", "1000000"),
+    ("sweep", "--duration", "0.01"),
+    ("export", "--N", "1", "--kmax", "9", "--out", "x"),
 )
 
 

@@ -36,15 +36,22 @@ def export(controller: str, horizon: int, kmax: int | None, float32: bool, prefi
     import json
 
     json_file = out_file(json_path, "--json", stdout_ok=True)
+    options = command_options(click.get_current_context())
+    kmax = default_kmax(horizon) if kmax is None else kmax
+    from quadmpc.engine.validation import FieldError, check_kmax
+
+    try:
+        check_kmax("kmax", kmax, 3 * horizon)  # the C/GMRES rule, before the registry loads the solvers
+    except FieldError as exc:
+        raise settings_error(exc, options) from None
     # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
     from quadmpc.quadrotor.controllers import ControllerConfig
     from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
     from quadmpc.quadrotor.export import export_controller
     from quadmpc.engine.io import atomic_write_text
 
-    options = command_options(click.get_current_context())
     try:
-        config = ControllerConfig(name=controller, horizon=horizon, kmax=default_kmax(horizon) if kmax is None else kmax)
+        config = ControllerConfig(name=controller, horizon=horizon, kmax=kmax)
         settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
     except ValueError as exc:
         # "CgmresSettings.engine.kmax ...", "ExportSettings.prefix ...": the option of the field.
