@@ -122,6 +122,16 @@ def _sample_reference(reference: Reference, times: np.ndarray) -> ReferenceSampl
                                        for name in ("p", "v", "a", "yaw")})
 
 
+def _heartbeat(beat: Heartbeat) -> Callable[[int, int], None]:
+    """``progress(k, K)`` that asks ``beat`` every 1000 updates (a clock read per update would cost more)."""
+
+    def progress(k: int, total: int) -> None:
+        if not k % 1000:
+            beat(k, total)
+
+    return progress
+
+
 def simulate(
     controller: Any,
     reference: Reference,
@@ -164,7 +174,8 @@ def simulate(
     progress : callable, optional
         ``progress(k, K)`` called after every controller update k = 1..K
         (e.g. to drive a progress bar). Its time is included in
-        ``sim_wall_s``.
+        ``sim_wall_s``. Default: a line a second on the ``quadmpc`` logger
+        once the flight has lasted a second (:mod:`quadmpc.engine.progress`).
     divergence_limit : float
         Stop with ``DIVERGED`` when ``‖p − p_r‖`` exceeds it at a controller
         instant, m; finite, > 0. Default 5.
@@ -316,6 +327,9 @@ def simulate(
 
     # ------------------------------------------------------------ closed loop
     interrupted = interrupt_probe()  # once per update: one attribute read
+    if progress is None:
+        # No bar: a long flight still says how far it is, a line a second after its first (quiet if short).
+        progress = _heartbeat(Heartbeat(f"flying {getattr(controller, 'name', 'the controller')}, {K:,} updates"))
     t_loop = time.perf_counter()
     k = 0
     if status is ExitStatus.OK:
