@@ -28,6 +28,7 @@ import numpy as np
 
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.interrupt import interrupt_probe, raise_if_interrupted
+from quadmpc.engine.progress import Heartbeat
 from quadmpc.engine.clock import UpdateClock
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
@@ -271,11 +272,15 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
     interrupted = interrupt_probe()  # once per step: one attribute read (sim.simulate does the same)
+    # A long run says how far it is, a line a second after its first (a short one says nothing).
+    beat = Heartbeat(f"flying example {example} with {solver}, {K:,} steps")
     try:
         controller.reset(0.0, x[0], stage_params(0.0), pg, u_prev=u_prev)
         for k in range(K):
             if interrupted():
                 raise KeyboardInterrupt("interrupted")  # a Ctrl-C that CasADi swallowed in the previous step
+            if not k % 100:
+                beat(k, K)
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)
