@@ -110,11 +110,13 @@ def track(ctx: click.Context, **options: Any) -> None:
             mass_scale=options["mass_scale"], inertia_scale=options["inertia_scale"], x0=tuple(options["x0"]),
             **opts.rotorpy_settings(options),
         )
+        from quadmpc.engine.progress import during
         from quadmpc.experiments.track import check_track_memory, preflight
 
         check_track_memory(settings)  # before the reference is built: a refused --duration loads no CasADi
-        reference = settings.validate()
-        preflight(settings, reference)
+        with during("checking the scenario (reference, controllers, pre-flight)"):
+            reference = settings.validate()
+            preflight(settings, reference)
     except SettingError as exc:
         raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, config=config_path,
                           from_file=frozenset(from_file)) from None

@@ -105,7 +105,7 @@ def _describe(controller: Any) -> dict:
 
 # Instants of the reference sampled per call before the loop: a long run samples in pieces and says how far
 # it is (quadmpc.engine.progress), a run of up to this many updates in one call as before.
-_SAMPLE_CHUNK = 100_000
+_SAMPLE_CHUNK = 50_000
 
 
 def _sample_reference(reference: Reference, times: np.ndarray) -> ReferenceSample:
