@@ -131,7 +131,7 @@ def test_nonfinite_state_gives_safe_input_and_code_2():
     ctl.reset(0.0, np.zeros(4), P, (0.0,))
     step = ctl.update(0.0, [math.nan, 0, 0, 0], P, (0.0,))
     assert step.fallback == 2 and np.array_equal(step.u, [0.0])
-    step = ctl.update(0.01, np.zeros(4), P, (0.0,))
+    step = ctl.update(ctl.dt, np.zeros(4), P, (0.0,))  # the next update of its grid
     assert step.fallback == 0
 
 
