@@ -279,8 +279,7 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         for k in range(K):
             if interrupted():
                 raise KeyboardInterrupt("interrupted")  # a Ctrl-C that CasADi swallowed in the previous step
-            if not k % 100:
-                beat(k, K)
+            beat(k, K)  # a clock read: nothing beside an update that takes milliseconds
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)
