@@ -29,6 +29,8 @@ import numpy as np
 from quadmpc.engine.closed_loop_result import INPUT_TIMINGS, ClosedLoopSettings, ExampleResult
 from quadmpc.engine.description import OcpDescription
 from quadmpc.engine.interrupt import interrupt_probe, raise_if_interrupted
+from quadmpc.engine.progress import Heartbeat
+from quadmpc.engine.clock import UpdateClock
 from quadmpc.engine.recording import RecordBuffer
 from quadmpc.engine.records import ExitStatus, UpdateRecords
 from quadmpc.engine.validation import check_start_time
@@ -243,6 +245,8 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
     u_prev = None if problem.u_prev is None else np.asarray(problem.u_prev)
     k_done = 0
     interrupted = interrupt_probe()  # once per step: one attribute read (sim.simulate does the same)
+    # A long run says how far it is, a line a second after its first (a short one says nothing).
+    beat = Heartbeat(f"flying example {example} with {solver}, {K:,} steps")
     try:
         takes_newton = "newton" in inspect.signature(controller.reset).parameters
         reset_kw = {} if cl.reset_newton or not takes_newton else {"newton": False}
@@ -253,6 +257,7 @@ def run_closed_loop(problem: ClosedLoopProblem, controller: Any, example: str, s
         for k in range(K):
             if interrupted():
                 raise KeyboardInterrupt("interrupted")  # a Ctrl-C that CasADi swallowed in the previous step
+            beat(k, K)  # a clock read: nothing beside an update that takes milliseconds
             tk = k * dt
             t[k] = tk
             P = stage_params(tk)
@@ -342,6 +347,7 @@ class EngineController:
         self.python = bool(python)
         self._oi = self.engine.oi
         self._records = RecordBuffer()
+        self._clock = UpdateClock(f"{type(self).__name__}.update")
         self.reset_info = None
 
     def describe(self) -> dict:
@@ -358,6 +364,7 @@ class EngineController:
         U0 = None if U0 is None else np.asarray(U0, dtype=float).reshape(-1)
         self.reset_info = self.engine.reset(t0, x0, p_stage, p_global, U0=U0, u_prev=u_prev, newton=newton)
         self._records.clear()
+        self._clock.start(t0, self.engine.dt)
 
     def initial_input(self) -> np.ndarray:
         """The first input of the plan the reset made, clipped into the box (nu,), for a run that applies
@@ -370,7 +377,10 @@ class EngineController:
 
         ``p_stage_rate`` (N + 1, n_ps): time rates of the stage parameters, used by the engine's predictor
         (``EngineSettings.predictor``); default None leaves the previous rates (zeros after construction).
+        ``t`` must lie on the grid ``t0 + k·dt``, not before the last update's
+        (:class:`~quadmpc.engine.clock.UpdateClock`: a ValueError otherwise).
         """
+        self._clock.check(t)
         t_start = time.perf_counter_ns()
         e, oi = self.engine, self._oi
         n = e.N + 1

@@ -16,9 +16,7 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 from quadmpc.engine.validation import FieldError, Int, OneOf, Real, Spec, Vector
-from quadmpc.quadrotor.names import VEHICLE_ALIASES, VEHICLE_NAMES
-from quadmpc.quadrotor.rotorpy.plant import INNER_LOOPS
-from quadmpc.quadrotor.rotorpy.wind import WIND_KINDS, WindSpec
+from quadmpc.quadrotor.names import ROTORPY_INNER_LOOPS, ROTORPY_WIND_KINDS, VEHICLE_ALIASES, VEHICLE_NAMES
 from quadmpc.quadrotor.vehicle import vehicle_from_name_or_file
 
 __all__ = ["ROTORPY_DEFAULTS", "ROTORPY_SPECS", "VehicleRef", "describe_rotorpy", "rotorpy_fields",
@@ -69,12 +67,12 @@ _ANY_PLANT: tuple[str, ...] = ("vehicle",)
 
 #: Valid values of each option (see :mod:`quadmpc.engine.validation`).
 ROTORPY_SPECS: Mapping[str, Spec] = MappingProxyType({
-    "rotorpy_wind": OneOf(WIND_KINDS),
+    "rotorpy_wind": OneOf(ROTORPY_WIND_KINDS),
     "rotorpy_wind_mean": Vector(Real(lo=-100.0, hi=100.0, unit="m/s"), 3),
     "rotorpy_gust_sigma": Vector(Real(lo=0.0, hi=100.0, unit="m/s"), 3),
     "vehicle": VehicleRef(),
     "rotorpy_seed": Int(lo=0, hi=2**63 - 1),
-    "rotorpy_inner": OneOf(INNER_LOOPS),
+    "rotorpy_inner": OneOf(ROTORPY_INNER_LOOPS),
 })
 
 #: ROTORPY_DEFAULTS keys that make up the rotorpy wind (:class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec` field of
@@ -149,6 +147,8 @@ def rotorpy_plant_kwargs(fields: Any, seed: int | None = None) -> dict[str, Any]
         ``rotorpy_wind`` (a :class:`~quadmpc.quadrotor.rotorpy.wind.WindSpec`) and the
         other rotorpy options (``rotorpy_inner``) as given; not the vehicle.
     """
+    from quadmpc.quadrotor.rotorpy.wind import WindSpec  # numpy: loaded where a plant is built, not to validate
+
     values = dict(ROTORPY_DEFAULTS)
     values.update(fields.items() if isinstance(fields, Mapping) else fields)
     values.pop("vehicle")  # the scenario's vehicle, passed on its own

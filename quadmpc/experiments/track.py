@@ -20,7 +20,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence, Union
 
 from quadmpc.experiments.config import TrackSettings
 from quadmpc.experiments.names import PLANT_CONTROLLERS, TRACK_CONTROLLER_NAMES
@@ -28,9 +28,14 @@ from quadmpc.experiments.scenario import CGMRES_CONTROLLERS
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.engine.interrupt import raise_if_interrupted
 from quadmpc.engine.io import atomic_write_text, staged_directory, strict_json
-from quadmpc.quadrotor.references import Reference
+from quadmpc.engine.progress import during
 from quadmpc.quadrotor.results import ExitStatus, SimResult, compute_metrics
-from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT, simulate
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.references import Reference
+
+# Nothing numerical beyond numpy at import: compare's and bench's settings import this module, and a
+# refused option loads no CasADi (tests/test_cli_speed.py); the simulator loads where a run flies.
 
 __all__ = [
     "TRACK_FIGURES",
@@ -96,6 +101,8 @@ def fly(
     """
     reference = reference if reference is not None else settings.reference()
     controller = settings.make_controller(name, reference)
+    from quadmpc.quadrotor.sim import simulate
+
     return simulate(
         controller,
         reference,
@@ -188,6 +195,7 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     import numpy as np
 
     from quadmpc.experiments.config import SettingError
+    from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT
 
     check_track_memory(settings)
     key = "reference_csv" if settings.reference_csv is not None else "trajectory"
@@ -326,8 +334,10 @@ def track_summary(run: TrackRun, out: PathLike | None) -> dict[str, Any]:
     """
     runs = {}
     for name, r in run.results.items():
+        with during(f"computing the metrics of {name} ({len(r):,} samples)"):
+            metrics = compute_metrics(r)
         runs[name] = {"controller": name, "status": r.status.value, "message": r.message, **{
-            k: v for k, v in compute_metrics(r).items() if k != "status"},
+            k: v for k, v in metrics.items() if k != "status"},
             "vehicles": {"plant": r.info.get("plant_vehicle"), "model": r.info.get("model_vehicle")},
             "max_force_box_violation_N": max(r.violations.values(), default=0.0)}
     main = runs[run.settings.controller]
@@ -442,11 +452,15 @@ def write_track(
     main = run.settings.controller
     with staged_directory(out, clean=TRACK_OUTPUTS) as stage:
         for name, result in run.results.items():
-            save_npz(result, stage / f"{name}.npz")
-            save_csv(result, stage / f"{name}.csv")
+            # A long run's files take seconds each: a line a second on stderr (nothing for a short one).
+            with during(f"writing {name}.npz ({len(result):,} samples)"):
+                save_npz(result, stage / f"{name}.npz")
+            with during(f"writing {name}.csv ({len(result):,} rows)"):
+                save_csv(result, stage / f"{name}.csv")
             save_summary_json(result, stage / f"{name}.summary.json")
-        write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
-                      waypoints=run.waypoints)
+        with during(f"drawing the figures of {len(run.results)} run(s)"):
+            write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
+                          waypoints=run.waypoints)
         if animate:
             animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
         atomic_write_text(stage / "summary.json", text)

@@ -26,7 +26,6 @@ from collections import deque
 from typing import Any, Optional
 
 import numpy as np
-import scipy.linalg
 
 from quadmpc.engine.validation import Real, Vector
 from quadmpc.quadrotor.controller import Controller, validate_reset
@@ -147,6 +146,8 @@ class LinearAxisModel:
                 M = np.zeros((n + 1, n + 1))
                 M[:n, :n] = self.A[j]
                 M[:n, n] = self.B[j]
+                import scipy.linalg  # loaded where a compensator runs, not where a latency is checked
+
                 E = scipy.linalg.expm(M * duration)
                 phi[j], gam[j] = E[:n, :n], E[:n, n]
             if len(self._cache) > 64:  # a fractional latency gives a few durations only; never grow unbounded

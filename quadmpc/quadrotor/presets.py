@@ -26,15 +26,16 @@ model drag        the same linear rotor drag D in the prediction model
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadmpc.engine.validation import InstanceOf, OneOf
-from quadmpc.quadrotor.controllers import ControllerConfig
-from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.names import PRESET_NAMES
 from quadmpc.quadrotor.params import PAPER_Q
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.vehicle import Vehicle
+
+if TYPE_CHECKING:
+    from quadmpc.quadrotor.controllers import ControllerConfig
 
 __all__ = ["OFFSET_FREE", "PRESET_SETS", "preset_config"]
 
@@ -84,6 +85,10 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", *, model_vehicl
     ValueError
         Unknown ``preset`` (naming the valid names), or invalid fields.
     """
+    # The registry loads the solvers (CasADi, scipy): only here, so that a preset's settings check light.
+    from quadmpc.quadrotor.controllers import ControllerConfig
+    from quadmpc.quadrotor.estimation import estimator_for_plant
+
     _PRESET.check("preset", preset)
     if model_vehicle is None:
         vehicle, nominal = plant.flown_vehicle, plant

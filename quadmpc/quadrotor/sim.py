@@ -33,12 +33,13 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from quadmpc.engine.interrupt import interrupt_pending, interrupt_probe
+from quadmpc.engine.progress import Heartbeat, chunks
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.measurement import Measurement, MeasurementSettings
 from quadmpc.quadrotor.params import DEFAULT_X0
 from quadmpc.quadrotor.plants import DisturbanceInputs, Plant, PlantStepper
-from quadmpc.quadrotor.references import Reference
+from quadmpc.quadrotor.references import Reference, ReferenceSample
 from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords
 
 __all__ = [
@@ -127,6 +128,35 @@ def _box_violation(t: np.ndarray, u: np.ndarray, u_min, u_max, tolerance: float)
     return f"force box {name} exceeded by {worst:.4g} N (tolerance {tolerance:g} N) at t = {when:.3f} s"
 
 
+# Instants of the reference sampled per call before the loop: a long run samples in pieces and says how far
+# it is (quadmpc.engine.progress), a run of up to this many updates in one call as before.
+_SAMPLE_CHUNK = 50_000
+
+
+def _sample_reference(reference: Reference, times: np.ndarray) -> ReferenceSample:
+    """``reference.evaluate(times)`` (times (n,), s), in pieces of :data:`_SAMPLE_CHUNK` with a heartbeat."""
+    n = times.shape[0]
+    if n <= _SAMPLE_CHUNK:
+        return reference.evaluate(times)
+    beat = Heartbeat(f"sampling the reference at {n:,} instants")
+    parts = []
+    for lo, hi in chunks(n, _SAMPLE_CHUNK):
+        parts.append(reference.evaluate(times[lo:hi]))
+        beat(hi, n)
+    return ReferenceSample(t=times, **{name: np.concatenate([getattr(s, name) for s in parts])
+                                       for name in ("p", "v", "a", "yaw")})
+
+
+def _heartbeat(beat: Heartbeat) -> Callable[[int, int], None]:
+    """``progress(k, K)`` that asks ``beat`` every 1000 updates (a clock read per update would cost more)."""
+
+    def progress(k: int, total: int) -> None:
+        if not k % 1000:
+            beat(k, total)
+
+    return progress
+
+
 def simulate(
     controller: Any,
     reference: Reference,
@@ -171,7 +201,8 @@ def simulate(
     progress : callable, optional
         ``progress(k, K)`` called after every controller update k = 1..K
         (e.g. to drive a progress bar). Its time is included in
-        ``sim_wall_s``.
+        ``sim_wall_s``. Default: a line a second on the ``quadmpc`` logger
+        once the flight has lasted a second (:mod:`quadmpc.engine.progress`).
     divergence_limit : float
         Stop with ``DIVERGED`` when ``‖p − p_r‖`` exceeds it at a controller
         instant, m; finite, > 0. Default 5.
@@ -261,16 +292,19 @@ def simulate(
     stepper = plant if isinstance(plant, PlantStepper) else plant.compile()
     inner = stepper.initial_inner_state(x)
     times = t0 + dt * np.arange(K + 1)
-    ref = reference.evaluate(times)
+    ref = _sample_reference(reference, times)
     mass = settings.params.mass
     # Disturbance inputs of the periods a gust overlaps, computed up front so
     # the loop only looks them up.
     schedule: dict[int, DisturbanceInputs] = {}
     if disturbance is not None:
+        beat = Heartbeat(f"scheduling the gusts over {K:,} periods")
         for k in range(K):
             d = stepper.disturbance_inputs(disturbance, float(times[k]))
             if d is not None:
                 schedule[k] = d
+            if not k % _SAMPLE_CHUNK:
+                beat(k, K)
     rows = K + 1  # room for a terminal row
     t_out = np.zeros(rows)
     x_out = np.zeros((rows, 12))
@@ -337,6 +371,9 @@ def simulate(
 
     # ------------------------------------------------------------ closed loop
     interrupted = interrupt_probe()  # once per update: one attribute read
+    if progress is None:
+        # No bar: a long flight still says how far it is, a line a second after its first (quiet if short).
+        progress = _heartbeat(Heartbeat(f"flying {getattr(controller, 'name', 'the controller')}, {K:,} updates"))
     t_loop = time.perf_counter()
     k = 0
     if status is ExitStatus.OK:
