@@ -23,7 +23,7 @@ and these controllers (N = 10, k_max = 5):
 =================  ===========================================================
 label              configuration
 =================  ===========================================================
-cgmres derived     ``derive.derived_config(terms, params, "cgmres", estimator)``
+cgmres derived     ``derived_config(terms, params, "cgmres", estimator)``
 improved derived   the same with the strict Lyapunov check
 smc derived        ζ_aux alone at 100 Hz, paper gains × m/1.12, derived box
 cgmres today       ``preset_config("offset-free", plant, params=params)``: the
@@ -57,7 +57,7 @@ from quadmpc.quadrotor import derive
 from quadmpc.quadrotor.controllers import make_controller
 from quadmpc.quadrotor.estimation import estimator_for_plant
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
+from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, derived_config, preset_config
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.sim import simulate
 
@@ -135,7 +135,7 @@ def controller(label: str, params: VehicleParams, plant):
             return None
     else:
         terms = derive.rotorpy_terms(params, plant.vehicle, estimator.drag)
-        config = derive.derived_config(terms, params, name, estimator=estimator if name != "smc" else None)
+        config = derived_config(terms, params, name, estimator=estimator if name != "smc" else None)
     return make_controller(config)
 
 

@@ -19,8 +19,9 @@ from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.estimation import EstimatorSettings, estimator_for_plant
 from quadmpc.quadrotor.params import PAPER_R, VehicleParams
 from quadmpc.quadrotor.plants import PointMassPlant, RigidBodyPlant
-from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
+from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, derived_config, preset_config
 from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.vehicle import force_box
 
 #: rotorpy's crazyflie (``crazyflie_params.quad_params``): 30 g, 4 × 2.3e-8 × 2500² N, kp 310, kd 57, τ_m 72 ms.
 CRAZYFLIE = derive.VehicleTerms(mass=0.03, inertia=(1.43e-5, 1.43e-5, 2.89e-5), thrust_max=4 * 2.3e-8 * 2500**2,
@@ -32,14 +33,14 @@ PAPER_ROTORPY = derive.VehicleTerms(thrust_max=4 * 1.0e-5 * 707.0**2, motor_time
 
 def test_the_paper_vehicle_gives_todays_box_exactly():
     # Reference: ControllerConfig's and Ocp's default box, (-8, -8, 2)-(8, 8, 22) N; exact equality.
-    lo, hi = derive.force_box(derive.VehicleTerms())
+    lo, hi = force_box(derive.VehicleTerms())
     assert lo == ControllerConfig().u_min and hi == ControllerConfig().u_max
 
 
 def test_the_box_scales_with_the_hover_force():
     # Reference: the paper's box × m g / (1.12 × 9.81); relative tolerance 1e-12 (one product each).
     terms = derive.VehicleTerms(mass=0.03)
-    lo, hi = derive.force_box(terms)
+    lo, hi = force_box(terms)
     k = 0.03 / 1.12
     np.testing.assert_allclose(lo, np.array(derive.REFERENCE_BOX[0]) * k, rtol=1e-12)
     np.testing.assert_allclose(hi, np.array(derive.REFERENCE_BOX[1]) * k, rtol=1e-12)
@@ -48,27 +49,27 @@ def test_the_box_scales_with_the_hover_force():
 def test_the_box_stays_within_the_thrust_limit():
     # Reference: the z bound at most thrust_max, the xy bound at most sqrt(T² − (m g)²); exact (min of two).
     for terms in (CRAZYFLIE, PAPER_ROTORPY):
-        lo, hi = derive.force_box(terms)
+        lo, hi = force_box(terms)
         hover = terms.mass * terms.gravity
         side = math.sqrt(terms.thrust_max**2 - hover**2)
         assert hi[2] == min(terms.thrust_max, derive.REFERENCE_BOX[1][2] * hover / (1.12 * 9.81))
         assert max(hi[0], hi[1], -lo[0], -lo[1]) <= side
         assert lo[2] < hover < hi[2]
-    assert derive.force_box(PAPER_ROTORPY)[1][2] == PAPER_ROTORPY.thrust_max  # 19.99 N, not 22 N
+    assert force_box(PAPER_ROTORPY)[1][2] == PAPER_ROTORPY.thrust_max  # 19.99 N, not 22 N
 
 
 def test_the_box_options_and_bad_thrust():
     # Reference: min_thrust_fraction × m g and m g tan(tilt); relative tolerance 1e-12.
-    lo, hi = derive.force_box(derive.VehicleTerms(), min_thrust_fraction=0.3, tilt_limit=math.radians(20))
+    lo, hi = force_box(derive.VehicleTerms(), min_thrust_fraction=0.3, tilt_limit=math.radians(20))
     hover = 1.12 * 9.81
     assert lo[2] == pytest.approx(0.3 * hover, rel=1e-12)
     assert hi[0] == pytest.approx(hover * math.tan(math.radians(20)), rel=1e-12) == -lo[1]
     with pytest.raises(ValueError, match="thrust_max"):
-        derive.force_box(dataclasses.replace(CRAZYFLIE, thrust_max=0.25))  # below the 0.294 N weight
+        force_box(dataclasses.replace(CRAZYFLIE, thrust_max=0.25))  # below the 0.294 N weight
     with pytest.raises(ValueError, match="min_thrust_fraction"):
-        derive.force_box(derive.VehicleTerms(), min_thrust_fraction=1.0)
+        force_box(derive.VehicleTerms(), min_thrust_fraction=1.0)
     with pytest.raises(ValueError, match="tilt_limit"):
-        derive.force_box(derive.VehicleTerms(), tilt_limit=2.0)
+        force_box(derive.VehicleTerms(), tilt_limit=2.0)
 
 
 def test_the_weights_scale_with_the_mass_squared():
@@ -88,7 +89,7 @@ def test_one_setting_flies_the_same_accelerations_on_every_mass():
     runs = {}
     for m in (1.12, 0.03, 5.0):
         terms = derive.VehicleTerms(mass=m)
-        lo, hi = derive.force_box(terms)
+        lo, hi = force_box(terms)
         config = ControllerConfig(name="cgmres", params=VehicleParams(mass=m), u_min=lo, u_max=hi,
                                   **derive.derived_weights(terms))
         result = simulate(make_controller(config), config.reference, PointMassPlant(params=config.params),
@@ -143,7 +144,7 @@ def test_derived_config_is_the_preset_on_the_paper_vehicle():
     plant = RigidBodyPlant()
     estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
     for name in ("cgmres", "improved"):
-        derived = derive.derived_config(derive.VehicleTerms(), VehicleParams(), name, estimator=estimator)
+        derived = derived_config(derive.VehicleTerms(), VehicleParams(), name, estimator=estimator)
         preset = preset_config("offset-free", plant, name=name)
         assert derived.settings() == preset.settings() and derived.estimator == preset.estimator
 
@@ -151,17 +152,17 @@ def test_derived_config_is_the_preset_on_the_paper_vehicle():
 def test_derived_config_on_the_crazyflie():
     # Reference: the derivations above; the box holds the 0.294 N hover force (today's 2 N floor does not).
     params = VehicleParams(mass=0.03, inertia=CRAZYFLIE.inertia)
-    config = derive.derived_config(CRAZYFLIE, params, "improved")
+    config = derived_config(CRAZYFLIE, params, "improved")
     assert config.estimator.lag == derive.force_lag(CRAZYFLIE)
     assert config.estimator.max_thrust == CRAZYFLIE.thrust_max
     assert config.smc_gains == derive.smc_gains(CRAZYFLIE)
-    assert (config.u_min, config.u_max) == derive.force_box(CRAZYFLIE)
+    assert (config.u_min, config.u_max) == force_box(CRAZYFLIE)
     # The plant's filter keeps its drag and thrust limit, takes the derived lag.
     given = EstimatorSettings(bandwidth=4.0, lag=0.05, drag=(0.1, 0.1, 0.2), max_thrust=0.575)
-    config = derive.derived_config(CRAZYFLIE, params, "cgmres", estimator=given)
+    config = derived_config(CRAZYFLIE, params, "cgmres", estimator=given)
     assert config.estimator == dataclasses.replace(given, lag=derive.force_lag(CRAZYFLIE))
     assert config.model_drag == (0.1, 0.1, 0.2)
-    smc = derive.derived_config(CRAZYFLIE, params, "smc")
+    smc = derived_config(CRAZYFLIE, params, "smc")
     assert smc.smc_gains == derive.smc_gains(CRAZYFLIE, SmcSettings()) and smc.rate == 100.0
 
 

@@ -216,7 +216,8 @@ def test_track_settings_estimator():
 
 
 def test_estimator_for_rotorpy_knows_its_drag_and_thrust():
-    from quadmpc.quadrotor.estimation import ROTORPY_LAG, estimator_for_plant, rotor_drag_coefficients, rotor_thrust_limit
+    from quadmpc.quadrotor.derive import force_lag
+    from quadmpc.quadrotor.estimation import estimator_for_plant, rotor_drag_coefficients, rotor_thrust_limit
 
     pytest.importorskip("rotorpy")
     from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
@@ -227,6 +228,6 @@ def test_estimator_for_rotorpy_knows_its_drag_and_thrust():
     np.testing.assert_allclose(rotor_drag_coefficients(P, v), (0.24947, 0.24947, 0.48636), rtol=1e-4)
     assert rotor_thrust_limit(v) == pytest.approx(19.994, rel=1e-4)
     est = estimator_for_plant(RotorpyPlant())
-    assert est.lag == ROTORPY_LAG and est.max_thrust == pytest.approx(19.994, rel=1e-4)
+    assert est.lag == force_lag(RotorpyPlant().flown_vehicle) and est.max_thrust == pytest.approx(19.994, rel=1e-4)
     assert estimator_for_plant(RotorpyPlant(vehicle=RotorpyVehicle(aero=False))).drag == (0.0, 0.0, 0.0)
     assert estimator_for_plant(PointMassPlant()).lag == 0.0

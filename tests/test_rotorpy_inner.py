@@ -176,10 +176,13 @@ def test_cli_track_with_rotorpy_inner_quadmpc(track_cli):
 
 def test_estimator_for_plant_uses_the_lag_of_the_inner_loop_flown():
     """Reference: the force lag stated in quadmpc.quadrotor.estimation.estimator_for_plant (rotorpy's attitude loop:
-    ROTORPY_LAG; quadmpc's PID: K_D/K_P + τ_m). Tolerance 1e-12 relative."""
-    from quadmpc.quadrotor.estimation import ROTORPY_LAG, estimator_for_plant
+    the slowest real pole of τ_m s³ + s² + kd s + kp, 1/17.956 s for kp 544, kd 46.64, τ_m 5 ms; quadmpc's PID:
+    K_D/K_P + τ_m). Tolerance 1e-12 relative (5e-4 s on the pole's rounded value)."""
+    from quadmpc.quadrotor.derive import force_lag
+    from quadmpc.quadrotor.estimation import estimator_for_plant
 
-    assert estimator_for_plant(RotorpyPlant(), 2.0).lag == ROTORPY_LAG
+    lag = estimator_for_plant(RotorpyPlant(), 2.0).lag
+    assert lag == force_lag(RotorpyPlant().flown_vehicle) == pytest.approx(1.0 / 17.956, abs=5e-4)
     gains = RotorpyPlant(inner="quadmpc").gains
     settings = estimator_for_plant(RotorpyPlant(inner="quadmpc"), 2.0)
     assert settings.lag == pytest.approx(gains.kd[0] / gains.kp[0] + 0.005, rel=1e-12)

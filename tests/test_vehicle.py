@@ -169,7 +169,9 @@ def test_preset_for_a_plant_uses_the_plants_mass_and_inertia():
     plant = make_plant("rigid", light, 0.01)
     config = preset_config("offset-free", plant)
     assert config.params == light.params and config.params.mass == 0.5
-    assert (config.u_min, config.u_max) == force_box(light) and config.u_max[2] == 12.0
+    # The paper's box in units of the hover force (22 N × 0.5/1.12), within the 12 N thrust limit; rel. 1e-12.
+    assert (config.u_min, config.u_max) == force_box(light)
+    assert config.u_max[2] == pytest.approx(22.0 * 0.5 / 1.12, rel=1e-12) and config.u_max[2] < light.thrust_max
     assert config.vehicle == light
     # The legacy plant of bare parameters: its own mass too.
     assert preset_config("offset-free", RigidBodyPlant(params=VehicleParams(mass=0.9))).params.mass == 0.9
@@ -280,4 +282,4 @@ def test_track_on_rotorpys_hummingbird_records_both_vehicles(tmp_path, runner):
     vehicles = json.loads(summary.read_text(encoding="utf-8"))["runs"]["cgmres"]["vehicles"]
     assert vehicles["plant"]["name"] == vehicles["model"]["name"] == "hummingbird"
     assert vehicles["plant"]["mass"] == vehicles["model"]["mass"] == 0.5
-    assert vehicles["model"]["force_box"]["u_max"][2] == vehicle_from_name("hummingbird").thrust_max
+    assert vehicles["model"]["force_box"]["u_max"][2] == force_box(vehicle_from_name("hummingbird"))[1][2] == pytest.approx(22.0 * 0.5 / 1.12, rel=1e-12)

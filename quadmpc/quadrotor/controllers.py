@@ -40,6 +40,7 @@ from quadmpc.quadrotor.solvers.cgmres import CgmresController, CgmresSettings, p
 from quadmpc.quadrotor.solvers.ipopt import IpoptController, IpoptSettings
 from quadmpc.quadrotor.aux_law import SmcSettings
 from quadmpc.quadrotor.solvers.smc import SmcController, SmcControllerSettings
+from quadmpc.quadrotor.derive import derived_weights, smc_gains
 from quadmpc.quadrotor.vehicle import Vehicle, force_box
 
 #: Gain of the acceleration-bias estimate when ``offset_free`` is on: half of
@@ -107,12 +108,14 @@ class ControllerConfig:
         Stage weights on the [p; v] error (``Ocp.Q``); None = the paper's
         ``diag(100, 100, 320, 300, 340, 160)``.
     R : tuple of 3 float or None
-        Input weights (``Ocp.R``), 1/(N² s); None = the paper's (1, 1, 1).
+        Input weights (``Ocp.R``), 1/(N² s); None = the paper's (1, 1, 1),
+        with ``vehicle`` scaled by ``(1.12 kg/m)²``
+        (:func:`~quadmpc.quadrotor.derive.derived_weights`).
     P : tuple of 6 float or None
         Terminal weights (``Ocp.P``); None = the paper's.
     rho : float or None
         Smoothing weight ρ (``Ocp.rho``); None = the configuration's own (1,
-        0 for ``mcgmres``).
+        0 for ``mcgmres``), with ``vehicle`` scaled as ``R``.
     estimator : EstimatorSettings or None
         Offset-free prediction through the Kalman filter on [p, v, d] of
         :mod:`quadmpc.quadrotor.estimation` (C/GMRES controllers only; not with
@@ -130,7 +133,9 @@ class ControllerConfig:
         Gains of ζ_aux: the auxiliary law of the C/GMRES controllers'
         Lyapunov check (``CgmresSettings.smc``) and the law of ``smc``
         (``SmcControllerSettings.gains``); not for ``ipopt``. Default None =
-        the paper's :class:`SmcSettings` (k1 = k2 = 4, ...).
+        the paper's :class:`SmcSettings` (k1 = k2 = 4, ...), with ``vehicle``
+        in its mass and attitude time scale
+        (:func:`~quadmpc.quadrotor.derive.smc_gains`).
     precond_refresh : int
         Recompute the Jacobi preconditioner diag(F_U) every this many updates
         (``EngineSettings.precond_refresh``); default 0 = at reset only;
@@ -218,7 +223,8 @@ class ControllerConfig:
         self.settings()
 
     def _resolve_vehicle(self) -> None:
-        """Fill ``params`` and the force box from ``vehicle`` (or the paper's), and check they agree with it."""
+        """Fill ``params``, the force box and, with ``vehicle``, R, ρ and ζ_aux's gains from ``vehicle`` (or the
+        paper's), and check ``params`` agrees with it."""
         set_ = lambda key, value: object.__setattr__(self, key, value)  # noqa: E731
         if self.vehicle is None:
             if self.params is None:
@@ -232,6 +238,15 @@ class ControllerConfig:
                                  f"{self.vehicle.name!r} has {self.vehicle.params}, params is {self.params} "
                                  "(leave params out, or pass the vehicle scaled as wanted)")
             box = force_box(self.vehicle)
+            # The paper's R, ρ and ζ_aux gains are in newtons of a 1.12 kg vehicle: scaled to this one
+            # (quadmpc.quadrotor.derive), written into the fields so that results state them.
+            weights = derived_weights(self.vehicle, rho=0.0 if self.name == "mcgmres" else 1.0)
+            if self.R is None:
+                set_("R", weights["R"])
+            if self.rho is None:
+                set_("rho", weights["rho"])
+            if self.smc_gains is None and self.name != "ipopt":
+                set_("smc_gains", smc_gains(self.vehicle, SmcSettings()))
         if self.u_min is None:
             set_("u_min", tuple(box[0]))
         if self.u_max is None:

@@ -49,26 +49,20 @@ import numpy as np
 
 from quadmpc.engine.validation import OrNone, Real, Spec, Vector, check_fields
 from quadmpc.quadrotor.aux_law import SmcSettings
-from quadmpc.quadrotor.controllers import ControllerConfig
-from quadmpc.quadrotor.estimation import EstimatorSettings
-from quadmpc.quadrotor.params import PAPER_R, VehicleParams
-from quadmpc.quadrotor.presets import OFFSET_FREE, OFFSET_FREE_BANDWIDTH
+from quadmpc.quadrotor.params import PAPER_R, PAPER_U_MAX, PAPER_U_MIN, VehicleParams
+from quadmpc.quadrotor.vehicle import REFERENCE_GRAVITY, REFERENCE_MASS, force_box
 
 __all__ = [
     "REFERENCE_MASS", "REFERENCE_BOX", "PRESET_SMC", "VehicleLike", "VehicleTerms", "attitude_poles",
-    "attitude_ratio", "derived_config", "derived_weights", "force_box", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
+    "attitude_ratio", "derived_weights", "force_lag", "mass_ratio", "rotorpy_terms", "smc_gains",
 ]
 
-#: Mass (kg) and gravity (m/s²) of the vehicle the paper's and the preset's numbers were tuned for.
-REFERENCE_MASS = 1.12
-REFERENCE_GRAVITY = 9.81
-#: The paper's force box (N) on the reference vehicle: its hover force is 10.9872 N, so the box is
-#: ±0.728 m g sideways (a tilt limit of 36.1° at hover thrust) and 0.182 to 2.002 m g along z.
-REFERENCE_BOX: tuple[tuple[float, float, float], tuple[float, float, float]] = ((-8.0, -8.0, 2.0), (8.0, 8.0, 22.0))
+#: The paper's force box (N) on the reference vehicle (REFERENCE_MASS, REFERENCE_GRAVITY): its hover force is
+#: 10.9872 N, so the box is ±0.728 m g sideways (a tilt limit of 36.1° at hover thrust) and 0.182 to 2.002 m g
+#: along z; :func:`quadmpc.quadrotor.vehicle.force_box` scales it to every vehicle.
+REFERENCE_BOX: tuple[tuple[float, float, float], tuple[float, float, float]] = (PAPER_U_MIN, PAPER_U_MAX)
 #: ζ_aux gains of the preset on the reference vehicle (N/m^p, N/(m/s)^p).
 PRESET_SMC = SmcSettings(k1=6.0, k2=7.0)
-#: Share of the thrust limit the box's z bound may use when the limit is below the scaled box.
-THRUST_MARGIN = 1.0
 #: Attitude gain kp_att (1/s²) of the vehicle ζ_aux's gains were tuned on (rotorpy's hummingbird law,
 #: the paper vehicle's on rotorpy): its tilt loop's natural frequency is sqrt(544) = 23.3 rad/s.
 REFERENCE_KP_ATT = 544.0
@@ -224,57 +218,6 @@ def smc_gains(vehicle: VehicleLike, base: SmcSettings = PRESET_SMC) -> SmcSettin
     return dataclasses.replace(base, k1=base.k1 * k * r, k2=base.k2 * k)
 
 
-def force_box(vehicle: VehicleLike, min_thrust_fraction: Optional[float] = None,
-              tilt_limit: Optional[float] = None) -> tuple[tuple, tuple]:
-    """The force box (N) of a vehicle: the paper's box in units of the hover force, within the thrust limit.
-
-    Parameters
-    ----------
-    vehicle : VehicleLike
-        Read for ``mass`` (kg), ``gravity`` (m/s²) and ``thrust_max`` (N or None).
-    min_thrust_fraction : float or None
-        Least z force as a fraction of the hover force m g, in (0, 1); None = the paper's 2/10.9872 = 0.182.
-    tilt_limit : float or None
-        Largest tilt at hover thrust, rad, in (0, π/2): the xy bound is ``m g tan(tilt_limit)``; None = the
-        paper's ±8 N at 10.9872 N (36.1°).
-
-    Returns
-    -------
-    (u_min, u_max) : two tuples of 3 float, N
-        The paper's box times ``m g / (m_ref g_ref)`` (the reference vehicle gets exactly
-        (−8, −8, 2)–(8, 8, 22)); then the z bound capped at ``thrust_max`` and the xy bound at
-        ``sqrt(thrust_max² − (m g)²)`` (the side force that still holds the weight), so that the box asks
-        for no force the rotors cannot give along its axes. On rotorpy's paper vehicle (19.99 N) that caps
-        today's 22 N at 19.99 N.
-
-    Raises
-    ------
-    ValueError
-        ``thrust_max`` at or below the hover force, or a fraction or tilt outside its range.
-    """
-    hover = float(vehicle.mass) * float(vehicle.gravity)
-    k = hover / (REFERENCE_MASS * REFERENCE_GRAVITY)
-    lo = [v * k for v in REFERENCE_BOX[0]]
-    hi = [v * k for v in REFERENCE_BOX[1]]
-    if min_thrust_fraction is not None:
-        lo[2] = Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True).check("min_thrust_fraction",
-                                                                      min_thrust_fraction) * hover
-    if tilt_limit is not None:
-        tilt = Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad").check("tilt_limit", tilt_limit)
-        side = hover * math.tan(tilt)
-        lo[0:2], hi[0:2] = [-side, -side], [side, side]
-    t_max = getattr(vehicle, "thrust_max", None)
-    if t_max is not None:
-        t_max = float(t_max) * THRUST_MARGIN
-        if not t_max > hover:
-            raise ValueError(f"thrust_max ({t_max:g} N) must exceed the hover force m g = {hover:g} N")
-        hi[2] = min(hi[2], t_max)
-        side = math.sqrt(t_max * t_max - hover * hover)
-        hi[0:2] = [min(h, side) for h in hi[0:2]]
-        lo[0:2] = [max(v, -side) for v in lo[0:2]]
-    return tuple(lo), tuple(hi)
-
-
 def attitude_poles(kp_att: float, kd_att: float, motor_time_constant: float) -> np.ndarray:
     """Poles (1/s, complex) of one tilt axis under ``M = I (−kp e_R − kd ω)`` and first-order motors.
 
@@ -316,49 +259,3 @@ def force_lag(vehicle: VehicleLike) -> float:
     if real.size == 0:
         return kd / kp
     return 1.0 / float(np.min(np.abs(real)))
-
-
-def derived_config(vehicle: VehicleLike, params: VehicleParams, name: str = "cgmres",
-                   estimator: Optional[EstimatorSettings] = None, **changes: Any) -> ControllerConfig:
-    """The ``offset-free`` preset with every vehicle-dependent setting derived from ``vehicle``.
-
-    Parameters
-    ----------
-    vehicle : VehicleLike
-        The vehicle flown (mass, gravity, thrust limit, drag, motor time constant, attitude gains).
-    params : VehicleParams
-        The prediction model's vehicle (normally the same mass and gravity as ``vehicle``; another
-        one only for a model-mismatch study).
-    name : str
-        A C/GMRES controller (``cgmres``, ``improved``, ...) or ``smc`` (ζ_aux alone at the preset's
-        100 Hz, the paper's k1 = k2 = 4 scaled by ``m/m_ref``, the derived box).
-    estimator : EstimatorSettings or None
-        The filter of the plant (e.g. :func:`quadmpc.quadrotor.estimation.estimator_for_plant`, which
-        knows the plant's drag, thrust limit and, for quadmpc's own inner loops, the lag); its lag is
-        replaced by :func:`force_lag` when ``vehicle`` has attitude gains. None: a filter at the
-        preset's bandwidth with ``vehicle``'s drag and thrust limit (and that lag).
-    **changes
-        Further :class:`ControllerConfig` fields, applied last.
-
-    Returns
-    -------
-    ControllerConfig
-        The preset's rate, discretisation, first interval and Q; R and ρ of :func:`derived_weights`;
-        ζ_aux of :func:`smc_gains`; the box of :func:`force_box`; the filter as above. On the paper's
-        own rigid plant (``VehicleTerms()`` with the plant's filter) it is the preset exactly.
-    """
-    lo, hi = force_box(vehicle)
-    if name == "smc":
-        fields = dict(name="smc", rate=OFFSET_FREE["rate"], params=params, u_min=lo, u_max=hi,
-                      smc_gains=smc_gains(vehicle, SmcSettings()))
-        fields.update(changes)
-        return ControllerConfig(**fields)
-    if estimator is None:
-        estimator = EstimatorSettings(bandwidth=OFFSET_FREE_BANDWIDTH, drag=tuple(vehicle.drag),
-                                      lag=force_lag(vehicle), max_thrust=vehicle.thrust_max)
-    elif getattr(vehicle, "kp_att", None) is not None:
-        estimator = dataclasses.replace(estimator, lag=force_lag(vehicle))
-    fields = dict(OFFSET_FREE, name=name, params=params, estimator=estimator, model_drag=tuple(estimator.drag),
-                  u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
-    fields.update(changes)
-    return ControllerConfig(**fields)

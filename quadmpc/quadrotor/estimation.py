@@ -62,7 +62,6 @@ from quadmpc.engine.validation import InstanceOf, OrNone, Real, Vector, check_fi
 
 __all__ = [
     "MAX_BANDWIDTH_PERIODS",
-    "ROTORPY_LAG",
     "DisturbanceObserver",
     "EstimatorSettings",
     "OffsetFreeController",
@@ -74,11 +73,6 @@ __all__ = [
 #: ω_d Δt must not exceed this: a random-walk estimate faster than a fifth of
 #: the update rate (in rad per update) has no separation from the loop itself.
 MAX_BANDWIDTH_PERIODS = 0.2
-
-#: Force lag (s) of rotorpy's ``cmd_ctatt`` attitude loop (kp 544, kd 46.64, ~23 rad/s)
-#: in the filter's model: the better of 0.05 and kd/kp = 0.086 in a scan of the lag.
-ROTORPY_LAG = 0.05
-
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorSettings:
@@ -414,7 +408,11 @@ def estimator_for_plant(plant: Any, bandwidth: float = 1.5) -> EstimatorSettings
     plant : RigidBodyPlant, PointMassPlant or quadmpc.quadrotor.rotorpy.plant.RotorpyPlant
         Rigid body: lag = K_D/K_P of the roll PID (2ζ/ω of its dominant pair,
         0.0148 s for the default gains), no drag. Point mass: no lag, no drag.
-        rotorpy (anything with a ``vehicle``): :data:`ROTORPY_LAG`, the rotor
+        rotorpy (anything with a ``vehicle``): the force lag of the flown
+        vehicle's attitude loop and motors
+        (:func:`quadmpc.quadrotor.derive.force_lag` of
+        :attr:`~quadmpc.quadrotor.plants.Plant.flown_vehicle`: 0.0557 s for
+        the paper vehicle's kp 544, kd 46.64, τ_m 5 ms), the rotor
         drag of :func:`rotor_drag_coefficients` when its aerodynamics are on,
         and the thrust limit of :func:`rotor_thrust_limit`; with quadmpc's
         inner loop on it (``inner="quadmpc"``) the lag is that PID's K_D/K_P
@@ -426,9 +424,12 @@ def estimator_for_plant(plant: Any, bandwidth: float = 1.5) -> EstimatorSettings
     vehicle = getattr(plant, "vehicle", None)
     if vehicle is not None:
         drag = rotor_drag_coefficients(plant.params, vehicle) if getattr(vehicle, "aero", True) else (0.0, 0.0, 0.0)
-        lag = ROTORPY_LAG
         if getattr(plant, "inner", "rotorpy") == "quadmpc":
             lag = float(plant.gains.kd[0]) / float(plant.gains.kp[0]) + float(vehicle.tau_m)
+        else:
+            from quadmpc.quadrotor.derive import force_lag
+
+            lag = force_lag(plant.flown_vehicle)
         return EstimatorSettings(bandwidth=bandwidth, lag=lag, drag=drag,
                                  max_thrust=rotor_thrust_limit(vehicle))
     gains = getattr(plant, "gains", None)

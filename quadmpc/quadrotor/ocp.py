@@ -234,6 +234,15 @@ class Ocp:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def vehicle_settings(self) -> dict:
+        """The settings a vehicle sets (weights, box, model mass and inertia), JSON-serialisable, for results.
+
+        ``Q``, ``R``, ``P`` (as given), ``u_min``, ``u_max`` (N), ``mass`` (kg), ``inertia`` (kg·m²).
+        """
+        return {"Q": [float(v) for v in self.Q], "R": [float(v) for v in self.R], "P": [float(v) for v in self.P],
+                "u_min": [float(v) for v in self.u_min], "u_max": [float(v) for v in self.u_max],
+                "mass": float(self.params.mass), "inertia": [float(v) for v in self.params.inertia]}
+
     def key(self) -> str:
         """Stable text of the description (used in kernel names and hashes)."""
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "reference"}

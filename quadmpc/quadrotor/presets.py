@@ -9,34 +9,41 @@ update rate       100 Hz (Δt = 10 ms; the shooting interval δ stays 0.1 s, N =
 prediction        RK4, first interval = Δt (``first_interval="update"``)
 weights           Q = diag(400, 400, 1280, 300, 340, 160): the paper's position
                   weights × 4, velocity weights, R, P and ρ = 1 as the paper
+                  (R and ρ on the paper's 1.12 kg; × (1.12 kg/m)² on another
+                  vehicle, :func:`~quadmpc.quadrotor.derive.derived_weights`)
 estimator         the [p, v, d] Kalman filter of :mod:`quadmpc.quadrotor.estimation` at
                   ω_d = 4 rad/s with the plant's force lag, linear rotor drag
                   and thrust limit (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`)
 model drag        the same linear rotor drag D in the prediction model
                   (``model_drag``; the ``paper-hummingbird`` vehicle: (0.2495, 0.2495,
                   0.4864) N·s/m; 0 on the own plants)
-ζ_aux gains       k1 = 6, k2 = 7 (paper: 4, 4; the other SMC settings as the
+ζ_aux gains       k1 = 6, k2 = 7 on the paper vehicle, scaled to another one's
+                  mass and attitude loop (:func:`~quadmpc.quadrotor.derive.smc_gains`)
+                  (paper: 4, 4; the other SMC settings as the
                   paper): the auxiliary law of the Lyapunov check as stiff as
                   the retuned NMPC, so that ``improved`` is not worse than
                   ``cgmres`` (within 10 % of it); only the C/GMRES
                   controllers' ζ_aux, the standalone ``smc`` keeps the paper's
+                  (scaled the same way)
+force box         the vehicle's (:func:`~quadmpc.quadrotor.vehicle.force_box`)
 ================  ===========================================================
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Optional
 
 from quadmpc.engine.validation import InstanceOf, OneOf
 from quadmpc.quadrotor.controllers import ControllerConfig
-from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.derive import derived_weights, force_lag, smc_gains
+from quadmpc.quadrotor.estimation import EstimatorSettings, estimator_for_plant
 from quadmpc.quadrotor.names import PRESET_NAMES
-from quadmpc.quadrotor.params import PAPER_Q
+from quadmpc.quadrotor.params import PAPER_Q, VehicleParams
 from quadmpc.quadrotor.aux_law import SmcSettings
-from quadmpc.quadrotor.vehicle import Vehicle
+from quadmpc.quadrotor.vehicle import Vehicle, force_box
 
-__all__ = ["OFFSET_FREE", "PRESET_SETS", "preset_config"]
+__all__ = ["OFFSET_FREE", "PRESET_SETS", "derived_config", "preset_config"]
 
 #: The ``offset-free`` preset's fields (``estimator`` and ``model_drag`` come from the plant).
 OFFSET_FREE = {
@@ -67,9 +74,16 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", *, model_vehicl
     plant : RigidBodyPlant, PointMassPlant or quadmpc.quadrotor.rotorpy.plant.RotorpyPlant
         The plant the controller flies. The model is its vehicle
         (:attr:`~quadmpc.quadrotor.plants.Plant.flown_vehicle`): mass and
-        inertia in the prediction, the filter and ζ_aux; its force lag,
-        linear rotor drag and thrust limit in the filter, its drag in the
-        prediction; the force box :func:`~quadmpc.quadrotor.vehicle.force_box`.
+        inertia in the prediction, the filter and ζ_aux; its force lag
+        (:func:`~quadmpc.quadrotor.estimation.estimator_for_plant`: rotorpy's
+        from the vehicle's attitude loop and motors,
+        :func:`~quadmpc.quadrotor.derive.force_lag`), linear rotor drag and
+        thrust limit in the filter, its drag in the prediction; the force box
+        :func:`~quadmpc.quadrotor.vehicle.force_box`; R and ρ scaled to its
+        mass (:func:`~quadmpc.quadrotor.derive.derived_weights`), ζ_aux's
+        k1, k2 to its mass and attitude loop
+        (:func:`~quadmpc.quadrotor.derive.smc_gains`). On the paper vehicle
+        each is the preset's own value.
     name : str
         Controller name, a C/GMRES controller (``cgmres``, ``improved``, ...).
     model_vehicle : quadmpc.quadrotor.vehicle.Vehicle, optional
@@ -91,7 +105,9 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", *, model_vehicl
         vehicle = InstanceOf(Vehicle).check("model_vehicle", model_vehicle)
         nominal = plant.with_vehicle(vehicle)
     estimator = estimator_for_plant(nominal, OFFSET_FREE_BANDWIDTH)
-    fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag), vehicle=vehicle)
+    fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag), vehicle=vehicle,
+                  smc_gains=smc_gains(vehicle, OFFSET_FREE["smc_gains"]),
+                  **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
     fields.update(changes)
     return ControllerConfig(**fields)
 
@@ -103,3 +119,49 @@ def preset_fields(preset: str) -> dict:
     out["smc_gains"] = dataclasses.asdict(out["smc_gains"])
     out["estimator_bandwidth"] = OFFSET_FREE_BANDWIDTH
     return out
+
+
+def derived_config(vehicle: Any, params: VehicleParams, name: str = "cgmres",
+                   estimator: Optional[EstimatorSettings] = None, **changes: Any) -> ControllerConfig:
+    """The ``offset-free`` preset with every vehicle-dependent setting derived from ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle or quadmpc.quadrotor.derive.VehicleLike
+        The vehicle flown (mass, gravity, thrust limit, drag, motor time constant, attitude gains).
+    params : VehicleParams
+        The prediction model's vehicle (normally the same mass and gravity as ``vehicle``; another
+        one only for a model-mismatch study).
+    name : str
+        A C/GMRES controller (``cgmres``, ``improved``, ...) or ``smc`` (ζ_aux alone at the preset's
+        100 Hz, the paper's k1 = k2 = 4 scaled by ``m/m_ref``, the derived box).
+    estimator : EstimatorSettings or None
+        The filter of the plant (e.g. :func:`quadmpc.quadrotor.estimation.estimator_for_plant`, which
+        knows the plant's drag, thrust limit and, for quadmpc's own inner loops, the lag); its lag is
+        replaced by :func:`~quadmpc.quadrotor.derive.force_lag` when ``vehicle`` has attitude gains. None: a filter at the
+        preset's bandwidth with ``vehicle``'s drag and thrust limit (and that lag).
+    **changes
+        Further :class:`ControllerConfig` fields, applied last.
+
+    Returns
+    -------
+    ControllerConfig
+        The preset's rate, discretisation, first interval and Q; R and ρ of :func:`~quadmpc.quadrotor.derive.derived_weights`;
+        ζ_aux of :func:`~quadmpc.quadrotor.derive.smc_gains`; the box of :func:`~quadmpc.quadrotor.vehicle.force_box`; the filter as above. On the paper's
+        own rigid plant (``VehicleTerms()`` with the plant's filter) it is the preset exactly.
+    """
+    lo, hi = force_box(vehicle)
+    if name == "smc":
+        fields = dict(name="smc", rate=OFFSET_FREE["rate"], params=params, u_min=lo, u_max=hi,
+                      smc_gains=smc_gains(vehicle, SmcSettings()))
+        fields.update(changes)
+        return ControllerConfig(**fields)
+    if estimator is None:
+        estimator = EstimatorSettings(bandwidth=OFFSET_FREE_BANDWIDTH, drag=tuple(vehicle.drag),
+                                      lag=force_lag(vehicle), max_thrust=vehicle.thrust_max)
+    elif getattr(vehicle, "kp_att", None) is not None:
+        estimator = dataclasses.replace(estimator, lag=force_lag(vehicle))
+    fields = dict(OFFSET_FREE, name=name, params=params, estimator=estimator, model_drag=tuple(estimator.drag),
+                  u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
+    fields.update(changes)
+    return ControllerConfig(**fields)

@@ -43,8 +43,8 @@ from quadmpc.quadrotor.params import MAX_GRAVITY, MAX_INERTIA, MAX_MASS, PAPER_U
 from quadmpc.quadrotor.rotors import RotorpyVehicle, quad_params
 
 __all__ = [
-    "FORCE_BOX_MIN_THRUST",
-    "FORCE_BOX_TILT",
+    "REFERENCE_GRAVITY",
+    "REFERENCE_MASS",
     "Vehicle",
     "force_box",
     "linear_rotor_drag",
@@ -54,12 +54,10 @@ __all__ = [
     "vehicle_of",
 ]
 
-#: Smallest vertical force of a derived force box, as a fraction of the hover force (the paper's box: 2 N of
-#: 10.99 N, 0.18).
-FORCE_BOX_MIN_THRUST = 0.2
-#: Tilt of a derived force box's horizontal bound at hover, rad: ``|u_x|, |u_y| <= m g tan(tilt)`` (the paper's
-#: box: 8 N at 10.99 N, 36°).
-FORCE_BOX_TILT = math.radians(35.0)
+#: Mass (kg) and gravity (m/s²) of the vehicle the paper's box (and the preset's numbers) were tuned for: a derived
+#: force box is that box in units of the hover force m g (:func:`force_box`).
+REFERENCE_MASS = 1.12
+REFERENCE_GRAVITY = 9.81
 
 # Thrust and drag values a vehicle may state beside its rotors must agree with the rotors' to this relative
 # tolerance (a TOML file written by to_toml prints them with 17 significant digits).
@@ -407,9 +405,11 @@ class Vehicle:
             "thrust_min": self.thrust_min, "drag": list(self.drag), "motor_time_constant": self.motor_time_constant,
             "kp_att": self.kp_att, "kd_att": self.kd_att,
         }
-        u_min, u_max = force_box(self)
-        out["force_box"] = {"u_min": list(u_min), "u_max": list(u_max),
-                            "derived": self.u_min is None}
+        try:
+            u_min, u_max = force_box(self)
+            out["force_box"] = {"u_min": list(u_min), "u_max": list(u_max), "derived": self.u_min is None}
+        except ValueError as exc:  # a scaled copy too heavy to steer is a plant, not a controller's model
+            out["force_box"] = {"error": str(exc)}
         if self.rotors is not None:
             out["rotors"] = self.rotors.to_dict()
         return out
@@ -427,25 +427,68 @@ class Vehicle:
 
 
 # ---------------------------------------------------------------------- the force box
-def force_box(vehicle: Vehicle) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+def force_box(vehicle: Any, min_thrust_fraction: Optional[float] = None,
+              tilt_limit: Optional[float] = None) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """The controllers' input box on the world-frame force of a vehicle, N: ``(u_min, u_max)``.
 
-    The vehicle's explicit box (``u_min``/``u_max``; the ``paper`` vehicle's is
-    the paper's (−8, −8, 2) to (8, 8, 22) N) or, without one, the box derived
-    from its thrust range and weight ``m g``: vertical force from
-    ``max(thrust_min, 0.2 m g)`` (:data:`FORCE_BOX_MIN_THRUST`) to
-    ``thrust_max``, horizontal force within ``± m g tan 35°``
-    (:data:`FORCE_BOX_TILT`), at most what the thrust left over from hover
-    gives, ``sqrt(thrust_max² − (m g)²)``.
+    The one force box of the package. A vehicle's explicit box (``u_min``/``u_max``; the ``paper`` vehicle's is
+    the paper's (−8, −8, 2) to (8, 8, 22) N) is returned as stated. Otherwise the paper's box in units of the
+    hover force: the paper's box times ``m g / (m_ref g_ref)`` (m_ref = 1.12 kg, g_ref = 9.81 m/s²), that is
+    ±0.728 m g sideways (a tilt limit of 36.1° at hover thrust) and 0.182 to 2.002 m g along z; then the z
+    bounds kept within ``[thrust_min, thrust_max]`` and the xy bound within ``sqrt(thrust_max² − (m g)²)``
+    (the side force that still holds the weight), so that the box asks for no force the rotors cannot give
+    along its axes. In accelerations ``u/m`` the box is then the same on every vehicle, which is what makes
+    the derived weights (:func:`quadmpc.quadrotor.derive.derived_weights`) one closed-loop behaviour.
+
+    Parameters
+    ----------
+    vehicle : Vehicle or quadmpc.quadrotor.derive.VehicleLike
+        Read for ``mass`` (kg), ``gravity`` (m/s²), ``thrust_max`` (N or None = no limit) and, where it has
+        them, ``thrust_min`` (N) and an explicit ``u_min``/``u_max`` (N).
+    min_thrust_fraction : float or None
+        Least z force as a fraction of the hover force m g, in (0, 1); None = the paper's 2/10.9872 = 0.182.
+    tilt_limit : float or None
+        Largest tilt at hover thrust, rad, in (0, π/2): the xy bound is ``m g tan(tilt_limit)``; None = the
+        paper's ±8 N at 10.9872 N (36.1°).
+
+    Returns
+    -------
+    (u_min, u_max) : two tuples of 3 float, N
+        The reference vehicle (1.12 kg, 9.81 m/s², no thrust limit) gets exactly (−8, −8, 2)–(8, 8, 22).
+
+    Raises
+    ------
+    ValueError
+        ``thrust_max`` at or below the hover force, or a fraction or tilt outside its range.
     """
-    InstanceOf(Vehicle).check("vehicle", vehicle)
-    if vehicle.u_min is not None:
+    explicit = getattr(vehicle, "u_min", None)
+    if explicit is not None and min_thrust_fraction is None and tilt_limit is None:
         return tuple(vehicle.u_min), tuple(vehicle.u_max)
-    weight = vehicle.hover_force
-    lateral = min(weight * math.tan(FORCE_BOX_TILT), math.sqrt(max(vehicle.thrust_max ** 2 - weight ** 2, 0.0)))
-    lateral = max(lateral, 1e-3 * weight)  # a thrust-to-weight of exactly 1 still steers a little
-    low = max(vehicle.thrust_min, FORCE_BOX_MIN_THRUST * weight)
-    return (-lateral, -lateral, low), (lateral, lateral, vehicle.thrust_max)
+    hover = float(vehicle.mass) * float(vehicle.gravity)
+    k = hover / (REFERENCE_MASS * REFERENCE_GRAVITY)
+    lo = [v * k for v in PAPER_U_MIN]
+    hi = [v * k for v in PAPER_U_MAX]
+    if min_thrust_fraction is not None:
+        lo[2] = Real(lo=0.0, hi=1.0, lo_open=True, hi_open=True).check("min_thrust_fraction",
+                                                                      min_thrust_fraction) * hover
+    if tilt_limit is not None:
+        tilt = Real(lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True, unit="rad").check("tilt_limit", tilt_limit)
+        side = hover * math.tan(tilt)
+        lo[0:2], hi[0:2] = [-side, -side], [side, side]
+    t_min = getattr(vehicle, "thrust_min", None)
+    if t_min:
+        lo[2] = max(lo[2], float(t_min))
+    t_max = getattr(vehicle, "thrust_max", None)
+    if t_max is not None:
+        t_max = float(t_max)
+        if not t_max > hover:
+            raise FieldError("thrust_max", f"thrust_max ({t_max:g} N) must exceed the hover force m g = {hover:g} N "
+                                           "for a force box in which the vehicle can steer")
+        hi[2] = min(hi[2], t_max)
+        side = math.sqrt(t_max * t_max - hover * hover)
+        hi[0:2] = [min(h, side) for h in hi[0:2]]
+        lo[0:2] = [max(v, -side) for v in lo[0:2]]
+    return tuple(lo), tuple(hi)
 
 
 # ---------------------------------------------------------------------- named vehicles

@@ -371,6 +371,8 @@ class CgmresController(Controller):
             "model_drag": [float(v) for v in self._drag],
             "dt": s.update_period,
             "engine": self._engine.lib.path.name,
+            **s.ocp.vehicle_settings(),
+            "smc_gains": dataclasses.asdict(s.smc),
         }
 
     def _stage_parameters(self, t: float) -> None:

@@ -292,6 +292,7 @@ class IpoptController(Controller):
             "jit": s.jit,
             "bounds": "hard",
             "rho": s.ocp.rho,
+            **s.ocp.vehicle_settings(),
             "discretization": s.ocp.discretization,
             "control_cost": s.ocp.control_cost,
             "u_min": list(s.ocp.u_min),

@@ -119,7 +119,10 @@ class SmcController(Controller):
         self._ready = False
 
     def describe(self) -> dict:
-        return {"controller": self.name, "dt": self.dt, "gains": dataclasses.asdict(self.settings.gains)}
+        st = self.settings
+        return {"controller": self.name, "dt": self.dt, "gains": dataclasses.asdict(st.gains),
+                "u_min": [float(v) for v in st.u_min], "u_max": [float(v) for v in st.u_max],
+                "mass": float(st.params.mass)}
 
     def reset(self, t0: float, x0) -> None:
         """Prepare a run at ``t0`` (s) from ``x0`` (6,): the sliding-surface offset with s(t0) = 0."""
