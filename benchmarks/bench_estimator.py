@@ -56,7 +56,8 @@ import time
 import numpy as np
 
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-from quadmpc.quadrotor.estimation import ROTORPY_LAG, EstimatorSettings, estimator_for_plant
+from quadmpc.quadrotor.derive import force_lag
+from quadmpc.quadrotor.estimation import EstimatorSettings, estimator_for_plant
 from quadmpc.quadrotor.inner import PidGains
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.quadrotor.params import PAPER_Q, VehicleParams
@@ -64,14 +65,16 @@ from quadmpc.quadrotor.plants import RigidBodyPlant
 from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, preset_config
 from quadmpc.quadrotor.sim import simulate
 from quadmpc.quadrotor.aux_law import SmcSettings
+from quadmpc.quadrotor.vehicle import vehicle_from_name
 
 #: The former "fast" tuning (position weights × 10, filter 2 rad/s; improved falls short with it).
 FAST_Q = tuple(10.0 * q if i < 3 else q for i, q in enumerate(PAPER_Q))
 FAST = dict(rate=100.0, discretization="rk4", first_interval="update", Q=FAST_Q)
 
 #: First-order force lag of each plant's inner loop in the filter's model, s: rotorpy's
-#: 23 rad/s attitude loop (ROTORPY_LAG) and the own plant's 120 rad/s PID (K_D/K_P).
-LAG = {"rotorpy": ROTORPY_LAG, "own": PidGains().kd[0] / PidGains().kp[0]}
+#: 23 rad/s attitude loop (derive.force_lag of the paper vehicle, 0.0557 s) and the own plant's 120 rad/s PID
+#: (K_D/K_P).
+LAG = {"rotorpy": force_lag(vehicle_from_name("paper")), "own": PidGains().kd[0] / PidGains().kp[0]}
 
 #: Labels flown on the extra Dryden seeds.
 SEED_LABELS = ("cgmres preset", "improved preset", "smc 100 Hz")

@@ -20,8 +20,9 @@ cgmres+KF      cgmres at 100 Hz, RK4 prediction, the [p, v, d] Kalman filter
                of quadmpc.quadrotor.estimation (bandwidth 4 rad/s, rotorpy's linear
                rotor drag and thrust limit; as benchmarks/bench_estimator.py)
                with the force lag of the attitude loop flown: rotorpy's
-               ROTORPY_LAG (0.05 s), quadmpc's K_D/K_P + τ_m (0.0198 s)
-cgmres+KF,     quadmpc's inner loop only: the same filter with ROTORPY_LAG
+               derived lag (quadmpc.quadrotor.derive.force_lag, 0.0557 s),
+               quadmpc's K_D/K_P + τ_m (0.0198 s)
+cgmres+KF,     quadmpc's inner loop only: the same filter with rotorpy's lag
 rotorpy lag    (what the filter's lag is worth)
 cgmres preset  ``quadmpc.quadrotor.presets.preset_config("offset-free", plant)``: 100 Hz,
 improved       RK4, first interval Δt, position weights × 4, the filter at
@@ -51,7 +52,8 @@ import time
 import numpy as np
 
 from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
-from quadmpc.quadrotor.estimation import ROTORPY_LAG, EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
+from quadmpc.quadrotor.derive import force_lag
+from quadmpc.quadrotor.estimation import EstimatorSettings, rotor_drag_coefficients, rotor_thrust_limit
 from quadmpc.quadrotor.inner import PidGains
 from quadmpc.engine.io import atomic_write_text, strict_json
 from quadmpc.quadrotor.params import VehicleParams
@@ -60,6 +62,7 @@ from quadmpc.quadrotor.rotorpy.plant import ROTORPY_PID_BANDWIDTH, RotorpyPlant
 from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
 from quadmpc.quadrotor.rotorpy.wind import WindSpec
 from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.vehicle import vehicle_from_name
 
 def configs(inner: str, gains: PidGains) -> dict:
     """The controllers flown with attitude loop ``inner`` (quadmpc's with PID ``gains``)."""
@@ -67,12 +70,13 @@ def configs(inner: str, gains: PidGains) -> dict:
     drag, limit = rotor_drag_coefficients(params, vehicle), rotor_thrust_limit(vehicle)
     fast = dict(rate=100.0, discretization="rk4")
     # Force lag of quadmpc's inner loop on rotorpy: the PID's K_D/K_P plus the motor time constant.
-    lag = ROTORPY_LAG if inner == "rotorpy" else gains.kd[0] / gains.kp[0] + vehicle.tau_m
+    rotorpy_lag = force_lag(vehicle_from_name("paper"))
+    lag = rotorpy_lag if inner == "rotorpy" else gains.kd[0] / gains.kp[0] + vehicle.tau_m
     out = {"cgmres+KF": ControllerConfig(name="cgmres", estimator=EstimatorSettings(
         bandwidth=4.0, lag=lag, drag=drag, max_thrust=limit), **fast)}
     if inner == "quadmpc":
         out["cgmres+KF, rotorpy lag"] = ControllerConfig(name="cgmres", estimator=EstimatorSettings(
-            bandwidth=4.0, lag=ROTORPY_LAG, drag=drag, max_thrust=limit), **fast)
+            bandwidth=4.0, lag=rotorpy_lag, drag=drag, max_thrust=limit), **fast)
     nominal = RotorpyPlant(inner=inner, gains=gains)
     out["cgmres preset"] = preset_config("offset-free", nominal, name="cgmres")
     out["improved preset"] = preset_config("offset-free", nominal, name="improved")

@@ -18,18 +18,18 @@ scaled-250g       the stock hummingbird scaled to 0.25 kg                       
 crazyflie-300g    the stock crazyflie scaled to 0.3 kg                           held out
 ================  =============================================================  ==========
 
-and these controllers (N = 10, k_max = 5):
+and these controllers (N = 10, k_max = 5), each built as ``quadmpc track --plant rotorpy --vehicle V
+--preset offset-free`` builds it (every setting derived from the vehicle: mass, inertia, force box, R and ρ,
+ζ_aux's gains, the filter's lag, drag and thrust limit):
 
 =================  ===========================================================
 label              configuration
 =================  ===========================================================
-cgmres derived     ``derived_config(terms, params, "cgmres", estimator)``
-improved derived   the same with the strict Lyapunov check
-smc derived        ζ_aux alone at 100 Hz, paper gains × m/1.12, derived box
-cgmres today       ``preset_config("offset-free", plant, params=params)``: the
-                   preset as it stands (absolute R, ρ, ζ_aux gains, box, lag
-                   0.05 s); skipped where its box excludes hover
-improved today     the same with the strict Lyapunov check
+cgmres             ``preset_config("offset-free", plant, "cgmres")``
+improved           the same with the strict Lyapunov check
+smc                ζ_aux alone at the preset's 100 Hz:
+                   ``ControllerConfig(name="smc", rate=100, vehicle=vehicle)``
+                   (the paper's k1 = k2 = 4 in the vehicle's scale, its box)
 rotorpy-se3        rotorpy's SE3 controller at 1 kHz (its default gains)
 =================  ===========================================================
 
@@ -53,16 +53,16 @@ import time
 import numpy as np
 
 from quadmpc.engine.io import atomic_write_text, strict_json
-from quadmpc.quadrotor import derive
-from quadmpc.quadrotor.controllers import make_controller
-from quadmpc.quadrotor.estimation import estimator_for_plant
+from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.params import VehicleParams
-from quadmpc.quadrotor.presets import OFFSET_FREE_BANDWIDTH, derived_config, preset_config
+from quadmpc.quadrotor.plant_factory import make_plant
+from quadmpc.quadrotor.presets import OFFSET_FREE, preset_config
 from quadmpc.quadrotor.references import Lissajous
 from quadmpc.quadrotor.sim import simulate
+from quadmpc.quadrotor.vehicle import force_box, vehicle_from_name, vehicle_of
 
 VEHICLES = ("paper", "hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg", "scaled-250g", "crazyflie-300g")
-CONTROLLERS = ("cgmres derived", "improved derived", "smc derived", "cgmres today", "improved today", "rotorpy-se3")
+CONTROLLERS = ("cgmres", "improved", "smc", "rotorpy-se3")
 #: The vehicles the derivation's one fitted rule (ζ_aux's attitude factor) was chosen on; the others are held out.
 FITTED = ("hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg")
 #: The errors are taken after this time, s.
@@ -104,39 +104,28 @@ def scaled(params: VehicleParams, vehicle, mass: float):
 
 
 def vehicle(name: str):
-    """(VehicleParams, RotorpyVehicle) of a vehicle of :data:`VEHICLES`."""
-    from quadmpc.quadrotor.rotorpy.vehicle import RotorpyVehicle
+    """The :class:`~quadmpc.quadrotor.vehicle.Vehicle` of a name of :data:`VEHICLES`."""
+    if name in ("paper", "hummingbird", "crazyflie"):
+        return vehicle_from_name(name)
+    from rotorpy.vehicles.crazyflie_params import quad_params as crazyflie
+    from rotorpy.vehicles.hummingbird_params import quad_params as hummingbird
 
-    if name == "paper":
-        return VehicleParams(), RotorpyVehicle()
-    if name == "crazyflie":
-        from rotorpy.vehicles.crazyflie_params import quad_params
-        return from_quad_params(quad_params)
-    if name in ("crazyflie-2kg", "crazyflie-300g"):
-        from rotorpy.vehicles.crazyflie_params import quad_params
-        return scaled(*from_quad_params(quad_params), 2.0 if name == "crazyflie-2kg" else 0.3)
-    from rotorpy.vehicles.hummingbird_params import quad_params
-    base = from_quad_params(quad_params)
-    return {"hummingbird": base, "scaled-250g": scaled(*base, 0.25), "scaled-5kg": scaled(*base, 5.0)}[name]
+    base, mass = {"crazyflie-2kg": (crazyflie, 2.0), "crazyflie-300g": (crazyflie, 0.3),
+                  "scaled-250g": (hummingbird, 0.25), "scaled-5kg": (hummingbird, 5.0)}[name]
+    return dataclasses.replace(vehicle_of(*scaled(*from_quad_params(base), mass)), name=name)
 
 
-def controller(label: str, params: VehicleParams, plant):
-    """The controller of ``label`` for the nominal rotorpy ``plant``, or None where it cannot be built."""
+def controller(label: str, veh, plant):
+    """The controller of ``label`` for the nominal rotorpy ``plant`` flying ``veh``."""
     from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
 
     if label == "rotorpy-se3":
-        return RotorpySE3(Lissajous(), params=params, vehicle=plant.vehicle, dt=1e-3)
-    estimator = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
-    name = label.split()[0]
-    if label.endswith("today"):
-        try:
-            config = preset_config("offset-free", plant, name=name, params=params)
-        except ValueError:  # the absolute box excludes this vehicle's hover force
-            return None
+        ctrl = RotorpySE3(Lissajous(), params=veh.params, vehicle=veh.require_rotors(), dt=1e-3)
+    elif label == "smc":
+        ctrl = make_controller(ControllerConfig(name="smc", rate=OFFSET_FREE["rate"], vehicle=veh))
     else:
-        terms = derive.rotorpy_terms(params, plant.vehicle, estimator.drag)
-        config = derived_config(terms, params, name, estimator=estimator if name != "smc" else None)
-    return make_controller(config)
+        ctrl = make_controller(preset_config("offset-free", plant, name=label))
+    return ctrl
 
 
 def fly(ctrl, stepper, duration: float) -> dict:
@@ -180,7 +169,6 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
 
-    from quadmpc.quadrotor.rotorpy.plant import RotorpyPlant
     from quadmpc.quadrotor.rotorpy.wind import WindSpec
 
     wind = {"none": WindSpec(), "constant": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
@@ -190,31 +178,28 @@ def main() -> None:
                     "mass_scale": args.mass_scale, "fitted_on": list(FITTED), "vehicles": {}, "results": {}}
     t0 = time.perf_counter()
     for vname in args.vehicles:
-        params, veh = vehicle(vname)
-        plant = RotorpyPlant(params=params, vehicle=veh, outer_dt=0.01)
-        est = estimator_for_plant(plant, OFFSET_FREE_BANDWIDTH)
-        terms = derive.rotorpy_terms(params, veh, est.drag)
-        box = derive.force_box(terms)
+        veh = vehicle(vname)
+        plant = make_plant("rotorpy", veh, 0.01)
+        config = preset_config("offset-free", plant)
+        box = force_box(veh)
         report["vehicles"][vname] = {
-            "params": {"mass": params.mass, "inertia": list(params.inertia)}, "rotorpy": veh.to_dict(),
-            "thrust_max_N": terms.thrust_max, "hover_N": params.hover_force, "force_lag_s": derive.force_lag(terms),
-            "u_min_N": list(box[0]), "u_max_N": list(box[1]), "drag_Ns_per_m": list(est.drag),
-            **derive.derived_weights(terms), "smc_k1_k2": [derive.smc_gains(terms).k1, derive.smc_gains(terms).k2],
+            "vehicle": veh.to_dict(), "thrust_max_N": veh.thrust_max, "hover_N": veh.hover_force,
+            "force_lag_s": config.estimator.lag, "u_min_N": list(box[0]), "u_max_N": list(box[1]),
+            "drag_Ns_per_m": list(config.estimator.drag), "R": list(config.R), "rho": config.rho,
+            "smc_k1_k2": [config.smc_gains.k1, config.smc_gains.k2],
+            "fitted": vname in FITTED,
         }
-        flown = dataclasses.replace(plant, params=params.scaled(args.mass_scale, args.mass_scale), wind=wind)
+        flown = dataclasses.replace(plant.with_vehicle(veh.scaled(args.mass_scale, args.mass_scale)), wind=wind)
         steppers = {0.01: flown.compile()}
         report["results"][vname] = {}
         for label in args.controllers:
-            ctrl = controller(label, params, plant)
-            if ctrl is None:
-                print(f"{vname:12s} {label:18s} not built (the absolute box excludes hover)", flush=True)
-                continue
+            ctrl = controller(label, veh, plant)
             dt = round(ctrl.dt, 12)
             if dt not in steppers:
                 steppers[dt] = dataclasses.replace(flown, outer_dt=dt, thrust="projected").compile()
             row = fly(ctrl, steppers[dt], args.duration)
             report["results"][vname][label] = row
-            print(f"{vname:12s} {label:18s} {row['status']:>9s} {row['rmse_after_5s_mm']:8.2f} "
+            print(f"{vname:14s} {label:12s} {row['status']:>9s} {row['rmse_after_5s_mm']:8.2f} "
                   f"({row['max_after_5s_mm']:.1f}) mm  rotor limit {100 * row['rotor_limit_share_after_5s']:.2f} %  "
                   f"ζ_aux {100 * row['fallback_rate']:.0f} %  t_end {row['t_end_s']:.2f} s", flush=True)
     print(f"{time.perf_counter() - t0:.0f} s wall")
