@@ -40,7 +40,7 @@ share of inner steps after 5 s with a rotor command clipped to a speed limit,
 Usage::
 
     .venv/bin/python benchmarks/bench_vehicles.py [--duration 30] [--vehicles paper hummingbird ...]
-        [--controllers "cgmres derived" ...] [--json build/reports/bench_vehicles.json]
+        [--controllers cgmres ...] [--reference lissajous|figure8|circle] [--json build/reports/bench_vehicles.json]
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from quadmpc.quadrotor.controllers import ControllerConfig, make_controller
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.plant_factory import make_plant
 from quadmpc.quadrotor.presets import OFFSET_FREE, preset_config
-from quadmpc.quadrotor.references import Lissajous
+from quadmpc.quadrotor.references import Circle, Figure8, Lissajous
 from quadmpc.quadrotor.sim import simulate
 from quadmpc.quadrotor.vehicle import force_box, vehicle_from_name, vehicle_of
 
@@ -67,6 +67,10 @@ CONTROLLERS = ("cgmres", "improved", "smc", "rotorpy-se3")
 FITTED = ("hummingbird", "crazyflie", "scaled-5kg", "crazyflie-2kg")
 #: The errors are taken after this time, s.
 SETTLE = 5.0
+#: The references flown (``--reference``): the paper's lissajous, and two fast paths on which the preset was
+#: checked: a figure eight at up to 3.1 m/s and 0.52 g, a circle of 1.5 m at 3 m/s (ω = 2 rad/s).
+REFERENCES = {"lissajous": Lissajous(), "figure8": Figure8(amplitude=(2.0, 1.0), omega=1.1),
+              "circle": Circle(radius=1.5, omega=2.0)}
 
 
 def from_quad_params(qp: dict):
@@ -115,20 +119,21 @@ def vehicle(name: str):
     return dataclasses.replace(vehicle_of(*scaled(*from_quad_params(base), mass)), name=name)
 
 
-def controller(label: str, veh, plant):
-    """The controller of ``label`` for the nominal rotorpy ``plant`` flying ``veh``."""
+def controller(label: str, veh, plant, reference):
+    """The controller of ``label`` for the nominal rotorpy ``plant`` flying ``veh`` along ``reference``."""
     from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
 
     if label == "rotorpy-se3":
-        ctrl = RotorpySE3(Lissajous(), params=veh.params, vehicle=veh.require_rotors(), dt=1e-3)
+        ctrl = RotorpySE3(reference, params=veh.params, vehicle=veh.require_rotors(), dt=1e-3)
     elif label == "smc":
-        ctrl = make_controller(ControllerConfig(name="smc", rate=OFFSET_FREE["rate"], vehicle=veh))
+        ctrl = make_controller(ControllerConfig(name="smc", rate=OFFSET_FREE["rate"], vehicle=veh,
+                                                reference=reference))
     else:
-        ctrl = make_controller(preset_config("offset-free", plant, name=label))
+        ctrl = make_controller(preset_config("offset-free", plant, name=label, reference=reference))
     return ctrl
 
 
-def fly(ctrl, stepper, duration: float) -> dict:
+def fly(ctrl, stepper, duration: float, reference=REFERENCES["lissajous"]) -> dict:
     """One flight: errors after :data:`SETTLE` (mm), divergence, rotor-limit share after it, ζ_aux share."""
     early: dict = {}
 
@@ -136,7 +141,7 @@ def fly(ctrl, stepper, duration: float) -> dict:
         if not early and k * ctrl.dt >= SETTLE - 1e-9:
             early.update(stepper.run_info())
 
-    result = simulate(ctrl, Lissajous(), stepper, duration=duration, progress=progress)
+    result = simulate(ctrl, reference, stepper, duration=duration, progress=progress)
     late = result.t >= SETTLE
     err = np.linalg.norm(result.x[late, 0:3] - result.ref_p[late], axis=1)
     total = result.info.get("plant_run") or {}
@@ -166,6 +171,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="the Dryden seed")
     parser.add_argument("--mass-scale", type=float, default=1.0,
                         help="the flown vehicle's mass and inertia × this; the controllers keep the nominal model")
+    parser.add_argument("--reference", default="lissajous", choices=tuple(REFERENCES),
+                        help="the path flown (REFERENCES)")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
 
@@ -174,7 +181,8 @@ def main() -> None:
     wind = {"none": WindSpec(), "constant": WindSpec(kind="constant", mean=(2.0, 0.0, 0.0)),
             "dryden": WindSpec(kind="dryden", mean=(2.0, 0.0, 0.0), sigma=(1.0, 1.0, 0.5), seed=args.seed)}[args.wind]
 
-    report: dict = {"duration_s": args.duration, "settle_s": SETTLE, "wind": wind.to_dict(),
+    reference = REFERENCES[args.reference]
+    report: dict = {"reference": args.reference, "reference_key": reference.key(), "duration_s": args.duration, "settle_s": SETTLE, "wind": wind.to_dict(),
                     "mass_scale": args.mass_scale, "fitted_on": list(FITTED), "vehicles": {}, "results": {}}
     t0 = time.perf_counter()
     for vname in args.vehicles:
@@ -193,11 +201,11 @@ def main() -> None:
         steppers = {0.01: flown.compile()}
         report["results"][vname] = {}
         for label in args.controllers:
-            ctrl = controller(label, veh, plant)
+            ctrl = controller(label, veh, plant, reference)
             dt = round(ctrl.dt, 12)
             if dt not in steppers:
                 steppers[dt] = dataclasses.replace(flown, outer_dt=dt, thrust="projected").compile()
-            row = fly(ctrl, steppers[dt], args.duration)
+            row = fly(ctrl, steppers[dt], args.duration, reference)
             report["results"][vname][label] = row
             print(f"{vname:14s} {label:12s} {row['status']:>9s} {row['rmse_after_5s_mm']:8.2f} "
                   f"({row['max_after_5s_mm']:.1f}) mm  rotor limit {100 * row['rotor_limit_share_after_5s']:.2f} %  "

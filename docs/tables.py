@@ -340,6 +340,40 @@ def render_deadline(data: Path) -> str:
                          f"share over {s['deadline_us']:g} µs"], rows)
 
 
+def _vehicle_cell(r: dict | None) -> str:
+    """RMSE after 5 s (max after 5 s) in mm; where it diverged, when."""
+    if r is None:
+        return "–"
+    if r["diverged"]:
+        return f"**{r['status']} at {r['t_end_s']:.1f} s**"
+    return f"{r['rmse_after_5s_mm']:.2f} ({r['max_after_5s_mm']:.1f})"
+
+
+_VEHICLE_COLUMNS = ("cgmres", "improved", "smc", "rotorpy-se3")
+
+
+def render_vehicles(data: Path) -> str:
+    """The derived settings on several vehicles (``benchmarks/bench_vehicles.py --json``)."""
+    doc = load("bench_vehicles", data)
+    rows = []
+    for name, v in doc["vehicles"].items():
+        role = "reference" if name == "paper" else ("fitted" if v["fitted"] else "held out")
+        res = doc["results"][name]
+        rows.append([name, f"{v['vehicle']['mass']:g}", role, f"{1e3 * v['force_lag_s']:.1f}"]
+                    + [_vehicle_cell(res.get(c)) for c in _VEHICLE_COLUMNS])
+    return table(["vehicle", "mass [kg]", "role", "lag [ms]"] + list(_VEHICLE_COLUMNS), rows)
+
+
+def render_vehicles_paths(data: Path) -> str:
+    """The paper vehicle on the fast paths (``benchmarks/bench_vehicles.py --vehicles paper --reference R``)."""
+    rows = []
+    for ref in ("figure8", "circle"):
+        doc = load(f"bench_vehicles_{ref}", data)
+        res = doc["results"]["paper"]
+        rows.append([f"`{doc['reference_key']}`"] + [_vehicle_cell(res.get(c)) for c in _VEHICLE_COLUMNS])
+    return table(["reference"] + list(_VEHICLE_COLUMNS), rows)
+
+
 RENDERERS: dict[str, Callable[[Path], str]] = {
     "machine": render_machine,
     "bench": render_bench,
@@ -359,6 +393,8 @@ RENDERERS: dict[str, Callable[[Path], str]] = {
     "rotorpy": render_rotorpy,
     "deadline": render_deadline,
     "sweeps-rotorpy": render_sweeps_rotorpy,
+    "vehicles": render_vehicles,
+    "vehicles-paths": render_vehicles_paths,
 }
 
 

@@ -181,3 +181,44 @@ def test_controller_config_takes_R_and_P():
     assert ControllerConfig(name="cgmres").ocp() == ControllerConfig(name="cgmres", R=None, P=None).ocp()
     with pytest.raises(ValueError, match="R"):
         ControllerConfig(name="cgmres", R=(0.0, 1.0, 1.0))
+
+
+def test_a_controller_for_a_vehicle_derives_every_setting_and_states_it():
+    """preset_config and ControllerConfig(vehicle=) on rotorpy's crazyflie: each derived value in the configuration
+    and in the controller's describe(). Reference: derive's functions and vehicle.force_box (exact equality)."""
+    pytest.importorskip("rotorpy")
+    from quadmpc.quadrotor.plant_factory import make_plant
+    from quadmpc.quadrotor.vehicle import vehicle_from_name
+
+    crazyflie = vehicle_from_name("crazyflie")
+    plant = make_plant("rotorpy", crazyflie, 0.01)
+    config = preset_config("offset-free", plant, name="improved")
+    assert config.estimator.lag == derive.force_lag(crazyflie) == pytest.approx(0.173, abs=5e-4)
+    assert (config.R, config.rho) == (derive.derived_weights(crazyflie)["R"], derive.derived_weights(crazyflie)["rho"])
+    assert config.smc_gains == derive.smc_gains(crazyflie, derive.PRESET_SMC)
+    assert (config.u_min, config.u_max) == force_box(crazyflie)
+    desc = make_controller(config).describe()
+    assert desc["R"] == list(config.R) and desc["u_max"] == list(config.u_max) and desc["mass"] == 0.03
+    assert desc["smc_gains"]["k1"] == config.smc_gains.k1 and desc["estimator"]["lag"] == config.estimator.lag
+    smc = ControllerConfig(name="smc", rate=100.0, vehicle=crazyflie)
+    assert smc.smc_gains == derive.smc_gains(crazyflie, SmcSettings()) and smc.u_max == force_box(crazyflie)[1]
+    # The paper vehicle: every derived value is the paper's own (the same OCP, ζ_aux and settings).
+    paper = vehicle_from_name("paper")
+    for name in ("improved", "cgmres", "mcgmres", "ipopt", "smc"):
+        assert ControllerConfig(name=name, vehicle=paper).settings() == ControllerConfig(name=name).settings()
+
+
+def test_the_crazyflie_flies_the_preset_on_rotorpy():
+    """8 s of the lissajous on rotorpy's crazyflie (30 g, τ_m 72 ms) with the preset built for its plant: it
+    diverged within 6 s with the paper vehicle's absolute settings. Reference: rotorpy's SE3 in the same run,
+    4.94 mm RMSE after 5 s (benchmarks/bench_vehicles.py); bound: below it."""
+    pytest.importorskip("rotorpy")
+    from quadmpc.quadrotor.plant_factory import make_plant
+    from quadmpc.quadrotor.vehicle import vehicle_from_name
+
+    plant = make_plant("rotorpy", vehicle_from_name("crazyflie"), 0.01)
+    config = preset_config("offset-free", plant)
+    result = simulate(make_controller(config), config.reference, plant, duration=8.0)
+    late = result.t >= 5.0
+    err = np.linalg.norm(result.x[late, 0:3] - result.ref_p[late], axis=1)
+    assert result.status.value == "ok" and float(np.sqrt(np.mean(err**2))) < 4.94e-3
