@@ -28,14 +28,18 @@ axis, ``θ/θ_d = kp / (τ_m s³ + s² + kd s + kp)``. The horizontal force
 gains kp = 544, kd = 46.64, τ_m = 5 ms, where the hand-tuned constant was
 0.05 s; 0.173 s for the crazyflie's kp = 310, kd = 57, τ_m = 72 ms). It is
 the filter's lag (``EstimatorSettings.lag``), which is what lets the NMPC fly
-a slow attitude loop without a lag state in its prediction: with the preset's
+a slow attitude loop without a lag state in its prediction: with a fixed
 0.05 s the crazyflie limit-cycles at 95 mm, with its own 0.173 s it tracks
 within 1 mm (benchmarks/bench_vehicles.py). ζ_aux's gains also follow the
 attitude loop's time scale (:func:`smc_gains`; the one fitted rule here).
 
-Every function takes a small :class:`VehicleLike` (mass, gravity, inertia,
-thrust_max, drag, motor_time_constant, kp_att, kd_att) or plain numbers;
-:func:`rotorpy_terms` builds one from quadmpc's rotorpy vehicle.
+Every function takes a :class:`~quadmpc.quadrotor.vehicle.Vehicle` or any small
+:class:`VehicleLike` (mass, gravity, inertia, thrust_max, drag, motor_time_constant,
+kp_att, kd_att); :func:`rotorpy_terms` builds one from quadmpc's rotorpy vehicle.
+The force box is :func:`quadmpc.quadrotor.vehicle.force_box` (the paper's box in
+units of the hover force); :func:`quadmpc.quadrotor.presets.preset_config` and
+:class:`~quadmpc.quadrotor.controllers.ControllerConfig` apply these functions
+to the model vehicle.
 """
 
 from __future__ import annotations
