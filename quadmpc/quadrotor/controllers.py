@@ -134,6 +134,11 @@ class ControllerConfig:
         the paper's :class:`SmcSettings` (k1 = k2 = 4, ...), with ``vehicle``
         in its mass and attitude time scale
         (:func:`~quadmpc.quadrotor.derive.smc_gains`).
+    aux_leak : float
+        Washout rate of ζ_aux's integrator state in 1/s
+        (``CgmresSettings.aux_leak``), in [0, 1000]; default 0 (the paper's
+        law); C/GMRES controllers only. The ``offset-free`` preset sets the
+        filter's bandwidth ω_d.
     precond_refresh : int
         Recompute the Jacobi preconditioner diag(F_U) every this many updates
         (``EngineSettings.precond_refresh``); default 0 = at reset only;
@@ -176,6 +181,7 @@ class ControllerConfig:
     estimator: EstimatorSettings | None = None
     model_drag: tuple = (0.0, 0.0, 0.0)
     smc_gains: SmcSettings | None = None
+    aux_leak: float = 0.0
     precond_refresh: int = 0
     shift_stages: int = 0
     vehicle: Vehicle | None = None
@@ -195,6 +201,7 @@ class ControllerConfig:
         "estimator": OrNone(InstanceOf(EstimatorSettings)),
         "model_drag": Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3),
         "smc_gains": OrNone(InstanceOf(SmcSettings)),
+        "aux_leak": Real(lo=0.0, hi=1000.0, unit="1/s"),
         "vehicle": OrNone(InstanceOf(Vehicle)),
         "latency_lag": LAG,
         "params": OrNone(InstanceOf(VehicleParams)),
@@ -223,6 +230,8 @@ class ControllerConfig:
             DisturbanceObserver(self.estimator, self.params, self.update_period)
         if any(self.model_drag) and self.name in ("ipopt", "smc"):
             raise ValueError(f"model_drag is available for the C/GMRES controllers, not {self.name!r}")
+        if self.aux_leak and self.name in ("ipopt", "smc"):
+            raise ValueError(f"aux_leak is available for the C/GMRES controllers, not {self.name!r}")
         if self.smc_gains is not None and self.name == "ipopt":
             raise ValueError("smc_gains is available for the C/GMRES controllers and smc, not 'ipopt'")
         if (self.precond_refresh or self.shift_stages) and self.name in ("ipopt", "smc"):
@@ -295,7 +304,7 @@ class ControllerConfig:
                                          **({} if self.smc_gains is None else {"gains": self.smc_gains}))
         return CgmresSettings(ocp=ocp, engine=self.engine_settings(), name=self.name,
                               disturbance_gain=OFFSET_FREE_GAIN if self.offset_free else 0.0,
-                              model_drag=any(v != 0.0 for v in self.model_drag),
+                              model_drag=any(v != 0.0 for v in self.model_drag), aux_leak=self.aux_leak,
                               path="python" if self.name == "improved-python" else "fused",
                               adaptive=AdaptiveHorizon() if self.adaptive else None,
                               **({} if self.smc_gains is None else {"smc": self.smc_gains}))

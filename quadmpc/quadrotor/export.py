@@ -135,6 +135,11 @@ def _check_config(config) -> None:
             "estimator cannot be exported: the Kalman filter runs in Python; export without it and pass "
             "your estimate as the bias entries of p_global (<prefix>_set_global)"
         )
+    if getattr(config, "aux_leak", 0.0):
+        raise ExportError(
+            "aux_leak cannot be exported: the washout of zeta_aux's integrator state runs in Python; "
+            "export with aux_leak=0"
+        )
     if config.offset_free:
         raise ExportError(
             "offset_free cannot be exported: its bias estimate runs in Python; export without it and "

@@ -25,6 +25,11 @@ model drag        the same linear rotor drag D in the prediction model
                   ``cgmres`` (within 10 % of it); only the C/GMRES
                   controllers' ζ_aux, the standalone ``smc`` keeps the paper's
                   (scaled the same way)
+ζ_aux washout     its integrator state forgets the integrated mismatch at the
+                  filter's bandwidth ω_d (``aux_leak``): slower mismatch is d̂'s,
+                  which the model, ζ_aux and V̇ already answer; without it s drifts
+                  (|s| ≈ 1 m/s on a 3 m/s circle) and the check's sign test
+                  ``sᵀ(u* − ζ_aux) > 0`` chose ζ_aux by a stale direction
 force box         the vehicle's (:func:`~quadmpc.quadrotor.vehicle.force_box`)
 ================  ===========================================================
 """
@@ -114,6 +119,8 @@ def preset_config(preset: str, plant: Any, name: str = "cgmres", *, model_vehicl
     fields = dict(OFFSET_FREE, name=name, estimator=estimator, model_drag=tuple(estimator.drag), vehicle=vehicle,
                   smc_gains=smc_gains(vehicle, OFFSET_FREE["smc_gains"]),
                   **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
+    if name not in ("ipopt", "smc"):
+        fields["aux_leak"] = estimator.bandwidth
     fields.update(changes)
     return ControllerConfig(**fields)
 
@@ -171,6 +178,7 @@ def derived_config(vehicle: Any, params: VehicleParams, name: str = "cgmres",
     elif getattr(vehicle, "kp_att", None) is not None:
         estimator = dataclasses.replace(estimator, lag=force_lag(vehicle))
     fields = dict(OFFSET_FREE, name=name, params=params, estimator=estimator, model_drag=tuple(estimator.drag),
-                  u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
+                  u_min=lo, u_max=hi, smc_gains=smc_gains(vehicle), aux_leak=estimator.bandwidth,
+                  **derived_weights(vehicle, rho=OFFSET_FREE["rho"]))
     fields.update(changes)
     return ControllerConfig(**fields)

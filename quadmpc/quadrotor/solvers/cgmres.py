@@ -120,6 +120,16 @@ class CgmresSettings:
         Default False: the kernel is the paper's model without the term (a
         runtime parameter costs work even when zero); ``set_drag`` then
         accepts only D = 0.
+    aux_leak : float
+        Washout rate λ of ζ_aux's integrator state c (beyond the paper), 1/s,
+        in [0, 1000]; default 0 (the paper's ``ċ = u_nom/m``). With λ > 0,
+        before each update ``c ← c + (1 − e^{−λΔt})(e2 − c)``, i.e.
+        ``ċ = u_nom/m + λ s``: the sliding variable s = e2 − c forgets the
+        model mismatch it integrates (force lag, the NMPC's own input) at the
+        rate λ instead of keeping it, so that the check's
+        ``V̇(u*) − V̇(ζ) = sᵀ(u* − ζ)/m`` compares along the recent mismatch,
+        not along a drifted, stale s. Applied in Python on the engine state
+        (an exported kernel does not carry it).
     path : {"fused", "python"}
         One native call per update (default) or the numpy driver.
     adaptive : AdaptiveHorizon or None
@@ -133,6 +143,7 @@ class CgmresSettings:
     disturbance_gain: float = 0.0
     smc: SmcSettings = dataclasses.field(default_factory=SmcSettings)
     model_drag: bool = False
+    aux_leak: float = 0.0
     path: str = "fused"
     adaptive: AdaptiveHorizon | None = None
     name: str = "cgmres"
@@ -145,6 +156,7 @@ class CgmresSettings:
         "disturbance_gain": Real(lo=0.0, hi=1.0),
         "smc": InstanceOf(SmcSettings),
         "model_drag": Flag(),
+        "aux_leak": Real(lo=0.0, hi=1000.0, unit="1/s"),
         "path": OneOf(PATHS),
         "adaptive": OrNone(InstanceOf(AdaptiveHorizon)),
         "name": Text(),
@@ -373,6 +385,7 @@ class CgmresController(Controller):
             "engine": self._engine.lib.path.name,
             **s.ocp.vehicle_settings(),
             "smc_gains": dataclasses.asdict(s.smc),
+            **({"aux_leak": s.aux_leak} if s.aux_leak else {}),
         }
 
     def _stage_parameters(self, t: float) -> None:
@@ -418,6 +431,8 @@ class CgmresController(Controller):
             self._adapt(t, x)
         e = self._engine
         t_start = time.perf_counter_ns()
+        if self.settings.aux_leak > 0.0:
+            self._leak_aux_state(t, x)
         if self._plain:
             u = e.update_input(t, x)
         else:
@@ -440,6 +455,15 @@ class CgmresController(Controller):
         self._records.append(t, out[i_res], int(out[i_it]), int(out[i_fb]), e.N,
                              t_end - t_start, int(out[i_ns]) if self._fused else t_end - t_start)
         return u
+
+    def _leak_aux_state(self, t: float, x) -> None:
+        """``c ← c + (1 − e^{−λΔt})(e2 − c)`` with e2 = v − v_r(t) (``CgmresSettings.aux_leak``)."""
+        x = np.asarray(x, dtype=float)
+        if not (math.isfinite(t) and bool(np.isfinite(x).all())):
+            return  # the engine's safe law takes a non-finite state; c stays
+        v_r = np.asarray(self.settings.ocp.reference.evaluate(np.array([t])).v, dtype=float).reshape(-1)
+        z = self._engine.z
+        z += -math.expm1(-self.settings.aux_leak * self.dt) * ((x[3:6] - v_r) - z)
 
     def _estimate_bias(self, x, finite: bool, gain: float) -> None:
         """d̂ ← d̂ + α (a_meas − d̂) from the last period's velocity prediction error (offset-free prediction)."""
