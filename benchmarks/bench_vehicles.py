@@ -40,7 +40,8 @@ share of inner steps after 5 s with a rotor command clipped to a speed limit,
 Usage::
 
     .venv/bin/python benchmarks/bench_vehicles.py [--duration 30] [--vehicles paper hummingbird ...]
-        [--controllers cgmres ...] [--reference lissajous|figure8|circle] [--json build/reports/bench_vehicles.json]
+        [--controllers cgmres ...] [--reference lissajous|figure8|circle] [--aux-leak 0]
+        [--json build/reports/bench_vehicles.json]
 """
 
 from __future__ import annotations
@@ -119,8 +120,9 @@ def vehicle(name: str):
     return dataclasses.replace(vehicle_of(*scaled(*from_quad_params(base), mass)), name=name)
 
 
-def controller(label: str, veh, plant, reference):
-    """The controller of ``label`` for the nominal rotorpy ``plant`` flying ``veh`` along ``reference``."""
+def controller(label: str, veh, plant, reference, aux_leak: float | None = None):
+    """The controller of ``label`` for the nominal rotorpy ``plant`` flying ``veh`` along ``reference``
+    (``aux_leak``: ζ_aux's washout rate in 1/s of the C/GMRES controllers, None = the preset's)."""
     from quadmpc.quadrotor.rotorpy.adapter import RotorpySE3
 
     if label == "rotorpy-se3":
@@ -129,7 +131,8 @@ def controller(label: str, veh, plant, reference):
         ctrl = make_controller(ControllerConfig(name="smc", rate=OFFSET_FREE["rate"], vehicle=veh,
                                                 reference=reference))
     else:
-        ctrl = make_controller(preset_config("offset-free", plant, name=label, reference=reference))
+        extra = {} if aux_leak is None else {"aux_leak": aux_leak}
+        ctrl = make_controller(preset_config("offset-free", plant, name=label, reference=reference, **extra))
     return ctrl
 
 
@@ -173,6 +176,8 @@ def main() -> None:
                         help="the flown vehicle's mass and inertia × this; the controllers keep the nominal model")
     parser.add_argument("--reference", default="lissajous", choices=tuple(REFERENCES),
                         help="the path flown (REFERENCES)")
+    parser.add_argument("--aux-leak", type=float, default=None,
+                        help="ζ_aux's washout rate (1/s) of cgmres and improved; default the preset's (ω_d), 0 = the paper's law")
     parser.add_argument("--json", default=None, help="write the numbers here")
     args = parser.parse_args()
 
@@ -183,7 +188,7 @@ def main() -> None:
 
     reference = REFERENCES[args.reference]
     report: dict = {"reference": args.reference, "reference_key": reference.key(), "duration_s": args.duration, "settle_s": SETTLE, "wind": wind.to_dict(),
-                    "mass_scale": args.mass_scale, "fitted_on": list(FITTED), "vehicles": {}, "results": {}}
+                    "mass_scale": args.mass_scale, "aux_leak": args.aux_leak, "fitted_on": list(FITTED), "vehicles": {}, "results": {}}
     t0 = time.perf_counter()
     for vname in args.vehicles:
         veh = vehicle(vname)
@@ -201,7 +206,7 @@ def main() -> None:
         steppers = {0.01: flown.compile()}
         report["results"][vname] = {}
         for label in args.controllers:
-            ctrl = controller(label, veh, plant, reference)
+            ctrl = controller(label, veh, plant, reference, args.aux_leak)
             dt = round(ctrl.dt, 12)
             if dt not in steppers:
                 steppers[dt] = dataclasses.replace(flown, outer_dt=dt, thrust="projected").compile()
