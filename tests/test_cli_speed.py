@@ -121,6 +121,8 @@ _SETTINGS_REFUSALS = (
     ("sweep", "--duration", "1000000"),
     ("sweep", "--duration", "0.01"),
     ("export", "--N", "1", "--kmax", "9", "--out", "x"),
+    ("export", "--prefix", "1bad", "--out", "x"),
+    ("export", "--prefix", "Upper", "--float32", "--out", "x"),
 )
 
 
@@ -155,3 +157,15 @@ def test_names_are_those_of_the_library():
         gust_preset(name)
     for name in REFERENCE_NAMES:
         make_reference(name)
+
+
+def test_far_csv_start_is_refused_from_the_rows(tmp_path):
+    # The first waypoint 100 m from the default --x0 is refused from the parsed rows: neither CasADi nor
+    # scipy.interpolate (the spline) is loaded for it.
+    far = tmp_path / "far.csv"
+    far.write_text("t,x,y,z\n0,100,0,1\n5,100,1,1\n10,100,2,1\n", encoding="utf-8")
+    code, stderr, modules = _run_cli(tmp_path, ["track", "--reference-csv", str(far), "--out", "x"])
+    assert code == 2, stderr
+    assert "its first waypoint (data row 1)" in stderr and "pass --x0 100 0 1" in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert not modules & set(HEAVY), sorted(modules & set(HEAVY))

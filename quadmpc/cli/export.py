@@ -45,23 +45,29 @@ def export(controller: str, horizon: int, kmax: int | None, float32: bool, prefi
         check_kmax("kmax", kmax, 3 * horizon)  # the C/GMRES rule, before the registry loads the solvers
     except FieldError as exc:
         raise settings_error(exc, options) from None
+    # The export's own settings and the target folder check light (CasADi loads only with the generator).
+    from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
+
+    try:
+        settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
+    except ValueError as exc:
+        # "ExportSettings.prefix ...": the option of the field.
+        raise settings_error(exc, options) from None
+    try:
+        check_target_folder(out, overwrite=force)
+    except ExportError as exc:
+        raise click.BadParameter(one_line(exc), param_hint="'--out'") from None
     # The numerical library (CasADi, scipy) loads only now, after the checks that need none of it.
     from quadmpc.quadrotor.controllers import ControllerConfig
-    from quadmpc.engine.export import ExportError, ExportSettings, check_target_folder
     from quadmpc.quadrotor.export import export_controller
     from quadmpc.engine.io import atomic_write_text
     from quadmpc.quadrotor.vehicle import vehicle_from_name_or_file
 
     try:
         config = ControllerConfig(name=controller, horizon=horizon, kmax=kmax, vehicle=vehicle_from_name_or_file(vehicle))
-        settings = ExportSettings(precision="float32" if float32 else "double", prefix=prefix, overwrite=force)
     except ValueError as exc:
-        # "CgmresSettings.engine.kmax ...", "ExportSettings.prefix ...": the option of the field.
+        # "CgmresSettings.engine.kmax ...": the option of the field.
         raise settings_error(exc, options) from None
-    try:
-        check_target_folder(out, overwrite=force)
-    except ExportError as exc:
-        raise click.BadParameter(one_line(exc), param_hint="'--out'") from None
     try:
         result = export_controller(config, out, settings)
     except ExportError as exc:

@@ -219,16 +219,19 @@ def _vector(values: Any) -> str:
     return " ".join(f"{float(v):g}" for v in values)
 
 
-def _far_start(settings: Any, reference: Any, hint: str) -> click.BadParameter:
+def _far_start(settings: Any, reference: Any, hint: str, start: Any = None) -> click.BadParameter:
     """The reference starts beyond the divergence limit from a start ``--x0`` the user did not give.
 
-    ``hint`` names what set the reference (``"'--reference-csv'"``, ``"'trajectory_params' in config c.toml"``).
+    ``hint`` names what set the reference (``"'--reference-csv'"``, ``"'trajectory_params' in config c.toml"``);
+    ``start`` (3,), m, is a CSV's first waypoint when the reference is not built yet.
     """
     import numpy as np
 
-    from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT
+    from quadmpc.quadrotor.params import DIVERGENCE_LIMIT
 
-    start = np.asarray(reference.evaluate(np.zeros(1)).p, dtype=float).reshape(-1, 3)[0]
+    if start is None:
+        start = np.asarray(reference.evaluate(np.zeros(1)).p, dtype=float).reshape(-1, 3)[0]
+    start = np.asarray(start, dtype=float)
     distance = float(np.linalg.norm(np.asarray(settings.x0, dtype=float) - start))
     if settings.reference_csv is not None:
         times = getattr(reference, "times", (0.0,))
@@ -258,7 +261,7 @@ def _mass_blamed(settings: Any, reference: Any) -> bool:
 
 
 def track_error(ctx: click.Context, exc: Any, keys: Mapping[str, str], *, settings: Any = None,
-                reference: Any = None, config: str | None = None,
+                reference: Any = None, start: Any = None, config: str | None = None,
                 from_file: frozenset = frozenset()) -> click.BadParameter:
     """The usage error of a ``track`` :class:`~quadmpc.experiments.config.SettingError`, naming what was typed.
 
@@ -272,6 +275,8 @@ def track_error(ctx: click.Context, exc: Any, keys: Mapping[str, str], *, settin
         Configuration key -> parameter name (:data:`quadmpc.cli.configfile.TRACK_PARAMS`).
     settings, reference : optional
         The settings and reference, once built (the pre-flight checks).
+    start : array_like, shape (3,), optional
+        A CSV reference's first waypoint, m, read before the reference is built.
     config : str, optional
         The ``--config`` file.
     from_file : frozenset of str
@@ -295,6 +300,8 @@ def track_error(ctx: click.Context, exc: Any, keys: Mapping[str, str], *, settin
     def hint_of(name: str) -> str:  # the option, or the key in the file, of parameter ``name``
         return f"'{name}' in config {config}" if name in from_file else f"'{options[name]}'"
 
+    if settings is not None and start is not None and reference is None and key == "x0" and not given("x0"):
+        return _far_start(settings, None, hint_of("reference_csv"), start=start)
     if settings is not None and reference is not None:
         if key == "x0" and not given("x0"):
             if settings.reference_csv is not None:

@@ -104,7 +104,7 @@ def track(ctx: click.Context, **options: Any) -> None:
     # them, where the reference and the controllers are built, so that --help and a refusal stay fast.
     from quadmpc.experiments.config import SettingError, TrackSettings
 
-    settings = reference = None
+    settings = reference = start = None
     try:
         settings = TrackSettings.from_keys(
             trajectory=options["trajectory"], trajectory_params=extras.get("trajectory_params", {}),
@@ -120,14 +120,17 @@ def track(ctx: click.Context, **options: Any) -> None:
             **opts.rotorpy_settings(options), **_measurement_keys(options),
         )
         from quadmpc.engine.progress import during
-        from quadmpc.experiments.track import check_track_memory, preflight
+        from quadmpc.experiments.track import check_start, check_track_memory, csv_start, preflight
 
         check_track_memory(settings)  # before the reference is built: a refused --duration loads no CasADi
+        start = csv_start(settings)  # the CSV's rows and its start, before scipy builds the spline
+        if start is not None:
+            check_start(settings, start)
         with during("checking the scenario (reference, controllers, pre-flight)"):
             reference = settings.validate()
             preflight(settings, reference)
     except SettingError as exc:
-        raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, config=config_path,
+        raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, start=start, config=config_path,
                           from_file=frozenset(from_file)) from None
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.experiments.track import run_label, run_track, track_summary, track_table, write_track

@@ -19,7 +19,6 @@ import tempfile
 from pathlib import Path
 from types import MappingProxyType
 
-from quadmpc.engine.codegen import template_text
 from quadmpc.engine.records import FALLBACK_DIVERGED, FALLBACK_LYAPUNOV, FALLBACK_NONE, FALLBACK_NONFINITE
 
 __all__ = ["REAL_FMT", "EngineView", "api_c", "c_list", "c_real", "casadi_c", "controller_c", "fill",
@@ -43,6 +42,9 @@ def fill(name: str, **values) -> str:
         If the template has a marker without a value, or a value is given
         for no marker.
     """
+    # Imported here: codegen loads CasADi, which a refused export (a bad --prefix) must not wait for.
+    from quadmpc.engine.codegen import template_text
+
     text = _NOTE.sub("", template_text(name), count=1)
     used = set(_MARKER.findall(text))
     missing, unused = sorted(used - set(values)), sorted(set(values) - used)

@@ -42,7 +42,9 @@ __all__ = [
     "TRACK_OUTPUTS",
     "PREFLIGHT_POINTS",
     "TrackRun",
+    "check_start",
     "check_track_memory",
+    "csv_start",
     "fly",
     "preflight",
     "run_label",
@@ -195,7 +197,7 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
     import numpy as np
 
     from quadmpc.experiments.config import SettingError
-    from quadmpc.quadrotor.sim import DIVERGENCE_LIMIT
+    from quadmpc.quadrotor.params import DIVERGENCE_LIMIT
 
     check_track_memory(settings)
     key = "reference_csv" if settings.reference_csv is not None else "trajectory"
@@ -228,13 +230,56 @@ def preflight(settings: TrackSettings, reference: Reference) -> None:
                 f"{source} needs a force m(a_r + g e3) of {force[k, axis]:.4g} N on axis {'xyz'[axis]} at "
                 f"t = {times[k]:g} s, outside the input box [{lo[axis]:g}, {hi[axis]:g}] N of {name}: "
                 "slow it down or enlarge the box"))
-    start = np.asarray(settings.x0, dtype=float)
-    diff = start - sample.p[0]
+    check_start(settings, sample.p[0])
+
+
+def csv_start(settings: TrackSettings) -> Any:
+    """The position of a CSV reference at t = 0 from the file's rows alone, before any spline is built.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,), or None
+        The first waypoint, m, when it is at ``t >= 0`` (the reference holds it
+        before); None without a CSV or when t = 0 falls inside the spline.
+
+    Raises
+    ------
+    quadmpc.experiments.config.SettingError
+        Key ``reference_csv``: the file is unreadable or invalid.
+    """
+    from quadmpc.experiments.config import SettingError
+    from quadmpc.quadrotor.references.csv_file import read_waypoints
+
+    if settings.reference_csv is None:
+        return None
+    try:
+        rows = read_waypoints(settings.reference_csv)
+    except ValueError as exc:
+        raise SettingError("reference_csv", str(exc).strip().splitlines()[0]) from None
+    return rows.positions[0].copy() if rows.times[0] >= 0.0 else None
+
+
+def check_start(settings: TrackSettings, start: Any) -> None:
+    """Refuse a start ``x0`` farther than :data:`quadmpc.quadrotor.sim.DIVERGENCE_LIMIT` from the reference's ``start`` (3,), m.
+
+    Raises
+    ------
+    quadmpc.experiments.config.SettingError
+        Key ``x0``, naming the distance and the limit.
+    """
+    import numpy as np
+
+    from quadmpc.experiments.config import SettingError
+    from quadmpc.quadrotor.params import DIVERGENCE_LIMIT
+
+    here = np.asarray(settings.x0, dtype=float)
+    there = np.asarray(start, dtype=float)
+    diff = here - there
     scale = float(np.max(np.abs(diff)))
     distance = scale * float(np.linalg.norm(diff / scale)) if scale > 0.0 else 0.0
     if not math.isfinite(distance) or distance > DIVERGENCE_LIMIT:
         raise SettingError("x0", (
-            f"x0 = {_vector(start)} m is {distance:.4g} m from the reference start {_vector(sample.p[0])} m; "
+            f"x0 = {_vector(here)} m is {distance:.4g} m from the reference start {_vector(there)} m; "
             f"a run whose position error exceeds {DIVERGENCE_LIMIT:g} m is stopped as diverged, "
             f"so start within {DIVERGENCE_LIMIT:g} m of it"))
 

@@ -8,11 +8,15 @@ from typing import ClassVar, Mapping
 
 from quadmpc.engine.validation import Real, Spec, Vector, check_fields
 
-__all__ = ["DEFAULT_X0", "PAPER_Q", "PAPER_R", "PAPER_U_MAX", "PAPER_U_MIN", "VehicleParams"]
+__all__ = ["DEFAULT_X0", "DIVERGENCE_LIMIT", "PAPER_Q", "PAPER_R", "PAPER_U_MAX", "PAPER_U_MIN", "VehicleParams"]
 
 #: The paper's initial state ``[p; v]`` (paper §4.1): position (0.1, 0.01, 0.01) m, at rest
 #: (m, m/s). The one default of the simulator, the scenarios and the command line.
 DEFAULT_X0: tuple[float, ...] = (0.1, 0.01, 0.01, 0.0, 0.0, 0.0)
+
+#: Position error, m, beyond which a run stops as diverged (the simulator's default ``divergence_limit``);
+#: here, with no solver import, so that a start too far from the reference is refused fast.
+DIVERGENCE_LIMIT = 5.0
 
 #: Diagonal of the paper's state weight Q on the ``[p; v]`` error (paper §4.1): the OCP's
 #: default and the closed-loop cost of the metrics.

@@ -37,7 +37,7 @@ from quadmpc.engine.progress import Heartbeat, chunks
 from quadmpc.engine.validation import Real
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.measurement import Measurement, MeasurementSettings
-from quadmpc.quadrotor.params import DEFAULT_X0
+from quadmpc.quadrotor.params import DEFAULT_X0, DIVERGENCE_LIMIT
 from quadmpc.quadrotor.plants import DisturbanceInputs, Plant, PlantStepper
 from quadmpc.quadrotor.references import Reference, ReferenceSample
 from quadmpc.quadrotor.results import ExitStatus, SimResult, UpdateRecords
@@ -52,8 +52,6 @@ __all__ = [
 #: ZYX Euler model is singular at π/2 ≈ 1.5708 rad.
 ATTITUDE_LIMIT = 1.45
 
-#: Default ``divergence_limit`` of :func:`simulate`: a run stops as diverged beyond this position error, m.
-DIVERGENCE_LIMIT = 5.0
 #: Default largest violation of the force box (N) a run may show and still be ``ok``.
 CONSTRAINT_TOLERANCE = 1e-3
 

@@ -19,28 +19,46 @@ Modules
     :data:`REFERENCE_NAMES` and :func:`make_reference`.
 :mod:`quadmpc.quadrotor.references.checks`
     Validation of the parameters.
+:mod:`quadmpc.quadrotor.references.csv_file`
+    Reading and checking a waypoint CSV (numpy only, no CasADi).
 
-The public names are importable from ``quadmpc.quadrotor.references``.
+The public names are importable from ``quadmpc.quadrotor.references``; each
+loads on first use, so that the light modules (``checks``, ``csv_file``) can
+be imported without CasADi.
 
 Units: t in s, positions in m, velocities in m/s, accelerations in m/s², yaw
 in rad, forces in N. World frame z-up.
 """
 
-from quadmpc.quadrotor.references.analytic import Circle, Figure8, Helix, Hover, Lissajous, Step
-from quadmpc.quadrotor.references.base import Reference, ReferenceSample
-from quadmpc.quadrotor.references.factory import make_reference
-from quadmpc.quadrotor.references.waypoints import SPLINE_BOUNDARIES, CsvReference
+from __future__ import annotations
 
-__all__ = [
-    "SPLINE_BOUNDARIES",
-    "ReferenceSample",
-    "Reference",
-    "Lissajous",
-    "Hover",
-    "Step",
-    "Circle",
-    "Figure8",
-    "Helix",
-    "CsvReference",
-    "make_reference",
-]
+import importlib
+from types import MappingProxyType
+from typing import Any
+
+#: Public name -> the module that defines it (imported on first access).
+_LAZY = MappingProxyType({
+    "SPLINE_BOUNDARIES": "quadmpc.quadrotor.references.waypoints",
+    "ReferenceSample": "quadmpc.quadrotor.references.base",
+    "Reference": "quadmpc.quadrotor.references.base",
+    "Lissajous": "quadmpc.quadrotor.references.analytic",
+    "Hover": "quadmpc.quadrotor.references.analytic",
+    "Step": "quadmpc.quadrotor.references.analytic",
+    "Circle": "quadmpc.quadrotor.references.analytic",
+    "Figure8": "quadmpc.quadrotor.references.analytic",
+    "Helix": "quadmpc.quadrotor.references.analytic",
+    "CsvReference": "quadmpc.quadrotor.references.waypoints",
+    "make_reference": "quadmpc.quadrotor.references.factory",
+})
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'quadmpc.quadrotor.references' has no attribute {name!r}")
+
+
+def __dir__() -> list:
+    return sorted(__all__)

@@ -14,24 +14,12 @@ import numpy as np
 
 from quadmpc.quadrotor.references.base import Reference, Symbolic
 from quadmpc.quadrotor.references.checks import MAX_MAGNITUDE, MIN_KNOT_SPACING
+from quadmpc.quadrotor.references.csv_file import read_waypoints
 from quadmpc.engine.validation import OneOf, real_array
 
 __all__ = ["SPLINE_BOUNDARIES", "CsvReference"]
 
 SPLINE_BOUNDARIES = ("clamped", "natural")
-
-
-def _check_file_times(name: str, times: np.ndarray, where: list[str]) -> None:
-    """The rules of :class:`CsvReference` on the times of a file, naming its rows (``where``) in the message."""
-    for k in range(1, times.shape[0]):
-        if not times[k] - times[k - 1] >= MIN_KNOT_SPACING:
-            raise ValueError(
-                f"{name}: {where[k]}: t = {float(times[k]):g} follows t = {float(times[k - 1]):g} of "
-                f"{where[k - 1]}; times must be strictly increasing by at least {MIN_KNOT_SPACING} s"
-            )
-    for k in range(times.shape[0]):
-        if abs(times[k]) > MAX_MAGNITUDE:
-            raise ValueError(f"{name}: {where[k]}: t = {float(times[k]):g} s is outside [-1e6, 1e6] s")
 
 
 @dataclass(frozen=True)
@@ -135,56 +123,12 @@ class CsvReference(Reference):
             non-increasing times.
         """
         name = os.fspath(path)
-        try:
-            # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column's name.
-            with open(name, newline="", encoding="utf-8-sig") as handle:
-                # (file line number, text): messages name the line an editor shows.
-                lines = [
-                    (number, line) for number, line in enumerate(handle, start=1)
-                    if line.strip() and not line.lstrip().startswith("#")
-                ]
-        except OSError as exc:
-            raise ValueError(f"{name}: cannot read reference CSV ({exc.strerror or exc})") from None
-        except UnicodeDecodeError as exc:
-            raise ValueError(
-                f"{name}: not a text CSV file (byte {exc.start} is not UTF-8); expected a header with t,x,y,z"
-            ) from None
-        if not lines:
-            raise ValueError(f"{name}: empty reference CSV, expected a header with t,x,y,z")
-        reader = csv.reader(line for _, line in lines)
-        header = [column.strip().lower() for column in next(reader)]
-        missing = [column for column in ("t", "x", "y", "z") if column not in header]
-        if missing:
-            raise ValueError(
-                f"{name}: missing column(s) {', '.join(missing)}; header must contain t,x,y,z "
-                f"(optional yaw), got {','.join(header)}"
-            )
-        wanted = ["t", "x", "y", "z"] + (["yaw"] if "yaw" in header else [])
-        index = {column: header.index(column) for column in wanted}
-        rows: list[list[float]] = []
-        where: list[str] = []  # "data row 2 (line 3)" of each row
-        for (line_number, _), row in zip(lines[1:], reader):
-            at = f"data row {len(rows) + 1} (line {line_number})"
-            values = []
-            for column in wanted:
-                try:
-                    values.append(float(row[index[column]]))
-                except (IndexError, ValueError):
-                    cell = row[index[column]] if index[column] < len(row) else "<missing>"
-                    raise ValueError(f"{name}: {at}: column {column} is not a number: {cell!r}") from None
-            if not all(math.isfinite(v) for v in values):
-                raise ValueError(f"{name}: {at}: NaN or infinite value")
-            rows.append(values)
-            where.append(at)
-        if len(rows) < 2:
-            raise ValueError(f"{name}: need at least 2 waypoint rows, got {len(rows)}")
-        data = np.asarray(rows)
-        _check_file_times(name, data[:, 0], where)
+        data = read_waypoints(name)
         try:
             return cls(
-                times=tuple(data[:, 0].tolist()),
-                positions=tuple(map(tuple, data[:, 1:4].tolist())),
-                yaws=tuple(data[:, 4].tolist()) if "yaw" in index else None,
+                times=tuple(data.times.tolist()),
+                positions=tuple(map(tuple, data.positions.tolist())),
+                yaws=None if data.yaws is None else tuple(data.yaws.tolist()),
                 boundary=boundary,
             )
         except ValueError as exc:
