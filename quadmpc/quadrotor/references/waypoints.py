@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import functools
-import math
 import os
 from dataclasses import dataclass
 from typing import Any, Union
