@@ -268,3 +268,29 @@ def test_animation_downsamples_frames(tmp_path):
     path = animate_trajectory(make_result(K=400), tmp_path / "long.gif", fps=30, max_frames=8, dpi=30)
     with Image.open(path) as im:
         assert im.n_frames <= 8
+
+
+def test_a_long_run_is_drawn_through_its_extremes():
+    # Reference: the series itself. A run of 200,000 samples with a one-sample spike is drawn with at most
+    # MAX_LINE_POINTS (+ first and last) points per line, whose extremes, ends and times are the series'
+    # exactly (tolerance 0: the drawn points are samples of it).
+    from quadmpc.experiments.figure_style import MAX_LINE_POINTS
+
+    base = make_result(200_000)
+    x = base.x.copy()
+    x[123_457, 0] += 3.0  # a spike in e_x, 3 m for one sample
+    res = SimResult(t=base.t, x=x, u=base.u, ref_p=base.ref_p, ref_v=base.ref_v, ref_a=base.ref_a,
+                    euler_d=base.euler_d, records=base.records, status=base.status, info=base.info,
+                    u_min=base.u_min, u_max=base.u_max)
+    err = res.position_error
+    axes = np.asarray(plot_position_errors(res).axes)
+    for j in range(3):
+        line = _one_line(axes[j], "improved")
+        x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+        assert len(y) <= MAX_LINE_POINTS + 2
+        assert (y.max(), y.min()) == (err[:, j].max(), err[:, j].min())
+        assert (x[0], x[-1]) == (res.t[0], res.t[-1]) and np.all(np.diff(x) > 0)
+        np.testing.assert_array_equal(y, err[np.searchsorted(res.t, x), j])
+    assert np.asarray(_one_line(axes[0], "improved").get_ydata()).max() > 2.9
+    path = plot_trajectory_3d(res).axes[0].get_lines()[0]
+    assert len(path.get_data_3d()[0]) <= MAX_LINE_POINTS + 2

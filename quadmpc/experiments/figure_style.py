@@ -27,6 +27,7 @@ from quadmpc.quadrotor.results import SimResult
 __all__ = [
     "AXIS_NAMES",
     "EULER_NAMES",
+    "MAX_LINE_POINTS",
     "REFERENCE_STYLE",
     "Results",
     "as_mapping",
@@ -43,6 +44,7 @@ __all__ = [
     "scale_runs",
     "set_ylim",
     "shade_gusts",
+    "thin_index",
     "time_grid",
 ]
 
@@ -57,6 +59,9 @@ _LINESTYLES = ("-", "--", "-.", ":")
 _LINEWIDTHS = (2.4, 1.7, 1.3, 1.1)
 #: Inches kept above the axes of a time plot for the title and the legend.
 _TOP_INCHES = 0.85
+#: Most samples of one drawn line: a figure is a few thousand pixels wide, and drawing millions of
+#: samples holds the interpreter (and so the progress lines) for seconds.
+MAX_LINE_POINTS = 4000
 
 
 def label_of(result: SimResult, index: int) -> str:
@@ -284,3 +289,42 @@ def mark_ends(ax: Axes, runs: Mapping[str, SimResult], values: Any, column: int 
                 markeredgecolor="black", zorder=5, clip_on=False,
                 label=f"run stopped ({res.status.value})" if label and not labelled else None)
         labelled = True
+
+
+def thin_index(values: np.ndarray, max_points: int = MAX_LINE_POINTS) -> Union[slice, np.ndarray]:
+    """The samples of ``values`` to draw: all of a short series, the extremes of each bucket of a long one.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (K,) or (K, m)
+        One series, or ``m`` series drawn together (the coordinates of a 3-D path).
+    max_points : int, default :data:`MAX_LINE_POINTS`
+        Series of at most this many samples are drawn whole.
+
+    Returns
+    -------
+    slice or numpy.ndarray of int
+        ``slice(None)`` when ``K <= max_points``; else sorted indices: the
+        first and last sample and, in each of about ``max_points / (2 m)``
+        consecutive buckets, the smallest and largest sample of every column
+        (so spikes stay visible) and the first non-finite one (so a gap stays).
+    """
+    n = len(values)
+    if n <= max_points:
+        return slice(None)
+    v = np.asarray(values, dtype=float).reshape(n, -1)
+    buckets = max(1, max_points // (2 * v.shape[1]))
+    size = -(-n // buckets)
+    padded = np.full((buckets * size, v.shape[1]), np.nan)
+    padded[:n] = v
+    blocks = padded.reshape(buckets, size, v.shape[1])
+    bad = ~np.isfinite(blocks)
+    base = (np.arange(buckets) * size)[:, None]
+    picks = [
+        base + np.argmin(np.where(bad, np.inf, blocks), axis=1),
+        base + np.argmax(np.where(bad, -np.inf, blocks), axis=1),
+    ]
+    gaps = bad.any(axis=1)
+    picks.append((base + np.argmax(bad, axis=1))[gaps])
+    index = np.concatenate([np.ravel(p) for p in picks] + [np.array([0, n - 1])])
+    return np.unique(index[index < n])

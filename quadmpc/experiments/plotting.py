@@ -23,6 +23,9 @@ The video (an animated 3-D flight, GIF) is
 share (colours and line styles per run, gust shading, y ranges set by the
 runs that reached their end, the legend and notes above the axes, a
 cross where a run stopped early) is :mod:`quadmpc.experiments.figure_style`.
+A line of more than :data:`~quadmpc.experiments.figure_style.MAX_LINE_POINTS`
+samples is drawn through the extremes of short buckets of it (spikes stay, a
+long run draws as fast as a short one); y ranges and end markers use every sample.
 ``plot_inputs`` zooms on the settled part (after ``settle`` s) when the first
 seconds' spikes would otherwise hide it, and says so above the axes.
 """
@@ -41,7 +44,8 @@ from quadmpc.engine.io import atomic_path
 from quadmpc.engine.validation import Int, Real
 from quadmpc.experiments.figure_style import (
     AXIS_NAMES, EULER_NAMES, REFERENCE_STYLE, Results, as_mapping, few_ticks, figure_legend, finish_time_axes,
-    mark_ends, new_figure, padded_limits, run_color, run_style, scale_runs, set_ylim, shade_gusts, time_grid,
+    mark_ends, new_figure, padded_limits, run_color, run_style, scale_runs, set_ylim, shade_gusts, thin_index,
+    time_grid,
 )
 from quadmpc.quadrotor.results import SimResult
 
@@ -91,7 +95,7 @@ def plot_trajectory_3d(
     fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.9)
     paths = []
     for i, (label, res) in enumerate(runs.items()):
-        p = res.p
+        p = res.p[thin_index(res.p)]
         paths.append(ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **run_style(i))[0])
         if len(res):
             ax.scatter(p[:1, 0], p[:1, 1], p[:1, 2], color=run_color(i), marker="o", s=20)
@@ -99,7 +103,7 @@ def plot_trajectory_3d(
     boxes = [first.ref_p] if show_reference else []
     if show_reference:
         # Drawn last so that runs tracking it closely do not hide it.
-        ref = first.ref_p
+        ref = first.ref_p[thin_index(first.ref_p)]
         ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REFERENCE_STYLE)
     if waypoints is not None:
         wp = np.asarray(waypoints, dtype=float).reshape(-1, 3)
@@ -123,7 +127,7 @@ def plot_trajectory_3d(
     for i, res in stopped:
         # 3-D axes do not clip: the part of the path outside the box is left out, and the cross marks
         # where the run stopped (on the box's face when it stopped outside).
-        p = res.p.copy()
+        p = res.p[thin_index(res.p)].copy()
         p[np.any((p < box[:, 0]) | (p > box[:, 1]), axis=1)] = np.nan
         paths[i].set_data_3d(p[:, 0], p[:, 1], p[:, 2])
         finite = res.p[np.all(np.isfinite(res.p), axis=1)]
@@ -135,6 +139,12 @@ def plot_trajectory_3d(
         labelled = True
     figure_legend(ax, title)
     return fig
+
+
+def _thinned(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` of one line as drawn: a long series thinned to its extremes (:func:`thin_index`)."""
+    index = thin_index(y)
+    return t[index], y[index]
 
 
 def _time_series(runs: Mapping[str, SimResult], values: Any) -> list[list[tuple[np.ndarray, np.ndarray]]]:
@@ -170,8 +180,8 @@ def plot_position_errors(results: Results, *, title: str | None = None, after: f
     for i, (label, res) in enumerate(runs.items()):
         err = res.position_error
         for j in range(3):
-            axes[j, 0].plot(res.t, err[:, j], label=label, **run_style(i))
-        axes[3, 0].plot(res.t, 1e3 * np.linalg.norm(err, axis=1), label=label, **run_style(i))
+            axes[j, 0].plot(*_thinned(res.t, err[:, j]), label=label, **run_style(i))
+        axes[3, 0].plot(*_thinned(res.t, 1e3 * np.linalg.norm(err, axis=1)), label=label, **run_style(i))
     series = _time_series(runs, lambda r: r.position_error)
     for j, name in enumerate(AXIS_NAMES):
         axes[j, 0].axhline(0.0, color="black", linewidth=0.6)
@@ -234,7 +244,7 @@ def plot_inputs(results: Results, *, title: str | None = None, settle: float | N
     for i, (label, res) in enumerate(runs.items()):
         for j in range(3):
             ax = axes[j, 0]
-            ax.step(res.t, res.u[:, j], where="post", label=label, **run_style(i))
+            ax.step(*_thinned(res.t, res.u[:, j]), where="post", label=label, **run_style(i))
             for bound in (res.u_min, res.u_max):
                 # Draw each distinct bound once, in grey, however many runs share it.
                 if bound is not None and (j, float(bound[j])) not in bound_lines:
@@ -281,9 +291,9 @@ def plot_velocities(results: Results, *, title: str | None = None) -> Figure:
     first = next(iter(runs.values()))
     for i, (label, res) in enumerate(runs.items()):
         for j in range(3):
-            axes[j, 0].plot(res.t, res.v[:, j], label=label, **run_style(i))
+            axes[j, 0].plot(*_thinned(res.t, res.v[:, j]), label=label, **run_style(i))
     for j in range(3):
-        axes[j, 0].plot(first.t, first.ref_v[:, j], label="reference", **REFERENCE_STYLE)
+        axes[j, 0].plot(*_thinned(first.t, first.ref_v[:, j]), label="reference", **REFERENCE_STYLE)
     series = _time_series(runs, lambda r: r.v)
     for j, name in enumerate(AXIS_NAMES):
         axes[j, 0].set_ylabel(f"v_{name} [m/s]")
@@ -319,8 +329,8 @@ def plot_attitude(
         err = res.attitude_error * scale
         rate = res.euler_rate * scale
         for j in range(3):
-            axes[j, 0].plot(res.t, err[:, j], label=label, **run_style(i))
-            axes[j, 1].plot(res.t, rate[:, j], label=label, **run_style(i))
+            axes[j, 0].plot(*_thinned(res.t, err[:, j]), label=label, **run_style(i))
+            axes[j, 1].plot(*_thinned(res.t, rate[:, j]), label=label, **run_style(i))
     errors = _time_series(runs, lambda r: r.attitude_error * scale)
     rates = _time_series(runs, lambda r: r.euler_rate * scale)
     for j, name in enumerate(EULER_NAMES):
