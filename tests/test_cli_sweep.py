@@ -28,6 +28,8 @@ def test_sweep_serial_writes_records_and_json(tmp_path):
                                    "--N", "5", "--scenario", "mass-mismatch", "--duration", "8", "--offset-free",
                                    "--plant", "pointmass", "--out", str(out), "--json", str(js), "--no-progress"])
     assert res.exit_code == 0, res.output
+    # Without the bar, the start is said at once (the kernels load for seconds before the first run ends).
+    assert res.stderr.splitlines()[0] == "sweep: 6 run(s) to fly in this process", res.stderr
     data = json.loads(js.read_text())
     assert list(data["controllers"]) == ["smc", "improved"]
     records = {name: sorted((json.loads(p.read_text()) for p in (out / "runs").glob(f"{name}-*.json")),

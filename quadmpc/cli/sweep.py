@@ -106,7 +106,9 @@ def sweep(ctx: click.Context, runs: int, scenario: str, controllers: tuple, dura
             bar(done, n)
 
     try:
-        result = run_sweep(spec, out_path, scheduler=scheduler, workers=workers, progress=on_done, serial=serial)
+        # Without the bar (stderr not a terminal), the sweep logs its own progress lines.
+        result = run_sweep(spec, out_path, scheduler=scheduler, workers=workers,
+                           progress=on_done if bar.enabled else None, serial=serial)
     except CompilerError as exc:
         raise click.ClickException(opts.one_line(exc)) from None
     except (OSError, ValueError, TimeoutError) as exc:

@@ -130,8 +130,8 @@ def track(ctx: click.Context, **options: Any) -> None:
             reference = settings.validate()
             preflight(settings, reference)
     except SettingError as exc:
-        raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, start=start, config=config_path,
-                          from_file=frozenset(from_file)) from None
+        raise track_error(ctx, exc, TRACK_PARAMS, settings=settings, reference=reference, start=start,
+                          config=config_path, from_file=frozenset(from_file)) from None
     from quadmpc.engine.codegen import CompilerError
     from quadmpc.experiments.track import run_label, run_track, track_summary, track_table, write_track
 

@@ -444,6 +444,7 @@ def write_figures(
     *,
     subtitle: str | None = None,
     waypoints: Any = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[Path]:
     """Draw and save the figures ``names`` (keys of :data:`FIGURES`) of ``results``.
 
@@ -460,18 +461,22 @@ def write_figures(
         Appended to each figure's title (:data:`FIGURE_TITLES`), e.g. the scenario.
     waypoints : array_like, shape (n, 3), optional
         CSV waypoints, m, marked in the 3-D figure.
+    progress : callable, optional
+        ``progress(done, total)`` after each figure (a :class:`~quadmpc.engine.progress.Heartbeat`).
 
     Returns
     -------
     list of pathlib.Path
     """
     paths = []
-    for name in names:
+    for done, name in enumerate(names, start=1):
         title = FIGURE_TITLES[name] + (f" — {subtitle}" if subtitle else "")
         extra = {"waypoints": waypoints} if name == "trajectory_3d" and waypoints is not None else {}
         fig = FIGURES[name](dict(results), title=title, **extra)
         paths.append(save_figure(fig, Path(directory) / f"{prefix}{name}.png"))
         fig.clear()
+        if progress is not None:
+            progress(done, len(names))
     return paths
 
 

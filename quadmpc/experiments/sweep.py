@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import os
 import socket
@@ -40,6 +41,7 @@ from urllib.parse import urlsplit
 
 from quadmpc.engine.interrupt import interrupt_pending, raise_if_interrupted, sigint_deferred
 from quadmpc.engine.io import atomic_write_text, strict_json
+from quadmpc.engine.progress import Heartbeat, during
 from quadmpc.engine.validation import InstanceOf, Int, OrNone, Real
 from quadmpc.experiments.faults import fault_scenario, run_scenario
 from quadmpc.experiments.footprint import check_sweep
@@ -50,6 +52,8 @@ __all__ = ["RECORD_KEYS", "SCHEDULER_TIMEOUT", "SchedulerUnreachable", "connect_
            "prebuild", "run_one", "run_sweep"]
 
 PathLike = Union[str, "os.PathLike[str]"]
+
+_LOG = logging.getLogger("quadmpc.sweep")
 
 #: Keys of every run record, in order.
 RECORD_KEYS: tuple[str, ...] = (
@@ -144,13 +148,14 @@ def run_one(run: RunSpec, build_dir: Optional[PathLike] = None) -> dict:
         return _error_record(run, tb, time.perf_counter() - t0)
 
 
-def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
+def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None,
+             beat: Optional[Callable[[], None]] = None) -> None:
     """Build (or find in the cache) the kernels the sweep's runs share.
 
     Done once in the driver before a local cluster starts, so that the
     workers load the libraries instead of compiling the same kernel in
     parallel. Plants with per-run parameters (``mass-mismatch``) are left to
-    the workers.
+    the workers. ``beat``, if given, is called after each kernel.
     """
     from quadmpc.quadrotor.controllers import make_controller
 
@@ -158,6 +163,8 @@ def prebuild(spec: SweepSpec, build_dir: Optional[PathLike] = None) -> None:
     firsts = {run.controller: run for run in expand(dataclasses.replace(spec, runs=1))}
     for run in firsts.values():
         make_controller(run.controller_config(), build_dir=build_dir)
+        if beat is not None:
+            beat()  # between kernels: loading one holds the interpreter, so the heartbeat thread cannot print
     if spec.scenario != "mass-mismatch":
         run = next(iter(firsts.values()))
         vehicle = run.flight.nominal_vehicle().scaled(scenario.mass_scale, scenario.inertia_scale)
@@ -349,11 +356,21 @@ def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
         if progress is not None:
             progress(len(done), total, record)
 
+    where = ("in this process" if serial else "on the scheduler's workers" if client is not None
+             else f"on {workers or os.cpu_count() or 1} local worker(s)")
+    if todo:
+        # Said at once: loading the kernels and starting the workers take seconds before any run ends.
+        _LOG.info(f"sweep: {len(todo)} run(s) to fly {where}" + (f", {resumed} found done" if resumed else ""))
     if todo and serial:
+        # Without a progress callback (no bar), a line between runs at most every second.
+        beat = Heartbeat(f"sweep: runs flown {where}") if progress is None else None
         for i in todo:
             finish(i, run_one(runs[i], build_dir=build))
+            if beat is not None:
+                beat(len(done), total)
     elif todo:
-        _run_on_dask(runs, todo, finish, client, workers, spec, build, timeout)
+        beat = Heartbeat(f"sweep: runs flown {where}") if progress is None else None
+        _run_on_dask(runs, todo, finish, client, workers, spec, build, timeout, beat)
 
     records = tuple(done[i] for i in range(total))
     result = SweepResult(spec=spec, records=records, aggregate=aggregate(records),
@@ -366,10 +383,11 @@ def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
 
 def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, dict], None],
                  scheduler: Any, workers: Optional[int], spec: SweepSpec, build: Path,
-                 timeout: Optional[float]) -> None:
+                 timeout: Optional[float], beat: Optional[Heartbeat] = None) -> None:
     """Submit ``runs[todo]`` to a cluster and hand each record to ``finish`` as it completes.
 
-    ``scheduler`` is the client of an external scheduler (closed by the caller), or None for a local cluster.
+    ``scheduler`` is the client of an external scheduler (closed by the caller), or None for a local cluster;
+    ``beat``, if given, is called with the runs finished while the driver waits.
     """
     from distributed import as_completed
 
@@ -380,13 +398,17 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
     try:
         if scheduler is None:
             # Compile shared kernels once here rather than in every worker at once.
-            prebuild(spec, build_dir=build)
+            with during("sweep: loading the kernels") as loading:
+                prebuild(spec, build_dir=build, beat=loading)
             # Workers in sessions of their own, so that a Ctrl-C reaches only this process, which stops
             # them; they share the driver's kernel cache and use single-threaded BLAS (one run each).
             workers_here = LocalWorkers(workers or os.cpu_count() or 1, env={
                 "QUADMPC_BUILD_DIR": str(build), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                 "MKL_NUM_THREADS": "1"})
-            client = workers_here.start()
+            starting = f"sweep: starting {workers or os.cpu_count() or 1} local worker(s)"
+            _LOG.info(starting + " ...")  # at once: their start takes seconds, and the heartbeat's first line one more
+            with during(starting):
+                client = workers_here.start()
             build_arg: Optional[str] = str(build)
         else:
             client = scheduler
@@ -402,6 +424,8 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
             # command loads) is noticed only by asking the command's handler.
             raise_if_interrupted()
             if not pending.has_ready():
+                if beat is not None:
+                    beat(len(todo) - pending.count(), len(todo))
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"the sweep's runs did not finish within {timeout:g} s "
                                        "(the finished ones are on disk)")
@@ -421,4 +445,6 @@ def _run_on_dask(runs: list[RunSpec], todo: list[int], finish: Callable[[int, di
     finally:
         # An external scheduler's client is the caller's to close.
         if workers_here is not None:
-            workers_here.close()
+            _LOG.info("sweep: stopping the local workers ...")
+            with during("sweep: stopping the local workers"):
+                workers_here.close()

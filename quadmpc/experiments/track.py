@@ -260,7 +260,9 @@ def csv_start(settings: TrackSettings) -> Any:
 
 
 def check_start(settings: TrackSettings, start: Any) -> None:
-    """Refuse a start ``x0`` farther than :data:`quadmpc.quadrotor.sim.DIVERGENCE_LIMIT` from the reference's ``start`` (3,), m.
+    """Refuse ``x0`` farther than :data:`~quadmpc.quadrotor.params.DIVERGENCE_LIMIT` from ``start`` (3,), m.
+
+    ``start`` is the reference's position at t = 0.
 
     Raises
     ------
@@ -503,8 +505,8 @@ def write_track(
             with during(f"writing {name}.csv ({len(result):,} rows)"):
                 save_csv(result, stage / f"{name}.csv")
             save_summary_json(result, stage / f"{name}.summary.json")
-        with during(f"drawing the figures of {len(run.results)} run(s)"):
-            write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings),
+        with during(f"drawing the figures of {len(run.results)} run(s)") as drawn:
+            write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings), progress=drawn,
                           waypoints=run.waypoints)
         if animate:
             animate_trajectory(run.results[main], stage / "trajectory.gif", title=main, progress=animate_progress)
