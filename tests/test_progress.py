@@ -73,3 +73,34 @@ def test_a_long_reference_is_sampled_in_pieces_with_the_same_bits(monkeypatch):
     pieces = sim._sample_reference(ref, times)
     for name in ("p", "v", "a", "yaw"):
         assert np.array_equal(getattr(whole, name), getattr(pieces, name)), name
+
+
+def test_write_track_says_the_figures_at_once_after_files_that_were_reported(tmp_path, monkeypatch, caplog):
+    # Reference: the rule of write_track. Quiet and line periods shortened to 50 ms and a CSV write slowed
+    # to 0.4 s, so that the file phase is reported: the figures' line then comes at once (before any
+    # figure is drawn), not after the heartbeat's quiet period. Generous margin: 0.4 s is 8 periods.
+    import logging
+
+    import quadmpc.quadrotor.results as results
+    from quadmpc.experiments.config import TrackSettings
+    from quadmpc.experiments.track import TrackRun, write_track
+    from tests.test_plotting import make_result
+
+    monkeypatch.setattr(progress, "QUIET_S", 0.05)
+    monkeypatch.setattr(progress, "EVERY_S", 0.05)
+    real_csv = results.save_csv
+
+    def slow_csv(result, path):
+        time.sleep(0.4)
+        return real_csv(result, path)
+
+    drawn = []
+    monkeypatch.setattr(results, "save_csv", slow_csv)
+    import quadmpc.experiments.plotting as plotting
+
+    monkeypatch.setattr(plotting, "write_figures", lambda *a, **k: drawn.append(list(caplog.messages)) or [])
+    run = TrackRun(settings=TrackSettings(), results={"improved": make_result()})
+    with caplog.at_level(logging.INFO, logger="quadmpc"):
+        write_track(run, tmp_path / "out", {"runs": {}})
+    assert any(m.startswith("writing improved.csv") for m in drawn[0]), drawn
+    assert drawn[0][-1] == "drawing the figures of 1 run(s) ...", drawn

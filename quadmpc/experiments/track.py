@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import os
 from pathlib import Path
@@ -498,14 +499,20 @@ def write_track(
     text = summary_json(summary)
     main = run.settings.controller
     with staged_directory(out, clean=TRACK_OUTPUTS) as stage:
+        loud = False  # whether the files were reported: then the figures are too, at once, not after a quiet second
         for name, result in run.results.items():
             # A long run's files take seconds each: a line a second on stderr (nothing for a short one).
-            with during(f"writing {name}.npz ({len(result):,} samples)"):
+            with during(f"writing {name}.npz ({len(result):,} samples)") as wrote:
                 save_npz(result, stage / f"{name}.npz")
-            with during(f"writing {name}.csv ({len(result):,} rows)"):
+            loud = loud or wrote.lines > 0
+            with during(f"writing {name}.csv ({len(result):,} rows)") as wrote:
                 save_csv(result, stage / f"{name}.csv")
+            loud = loud or wrote.lines > 0
             save_summary_json(result, stage / f"{name}.summary.json")
-        with during(f"drawing the figures of {len(run.results)} run(s)") as drawn:
+        drawing = f"drawing the figures of {len(run.results)} run(s)"
+        if loud:
+            logging.getLogger("quadmpc.progress").info(drawing + " ...")
+        with during(drawing) as drawn:
             write_figures(run.results, stage, TRACK_FIGURES, subtitle=scenario_title(run.settings), progress=drawn,
                           waypoints=run.waypoints)
         if animate:
