@@ -182,3 +182,24 @@ def test_dask_sweep_equals_serial(serial_sweep, tmp_path):
         _assert_same_records(own.records, serial.records)
     finally:
         cluster.close()
+
+
+def test_serial_sweep_without_a_bar_beats_through_a_long_run(tmp_path, monkeypatch, caplog):
+    # One run that takes 1.6 s and prints nothing itself (run_one replaced): the heartbeat over the run
+    # must log within its quiet period (1 s) and then every second, so no gap reaches 2 s.
+    import time
+
+    import quadmpc.experiments.sweep as sweep_module
+
+    def slow_run(run, build_dir=None):
+        time.sleep(1.6)
+        return real(run, build_dir=build_dir)
+
+    real = sweep_module.run_one
+    monkeypatch.setattr(sweep_module, "run_one", slow_run)
+    spec = SweepSpec(controllers=("smc",), scenario="nominal", runs=1, seed=3,
+                     flight=Scenario(duration=1.0, horizon=5, kmax=5, plant="pointmass"))
+    with caplog.at_level("INFO", logger="quadmpc"):
+        run_sweep(spec, tmp_path / "out", serial=True)
+    beats = [r.getMessage() for r in caplog.records if r.getMessage().startswith("sweep: run 1 of 1")]
+    assert beats, [r.getMessage() for r in caplog.records]

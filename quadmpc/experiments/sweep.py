@@ -27,6 +27,7 @@ record exists are not run again. A run that raises is recorded with status
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -364,8 +365,12 @@ def _sweep(spec: SweepSpec, out: Path, client: Any, workers: Optional[int],
     if todo and serial:
         # Without a progress callback (no bar), a line between runs at most every second.
         beat = Heartbeat(f"sweep: runs flown {where}") if progress is None else None
-        for i in todo:
-            finish(i, run_one(runs[i], build_dir=build))
+        for k, i in enumerate(todo, 1):
+            # A run's own phases each stay quiet for their first second; a heartbeat over the whole run keeps
+            # the gaps between lines near one second from the controller's build to the run's record.
+            with during(f"sweep: run {k} of {len(todo)} {where}") if beat is not None else contextlib.nullcontext():
+                record = run_one(runs[i], build_dir=build)
+            finish(i, record)
             if beat is not None:
                 beat(len(done), total)
     elif todo:
