@@ -61,17 +61,23 @@ class UpdateClock:
             Naming ``t``, the last update's time (or the reset time ``t0``)
             and the grid ``t0 + k·Δt``.
         """
-        if self.t0 is None or isinstance(t, bool) or not isinstance(t, numbers.Real):
-            return  # not reset (the controller says so), or not a time: the controller's own checks
-        t = float(t)
+        t0 = self.t0
+        if t0 is None:
+            return  # not reset: the controller says so
+        if type(t) is not float:  # this runs at every update: a float skips the ABC check, numpy's is converted
+            if not isinstance(t, float) and (isinstance(t, bool) or not isinstance(t, numbers.Real)):
+                return  # not a time: the controller's own checks
+            t = float(t)
         if not math.isfinite(t):
             return
-        last, what = (self.t0, "its reset at t0") if self.last is None else (self.last, "its last update at t")
-        if t < last:
+        last = self.last
+        if t < (t0 if last is None else last):
+            last, what = (t0, "its reset at t0") if last is None else (last, "its last update at t")
             raise ValueError(f"{self.owner} at t = {t:.10g} s is before {what} = {last:.10g} s: time must not "
                              "run backwards (reset(t0, x0) starts a new run)")
-        if self.dt is not None:
-            k = (t - self.t0) / self.dt
+        dt = self.dt
+        if dt is not None:
+            k = (t - t0) / dt
             if abs(k - round(k)) > GRID_TOLERANCE:
                 raise ValueError(
                     f"{self.owner} at t = {t:.10g} s is off its update grid t0 + k·Δt = {self.t0:.10g} + "
