@@ -35,6 +35,7 @@ import numpy as np
 from quadmpc.engine.interrupt import interrupt_pending, interrupt_probe
 from quadmpc.engine.progress import Heartbeat, chunks
 from quadmpc.engine.validation import Real
+from quadmpc.engine.violations import input_bound_violations, verdict
 from quadmpc.quadrotor.disturbances import Disturbance
 from quadmpc.quadrotor.measurement import Measurement, MeasurementSettings
 from quadmpc.quadrotor.params import DEFAULT_X0, DIVERGENCE_LIMIT
@@ -109,21 +110,23 @@ def _describe(controller: Any) -> dict:
 
 
 def _box_violation(t: np.ndarray, u: np.ndarray, u_min, u_max, tolerance: float) -> str:
-    """The message of the force box's worst violation past ``tolerance`` (N), or "" when none is."""
-    worst, name, when = 0.0, "", math.nan
-    for side, bound, sign in (("u_min", u_min, -1.0), ("u_max", u_max, 1.0)):
-        if bound is None or not len(u):
-            continue
-        with np.errstate(invalid="ignore"):
-            excess = sign * (u - bound)  # (K, 3); > 0: beyond the bound
-        for j in range(3):
-            col = np.where(np.isfinite(excess[:, j]), excess[:, j], -np.inf)
-            k = int(np.argmax(col))
-            if col[k] > worst:
-                worst, name, when = float(col[k]), f"{side}[{j}]", float(t[k])
-    if worst <= tolerance:
+    """The message of the force box's worst violation past ``tolerance`` (N), or "" when none is.
+
+    The violations are the engine's (:func:`~quadmpc.engine.violations.input_bound_violations`, as
+    ``SimResult.violations``) over the finite commanded forces; only the time of the worst is found here."""
+    if (u_min is None and u_max is None) or not len(u):
         return ""
-    return f"force box {name} exceeded by {worst:.4g} N (tolerance {tolerance:g} N) at t = {when:.3f} s"
+    lo = np.full(3, -np.inf) if u_min is None else np.asarray(u_min, dtype=float)
+    hi = np.full(3, np.inf) if u_max is None else np.asarray(u_max, dtype=float)
+    finite = np.all(np.isfinite(u), axis=1)
+    t, u = t[finite], u[finite]
+    name, worst, bad = verdict(input_bound_violations(u, lo.tolist(), hi.tolist()), tolerance)
+    if not bad:
+        return ""
+    j = int(name[6:-1])
+    excess = lo[j] - u[:, j] if name.startswith("u_min") else u[:, j] - hi[j]
+    return (f"force box {name} exceeded by {worst:.4g} N (tolerance {tolerance:g} N) at "
+            f"t = {float(t[int(np.argmax(excess))]):.3f} s")
 
 
 # Instants of the reference sampled per call before the loop: a long run samples in pieces and says how far
