@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from quadmpc.engine.validation import OneOf, Real, Vector
-from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller, validate_reset
+from quadmpc.quadrotor.controller import FALLBACK_NONFINITE, Controller, WrappingController, validate_reset
 from quadmpc.quadrotor.params import VehicleParams
 from quadmpc.quadrotor.results import UpdateRecords
 
@@ -43,7 +43,7 @@ SENSOR_FAULT_KIND = OneOf(SENSOR_FAULT_KINDS)
 _HOVER = Real(lo=0.0, lo_open=True, unit="N")
 
 
-class _FaultWrapper(Controller):
+class _FaultWrapper(WrappingController):
     """Common part of the fault wrappers: delegation and the NaN guard.
 
     Parameters
@@ -55,34 +55,14 @@ class _FaultWrapper(Controller):
     """
 
     def __init__(self, inner: Controller, hover_force: float) -> None:
-        super().__init__()
-        if not isinstance(inner, Controller):
-            raise ValueError(f"inner must be a quadmpc Controller, got {type(inner).__name__}")
-        hover = _HOVER.check("hover_force", hover_force)
-        self.inner = inner
-        self.name = inner.name
-        self._hover_force = hover
+        super().__init__(inner)
+        self._hover_force = _HOVER.check("hover_force", hover_force)
         # Update indices at which the guard replaced a non-finite inner output
         # (per-instance state, cleared by reset).
         self._guarded: list[int] = []
         self._n_updates = 0
 
-    # The wrapper's box is the inner one unless a subclass narrows it.
-    @property
-    def dt(self) -> float:
-        """Control period of the inner controller, s."""
-        return self.inner.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        """(3,) lower force bound, N."""
-        return self.inner.u_min
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """(3,) upper force bound, N."""
-        return self.inner.u_max
-
+    # The box is the inner one (WrappingController) unless a subclass narrows it; the hover force is clipped to it.
     @property
     def hover_input(self) -> np.ndarray:
         """(3,) the hover force clipped to this wrapper's box, N (the last-resort input)."""

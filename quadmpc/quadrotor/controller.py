@@ -167,6 +167,50 @@ class Controller(abc.ABC):
         return {"controller": self.name}
 
 
+class WrappingController(Controller):
+    """A controller around another one, :attr:`inner`: its name, model vehicle, period, box and hover input
+    are the inner controller's unless a subclass narrows them (the fault wrappers, the latency compensation).
+
+    Parameters
+    ----------
+    inner : Controller
+        The controller that computes the input.
+
+    Raises
+    ------
+    ValueError
+        ``inner`` is not a :class:`Controller`.
+    """
+
+    def __init__(self, inner: Controller) -> None:
+        super().__init__()
+        if not isinstance(inner, Controller):
+            raise ValueError(f"inner must be a quadmpc Controller, got {type(inner).__name__}")
+        self.inner = inner
+        self.name = inner.name
+        self.model_vehicle = getattr(inner, "model_vehicle", None)
+
+    @property
+    def dt(self) -> float:
+        """Control period of the inner controller, s."""
+        return self.inner.dt
+
+    @property
+    def u_min(self) -> np.ndarray:
+        """(3,) lower force bound of the inner controller, N."""
+        return self.inner.u_min
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """(3,) upper force bound of the inner controller, N."""
+        return self.inner.u_max
+
+    @property
+    def hover_input(self) -> np.ndarray:
+        """(3,) the inner controller's safe hover force, N."""
+        return self.inner.hover_input
+
+
 def _clock(controller: Controller) -> UpdateClock:
     clock = controller.__dict__.get("_clock")
     if clock is None:

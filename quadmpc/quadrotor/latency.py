@@ -28,7 +28,7 @@ from typing import Any, Optional
 import numpy as np
 
 from quadmpc.engine.validation import Real, Vector
-from quadmpc.quadrotor.controller import Controller, validate_reset
+from quadmpc.quadrotor.controller import Controller, WrappingController, validate_reset
 from quadmpc.quadrotor.names import latency_problem
 from quadmpc.quadrotor.params import VehicleParams
 
@@ -164,7 +164,7 @@ class LinearAxisModel:
         return xi
 
 
-class LatencyCompensator(Controller):
+class LatencyCompensator(WrappingController):
     """A controller that sees its late measurement predicted forward over the latency (module docstring).
 
     With a force lag τ the model's applied acceleration ``f`` follows the
@@ -191,16 +191,11 @@ class LatencyCompensator(Controller):
 
     def __init__(self, inner: Controller, latency: float, params: Optional[VehicleParams] = None,
                  drag: Any = (0.0, 0.0, 0.0), lag: float = 0.0) -> None:
-        super().__init__()
-        if not isinstance(inner, Controller):
-            raise ValueError(f"inner must be a quadmpc Controller, got {type(inner).__name__}")
+        super().__init__(inner)
         self.latency = LATENCY.check("latency", latency)
         self.lag = LAG.check("lag", lag)
         self.params = params if params is not None else VehicleParams()
         self.drag = np.array(Vector(Real(lo=0.0, hi=100.0, unit="N·s/m"), 3).check("drag", drag))
-        self.inner = inner
-        self.name = inner.name
-        self.model_vehicle = getattr(inner, "model_vehicle", None)
         c = self.drag / self.params.mass
         if self.lag > 0.0:
             k = 1.0 / self.lag
@@ -215,26 +210,6 @@ class LatencyCompensator(Controller):
         self.buffer = InputBuffer(self.latency + inner.dt + 5.0 * self.lag, inner.hover_input)
         self._f_then = np.zeros((3, 1))
         self._t_then = -math.inf
-
-    @property
-    def dt(self) -> float:
-        """Control period of the inner controller, s."""
-        return self.inner.dt
-
-    @property
-    def u_min(self) -> np.ndarray:
-        """(3,) lower force bound of the inner controller, N."""
-        return self.inner.u_min
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """(3,) upper force bound of the inner controller, N."""
-        return self.inner.u_max
-
-    @property
-    def hover_input(self) -> np.ndarray:
-        """(3,) the inner controller's safe hover force, N."""
-        return self.inner.hover_input
 
     def _accel(self, u: np.ndarray) -> np.ndarray:
         return u / self.params.mass - self._g
