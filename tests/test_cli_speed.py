@@ -169,3 +169,21 @@ def test_far_csv_start_is_refused_from_the_rows(tmp_path):
     assert "its first waypoint (data row 1)" in stderr and "pass --x0 100 0 1" in stderr, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert not modules & set(HEAVY), sorted(modules & set(HEAVY))
+
+
+# A latency or mocap noise out of range: one line naming the option, before any numerical library loads.
+@pytest.mark.parametrize("args, option", [
+    (("track", "--latency", "1"), "--latency"),
+    (("track", "--latency", "-0.01"), "--latency"),
+    (("track", "--N", "5", "--latency", "0.5"), "--latency"),
+    (("track", "--compensate-latency", "2"), "--compensate-latency"),
+    (("track", "--mocap-noise", "0.001"), "--mocap-noise"),
+    (("compare", "--latency", "1"), "--latency"),
+    (("sweep", "--latency", "1"), "--latency"),
+])
+def test_cli_refuses_a_bad_latency_fast_naming_the_option(tmp_path, args, option):
+    code, stderr, modules = _run_cli(tmp_path, list(args))
+    assert code == 2, stderr
+    assert stderr.startswith("Error: ") and f"'{option}'" in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert not modules & set(HEAVY)

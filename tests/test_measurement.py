@@ -15,9 +15,6 @@ References and tolerances:
 from __future__ import annotations
 
 import dataclasses
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -170,40 +167,6 @@ def test_latency_outside_the_horizon_is_refused_naming_the_field_and_range():
     with pytest.raises(ValueError, match=r"^lat must be"):
         check_latency("lat", float("nan"), 10, 0.1)
     assert Scenario(latency=0.99).latency == 0.99
-
-
-_PROBE = """
-import json, sys
-from quadmpc.cli import main
-try:
-    main(sys.argv[2:])
-    code = 0
-except SystemExit as exc:
-    code = exc.code
-with open(sys.argv[1], "w", encoding="utf-8") as f:
-    json.dump({"code": code, "modules": sorted(sys.modules)}, f)
-"""
-_HEAVY = ("casadi", "scipy", "matplotlib", "dask", "distributed", "rotorpy")
-
-
-@pytest.mark.parametrize("args, option", [
-    (("track", "--latency", "1"), "--latency"),
-    (("track", "--latency", "-0.01"), "--latency"),
-    (("track", "--N", "5", "--latency", "0.5"), "--latency"),
-    (("track", "--compensate-latency", "2"), "--compensate-latency"),
-    (("track", "--mocap-noise", "0.001"), "--mocap-noise"),
-    (("compare", "--latency", "1"), "--latency"),
-    (("sweep", "--latency", "1"), "--latency"),
-])
-def test_cli_refuses_a_bad_latency_fast_naming_the_option(tmp_path, args, option):
-    report = tmp_path / "modules.json"
-    proc = subprocess.run([sys.executable, "-c", _PROBE, str(report), *args], capture_output=True, text=True,
-                          timeout=120, check=False, cwd=tmp_path)
-    data = json.loads(report.read_text(encoding="utf-8"))
-    assert data["code"] == 2, proc.stderr
-    assert proc.stderr.startswith("Error: ") and f"'{option}'" in proc.stderr, proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert not {m.split(".")[0] for m in data["modules"]} & set(_HEAVY)
 
 
 # ------------------------------------------------------------------------------- the commands' flights
